@@ -1,0 +1,83 @@
+"""Prioritized planning over a fleet (paper, Shared Space-Time Planner; SPEC.md / Planner).
+
+Robots are planned one at a time against the reservations of the fixed
+trajectories and of those planned before them. On a failure the same requests
+are retried in another order: the failing robot first, then random orders from
+the caller's seeded generator, a bounded number of times; then `PlanningError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vah.errors import PlanningError
+from vah.planning.astar import plan_path
+from vah.planning.reservations import ReservationTable
+from vah.planning.trajectory import Trajectory
+from vah.world.grid import Grid
+
+
+@dataclass(frozen=True, slots=True)
+class Request:
+    """One robot to plan: from (start, t0) through ``waypoints`` on F minus ``walls``."""
+
+    robot: int
+    start: int
+    t0: int
+    waypoints: tuple[int, ...]
+    walls: frozenset[int] = frozenset()
+
+
+class PlanFailure(PlanningError):
+    def __init__(self, message: str, robot: int) -> None:
+        super().__init__(message)
+        self.robot = robot
+
+
+def plan_fleet(
+    grid: Grid,
+    requests: list[Request],
+    fixed: dict[int, Trajectory] | None = None,
+    rng: np.random.Generator | None = None,
+    retries: int = 6,
+) -> dict[int, Trajectory]:
+    """Plan ``requests`` in the given order against ``fixed`` (reserved first)."""
+    base = ReservationTable(grid.size)
+    for r, tr in sorted((fixed or {}).items()):
+        base.reserve(tr, owner=r)
+    order = list(range(len(requests)))
+    tried: set[tuple[int, ...]] = set()
+    last_fail = None
+    for attempt in range(retries + 1):
+        key = tuple(order)
+        if key not in tried:
+            tried.add(key)
+            table = base.copy() if attempt < retries else base
+            out: dict[int, Trajectory] = {}
+            failed = None
+            for k in order:
+                rq = requests[k]
+                tr = plan_path(grid, rq.start, rq.t0, rq.waypoints, table, rq.walls)
+                if tr is None:
+                    failed = k
+                    break
+                table.reserve(tr, owner=rq.robot)
+                out[rq.robot] = tr
+            if failed is None:
+                return out
+            last_fail = failed
+        if len(requests) <= 1:
+            break
+        if attempt == 0:
+            order = [last_fail] + [k for k in order if k != last_fail]
+        else:
+            g = rng if rng is not None else np.random.default_rng(attempt)
+            order = [int(k) for k in g.permutation(len(requests))]
+    rq = requests[last_fail if last_fail is not None else 0]
+    raise PlanFailure(
+        f"no trajectory for robot {rq.robot} from {grid.cell(rq.start)} at t={rq.t0} "
+        f"through {[grid.cell(w) for w in rq.waypoints]} after {len(tried)} planning order(s)",
+        rq.robot,
+    )

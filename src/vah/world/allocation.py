@@ -1,0 +1,79 @@
+"""The operator's t = 0 allocation (paper, Compromised Operator / Threat Model; SPEC.md).
+
+Each robot gets one pickup station s_i (N/3 robots per station, as evenly as
+possible) and a unique drop-off g_i. The allocation is fixed per (layout, N) and
+reused across methods and repetitions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from vah.errors import LayoutError
+from vah.world.grid import INF, Cell
+from vah.world.layout import Layout
+
+
+@dataclass(frozen=True)
+class Job:
+    """A pickup-and-delivery job p_i(0) -> s_i -> g_i, as cell ids."""
+
+    pickup: int
+    dropoff: int
+    station: int  # index of the pickup station
+
+
+@dataclass(frozen=True)
+class Allocation:
+    starts: tuple[int, ...]
+    jobs: tuple[Job, ...]
+
+    def __len__(self) -> int:
+        return len(self.jobs)
+
+
+def station_quotas(robots: int, stations: int) -> list[int]:
+    """N/3 robots per station; the first ``N mod 3`` stations take one more."""
+    q, r = divmod(robots, stations)
+    return [q + (1 if s < r else 0) for s in range(stations)]
+
+
+def allocate(layout: Layout, robots: int) -> Allocation:
+    """Two exact assignments (scipy's Hungarian solver): robots to station slots by
+    d(start, pickup), then drop-offs to robots by d(pickup, drop-off)."""
+    layout.check_fleet(robots)
+    g = layout.grid
+    starts = [g.id(c) for c in layout.starts[:robots]]
+    pickups = [g.id(c) for c in layout.pickups]
+    drops = [g.id(c) for c in layout.dropoffs]
+    quotas = station_quotas(robots, len(pickups))
+    slots = [s for s, q in enumerate(quotas) for _ in range(q)]
+    big = float(g.size * 4)
+
+    def d(a: int, b: int) -> float:
+        v = g.distances(b)[a]
+        return big if v >= INF else float(v)
+
+    cost = np.array([[d(st, pickups[s]) for s in slots] for st in starts])
+    rows, cols = linear_sum_assignment(cost)
+    station_of = [0] * robots
+    for r, c in zip(rows, cols, strict=True):
+        station_of[r] = slots[c]
+    cost2 = np.array([[d(pickups[station_of[i]], dj) for dj in drops] for i in range(robots)])
+    rows2, cols2 = linear_sum_assignment(cost2)
+    drop_of = [0] * robots
+    for r, c in zip(rows2, cols2, strict=True):
+        drop_of[r] = drops[c]
+    for i in range(robots):
+        if cost[i, slots.index(station_of[i])] >= big or cost2[i, drops.index(drop_of[i])] >= big:
+            raise LayoutError(f"{layout.source}: robot {i} cannot reach its pickup or drop-off")
+    jobs = tuple(Job(pickups[station_of[i]], drop_of[i], station_of[i]) for i in range(robots))
+    return Allocation(tuple(starts), jobs)
+
+
+def describe(layout: Layout, alloc: Allocation) -> list[tuple[int, Cell, Cell, Cell]]:
+    g = layout.grid
+    return [(i, g.cell(alloc.starts[i]), g.cell(j.pickup), g.cell(j.dropoff)) for i, j in enumerate(alloc.jobs)]

@@ -1,0 +1,188 @@
+"""The warehouse grid G and its free cells F (paper, Problem Formulation / Environment).
+
+Cells are addressed by integer ids ``y * width + x`` on every hot path; ``Cell``
+(x, y) tuples are for people and files. (0, 0) is the upper-left corner, x the
+column, as in the MovingAI ``.map`` format.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict, deque
+from collections.abc import Iterable
+from pathlib import Path
+
+from vah.errors import LayoutError
+
+Cell = tuple[int, int]
+INF = 1 << 30
+
+FREE_CHARS = frozenset(".GS")
+BLOCKED_CHARS = frozenset("@OTW")
+
+
+class Grid:
+    """A static occupancy grid G_true with precomputed 4-neighbour lists.
+
+    ``neighbours[c]`` lists the free 4-neighbours of free cell ``c`` in a fixed
+    order (up, left, right, down), so every search that walks it is deterministic.
+    """
+
+    __slots__ = ("width", "height", "blocked", "neighbours", "with_wait", "name", "_dist_cache")
+
+    def __init__(self, width: int, height: int, blocked: Iterable[bool], name: str = "grid") -> None:
+        self.width = width
+        self.height = height
+        self.name = name
+        self.blocked = bytes(1 if b else 0 for b in blocked)
+        if len(self.blocked) != width * height:
+            raise LayoutError(f"{name}: {len(self.blocked)} cells given for a {width} x {height} grid")
+        nb: list[tuple[int, ...]] = []
+        bl = self.blocked
+        for c in range(width * height):
+            if bl[c]:
+                nb.append(())
+                continue
+            x, y = c % width, c // width
+            out = []
+            if y > 0 and not bl[c - width]:
+                out.append(c - width)
+            if x > 0 and not bl[c - 1]:
+                out.append(c - 1)
+            if x < width - 1 and not bl[c + 1]:
+                out.append(c + 1)
+            if y < height - 1 and not bl[c + width]:
+                out.append(c + width)
+            nb.append(tuple(out))
+        self.neighbours: tuple[tuple[int, ...], ...] = tuple(nb)
+        # the wait move first, then the moves: what every space-time search walks
+        self.with_wait: tuple[tuple[int, ...], ...] = tuple((c, *nb[c]) for c in range(width * height))
+        self._dist_cache: OrderedDict = OrderedDict()
+
+    # -- addressing -----------------------------------------------------------
+    @property
+    def size(self) -> int:
+        return self.width * self.height
+
+    def id(self, cell: Cell) -> int:
+        return cell[1] * self.width + cell[0]
+
+    def cell(self, cid: int) -> Cell:
+        return (cid % self.width, cid // self.width)
+
+    def in_bounds(self, cell: Cell) -> bool:
+        return 0 <= cell[0] < self.width and 0 <= cell[1] < self.height
+
+    def is_free(self, cell: Cell) -> bool:
+        return self.in_bounds(cell) and not self.blocked[self.id(cell)]
+
+    def free_ids(self) -> list[int]:
+        return [c for c in range(self.size) if not self.blocked[c]]
+
+    def blocked_cells(self) -> list[Cell]:
+        return [self.cell(c) for c in range(self.size) if self.blocked[c]]
+
+    # -- distances ---------------------------------------------------------------
+    def distances(self, goal: int, walls: frozenset[int] = frozenset()) -> list[int]:
+        """Exact BFS distance from every cell to ``goal`` in F minus ``walls`` (cached).
+
+        Used as the planner's consistent heuristic and as the geometric A* distance
+        d_i(u) of the stand-off machinery. Unreachable cells get ``INF``.
+        """
+        key = (goal, walls)
+        cache = self._dist_cache
+        hit = cache.get(key)
+        if hit is not None:
+            cache.move_to_end(key)
+            return hit
+        dist = [INF] * self.size
+        if not self.blocked[goal] and goal not in walls:
+            dist[goal] = 0
+            q = deque([goal])
+            nb = self.neighbours
+            pop, push = q.popleft, q.append
+            if walls:
+                while q:
+                    c = pop()
+                    d = dist[c] + 1
+                    for n in nb[c]:
+                        if dist[n] == INF and n not in walls:
+                            dist[n] = d
+                            push(n)
+            else:
+                while q:
+                    c = pop()
+                    d = dist[c] + 1
+                    for n in nb[c]:
+                        if dist[n] == INF:
+                            dist[n] = d
+                            push(n)
+        cache[key] = dist
+        if len(cache) > 4096:
+            cache.popitem(last=False)
+        return dist
+
+    def component(self, start: int, walls: frozenset[int] = frozenset()) -> set[int]:
+        """Cells 4-connected to ``start`` in F minus ``walls``."""
+        d = self.distances(start, walls)
+        return {c for c in range(self.size) if d[c] < INF}
+
+
+def read_map(path: str | Path) -> Grid:
+    """Read a MovingAI ``.map`` file: four header lines, then H rows of W characters.
+
+    ``.``/``G``/``S`` are free, ``@``/``O``/``T``/``W`` blocked; CRLF is tolerated and
+    no border is stripped. Every defect is reported with the file, line and cell.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise LayoutError(f"{path}: cannot read map file ({err.strerror or err})") from None
+    except UnicodeDecodeError:
+        raise LayoutError(f"{path}: map file is not UTF-8 text") from None
+    return parse_map(text, str(path))
+
+
+def parse_map(text: str, name: str = "<map>") -> Grid:
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    header: dict[str, str] = {}
+    i = 0
+    while i < len(lines) and lines[i].strip().lower() != "map":
+        parts = lines[i].split()
+        if len(parts) != 2 or parts[0].lower() not in ("type", "height", "width"):
+            raise LayoutError(f"{name}:{i + 1}: expected a header line 'type|height|width VALUE' or 'map', got {lines[i]!r}")
+        header[parts[0].lower()] = parts[1]
+        i += 1
+    if i == len(lines):
+        raise LayoutError(f"{name}: no 'map' line ends the header")
+    for key in ("height", "width"):
+        if key not in header:
+            raise LayoutError(f"{name}: header lacks '{key}'")
+        if not header[key].isdigit() or int(header[key]) <= 0:
+            raise LayoutError(f"{name}: header '{key}' must be a positive integer, got {header[key]!r}")
+    w, h = int(header["width"]), int(header["height"])
+    rows = lines[i + 1 :]
+    first = i + 2  # 1-based line number of the first row
+    if len(rows) != h:
+        raise LayoutError(f"{name}: header says height {h} but {len(rows)} map rows follow (from line {first})")
+    blocked: list[bool] = []
+    for y, row in enumerate(rows):
+        if len(row) != w:
+            raise LayoutError(f"{name}:{first + y}: row {y} has {len(row)} cells, header says width {w} (ragged rows)")
+        for x, ch in enumerate(row):
+            if ch in FREE_CHARS:
+                blocked.append(False)
+            elif ch in BLOCKED_CHARS:
+                blocked.append(True)
+            else:
+                raise LayoutError(f"{name}:{first + y}: unknown character {ch!r} at cell ({x}, {y})")
+    return Grid(w, h, blocked, name=name)
+
+
+def format_map(grid: Grid) -> str:
+    rows = []
+    for y in range(grid.height):
+        rows.append("".join("@" if grid.blocked[y * grid.width + x] else "." for x in range(grid.width)))
+    return f"type octile\nheight {grid.height}\nwidth {grid.width}\nmap\n" + "\n".join(rows) + "\n"

@@ -1,0 +1,230 @@
+"""A warehouse layout: the grid plus its pickup stations P, drop-offs D and start cells.
+
+The grid is a MovingAI ``.map`` file; the stations live in a small TOML side file
+(``pickups``, ``dropoffs``, ``starts``, each a list of ``[x, y]``; optional ``map``
+naming the grid file relative to the side file). Layouts are data, never code.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from vah.errors import LayoutError
+from vah.world.grid import INF, Cell, Grid, read_map
+
+DEFAULT_LAYOUT = "warehouse-48x28"
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Grid + stations. ``source`` names the files for messages; ``generated`` is True
+    when the stations were drawn for a map without a side file."""
+
+    grid: Grid
+    pickups: tuple[Cell, ...]
+    dropoffs: tuple[Cell, ...]
+    starts: tuple[Cell, ...]
+    source: str = "<layout>"
+    generated: bool = False
+    map_path: str | None = field(default=None, compare=False)
+
+    @property
+    def name(self) -> str:
+        return Path(self.source).stem
+
+    def check_fleet(self, robots: int) -> None:
+        """Raise `LayoutError` when the layout cannot host ``robots`` robots."""
+        if robots < 1:
+            raise LayoutError(f"{self.source}: a fleet needs at least 1 robot, got {robots}")
+        if len(self.dropoffs) < robots:
+            raise LayoutError(
+                f"{self.source}: too few drop-offs for the fleet: {len(self.dropoffs)} listed, {robots} robots need one each"
+            )
+        if len(self.starts) < robots:
+            raise LayoutError(
+                f"{self.source}: too few start cells for the fleet: {len(self.starts)} listed, {robots} robots"
+            )
+
+    def to_toml(self, map_name: str | None = None) -> str:
+        def cells(cs: tuple[Cell, ...]) -> str:
+            return "[\n" + "".join(f"    [{x}, {y}],\n" for x, y in cs) + "]"
+
+        head = f'map = "{map_name}"\n\n' if map_name else ""
+        return (
+            "# vah layout side file: stations as [x, y], (0, 0) upper left, x the column.\n"
+            + head
+            + f"pickups = {cells(self.pickups)}\n\ndropoffs = {cells(self.dropoffs)}\n\nstarts = {cells(self.starts)}\n"
+        )
+
+
+def _line_of(text: str, cell: Cell) -> int | None:
+    pat = re.compile(r"\[\s*%d\s*,\s*%d\s*\]" % cell)
+    for i, line in enumerate(text.splitlines(), 1):
+        if pat.search(line.split("#", 1)[0]):
+            return i
+    return None
+
+
+def _where(name: str, text: str, cell: Cell) -> str:
+    line = _line_of(text, cell)
+    return f"{name}:{line}" if line else name
+
+
+def _cells(name: str, text: str, data: dict, key: str) -> tuple[Cell, ...]:
+    raw = data.get(key)
+    if raw is None:
+        raise LayoutError(f"{name}: side file lacks '{key}' (a list of [x, y] cells)")
+    if not isinstance(raw, list):
+        raise LayoutError(f"{name}: '{key}' must be a list of [x, y] cells, got {type(raw).__name__}")
+    out = []
+    for item in raw:
+        if not (isinstance(item, list) and len(item) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in item)):
+            raise LayoutError(f"{name}: '{key}' entry {item!r} is not an [x, y] pair of integers")
+        out.append((item[0], item[1]))
+    return tuple(out)
+
+
+def validate_stations(layout: Layout, text: str = "") -> None:
+    """Stations on free in-bounds cells, distinct, and all mutually reachable."""
+    g, name = layout.grid, layout.source
+    seen: dict[Cell, str] = {}
+    for kind, cells in (("pickup", layout.pickups), ("drop-off", layout.dropoffs), ("start", layout.starts)):
+        for c in cells:
+            where = _where(name, text, c)
+            if not g.in_bounds(c):
+                raise LayoutError(f"{where}: {kind} cell {c} lies outside the {g.width} x {g.height} grid")
+            if g.blocked[g.id(c)]:
+                raise LayoutError(f"{where}: {kind} cell {c} is on a blocked cell")
+            if kind != "start" and c in seen:
+                raise LayoutError(f"{where}: {kind} cell {c} is already a {seen[c]}")
+            if kind == "start" and c in seen and seen[c] == "start":
+                raise LayoutError(f"{where}: start cell {c} is listed twice")
+            seen.setdefault(c, kind)
+    if not layout.pickups:
+        raise LayoutError(f"{name}: no pickup stations listed")
+    if not layout.dropoffs:
+        raise LayoutError(f"{name}: no drop-off cells listed")
+    if not layout.starts:
+        raise LayoutError(f"{name}: no start cells listed")
+    anchor = g.id(layout.pickups[0])
+    dist = g.distances(anchor)
+    for kind, cells in (("pickup", layout.pickups), ("drop-off", layout.dropoffs), ("start", layout.starts)):
+        for c in cells:
+            if dist[g.id(c)] >= INF:
+                raise LayoutError(
+                    f"{_where(name, text, c)}: {kind} cell {c} is unreachable from pickup {layout.pickups[0]}"
+                )
+
+
+def _default_paths() -> tuple[Path, Path]:
+    base = resources.files("vah.world") / "data"
+    return Path(str(base / f"{DEFAULT_LAYOUT}.toml")), Path(str(base / f"{DEFAULT_LAYOUT}.map"))
+
+
+def load_side_file(path: Path, grid: Grid | None = None) -> Layout:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise LayoutError(f"{path}: cannot read side file ({err.strerror or err})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise LayoutError(f"{path}: not valid TOML ({err})") from None
+    map_path = None
+    if grid is None:
+        m = data.get("map")
+        if not isinstance(m, str):
+            raise LayoutError(f"{path}: side file lacks 'map' (the .map file it describes)")
+        map_path = (path.parent / m).resolve()
+        grid = read_map(map_path)
+    unknown = set(data) - {"map", "pickups", "dropoffs", "starts", "name"}
+    if unknown:
+        raise LayoutError(f"{path}: unknown key(s) {sorted(unknown)}; expected map, pickups, dropoffs, starts")
+    layout = Layout(
+        grid=grid,
+        pickups=_cells(str(path), text, data, "pickups"),
+        dropoffs=_cells(str(path), text, data, "dropoffs"),
+        starts=_cells(str(path), text, data, "starts"),
+        source=str(path),
+        map_path=str(map_path) if map_path else None,
+    )
+    validate_stations(layout, text)
+    return layout
+
+
+def generate_stations(grid: Grid, robots: int, seed: int, source: str, pickups: int = 3) -> Layout:
+    """Seeded stations for a bare ``.map``: in its largest component, on open cells
+    (all 8 neighbours free, so a parked robot never cuts a corridor), spaced apart."""
+    free = grid.free_ids()
+    if not free:
+        raise LayoutError(f"{source}: map has no free cell")
+    best: set[int] = set()
+    left = set(free)
+    while left:
+        comp = grid.component(next(iter(sorted(left))))
+        left -= comp
+        if len(comp) > len(best):
+            best = comp
+    w = grid.width
+
+    def open_cell(c: int) -> bool:
+        x, y = c % w, c // w
+        if x == 0 or y == 0 or x == w - 1 or y == grid.height - 1:
+            return False
+        return all(not grid.blocked[(y + dy) * w + x + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1))
+
+    cand = sorted(c for c in best if open_cell(c))
+    rng = np.random.default_rng([seed, 0x57A7])
+    rng.shuffle(cand)
+    need = pickups + 2 * max(robots, 12)
+    chosen: list[int] = []
+    taken: set[int] = set()
+    for c in cand:
+        if c in taken:
+            continue
+        chosen.append(c)
+        x, y = c % w, c // w
+        taken.update((y + dy) * w + x + dx for dy in (-1, 0, 1) for dx in (-1, 0, 1))
+        if len(chosen) == need:
+            break
+    if len(chosen) < need:
+        raise LayoutError(f"{source}: cannot place {need} spaced stations on open cells of this map")
+    cells = [grid.cell(c) for c in chosen]
+    n = max(robots, 12)
+    layout = Layout(
+        grid=grid,
+        pickups=tuple(cells[:pickups]),
+        dropoffs=tuple(cells[pickups : pickups + n]),
+        starts=tuple(cells[pickups + n :]),
+        source=source,
+        generated=True,
+        map_path=source,
+    )
+    validate_stations(layout)
+    return layout
+
+
+def load_layout(path: str | Path | None = None, *, robots: int = 12, seed: int = 0) -> Layout:
+    """Load a layout: ``None`` is the embedded default; a ``.toml`` is a side file
+    naming its map; a ``.map`` uses the side file of the same stem beside it, or
+    gets seeded generated stations (``Layout.generated`` is then True)."""
+    if path is None:
+        side, mp = _default_paths()
+        return load_side_file(side, read_map(mp))
+    p = Path(path)
+    if p.suffix.lower() == ".toml":
+        return load_side_file(p)
+    if not p.exists():
+        raise LayoutError(f"{p}: no such layout file")
+    grid = read_map(p)
+    side = p.with_suffix(".toml")
+    if side.exists():
+        lay = load_side_file(side, grid)
+        return Layout(lay.grid, lay.pickups, lay.dropoffs, lay.starts, source=lay.source, map_path=str(p))
+    return generate_stations(grid, robots, seed, str(p))

@@ -1,0 +1,149 @@
+"""The space-time planner against an independent brute-force search (hypothesis)."""
+
+from __future__ import annotations
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vah.planning import PlanFailure, Request, ReservationTable, Trajectory, plan_fleet, plan_path
+from vah.world.grid import Grid
+
+
+def brute(g: Grid, start, t0, wps, tab: ReservationTable, walls, horizon):
+    """Layered BFS over (cell, leg) per time: earliest arrival, then fewest moves."""
+    L = len(wps)
+    leg = 0
+    while leg < L - 1 and start == wps[leg]:
+        leg += 1
+    if leg == L - 1 and start == wps[-1] and tab.can_end(start, t0):
+        return (t0, 0)
+    layer = {(start, leg): 0}
+    for t in range(t0, horizon):
+        nxt: dict = {}
+        done = None
+        for (c, lg), m in layer.items():
+            for nx in (c, *g.neighbours[c]):
+                if nx != c and nx in walls:
+                    continue
+                if not tab.vertex_free(nx, t + 1):
+                    continue
+                if nx != c and ((t * g.size + nx) * g.size + c) in tab.edge:
+                    continue
+                nm = m + (nx != c)
+                nl = lg
+                while nl < L - 1 and nx == wps[nl]:
+                    nl += 1
+                if nl == L - 1 and nx == wps[-1] and tab.can_end(nx, t + 1):
+                    done = nm if done is None else min(done, nm)
+                    continue
+                if nxt.get((nx, nl), 1 << 30) > nm:
+                    nxt[(nx, nl)] = nm
+        if done is not None:
+            return (t + 1, done)
+        layer = nxt
+        if not layer:
+            return None
+    return None
+
+
+def check_traj(g, tr: Trajectory, tab: ReservationTable, walls, start, t0, wps):
+    n = g.size
+    assert tr.t0 == t0 and tr.cells[0] == start
+    for k in range(1, len(tr.cells)):
+        a, b, t = tr.cells[k - 1], tr.cells[k], t0 + k - 1
+        assert b == a or b in g.neighbours[a], "not a 4-connected move"
+        assert not g.blocked[b]
+        assert b == a or b not in walls, "entered a wall of F_plan"
+        assert tab.vertex_free(b, t + 1), "vertex conflict"
+        assert ((t * n + b) * n + a) not in tab.edge, "swap conflict"
+    assert tab.can_end(tr.last, tr.end), "ends on a cell reserved later"
+    # waypoints visited in order
+    k = 0
+    for c in tr.cells:
+        while k < len(wps) - 1 and c == wps[k]:
+            k += 1
+    assert tr.last == wps[-1] and k == len(wps) - 1
+
+
+@st.composite
+def scenarios(draw):
+    w = draw(st.integers(3, 7))
+    h = draw(st.integers(3, 6))
+    blocked = draw(st.lists(st.booleans(), min_size=w * h, max_size=w * h).map(lambda bs: [b and (i % 3 == 0) for i, b in enumerate(bs)]))
+    g = Grid(w, h, blocked)
+    free = g.free_ids()
+    if len(free) < 3:
+        blocked = [False] * (w * h)
+        g = Grid(w, h, blocked)
+        free = g.free_ids()
+    tab = ReservationTable(g.size)
+    for _ in range(draw(st.integers(0, 3))):
+        c = draw(st.sampled_from(free))
+        cells = [c]
+        for _ in range(draw(st.integers(0, 8))):
+            c = draw(st.sampled_from((c, *g.neighbours[c])))
+            cells.append(c)
+        tab.reserve(Trajectory(draw(st.integers(0, 2)), tuple(cells)))
+    starts = [c for c in free if tab.vertex_free(c, 0)]
+    if not starts:
+        starts = free
+        tab = ReservationTable(g.size)
+    s = draw(st.sampled_from(starts))
+    wps = tuple(draw(st.lists(st.sampled_from(free), min_size=1, max_size=3)))
+    walls = frozenset(draw(st.lists(st.sampled_from(free), max_size=3))) - {s, *wps}
+    return g, tab, s, wps, walls
+
+
+@settings(max_examples=300, deadline=None)
+@given(scenarios())
+def test_planner_is_conflict_free_and_as_early_as_brute_force(sc):
+    g, tab, s, wps, walls = sc
+    tr = plan_path(g, s, 0, wps, tab, walls)
+    want = brute(g, s, 0, list(wps), tab, walls, 3 * g.size + tab.horizon_end + 2)
+    if want is None:
+        assert tr is None
+        return
+    assert tr is not None, f"planner failed, brute force arrives at {want}"
+    check_traj(g, tr, tab, walls, s, 0, wps)
+    assert (tr.end, tr.moves()) == want
+
+
+def test_horizon_fails_cleanly():
+    g = Grid(5, 1, [False] * 5)
+    tab = ReservationTable(g.size)
+    assert plan_path(g, 0, 0, (4,), tab, horizon=2) is None
+    assert plan_path(g, 0, 0, (4,), tab).end == 4
+
+
+def test_goal_holding_blocks_a_later_reserved_goal():
+    g = Grid(3, 1, [False] * 3)
+    tab = ReservationTable(g.size)
+    tab.reserve(Trajectory(5, (2,)), hold=False)  # someone passes cell 2 at t = 5
+    tr = plan_path(g, 0, 0, (2,), tab)
+    # a corridor: cannot end on 2 before 5, and 2 is reserved at 5, so arrive at 6
+    assert tr is not None and tr.end == 6 and tr.last == 2
+
+
+def test_parked_robot_is_a_wall():
+    g = Grid(3, 1, [False] * 3)
+    tab = ReservationTable(g.size)
+    tab.reserve(Trajectory(0, (1,)))  # parked forever on the only passage
+    assert plan_path(g, 0, 0, (2,), tab) is None
+
+
+def test_prioritized_retries_other_orders_then_fails_clearly():
+    # corridor 0-1-2 with a bay 4 under 1: A (in the bay) parks on 1, which blocks B
+    # unless B is planned first; the retry moves the failing robot to the front
+    g = Grid(3, 2, [False, False, False, True, False, True])
+    reqs = [Request(0, 4, 0, (1,)), Request(1, 0, 0, (2,))]
+    out = plan_fleet(g, reqs)
+    assert out[0].last == 1 and out[1].last == 2
+    assert out[1].end == 2 and out[0].end == 2  # B passes, then A enters
+    # two robots swapping ends of a bare corridor: no order works
+    bad = Grid(3, 1, [False] * 3)
+    try:
+        plan_fleet(bad, [Request(0, 0, 0, (2,)), Request(1, 2, 0, (0,))])
+    except PlanFailure as err:
+        assert "no trajectory for robot" in str(err) and err.robot in (0, 1)
+    else:
+        raise AssertionError("a swap in a corridor must fail")
