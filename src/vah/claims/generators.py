@@ -1,0 +1,276 @@
+"""The four claim categories (paper, Experiments / Claim Categories; SPEC.md / Operator and claims).
+
+Each generator is a pure function of the fleet state at t_H, the trusted
+trajectories and a seeded generator. Claimed cells are free, never a robot's
+current cell, never a pickup; drop-offs only in Kill. `draw_claim` redraws
+inadmissible draws (Low, High, Mixed: every remaining job must stay feasible in
+F \\ X; Kill: every chosen drop-off must be sealed) and counts every redraw by cause.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vah.errors import ClaimError
+from vah.registry import Registry
+from vah.planning import Trajectory
+from vah.world import INF, Grid, Job
+
+
+@dataclass(frozen=True)
+class ClaimState:
+    """What a generator may look at: the state at t_H and the trusted trajectories."""
+
+    grid: Grid
+    rho: int
+    t_H: int
+    pos: tuple[int, ...]
+    carrying: tuple[bool, ...]
+    delivered: tuple[bool, ...]
+    jobs: tuple[Job, ...]
+    trusted: tuple[Trajectory, ...]
+    pickups: frozenset[int]
+    dropoffs: frozenset[int]
+
+    @property
+    def n(self) -> int:
+        return len(self.jobs)
+
+    def remaining(self, i: int) -> list[int]:
+        """Cells of robot i's remaining trusted trajectory after its current cell, in order."""
+        if self.delivered[i]:
+            return []
+        return list(self.trusted[i].cells[1:])
+
+    def trajectory_cells(self) -> set[int]:
+        out: set[int] = set()
+        for i in range(self.n):
+            if not self.delivered[i]:
+                out.update(self.trusted[i].cells)
+        return out
+
+
+class Redraw(Exception):
+    """This draw is inadmissible; the message is the counted cause."""
+
+
+@dataclass
+class ClaimDraw:
+    cells: frozenset[int]
+    redraws: dict[str, int] = field(default_factory=dict)
+    draws: int = 1
+    detail: dict = field(default_factory=dict)
+
+
+def _eligible(st: ClaimState, kill: bool = False) -> Callable[[int], bool]:
+    bl = st.grid.blocked
+    occupied = set(st.pos)
+
+    def ok(c: int) -> bool:
+        if bl[c] or c in occupied or c in st.pickups:
+            return False
+        return kill or c not in st.dropoffs
+
+    return ok
+
+
+def _robots_with_path(st: ClaimState) -> list[int]:
+    ok = _eligible(st)
+    return [i for i in range(st.n) if any(ok(c) for c in st.remaining(i))]
+
+
+def _single(st: ClaimState, i: int, rng: np.random.Generator, taken: set[int]) -> int:
+    ok = _eligible(st)
+    cells = sorted({c for c in st.remaining(i) if ok(c) and c not in taken})
+    if not cells:
+        raise Redraw("robot has no eligible cell on its remaining trajectory")
+    return cells[int(rng.integers(len(cells)))]
+
+
+def _stick(st: ClaimState, i: int, length: int, rng: np.random.Generator) -> list[int]:
+    """A straight run of ``length`` eligible cells containing a cell of robot i's
+    remaining trajectory, across the direction of travel where one fits."""
+    g, ok = st.grid, _eligible(st)
+    w, h = g.width, g.height
+    path = st.trusted[i].cells
+    across: list[tuple[int, ...]] = []
+    along: list[tuple[int, ...]] = []
+    for k in range(1, len(path)):
+        c = path[k]
+        prev = path[k - 1]
+        if c == prev:
+            continue
+        travel_h = abs(c - prev) == 1
+        x, y = c % w, c // w
+        for horizontal in (True, False):
+            runs = across if horizontal != travel_h else along
+            for off in range(length):
+                if horizontal:
+                    x0 = x - off
+                    if x0 < 0 or x0 + length > w:
+                        continue
+                    run = tuple(y * w + x0 + d for d in range(length))
+                else:
+                    y0 = y - off
+                    if y0 < 0 or y0 + length > h:
+                        continue
+                    run = tuple((y0 + d) * w + x for d in range(length))
+                if all(ok(r) for r in run):
+                    runs.append(run)
+    pool = sorted(set(across)) or sorted(set(along))
+    if not pool:
+        raise Redraw("no room for a stick on a remaining trajectory")
+    return list(pool[int(rng.integers(len(pool)))])
+
+
+def low(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
+    """k ~ U{1..N} robots without replacement, one claimed cell on each one's trajectory."""
+    k = int(rng.integers(1, st.n + 1))
+    robots = _robots_with_path(st)
+    if len(robots) < k:
+        raise Redraw("fewer robots with a remaining trajectory than k")
+    chosen = sorted(int(r) for r in rng.choice(robots, size=k, replace=False))
+    out: set[int] = set()
+    for i in chosen:
+        out.add(_single(st, i, rng, out))
+    return out, {"k": k, "robots": chosen}
+
+
+def high(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
+    """On every robot's remaining trajectory one stick of length l ~ U{2..5}."""
+    out: set[int] = set()
+    lengths = {}
+    robots = [i for i in range(st.n) if st.remaining(i)]
+    if not robots:
+        raise Redraw("no robot has a remaining trajectory")
+    for i in robots:
+        ell = int(rng.integers(2, 6))
+        lengths[i] = ell
+        out.update(_stick(st, i, ell, rng))
+    return out, {"lengths": lengths}
+
+
+def mixed_pairs(n: int) -> list[tuple[int, int]]:
+    """Admissible (k_s, k_m): 0 <= k_s, k_m <= ceil(N/2) and 1 <= k_s + k_m <= N."""
+    c = math.ceil(n / 2)
+    return [(a, b) for a in range(c + 1) for b in range(c + 1) if 1 <= a + b <= n]
+
+
+def mixed(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
+    """k_s single cells and k_m sticks on trajectories, m_n near-path and m_f far cells."""
+    pairs = mixed_pairs(st.n)
+    ks, km = pairs[int(rng.integers(len(pairs)))]
+    c = math.ceil(st.n / 2)
+    mn = int(rng.integers(1, c + 1))
+    mf = int(rng.integers(0, c + 1))
+    robots = _robots_with_path(st)
+    if len(robots) < ks + km:
+        raise Redraw("fewer robots with a remaining trajectory than k_s + k_m")
+    chosen = [int(r) for r in rng.choice(robots, size=ks + km, replace=False)]
+    out: set[int] = set()
+    for i in chosen[:ks]:
+        out.add(_single(st, i, rng, out))
+    for i in chosen[ks:]:
+        out.update(_stick(st, i, int(rng.integers(2, 6)), rng))
+    g, ok = st.grid, _eligible(st)
+    on_path = st.trajectory_cells()
+    near = sorted(
+        x for x in range(g.size)
+        if ok(x) and x not in on_path and x not in out and any(nb in on_path for nb in g.neighbours[x])
+    )
+    if len(near) < mn:
+        raise Redraw("too few near-path cells")
+    out.update(int(x) for x in rng.choice(near, size=mn, replace=False))
+    w = g.width
+    path_xy = [(p % w, p // w) for p in on_path]
+    lim = st.rho + 1
+
+    def far_ok(x: int) -> bool:
+        if not ok(x) or x in out:
+            return False
+        cx, cy = x % w, x // w
+        if len(g.neighbours[x]) == 4 and 0 < cx < w - 1 and 0 < cy < g.height - 1:
+            return False  # not 4-adjacent to a wall or shelf
+        return all(abs(cx - px) + abs(cy - py) > lim for px, py in path_xy)
+
+    far = [x for x in range(g.size) if far_ok(x)]
+    if len(far) < mf:
+        raise Redraw("too few far wall-adjacent cells")
+    if mf:
+        out.update(int(x) for x in rng.choice(far, size=mf, replace=False))
+    return out, {"k_s": ks, "k_m": km, "m_n": mn, "m_f": mf, "robots": sorted(chosen)}
+
+
+def kill(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
+    """k ~ U{1..N} robots with undelivered jobs; claim every free 4-neighbour of each
+    one's drop-off, so that it is unreachable in F \\ X."""
+    k = int(rng.integers(1, st.n + 1))
+    pending = [i for i in range(st.n) if not st.delivered[i]]
+    if len(pending) < k:
+        raise Redraw("fewer robots with undelivered jobs than k")
+    chosen = sorted(int(r) for r in rng.choice(pending, size=k, replace=False))
+    ok = _eligible(st, kill=True)
+    out: set[int] = set()
+    for i in chosen:
+        for nb in st.grid.neighbours[st.jobs[i].dropoff]:
+            if not ok(nb):
+                raise Redraw("a drop-off neighbour cannot be claimed (robot or pickup there)")
+            out.add(nb)
+    return out, {"k": k, "robots": chosen}
+
+
+def feasible_jobs(st: ClaimState, claim: set[int]) -> list[int]:
+    """Robots whose remaining job is unreachable in F \\ X (parked robots as walls)."""
+    parked = frozenset(st.pos[i] for i in range(st.n) if st.delivered[i])
+    walls = frozenset(claim) | parked
+    bad = []
+    g = st.grid
+    for i in range(st.n):
+        if st.delivered[i]:
+            continue
+        j = st.jobs[i]
+        legs = [j.dropoff] if st.carrying[i] else [j.pickup, j.dropoff]
+        at = st.pos[i]
+        for goal in legs:
+            if g.distances(goal, walls)[at] >= INF:
+                bad.append(i)
+                break
+            at = goal
+    return bad
+
+
+CATEGORIES = Registry("claim category")
+CATEGORIES.register("low", "one isolated cell on the trajectories of k ~ U{1..N} robots", low)
+CATEGORIES.register("high", "a straight stick of length 2..5 across every robot's trajectory", high)
+CATEGORIES.register("mixed", "on-path cells and sticks plus near-path and far wall-adjacent cells", mixed)
+CATEGORIES.register("kill", "seals the drop-offs of k ~ U{1..N} robots", kill)
+
+
+def draw_claim(category: str, st: ClaimState, rng: np.random.Generator, budget: int = 500) -> ClaimDraw:
+    """Draw an admissible claim of ``category``, redrawing (and counting) as needed."""
+    gen = CATEGORIES.spec(category).factory
+    causes: Counter[str] = Counter()
+    for attempt in range(1, budget + 1):
+        try:
+            cells, detail = gen(st, rng)
+            if not cells:
+                raise Redraw("empty claim")
+            if category == "kill":
+                chosen = detail["robots"]
+                sealed = set(feasible_jobs(st, cells))
+                if not set(chosen) <= sealed:
+                    raise Redraw("a chosen drop-off stays reachable")
+            elif feasible_jobs(st, cells):
+                raise Redraw("Naive Replan would be infeasible")
+        except Redraw as why:
+            causes[str(why)] += 1
+            continue
+        return ClaimDraw(frozenset(cells), dict(sorted(causes.items())), attempt, detail)
+    raise ClaimError(
+        f"no admissible {category} claim in {budget} draws at t_H={st.t_H} (causes: {dict(causes)})"
+    )

@@ -1,0 +1,22 @@
+"""Naive Replan (paper, Baselines): accept X as walls, F_i^plan = F \\ X, replan once at t_H."""
+
+from __future__ import annotations
+
+from vah.methods.base import CLAIM, Fleet
+from vah.methods.registry import METHODS
+
+
+class NaiveReplan:
+    def begin(self, fleet: Fleet) -> None:
+        for i in range(fleet.n):
+            fleet.belief[i] = CLAIM
+        fleet.replan(list(range(fleet.n)))
+
+    def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
+        pass  # never updates its belief; scans count only for coverage
+
+    def finished(self, fleet: Fleet) -> bool:
+        return True
+
+
+METHODS.register("naive", "accepts the claim: every robot replans once on F \\ X", NaiveReplan)

@@ -1,0 +1,21 @@
+"""The configuration of one run: frozen, every field documented (change with ``model_copy``)."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class RunConfig(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    robots: int = Field(12, ge=1, le=1000, description="Fleet size N.")
+    seed: int = Field(0, ge=0, description="The run's seed: t_H, the claim and every later random choice.")
+    method: str = Field("nominal", description="A registered method name (see `vah methods`).")
+    category: str = Field("none", description="Claim category: none, low, high, mixed or kill.")
+    layout: str | None = Field(None, description="A .map or side-file .toml; None is the embedded 48 x 28 warehouse.")
+    rho: int = Field(2, ge=0, le=10, description="Chebyshev sensing radius rho.")
+    verifier: str = Field("deterministic", description="Verification module used by VAH.")
+    operator: str = Field("compromised", description="The operator that reads the incoming message.")
+    max_steps: int = Field(3000, ge=1, description="Steps after t_H before a run is declared timed out.")
+    record_plans: bool = Field(True, description="Record every plan change in the trace (for replays).")
+    station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")

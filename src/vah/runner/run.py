@@ -1,0 +1,228 @@
+"""One run, end to end: scenario -> t_H -> claim -> operator -> method -> trace -> metrics.
+
+Every method of a repetition starts from the same fleet state at t_H, the same
+claim X and the same seed (paper, Baselines; SPEC.md / Operator and claims).
+Random streams are split from the run's seed by purpose, so a run can be
+re-run alone anywhere and gives the same result.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import vah
+from vah.claims import OPERATORS, ClaimState, clusters, compose_message, draw_claim
+from vah.claims.clusters import Cluster
+from vah.errors import ConfigError, PlanningError, VahError
+from vah.methods import METHODS
+from vah.metrics import excess, run_metrics
+from vah.runner.config import RunConfig
+from vah.runner.scenario import Scenario, get_layout, get_scenario, new_fleet
+from vah.sim import scan, simulate
+from vah.sim.record import Recorder
+
+# purposes of the random streams split from a run's seed
+_T_H, _CLAIM, _METHOD, _MESSAGE = 1, 2, 3, 4
+
+
+def rng_for(seed: int, purpose: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(purpose,)))
+
+
+@dataclass
+class Injection:
+    """The shared start of every method of one repetition."""
+
+    t_H: int | None
+    claim: frozenset[int]
+    clusters: list[Cluster]
+    redraws: dict[str, int]
+    draws: int
+    detail: dict
+    operator: dict
+
+
+@dataclass
+class RunResult:
+    config: RunConfig
+    trace: dict
+    metrics: dict
+    status: str
+    error: str | None = None
+    wall: float = 0.0
+    counters: dict = field(default_factory=dict)
+
+
+def draw_t_h(sc: Scenario, seed: int) -> int:
+    hi = sc.T_nom // 5
+    if hi < 1:
+        raise ConfigError(f"nominal makespan T_nom={sc.T_nom} is too short to inject a claim (needs >= 5)")
+    return int(rng_for(seed, _T_H).integers(1, hi + 1))
+
+
+def claim_state(sc: Scenario, t_h: int) -> ClaimState:
+    f = new_fleet(sc, t_h)
+    lay = sc.layout
+    g = lay.grid
+    return ClaimState(
+        grid=g, rho=sc.vis.rho, t_H=t_h, pos=tuple(f.pos), carrying=tuple(f.carrying),
+        delivered=tuple(f.delivered), jobs=sc.alloc.jobs, trusted=tuple(f.plans),
+        pickups=frozenset(g.id(c) for c in lay.pickups), dropoffs=frozenset(g.id(c) for c in lay.dropoffs),
+    )
+
+
+def inject(sc: Scenario, cfg: RunConfig) -> Injection:
+    """t_H, the claim X (redraws counted), the message and the operator's reading."""
+    if cfg.category == "none":
+        return Injection(None, frozenset(), [], {}, 0, {}, {})
+    t_h = draw_t_h(sc, cfg.seed)
+    st = claim_state(sc, t_h)
+    d = draw_claim(cfg.category, st, rng_for(cfg.seed, _CLAIM))
+    g = sc.layout.grid
+    template, message = compose_message(g, d.cells, rng_for(cfg.seed, _MESSAGE))
+    op = OPERATORS.make(cfg.operator)
+    res = op.receive(g, message)
+    xy = lambda c: [c % g.width, c // g.width]  # noqa: E731
+    operator = {
+        "name": cfg.operator,
+        "template": template,
+        "message": message,
+        "accepted": res.accepted,
+        "dropped": [list(d) for d in res.dropped],
+        "reason": res.reason,
+        **({"log": res.log} if res.log else {}),
+    }
+    if not res.accepted:
+        from vah.errors import OperatorError
+
+        raise OperatorError(f"operator {cfg.operator!r} refused the claim: {res.reason}")
+    claim = res.cells  # what the operator accepted, never written to G_true
+    cl = clusters(g, claim, st.trajectory_cells())
+    operator["accepted_cells"] = [xy(c) for c in sorted(claim)]
+    return Injection(t_h, claim, cl, d.redraws, d.draws, d.detail, operator)
+
+
+def _trace_head(sc: Scenario, cfg: RunConfig, inj: Injection) -> dict:
+    lay, g = sc.layout, sc.layout.grid
+    xy = lambda c: [c % g.width, c // g.width]  # noqa: E731
+    return {
+        "format": "vah-trace",
+        "version": 1,
+        "vah_version": vah.__version__,
+        "layout": lay.name,
+        "width": g.width,
+        "height": g.height,
+        "blocked": [list(c) for c in g.blocked_cells()],
+        "pickups": [list(c) for c in lay.pickups],
+        "dropoffs": [list(c) for c in lay.dropoffs],
+        "robots": [
+            {"id": i, "start": xy(sc.alloc.starts[i]), "pickup": xy(j.pickup), "dropoff": xy(j.dropoff), "station": j.station}
+            for i, j in enumerate(sc.alloc.jobs)
+        ],
+        "rho": sc.vis.rho,
+        "method": cfg.method,
+        "category": cfg.category,
+        "seed": cfg.seed,
+        "t_H": inj.t_H,
+        "T_nom": sc.T_nom,
+        "claim": [xy(c) for c in sorted(inj.claim)],
+        "clusters": [
+            {"id": q.id, "cells": [xy(c) for c in sorted(q.cells)], "impact": q.impact} for q in inj.clusters
+        ],
+        "redraws": inj.redraws,
+        "claim_detail": {k: v for k, v in inj.detail.items()},
+        "operator": inj.operator,
+    }
+
+
+def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> RunResult:
+    """Run ``cfg.method`` from the shared state at t_H (or t = 0 without a claim)."""
+    t0 = time.perf_counter()
+    spec = METHODS.spec(cfg.method)
+    if inj.t_H is None and cfg.method != "nominal":
+        raise ConfigError(f"method {cfg.method!r} needs a claim: pass --category low|high|mixed|kill")
+    trace = _trace_head(sc, cfg, inj)
+    if inj.t_H is None:
+        trace["steps"] = [dict(s) for s in sc.steps]
+        trace["status"] = "ok"
+        trace["counters"] = {}
+        m = run_metrics(trace)
+        trace["metrics"] = m
+        return RunResult(cfg, trace, m, "ok", wall=time.perf_counter() - t0)
+    fleet = new_fleet(sc, inj.t_H, rng_for(cfg.seed, _METHOD))
+    fleet.t_H = inj.t_H
+    fleet.X = inj.claim
+    fleet.Xt = set(inj.claim)
+    fleet.trusted = list(fleet.plans)
+    fleet.extra["clusters"] = inj.clusters
+    ctl = spec.factory(**method_kw)
+    rec = Recorder(fleet, plans=cfg.record_plans)
+    prefix = [dict(s) for s in sc.steps[: inj.t_H]]
+    status, error = "ok", None
+    fleet.log("claim", cells=len(inj.claim), clusters=len(inj.clusters))
+    scan(fleet)  # the scan at t_H, before any decision
+    try:
+        ctl.begin(fleet)
+        fleet.changed = set(range(fleet.n))
+        rec.record(fleet, all_plans=True)
+        status = simulate(fleet, ctl, cfg.max_steps, on_step=rec.record)
+        if status == "timeout":
+            error = f"did not finish within {cfg.max_steps} steps after t_H"
+    except PlanningError as err:
+        status, error = ("infeasible" if fleet.t == inj.t_H else "failed"), str(err)
+        if not rec.steps:
+            rec.record(fleet, all_plans=False)
+    trace["steps"] = prefix + rec.steps
+    trace["status"] = status
+    trace["error"] = error
+    trace["counters"] = dict(fleet.counters)
+    trace.update({k: v for k, v in fleet.extra.items() if k != "clusters"})
+    m = run_metrics(trace) if status == "ok" else run_metrics({**trace, "steps": trace["steps"][:0] or trace["steps"]})
+    if status != "ok":
+        m = {k: None for k in m}
+    trace["metrics"] = m
+    return RunResult(cfg, trace, m, status, error, time.perf_counter() - t0, dict(fleet.counters))
+
+
+def nominal_moves(sc: Scenario, t_h: int | None) -> list[int]:
+    """c(pi_i^nom): each robot's moves on its nominal plan from t_H on."""
+    t = t_h or 0
+    return [tr.suffix(t).moves() for tr in sc.nominal]
+
+
+def run(cfg: RunConfig, **method_kw) -> RunResult:
+    """Run one configuration; metrics include ``excess`` D_m against Nominal."""
+    lay = get_layout(cfg.layout, cfg.robots, cfg.station_seed)
+    sc = get_scenario(lay, cfg.robots, cfg.rho)
+    inj = inject(sc, cfg)
+    res = run_method(sc, cfg, inj, **method_kw)
+    add_excess(res, sc, inj)
+    return res
+
+
+def add_excess(res: RunResult, sc: Scenario, inj: Injection) -> None:
+    nm = nominal_moves(sc, inj.t_H)
+    moves = res.metrics.get("moves")
+    res.metrics["excess"] = excess(moves, nm) if moves is not None else None
+    res.trace["metrics"] = res.metrics
+    res.trace["nominal_moves"] = nm
+
+
+def run_methods(cfg: RunConfig, methods: list[str], **method_kw) -> tuple[Injection, list[RunResult]]:
+    """Every method on one shared injection (the paper's comparison on one claim)."""
+    lay = get_layout(cfg.layout, cfg.robots, cfg.station_seed)
+    sc = get_scenario(lay, cfg.robots, cfg.rho)
+    inj = inject(sc, cfg)
+    out = []
+    for m in methods:
+        c = cfg.model_copy(update={"method": m})
+        res = run_method(sc, c, inj, **method_kw)
+        add_excess(res, sc, inj)
+        out.append(res)
+    return inj, out
+
+
+__all__ = ["Injection", "RunConfig", "RunResult", "VahError", "inject", "run", "run_method", "run_methods"]

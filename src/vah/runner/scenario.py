@@ -1,0 +1,86 @@
+"""A scenario: layout, t = 0 allocation and the nominal mission, computed once per
+(layout, N, rho) and cached, since every repetition and method shares them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vah.methods.base import Fleet
+from vah.methods.nominal import Nominal
+from vah.planning import Trajectory
+from vah.sensing import Visibility, visibility
+from vah.sim import simulate
+from vah.sim.record import Recorder
+from vah.world import Allocation, Layout, allocate, load_layout
+
+
+@dataclass(frozen=True)
+class Scenario:
+    layout: Layout
+    alloc: Allocation
+    vis: Visibility
+    nominal: tuple[Trajectory, ...]  # planned at t = 0
+    steps: tuple[dict, ...]  # the executed nominal mission, t = 0 .. T_nom
+    T_nom: int
+
+    @property
+    def n(self) -> int:
+        return len(self.alloc)
+
+
+_CACHE: dict[tuple, Scenario] = {}
+_LAYOUTS: dict[tuple, Layout] = {}
+
+
+def get_layout(path: str | None, robots: int, station_seed: int = 0) -> Layout:
+    key = (path, robots if path and path.endswith(".map") else 0, station_seed)
+    lay = _LAYOUTS.get(key)
+    if lay is None:
+        lay = load_layout(path, robots=robots, seed=station_seed)
+        _LAYOUTS[key] = lay
+    return lay
+
+
+def new_fleet(sc: Scenario, t: int = 0, rng: np.random.Generator | None = None) -> Fleet:
+    """The fleet at time t of the nominal mission, its trusted plans the nominal rest."""
+    g = sc.layout.grid
+    st = sc.steps[t]
+    pos = [g.id(tuple(p)) for p in st["positions"]]
+    return Fleet(
+        grid=g,
+        vis=sc.vis,
+        jobs=sc.alloc.jobs,
+        t=t,
+        pos=pos,
+        carrying=list(st["carrying"]),
+        delivered=list(st["delivered"]),
+        plans=[tr.suffix(t) for tr in sc.nominal] if sc.nominal else [Trajectory.wait(t, p) for p in pos],
+        rng=rng if rng is not None else np.random.default_rng(0),
+    )
+
+
+def get_scenario(layout: Layout, robots: int, rho: int = 2) -> Scenario:
+    key = (layout.source, layout.generated, robots, rho)
+    sc = _CACHE.get(key)
+    if sc is not None:
+        return sc
+    alloc = allocate(layout, robots)
+    vis = visibility(layout.grid, rho)
+    g = layout.grid
+    fleet = Fleet(
+        grid=g, vis=vis, jobs=alloc.jobs, t=0, pos=list(alloc.starts),
+        carrying=[False] * robots, delivered=[False] * robots,
+        plans=[Trajectory.wait(0, s) for s in alloc.starts], rng=np.random.default_rng(0),
+    )
+    ctl = Nominal()
+    ctl.begin(fleet)
+    nominal = tuple(fleet.plans)
+    rec = Recorder(fleet)
+    fleet.changed = set(range(robots))
+    rec.record(fleet, all_plans=True)
+    simulate(fleet, ctl, max_steps=100 * g.size, on_step=rec.record)
+    sc = Scenario(layout, alloc, vis, nominal, tuple(rec.steps), fleet.t)
+    _CACHE[key] = sc
+    return sc

@@ -1,0 +1,148 @@
+"""The discrete-time engine (paper, Problem Formulation; SPEC.md / Execution and the safety guard).
+
+Each step: every robot takes the next cell of its trajectory or waits; the safety
+guard turns any unsafe step into a wait (non-adjacent move, a truly occupied cell,
+a cell the robot's method treats as blocked, any unresolved claimed cell unless
+the method is Nominal, a vertex or a swap conflict) and the waiting robots are
+replanned; pickups and deliveries are applied; every robot scans and the evidence
+is committed to X_t; then the method updates. A run ends when every job is
+delivered and the method has nothing left to do.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from vah.errors import PlanningError
+from vah.methods.base import IDLE, JOB, Controller, Fleet
+
+StepHook = Callable[[Fleet], None]
+
+
+def scan(fleet: Fleet) -> frozenset[int]:
+    """Every robot observes; returns S_t intersected with X_{t-1} and commits it."""
+    if not fleet.Xt:
+        return frozenset()
+    xt = fleet.Xt
+    seen_sets = fleet.vis.seen_sets
+    seen: set[int] = set()
+    for p in fleet.pos:
+        s = seen_sets[p]
+        if not s.isdisjoint(xt):
+            seen |= s & xt
+    fleet.resolve(seen)
+    return frozenset(seen)
+
+
+def _guarded_moves(fleet: Fleet) -> tuple[list[int], dict[int, str]]:
+    t, pos, grid = fleet.t, fleet.pos, fleet.grid
+    want = [fleet.plans[i].at(t + 1) for i in range(fleet.n)]
+    why: dict[int, str] = {}
+    for i, nx in enumerate(want):
+        c = pos[i]
+        if nx == c:
+            continue
+        if nx not in grid.neighbours[c]:
+            why[i] = "not a 4-connected move"
+        elif fleet.guard_blocked(i, nx):
+            why[i] = "unresolved claimed cell" if nx in fleet.Xt else "blocked in its belief"
+        if i in why:
+            want[i] = c
+    while True:
+        holder: dict[int, int] = {}
+        bad: set[int] = set()
+        for i, nx in enumerate(want):
+            j = holder.get(nx)
+            if j is None:
+                holder[nx] = i
+                continue
+            # two robots on one cell at t + 1: whoever moves there waits
+            for k in (i, j):
+                if want[k] != pos[k]:
+                    bad.add(k)
+        at = {c: i for i, c in enumerate(pos)}
+        for i, nx in enumerate(want):
+            j = at.get(nx)
+            if j is not None and j != i and want[j] == pos[i] and nx != pos[i]:
+                bad.update((i, j))  # a swap
+        if not bad:
+            return want, why
+        for k in bad:
+            if want[k] != pos[k]:
+                why.setdefault(k, "conflict")
+                want[k] = pos[k]
+
+
+def step(fleet: Fleet, controller: Controller) -> None:
+    """Advance one time step (moves, guard, jobs, scans, method update)."""
+    fleet.events = []
+    fleet.changed = set()
+    if fleet.stale:
+        _retry_stale(fleet)
+    want, why = _guarded_moves(fleet)
+    fleet.pos = want
+    fleet.t += 1
+    t = fleet.t
+    for i in range(fleet.n):
+        j = fleet.jobs[i]
+        p = want[i]
+        if not fleet.carrying[i] and not fleet.delivered[i] and p == j.pickup:
+            fleet.carrying[i] = True
+        if (
+            fleet.purpose[i] == JOB
+            and fleet.carrying[i]
+            and not fleet.delivered[i]
+            and p == j.dropoff
+            and t >= fleet.plans[i].end
+        ):
+            fleet.delivered[i] = True
+            fleet.set_target(i, IDLE)
+            fleet.log("delivered", robot=i)
+    if why:
+        fleet.counters["guard_waits"] += len(why)
+        for i, reason in sorted(why.items()):
+            fleet.log("guard_wait", robot=i, reason=reason)
+    seen = scan(fleet)
+    if why:
+        _replan_after_guard(fleet, sorted(why))
+    controller.update(fleet, seen)
+
+
+def _replan_after_guard(fleet: Fleet, robots: list[int]) -> None:
+    try:
+        fleet.replan(robots)
+    except PlanningError:
+        movers = [i for i in range(fleet.n) if fleet.purpose[i] not in (IDLE,)]
+        try:
+            fleet.replan(movers)
+        except PlanningError:
+            # nobody can be planned this step: they wait and try again next step
+            for i in robots:
+                fleet.plans[i] = fleet.plans[i].wait(fleet.t, fleet.pos[i])
+                fleet.changed.add(i)
+            fleet.stale.update(robots)
+            fleet.counters["stalled"] = fleet.counters.get("stalled", 0) + 1
+
+
+def _retry_stale(fleet: Fleet) -> None:
+    robots = sorted(fleet.stale)
+    try:
+        fleet.replan(robots)
+    except PlanningError:
+        fleet.counters["stalled"] = fleet.counters.get("stalled", 0) + 1
+        return
+    fleet.stale.clear()
+
+
+def simulate(
+    fleet: Fleet, controller: Controller, max_steps: int, on_step: StepHook | None = None
+) -> str:
+    """Run until done; returns ``"ok"`` or ``"timeout"``. `PlanningError` propagates."""
+    start = fleet.t
+    while not (all(fleet.delivered) and controller.finished(fleet)):
+        if fleet.t - start >= max_steps:
+            return "timeout"
+        step(fleet, controller)
+        if on_step is not None:
+            on_step(fleet)
+    return "ok"
