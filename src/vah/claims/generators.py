@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vah.errors import ClaimError
-from vah.registry import Registry
 from vah.planning import Trajectory
+from vah.registry import Registry
 from vah.world import INF, Grid, Job
 
 

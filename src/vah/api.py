@@ -1,0 +1,68 @@
+"""The public Python API; the CLI is a thin shell over it.
+
+    >>> from vah import api
+    >>> cfg = api.RunConfig(robots=6, seed=1, category="low", method="naive")
+    >>> result = api.run(cfg)
+    >>> result.status, result.metrics["soc"] is not None
+    ('ok', True)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from vah.claims import CATEGORIES
+from vah.errors import ConfigError
+from vah.methods import METHODS
+from vah.runner import RunConfig, RunResult, run
+from vah.runner import run_methods as _run_methods
+from vah.runner.scenario import get_layout, get_scenario
+from vah.trace import check_trace, load_trace, validate_trace, write_trace
+from vah.trace.io import write_text_atomic
+from vah.world import Layout, load_layout
+
+
+def check_config(cfg: RunConfig) -> None:
+    """Fail early, with the field named, on an unknown method or category."""
+    METHODS.spec(cfg.method)
+    if cfg.category != "none":
+        CATEGORIES.spec(cfg.category)
+
+
+def run_methods(cfg: RunConfig, methods: list[str]) -> list[RunResult]:
+    check_config(cfg)
+    for m in methods:
+        METHODS.spec(m)
+    return _run_methods(cfg, methods)[1]
+
+
+def write_side_file(layout: Layout, path: str | Path) -> None:
+    name = Path(layout.map_path).name if layout.map_path else None
+    write_text_atomic(path, layout.to_toml(name))
+
+
+def layout_text(layout: Layout) -> str:
+    g = layout.grid
+    rows = [["#" if g.blocked[y * g.width + x] else "." for x in range(g.width)] for y in range(g.height)]
+    for x, y in layout.starts:
+        rows[y][x] = "S"
+    for x, y in layout.dropoffs:
+        rows[y][x] = "D"
+    for x, y in layout.pickups:
+        rows[y][x] = "P"
+    return "\n".join("".join(r) for r in rows)
+
+
+def write_replay(traces: list[dict], path: str | Path) -> None:
+    try:
+        from vah.viz.replay import write_replay as _w
+    except ImportError as err:  # pragma: no cover
+        raise ConfigError(f"replays are not available: {err}") from None
+    _w(traces, path)
+
+
+__all__ = [
+    "CATEGORIES", "METHODS", "RunConfig", "RunResult", "check_config", "check_trace", "get_layout",
+    "get_scenario", "layout_text", "load_layout", "load_trace", "run", "run_methods", "validate_trace",
+    "write_replay", "write_side_file", "write_trace",
+]

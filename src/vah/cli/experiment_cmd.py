@@ -1,0 +1,1 @@
+"""`vah experiment`, `vah report` (issue 7): registered here."""

@@ -1,0 +1,132 @@
+"""`vah run`, `vah methods`, `vah layout show`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from vah import api
+from vah.cli.app import app, layout_app
+
+console = Console(highlight=False)
+
+METRIC_KEYS = ("soc", "soc_tv", "makespan", "coverage", "T_M", "T_V", "excess")
+
+
+def fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.2f}"
+    return str(v)
+
+
+def metrics_table(rows: list[tuple[str, str, dict]], title: str) -> Table:
+    tab = Table(title=title, title_justify="left")
+    tab.add_column("method")
+    tab.add_column("status")
+    for k in ("SOC", "SOC(T_V)", "makespan", "coverage", "T_M", "T_V", "D_m"):
+        tab.add_column(k, justify="right")
+    for name, status, m in rows:
+        tab.add_row(name, status, *(fmt(m.get(k)) for k in METRIC_KEYS))
+    return tab
+
+
+def print_claim(trace: dict) -> None:
+    if trace["t_H"] is None:
+        return
+    console.print(f"claim at t_H = {trace['t_H']} (T_nom = {trace['T_nom']}): {len(trace['claim'])} cells "
+                  f"in {len(trace['clusters'])} cluster(s); operator template '{trace['operator'].get('template')}'")
+    for q in trace["clusters"]:
+        cells = " ".join(f"({x},{y})" for x, y in q["cells"])
+        console.print(f"  cluster {q['id']}  I(q)={q['impact']}  {cells}")
+    if trace["redraws"]:
+        console.print(f"  redraws: {trace['redraws']}")
+
+
+@app.command()
+def run(
+    robots: int = typer.Option(12, "--robots", "-n", help="Fleet size N."),
+    seed: int = typer.Option(0, "--seed", "-s", help="The run's seed."),
+    method: str = typer.Option("nominal", "--method", "-m", help="Method name (see `vah methods`)."),
+    category: str = typer.Option("none", "--category", "-c", help="none, low, high, mixed or kill."),
+    layout: str | None = typer.Option(None, "--layout", help="A .map or .toml layout; default: the embedded 48 x 28 warehouse."),
+    verifier: str = typer.Option("deterministic", "--verifier", help="Verification module for VAH."),
+    trace: Path | None = typer.Option(None, "--trace", help="Write the JSON trace here."),
+    replay: Path | None = typer.Option(None, "--replay", help="Write a self-contained HTML replay here."),
+    write_stations: Path | None = typer.Option(None, "--write-stations", help="Write the (generated) stations as a side file."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a summary."),
+) -> None:
+    """Run one method on one scenario; prints the claim, its clusters and the metrics,
+    with Nominal's metrics from the same state for comparison."""
+    cfg = api.RunConfig(robots=robots, seed=seed, method=method, category=category, layout=layout, verifier=verifier)
+    api.check_config(cfg)
+    lay = api.load_layout(layout, robots=robots)
+    if lay.generated and not as_json:
+        console.print(f"note: {lay.source} has no side file; generated {len(lay.pickups)} pickups, "
+                      f"{len(lay.dropoffs)} drop-offs and {len(lay.starts)} starts (seed 0)")
+    if write_stations is not None:
+        api.write_side_file(lay, write_stations)
+        if not as_json:
+            console.print(f"wrote stations to {write_stations}")
+    methods = [method] if method == "nominal" or category == "none" else [method, "nominal"]
+    results = api.run_methods(cfg, methods)
+    res = results[0]
+    if trace is not None:
+        api.write_trace(res.trace, trace)
+    if replay is not None:
+        api.write_replay([res.trace], replay)
+    if as_json:
+        out = {
+            "config": cfg.model_dump(),
+            "t_H": res.trace["t_H"],
+            "claim": res.trace["claim"],
+            "clusters": res.trace["clusters"],
+            "redraws": res.trace["redraws"],
+            "status": res.status,
+            "error": res.error,
+            "metrics": res.metrics,
+            "nominal": results[1].metrics if len(results) > 1 else res.metrics,
+            "counters": res.counters,
+        }
+        typer.echo(json.dumps(out, sort_keys=True))
+        return
+    console.print(f"layout {res.trace['layout']} {res.trace['width']}x{res.trace['height']}, N = {robots}, "
+                  f"seed {seed}, method {method}, category {category}")
+    print_claim(res.trace)
+    rows = [(r.config.method, r.status, r.metrics) for r in results]
+    console.print(metrics_table(rows, "metrics (costs from t_H; T_M, T_V absolute)"))
+    if res.error:
+        console.print(f"{res.status}: {res.error}")
+    if trace is not None:
+        console.print(f"trace: {trace}")
+    if replay is not None:
+        console.print(f"replay: {replay}")
+
+
+@app.command()
+def methods() -> None:
+    """List the registered methods."""
+    for spec in api.METHODS.specs():
+        typer.echo(f"{spec.name:<12} {spec.summary}")
+
+
+@layout_app.command("show")
+def layout_show(
+    path: str | None = typer.Argument(None, help="A .map or .toml; default: the embedded layout."),
+    robots: int = typer.Option(12, "--robots", "-n", help="Fleet size (for generated stations)."),
+) -> None:
+    """Print the layout as text: '#' blocked, 'P' pickup, 'D' drop-off, 'S' start."""
+    lay = api.load_layout(path, robots=robots)
+    typer.echo(api.layout_text(lay))
+    typer.echo(f"{lay.source}: {lay.grid.width} x {lay.grid.height}, {len(lay.grid.free_ids())} free cells, "
+               f"{len(lay.pickups)} pickups, {len(lay.dropoffs)} drop-offs, {len(lay.starts)} starts"
+               + (" (generated)" if lay.generated else ""))
+    for k, c in enumerate(lay.pickups):
+        typer.echo(f"  S{k}: {c}")
+
+

@@ -1,0 +1,1 @@
+"""`vah render`, `vah animate`, `vah replay` (issue 8): registered here."""
