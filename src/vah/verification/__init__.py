@@ -1,0 +1,37 @@
+"""The verification module V (paper, Methodology): its Protocol, input record,
+deterministic implementation, validator and the shared stand-off machinery.
+
+    class VerificationModule(Protocol):
+        def assign(self, record: VInput) -> VAnswer: ...
+
+Every answer, whatever module produced it, goes through `validate` before it is
+executed. Modules are chosen by name from ``VERIFIERS``.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from vah.registry import Registry
+from vah.verification.deterministic import DeterministicVerifier
+from vah.verification.record import (
+    Assignment, ClusterInfo, RobotInfo, ScanInfo, StandoffInfo, VAnswer, VInput,
+)
+from vah.verification.standoffs import Standoffs, greedy_cover, standoffs
+from vah.verification.validate import Violation, travel_time, validate
+
+
+class VerificationModule(Protocol):
+    """V: one call, one fresh record, assignments for exactly ``record.update``."""
+
+    def assign(self, record: VInput) -> VAnswer: ...
+
+
+VERIFIERS = Registry("verifier")
+VERIFIERS.register("deterministic", "rule-exact solver with exact assignments (default, no network)", DeterministicVerifier)
+
+__all__ = [
+    "VERIFIERS", "Assignment", "ClusterInfo", "DeterministicVerifier", "RobotInfo", "ScanInfo", "StandoffInfo",
+    "Standoffs", "VAnswer", "VInput", "VerificationModule", "Violation", "greedy_cover", "standoffs",
+    "travel_time", "validate",
+]

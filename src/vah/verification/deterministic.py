@@ -1,0 +1,247 @@
+"""The deterministic verification module, the embedded default (no network).
+
+It obeys every rule of Methodology / Verify-Adapt-Hold Assignment. On the initial
+call each unresolved I(q) = 1 cluster gets a dedicated verifier whose watch set
+holds all its unresolved cells, seen from one reachable stand-off (stand-offs
+distinct). Verifiers are chosen to minimise T (the longest travel to a stand-off)
+first, then the fleet's total detour, by a bottleneck search over exact
+assignments (scipy's Hungarian solver). A cluster that no single stand-off sees
+whole is covered by as few stand-offs as possible and reported in the answer.
+Non-verifiers Hold when K_i > T (and their first unresolved cell is watched),
+else Adapt. E1 returns Adapt; E3 sends robots (idle first) to the clusters that
+block a mission, or to every unresolved cluster once every job is delivered (at
+most one robot per I(q) = 0 cluster), and Rest to the others.
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from vah.verification.record import Assignment, ClusterInfo, VAnswer, VInput
+
+_BIG = 1e9
+
+
+def _cells(cs) -> frozenset[tuple]:
+    return frozenset(tuple(c) for c in cs)
+
+
+class DeterministicVerifier:
+    name = "deterministic"
+
+    def assign(self, record: VInput) -> VAnswer:
+        if record.event == "initial":
+            return self._initial(record)
+        if record.event == "E1":
+            return VAnswer(assignments=[Assignment(robot=r, role="Adapt") for r in record.update])
+        if record.event == "E3":
+            return self._close(record)
+        return self._retry(record)
+
+    # -- initial call ------------------------------------------------------------
+    def _tasks(self, record: VInput, clusters: list[ClusterInfo], robots: list[int], notes: list[str], split: list[int]):
+        """(cluster id, allowed stand-offs, watch cells) per needed verifier."""
+        busy = _cells(record.busy_standoffs) | _cells(record.exclude)
+        so = [s for s in record.standoffs if tuple(s.cell) not in busy and any(r in s.reach for r in robots)]
+        vis = {tuple(s.cell): _cells(s.visible) for s in so}
+        tasks = []
+        for q in clusters:
+            targets = _cells(q.unresolved)
+            whole = [u for u, v in vis.items() if targets <= v]
+            if whole:
+                tasks.append((q.id, whole, targets))
+                continue
+            seeable = frozenset().union(*(v & targets for v in vis.values())) if vis else frozenset()
+            if not seeable:
+                notes.append(f"cluster {q.id}: no reachable stand-off sees any of its cells")
+                continue
+            cover = self._min_cover(vis, seeable)
+            split.append(q.id)
+            notes.append(
+                f"cluster {q.id}: no single stand-off sees all {len(targets)} unresolved cells; "
+                f"covered by {len(cover)} verifiers" + ("" if seeable == targets else f", {len(targets - seeable)} cell(s) unseeable")
+            )
+            for u in cover:
+                tasks.append((q.id, [u], vis[u] & seeable))
+        return tasks
+
+    @staticmethod
+    def _min_cover(vis: dict[tuple, frozenset], targets: frozenset) -> list[tuple]:
+        useful = sorted((u for u, v in vis.items() if v & targets), key=lambda u: (-len(vis[u] & targets), u))[:40]
+        for k in range(1, 4):
+            for combo in combinations(useful, k):
+                if frozenset().union(*(vis[u] for u in combo)) >= targets:
+                    return list(combo)
+        left, out = set(targets), []
+        while left:
+            u = max(useful, key=lambda u: (len(vis[u] & left), [-x for x in u]))
+            out.append(u)
+            left -= vis[u]
+        return out
+
+    def _match(self, record: VInput, tasks, robots: list[int]) -> dict[int, tuple[int, tuple]]:
+        """task index -> (robot, stand-off): min T, then min total detour."""
+        so = {tuple(s.cell): s for s in record.standoffs}
+        if not tasks or not robots:
+            return {}
+        # best stand-off per (task, robot) under a travel bound T
+        def table(T: float):
+            cost = np.full((len(tasks), len(robots)), _BIG)
+            pick: dict[tuple[int, int], tuple] = {}
+            for a, (_, allowed, _) in enumerate(tasks):
+                for b, r in enumerate(robots):
+                    best = None
+                    for u in allowed:
+                        s = so[u]
+                        d = s.reach.get(r)
+                        if d is None or d > T:
+                            continue
+                        key = (s.detour.get(r, d), d, u)
+                        if best is None or key < best:
+                            best = key
+                    if best is not None:
+                        cost[a, b] = best[0]
+                        pick[(a, b)] = best[2]
+            return cost, pick
+
+        def solve(T: float):
+            cost, pick = table(T)
+            rows, cols = linear_sum_assignment(cost)
+            got = {int(a): (robots[int(b)], pick[(int(a), int(b))]) for a, b in zip(rows, cols, strict=True) if cost[a, b] < _BIG}
+            return got
+
+        full = solve(float("inf"))
+        target = len(full)
+        ds = sorted({d for t in tasks for u in t[1] for d in so[u].reach.values()})
+        lo, hi = 0, len(ds) - 1
+        while lo < hi:  # smallest T that still staffs as many tasks
+            mid = (lo + hi) // 2
+            if len(solve(ds[mid])) >= target:
+                hi = mid
+            else:
+                lo = mid + 1
+        got = solve(ds[lo]) if ds else full
+        # distinct stand-offs: a later task taking a used stand-off moves to its next best
+        used: set[tuple] = set()
+        for a in sorted(got):
+            r, u = got[a]
+            if u in used:
+                alts = sorted((so[x].detour.get(r, so[x].reach[r]), x) for x in tasks[a][1] if x not in used and r in so[x].reach)
+                if not alts:
+                    del got[a]
+                    continue
+                got[a] = (r, alts[0][1])
+            used.add(got[a][1])
+        return got
+
+    def _initial(self, record: VInput) -> VAnswer:
+        robots = {r.id: r for r in record.robots}
+        upd = list(record.update)
+        job = [r for r in upd if not robots[r].delivered]
+        notes: list[str] = []
+        split: list[int] = []
+        clusters = [q for q in record.clusters if q.impact == 1 and q.unresolved]
+        tasks = self._tasks(record, clusters, job, notes, split)
+        got = self._match(record, tasks, job)
+        for a, (cid, _, _) in enumerate(tasks):
+            if a not in got:
+                notes.append(f"cluster {cid}: no free robot can reach a stand-off for it")
+        so = {tuple(s.cell): s for s in record.standoffs}
+        out: dict[int, Assignment] = {}
+        watched: set[tuple] = set()
+        T = 0
+        for a, (r, u) in sorted(got.items()):
+            w = sorted(tasks[a][2])
+            out[r] = Assignment(robot=r, role="Verify", standoff=u, watch=[list(c) for c in w])
+            watched.update(w)
+            T = max(T, so[u].reach[r])
+        for r in upd:
+            if r in out:
+                continue
+            info = robots[r]
+            K = info.K
+            if info.delivered or K is None or (K > T and tuple(info.trajectory[K]) in watched):
+                out[r] = Assignment(robot=r, role="Hold")
+            else:
+                out[r] = Assignment(robot=r, role="Adapt")
+        return VAnswer(assignments=[out[r] for r in upd], notes=notes, split_clusters=sorted(set(split)))
+
+    # -- close event -----------------------------------------------------------------
+    def _close(self, record: VInput) -> VAnswer:
+        robots = {r.id: r for r in record.robots}
+        upd = list(record.update)
+        watched_by_others = set()
+        for r in record.robots:
+            if r.role == "Verify" and r.id not in upd:
+                watched_by_others.update(tuple(c) for c in r.watch)
+        blocking = {q for r in record.robots if r.blocked and not r.delivered for q in r.blocked_by}
+        mission_done = all(r.delivered for r in record.robots)
+        targets = [
+            q for q in record.clusters
+            if q.unresolved and (mission_done or q.id in blocking) and not _cells(q.unresolved) <= watched_by_others
+        ]
+        busy = _cells(record.busy_standoffs)
+        so = [s for s in record.standoffs if tuple(s.cell) not in busy]
+        cost = np.full((len(targets), len(upd)), _BIG)
+        pick: dict[tuple[int, int], tuple] = {}
+        for a, q in enumerate(targets):
+            cells = _cells(q.unresolved) - watched_by_others
+            for b, r in enumerate(upd):
+                best = None
+                for s in so:
+                    d = s.reach.get(r)
+                    if d is None:
+                        continue
+                    seen = len(_cells(s.visible) & cells)
+                    if seen == 0:
+                        continue
+                    key = (-seen, d, tuple(s.cell))
+                    if best is None or key < best:
+                        best = key
+                if best is not None:
+                    cost[a, b] = best[0] * 10_000 + best[1]
+                    pick[(a, b)] = best[2]
+        out: dict[int, Assignment] = {}
+        used: set[tuple] = set()
+        if targets and upd:
+            rows, cols = linear_sum_assignment(cost)
+            for a, b in sorted(zip(rows, cols, strict=True)):
+                if cost[a, b] >= _BIG:
+                    continue
+                r, u = upd[int(b)], pick[(int(a), int(b))]
+                if u in used:
+                    continue
+                used.add(u)
+                s = next(x for x in so if tuple(x.cell) == u)
+                w = sorted(_cells(s.visible) & _cells(targets[int(a)].unresolved))
+                out[r] = Assignment(robot=r, role="Verify", standoff=u, watch=[list(c) for c in w])
+        for r in upd:
+            if r not in out:
+                out[r] = Assignment(robot=r, role="Rest" if robots[r].delivered else "Adapt")
+        return VAnswer(assignments=[out[r] for r in upd])
+
+    # -- planning failure ------------------------------------------------------------
+    def _retry(self, record: VInput) -> VAnswer:
+        robots = {r.id: r for r in record.robots}
+        out = []
+        busy = _cells(record.busy_standoffs) | _cells(record.exclude)
+        for r in record.update:
+            info = robots[r]
+            want = _cells(info.watch) & _cells(c for q in record.clusters for c in q.unresolved)
+            best = None
+            for s in record.standoffs:
+                u = tuple(s.cell)
+                if u in busy or r not in s.reach or not want or not want <= _cells(s.visible):
+                    continue
+                key = (s.reach[r], u)
+                if best is None or key < best:
+                    best = key
+            if info.role == "Verify" and best is not None:
+                out.append(Assignment(robot=r, role="Verify", standoff=best[1], watch=[list(c) for c in sorted(want)]))
+                busy = busy | {best[1]}
+            else:
+                out.append(Assignment(robot=r, role="Rest" if info.delivered and record.event == "E3" else "Adapt"))
+        return VAnswer(assignments=out)

@@ -1,0 +1,90 @@
+"""The input record and the answer of the verification module V (paper, Eq. vah_assignment).
+
+V(X, X_t^obs, {(q, I(q))}_{q in Q_t}, {(gamma_i, a_i)}, L_t, C_t, R_t^upd) = {a_i^new}.
+The record is typed, immutable and serialises to compact JSON: it is the LLM
+module's prompt. It never contains the operator's message. Cells are [x, y].
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Cell = tuple[int, int]
+Role = Literal["Verify", "Adapt", "Hold", "Rest"]
+Event = Literal["initial", "E1", "E3", "retry"]
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class ClusterInfo(_Frozen):
+    id: int = Field(description="Cluster id q (stable for the whole run).")
+    impact: int = Field(description="I(q): 1 when q meets a remaining trusted trajectory at t_H.")
+    cells: list[Cell] = Field(description="All cells of q.")
+    unresolved: list[Cell] = Field(description="q intersected with X_t: the cells still to inspect.")
+
+
+class RobotInfo(_Frozen):
+    id: int
+    position: Cell = Field(description="p_i(t).")
+    pickup: Cell = Field(description="s_i.")
+    dropoff: Cell = Field(description="g_i.")
+    carrying: bool = Field(description="Has collected its resource.")
+    delivered: bool = Field(description="Job done: idle, parked on its drop-off.")
+    role: str | None = Field(description="Current role of a_i (None before the initial call).")
+    standoff: Cell | None = Field(default=None, description="Current stand-off u_i of a verifier.")
+    watch: list[Cell] = Field(default_factory=list, description="Current watch set W_i of a verifier.")
+    trajectory: list[Cell] = Field(description="gamma_i from t on (one cell per step).")
+    K: int | None = Field(description="Steps before the trusted trajectory first reaches a cell of X_t (None = infinity).")
+    blocked: bool = Field(description="Its remaining route is unreachable with X_t as walls.")
+    blocked_by: list[int] = Field(default_factory=list, description="Ids of unresolved clusters that block its route.")
+
+
+class StandoffInfo(_Frozen):
+    cell: Cell = Field(description="Candidate stand-off u.")
+    visible: list[Cell] = Field(description="Unresolved claimed cells visible from u (Vis(u) with X_t).")
+    reach: dict[int, int] = Field(description="Robot id -> geometric A* distance d_i(u), feasible robots only.")
+    detour: dict[int, int] = Field(default_factory=dict, description="Robot id -> extra travel of its mission via u.")
+
+
+class ScanInfo(_Frozen):
+    robot: int
+    position: Cell
+    claimed_seen: list[Cell] = Field(description="Claimed cells this robot observes now (L_t).")
+
+
+class VInput(_Frozen):
+    t: int
+    event: Event = Field(description="initial (t_H), E1 (watch resolved), E3 (close), retry (planning failed).")
+    rho: int
+    claim: list[Cell] = Field(description="X, the claimed cells.")
+    observed: list[Cell] = Field(description="X_t^obs = X minus X_t, observed so far (all found free).")
+    clusters: list[ClusterInfo] = Field(description="Unresolved clusters Q_t with I(q).")
+    robots: list[RobotInfo] = Field(description="Every robot's trajectory and assignment.")
+    scans: list[ScanInfo] = Field(description="L_t, the latest scans.")
+    standoffs: list[StandoffInfo] = Field(description="C_t, candidate stand-offs.")
+    update: list[int] = Field(description="R_t^upd: the robots to assign now.")
+    busy_standoffs: list[Cell] = Field(default_factory=list, description="Stand-offs of verifiers not being updated.")
+    exclude: list[Cell] = Field(default_factory=list, description="Stand-offs that failed to plan (retry only).")
+
+    def to_json(self) -> str:
+        return json.dumps(self.model_dump(mode="json"), separators=(",", ":"))
+
+
+class Assignment(_Frozen):
+    robot: int
+    role: Role
+    standoff: Cell | None = Field(default=None, description="u_i, for Verify only.")
+    watch: list[Cell] = Field(default_factory=list, description="W_i, for Verify only.")
+
+
+class VAnswer(_Frozen):
+    assignments: list[Assignment]
+    notes: list[str] = Field(default_factory=list, description="E.g. clusters that no single stand-off sees whole.")
+    split_clusters: list[int] = Field(
+        default_factory=list, description="Ids of I(q)=1 clusters no single stand-off sees whole (covered by several)."
+    )

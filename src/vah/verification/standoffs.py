@@ -1,0 +1,94 @@
+"""Stand-off candidates C_t (paper, Verification-First baselines and Eq. vah_assignment; SPEC.md).
+
+For a set U of unresolved claimed cells: candidate stand-offs are free cells not
+in X_t and not occupied by a parked robot from which at least one cell of U is
+visible; (robot, stand-off) is feasible when the stand-off is reachable from the
+robot with X_t and parked robots as walls, and d_i(u) is the BFS (geometric A*)
+distance in that map. The baselines, VAH's deterministic module and the LLM
+prompt all use this one computation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+from vah.sensing import Visibility
+from vah.world import INF, Grid
+
+
+@dataclass(frozen=True)
+class Standoffs:
+    """``visible[u]``: cells of U seen from u; ``dist[i][u]``: d_i(u) for feasible pairs."""
+
+    visible: dict[int, frozenset[int]]
+    dist: dict[int, dict[int, int]]
+
+    def feasible(self, robot: int) -> dict[int, int]:
+        return self.dist.get(robot, {})
+
+    def cells(self) -> list[int]:
+        return sorted(self.visible)
+
+
+def standoffs(
+    grid: Grid,
+    vis: Visibility,
+    U: Iterable[int],
+    Xt: frozenset[int],
+    pos: list[int],
+    parked: Iterable[int],
+    robots: Iterable[int],
+) -> Standoffs:
+    """C_t for ``U`` and the given ``robots`` (those that may be dispatched)."""
+    U = frozenset(U)
+    parked_cells = frozenset(pos[j] for j in parked)
+    visible: dict[int, frozenset[int]] = {}
+    cand: set[int] = set()
+    for c in U:
+        cand.update(vis.seen_by[c])
+    for u in sorted(cand):
+        if u in Xt or u in parked_cells or grid.blocked[u]:
+            continue
+        visible[u] = vis.seen_sets[u] & U
+    dist: dict[int, dict[int, int]] = {}
+    walls_all = Xt | parked_cells
+    for i in robots:
+        walls = walls_all - {pos[i]}
+        d = grid.distances(pos[i], walls)  # symmetric grid: distance from every cell to pos_i
+        dist[i] = {u: d[u] for u in visible if d[u] < INF}
+    return Standoffs(visible, dist)
+
+
+def greedy_cover(so: Standoffs, U: Iterable[int], robots: list[int]) -> list[tuple[int, int, frozenset[int]]]:
+    """Greedy set cover, Eq. (baseline_greedy_cover) and (baseline_cover_update).
+
+    Each step picks the feasible (robot, stand-off) pair covering most of U, ties by
+    shorter distance, then lower robot index (then lower stand-off id); one stand-off
+    per robot, distinct stand-offs. Returns (robot, stand-off, newly covered cells).
+    """
+    left = set(U)
+    free_robots = sorted(robots)
+    used: set[int] = set()
+    out: list[tuple[int, int, frozenset[int]]] = []
+    while left and free_robots:
+        best = None
+        for i in free_robots:
+            for u, d in so.feasible(i).items():
+                if u in used:
+                    continue
+                gain = len(so.visible[u] & left)
+                if gain == 0:
+                    continue
+                key = (-gain, d, i, u)
+                if best is None or key < best:
+                    best = key
+        if best is None:
+            break
+        _, _, i, u = best
+        covered = frozenset(so.visible[u] & left)
+        out.append((i, u, covered))
+        left -= covered
+        used.add(u)
+        free_robots.remove(i)
+    return out
