@@ -1,1 +1,57 @@
 """`vah render`, `vah animate`, `vah replay` (issue 8): registered here."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from vah.cli.app import app
+from vah.trace import load_trace
+
+
+@app.command()
+def render(
+    trace: Path = typer.Argument(..., help="A trace JSON written by `vah run --trace`."),
+    at: int = typer.Option(..., "--at", help="The time step to draw (0 .. last step)."),
+    out: Path = typer.Option(..., "--out", "-o", help="The PNG to write."),
+    cell_px: int = typer.Option(16, "--cell-px", help="Pixels per grid cell."),
+    no_paths: bool = typer.Option(False, "--no-paths", help="Leave out the planned paths."),
+    no_sensing: bool = typer.Option(False, "--no-sensing", help="Leave out the sensing squares."),
+) -> None:
+    """Draw the warehouse at step T: shelves, stations, robots, claimed cells, sensing, roles, plans."""
+    from vah.viz.render import render_png  # matplotlib only when drawing
+
+    data = load_trace(trace)
+    render_png(data, at, out, cell_px=cell_px, paths=not no_paths, sensing=not no_sensing)
+    typer.echo(f"wrote {out} (step {at} of {trace})")
+
+
+@app.command()
+def animate(
+    trace: Path = typer.Argument(..., help="A trace JSON written by `vah run --trace`."),
+    out: Path = typer.Option(..., "--out", "-o", help="The .gif (or .mp4, needs ffmpeg) to write."),
+    fps: float = typer.Option(4.0, "--fps", help="Frames (steps) per second."),
+    every: int = typer.Option(1, "--every", help="Keep every k-th step (the last is always kept)."),
+    cell_px: int = typer.Option(12, "--cell-px", help="Pixels per grid cell."),
+) -> None:
+    """Play the whole run as an animated GIF (or MP4 where ffmpeg exists)."""
+    from vah.viz.animate import animate as _animate
+
+    data = load_trace(trace)
+    _animate(data, out, fps=fps, step_every=every, cell_px=cell_px)
+    typer.echo(f"wrote {out} ({len(data['steps'])} steps of {trace})")
+
+
+@app.command()
+def replay(
+    traces: list[Path] = typer.Argument(..., help="One or more traces of the same scenario (shown side by side)."),
+    out: Path = typer.Option(..., "--out", "-o", help="The self-contained HTML file to write."),
+) -> None:
+    """Write one self-contained HTML replay: timeline, play/pause, layers, legend, event log, counters."""
+    from vah.viz.replay import write_replay
+
+    data = [load_trace(p) for p in traces]
+    names = [f"{p.name} ({d.get('method', '?')})" for p, d in zip(traces, data, strict=True)]
+    write_replay(data, out, names=names)
+    typer.echo(f"wrote {out} ({len(data)} trace(s))")

@@ -1,0 +1,94 @@
+"""Animations of a whole run: a GIF via Pillow, or an MP4 when ffmpeg is on PATH."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+from PIL import Image
+
+from vah.errors import ConfigError
+from vah.viz.render import check_drawable, draw_frame, frame_figure
+
+
+def _frames(trace: dict, cell_px: int, step_every: int, **layers: bool):
+    """Yield one RGB array per shown step, reusing one figure (a new one per frame is slow)."""
+    fig, ax = frame_figure(trace, cell_px=cell_px, header_px=24)
+    try:
+        n = len(trace["steps"])
+        shown = list(range(0, n, step_every))
+        if shown[-1] != n - 1:
+            shown.append(n - 1)  # always end on the final state
+        for t in shown:
+            ax.clear()
+            ax.set_axis_off()
+            draw_frame(ax, trace, t, **layers)
+            fig.suptitle(ax.get_title(), fontsize=8, y=1 - 12 / fig.bbox.height, va="center")
+            ax.set_title("")
+            fig.canvas.draw()
+            yield np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    finally:
+        plt.close(fig)
+
+
+def animate(trace: dict, path: str | Path, *, fps: float = 4.0, cell_px: int = 12, step_every: int = 1,
+            **layers: bool) -> Path:
+    """Write the whole run as ``.gif`` (Pillow) or ``.mp4`` (ffmpeg) and return the path.
+
+    ``step_every`` keeps every k-th step (the last step is always kept); ``layers``
+    passes ``paths``, ``sensing``, ``roles`` to `draw_frame`.
+    """
+    check_drawable(trace)
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ConfigError(f"--out {path}: an animation is written as .gif or .mp4")
+    if fps <= 0 or step_every < 1 or cell_px < 2:
+        raise ConfigError(f"animation needs fps > 0, step_every >= 1, cell_px >= 2 (got {fps}, {step_every}, {cell_px})")
+    ffmpeg = shutil.which("ffmpeg")
+    if suffix == ".mp4" and ffmpeg is None:
+        # Checked before drawing anything, so the user learns at once.
+        raise ConfigError(f"--out {path}: writing .mp4 needs ffmpeg on PATH (not found); write a .gif instead")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{suffix}")
+    try:
+        if suffix == ".gif":
+            images = [Image.fromarray(a) for a in _frames(trace, cell_px, step_every, **layers)]
+            # An adaptive palette per frame keeps robot colours distinct after quantising.
+            frames = [im.quantize(colors=128, method=Image.Quantize.MEDIANCUT) for im in images]
+            frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+                           duration=int(round(1000 / fps)), loop=0, disposal=1)
+        else:
+            _write_mp4(trace, tmp, ffmpeg, fps, cell_px, step_every, **layers)
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def _write_mp4(trace: dict, tmp: Path, ffmpeg: str | None, fps: float, cell_px: int, step_every: int,
+               **layers: bool) -> None:
+    """Pipe raw RGB frames to ffmpeg (H.264, yuv420p so common players open it)."""
+    import subprocess
+
+    frames = _frames(trace, cell_px, step_every, **layers)
+    first = next(frames)
+    h, w = first.shape[:2]
+    # yuv420p needs even sizes: pad by one pixel where needed.
+    cmd = [ffmpeg or "ffmpeg", "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
+           "-s", f"{w}x{h}", "-r", str(fps), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+           "-pix_fmt", "yuv420p", "-vcodec", "libx264", str(tmp)]
+    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdin is not None
+    try:
+        proc.stdin.write(first.tobytes())
+        for a in frames:
+            proc.stdin.write(a.tobytes())
+        proc.stdin.close()
+    except BrokenPipeError:
+        pass  # ffmpeg died; its stderr says why below
+    err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+    if proc.wait() != 0:
+        raise ConfigError(f"ffmpeg failed writing {tmp.name}: {err.strip()[:300]}")

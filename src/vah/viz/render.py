@@ -1,0 +1,312 @@
+"""Snapshot figures of one trace step, like the paper's simulation figure (fig:sim).
+
+Everything here reads only the trace (docs/trace-format.md). Cells are ``[x, y]``
+with ``(0, 0)`` the upper-left corner, so the y axis points down.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless everywhere: no display, no GUI toolkit
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.patches import Circle, Rectangle  # noqa: E402
+
+from vah.errors import ConfigError, TraceError  # noqa: E402
+
+# A qualitative palette wide enough for the paper's N = 12 (tab20's dark half first
+# so neighbouring ids differ strongly); larger fleets cycle.
+ROBOT_COLORS: tuple[str, ...] = (
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2",
+    "#17becf", "#bcbd22", "#393b79", "#637939", "#8c6d31", "#843c39",
+    "#7b4173", "#3182bd", "#e6550d", "#31a354", "#756bb1", "#636363",
+)
+WALL_COLOR = "#3a3a3a"
+SHELF_COLOR = "#8d8d8d"
+FREE_COLOR = "#ffffff"
+PICKUP_COLOR = "#f2c14e"
+CLAIM_COLOR = "#d62728"
+CLAIM_FILL = "#f7b6b6"
+ROLE_ABBREV: dict[str, str] = {
+    "Verify": "V", "Adapt": "A", "Hold": "H", "Rest": "R", "Stop": "S", "Wait": "W", "Idle": "I",
+}
+ROLE_COLORS: dict[str, str] = {
+    "Verify": "#d62728", "Adapt": "#ff7f0e", "Hold": "#1f77b4", "Rest": "#7f7f7f",
+    "Stop": "#000000", "Wait": "#bcbd22", "Idle": "#c7c7c7",
+}
+
+
+def robot_color(i: int) -> str:
+    """The colour of robot ``i`` (its drop-off shares it)."""
+    return ROBOT_COLORS[i % len(ROBOT_COLORS)]
+
+
+def carry_letter(robot: dict) -> str:
+    """The letter a carrying robot shows: its station's resource (S0 -> A, S1 -> B, ...)."""
+    return chr(ord("A") + int(robot.get("station", 0)) % 26)
+
+
+def _cell(value: Any, where: str) -> tuple[int, int]:
+    if (not isinstance(value, list | tuple) or len(value) != 2
+            or not all(isinstance(v, int) and not isinstance(v, bool) for v in value)):
+        raise TraceError(f"trace field {where}: expected a cell [x, y], got {value!r}")
+    return int(value[0]), int(value[1])
+
+
+def _cells(values: Any, where: str) -> list[tuple[int, int]]:
+    if not isinstance(values, list):
+        raise TraceError(f"trace field {where}: expected a list of cells, got {type(values).__name__}")
+    return [_cell(v, f"{where}[{k}]") for k, v in enumerate(values)]
+
+
+def check_drawable(trace: Any, name: str = "trace") -> None:
+    """Raise `TraceError` (naming ``name`` and the field) unless ``trace`` has what drawing needs."""
+    try:
+        if not isinstance(trace, dict):
+            raise TraceError(f"expected a JSON object, got {type(trace).__name__}")
+        for key in ("width", "height"):
+            v = trace.get(key)
+            if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
+                raise TraceError(f"field '{key}' must be a positive int, got {v!r}")
+        for key in ("blocked", "pickups", "dropoffs", "claim"):
+            _cells(trace.get(key) or [], key)
+        robots = trace.get("robots")
+        if not isinstance(robots, list) or not robots:
+            raise TraceError("field 'robots' must be a non-empty list")
+        for i, r in enumerate(robots):
+            if not isinstance(r, dict):
+                raise TraceError(f"field 'robots[{i}]' must be an object")
+            _cell(r.get("dropoff"), f"robots[{i}].dropoff")
+        steps = trace.get("steps")
+        if not isinstance(steps, list) or not steps:
+            raise TraceError("field 'steps' must be a non-empty list")
+        n = len(robots)
+        for k, s in enumerate(steps):
+            if not isinstance(s, dict):
+                raise TraceError(f"field 'steps[{k}]' must be an object")
+            pos = _cells(s.get("positions"), f"steps[{k}].positions")
+            if len(pos) != n:
+                raise TraceError(f"field 'steps[{k}].positions' has {len(pos)} entries for {n} robots")
+            for key in ("carrying", "delivered", "roles", "standoffs"):
+                v = s.get(key)
+                if v is not None and (not isinstance(v, list) or len(v) != n):
+                    raise TraceError(f"field 'steps[{k}].{key}' must be null or a list of {n}")
+            _cells(s.get("unresolved") or [], f"steps[{k}].unresolved")
+            plans = s.get("plans")
+            if plans is not None and not isinstance(plans, dict):
+                raise TraceError(f"field 'steps[{k}].plans' must be an object")
+        t_h = trace.get("t_H")
+        if t_h is not None and (not isinstance(t_h, int) or isinstance(t_h, bool) or t_h < 0):
+            raise TraceError(f"field 't_H' must be null or a non-negative int, got {t_h!r}")
+        rho = trace.get("rho", 0)
+        if not isinstance(rho, int) or isinstance(rho, bool) or rho < 0:
+            raise TraceError(f"field 'rho' must be a non-negative int, got {rho!r}")
+    except TraceError as err:
+        raise TraceError(f"{name}: {err}") from None
+
+
+def check_step(trace: dict, t: int) -> int:
+    """``t`` as an index into the steps, or `ConfigError` naming the valid range."""
+    n = len(trace["steps"])
+    if not isinstance(t, int) or not 0 <= t < n:
+        raise ConfigError(f"step --at {t!r} is outside the trace's steps 0..{n - 1}")
+    return t
+
+
+def plans_at(trace: dict, t: int) -> dict[int, list[list[int]]]:
+    """Each robot's current planned path from step ``t`` on.
+
+    Steps record ``plans`` only when a plan changes, so the current plan is the
+    latest entry at or before ``t``; it starts at the step it was recorded, hence
+    the suffix from ``t - t0``.
+    """
+    latest: dict[int, tuple[int, list]] = {}
+    for k in range(t + 1):
+        for rid, path in (trace["steps"][k].get("plans") or {}).items():
+            latest[int(rid)] = (k, path)
+    out: dict[int, list[list[int]]] = {}
+    for rid, (t0, path) in latest.items():
+        rest = path[t - t0:]
+        out[rid] = rest if rest else path[-1:]
+    return out
+
+
+def claim_state(trace: dict, t: int) -> tuple[list[tuple[int, int]], list[tuple[int, int]]]:
+    """(unresolved, resolved) claimed cells at step ``t``.
+
+    A claimed cell is resolved once the claim exists (t >= t_H) and it is no longer
+    in X_t; before t_H nothing is claimed yet, so nothing is drawn.
+    """
+    t_h = trace.get("t_H")
+    claim = [tuple(c) for c in trace.get("claim") or []]
+    if t_h is None or t < t_h or not claim:
+        return [], []
+    left = {tuple(c) for c in trace["steps"][t].get("unresolved") or []}
+    unresolved = [c for c in claim if c in left]
+    resolved = [c for c in claim if c not in left]
+    return unresolved, resolved  # type: ignore[return-value]
+
+
+def counters_at(trace: dict, t: int) -> dict[str, Any]:
+    """Live counters at step ``t``: SOC so far (moves since t_H), coverage and |X_t|."""
+    steps = trace["steps"]
+    t_h = trace.get("t_H")
+    t0 = 0 if t_h is None else t_h
+    soc = 0
+    for k in range(t0 + 1, t + 1):
+        soc += sum(a != b for a, b in zip(steps[k - 1]["positions"], steps[k]["positions"], strict=False))
+    claim = trace.get("claim") or []
+    unresolved = len(steps[t].get("unresolved") or [])
+    coverage = None
+    if claim and t_h is not None and t >= t_h:
+        coverage = (len(claim) - unresolved) / len(claim)
+    return {"soc": soc, "coverage": coverage, "unresolved": unresolved}
+
+
+def _grid_image(trace: dict) -> np.ndarray:
+    """RGB image of free cells, walls (blocked border cells) and shelves (other blocked cells)."""
+    w, h = trace["width"], trace["height"]
+    img = np.ones((h, w, 3))
+    wall = np.array(matplotlib.colors.to_rgb(WALL_COLOR))
+    shelf = np.array(matplotlib.colors.to_rgb(SHELF_COLOR))
+    for x, y in trace.get("blocked") or []:
+        if 0 <= x < w and 0 <= y < h:
+            border = x in (0, w - 1) or y in (0, h - 1)
+            img[y, x] = wall if border else shelf
+    return img
+
+
+def draw_frame(
+    ax: Axes,
+    trace: dict,
+    t: int,
+    *,
+    paths: bool = True,
+    sensing: bool = True,
+    roles: bool = True,
+    title: bool = True,
+) -> None:
+    """Draw the warehouse at step ``t`` of ``trace`` on ``ax``.
+
+    Layers, bottom to top: grid (walls dark, shelves grey), drop-offs (each robot's
+    in its colour), pickup stations S0.., claimed cells (red crosses, resolved ones
+    faded), sensing squares (Chebyshev radius rho), planned paths, stand-offs,
+    robots (a letter when carrying), roles.
+    """
+    t = check_step(trace, t)
+    step = trace["steps"][t]
+    w, h = trace["width"], trace["height"]
+    robots = trace["robots"]
+    n = len(robots)
+    ax.imshow(_grid_image(trace), interpolation="nearest", extent=(-0.5, w - 0.5, h - 0.5, -0.5), zorder=0)
+    # Limits after imshow, which autoscales; y grows downward like the trace's cells.
+    ax.set_xlim(-0.5, w - 0.5)
+    ax.set_ylim(h - 0.5, -0.5)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+    own_dropoffs = {tuple(r["dropoff"]): i for i, r in enumerate(robots)}
+    for x, y in trace.get("dropoffs") or []:
+        if (x, y) not in own_dropoffs:
+            ax.add_patch(Rectangle((x - 0.45, y - 0.45), 0.9, 0.9, fill=False, ec="#b0b0b0", lw=0.6, zorder=1))
+    for (x, y), i in own_dropoffs.items():
+        ax.add_patch(Rectangle((x - 0.45, y - 0.45), 0.9, 0.9, fc=robot_color(i), ec="none", alpha=0.45, zorder=1))
+
+    for k, (x, y) in enumerate(trace.get("pickups") or []):
+        ax.add_patch(Rectangle((x - 0.5, y - 0.5), 1, 1, fc=PICKUP_COLOR, ec="#8a6d1d", lw=0.8, zorder=2))
+        ax.text(x, y - 0.75, f"S{k}", ha="center", va="bottom", fontsize=7, fontweight="bold", zorder=9)
+
+    unresolved, resolved = claim_state(trace, t)
+    for cells, alpha in ((unresolved, 1.0), (resolved, 0.22)):
+        for x, y in cells:
+            ax.add_patch(Rectangle((x - 0.5, y - 0.5), 1, 1, fc=CLAIM_FILL, ec="none", alpha=alpha, zorder=3))
+            ax.plot([x - 0.35, x + 0.35], [y - 0.35, y + 0.35], color=CLAIM_COLOR, lw=1.6, alpha=alpha, zorder=3)
+            ax.plot([x - 0.35, x + 0.35], [y + 0.35, y - 0.35], color=CLAIM_COLOR, lw=1.6, alpha=alpha, zorder=3)
+
+    pos = step["positions"]
+    delivered = step.get("delivered") or [False] * n
+    carrying = step.get("carrying") or [False] * n
+    rho = int(trace.get("rho") or 0)
+    if sensing and rho > 0:
+        for i, (x, y) in enumerate(pos):
+            if not delivered[i]:  # idle robots still sense, but their squares only clutter
+                ax.add_patch(Rectangle((x - rho - 0.5, y - rho - 0.5), 2 * rho + 1, 2 * rho + 1, fill=False,
+                                       ec=robot_color(i), lw=0.6, ls="--", alpha=0.6, zorder=4))
+    if paths:
+        for i, path in plans_at(trace, t).items():
+            if 0 <= i < n and len(path) > 1 and not delivered[i]:
+                xs, ys = zip(*path, strict=True)
+                ax.plot(xs, ys, color=robot_color(i), lw=1.2, alpha=0.75, zorder=5, solid_capstyle="round")
+    standoffs = step.get("standoffs")
+    if standoffs:
+        for i, s in enumerate(standoffs):
+            if s is not None:
+                ax.plot([s[0]], [s[1]], marker="D", ms=5, mfc="none", mec=robot_color(i), mew=1.2, zorder=6)
+
+    role_list = step.get("roles") if roles else None
+    for i, (x, y) in enumerate(pos):
+        role = role_list[i] if role_list else None
+        edge = ROLE_COLORS.get(role, "black") if role else "black"
+        ax.add_patch(Circle((x, y), 0.42, fc=robot_color(i), ec=edge, lw=1.4 if role else 0.6, zorder=7))
+        if carrying[i] and not delivered[i]:
+            ax.text(x, y, carry_letter(robots[i]), ha="center", va="center", color="white",
+                    fontsize=6, fontweight="bold", zorder=8)
+        if role:
+            ax.text(x + 0.45, y - 0.45, ROLE_ABBREV.get(role, role[:1]), ha="left", va="bottom",
+                    color=ROLE_COLORS.get(role, "black"), fontsize=6, fontweight="bold", zorder=9)
+
+    if title:
+        c = counters_at(trace, t)
+        cov = "-" if c["coverage"] is None else f"{c['coverage']:.2f}"
+        t_h = trace.get("t_H")
+        ax.set_title(f"{trace.get('method', '?')}  t = {t}  (t_H = {'-' if t_h is None else t_h})   "
+                     f"SOC {c['soc']}  coverage {cov}  unresolved {c['unresolved']}", fontsize=8)
+
+
+def frame_figure(trace: dict, cell_px: int = 16, header_px: int = 24, dpi: int = 100) -> tuple[Figure, Axes]:
+    """A figure whose axes map each cell to exactly ``cell_px`` pixels, under a title band."""
+    w, h = trace["width"], trace["height"]
+    width_px, height_px = w * cell_px, h * cell_px + header_px
+    fig = plt.figure(figsize=(width_px / dpi, height_px / dpi), dpi=dpi)
+    ax = fig.add_axes((0, 0, 1, h * cell_px / height_px))
+    ax.set_axis_off()
+    return fig, ax
+
+
+def render_png(trace: dict, t: int, path: str | Path, *, cell_px: int = 16, header_px: int = 24,
+               **layers: bool) -> Path:
+    """Write step ``t`` of ``trace`` as a PNG and return its path.
+
+    Geometry (relied on by tests): the image is ``width * cell_px`` by
+    ``height * cell_px + header_px`` pixels; cell ``(x, y)`` spans pixels
+    ``[x * cell_px, (x + 1) * cell_px)`` by ``header_px + [y * cell_px, (y + 1) * cell_px)``.
+    ``layers`` passes ``paths``, ``sensing``, ``roles``, ``title`` to `draw_frame`.
+    """
+    check_drawable(trace)
+    check_step(trace, t)
+    path = Path(path)
+    if path.suffix.lower() != ".png":
+        raise ConfigError(f"--out {path}: a render is written as .png")
+    fig, ax = frame_figure(trace, cell_px, header_px)
+    try:
+        draw_frame(ax, trace, t, **layers)
+        if layers.get("title", True):
+            # The axes title would sit outside the figure; move it into the header band.
+            fig.suptitle(ax.get_title(), fontsize=8, y=1 - (header_px / 2) / fig.bbox.height, va="center")
+            ax.set_title("")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # Write beside the target and rename, so a reader never sees half a PNG.
+        tmp = path.with_name(f".{path.name}.tmp.png")
+        fig.savefig(tmp, dpi=fig.dpi)
+        tmp.replace(path)
+    finally:
+        plt.close(fig)
+    return path
