@@ -1,0 +1,117 @@
+"""Ask for a JSON answer of a pydantic model until it passes parsing and the rules.
+
+The loop behind the LLM operator and the LLM verification module: one fresh
+conversation per decision; a parse error or rule violation is sent back to the
+model with the list of problems, for at most ``cfg.max_attempts`` answers. A
+transport failure ends the loop at once: retrying the transport is the client's
+job (``max_retries``), not this loop's. A replay `CassetteMiss` is never
+swallowed, so a replay can never silently diverge from its recording.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Generic, TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from vah.llm.base import ChatBackend, ChatRequest, Exchange, Message
+from vah.llm.config import LLMConfig
+from vah.llm.errors import CassetteMiss, LLMError
+from vah.llm.jsonx import extract_json
+from vah.llm.stats import LLMStats
+
+T = TypeVar("T", bound=BaseModel)
+
+
+def json_schema_format(model: type[BaseModel], name: str) -> dict[str, Any]:
+    """``response_format`` asking for JSON that follows ``model``'s JSON schema."""
+    return {"type": "json_schema", "json_schema": {"name": name, "schema": model.model_json_schema(), "strict": True}}
+
+
+def pydantic_problems(err: ValidationError) -> list[str]:
+    """One readable line per pydantic error, e.g. ``roles.0.role: Input should be 'Verify' ...``."""
+    return [f"{'.'.join(str(p) for p in e['loc']) or 'answer'}: {e['msg']}" for e in err.errors()]
+
+
+def repair_message(problems: Sequence[str]) -> str:
+    """The user turn that sends the problems back."""
+    lines = "\n".join(f"- {p}" for p in problems)
+    return (f"Your answer was rejected because of these problems:\n{lines}\n"
+            "Reply again with the complete corrected JSON object only, following the same format.")
+
+
+@dataclass
+class RepairOutcome(Generic[T]):
+    """How a decision went: ``value`` when some attempt was valid, else the last problems or the error."""
+
+    value: T | None = None
+    attempts: int = 0
+    problems: list[str] = field(default_factory=list)
+    error: LLMError | None = None  # transport failure that ended the loop
+    exchanges: list[Exchange] = field(default_factory=list)
+    history: list[list[str]] = field(default_factory=list)  # problems of each rejected attempt
+
+    @property
+    def ok(self) -> bool:
+        return self.value is not None
+
+
+def ask_until_valid(
+    backend: ChatBackend,
+    cfg: LLMConfig,
+    messages: Sequence[Message],
+    answer_model: type[T],
+    validate: Callable[[T], list[str]],
+    stats: LLMStats,
+    *,
+    purpose: str,
+    schema_name: str,
+) -> RepairOutcome[T]:
+    """Run the bounded repair loop; counts calls, attempts, invalid answers and transport errors in ``stats``."""
+    stats.calls += 1
+    convo: list[Message] = [dict(m) for m in messages]
+    fmt = json_schema_format(answer_model, schema_name)
+    out: RepairOutcome[T] = RepairOutcome()
+    for attempt in range(1, cfg.max_attempts + 1):
+        stats.attempts += 1
+        out.attempts = attempt
+        try:
+            ex = backend.complete(ChatRequest(tuple(convo), fmt, attempt, purpose))
+        except CassetteMiss:
+            raise
+        except LLMError as err:
+            stats.transport_errors += 1
+            failed = getattr(err, "exchange", None)
+            if failed is not None:
+                stats.add_exchange(failed)
+                out.exchanges.append(failed)
+            out.error = err
+            return out
+        stats.add_exchange(ex)
+        out.exchanges.append(ex)
+        problems = _check(ex, answer_model, validate, out)
+        if not problems:
+            return out
+        stats.invalid_answers += 1
+        out.problems = problems
+        out.history.append(problems)
+        convo += [{"role": "assistant", "content": ex.content or "(empty answer)"},
+                  {"role": "user", "content": repair_message(problems)}]
+    return out
+
+
+def _check(ex: Exchange, answer_model: type[T], validate: Callable[[T], list[str]], out: RepairOutcome[T]) -> list[str]:
+    """Problems of one answer (empty when valid, then ``out.value`` is set)."""
+    got = extract_json(ex.content, ex.finish_reason)
+    if not got.ok:
+        return [got.problem]
+    try:
+        value = answer_model.model_validate(got.value)
+    except ValidationError as err:
+        return ["the JSON does not follow the answer schema"] + pydantic_problems(err)
+    problems = list(validate(value))
+    if not problems:
+        out.value = value
+    return problems
