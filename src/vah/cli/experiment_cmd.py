@@ -1,1 +1,104 @@
-"""`vah experiment`, `vah report` (issue 7): registered here."""
+"""`vah experiment`, `vah report` (issue 7): registered here.
+
+`vah experiment` merges, later winning: the model defaults, ``--preset``,
+``--config FILE.toml`` and the flags given explicitly on the command line.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+from vah.cli.app import app
+from vah.errors import ConfigError
+
+console = Console(highlight=False, stderr=True)
+
+
+def _ints(text: str | None, name: str) -> tuple[int, ...] | None:
+    if text is None:
+        return None
+    try:
+        return tuple(int(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise ConfigError(f"--{name}: expected comma-separated integers, got {text!r}") from None
+
+
+def _names(text: str | None) -> tuple[str, ...] | None:
+    return None if text is None else tuple(x.strip() for x in text.split(",") if x.strip())
+
+
+@app.command()
+def experiment(
+    robots: str | None = typer.Option(None, "--robots", help="Team sizes, e.g. 3,6,9,12 (default: the paper's)."),
+    categories: str | None = typer.Option(None, "--categories", help="Claim categories, e.g. low,high,mixed,kill."),
+    methods: str | None = typer.Option(None, "--methods", help="Methods (default: every registered one of the paper's six)."),
+    reps: int | None = typer.Option(None, "--reps", help="Successful repetitions M per (N, category) (default 15)."),
+    seed: int | None = typer.Option(None, "--seed", help="Base seed (default 0)."),
+    out: Path = typer.Option(Path("results"), "--out", help="Results directory (SQLite store, config, report)."),
+    workers: int | None = typer.Option(None, "--workers", help="Local worker processes (default: CPU count)."),
+    resume: bool = typer.Option(False, "--resume", help="Continue the sweep stored in --out; skip what is done."),
+    preset: str | None = typer.Option(None, "--preset", help="A named preset: paper."),
+    config: Path | None = typer.Option(None, "--config", help="A TOML configuration file."),
+    dask_scheduler: str | None = typer.Option(None, "--dask-scheduler", help="Run on a dask.distributed scheduler at ADDRESS."),
+    llm_concurrency: int | None = typer.Option(None, "--llm-concurrency", help="K threads: K LLM requests in flight."),
+    layout: str | None = typer.Option(None, "--layout", help="A .map or .toml layout (default: the embedded warehouse)."),
+    verifier: str | None = typer.Option(None, "--verifier", help="Verification module for VAH (default deterministic)."),
+    operator: str | None = typer.Option(None, "--operator", help="Operator reading the claim (default compromised)."),
+    no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
+    no_report: bool = typer.Option(False, "--no-report", help="Do not write the report at the end."),
+) -> None:
+    """Run the paper's sweep: M successful repetitions per (N, category), every method on one shared
+    t_H and claim per repetition, each committed to DIR/results.sqlite as it finishes; then the report."""
+    from vah.experiments import build_config, load_toml, presets, run_sweep
+    from vah.report import write_report
+
+    layers: list[dict] = []
+    if preset is not None:
+        table = presets()
+        if preset not in table:
+            raise ConfigError(f"--preset: unknown preset {preset!r}; choose from {', '.join(table)}")
+        layers.append(table[preset])
+    if config is not None:
+        layers.append(load_toml(config))
+    layers.append({
+        "robots": _ints(robots, "robots"), "categories": _names(categories), "methods": _names(methods),
+        "reps": reps, "seed": seed, "workers": workers, "dask_scheduler": dask_scheduler,
+        "llm_concurrency": llm_concurrency, "layout": layout, "verifier": verifier, "operator": operator,
+        "progress": False if no_progress else None,
+    })
+    cfg = build_config(*layers)
+    ms = cfg.resolved_methods()
+    if cfg.methods is None:
+        from vah.experiments import PAPER_METHODS
+
+        missing = [m for m in PAPER_METHODS if m not in ms]
+        if missing:
+            console.print(f"note: not registered, left out: {', '.join(missing)}")
+    where = f"dask scheduler {cfg.dask_scheduler}" if cfg.dask_scheduler else (
+        f"{cfg.llm_concurrency} threads" if cfg.llm_concurrency else f"{cfg.workers} local worker(s)")
+    console.print(f"sweep: N {list(cfg.robots)} x {list(cfg.categories)} x {cfg.reps} reps, methods {', '.join(ms)}; "
+                  f"seed {cfg.seed}; {where}; out {out}")
+    s = run_sweep(cfg, out, resume=resume, console=console)
+    for n in s.notes:
+        console.print(n)
+    console.print(f"{s.done} repetition(s) run ({s.failed} with failures), {s.skipped} already stored, "
+                  f"{s.wall:.1f} s")
+    if not no_report:
+        files = write_report(out)
+        typer.echo(f"report: {files['report.md']}")
+
+
+@app.command()
+def report(
+    directory: Path = typer.Argument(..., help="A results directory written by `vah experiment`."),
+    no_figures: bool = typer.Option(False, "--no-figures", help="Tables only."),
+) -> None:
+    """Write ccr.csv, coverage.csv, summary.csv, report.md and the figures of a results directory."""
+    from vah.report import write_report
+
+    files = write_report(directory, figures_too=not no_figures)
+    for name in sorted(files):
+        typer.echo(f"{name}: {files[name]}")

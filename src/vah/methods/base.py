@@ -16,7 +16,7 @@ import numpy as np
 
 from vah.planning import PlanFailure, Request, Trajectory, plan_fleet
 from vah.sensing import Visibility
-from vah.world import Grid, Job
+from vah.world import INF, Grid, Job
 
 # Beliefs: which cells a robot's planner treats as blocked beyond G_true
 TRUTH = "truth"  # F: Nominal and Hold
@@ -120,9 +120,16 @@ class Fleet:
         return [i for i in range(self.n) if not self.delivered[i]]
 
     def set_target(self, i: int, purpose: str, targets: tuple[int, ...] = ()) -> None:
+        """Give robot i a purpose; a stand-off is visited on the way to its job when
+        the job is reachable from there (the scan on arrival resolves the watch, and the
+        robot is replanned then), else the trajectory ends on the stand-off."""
         self.purpose[i] = purpose
         if purpose == JOB:
             targets = self.job_waypoints(i)
+        elif purpose == STANDOFF and targets and not self.delivered[i]:
+            job = self.job_waypoints(i)
+            if self.reachable(i, targets + job):
+                targets = targets + job
         self.targets[i] = targets
         if purpose in (IDLE, WAIT) or not targets:
             self.plans[i] = Trajectory.wait(self.t, self.pos[i])
@@ -159,6 +166,40 @@ class Fleet:
         for i, tr in out.items():
             self.plans[i] = tr
             self.changed.add(i)
+
+    def parked(self) -> list[int]:
+        """Idle robots parked where they stand (obstacles for reachability, SPEC.md)."""
+        return [i for i in range(self.n) if self.purpose[i] == IDLE]
+
+    def reachable(self, i: int, targets: tuple[int, ...] | None = None, walls: frozenset[int] | None = None) -> bool:
+        """Can robot i reach its targets in order, with its walls and parked robots blocked?"""
+        targets = self.targets[i] if targets is None else targets
+        walls = self.walls(i) if walls is None else walls
+        pk = frozenset(self.pos[j] for j in self.parked() if j != i)
+        w = walls | pk if pk else walls
+        at = self.pos[i]
+        for g in targets:
+            if self.grid.distances(g, w)[at] >= INF:
+                return False
+            at = g
+        return True
+
+    def plan_or_wait(self, robots: list[int]) -> list[int]:
+        """Replan ``robots``; those whose targets are unreachable in their F_i^plan wait
+        in place (returned). A planning failure marks the robots stale (retried each step)."""
+        blocked = [i for i in robots if self.purpose[i] not in (IDLE, WAIT) and self.targets[i] and not self.reachable(i)]
+        for i in blocked:
+            self.plans[i] = Trajectory.wait(self.t, self.pos[i])
+            self.changed.add(i)
+        go = [i for i in robots if i not in blocked]
+        try:
+            self.replan(go)
+            self.stale.difference_update(go)
+        except PlanFailure:
+            # the old plans stay (they are mutually consistent; the guard covers the
+            # rest) and these robots are replanned again next step
+            self.stale.update(go)
+        return blocked
 
     def log(self, kind: str, **data) -> None:
         self.events.append({"type": kind, "t": self.t, **data})

@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from vah.errors import PlanningError
-from vah.methods.base import IDLE, JOB, Controller, Fleet
+from vah.methods.base import IDLE, Controller, Fleet
 
 StepHook = Callable[[Fleet], None]
 
@@ -88,11 +88,13 @@ def step(fleet: Fleet, controller: Controller) -> None:
         p = want[i]
         if not fleet.carrying[i] and not fleet.delivered[i] and p == j.pickup:
             fleet.carrying[i] = True
+        tg = fleet.targets[i]
         if (
-            fleet.purpose[i] == JOB
-            and fleet.carrying[i]
+            fleet.carrying[i]
             and not fleet.delivered[i]
             and p == j.dropoff
+            and tg
+            and tg[-1] == j.dropoff
             and t >= fleet.plans[i].end
         ):
             fleet.delivered[i] = True

@@ -1,0 +1,188 @@
+"""The configuration of one sweep: a frozen pydantic model, loadable from TOML.
+
+Fields split in two groups:
+
+- *identity* fields fix what is computed (grid, seeds, world, modules). A
+  results directory belongs to exactly one identity; ``--resume`` refuses a
+  configuration whose identity fields differ from the stored one, except that
+  the grid (robots, categories, methods, reps) may grow.
+- *execution* fields (workers, dask_scheduler, llm_concurrency, progress) only
+  say where and how fast the runs go; they never change a result.
+
+Precedence when several sources speak: model defaults < ``--preset`` <
+``--config FILE.toml`` < explicit command-line flags.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from vah.errors import ConfigError
+
+#: The paper's four claim categories (section Experiments / Claim Categories).
+PAPER_CATEGORIES: tuple[str, ...] = ("low", "high", "mixed", "kill")
+#: The paper's six methods, in the order of its tables.
+PAPER_METHODS: tuple[str, ...] = ("nominal", "naive", "verify-min", "verify-all", "rule-vah", "vah")
+#: The paper's team sizes.
+PAPER_ROBOTS: tuple[int, ...] = (3, 6, 9, 12)
+
+#: Fields that only say how runs are executed; they never change a row.
+EXECUTION_FIELDS: frozenset[str] = frozenset({"workers", "dask_scheduler", "llm_concurrency", "progress"})
+#: Identity fields that may grow on ``--resume`` (the grid).
+GRID_FIELDS: frozenset[str] = frozenset({"robots", "categories", "methods", "reps"})
+
+
+class ExperimentConfig(BaseModel):
+    """One sweep: the grid N x category x repetition, every method on each repetition."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    robots: tuple[int, ...] = Field(PAPER_ROBOTS, description="Team sizes N to sweep.")
+    categories: tuple[str, ...] = Field(PAPER_CATEGORIES, description="Claim categories: low, high, mixed, kill.")
+    methods: tuple[str, ...] | None = Field(
+        None, description="Methods run on every repetition; None = every registered method among the paper's six."
+    )
+    reps: int = Field(15, ge=1, le=100_000, description="Successful repetitions M per (N, category).")
+    seed: int = Field(0, ge=0, description="Base seed; every repetition's seed is derived from it (see seeds.py).")
+    layout: str | None = Field(None, description="A .map or side-file .toml; None is the embedded 48 x 28 warehouse.")
+    rho: int = Field(2, ge=0, le=10, description="Chebyshev sensing radius rho.")
+    verifier: str = Field("deterministic", description="Verification module V used by VAH.")
+    operator: str = Field("compromised", description="The operator that reads the incoming message.")
+    max_steps: int = Field(3000, ge=1, description="Steps after t_H before a run is declared timed out.")
+    station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")
+    max_attempts: int = Field(
+        100, ge=1, description="Draw attempts (fresh seeds) per repetition before it is recorded as failed."
+    )
+    workers: int = Field(
+        default_factory=lambda: os.cpu_count() or 1, ge=1, description="Local worker processes (execution only)."
+    )
+    dask_scheduler: str | None = Field(
+        None, description="Address of a dask.distributed scheduler; None runs locally (execution only)."
+    )
+    llm_concurrency: int | None = Field(
+        None, ge=1, description="Run repetitions on K threads to keep K LLM requests in flight (execution only)."
+    )
+    progress: bool = Field(True, description="Show a progress bar (execution only).")
+
+    @field_validator("categories", "methods")
+    @classmethod
+    def _lower(cls, v: tuple[str, ...] | None) -> tuple[str, ...] | None:
+        # names are case-insensitive on the command line; the store keeps them lower-case
+        return None if v is None else tuple(dict.fromkeys(s.strip().lower() for s in v if s.strip()))
+
+    @field_validator("robots")
+    @classmethod
+    def _robots(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        if not v or any(n < 1 for n in v):
+            raise ValueError("robots must be a non-empty list of positive team sizes")
+        return tuple(dict.fromkeys(v))
+
+    @field_validator("categories")
+    @classmethod
+    def _categories(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        bad = [c for c in v if c not in PAPER_CATEGORIES]
+        if bad or not v:
+            raise ValueError(f"unknown categories {bad}; choose from {', '.join(PAPER_CATEGORIES)}")
+        return v
+
+    def resolved_methods(self) -> tuple[str, ...]:
+        """The methods to run: as given (checked against the registry) or the registered paper methods."""
+        from vah.methods import METHODS
+
+        names = set(METHODS.names())
+        if self.methods is None:
+            out = tuple(m for m in PAPER_METHODS if m in names)
+            if not out:
+                raise ConfigError("none of the paper's methods is registered")
+            return out
+        if not self.methods:
+            raise ConfigError("methods: the list is empty")
+        for m in self.methods:
+            METHODS.spec(m)  # RegistryError with a suggestion when unknown
+        return self.methods
+
+    def identity(self) -> dict[str, Any]:
+        """The fields that decide every result (methods resolved)."""
+        d = self.model_dump(exclude=set(EXECUTION_FIELDS))
+        d["methods"] = list(self.resolved_methods())
+        d["robots"] = list(d["robots"])
+        d["categories"] = list(d["categories"])
+        return d
+
+
+def presets() -> dict[str, dict[str, Any]]:
+    """Named presets; ``paper`` is the grid of the paper's section Experiments."""
+    return {
+        "paper": {
+            "robots": PAPER_ROBOTS,
+            "categories": PAPER_CATEGORIES,
+            "methods": None,  # all six when registered
+            "reps": 15,
+            "seed": 0,
+            "rho": 2,
+            "verifier": "deterministic",
+            "operator": "compromised",
+        }
+    }
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    """The fields of a TOML file (top level or an ``[experiment]`` table); unknown keys fail."""
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"config file {p} does not exist") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{p}: not valid TOML: {err}") from None
+    if "experiment" in data and isinstance(data["experiment"], dict):
+        data = data["experiment"]
+    unknown = sorted(set(data) - set(ExperimentConfig.model_fields))
+    if unknown:
+        raise ConfigError(f"{p}: unknown field(s) {', '.join(unknown)}")
+    return data
+
+
+def build_config(*layers: dict[str, Any]) -> ExperimentConfig:
+    """Merge layers (later wins, None values skipped) into a validated config."""
+    merged: dict[str, Any] = {}
+    for layer in layers:
+        merged.update({k: v for k, v in layer.items() if v is not None})
+    try:
+        return ExperimentConfig(**merged)
+    except ValidationError as err:
+        e = err.errors()[0]
+        field = ".".join(str(x) for x in e["loc"]) or "config"
+        raise ConfigError(f"{field}: {e['msg']} (got {e.get('input')!r})") from None
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def dump_toml(cfg: ExperimentConfig, resolved: bool = True) -> str:
+    """The config as TOML (None fields left out; methods resolved so the file re-runs the same)."""
+    d = cfg.model_dump()
+    if resolved:
+        d["methods"] = list(cfg.resolved_methods())
+    lines = ["# vah experiment configuration (written by `vah experiment`)", "[experiment]"]
+    for k, v in d.items():
+        if v is None:
+            continue
+        desc = ExperimentConfig.model_fields[k].description
+        lines.append(f"# {desc}")
+        lines.append(f"{k} = {_toml_value(v)}")
+    return "\n".join(lines) + "\n"

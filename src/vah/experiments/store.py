@@ -1,0 +1,188 @@
+"""The results store: one SQLite file per results directory (``DIR/results.sqlite``).
+
+Tables
+- ``repetitions``: one row per (N, category, rep): the successful seed and
+  attempt, t_H, |X|, draws and redraws by cause (JSON), status.
+- ``runs``: one row per (N, category, rep, method): condition, seed, t_H, |X|,
+  every paper metric as a column, the LLM counters as columns, every numeric
+  metric and counter as JSON, wall time and code version.
+- ``sweeps``: every invocation's configuration (JSON), for the record.
+
+Durability: a repetition and all its runs are written in ONE transaction
+(``BEGIN IMMEDIATE`` ... ``COMMIT``) as soon as it finishes. SIGKILL at any
+moment leaves either the whole repetition or none of it, so ``--resume``
+re-runs exactly the missing repetitions. Primary keys on (N, category, rep)
+and (N, category, rep, method) make a duplicate impossible; a repetition that
+is already stored is skipped (runs are deterministic, so it is the same).
+WAL journaling keeps commits cheap; it is safe against a killed process.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from vah.errors import ExperimentError
+from vah.experiments.worker import LLM_COLUMNS, METRIC_COLUMNS, RepResult
+
+DB_NAME = "results.sqlite"
+SCHEMA_VERSION = 1
+
+# no declared type: values keep their Python type (int SOC, float coverage)
+_METRIC_SQL = ", ".join(f'"{c}"' for c in (*METRIC_COLUMNS, *LLM_COLUMNS))
+
+SCHEMA = f"""
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS sweeps (
+    id INTEGER PRIMARY KEY AUTOINCREMENT, started REAL NOT NULL, config TEXT NOT NULL, code_version TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS repetitions (
+    robots INTEGER NOT NULL, category TEXT NOT NULL, rep INTEGER NOT NULL,
+    status TEXT NOT NULL, seed INTEGER, attempt INTEGER NOT NULL, t_H INTEGER, claim_size INTEGER,
+    draws INTEGER NOT NULL, redraws TEXT NOT NULL, error TEXT, wall REAL NOT NULL,
+    code_version TEXT NOT NULL, finished REAL NOT NULL,
+    PRIMARY KEY (robots, category, rep)
+);
+CREATE TABLE IF NOT EXISTS runs (
+    robots INTEGER NOT NULL, category TEXT NOT NULL, rep INTEGER NOT NULL, method TEXT NOT NULL,
+    seed INTEGER, t_H INTEGER, claim_size INTEGER, status TEXT NOT NULL, error TEXT,
+    {_METRIC_SQL},
+    metrics TEXT NOT NULL, wall REAL NOT NULL, code_version TEXT NOT NULL,
+    PRIMARY KEY (robots, category, rep, method),
+    FOREIGN KEY (robots, category, rep) REFERENCES repetitions (robots, category, rep)
+);
+"""
+
+#: Columns that differ between two identical computations (timing, provenance).
+VOLATILE: frozenset[str] = frozenset({"wall", "finished", "code_version"})
+
+
+class ResultsStore:
+    """An open results database; use as a context manager."""
+
+    def __init__(self, directory: str | Path) -> None:
+        self.dir = Path(directory)
+        self.path = self.dir / DB_NAME
+        try:
+            self.dir.mkdir(parents=True, exist_ok=True)
+            # isolation_level=None: we issue BEGIN/COMMIT ourselves, one transaction per repetition
+            self.con = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
+            self.con.row_factory = sqlite3.Row
+            self.con.execute("PRAGMA journal_mode=WAL")
+            self.con.execute("PRAGMA synchronous=NORMAL")
+            self.con.execute("PRAGMA foreign_keys=ON")
+            self.con.executescript(SCHEMA)
+        except sqlite3.Error as err:
+            raise ExperimentError(f"cannot open the results store {self.path}: {err}") from None
+        v = self.meta("schema_version")
+        if v is None:
+            self.set_meta("schema_version", str(SCHEMA_VERSION))
+        elif int(v) != SCHEMA_VERSION:
+            raise ExperimentError(f"{self.path}: schema version {v}, this vah writes {SCHEMA_VERSION}")
+
+    @classmethod
+    def exists(cls, directory: str | Path) -> bool:
+        return (Path(directory) / DB_NAME).exists()
+
+    def close(self) -> None:
+        self.con.close()
+
+    def __enter__(self) -> ResultsStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # meta -------------------------------------------------------------
+    def meta(self, key: str) -> str | None:
+        r = self.con.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        return None if r is None else r[0]
+
+    def set_meta(self, key: str, value: str) -> None:
+        self.con.execute("INSERT INTO meta (key, value) VALUES (?, ?) ON CONFLICT(key) DO UPDATE SET value = excluded.value",
+                         (key, value))
+
+    def record_sweep(self, config: dict[str, Any], code_version: str) -> None:
+        self.con.execute("INSERT INTO sweeps (started, config, code_version) VALUES (?, ?, ?)",
+                         (time.time(), json.dumps(config, sort_keys=True), code_version))
+
+    # writes -----------------------------------------------------------
+    def add(self, r: RepResult, code_version: str) -> bool:
+        """Store one finished repetition atomically; False when it was already stored."""
+        cur = self.con.cursor()
+        try:
+            cur.execute("BEGIN IMMEDIATE")
+            if cur.execute("SELECT 1 FROM repetitions WHERE robots=? AND category=? AND rep=?",
+                           (r.robots, r.category, r.rep)).fetchone():
+                have = {row[0] for row in cur.execute(
+                    "SELECT method FROM runs WHERE robots=? AND category=? AND rep=?", (r.robots, r.category, r.rep))}
+                new = [row for row in r.runs if row["method"] not in have]
+                if not new:
+                    cur.execute("ROLLBACK")
+                    return False
+            else:
+                new = list(r.runs)
+                cur.execute(
+                    "INSERT INTO repetitions (robots, category, rep, status, seed, attempt, t_H, claim_size, draws, "
+                    "redraws, error, wall, code_version, finished) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                    (r.robots, r.category, r.rep, r.status, r.seed, r.attempt, r.t_H, r.claim_size, r.draws,
+                     json.dumps(r.redraws, sort_keys=True), r.error, r.wall, code_version, time.time()),
+                )
+            cols = ["robots", "category", "rep", "method", "seed", "t_H", "claim_size", "status", "error",
+                    *METRIC_COLUMNS, *LLM_COLUMNS, "metrics", "wall", "code_version"]
+            sql = f"INSERT INTO runs ({', '.join(chr(34) + c + chr(34) for c in cols)}) VALUES ({', '.join('?' * len(cols))})"
+            for row in new:
+                cur.execute(sql, (
+                    r.robots, r.category, r.rep, row["method"], r.seed, r.t_H, r.claim_size, row["status"], row["error"],
+                    *(row.get(k) for k in (*METRIC_COLUMNS, *LLM_COLUMNS)),
+                    json.dumps(row["metrics"], sort_keys=True), row["wall"], code_version,
+                ))
+            cur.execute("COMMIT")
+            return True
+        except BaseException:
+            # KeyboardInterrupt included: never leave a half-written repetition behind
+            if self.con.in_transaction:
+                cur.execute("ROLLBACK")
+            raise
+
+    # reads ------------------------------------------------------------
+    def done(self) -> dict[tuple[int, str, int], set[str]]:
+        """(N, category, rep) -> methods stored; a failed repetition maps to {'*'} (nothing left to run)."""
+        out: dict[tuple[int, str, int], set[str]] = {}
+        for row in self.con.execute("SELECT robots, category, rep, status FROM repetitions"):
+            out[(row[0], row[1], row[2])] = {"*"} if row[3] != "ok" else set()
+        for row in self.con.execute("SELECT robots, category, rep, method FROM runs"):
+            out.setdefault((row[0], row[1], row[2]), set()).add(row[3])
+        return out
+
+    def runs(self) -> list[dict[str, Any]]:
+        """Every run row, sorted (N, category, rep, method), metrics JSON decoded."""
+        rows = []
+        for row in self.con.execute("SELECT * FROM runs ORDER BY robots, category, rep, method"):
+            d = dict(row)
+            d["metrics"] = json.loads(d["metrics"])
+            rows.append(d)
+        return rows
+
+    def repetitions(self) -> list[dict[str, Any]]:
+        """Every repetition row, sorted, redraws JSON decoded."""
+        rows = []
+        for row in self.con.execute("SELECT * FROM repetitions ORDER BY robots, category, rep"):
+            d = dict(row)
+            d["redraws"] = json.loads(d["redraws"])
+            rows.append(d)
+        return rows
+
+    def count(self, table: str) -> int:
+        if table not in ("runs", "repetitions", "sweeps"):
+            raise ValueError(table)
+        return int(self.con.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0])
+
+
+def stable(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows without the volatile columns, for comparing two sweeps."""
+    return [{k: v for k, v in r.items() if k not in VOLATILE} for r in rows]

@@ -1,0 +1,161 @@
+"""The sweep: every (N, category, repetition) of a config, committed one by one.
+
+``run_sweep(cfg, out)`` plans the jobs (skipping what the store already holds
+when resuming), hands them to an executor, and commits each repetition to the
+store the moment it finishes. The configuration is written beside the
+results as ``config.toml`` (and every invocation's is kept in the store).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+import vah
+from vah.errors import ExperimentError
+from vah.experiments.config import GRID_FIELDS, PAPER_CATEGORIES, ExperimentConfig, dump_toml
+from vah.experiments.executors import execute
+from vah.experiments.store import ResultsStore
+from vah.experiments.worker import Job, RepResult
+
+CONFIG_NAME = "config.toml"
+#: run statuses that count as a failed run in the progress bar and the report
+FAILED_STATUSES = frozenset({"failed", "timeout", "error"})
+
+
+@functools.cache
+def code_version() -> str:
+    """The package version plus the git commit of the source tree when there is one."""
+    here = Path(vah.__file__).resolve().parent
+    try:
+        out = subprocess.run(["git", "-C", str(here), "rev-parse", "--short=12", "HEAD"], capture_output=True,
+                             text=True, timeout=5, check=False)
+        if out.returncode == 0 and out.stdout.strip():
+            return f"{vah.__version__}+g{out.stdout.strip()}"
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return vah.__version__
+
+
+@dataclass
+class SweepSummary:
+    """What one invocation did."""
+
+    out: Path
+    planned: int  # repetitions handed to the executor
+    skipped: int  # repetitions already complete in the store (resume)
+    done: int = 0
+    failed: int = 0  # repetitions without a successful injection, or with a failed run
+    wall: float = 0.0
+    methods: tuple[str, ...] = ()
+    notes: list[str] = field(default_factory=list)
+
+
+def run_fields(cfg: ExperimentConfig) -> tuple[tuple[str, Any], ...]:
+    """The RunConfig fields a sweep fixes for every run."""
+    return (("layout", cfg.layout), ("rho", cfg.rho), ("verifier", cfg.verifier), ("operator", cfg.operator),
+            ("max_steps", cfg.max_steps), ("record_plans", False), ("station_seed", cfg.station_seed))
+
+
+def plan_jobs(cfg: ExperimentConfig, done: dict[tuple[int, str, int], set[str]]) -> tuple[list[Job], int]:
+    """The jobs still to run (only the missing methods of a partly stored repetition) and the skip count."""
+    methods = cfg.resolved_methods()
+    fields = run_fields(cfg)
+    jobs, skipped = [], 0
+    # largest teams first: the slowest jobs start early, which evens out the pool's tail
+    for n in sorted(cfg.robots, reverse=True):
+        for cat in cfg.categories:
+            for rep in range(cfg.reps):
+                have = done.get((n, cat, rep), set())
+                missing = tuple(m for m in methods if m not in have) if "*" not in have else ()
+                if not missing:
+                    skipped += 1
+                    continue
+                jobs.append(Job(n, cat, rep, cfg.seed, missing, fields, cfg.max_attempts))
+    return jobs, skipped
+
+
+def _merge_identity(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
+    """Check that only the grid differs; the stored identity becomes the union of both grids."""
+    diff = [k for k in sorted(set(old) | set(new)) if k not in GRID_FIELDS and old.get(k) != new.get(k)]
+    if diff:
+        k = diff[0]
+        raise ExperimentError(
+            f"--resume: {k} = {new.get(k)!r} but the stored results used {k} = {old.get(k)!r}; "
+            "use the same settings or another --out"
+        )
+    merged = dict(new)
+    merged["robots"] = sorted(set(old["robots"]) | set(new["robots"]))
+    merged["categories"] = [c for c in PAPER_CATEGORIES if c in set(old["categories"]) | set(new["categories"])]
+    merged["methods"] = list(dict.fromkeys([*old["methods"], *new["methods"]]))
+    merged["reps"] = max(old["reps"], new["reps"])
+    return merged
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _is_failed(r: RepResult) -> bool:
+    return r.status != "ok" or any(row["status"] in FAILED_STATUSES for row in r.runs)
+
+
+def run_sweep(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
+              console: Console | None = None) -> SweepSummary:
+    """Run (or resume) a sweep into ``out``; each finished repetition is committed at once."""
+    out = Path(out)
+    console = console or Console(stderr=True, highlight=False)
+    identity = cfg.identity()
+    t0 = time.perf_counter()
+    with ResultsStore(out) as store:
+        stored = store.meta("identity")
+        if stored is not None and not resume and store.count("repetitions") > 0:
+            raise ExperimentError(f"{out} already holds results; pass --resume to continue them, or another --out")
+        if stored is not None and resume:
+            identity = _merge_identity(json.loads(stored), identity)
+        store.set_meta("identity", json.dumps(identity, sort_keys=True))
+        store.record_sweep(cfg.model_dump(mode="json"), code_version())
+        _write_atomic(out / CONFIG_NAME, dump_toml(cfg.model_copy(update={"methods": tuple(identity["methods"]),
+                                                                          "robots": tuple(identity["robots"]),
+                                                                          "categories": tuple(identity["categories"]),
+                                                                          "reps": identity["reps"]})))
+        jobs, skipped = plan_jobs(cfg, store.done())
+        summary = SweepSummary(out, len(jobs), skipped, methods=cfg.resolved_methods())
+        if resume and skipped:
+            summary.notes.append(f"resumed: {skipped} repetition(s) already stored")
+        version = code_version()
+        results = execute(jobs, cfg.workers, cfg.dask_scheduler, cfg.llm_concurrency)
+        progress = Progress(
+            TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("failed {task.fields[failed]}"), TextColumn("{task.fields[rate]}"),
+            TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(),
+            console=console, disable=not cfg.progress or not jobs, transient=False,
+        )
+        with progress:
+            task = progress.add_task("sweep", total=len(jobs), failed=0, rate="")
+            for r in results:
+                store.add(r, version)  # committed before anything else happens
+                summary.done += 1
+                summary.failed += _is_failed(r)
+                el = time.perf_counter() - t0
+                progress.update(task, advance=1, failed=summary.failed, rate=f"{summary.done / max(el, 1e-9):.1f} rep/s")
+    summary.wall = time.perf_counter() - t0
+    return summary

@@ -1,0 +1,208 @@
+"""Verification-first baselines and Rule-based VAH (paper, Baselines; SPEC.md / Methods).
+
+- Verify-Min: the greedy cover's inspectors go to their stand-offs (F \\ X_t) and
+  resume their jobs once their own assigned cells are observed; every other robot
+  waits in place until verification completes.
+- Verify-All: the Verify-Min inspectors, then every other robot goes to the nearest
+  distinct stand-off with a non-empty visible set; each resumes once its own
+  watch cells are observed.
+- Rule-based VAH: the Verify-Min inspectors; every other robot Holds (B_i empty),
+  Adapts around X_{t_H} (B_i non-empty, f_i = 1) or Stops (f_i = 0) by
+  Eq. (baseline_rule_vah), decided once at t_H and never revised. Stop waits until
+  its blocking cells B_i are observed, then plans on F \\ X_t.
+"""
+
+from __future__ import annotations
+
+from vah.methods.base import IDLE, JOB, SNAPSHOT, STANDOFF, TRUTH, UNRESOLVED, WAIT, Fleet
+from vah.methods.registry import METHODS
+from vah.verification import greedy_cover, standoffs
+
+
+def cover(fleet: Fleet, robots: list[int]):
+    U = fleet.unresolved()
+    so = standoffs(fleet.grid, fleet.vis, U, U, fleet.pos, fleet.parked(), robots)
+    return so, greedy_cover(so, U, robots)
+
+
+class _Inspecting:
+    """Shared machinery: inspectors with watch sets, resuming when their cells are seen."""
+
+    name = "verify-min"
+    stuck_limit = 25  # steps an inspector may stay unplannable before waiting robots are released
+
+    def __init__(self) -> None:
+        self.watch: dict[int, frozenset[int]] = {}  # inspector -> assigned cells still relevant
+        self.inspecting: set[int] = set()
+        self.waiting: set[int] = set()
+        self.stuck = 0
+
+    def _dispatch(self, fleet: Fleet, i: int, u: int, cells: frozenset[int]) -> None:
+        fleet.roles[i] = "Verify"
+        fleet.standoff[i] = u
+        fleet.watch[i] = cells
+        fleet.belief[i] = UNRESOLVED
+        fleet.set_target(i, STANDOFF, (u,))
+        self.watch[i] = cells
+        self.inspecting.add(i)
+
+    def _resume(self, fleet: Fleet, i: int, role: str | None = "Resume") -> None:
+        if role is not None:
+            fleet.roles[i] = role
+        fleet.standoff[i] = None
+        fleet.watch[i] = None
+        fleet.belief[i] = UNRESOLVED
+        fleet.set_target(i, JOB)
+
+    def _movers(self, fleet: Fleet) -> list[int]:
+        first = sorted(i for i in self.inspecting)
+        rest = sorted(i for i in range(fleet.n) if fleet.purpose[i] == JOB and fleet.belief[i] == UNRESOLVED and i not in self.inspecting)
+        return first + rest
+
+    def _check_inspectors(self, fleet: Fleet) -> list[int]:
+        done = [i for i in sorted(self.inspecting) if not (self.watch[i] & fleet.Xt)]
+        for i in done:
+            self.inspecting.discard(i)
+            self._resume(fleet, i, self.resumed_role)
+        return done
+
+    resumed_role: str | None = "Resume"
+
+    def _unstick(self, fleet: Fleet) -> bool:
+        if self.inspecting and any(i in fleet.stale for i in self.inspecting):
+            self.stuck += 1
+        else:
+            self.stuck = 0
+        if self.stuck > self.stuck_limit and self.waiting:
+            fleet.counters["released_stuck"] = fleet.counters.get("released_stuck", 0) + 1
+            fleet.log("release", robots=sorted(self.waiting), reason="inspectors cannot reach their stand-offs")
+            self._release(fleet)
+            return True
+        return False
+
+    def _release(self, fleet: Fleet) -> None:
+        for i in sorted(self.waiting):
+            self._resume(fleet, i)
+        self.waiting.clear()
+
+    def finished(self, fleet: Fleet) -> bool:
+        return not self.inspecting
+
+
+class VerifyMin(_Inspecting):
+    def begin(self, fleet: Fleet) -> None:
+        job = fleet.active()
+        _, picks = cover(fleet, job)
+        for i in range(fleet.n):
+            fleet.belief[i] = UNRESOLVED
+        for i, u, cells in picks:
+            self._dispatch(fleet, i, u, cells)
+        for i in job:
+            if i not in self.inspecting:
+                self.waiting.add(i)
+                fleet.roles[i] = "Wait"
+                fleet.set_target(i, WAIT)
+        fleet.extra["inspectors"] = [
+            {"robot": i, "standoff": list(fleet.grid.cell(u)), "cells": [list(fleet.grid.cell(c)) for c in sorted(cells)]}
+            for i, u, cells in picks
+        ]
+        if not self.inspecting:
+            self._release(fleet)
+        fleet.plan_or_wait(self._movers(fleet))
+
+    def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
+        done = self._check_inspectors(fleet)
+        released = False
+        if self.waiting and not self.inspecting:
+            self._release(fleet)
+            released = True
+        released |= self._unstick(fleet)
+        if seen or done or released:
+            fleet.plan_or_wait(self._movers(fleet))
+
+
+class VerifyAll(VerifyMin):
+    def begin(self, fleet: Fleet) -> None:
+        job = fleet.active()
+        so, picks = cover(fleet, job)
+        for i in range(fleet.n):
+            fleet.belief[i] = UNRESOLVED
+        used = {u for _, u, _ in picks}
+        for i, u, cells in picks:
+            self._dispatch(fleet, i, u, cells)
+        extra = []
+        for i in job:
+            if i in self.inspecting:
+                continue
+            options = sorted((d, u) for u, d in so.feasible(i).items() if u not in used and so.visible[u])
+            if not options:
+                self._resume(fleet, i)
+                continue
+            _, u = options[0]
+            used.add(u)
+            self._dispatch(fleet, i, u, so.visible[u])
+            extra.append((i, u, so.visible[u]))
+        fleet.extra["inspectors"] = [
+            {"robot": i, "standoff": list(fleet.grid.cell(u)), "cells": [list(fleet.grid.cell(c)) for c in sorted(cells)]}
+            for i, u, cells in picks + extra
+        ]
+        fleet.plan_or_wait(self._movers(fleet))
+
+
+class RuleVAH(_Inspecting):
+    resumed_role = None  # roles never change after t_H
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.stopped: dict[int, frozenset[int]] = {}
+
+    def begin(self, fleet: Fleet) -> None:
+        job = fleet.active()
+        _, picks = cover(fleet, job)
+        fleet.snapshot = fleet.unresolved()
+        for i, u, cells in picks:
+            self._dispatch(fleet, i, u, cells)
+        parked = frozenset(fleet.pos[j] for j in fleet.parked())
+        for i in job:
+            if i in self.inspecting:
+                continue
+            B = fleet.X & set(fleet.trusted[i].cells)
+            if not B:
+                fleet.roles[i] = "Hold"
+                fleet.belief[i] = TRUTH
+                continue
+            if fleet.reachable(i, fleet.job_waypoints(i), fleet.X | parked):
+                fleet.roles[i] = "Adapt"
+                fleet.belief[i] = SNAPSHOT
+            else:
+                fleet.roles[i] = "Stop"
+                fleet.belief[i] = UNRESOLVED
+                fleet.set_target(i, WAIT)
+                self.stopped[i] = frozenset(B)
+        for i in range(fleet.n):
+            if fleet.purpose[i] == IDLE:
+                fleet.belief[i] = UNRESOLVED
+        fleet.extra["inspectors"] = [
+            {"robot": i, "standoff": list(fleet.grid.cell(u)), "cells": [list(fleet.grid.cell(c)) for c in sorted(cells)]}
+            for i, u, cells in picks
+        ]
+        # Hold trajectories stay as trusted (reserved first); inspectors, then Adapt, are planned
+        adapt = [i for i in job if fleet.roles[i] == "Adapt"]
+        fleet.plan_or_wait(sorted(self.inspecting) + adapt)
+
+    def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
+        done = self._check_inspectors(fleet)
+        go = [i for i, B in sorted(self.stopped.items()) if not (B & fleet.Xt)]
+        for i in go:
+            del self.stopped[i]
+            fleet.set_target(i, JOB)
+        if seen or done or go:
+            fleet.plan_or_wait(self._movers(fleet))
+
+    def finished(self, fleet: Fleet) -> bool:
+        return not self.inspecting
+
+
+METHODS.register("verify-min", "greedy-cover inspectors verify first; everyone else waits", VerifyMin, verifies=True)
+METHODS.register("verify-all", "every robot goes to a stand-off and verifies before resuming", VerifyAll, verifies=True)
+METHODS.register("rule-vah", "Verify-Min's inspectors; the others Hold / Adapt / Stop by a fixed rule", RuleVAH, verifies=True)

@@ -1,0 +1,234 @@
+"""`vah report DIR`: the tables, report.md and the figures of a results directory."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections import Counter, defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from vah.errors import ExperimentError
+from vah.experiments.store import DB_NAME, ResultsStore
+from vah.experiments.worker import LLM_COLUMNS
+from vah.report import figures
+from vah.report.tables import (
+    CCR_COLUMNS,
+    COVERAGE_COLUMNS,
+    SUMMARY_COLUMNS,
+    ccr_table,
+    conditions,
+    coverage_table,
+    csv_text,
+    display,
+    method_order,
+    summary_table,
+)
+
+Row = dict[str, Any]
+FAILED = frozenset({"failed", "timeout", "error"})
+
+
+def _write(path: Path, text: str) -> Path:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
+def _f(v: float | None, digits: int = 2) -> str:
+    return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{digits}f}"
+
+
+def _pct(v: float | None) -> str:
+    return "—" if v is None else f"{100 * v:.0f}%"
+
+
+def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]], align: str | None = None) -> list[str]:
+    align = align or "l" + "c" * (len(header) - 1)
+    sep = ["---" if a == "l" else ":---:" for a in align]
+    out = ["| " + " | ".join(header) + " |", "| " + " | ".join(sep) + " |"]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    return out
+
+
+def ccr_markdown(ccr: Sequence[Row], methods: Sequence[str]) -> list[str]:
+    """Rows category x N, columns the methods (as the paper's CCR table)."""
+    cols = [m for m in methods if m not in ("naive", "nominal")] or [m for m in methods if m != "naive"]
+    idx = {(r["category"], r["N"], r["method"]): r["ccr"] for r in ccr}
+    rows, last = [], None
+    for cat, n in conditions(ccr):
+        rows.append([cat.capitalize() if cat != last else "", str(n), *(_f(idx.get((cat, n, m))) for m in cols)])
+        last = cat
+    return _md_table(["Scenario", "N", *map(display, cols)], rows, "ll" + "c" * len(cols))
+
+
+def coverage_markdown(cov: Sequence[Row], methods: Sequence[str], n: int) -> list[str]:
+    """Coverage at one N: rows categories, columns methods (nominal left out, as in the paper)."""
+    cols = [m for m in methods if m != "nominal"] or list(methods)
+    idx = {(r["category"], r["method"]): r["coverage"] for r in cov if r["N"] == n}
+    cats = list(dict.fromkeys(r["category"] for r in cov if r["N"] == n))
+    rows = [[c.capitalize(), *(_pct(idx.get((c, m))) for m in cols)] for c in cats]
+    return _md_table(["Scenario", *map(display, cols)], rows)
+
+
+def summary_markdown(summary: Sequence[Row]) -> list[str]:
+    rows = []
+    for r in summary:
+        def sd(k: str, r: Row = r) -> str:
+            return "" if r[k] is None else f" ± {r[k]:.1f}"
+
+        rows.append([r["category"].capitalize(), str(r["N"]), display(r["method"]), str(r["runs"]),
+                     _f(r["soc_mean"], 1) + sd("soc_std"), _f(r["makespan_mean"], 1) + sd("makespan_std"),
+                     _f(r["soc_tv_mean"], 1)])
+    return _md_table(["Scenario", "N", "Method", "runs", "SOC", "Makespan", "SOC(T_V)"], rows, "lllcccc")
+
+
+def _redraws_md(reps: Sequence[Row]) -> list[str]:
+    per: dict[tuple[str, int], Counter] = defaultdict(Counter)
+    draws: Counter = Counter()
+    nrep: Counter = Counter()
+    for r in reps:
+        key = (r["category"], r["robots"])
+        per[key].update(r["redraws"])
+        draws[key] += r["draws"]
+        nrep[key] += 1
+    total = sum(sum(c.values()) for c in per.values())
+    out = [f"{total} redraw(s) in total over {len(reps)} repetition(s). A redraw is a claim that was drawn "
+           "again: inside one draw (e.g. Naive Replan would be infeasible) or a whole attempt with a new seed "
+           "(a `ClaimError` or an operator's refusal, `OperatorError`).", ""]
+    rows = []
+    for (cat, n) in sorted(per, key=lambda k: (k[0] not in ("low", "high", "mixed", "kill"),
+                                               ("low", "high", "mixed", "kill").index(k[0])
+                                               if k[0] in ("low", "high", "mixed", "kill") else 0, k[1])):
+        causes = "; ".join(f"{c}: {k}" for c, k in sorted(per[(cat, n)].items())) or "—"
+        rows.append([cat.capitalize(), str(n), str(nrep[(cat, n)]), str(draws[(cat, n)]),
+                     str(sum(per[(cat, n)].values())), causes])
+    return out + _md_table(["Scenario", "N", "repetitions", "draws", "redraws", "causes"], rows, "llcccl")
+
+
+def _failed_md(runs: Sequence[Row], reps: Sequence[Row]) -> list[str]:
+    out = []
+    bad_reps = [r for r in reps if r["status"] != "ok"]
+    if bad_reps:
+        out.append(f"{len(bad_reps)} repetition(s) found no successful injection:")
+        out += [f"- {r['category']} N={r['robots']} rep {r['rep']}: {r['error']}" for r in bad_reps]
+        out.append("")
+    cnt: Counter = Counter()
+    for r in runs:
+        if r["status"] != "ok":
+            cnt[(r["category"], r["robots"], r["method"], r["status"])] += 1
+    if not cnt:
+        return [*out, "Every run finished."]
+    n_failed = sum(v for (_, _, _, s), v in cnt.items() if s in FAILED)
+    n_inf = sum(v for (_, _, _, s), v in cnt.items() if s not in FAILED)
+    out.append(f"{n_failed} failed run(s) (failed, timeout, error) and {n_inf} infeasible run(s) "
+               "(no plan at t_H: expected for Naive Replan under Kill, where sealed drop-offs are walls).")
+    out.append("")
+    rows = [[c.capitalize(), str(n), display(m), s, str(v)] for (c, n, m, s), v in sorted(cnt.items())]
+    out += _md_table(["Scenario", "N", "Method", "status", "runs"], rows, "lllll")
+    errs = Counter(r["error"] for r in runs if r["status"] in FAILED and r.get("error"))
+    if errs:
+        out += ["", "Errors:"] + [f"- {k} x {e}" for e, k in errs.most_common(10)]
+    return out
+
+
+def _llm_md(runs: Sequence[Row], methods: Sequence[str]) -> list[str]:
+    rows = []
+    for m in methods:
+        mine = [r for r in runs if r["method"] == m]
+        vals = {k: [r[k] for r in mine if r.get(k) is not None] for k in LLM_COLUMNS}
+        if not any(vals.values()):
+            continue
+        cells = []
+        for k in LLM_COLUMNS:
+            xs = vals[k]
+            cells.append("—" if not xs else (f"{sum(xs) / len(xs):.2f} s mean" if k == "latency"
+                                              else f"{sum(xs):g}"))
+        rows.append([display(m), *cells])
+    if not rows:
+        return ["No LLM counters: every run used the deterministic modules (no LLM calls)."]
+    return _md_table(["Method", "calls", "attempts", "invalid answers", "fallbacks", "tokens", "latency"], rows,
+                     "lcccccc")
+
+
+def _snapshot_trace(identity: dict, reps: Sequence[Row], methods: Sequence[str]) -> dict | None:
+    """Re-run one repetition (Mixed at the largest N, rep 0 when present) to get a trace at t_H."""
+    from vah.runner import RunConfig, run_methods
+
+    ok = [r for r in reps if r["status"] == "ok" and r["seed"] is not None and r["t_H"] is not None]
+    if not ok:
+        return None
+    ok.sort(key=lambda r: (r["category"] != "mixed", -r["robots"], r["rep"]))
+    r = ok[0]
+    m = "naive" if "naive" in methods else methods[0]
+    cfg = RunConfig(robots=r["robots"], seed=r["seed"], category=r["category"], method=m,
+                    layout=identity.get("layout"), rho=identity.get("rho", 2),
+                    verifier=identity.get("verifier", "deterministic"), operator=identity.get("operator", "compromised"),
+                    max_steps=identity.get("max_steps", 3000), station_seed=identity.get("station_seed", 0))
+    _, (res,) = run_methods(cfg, [m])
+    return res.trace
+
+
+def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, Path]:
+    """Write ccr.csv, coverage.csv, summary.csv, report.md and the figures into ``directory``."""
+    d = Path(directory)
+    if not (d / DB_NAME).exists():
+        raise ExperimentError(f"{d} holds no results ({DB_NAME} is missing); run `vah experiment --out {d}` first")
+    with ResultsStore(d) as st:
+        runs, reps = st.runs(), st.repetitions()
+        identity = json.loads(st.meta("identity") or "{}")
+        versions = sorted({r["code_version"] for r in reps})
+    methods = method_order(runs, identity.get("methods"))
+    ccr, cov, summ = ccr_table(runs, methods), coverage_table(runs, methods), summary_table(runs, methods)
+    out = {
+        "ccr.csv": _write(d / "ccr.csv", csv_text(ccr, CCR_COLUMNS)),
+        "coverage.csv": _write(d / "coverage.csv", csv_text(cov, COVERAGE_COLUMNS)),
+        "summary.csv": _write(d / "summary.csv", csv_text(summ, SUMMARY_COLUMNS)),
+    }
+    fig_notes: list[str] = []
+    if figures_too:
+        fdir = d / "figures"
+        fdir.mkdir(exist_ok=True)
+        for p in figures.soc_makespan(summ, methods, fdir / "soc_makespan"):
+            out[f"figures/{p.name}"] = p
+        for p in figures.mixed_soc_tm_tv(summ, methods, fdir / "mixed_soc_tm_tv"):
+            out[f"figures/{p.name}"] = p
+        trace = _snapshot_trace(identity, reps, methods) if methods else None
+        if trace is not None:
+            paths, how = figures.snapshot(trace, fdir / "snapshot")
+            for p in paths:
+                out[f"figures/{p.name}"] = p
+            fig_notes.append(f"snapshot: {trace['category']} N = {len(trace['robots'])}, seed {trace['seed']}, "
+                             f"t_H = {trace['t_H']}, method {trace['method']} (PNG by {how})")
+    ns = sorted({int(r["robots"]) for r in runs})
+    n_cov = 12 if 12 in ns else (ns[-1] if ns else 12)
+    lines = [
+        "# vah experiment report", "",
+        f"Results: `{d / DB_NAME}`; configuration: `config.toml`; code version(s): {', '.join(versions) or '—'}.",
+        "",
+        f"Grid: N in {identity.get('robots')}, categories {identity.get('categories')}, methods "
+        f"{', '.join(methods)}; M = {identity.get('reps')} successful repetitions per condition; base seed "
+        f"{identity.get('seed')}; verifier `{identity.get('verifier')}`, operator `{identity.get('operator')}`.",
+        f"Stored: {len(reps)} repetition(s), {len(runs)} run(s).", "",
+        "## Cascade containment ratio (CCR)", "",
+        "CCR = 1 - sum_m D_m(pi) / sum_m D_m(naive) over the condition's repetitions; — is undefined "
+        "(the denominator is 0, or Naive Replan cannot finish: Kill).", "",
+        *ccr_markdown(ccr, methods), "",
+        f"## Coverage at N = {n_cov} (at max(T_M, T_V))", "",
+        *coverage_markdown(cov, methods, n_cov), "",
+        "## SOC and makespan (mean ± sample std over finished runs)", "",
+        *summary_markdown(summ), "",
+        "## Redraws", "", *_redraws_md(reps), "",
+        "## Failed runs", "", *_failed_md(runs, reps), "",
+        "## LLM counters", "", *_llm_md(runs, methods), "",
+    ]
+    if figures_too:
+        lines += ["## Figures", "",
+                  "- SOC and makespan per scenario and team size: `figures/soc_makespan.png` (`.pdf`)",
+                  "- SOC at T_M and T_V under Mixed: `figures/mixed_soc_tm_tv.png` (`.pdf`)",
+                  "- Warehouse at t_H: `figures/snapshot.png` (`.pdf`)", *[f"- {n}" for n in fig_notes], ""]
+    out["report.md"] = _write(d / "report.md", "\n".join(lines))
+    return out
