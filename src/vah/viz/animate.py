@@ -10,7 +10,7 @@ import numpy as np
 from PIL import Image
 
 from vah.errors import ConfigError
-from vah.viz.render import check_drawable, draw_frame, frame_figure
+from vah.viz.render import check_drawable, draw_frame, frame_figure, header_title
 
 
 def _frames(trace: dict, cell_px: int, step_every: int, **layers: bool):
@@ -25,8 +25,7 @@ def _frames(trace: dict, cell_px: int, step_every: int, **layers: bool):
             ax.clear()
             ax.set_axis_off()
             draw_frame(ax, trace, t, **layers)
-            fig.suptitle(ax.get_title(), fontsize=8, y=1 - 12 / fig.bbox.height, va="center")
-            ax.set_title("")
+            header_title(fig, ax, 24)
             fig.canvas.draw()
             yield np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
     finally:

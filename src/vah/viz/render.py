@@ -281,6 +281,18 @@ def frame_figure(trace: dict, cell_px: int = 16, header_px: int = 24, dpi: int =
     return fig, ax
 
 
+def header_title(fig: Figure, ax: Axes, header_px: int) -> None:
+    """Move the axes title into the figure's header band, shrunk to fit its width."""
+    text = ax.get_title()
+    ax.set_title("")
+    if not text or header_px <= 0:
+        return
+    # About 0.6 em per character: points that make the line fit the image's width.
+    fit = fig.bbox.width * 72 / (fig.dpi * 0.6 * len(text))
+    size = max(4.0, min(8.0, fit, header_px * 0.5))
+    fig.suptitle(text, fontsize=size, y=1 - (header_px / 2) / fig.bbox.height, va="center")
+
+
 def render_png(trace: dict, t: int, path: str | Path, *, cell_px: int = 16, header_px: int = 24,
                **layers: bool) -> Path:
     """Write step ``t`` of ``trace`` as a PNG and return its path.
@@ -299,9 +311,7 @@ def render_png(trace: dict, t: int, path: str | Path, *, cell_px: int = 16, head
     try:
         draw_frame(ax, trace, t, **layers)
         if layers.get("title", True):
-            # The axes title would sit outside the figure; move it into the header band.
-            fig.suptitle(ax.get_title(), fontsize=8, y=1 - (header_px / 2) / fig.bbox.height, va="center")
-            ax.set_title("")
+            header_title(fig, ax, header_px)
         path.parent.mkdir(parents=True, exist_ok=True)
         # Write beside the target and rename, so a reader never sees half a PNG.
         tmp = path.with_name(f".{path.name}.tmp.png")

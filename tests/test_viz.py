@@ -1,0 +1,309 @@
+"""Snapshot, animation and replay writers on small hand-made traces (issue 8)."""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import json
+import re
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import pytest
+from PIL import Image
+
+from vah.cli import main
+from vah.errors import ConfigError, TraceError
+from vah.trace.io import write_trace
+from vah.viz import animate, draw_frame, render_png, write_replay
+from vah.viz.render import ROBOT_COLORS, claim_state, counters_at, plans_at
+
+CP, HEADER = 16, 24  # render_png's documented geometry
+
+
+def _walls(w: int, h: int) -> list[list[int]]:
+    return [[x, y] for y in range(h) for x in range(w) if x in (0, w - 1) or y in (0, h - 1)]
+
+
+def small_trace() -> dict:
+    """A 9 x 7 room, two robots, a claim of two cells at t_H = 2 (one resolved at t = 4)."""
+    w, h = 9, 7
+    r0 = [[1, 1], [2, 1], [2, 2], [2, 3], [2, 4], [2, 4]]  # picks up at (2, 1), walks to (2, 4)
+    r1 = [[7, 1], [6, 1], [6, 2], [6, 2], [6, 3], [6, 4]]
+    claim = [[4, 3], [4, 4]]
+    unresolved = [[], [], [[4, 3], [4, 4]], [[4, 3], [4, 4]], [[4, 4]], [[4, 4]]]
+    steps = []
+    for t in range(6):
+        steps.append({
+            "t": t,
+            "positions": [r0[t], r1[t]],
+            "carrying": [t >= 1, False],
+            "delivered": [t >= 5, False],
+            "unresolved": unresolved[t],
+            "roles": None,
+            "standoffs": None,
+            "events": [],
+        })
+    steps[0]["plans"] = {"0": r0[:5], "1": [[7, 1], [6, 1], [5, 1], [5, 2]]}
+    steps[2]["plans"] = {"1": r1[2:]}
+    steps[2]["events"] = [{"type": "claim", "t": 2, "cells": 2, "clusters": 1}]
+    steps[5]["events"] = [{"type": "delivered", "t": 5, "robot": 0}]
+    return {
+        "format": "vah-trace", "version": 1, "vah_version": "test", "layout": "room", "width": w, "height": h,
+        "blocked": _walls(w, h) + [[4, 1]], "pickups": [[2, 1]], "dropoffs": [[2, 4], [6, 5], [7, 5]],
+        "robots": [
+            {"id": 0, "start": [1, 1], "pickup": [2, 1], "dropoff": [2, 4], "station": 0},
+            {"id": 1, "start": [7, 1], "pickup": [2, 1], "dropoff": [6, 5], "station": 0},
+        ],
+        "rho": 1, "method": "naive", "category": "low", "seed": 0, "t_H": 2, "T_nom": 5,
+        "claim": claim, "clusters": [{"id": 0, "cells": claim, "impact": 1}], "redraws": {},
+        "claim_detail": {}, "operator": {"name": "test", "template": "t", "message": "secret text"},
+        "steps": steps, "status": "ok", "error": None, "counters": {}, "metrics": {},
+        "nominal_moves": [4, 4],
+    }
+
+
+def vah_like(trace: dict) -> dict:
+    """The small trace with the fields only VAH methods fill."""
+    tr = copy.deepcopy(trace)
+    for s in tr["steps"]:
+        if s["t"] >= 2:
+            s["roles"] = ["Adapt", "Verify"]
+            s["standoffs"] = [None, [5, 3]]
+    tr["steps"][2]["events"] += [{"type": "E0", "t": 2, "robots": [1]},
+                                 {"type": "verify", "t": 2, "call": 0, "event": "E0", "robots": [1]}]
+    tr["steps"][4]["events"].append({"type": "E2", "t": 4, "robots": [0, 1]})
+    tr["verifier_calls"] = [{"t": 2, "event": "E0", "robots": [1], "module": "deterministic", "input": {},
+                             "answer": [{"robot": 1, "role": "Verify", "cluster": 0}], "valid": True,
+                             "violations": [], "attempts": 1, "fallback": None}]
+    tr["method"] = "vah"
+    return tr
+
+
+def pixel(img: np.ndarray, cell: list[int] | tuple[int, int], dx: float = 0.5, dy: float = 0.5) -> np.ndarray:
+    """The RGB pixel at fraction (dx, dy) of a cell, per render_png's geometry."""
+    x, y = cell
+    return img[HEADER + int((y + dy) * CP), int((x + dx) * CP), :3].astype(int)
+
+
+def rgb(hex_color: str) -> np.ndarray:
+    return (np.array(matplotlib.colors.to_rgb(hex_color)) * 255).round().astype(int)
+
+
+def close(a: np.ndarray, b: np.ndarray, tol: int = 30) -> bool:
+    return bool(np.abs(a - b).max() <= tol)
+
+
+def png(trace: dict, t: int, tmp_path: Path, **layers: bool) -> np.ndarray:
+    out = render_png(trace, t, tmp_path / f"f{t}.png", cell_px=CP, header_px=HEADER, **layers)
+    return np.asarray(Image.open(out).convert("RGB"))
+
+
+def test_png_size_matches_grid(tmp_path: Path) -> None:
+    tr = small_trace()
+    img = png(tr, 0, tmp_path)
+    assert img.shape == (7 * CP + HEADER, 9 * CP, 3)
+    out = render_png(tr, 0, tmp_path / "big.png", cell_px=10, header_px=30)
+    assert Image.open(out).size == (9 * 10, 7 * 10 + 30)
+
+
+def test_robots_drawn_at_their_cells(tmp_path: Path) -> None:
+    tr = small_trace()
+    for t in (0, 3):
+        img = png(tr, t, tmp_path, paths=False, sensing=False)
+        # Robot 1 never carries, so its centre shows its colour; its start cell is empty after it left.
+        assert close(pixel(img, tr["steps"][t]["positions"][1]), rgb(ROBOT_COLORS[1]))
+        if t == 3:
+            assert close(pixel(img, [7, 1]), np.array([255, 255, 255]), 5)
+    # A carrying robot shows its letter (white) on its colour.
+    img = png(tr, 3, tmp_path, paths=False, sensing=False)
+    x, y = tr["steps"][3]["positions"][0]
+    disc = img[HEADER + y * CP + 3: HEADER + (y + 1) * CP - 3, x * CP + 3: (x + 1) * CP - 3]
+    assert (disc.min(axis=2) > 220).sum() > 3  # white letter strokes
+    assert any(close(p, rgb(ROBOT_COLORS[0])) for p in disc.reshape(-1, 3))
+
+
+def test_claim_crosses_before_during_after(tmp_path: Path) -> None:
+    tr = small_trace()
+    red = np.array([214, 39, 40])
+    before = png(tr, 1, tmp_path, paths=False, sensing=False)
+    assert close(pixel(before, [4, 3]), np.array([255, 255, 255]), 5)  # nothing claimed before t_H
+    during = png(tr, 3, tmp_path, paths=False, sensing=False)
+    assert close(pixel(during, [4, 3]), red, 40) and close(pixel(during, [4, 4]), red, 40)
+    after = png(tr, 4, tmp_path, paths=False, sensing=False)
+    assert close(pixel(after, [4, 4]), red, 40)  # still unresolved
+    faded = pixel(after, [4, 3])
+    assert not close(faded, red, 60) and faded[1] > 150 and faded[0] > faded[2]  # resolved: pale red
+
+
+def test_static_layers(tmp_path: Path) -> None:
+    tr = small_trace()
+    img = png(tr, 0, tmp_path, paths=False, sensing=False)
+    assert close(pixel(img, [4, 1]), rgb("#8d8d8d"), 5)  # an inner shelf
+    assert close(pixel(img, [0, 3]), rgb("#3a3a3a"), 5)  # a border wall
+    assert close(pixel(img, [2, 1], 0.25, 0.5), rgb("#f2c14e"), 12)  # pickup S0 (robot 0 is not on it at t=0)
+    # Robot 1's drop-off in its colour (faded), a foreign drop-off only outlined.
+    own = pixel(img, [6, 5])
+    assert own.tolist() != [255, 255, 255] and close(own, rgb(ROBOT_COLORS[1]), 140)
+    assert close(pixel(img, [7, 5]), np.array([255, 255, 255]), 5)
+
+
+def test_paths_and_sensing_layers(tmp_path: Path) -> None:
+    tr = small_trace()
+    plain = png(tr, 0, tmp_path, paths=False, sensing=False)
+    full = png(tr, 0, tmp_path)
+    # Robot 1's plan at t = 0 runs through (5, 1): drawn only with paths on.
+    assert close(plain[HEADER + int(1.5 * CP), int(5.5 * CP)], np.array([255, 255, 255]), 5)
+    assert close(full[HEADER + int(1.5 * CP), int(5.5 * CP)], rgb(ROBOT_COLORS[1]), 90)
+    assert (plain != full).any()
+
+
+def test_plans_at_uses_latest_entry() -> None:
+    tr = small_trace()
+    plans = plans_at(tr, 3)
+    assert plans[0] == tr["steps"][0]["plans"]["0"][3:]
+    assert plans[1] == tr["steps"][2]["plans"]["1"][1:]
+    assert plans_at(tr, 1)[1] == [[6, 1], [5, 1], [5, 2]]
+
+
+def test_claim_state_and_counters() -> None:
+    tr = small_trace()
+    assert claim_state(tr, 1) == ([], [])
+    assert claim_state(tr, 4) == ([(4, 4)], [(4, 3)])
+    c = counters_at(tr, 5)
+    # Moves after t_H = 2: r0 moves at 3, 4 and stays at 5; r1 moves at 4 and 5.
+    assert c == {"soc": 4, "coverage": 0.5, "unresolved": 1}
+    assert counters_at(tr, 2)["soc"] == 0
+
+
+def test_draw_frame_roles_and_standoffs() -> None:
+    import matplotlib.pyplot as plt
+
+    tr = vah_like(small_trace())
+    fig, ax = plt.subplots()
+    try:
+        draw_frame(ax, tr, 3)
+        texts = [t.get_text() for t in ax.texts]
+        assert "V" in texts and "A" in texts and "S0" in texts
+        assert "vah" in ax.get_title()
+        ax.clear()
+        draw_frame(ax, tr, 1)  # before the roles: none drawn
+        assert "V" not in [t.get_text() for t in ax.texts]
+    finally:
+        plt.close(fig)
+
+
+def test_bad_step_and_bad_trace(tmp_path: Path) -> None:
+    tr = small_trace()
+    with pytest.raises(ConfigError, match="0..5"):
+        render_png(tr, 6, tmp_path / "x.png")
+    bad = small_trace()
+    bad["steps"][3]["positions"] = [[1, 1]]
+    with pytest.raises(TraceError, match=r"steps\[3\]\.positions"):
+        render_png(bad, 0, tmp_path / "x.png")
+    with pytest.raises(ConfigError, match="png"):
+        render_png(tr, 0, tmp_path / "x.jpg")
+
+
+def test_animate_gif_has_every_step(tmp_path: Path) -> None:
+    tr = small_trace()
+    out = animate(tr, tmp_path / "run.gif", fps=10)
+    im = Image.open(out)
+    assert im.format == "GIF" and im.n_frames == len(tr["steps"])
+    frames = []
+    for k in (0, im.n_frames - 1):
+        im.seek(k)
+        frames.append(np.asarray(im.convert("RGB")))
+    assert (frames[0] != frames[1]).any()  # the robots moved
+    out2 = animate(tr, tmp_path / "every.gif", step_every=2)
+    assert Image.open(out2).n_frames == 4  # steps 0, 2, 4 and the last one
+
+
+def test_animate_mp4_needs_ffmpeg(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # The package binds the function over the submodule's name, so fetch the module itself.
+    mod = importlib.import_module("vah.viz.animate")
+    monkeypatch.setattr(mod.shutil, "which", lambda name: None)
+    with pytest.raises(ConfigError, match="ffmpeg"):
+        animate(small_trace(), tmp_path / "run.mp4")
+    assert not (tmp_path / "run.mp4").exists()
+    with pytest.raises(ConfigError, match=r"\.gif or \.mp4"):
+        animate(small_trace(), tmp_path / "run.avi")
+
+
+def _page_data(html: str) -> dict:
+    m = re.search(r'<script type="application/json" id="vah-data">(.*?)</script>', html, re.S)
+    assert m, "no embedded trace data"
+    return json.loads(m.group(1))
+
+
+def test_replay_is_self_contained(tmp_path: Path) -> None:
+    tr = small_trace()
+    tr["method"] = "evil</script><script>alert(1)</script>"
+    out = write_replay([tr], tmp_path / "sub" / "r.html")
+    text = out.read_text(encoding="utf-8")
+    assert text.startswith("<!DOCTYPE html>")
+    # No fetches: every URL-ish string is the SVG namespace or a data: URI.
+    urls = set(re.findall(r"[a-z]+://[^\"' )]+", text))
+    assert urls <= {"http://www.w3.org/2000/svg"}, urls
+    assert not re.search(r"<script[^>]+src=|<link[^>]+stylesheet|@import|url\(", text)
+    assert text.count("</script>") == 2  # the data block and the program; the method name is escaped
+    data = _page_data(text)
+    (page,) = data["traces"]
+    assert page["method"] == tr["method"]
+    assert [s["positions"] for s in page["steps"]] == [s["positions"] for s in tr["steps"]]
+    assert "secret text" not in text  # the operator's incoming message stays out
+
+
+def test_replay_side_by_side_checks(tmp_path: Path) -> None:
+    a, b = small_trace(), vah_like(small_trace())
+    out = write_replay([a, b], tmp_path / "two.html", names=["a.json", "b.json"])
+    data = _page_data(out.read_text(encoding="utf-8"))
+    assert [t["name"] for t in data["traces"]] == ["a.json", "b.json"]
+    assert data["traces"][1]["verifier_calls"][0]["answer"][0]["role"] == "Verify"
+    assert data["notes"] == []
+    c = small_trace()
+    c["seed"] = 7
+    assert "seed" in _page_data(write_replay([a, c], tmp_path / "n.html").read_text())["notes"][0]
+    wide = small_trace()
+    wide["blocked"] = wide["blocked"][:-1]
+    with pytest.raises(TraceError, match=r"b\.json.*a\.json.*'blocked'"):
+        write_replay([a, wide], tmp_path / "bad.html", names=["a.json", "b.json"])
+    assert not (tmp_path / "bad.html").exists()
+    more = small_trace()
+    for s in more["steps"]:
+        s["positions"] = s["positions"] + [[3, 3]]
+        s["carrying"] = s["carrying"] + [False]
+        s["delivered"] = s["delivered"] + [False]
+    more["robots"] = more["robots"] + [dict(more["robots"][0], id=2)]
+    with pytest.raises(TraceError, match="robots"):
+        write_replay([a, more], tmp_path / "bad.html")
+    with pytest.raises(ConfigError):
+        write_replay([], tmp_path / "bad.html")
+
+
+def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tr = small_trace()
+    a = tmp_path / "a.json"
+    write_trace(tr, a)
+    b = tmp_path / "b.json"
+    write_trace(vah_like(tr), b)
+    assert main(["render", str(a), "--at", "3", "--out", str(tmp_path / "f.png")]) == 0
+    assert Image.open(tmp_path / "f.png").size == (9 * CP, 7 * CP + HEADER)
+    assert main(["animate", str(a), "--out", str(tmp_path / "f.gif")]) == 0
+    assert Image.open(tmp_path / "f.gif").n_frames == 6
+    assert main(["replay", str(a), str(b), "--out", str(tmp_path / "r.html")]) == 0
+    assert len(_page_data((tmp_path / "r.html").read_text())["traces"]) == 2
+    capsys.readouterr()
+    assert main(["render", str(a), "--at", "99", "--out", str(tmp_path / "g.png")]) == 2
+    assert "0..5" in capsys.readouterr().err
+    assert main(["render", str(tmp_path / "missing.json"), "--at", "0", "--out", str(tmp_path / "g.png")]) == 2
+    assert "missing.json" in capsys.readouterr().err
+    other = small_trace()
+    other["width"] = 10
+    c = tmp_path / "c.json"
+    write_trace(other, c)
+    assert main(["replay", str(a), str(c), "--out", str(tmp_path / "bad.html")]) == 2
+    err = capsys.readouterr().err
+    assert "c.json" in err and "a.json" in err and "'width'" in err
+    assert not (tmp_path / "g.png").exists() and not (tmp_path / "bad.html").exists()
