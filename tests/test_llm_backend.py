@@ -230,3 +230,17 @@ def test_scripted_backend_list_function_and_errors():
     f = ScriptedBackend(lambda r: json.dumps({"echo": r.messages[-1]["content"], "attempt": r.attempt}))
     assert json.loads(f.complete(req("hi", attempt=2)).content) == {"echo": "hi", "attempt": 2}
     assert len(f.requests) == 1
+
+
+@pytest.mark.parametrize(
+    ("content", "kind", "value"),
+    [
+        ('{"assignments": [{"robot": 0, "role": "Hold"},', "invalid_json", None),
+        ('Answer: {"a": [{"b": 1}, ', "invalid_json", None),
+        ('{not json} but then {"a": 5}', "ok", {"a": 5}),
+        ('{"s": "a } brace", "bad": } then {"a": 6}', "ok", {"a": 6}),
+    ],
+)
+def test_extract_json_never_returns_the_inside_of_a_broken_value(content, kind, value):
+    out = extract_json(content)
+    assert out.kind == kind and out.value == value

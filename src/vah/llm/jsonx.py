@@ -43,23 +43,54 @@ class JSONOutcome:
         raise _ERRORS[self.kind](self.problem)
 
 
+def _skip_balanced(text: str, i: int) -> int:
+    """Index just past the bracket that closes the one at ``i`` (or the end): a failed value's span."""
+    depth, in_str, esc = 0, False, False
+    for j in range(i, len(text)):
+        ch = text[j]
+        if in_str:
+            if esc:
+                esc = False
+            elif ch == "\\":
+                esc = True
+            elif ch == '"':
+                in_str = False
+        elif ch == '"':
+            in_str = True
+        elif ch in "{[":
+            depth += 1
+        elif ch in "}]":
+            depth -= 1
+            if depth == 0:
+                return j + 1
+    return len(text)
+
+
 def _decode_first(text: str) -> tuple[Any, str] | None:
-    """The first JSON object or array embedded in ``text`` (objects preferred), and its error if none decodes."""
+    """The first JSON object (else array) embedded in ``text``, or the decoder's error if none decodes.
+
+    A value that fails to decode is skipped whole, so a truncated object never yields
+    one of its inner objects as the answer.
+    """
     decoder = json.JSONDecoder()
     first_error = ""
     found: Any = None
-    for i, ch in enumerate(text):
-        if ch not in "{[":
+    i = 0
+    while i < len(text):
+        if text[i] not in "{[":
+            i += 1
             continue
         try:
-            value, _ = decoder.raw_decode(text, i)
+            value, end = decoder.raw_decode(text, i)
         except json.JSONDecodeError as err:
             first_error = first_error or f"{err.msg} at character {err.pos}"
+            i = _skip_balanced(text, i)
             continue
         if isinstance(value, dict):
             return value, ""
         if found is None:
             found = value
+        i = end
     if found is not None:
         return found, ""
     return (None, first_error) if first_error else None
