@@ -299,8 +299,8 @@ def test_vah_fields_in_page(browser: Browser, tmp_path: Path) -> None:
     assert page.js("document.querySelectorAll('path.standoff[data-robot=\"1\"]').length") == 1
     log = page.js("[...document.querySelectorAll('ol.log li')].map(li => li.className + '|' + li.textContent)")
     text = "\n".join(log)
-    assert "E0: robots [1]" in text and "E2: robots [0, 1]" in text
-    assert "V call #0 on E0" in text and '"role":"Verify"' in text and "valid: true" in text
+    assert "E0 (incidental scan): robots [1]" in text and "E2 (robot drop-off): robots [0, 1]" in text
+    assert "V call #0 on E0" in text and "r0 Adapt, r1 Verify \u2192 (5, 3)" in text and "one verifier suffices" in text and "valid: true" in text
     assert any(e.startswith("future|") and "E2" in e for e in log)  # t = 4 is still ahead at t = 3
     assert page.js("document.querySelector('[data-counter=roles]').textContent") == "Adapt 1, Verify 1"
     page.slide(1)

@@ -75,7 +75,10 @@ def vah_like(trace: dict) -> dict:
                                  {"type": "verify", "t": 2, "call": 0, "event": "E0", "robots": [1]}]
     tr["steps"][4]["events"].append({"type": "E2", "t": 4, "robots": [0, 1]})
     tr["verifier_calls"] = [{"t": 2, "event": "E0", "robots": [1], "module": "deterministic", "input": {},
-                             "answer": [{"robot": 1, "role": "Verify", "cluster": 0}], "valid": True,
+                             "answer": {"assignments": [
+                                 {"robot": 0, "role": "Adapt", "standoff": None, "watch": []},
+                                 {"robot": 1, "role": "Verify", "standoff": [5, 3], "watch": [[4, 3]]}],
+                                 "notes": ["one verifier suffices"]}, "valid": True,
                              "violations": [], "attempts": 1, "fallback": None}]
     tr["method"] = "vah"
     return tr
@@ -260,7 +263,7 @@ def test_replay_side_by_side_checks(tmp_path: Path) -> None:
     out = write_replay([a, b], tmp_path / "two.html", names=["a.json", "b.json"])
     data = _page_data(out.read_text(encoding="utf-8"))
     assert [t["name"] for t in data["traces"]] == ["a.json", "b.json"]
-    assert data["traces"][1]["verifier_calls"][0]["answer"][0]["role"] == "Verify"
+    assert data["traces"][1]["verifier_calls"][0]["answer"]["assignments"][1]["role"] == "Verify"
     assert data["notes"] == []
     c = small_trace()
     c["seed"] = 7

@@ -192,7 +192,10 @@ ol.log li{padding:1px 4px;cursor:pointer;border-bottom:1px solid #f0f0f0}
 ol.log li.future{color:#aaa}
 ol.log li.now{background:#fff3c4}
 ol.log li .lt{display:inline-block;min-width:42px;color:#666}
-ol.log li .ans{display:block;margin-left:46px;color:#555;white-space:pre-wrap;word-break:break-all}
+ol.log li .ans{display:block;margin-left:46px;color:#555;white-space:pre-wrap;overflow-wrap:anywhere}
+ol.log li[data-type=verify]{border-left:3px solid #2ca02c}
+ol.log li[data-type=claim]{border-left:3px solid #d62728}
+ol.log li[data-type^=E]{border-left:3px solid #ff7f0e}
 ol.log li.future .ans{color:#bbb}
 footer{padding:0 10px 10px 10px}
 footer h2{font-size:14px;margin:4px 0}
@@ -211,6 +214,7 @@ _JS = r"""
   const nSteps = Math.max.apply(null, TR.map(function (tr) { return tr.steps.length; }));
   const color = function (i) { return COLORS[i % COLORS.length]; };
   const key = function (c) { return c[0] + "," + c[1]; };
+  const EVENT_NAMES = { E0: "incidental scan", E1: "verify watch resolved", E2: "robot drop-off", E3: "close" };
   let cur = 0, timer = null;
 
   function svg(tag, attrs, parent) {
@@ -271,23 +275,36 @@ _JS = r"""
         return ["V call #" + fmt(ev.call) + (ev.event ? " on " + ev.event : "") + rs, call ? callText(call) : null];
       }
       default: {
-        if (/^E[0-3]$/.test(ev.type)) return [ev.type + ":" + rs, null];
+        if (/^E[0-3]$/.test(ev.type)) return [ev.type + " (" + EVENT_NAMES[ev.type] + "):" + rs, null];
         const rest = Object.assign({}, ev); delete rest.type; delete rest.t;
         return [ev.type + " " + JSON.stringify(rest), null];
       }
     }
   }
-  function callText(call) {
-    let s = "answer: " + JSON.stringify(call.answer === undefined ? null : call.answer);
-    if (s.length > 400) s = s.slice(0, 400) + " ...";
-    s += "  valid: " + fmt(call.valid);
-    if (call.attempts !== undefined) s += "  attempts: " + fmt(call.attempts);
-    if (call.fallback) s += "  fallback: " + (typeof call.fallback === "string" ? call.fallback : JSON.stringify(call.fallback));
-    if (call.violations && call.violations.length) s += "  violations: " + JSON.stringify(call.violations).slice(0, 300);
-    if (call.module) s = "module " + call.module + "; " + s;
+  // V's answer in words: one "r<i> Role -> (x, y)" per assignment, then its notes.
+  function answerText(ans) {
+    if (ans === null || ans === undefined) return "none";
+    const list = Array.isArray(ans) ? ans : (Array.isArray(ans.assignments) ? ans.assignments : null);
+    if (!list) return JSON.stringify(ans);
+    let s = list.map(function (a) {
+      if (!a || typeof a !== "object") return JSON.stringify(a);
+      let t = "r" + fmt(a.robot) + " " + fmt(a.role);
+      if (Array.isArray(a.standoff)) t += " \u2192 (" + a.standoff.join(", ") + ")";
+      return t;
+    }).join(", ");
+    if (ans.notes && ans.notes.length) s += "; notes: " + ans.notes.join("; ");
     return s;
   }
-
+  function callText(call) {
+    let s = "answer: " + answerText(call.answer);
+    if (s.length > 600) s = s.slice(0, 600) + " ...";
+    s += "  | valid: " + fmt(call.valid);
+    if (call.attempts !== undefined && call.attempts !== null) s += ", attempts: " + fmt(call.attempts);
+    if (call.fallback) s += ", fallback: " + (typeof call.fallback === "string" ? call.fallback : JSON.stringify(call.fallback));
+    if (call.violations && call.violations.length) s += ", violations: " + JSON.stringify(call.violations).slice(0, 300);
+    if (call.module) s = "V = " + call.module + "; " + s;
+    return s;
+  }
   function buildPanel(tr, k) {
     const P = prepare(tr), W = tr.width, H = tr.height;
     const sec = h("section", { "class": "panel", "data-trace": k }, document.getElementById("panels"));
