@@ -244,3 +244,31 @@ def test_scripted_backend_list_function_and_errors():
 def test_extract_json_never_returns_the_inside_of_a_broken_value(content, kind, value):
     out = extract_json(content)
     assert out.kind == kind and out.value == value
+
+
+def test_malformed_200_answers_are_protocol_errors():
+    from vah.llm import LLMProtocolError
+
+    srv = FakeChatServer([Reply(raw="<html>gateway</html>"), Reply(raw='{"object": "chat.completion"}')])
+    with srv as url:
+        b = LiveBackend(cfg_for(url, max_retries=0))
+        for _ in range(2):
+            with pytest.raises(LLMProtocolError):
+                b.complete(req())
+    assert [e.error_type for e in b.exchanges] == ["LLMProtocolError", "LLMProtocolError"]
+
+
+def test_strict_schema_only_when_openai_would_accept_it():
+    from pydantic import BaseModel, ConfigDict
+
+    from vah.llm.repair import json_schema_format
+
+    class Closed(BaseModel):
+        model_config = ConfigDict(extra="forbid")
+        a: int
+
+    class Optional_(BaseModel):
+        a: int = 0
+
+    assert json_schema_format(Closed, "c")["json_schema"]["strict"] is True
+    assert json_schema_format(Optional_, "o")["json_schema"]["strict"] is False

@@ -28,6 +28,7 @@ from vah.llm.errors import (
     LLMConnectionError,
     LLMError,
     LLMHTTPError,
+    LLMProtocolError,
     LLMTimeout,
     LLMTransportError,
     NoJSON,
@@ -51,7 +52,7 @@ def make_backend(cfg: LLMConfig) -> ChatBackend:
 __all__ = [
     "ENV_BASE_URL", "ENV_MODEL", "AnswerError", "CassetteMiss", "ChatBackend", "ChatRequest", "EmptyAnswer",
     "Exchange", "InvalidAnswer", "InvalidJSON", "JSONOutcome", "LLMConfig", "LLMConnectionError", "LLMError",
-    "LLMHTTPError", "LLMStats", "LLMTimeout", "LLMTransportError", "LiveBackend", "NoJSON", "RecordBackend",
+    "LLMHTTPError", "LLMProtocolError", "LLMStats", "LLMTimeout", "LLMTransportError", "LiveBackend", "NoJSON", "RecordBackend",
     "ReplayBackend", "ScriptedBackend", "TruncatedAnswer", "canonical_json", "extract_json", "make_backend",
     "prompt_hash", "read_cassette", "request_body",
 ]

@@ -11,7 +11,7 @@ from vah.errors import CassetteMiss, LLMError
 
 __all__ = [
     "AnswerError", "CassetteMiss", "EmptyAnswer", "InvalidAnswer", "InvalidJSON", "LLMConnectionError",
-    "LLMError", "LLMHTTPError", "LLMTimeout", "LLMTransportError", "NoJSON", "TruncatedAnswer",
+    "LLMError", "LLMHTTPError", "LLMProtocolError", "LLMTimeout", "LLMTransportError", "NoJSON", "TruncatedAnswer",
 ]
 
 
@@ -33,6 +33,10 @@ class LLMHTTPError(LLMTransportError):
     def __init__(self, message: str, status: int | None = None) -> None:
         super().__init__(message)
         self.status = status
+
+
+class LLMProtocolError(LLMTransportError):
+    """The server answered 200 with something that is not a chat completion."""
 
 
 class AnswerError(LLMError):

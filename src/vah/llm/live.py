@@ -15,7 +15,14 @@ import openai
 from vah.errors import ConfigError
 from vah.llm.base import ChatRequest, Exchange, log_exchange, prompt_hash, request_body
 from vah.llm.config import LLMConfig
-from vah.llm.errors import LLMConnectionError, LLMError, LLMHTTPError, LLMTimeout, LLMTransportError
+from vah.llm.errors import (
+    LLMConnectionError,
+    LLMError,
+    LLMHTTPError,
+    LLMProtocolError,
+    LLMTimeout,
+    LLMTransportError,
+)
 
 
 def _reasoning_of(message: Any) -> str:
@@ -64,16 +71,18 @@ class LiveBackend:
         try:
             resp = self.client.chat.completions.create(**body)
         except openai.OpenAIError as err:
-            mapped = _map_error(err, self.cfg)
-            ex = Exchange(model=self.cfg.model, prompt_hash=key, attempt=request.attempt,
-                          latency_s=time.perf_counter() - start, error=str(mapped),
-                          error_type=type(mapped).__name__, purpose=request.purpose)
-            self._keep(ex)
-            mapped.exchange = ex  # type: ignore[attr-defined]  # the record backend stores it
-            raise mapped from err
+            raise self._failed(_map_error(err, self.cfg), key, request, start) from err
+        except ValueError as err:  # a 200 whose body is not JSON, or not a chat completion
+            raise self._failed(LLMProtocolError(
+                f"{self.cfg.base_url} sent a malformed chat completion: {type(err).__name__}: {err}"),
+                key, request, start) from err
         latency = time.perf_counter() - start
-        choice = resp.choices[0] if resp.choices else None
-        message = choice.message if choice is not None else None
+        choices = getattr(resp, "choices", None)
+        if not choices:
+            raise self._failed(LLMProtocolError(f"{self.cfg.base_url} sent a chat completion without choices"),
+                               key, request, start)
+        choice = choices[0]
+        message = choice.message
         usage = resp.usage
         ex = Exchange(
             model=resp.model or self.cfg.model,
@@ -81,7 +90,7 @@ class LiveBackend:
             attempt=request.attempt,
             content=(message.content or "") if message is not None else "",
             reasoning=_reasoning_of(message) if message is not None else "",
-            finish_reason=choice.finish_reason if choice is not None else None,
+            finish_reason=choice.finish_reason,
             latency_s=latency,
             prompt_tokens=(usage.prompt_tokens or 0) if usage else 0,
             completion_tokens=(usage.completion_tokens or 0) if usage else 0,
@@ -90,6 +99,15 @@ class LiveBackend:
         )
         self._keep(ex)
         return ex
+
+    def _failed(self, err: LLMError, key: str, request: ChatRequest, start: float) -> LLMError:
+        """Log the failed exchange and attach it to ``err`` (the record backend stores it)."""
+        ex = Exchange(model=self.cfg.model, prompt_hash=key, attempt=request.attempt,
+                      latency_s=time.perf_counter() - start, error=str(err), error_type=type(err).__name__,
+                      purpose=request.purpose)
+        self._keep(ex)
+        err.exchange = ex  # type: ignore[attr-defined]
+        return err
 
     def _keep(self, ex: Exchange) -> None:
         self.exchanges.append(ex)

@@ -25,9 +25,32 @@ from vah.llm.stats import LLMStats
 T = TypeVar("T", bound=BaseModel)
 
 
+def _strict_compatible(node: Any) -> bool:
+    """Whether a schema fits OpenAI's strict mode: every object closed and all its properties required."""
+    if isinstance(node, dict):
+        if "prefixItems" in node or "default" in node:
+            return False
+        if node.get("type") == "object" and (
+            node.get("additionalProperties") is not False
+            or set(node.get("required", [])) != set(node.get("properties", {}))
+        ):
+            return False
+        return all(_strict_compatible(v) for v in node.values())
+    if isinstance(node, list):
+        return all(_strict_compatible(v) for v in node)
+    return True
+
+
 def json_schema_format(model: type[BaseModel], name: str) -> dict[str, Any]:
-    """``response_format`` asking for JSON that follows ``model``'s JSON schema."""
-    return {"type": "json_schema", "json_schema": {"name": name, "schema": model.model_json_schema(), "strict": True}}
+    """``response_format`` asking for JSON that follows ``model``'s JSON schema.
+
+    ``strict`` is set only when the schema fits OpenAI's strict subset (OpenAI rejects
+    a strict schema with optional fields; vLLM, Ollama and llama.cpp enforce the schema
+    either way).
+    """
+    schema = model.model_json_schema()
+    return {"type": "json_schema",
+            "json_schema": {"name": name, "schema": schema, "strict": _strict_compatible(schema)}}
 
 
 def pydantic_problems(err: ValidationError) -> list[str]:
