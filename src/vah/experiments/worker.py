@@ -68,13 +68,13 @@ def _numeric(d: dict[str, Any]) -> dict[str, float | int | None]:
     return {k: v for k, v in d.items() if v is None or (isinstance(v, int | float) and not isinstance(v, bool))}
 
 
-def _cause(err: Exception) -> str:
-    # one short key per cause, so counts aggregate over repetitions
+def _cause(err: Exception, limit: int = 120) -> str:
+    # one short key per cause, so redraw counts aggregate over repetitions
     msg = str(err).split("\n", 1)[0]
-    return f"{type(err).__name__}: {msg[:120]}"
+    return f"{type(err).__name__}: {msg[:limit]}"
 
 
-def _row(res: Any, n_claim: int) -> dict[str, Any]:
+def _row(res: Any) -> dict[str, Any]:
     m = dict(res.metrics)
     counters = _numeric(dict(res.counters))
     allnum = {**counters, **_numeric(m)}
@@ -93,7 +93,7 @@ def _row(res: Any, n_claim: int) -> dict[str, Any]:
 
 
 def _error_row(method: str, err: BaseException) -> dict[str, Any]:
-    row: dict[str, Any] = {"method": method, "status": "error", "error": _cause(err) if isinstance(err, Exception) else repr(err),
+    row: dict[str, Any] = {"method": method, "status": "error", "error": _cause(err, 1000) if isinstance(err, Exception) else repr(err),
                            "wall": 0.0, "metrics": {}}
     for k in (*METRIC_COLUMNS, *LLM_COLUMNS):
         row[k] = None
@@ -113,7 +113,7 @@ def run_repetition(job: Job) -> RepResult:
         cfg = RunConfig(robots=job.robots, seed=seed, category=job.category, method=job.methods[0], **fields)
         try:
             inj, results = run_methods(cfg, list(job.methods))
-            rows = [_row(r, len(inj.claim)) for r in results]
+            rows = [_row(r) for r in results]
         except (ConfigError, RegistryError):
             raise  # a bad setting fails the whole sweep, not one repetition
         except (ClaimError, OperatorError) as err:
@@ -161,5 +161,5 @@ def _isolate(cfg: Any, methods: tuple[str, ...]) -> tuple[Any, list[dict[str, An
             rows.append(_error_row(m, err))
             continue
         inj = i
-        rows.append(_row(res, len(i.claim)))
+        rows.append(_row(res))
     return inj, rows

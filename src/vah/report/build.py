@@ -131,7 +131,7 @@ def _failed_md(runs: Sequence[Row], reps: Sequence[Row]) -> list[str]:
     out += _md_table(["Scenario", "N", "Method", "status", "runs"], rows, "lllll")
     errs = Counter(r["error"] for r in runs if r["status"] in FAILED and r.get("error"))
     if errs:
-        out += ["", "Errors:"] + [f"- {k} x {e}" for e, k in errs.most_common(10)]
+        out += ["", "Errors (most frequent first):"] + [f"- {k} x {e[:200]}" for e, k in errs.most_common(10)]
     return out
 
 

@@ -158,7 +158,10 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     fleet.Xt = set(inj.claim)
     fleet.trusted = list(fleet.plans)
     fleet.extra["clusters"] = inj.clusters
-    ctl = spec.factory(**method_kw)
+    kw = dict(method_kw)
+    if cfg.method == "vah" and "verifier" not in kw:
+        kw["verifier_name"] = cfg.verifier
+    ctl = spec.factory(**kw)
     rec = Recorder(fleet, plans=cfg.record_plans)
     prefix = [dict(s) for s in sc.steps[: inj.t_H]]
     status, error = "ok", None
@@ -180,6 +183,9 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     trace["error"] = error
     trace["counters"] = dict(fleet.counters)
     trace.update({k: v for k, v in fleet.extra.items() if k != "clusters"})
+    stats = getattr(getattr(ctl, "V", None), "stats", None)
+    if isinstance(stats, dict):  # an LLM module's counters (calls, attempts, tokens, ...)
+        trace["llm"] = dict(stats)
     m = run_metrics(trace) if status == "ok" else run_metrics({**trace, "steps": trace["steps"][:0] or trace["steps"]})
     if status != "ok":
         m = {k: None for k in m}

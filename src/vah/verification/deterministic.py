@@ -30,7 +30,17 @@ def _cells(cs) -> frozenset[tuple]:
 
 
 class DeterministicVerifier:
+    """``objective``: "time" minimises T first, then the total detour (the default);
+    "detour" minimises the total detour first, then T."""
+
     name = "deterministic"
+
+    def __init__(self, objective: str = "time") -> None:
+        if objective not in ("time", "detour"):
+            from vah.errors import ConfigError
+
+            raise ConfigError(f"verifier objective must be 'time' or 'detour', got {objective!r}")
+        self.objective = objective
 
     def assign(self, record: VInput) -> VAnswer:
         if record.event == "initial":
@@ -97,7 +107,10 @@ class DeterministicVerifier:
                     for u in allowed:
                         s = so[u]
                         d = s.reach.get(r)
-                        if d is None or d > T:
+                        if d is None:
+                            continue
+                        d = s.arrival.get(r, d)
+                        if d > T:
                             continue
                         key = (s.detour.get(r, d), d, u)
                         if best is None or key < best:
@@ -115,7 +128,9 @@ class DeterministicVerifier:
 
         full = solve(float("inf"))
         target = len(full)
-        ds = sorted({d for t in tasks for u in t[1] for d in so[u].reach.values()})
+        if self.objective == "detour":
+            return self._distinct(so, tasks, full)
+        ds = sorted({so[u].arrival.get(r, d) for t in tasks for u in t[1] for r, d in so[u].reach.items()})
         lo, hi = 0, len(ds) - 1
         while lo < hi:  # smallest T that still staffs as many tasks
             mid = (lo + hi) // 2
@@ -124,6 +139,10 @@ class DeterministicVerifier:
             else:
                 lo = mid + 1
         got = solve(ds[lo]) if ds else full
+        return self._distinct(so, tasks, got)
+
+    @staticmethod
+    def _distinct(so, tasks, got):
         # distinct stand-offs: a later task taking a used stand-off moves to its next best
         used: set[tuple] = set()
         for a in sorted(got):
@@ -157,7 +176,7 @@ class DeterministicVerifier:
             w = sorted(tasks[a][2])
             out[r] = Assignment(robot=r, role="Verify", standoff=u, watch=[list(c) for c in w])
             watched.update(w)
-            T = max(T, so[u].reach[r])
+            T = max(T, so[u].arrival.get(r, so[u].reach[r]))
         for r in upd:
             if r in out:
                 continue

@@ -48,6 +48,7 @@ class StandoffInfo(_Frozen):
     cell: Cell = Field(description="Candidate stand-off u.")
     visible: list[Cell] = Field(description="Unresolved claimed cells visible from u (Vis(u) with X_t).")
     reach: dict[int, int] = Field(description="Robot id -> geometric A* distance d_i(u), feasible robots only.")
+    arrival: dict[int, int] = Field(default_factory=dict, description="Robot id -> travel time to u along its mission (straight, or after its pickup when on the way).")
     detour: dict[int, int] = Field(default_factory=dict, description="Robot id -> extra travel of its mission via u.")
 
 

@@ -38,7 +38,7 @@ def travel_time(record: VInput, answer: VAnswer) -> int:
         if a.role == "Verify" and a.standoff is not None:
             s = so.get(tuple(a.standoff))
             if s is not None and a.robot in s.reach:
-                T = max(T, s.reach[a.robot])
+                T = max(T, s.arrival.get(a.robot, s.reach[a.robot]))
     return T
 
 
@@ -118,6 +118,8 @@ def _initial_rules(record: VInput, answer: VAnswer, verifiers, watched: set, v: 
     robots = {r.id: r for r in record.robots}
     so = {tuple(s.cell): s for s in record.standoffs}
     split = set(answer.split_clusters)
+    verifying = {a.robot for a in verifiers}
+    free = {r.id for r in record.robots if r.id in set(record.update) and not r.delivered} - verifying
     for q in record.clusters:
         cells = {tuple(c) for c in q.unresolved}
         if q.impact == 0:
@@ -127,15 +129,18 @@ def _initial_rules(record: VInput, answer: VAnswer, verifiers, watched: set, v: 
             continue
         if any(cells <= {tuple(c) for c in a.watch} for a in verifiers):
             continue
+        reach = [s for s in so.values() if s.reach and cells & {tuple(c) for c in s.visible}]
+        seeable = {tuple(c) for s in reach for c in s.visible} & cells
+        whole = [s for s in reach if cells <= {tuple(c) for c in s.visible}]
+        # a capable robot was left without a verify role while this cluster has none
+        capable = any(r in free for s in reach for r in s.reach)
         if q.id in split:
-            whole = [s for s in so.values() if cells <= {tuple(c) for c in s.visible} and s.reach]
             if whole:
                 v.append(Violation("false_split", None, f"cluster {q.id}: stand-off {list(whole[0].cell)} sees it whole"))
-            elif not cells <= watched:
+            elif not seeable <= watched and capable:
                 v.append(Violation("missing_dedicated_verifier", None, f"cluster {q.id}: split verifiers leave cells unwatched"))
             continue
-        coverable = [s for s in so.values() if cells <= {tuple(c) for c in s.visible} and s.reach]
-        if coverable or cells & {tuple(c) for s in so.values() if s.reach for c in s.visible}:
+        if seeable and capable:
             v.append(Violation("missing_dedicated_verifier", None, f"cluster {q.id} (I(q)=1) has no dedicated verifier"))
     T = travel_time(record, answer)
     for a in answer.assignments:

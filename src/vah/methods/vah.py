@@ -1,0 +1,290 @@
+"""VAH, Verify-Adapt-Hold (paper, Methodology): the verification module V assigns
+Verify / Adapt / Hold (Rest at close) and four events drive role updates.
+
+- initial call at t_H: V for every robot (Eq. vah_assignment).
+- E0 incidental scan: X_t shrank but no verifier's watch completed: replan, no call.
+- E1 watch resolved: W_i within X_t is empty: V for that verifier, who Adapts.
+- E2 drop-off: a robot delivered while jobs remain: idle, no call.
+- E3 close: X_t non-empty and (no jobs remain, or some job is unreachable with X_t
+  as walls): V for the idle robots (the enclosed robots if none is idle).
+
+Every answer is validated (`vah.verification.validate`) before it is executed;
+an invalid one is replaced by the deterministic module's answer and counted.
+Execution (Methodology / Execution with the Shared Planner): Hold trajectories are
+kept and reserved first, then Verify and Adapt robots are planned on F \\ X_t;
+after an assignment change only the affected robots are replanned; after a scan
+that changes X_t every remaining Verify / Adapt trajectory is replanned. A verifier
+that cannot be planned goes back to V ("retry") a bounded number of times.
+"""
+
+from __future__ import annotations
+
+import time
+
+from vah.errors import VerificationError
+from vah.methods.base import IDLE, JOB, STANDOFF, TRUTH, UNRESOLVED, Fleet
+from vah.methods.registry import METHODS
+from vah.verification import (
+    VERIFIERS, ClusterInfo, DeterministicVerifier, RobotInfo, ScanInfo, StandoffInfo, VAnswer, VInput,
+    standoffs, validate,
+)
+from vah.world import INF
+
+MAX_RETRIES = 3
+
+
+def _K(fleet: Fleet, i: int) -> int | None:
+    """K_i = min{k >= 0 : p_i(t + k) in X_t} on the robot's current trajectory."""
+    xt = fleet.Xt
+    for k, c in enumerate(fleet.plans[i].suffix(fleet.t).cells):
+        if c in xt:
+            return k
+    return None
+
+
+def via_route(fleet: Fleet, i: int, u: int, du: int | None = None) -> tuple[int, int, tuple[int, ...]]:
+    """How robot i visits stand-off u: straight there (Verify before resuming), then on
+    to its job when that is reachable from u. Returns (arrival time at u, extra mission
+    travel, waypoints), distances in F \\ X_t with parked robots as walls."""
+    g = fleet.grid
+    xt = fleet.unresolved()
+    pk = frozenset(fleet.pos[j] for j in fleet.parked()) - {fleet.pos[i]}
+    walls = xt | pk
+    p = fleet.pos[i]
+    if du is None:
+        du = g.distances(u, walls)[p]
+    job = fleet.job_waypoints(i)
+    if not job:
+        return du, du, (u,)
+
+    def chain(start: int, legs: tuple[int, ...]) -> int:
+        total, at = 0, start
+        for w in legs:
+            d = g.distances(w, walls)[at]
+            if d >= INF:
+                return INF
+            total, at = total + d, w
+        return total
+
+    base = chain(p, job)
+    first = chain(u, job)
+    # the job part only when reachable from u; else the trajectory ends on u
+    best = (du + first - base, du, (u, *job)) if first < INF and base < INF else (du, du, (u,))
+    extra, arrive, wps = best
+    return arrive, extra, wps
+
+
+def build_record(fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()) -> VInput:
+    """The input record of V from the fleet (never the operator's message)."""
+    g = fleet.grid
+    xy = g.cell
+    clusters = fleet.extra["clusters"]
+    xt = fleet.unresolved()
+    parked = fleet.parked()
+    unresolved_q = [q for q in clusters if q.cells & xt]
+    blocked: dict[int, list[int]] = {}
+    for i in fleet.active():
+        job = fleet.job_waypoints(i)
+        if not fleet.reachable(i, job, xt):
+            blocked[i] = [q.id for q in unresolved_q if fleet.reachable(i, job, xt - q.cells)] or [q.id for q in unresolved_q]
+    so = standoffs(g, fleet.vis, xt, xt, fleet.pos, parked, update)
+    arrival: dict[int, dict[int, int]] = {}
+    detour: dict[int, dict[int, int]] = {}
+    for i in update:
+        arrival[i], detour[i] = {}, {}
+        for u, du in so.feasible(i).items():
+            a, d, _ = via_route(fleet, i, u, du)
+            arrival[i][u], detour[i][u] = a, d
+    busy = [fleet.standoff[j] for j in range(fleet.n) if fleet.roles[j] == "Verify" and j not in update and fleet.standoff[j] is not None]
+    robots = []
+    for i in range(fleet.n):
+        j = fleet.jobs[i]
+        robots.append(RobotInfo(
+            id=i, position=xy(fleet.pos[i]), pickup=xy(j.pickup), dropoff=xy(j.dropoff),
+            carrying=fleet.carrying[i], delivered=fleet.delivered[i], role=fleet.roles[i],
+            standoff=xy(fleet.standoff[i]) if fleet.standoff[i] is not None else None,
+            watch=[xy(c) for c in sorted(fleet.watch[i] or ())],
+            trajectory=[xy(c) for c in fleet.plans[i].suffix(fleet.t).cells],
+            K=None if fleet.delivered[i] else _K(fleet, i),
+            blocked=i in blocked, blocked_by=blocked.get(i, []),
+        ))
+    return VInput(
+        t=fleet.t, event=event, rho=fleet.vis.rho,
+        claim=[xy(c) for c in sorted(fleet.X)],
+        observed=[xy(c) for c in sorted(fleet.X - xt)],
+        clusters=[ClusterInfo(id=q.id, impact=q.impact, cells=[xy(c) for c in sorted(q.cells)],
+                              unresolved=[xy(c) for c in sorted(q.cells & xt)]) for q in unresolved_q],
+        robots=robots,
+        scans=[ScanInfo(robot=i, position=xy(fleet.pos[i]),
+                        claimed_seen=[xy(c) for c in sorted(fleet.vis.seen_sets[fleet.pos[i]] & fleet.X)]) for i in range(fleet.n)],
+        standoffs=[StandoffInfo(cell=xy(u), visible=[xy(c) for c in sorted(so.visible[u])],
+                                reach={i: so.dist[i][u] for i in update if u in so.dist.get(i, {})},
+                                arrival={i: arrival[i][u] for i in update if u in arrival.get(i, {})},
+                                detour={i: detour[i][u] for i in update if u in detour.get(i, {})})
+                   for u in so.cells() if any(u in so.dist.get(i, {}) for i in update)],
+        update=sorted(update),
+        busy_standoffs=[xy(c) for c in busy],
+        exclude=[xy(c) for c in exclude],
+    )
+
+
+class VAH:
+    """Event-driven Verify-Adapt-Hold with a pluggable verification module."""
+
+    def __init__(self, verifier: object | None = None, verifier_name: str = "deterministic") -> None:
+        self.V = verifier if verifier is not None else VERIFIERS.make(verifier_name)
+        self.fallback = DeterministicVerifier()
+        self.calls: list[dict] = []
+        self.active: dict[int, frozenset[int]] = {}  # verifier -> W_i
+        self.close_done: set[tuple] = set()
+        self.exhausted = False
+        self.stale_steps: dict[int, int] = {}
+        self.retries: dict[int, int] = {}
+        self.excluded: dict[int, set[int]] = {}
+
+    # -- V calls -----------------------------------------------------------------
+    def call(self, fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()) -> VAnswer:
+        record = build_record(fleet, event, update, exclude)
+        t0 = time.perf_counter()
+        module = getattr(self.V, "name", type(self.V).__name__)
+        answer = self.V.assign(record)
+        violations = validate(record, answer)
+        fallback = False
+        if violations:
+            fallback = True
+            fleet.counters["invalid_answers"] = fleet.counters.get("invalid_answers", 0) + 1
+            answer = self.fallback.assign(record)
+            again = validate(record, answer)
+            if again:
+                raise VerificationError(
+                    f"the deterministic module broke its own rules at t={fleet.t}: " + "; ".join(map(str, again)), again
+                )
+        k = len(self.calls)
+        self.calls.append({
+            "t": fleet.t, "event": event, "robots": sorted(update), "module": module,
+            "input": record.model_dump(mode="json"), "answer": answer.model_dump(mode="json"),
+            "valid": not violations, "violations": [v.as_dict() for v in violations],
+            "fallback": fallback, "latency": round(time.perf_counter() - t0, 6),
+        })
+        fleet.counters["verifier_calls"] = fleet.counters.get("verifier_calls", 0) + 1
+        fleet.log("verify", call=k, event=event, robots=sorted(update))
+        return answer
+
+    def apply(self, fleet: Fleet, answer: VAnswer) -> list[int]:
+        """Merge the answer into the retained assignments; returns robots to replan."""
+        g = fleet.grid
+        todo = []
+        for a in answer.assignments:
+            i = a.robot
+            fleet.standoff[i] = None
+            fleet.watch[i] = None
+            self.active.pop(i, None)
+            if a.role == "Verify":
+                u = g.id(tuple(a.standoff))
+                w = frozenset(g.id(tuple(c)) for c in a.watch)
+                fleet.roles[i], fleet.standoff[i], fleet.watch[i] = "Verify", u, w
+                fleet.belief[i] = UNRESOLVED
+                self.active[i] = w
+                _, _, wps = via_route(fleet, i, u)
+                fleet.purpose[i], fleet.targets[i] = STANDOFF, wps
+                todo.append(i)
+            elif a.role == "Hold":
+                fleet.belief[i] = TRUTH
+                fleet.roles[i] = "Idle" if fleet.delivered[i] else "Hold"
+            elif fleet.delivered[i]:  # Rest, or Adapt with nothing left: rests where it stands
+                fleet.belief[i] = UNRESOLVED
+                fleet.roles[i] = "Rest" if a.role == "Rest" else "Idle"
+                fleet.set_target(i, IDLE)
+            else:
+                fleet.roles[i] = "Adapt"
+                fleet.belief[i] = UNRESOLVED
+                fleet.set_target(i, JOB)
+                todo.append(i)
+        return todo
+
+    def _order(self, fleet: Fleet, robots) -> list[int]:
+        rs = set(robots)
+        return sorted(i for i in rs if fleet.roles[i] == "Verify") + sorted(i for i in rs if fleet.roles[i] != "Verify")
+
+    def _movers(self, fleet: Fleet) -> list[int]:
+        return self._order(fleet, [i for i in range(fleet.n) if fleet.belief[i] == UNRESOLVED and fleet.purpose[i] != IDLE])
+
+    # -- the method ------------------------------------------------------------------
+    def begin(self, fleet: Fleet) -> None:
+        fleet.extra["verifier_calls"] = self.calls
+        answer = self.call(fleet, "initial", list(range(fleet.n)))
+        todo = self.apply(fleet, answer)
+        fleet.plan_or_wait(self._order(fleet, todo))
+
+    def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
+        for e in fleet.events:
+            if e["type"] == "delivered":
+                i = e["robot"]
+                fleet.roles[i] = "Idle"
+                fleet.belief[i] = UNRESOLVED
+                if not all(fleet.delivered):
+                    fleet.log("E2", robots=[i])
+        replan: set[int] = set()
+        if seen:
+            done = [i for i, w in sorted(self.active.items()) if not (w & fleet.Xt)]
+            if done:
+                for i in done:
+                    fleet.log("E1", robots=[i])
+                    replan.update(self.apply(fleet, self.call(fleet, "E1", [i])))
+            else:
+                sp = fleet.vis.seen_sets
+                fleet.log("E0", robots=[i for i in range(fleet.n) if sp[fleet.pos[i]] & seen])
+            self.exhausted = False
+            replan.update(self._movers(fleet))
+        replan.update(self._retry_stuck(fleet))
+        replan.update(self._close(fleet))
+        if replan:
+            fleet.plan_or_wait(self._order(fleet, replan))
+
+    def _close(self, fleet: Fleet) -> list[int]:
+        """E3: X_t non-empty and (J_t empty or J_t^blocked non-empty)."""
+        if not fleet.Xt:
+            return []
+        xt = fleet.unresolved()
+        jobs = fleet.active()
+        blocked = [i for i in jobs if not fleet.reachable(i, fleet.job_waypoints(i), xt)]
+        if jobs and not blocked:
+            return []
+        idle = [i for i in range(fleet.n) if fleet.purpose[i] == IDLE and i not in self.active]
+        upd = idle or [i for i in blocked if i not in self.active]
+        key = (tuple(sorted(xt)), tuple(upd), tuple(blocked))
+        if not upd or key in self.close_done:
+            self.exhausted = not self.active
+            return []
+        self.close_done.add(key)
+        fleet.log("E3", robots=upd, blocked=blocked)
+        answer = self.call(fleet, "E3", upd)
+        if not any(a.role == "Verify" for a in answer.assignments) and not self.active:
+            self.exhausted = True
+        return self.apply(fleet, answer)
+
+    def _retry_stuck(self, fleet: Fleet) -> list[int]:
+        """A verifier that cannot be planned goes back to V (bounded)."""
+        out = []
+        for i in sorted(self.active):
+            if i in fleet.stale:
+                self.stale_steps[i] = self.stale_steps.get(i, 0) + 1
+            else:
+                self.stale_steps[i] = 0
+            if self.stale_steps[i] >= 3 and self.retries.get(i, 0) < MAX_RETRIES:
+                self.retries[i] = self.retries.get(i, 0) + 1
+                self.stale_steps[i] = 0
+                ex = self.excluded.setdefault(i, set())
+                if fleet.standoff[i] is not None:
+                    ex.add(fleet.standoff[i])
+                fleet.counters["verifier_retries"] = fleet.counters.get("verifier_retries", 0) + 1
+                out.extend(self.apply(fleet, self.call(fleet, "retry", [i], tuple(sorted(ex)))))
+        return out
+
+    def finished(self, fleet: Fleet) -> bool:
+        if self.active:
+            return False
+        return not fleet.Xt or self.exhausted
+
+
+METHODS.register("vah", "Verify-Adapt-Hold: V assigns roles; events E0-E3 update them", VAH, verifies=True)
