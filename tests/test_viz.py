@@ -310,3 +310,14 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     err = capsys.readouterr().err
     assert "c.json" in err and "a.json" in err and "'width'" in err
     assert not (tmp_path / "g.png").exists() and not (tmp_path / "bad.html").exists()
+
+
+def test_run_writes_replay(tmp_path: Path) -> None:
+    out = tmp_path / "run.html"
+    trace = tmp_path / "run.json"
+    assert main(["run", "-n", "4", "-c", "low", "-m", "naive", "--seed", "1", "--json",
+                 "--trace", str(trace), "--replay", str(out)]) == 0
+    (page,) = _page_data(out.read_text(encoding="utf-8"))["traces"]
+    steps = json.loads(trace.read_text())["steps"]
+    assert page["method"] == "naive" and len(page["robots"]) == 4
+    assert [s["positions"] for s in page["steps"]] == [s["positions"] for s in steps]

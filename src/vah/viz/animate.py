@@ -10,7 +10,7 @@ import numpy as np
 from PIL import Image
 
 from vah.errors import ConfigError
-from vah.viz.render import check_drawable, draw_frame, frame_figure, header_title
+from vah.viz.render import check_drawable, draw_dynamic, draw_static, frame_figure, header_title
 
 
 def _frames(trace: dict, cell_px: int, step_every: int, **layers: bool):
@@ -21,10 +21,13 @@ def _frames(trace: dict, cell_px: int, step_every: int, **layers: bool):
         shown = list(range(0, n, step_every))
         if shown[-1] != n - 1:
             shown.append(n - 1)  # always end on the final state
+        # The grid, drop-offs and stations are drawn once; each frame swaps the rest.
+        draw_static(ax, trace)
+        dynamic: list = []
         for t in shown:
-            ax.clear()
-            ax.set_axis_off()
-            draw_frame(ax, trace, t, **layers)
+            for artist in dynamic:
+                artist.remove()
+            dynamic = draw_dynamic(ax, trace, t, **layers)
             header_title(fig, ax, 24)
             fig.canvas.draw()
             yield np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()

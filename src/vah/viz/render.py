@@ -15,7 +15,9 @@ matplotlib.use("Agg")  # headless everywhere: no display, no GUI toolkit
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.artist import Artist  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.collections import Collection, LineCollection, PatchCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
@@ -201,67 +203,115 @@ def draw_frame(
     robots (a letter when carrying), roles.
     """
     t = check_step(trace, t)
-    step = trace["steps"][t]
+    draw_static(ax, trace)
+    draw_dynamic(ax, trace, t, paths=paths, sensing=sensing, roles=roles, title=title)
+
+
+def draw_static(ax: Axes, trace: dict) -> list[Artist]:
+    """The layers that never change: grid, drop-offs, pickup stations; returns the artists."""
     w, h = trace["width"], trace["height"]
     robots = trace["robots"]
-    n = len(robots)
-    ax.imshow(_grid_image(trace), interpolation="nearest", extent=(-0.5, w - 0.5, h - 0.5, -0.5), zorder=0)
+    out: list[Artist] = [ax.imshow(_grid_image(trace), interpolation="nearest",
+                                   extent=(-0.5, w - 0.5, h - 0.5, -0.5), zorder=0)]
     # Limits after imshow, which autoscales; y grows downward like the trace's cells.
     ax.set_xlim(-0.5, w - 0.5)
     ax.set_ylim(h - 0.5, -0.5)
     ax.set_aspect("equal")
     ax.set_xticks([])
     ax.set_yticks([])
+    own = {tuple(r["dropoff"]): i for i, r in enumerate(robots)}
+    others = [Rectangle((x - 0.45, y - 0.45), 0.9, 0.9) for x, y in trace.get("dropoffs") or [] if (x, y) not in own]
+    if others:
+        out.append(_add(ax, PatchCollection(others, facecolor="none", edgecolor="#b0b0b0", linewidth=0.6, zorder=1)))
+    if own:
+        mine = [Rectangle((x - 0.45, y - 0.45), 0.9, 0.9) for x, y in own]
+        out.append(_add(ax, PatchCollection(mine, facecolor=[robot_color(i) for i in own.values()],
+                                            edgecolor="none", alpha=0.45, zorder=1)))
+    pickups = trace.get("pickups") or []
+    if pickups:
+        out.append(_add(ax, PatchCollection([Rectangle((x - 0.5, y - 0.5), 1, 1) for x, y in pickups],
+                                            facecolor=PICKUP_COLOR, edgecolor="#8a6d1d", linewidth=0.8, zorder=2)))
+    for k, (x, y) in enumerate(pickups):
+        out.append(ax.text(x, y - 0.75, f"S{k}", ha="center", va="bottom", fontsize=7, fontweight="bold", zorder=9))
+    return out
 
-    own_dropoffs = {tuple(r["dropoff"]): i for i, r in enumerate(robots)}
-    for x, y in trace.get("dropoffs") or []:
-        if (x, y) not in own_dropoffs:
-            ax.add_patch(Rectangle((x - 0.45, y - 0.45), 0.9, 0.9, fill=False, ec="#b0b0b0", lw=0.6, zorder=1))
-    for (x, y), i in own_dropoffs.items():
-        ax.add_patch(Rectangle((x - 0.45, y - 0.45), 0.9, 0.9, fc=robot_color(i), ec="none", alpha=0.45, zorder=1))
 
-    for k, (x, y) in enumerate(trace.get("pickups") or []):
-        ax.add_patch(Rectangle((x - 0.5, y - 0.5), 1, 1, fc=PICKUP_COLOR, ec="#8a6d1d", lw=0.8, zorder=2))
-        ax.text(x, y - 0.75, f"S{k}", ha="center", va="bottom", fontsize=7, fontweight="bold", zorder=9)
+def _add(ax: Axes, coll: Collection) -> Collection:
+    # autolim=False: the limits are fixed, and updating them per patch is the slow part.
+    ax.add_collection(coll, autolim=False)
+    return coll
 
+
+def _cross_segments(cells: list[tuple[int, int]], r: float = 0.35) -> list[list[tuple[float, float]]]:
+    return [seg for x, y in cells for seg in (((x - r, y - r), (x + r, y + r)), ((x - r, y + r), (x + r, y - r)))]
+
+
+def draw_dynamic(
+    ax: Axes,
+    trace: dict,
+    t: int,
+    *,
+    paths: bool = True,
+    sensing: bool = True,
+    roles: bool = True,
+    title: bool = True,
+) -> list[Artist]:
+    """The layers of step ``t``: claim, sensing, plans, stand-offs, robots, roles; returns the artists."""
+    step = trace["steps"][t]
+    robots = trace["robots"]
+    n = len(robots)
+    out: list[Artist] = []
     unresolved, resolved = claim_state(trace, t)
     for cells, alpha in ((unresolved, 1.0), (resolved, 0.22)):
-        for x, y in cells:
-            ax.add_patch(Rectangle((x - 0.5, y - 0.5), 1, 1, fc=CLAIM_FILL, ec="none", alpha=alpha, zorder=3))
-            ax.plot([x - 0.35, x + 0.35], [y - 0.35, y + 0.35], color=CLAIM_COLOR, lw=1.6, alpha=alpha, zorder=3)
-            ax.plot([x - 0.35, x + 0.35], [y + 0.35, y - 0.35], color=CLAIM_COLOR, lw=1.6, alpha=alpha, zorder=3)
+        if cells:
+            out.append(_add(ax, PatchCollection([Rectangle((x - 0.5, y - 0.5), 1, 1) for x, y in cells],
+                                                facecolor=CLAIM_FILL, edgecolor="none", alpha=alpha, zorder=3)))
+            out.append(_add(ax, LineCollection(_cross_segments(cells), colors=CLAIM_COLOR, linewidths=1.6,
+                                               alpha=alpha, zorder=3)))
 
     pos = step["positions"]
     delivered = step.get("delivered") or [False] * n
     carrying = step.get("carrying") or [False] * n
     rho = int(trace.get("rho") or 0)
     if sensing and rho > 0:
-        for i, (x, y) in enumerate(pos):
-            if not delivered[i]:  # idle robots still sense, but their squares only clutter
-                ax.add_patch(Rectangle((x - rho - 0.5, y - rho - 0.5), 2 * rho + 1, 2 * rho + 1, fill=False,
-                                       ec=robot_color(i), lw=0.6, ls="--", alpha=0.6, zorder=4))
+        # Idle robots still sense, but their squares only clutter the drop-off row.
+        live = [i for i in range(n) if not delivered[i]]
+        if live:
+            squares = [Rectangle((pos[i][0] - rho - 0.5, pos[i][1] - rho - 0.5), 2 * rho + 1, 2 * rho + 1)
+                       for i in live]
+            out.append(_add(ax, PatchCollection(squares, facecolor="none",
+                                                edgecolor=[robot_color(i) for i in live],
+                                                linewidth=0.6, linestyle="--", alpha=0.6, zorder=4)))
     if paths:
-        for i, path in plans_at(trace, t).items():
+        lines, colors = [], []
+        for i, path in sorted(plans_at(trace, t).items()):
             if 0 <= i < n and len(path) > 1 and not delivered[i]:
-                xs, ys = zip(*path, strict=True)
-                ax.plot(xs, ys, color=robot_color(i), lw=1.2, alpha=0.75, zorder=5, solid_capstyle="round")
+                lines.append([tuple(c) for c in path])
+                colors.append(robot_color(i))
+        if lines:
+            out.append(_add(ax, LineCollection(lines, colors=colors, linewidths=1.2, alpha=0.75, zorder=5,
+                                               capstyle="round", joinstyle="round")))
     standoffs = step.get("standoffs")
     if standoffs:
         for i, s in enumerate(standoffs):
             if s is not None:
-                ax.plot([s[0]], [s[1]], marker="D", ms=5, mfc="none", mec=robot_color(i), mew=1.2, zorder=6)
+                out += ax.plot([s[0]], [s[1]], marker="D", ms=5, mfc="none", mec=robot_color(i), mew=1.2, zorder=6)
 
     role_list = step.get("roles") if roles else None
+    role_of = [role_list[i] if role_list else None for i in range(n)]
+    out.append(_add(ax, PatchCollection(
+        [Circle((x, y), 0.42) for x, y in pos],
+        facecolor=[robot_color(i) for i in range(n)],
+        edgecolor=[ROLE_COLORS.get(r, "black") if r else "black" for r in role_of],
+        linewidth=[1.4 if r else 0.6 for r in role_of], zorder=7)))
     for i, (x, y) in enumerate(pos):
-        role = role_list[i] if role_list else None
-        edge = ROLE_COLORS.get(role, "black") if role else "black"
-        ax.add_patch(Circle((x, y), 0.42, fc=robot_color(i), ec=edge, lw=1.4 if role else 0.6, zorder=7))
         if carrying[i] and not delivered[i]:
-            ax.text(x, y, carry_letter(robots[i]), ha="center", va="center", color="white",
-                    fontsize=6, fontweight="bold", zorder=8)
+            out.append(ax.text(x, y, carry_letter(robots[i]), ha="center", va="center", color="white",
+                               fontsize=6, fontweight="bold", zorder=8))
+        role = role_of[i]
         if role:
-            ax.text(x + 0.45, y - 0.45, ROLE_ABBREV.get(role, role[:1]), ha="left", va="bottom",
-                    color=ROLE_COLORS.get(role, "black"), fontsize=6, fontweight="bold", zorder=9)
+            out.append(ax.text(x + 0.45, y - 0.45, ROLE_ABBREV.get(role, role[:1]), ha="left", va="bottom",
+                               color=ROLE_COLORS.get(role, "black"), fontsize=6, fontweight="bold", zorder=9))
 
     if title:
         c = counters_at(trace, t)
@@ -269,6 +319,7 @@ def draw_frame(
         t_h = trace.get("t_H")
         ax.set_title(f"{trace.get('method', '?')}  t = {t}  (t_H = {'-' if t_h is None else t_h})   "
                      f"SOC {c['soc']}  coverage {cov}  unresolved {c['unresolved']}", fontsize=8)
+    return out
 
 
 def frame_figure(trace: dict, cell_px: int = 16, header_px: int = 24, dpi: int = 100) -> tuple[Figure, Axes]:

@@ -183,7 +183,7 @@ h1{font-size:15px;margin:0 0 4px 0}
 .panel{flex:1 1 0;min-width:420px;background:#fff;border:1px solid #ccc;border-radius:4px;padding:6px}
 .panel h2{font-size:14px;margin:0 0 4px 0}
 .panel h2 small{font-weight:normal;color:#666}
-.panel svg.grid{width:100%;height:auto;display:block;background:#fff}
+.panel svg.grid{width:100%;height:auto;max-height:72vh;display:block;background:#fff}
 .counters{display:flex;flex-wrap:wrap;gap:12px;margin:4px 0;font-variant-numeric:tabular-nums}
 .counters b{font-weight:600}
 .finished{color:#666;font-style:italic}
