@@ -43,6 +43,7 @@ def experiment(
     preset: str | None = typer.Option(None, "--preset", help="A named preset: paper."),
     config: Path | None = typer.Option(None, "--config", help="A TOML configuration file."),
     dask_scheduler: str | None = typer.Option(None, "--dask-scheduler", help="Run on a dask.distributed scheduler at ADDRESS."),
+    dask_timeout: float | None = typer.Option(None, "--dask-timeout", help="Seconds to wait for the scheduler (default 30)."),
     llm_concurrency: int | None = typer.Option(None, "--llm-concurrency", help="K threads: K LLM requests in flight."),
     layout: str | None = typer.Option(None, "--layout", help="A .map or .toml layout (default: the embedded warehouse)."),
     verifier: str | None = typer.Option(None, "--verifier", help="Verification module for VAH (default deterministic)."),
@@ -65,7 +66,7 @@ def experiment(
         layers.append(load_toml(config))
     layers.append({
         "robots": _ints(robots, "robots"), "categories": _names(categories), "methods": _names(methods),
-        "reps": reps, "seed": seed, "workers": workers, "dask_scheduler": dask_scheduler,
+        "reps": reps, "seed": seed, "workers": workers, "dask_scheduler": dask_scheduler, "dask_timeout": dask_timeout,
         "llm_concurrency": llm_concurrency, "layout": layout, "verifier": verifier, "operator": operator,
         "progress": False if no_progress else None,
     })

@@ -6,7 +6,7 @@ Fields split in two groups:
   results directory belongs to exactly one identity; ``--resume`` refuses a
   configuration whose identity fields differ from the stored one, except that
   the grid (robots, categories, methods, reps) may grow.
-- *execution* fields (workers, dask_scheduler, llm_concurrency, progress) only
+- *execution* fields (workers, dask_scheduler, dask_timeout, llm_concurrency, progress) only
   say where and how fast the runs go; they never change a result.
 
 Precedence when several sources speak: model defaults < ``--preset`` <
@@ -32,7 +32,7 @@ PAPER_METHODS: tuple[str, ...] = ("nominal", "naive", "verify-min", "verify-all"
 PAPER_ROBOTS: tuple[int, ...] = (3, 6, 9, 12)
 
 #: Fields that only say how runs are executed; they never change a row.
-EXECUTION_FIELDS: frozenset[str] = frozenset({"workers", "dask_scheduler", "llm_concurrency", "progress"})
+EXECUTION_FIELDS: frozenset[str] = frozenset({"workers", "dask_scheduler", "dask_timeout", "llm_concurrency", "progress"})
 #: Identity fields that may grow on ``--resume`` (the grid).
 GRID_FIELDS: frozenset[str] = frozenset({"robots", "categories", "methods", "reps"})
 
@@ -64,6 +64,7 @@ class ExperimentConfig(BaseModel):
     dask_scheduler: str | None = Field(
         None, description="Address of a dask.distributed scheduler; None runs locally (execution only)."
     )
+    dask_timeout: float = Field(30.0, gt=0, description="Seconds to wait for the dask scheduler (execution only).")
     llm_concurrency: int | None = Field(
         None, ge=1, description="Run repetitions on K threads to keep K LLM requests in flight (execution only)."
     )

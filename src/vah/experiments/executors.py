@@ -62,7 +62,8 @@ def run_threads(jobs: Sequence[Job], threads: int) -> Iterator[RepResult]:
         ex.shutdown(wait=True, cancel_futures=True)
 
 
-def run_dask(jobs: Sequence[Job], address: str, in_flight: int | None = None) -> Iterator[RepResult]:
+def run_dask(jobs: Sequence[Job], address: str, in_flight: int | None = None,
+             timeout: float = 30.0) -> Iterator[RepResult]:
     """Send the jobs to a dask.distributed scheduler; at most ``in_flight`` at once when given."""
     try:
         from dask.distributed import Client
@@ -70,7 +71,7 @@ def run_dask(jobs: Sequence[Job], address: str, in_flight: int | None = None) ->
     except ImportError as err:  # pragma: no cover - dask is a dependency
         raise ExperimentError(f"--dask-scheduler needs dask.distributed: {err}") from None
     try:
-        client = Client(address, timeout=30, set_as_default=False)
+        client = Client(address, timeout=timeout, set_as_default=False)
     except OSError as err:
         raise ExperimentError(f"cannot reach the dask scheduler at {address}: {err}") from None
     try:
@@ -90,12 +91,12 @@ def run_dask(jobs: Sequence[Job], address: str, in_flight: int | None = None) ->
 
 
 def execute(jobs: Sequence[Job], workers: int = 1, dask_scheduler: str | None = None,
-            llm_concurrency: int | None = None) -> Iterator[RepResult]:
+            llm_concurrency: int | None = None, dask_timeout: float = 30.0) -> Iterator[RepResult]:
     """Pick the executor the settings ask for and yield every finished repetition."""
     if not jobs:
         return iter(())
     if dask_scheduler:
-        return run_dask(jobs, dask_scheduler, llm_concurrency)
+        return run_dask(jobs, dask_scheduler, llm_concurrency, dask_timeout)
     if llm_concurrency:
         return run_threads(jobs, llm_concurrency)
     if workers <= 1 or len(jobs) == 1:

@@ -142,7 +142,7 @@ def run_sweep(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
         if resume and skipped:
             summary.notes.append(f"resumed: {skipped} repetition(s) already stored")
         version = code_version()
-        results = execute(jobs, cfg.workers, cfg.dask_scheduler, cfg.llm_concurrency)
+        results = execute(jobs, cfg.workers, cfg.dask_scheduler, cfg.llm_concurrency, cfg.dask_timeout)
         progress = Progress(
             TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(),
             TextColumn("failed {task.fields[failed]}"), TextColumn("{task.fields[rate]}"),

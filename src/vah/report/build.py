@@ -229,6 +229,7 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         lines += ["## Figures", "",
                   "- SOC and makespan per scenario and team size: `figures/soc_makespan.png` (`.pdf`)",
                   "- SOC at T_M and T_V under Mixed: `figures/mixed_soc_tm_tv.png` (`.pdf`)",
-                  "- Warehouse at t_H: `figures/snapshot.png` (`.pdf`)", *[f"- {n}" for n in fig_notes], ""]
+                  *(["- Warehouse at t_H: `figures/snapshot.png` (`.pdf`)"] if fig_notes else []),
+                  *[f"- {n}" for n in fig_notes], ""]
     out["report.md"] = _write(d / "report.md", "\n".join(lines))
     return out
