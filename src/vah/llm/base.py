@@ -57,10 +57,12 @@ class Exchange:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
+        """Every field, JSON-ready (a cassette line's ``exchange``)."""
         return asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Exchange:
+        """The inverse of `to_dict`; unknown keys (from newer cassettes) are ignored."""
         known = {k: data[k] for k in cls.__dataclass_fields__ if k in data}
         return cls(**known)
 

@@ -74,7 +74,8 @@ Clusters with impact 0 are deferred to the close event: nobody watches them now.
 5. Timing (initial call): T is the largest reach distance from a Verify robot to its \
 stand-off (T = 0 without verifiers). A robot with an undelivered job that is not Verify \
 may Hold only if K > T (null K counts as infinite), and then, if K is finite, the cell \
-trajectory[K] must be in some verifier's watch. It must Adapt if K <= T.
+trajectory[K] must be in some verifier's watch. Adapt is allowed only if K is finite and \
+K <= T. So: K <= T means Adapt, otherwise Hold.
 6. E1: every robot in "update" resumes its mission as Adapt.
 7. E3 (close): send robots to the clusters that block a robot's mission, or to every \
 unresolved cluster once all jobs are delivered; idle robots first. At most one robot per \
@@ -143,6 +144,12 @@ class LLMVerifier:
     def metrics(self) -> dict[str, float | int]:
         """The counters as flat run metrics (``llm_*``)."""
         return self.stats.metrics()
+
+    def close(self) -> None:
+        """Release the backend's connection pool, if it has one."""
+        close = getattr(self.backend, "close", None)
+        if callable(close):
+            close()
 
 
 def make_llm_verifier(cfg: LLMConfig, backend: ChatBackend | None = None, fallback: Any | None = None) -> LLMVerifier:
