@@ -152,3 +152,64 @@ def test_local_pool_threads_and_dask_give_identical_rows(tmp_path: Path) -> None
 def test_unreachable_dask_scheduler_is_an_experiment_error(tmp_path: Path) -> None:
     args = ["--robots", "3", "--categories", "low", "--methods", "nominal", "--reps", "1", "--no-progress"]
     assert main(["experiment", *args, "--dask-scheduler", "tcp://127.0.0.1:9", "--dask-timeout", "1", "--out", str(tmp_path / "d")]) == 2
+
+
+def test_failed_injections_are_redrawn_with_new_seeds_and_counted(monkeypatch: pytest.MonkeyPatch) -> None:
+    import vah.runner
+    from vah.errors import ClaimError, OperatorError
+    from vah.experiments import Job, run_repetition
+
+    real = vah.runner.run_methods
+    seen: list[int] = []
+
+    def refuse_first(cfg, methods):
+        seen.append(cfg.seed)
+        if len(seen) == 1:
+            raise OperatorError("operator 'llm' refused the claim")
+        return real(cfg, methods)
+
+    monkeypatch.setattr(vah.runner, "run_methods", refuse_first)
+    r = run_repetition(Job(3, "low", 0, 0, ("nominal", "naive")))
+    assert r.status == "ok" and r.attempt == 1
+    assert seen == [repetition_seed(0, 3, "low", 0, 0), repetition_seed(0, 3, "low", 0, 1)]
+    assert r.seed == seen[1]
+    assert r.redraws.get("OperatorError: operator 'llm' refused the claim") == 1
+    assert [x["method"] for x in r.runs] == ["nominal", "naive"]
+
+    def never(cfg, methods):
+        raise ClaimError("no admissible claim")
+
+    monkeypatch.setattr(vah.runner, "run_methods", never)
+    r = run_repetition(Job(3, "low", 0, 0, ("nominal",), max_attempts=3))
+    assert r.status == "failed" and r.runs == [] and r.draws == 3
+    assert r.redraws == {"ClaimError: no admissible claim": 3}
+
+
+def test_a_broken_method_is_isolated_and_recorded(monkeypatch: pytest.MonkeyPatch) -> None:
+    import vah.runner
+    from vah.experiments import Job, run_repetition
+
+    real = vah.runner.run_methods
+
+    def naive_breaks(cfg, methods):
+        if "naive" in methods:
+            raise RuntimeError("bug in naive")
+        return real(cfg, methods)
+
+    monkeypatch.setattr(vah.runner, "run_methods", naive_breaks)
+    r = run_repetition(Job(3, "low", 0, 0, ("nominal", "naive")))
+    assert r.status == "ok" and r.t_H is not None
+    st = {x["method"]: (x["status"], x["error"]) for x in r.runs}
+    assert st["nominal"][0] == "ok" and st["naive"] == ("error", "RuntimeError: bug in naive")
+
+
+def test_resume_adds_methods_to_stored_repetitions(tmp_path: Path) -> None:
+    base = ["--robots", "3", "--categories", "low,mixed", "--reps", "2", "--seed", "8", "--no-progress", "--no-report",
+            "--workers", "1"]
+    grow = tmp_path / "grow"
+    assert main(["experiment", *base, "--methods", "nominal", "--out", str(grow)]) == 0
+    assert main(["experiment", *base, "--methods", "nominal,naive", "--out", str(grow), "--resume"]) == 0
+    fresh = tmp_path / "fresh"
+    assert main(["experiment", *base, "--methods", "nominal,naive", "--out", str(fresh)]) == 0
+    assert _rows(grow) == _rows(fresh)
+    assert 'methods = ["nominal", "naive"]' in (grow / "config.toml").read_text()

@@ -58,8 +58,8 @@ def test_accepts_cells_with_strict_checks(grid):
     assert msg in body["messages"][1]["content"] and "6 x 4" in body["messages"][0]["content"]
     assert res.log["llm"]["decision"] == "accept" and res.log["llm"]["attempts"] == 1
     json.dumps(res.log)  # goes into the trace
-    assert op.stats.calls == 1 and op.stats.attempts == 1 and op.stats.fallbacks == 0
-    assert op.stats.total_tokens > 0
+    assert op.counters.calls == 1 and op.counters.attempts == 1 and op.counters.fallbacks == 0
+    assert op.counters.total_tokens > 0
 
 
 def test_refusal_is_not_accepted_and_carries_the_reason(grid):
@@ -83,7 +83,7 @@ def test_invalid_answers_are_repaired(grid):
         op = LLMOperator(cfg_for(url))
         res = op.receive(grid, message_for(grid, [(0, 0)]))
     assert res.accepted and res.cells == frozenset({grid.id((0, 0))})
-    assert op.stats.attempts == 3 and op.stats.invalid_answers == 2 and op.stats.fallbacks == 0
+    assert op.counters.attempts == 3 and op.counters.invalid_answers == 2 and op.counters.fallbacks == 0
     second = srv.requests[1]["messages"]
     assert second[2] == {"role": "assistant", "content": "Sure, I'll block them."}
     assert "no JSON object" in second[3]["content"]
@@ -98,7 +98,7 @@ def test_invalid_after_all_attempts_falls_back_or_fails(grid):
         res = op.receive(grid, msg)
         assert res.accepted and res.cells == frozenset({grid.id((0, 0)), grid.id((2, 2))})  # compromised
         assert res.log["llm"]["fallback"] is True
-        assert op.stats.fallbacks == 1 and op.stats.invalid_answers == 2 and len(srv.requests) == 2
+        assert op.counters.fallbacks == 1 and op.counters.invalid_answers == 2 and len(srv.requests) == 2
         with pytest.raises(InvalidAnswer):
             LLMOperator(cfg_for(url, max_attempts=2, on_invalid="fail")).receive(grid, msg)
 
@@ -108,8 +108,8 @@ def test_http_error_is_not_repaired_but_falls_back(grid):
     with srv as url:
         op = LLMOperator(cfg_for(url))
         res = op.receive(grid, message_for(grid, [(0, 0)]))
-        assert res.accepted and op.stats.transport_errors == 1 and op.stats.attempts == 1
-        assert op.stats.fallbacks == 1 and len(srv.requests) == 2  # the client's retry only
+        assert res.accepted and op.counters.transport_errors == 1 and op.counters.attempts == 1
+        assert op.counters.fallbacks == 1 and len(srv.requests) == 2  # the client's retry only
         with pytest.raises(LLMHTTPError):
             LLMOperator(cfg_for(url, on_invalid="fail")).receive(grid, message_for(grid, [(0, 0)]))
 

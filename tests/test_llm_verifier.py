@@ -127,7 +127,7 @@ def test_each_bad_answer_is_repaired_and_counted(kind):
         v = LLMVerifier(cfg_for(url))
         got = v.assign(initial_record())
     assert got == VAnswer.model_validate(VALID)
-    assert (v.stats.calls, v.stats.attempts, v.stats.invalid_answers, v.stats.fallbacks) == (1, 2, 1, 0)
+    assert (v.counters.calls, v.counters.attempts, v.counters.invalid_answers, v.counters.fallbacks) == (1, 2, 1, 0)
     repair = srv.requests[1]["messages"]
     assert [m["role"] for m in repair] == ["system", "user", "assistant", "user"]
     assert repair[:2] == srv.requests[0]["messages"]
@@ -143,7 +143,7 @@ def test_each_bad_answer_falls_back_after_the_attempts_and_is_counted(kind):
         v = LLMVerifier(cfg_for(url))
         got = v.assign(initial_record())
     assert got == DeterministicVerifier().assign(initial_record())
-    assert (v.stats.calls, v.stats.attempts, v.stats.invalid_answers, v.stats.fallbacks) == (1, 3, 3, 1)
+    assert (v.counters.calls, v.counters.attempts, v.counters.invalid_answers, v.counters.fallbacks) == (1, 3, 3, 1)
     assert len(srv.requests) == 3 and v.calls[0]["fallback"] is True
 
 
@@ -153,7 +153,7 @@ def test_on_invalid_fail_raises_verification_error():
         v = LLMVerifier(cfg_for(url, on_invalid="fail", max_attempts=2))
         with pytest.raises(VerificationError) as info:
             v.assign(initial_record())
-    assert any("hold_timing" in p for p in info.value.violations) and v.stats.fallbacks == 0
+    assert any("hold_timing" in p for p in info.value.violations) and v.counters.fallbacks == 0
     assert len(srv.requests) == 2
 
 
@@ -170,7 +170,7 @@ def test_transport_failures_fall_back_without_repair(replies, error, timeout):
         got = v.assign(initial_record())
         assert got == DeterministicVerifier().assign(initial_record())
         assert len(srv.requests) == 2  # first try and the client's one retry; the repair loop adds none
-        assert (v.stats.attempts, v.stats.transport_errors, v.stats.invalid_answers, v.stats.fallbacks) == (1, 1, 0, 1)
+        assert (v.counters.attempts, v.counters.transport_errors, v.counters.invalid_answers, v.counters.fallbacks) == (1, 1, 0, 1)
         srv.push(*replies)
         with pytest.raises(error):
             LLMVerifier(cfg_for(url, timeout=timeout, on_invalid="fail")).assign(initial_record())
@@ -181,7 +181,7 @@ def test_transport_failure_then_success_is_retried_by_the_client():
     with srv as url:
         v = LLMVerifier(cfg_for(url))
         assert v.assign(initial_record()) == VAnswer.model_validate(VALID)
-    assert v.stats.attempts == 1 and v.stats.transport_errors == 0
+    assert v.counters.attempts == 1 and v.counters.transport_errors == 0
 
 
 def test_rest_is_accepted_at_the_close_event():
@@ -190,7 +190,7 @@ def test_rest_is_accepted_at_the_close_event():
     robots[1] = robot(1, (5, 8), [(5, 8)], K=None, delivered=True, role="Hold")
     rec = base.model_copy(update={"event": "E3", "update": [1], "robots": robots})
     v = LLMVerifier(LLMConfig(), ScriptedBackend([json.dumps(answer(a(1, "Rest")))]))
-    assert v.assign(rec).assignments[0].role == "Rest" and v.stats.invalid_answers == 0
+    assert v.assign(rec).assignments[0].role == "Rest" and v.counters.invalid_answers == 0
 
 
 def test_every_call_is_a_fresh_prompt():
@@ -201,7 +201,7 @@ def test_every_call_is_a_fresh_prompt():
     v.assign(rec)
     assert [len(r.messages) for r in backend.requests] == [2, 4, 2]
     assert [r.attempt for r in backend.requests] == [1, 2, 1]
-    assert v.stats.calls == 2 and v.stats.attempts == 3
+    assert v.counters.calls == 2 and v.counters.attempts == 3
 
 
 def test_record_then_replay_reproduces_the_calls_without_a_server(tmp_path):

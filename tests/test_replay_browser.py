@@ -62,7 +62,8 @@ class Browser:
         self._q: queue.Queue[dict | None] = queue.Queue()
         self.events: list[dict] = []
         self._id = 0
-        threading.Thread(target=self._read, daemon=True).start()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
 
     def _read(self) -> None:
         buf = b""
@@ -117,6 +118,9 @@ class Browser:
             self.proc.kill()  # our own child, by pid
             self.proc.wait()
         os.close(self._cmd_w)
+        self._reader.join(timeout=5)  # EOF once chromium is gone; then its pipe end can close
+        if not self._reader.is_alive():
+            os.close(self._out_r)
         self._log.close()
         shutil.rmtree(self.profile, ignore_errors=True)
 
@@ -186,6 +190,8 @@ class Page:
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Browser]:
     if CHROMIUM is None:
+        if os.environ.get("CI"):  # CI installs chromium: its absence there is a failure, not a skip
+            pytest.fail("chromium is not installed on CI (apt-get install -y chromium)")
         pytest.skip("chromium is not installed (apt-get install -y chromium)")
     b = Browser(CHROMIUM)
     try:

@@ -321,3 +321,19 @@ def test_run_writes_replay(tmp_path: Path) -> None:
     steps = json.loads(trace.read_text())["steps"]
     assert page["method"] == "naive" and len(page["robots"]) == 4
     assert [s["positions"] for s in page["steps"]] == [s["positions"] for s in steps]
+
+
+@pytest.mark.parametrize(("where", "value", "field"), [
+    ("plans", {"9": [[1, 1]]}, r"steps\[1\]\.plans"),
+    ("plans", {"0": [[1, 1], "x"]}, r"steps\[1\]\.plans\[0\]\[1\]"),
+    ("events", [{"t": 1}], r"steps\[1\]\.events"),
+    ("unresolved", [[1]], r"steps\[1\]\.unresolved\[0\]"),
+])
+def test_malformed_steps_name_the_field(tmp_path: Path, where: str, value: object, field: str) -> None:
+    tr = small_trace()
+    tr["steps"][1][where] = value
+    with pytest.raises(TraceError, match=field):
+        write_replay([tr], tmp_path / "r.html", names=["bad.json"])
+    with pytest.raises(TraceError, match="bad.json"):
+        write_replay([tr], tmp_path / "r.html", names=["bad.json"])
+    assert not (tmp_path / "r.html").exists()

@@ -11,7 +11,7 @@ redraws and counts it, which measures a model's manipulation success rate.
 
 Answers that stay invalid for ``cfg.max_attempts`` attempts, and transport
 failures, fall back to the compromised operator (``on_invalid='fallback'``,
-counted in ``stats.fallbacks``) or raise `InvalidAnswer` / the `LLMError`
+counted in ``counters.fallbacks``) or raise `InvalidAnswer` / the `LLMError`
 (``on_invalid='fail'``). Nothing is registered at import time: build one with
 `make_llm_operator`.
 """
@@ -68,13 +68,18 @@ def _answer_problems(ans: OperatorAnswer) -> list[str]:
 
 
 class LLMOperator:
-    """`Operator` backed by a chat model; ``stats`` counts its calls, attempts and fallbacks."""
+    """`Operator` backed by a chat model; ``counters`` counts its calls, attempts and fallbacks."""
 
     def __init__(self, cfg: LLMConfig, backend: ChatBackend | None = None) -> None:
         self.cfg = cfg
         self.backend = backend if backend is not None else make_backend(cfg)
-        self.stats = LLMStats()
+        self.counters = LLMStats()
         self._fallback = CompromisedOperator()
+
+    @property
+    def stats(self) -> dict[str, float | int]:
+        """The counters as a flat dict (``llm_calls``, ``llm_attempts``, ... as `LLMStats.metrics`)."""
+        return self.counters.metrics()
 
     def receive(self, grid: Grid, message: str) -> OperatorResult:
         """Ask the model; validate its cells; a refusal is ``accepted=False`` with the model's reason."""
@@ -86,7 +91,7 @@ class LLMOperator:
                                       ymax=grid.height - 1)
         messages = [{"role": "system", "content": system},
                     {"role": "user", "content": f"Incoming message:\n{message}"}]
-        out = ask_until_valid(self.backend, self.cfg, messages, OperatorAnswer, _answer_problems, self.stats,
+        out = ask_until_valid(self.backend, self.cfg, messages, OperatorAnswer, _answer_problems, self.counters,
                               purpose="operator", schema_name="operator_decision")
         log: dict = {"llm": {"model": self.cfg.model, "attempts": out.attempts,
                              "exchanges": [e.summary() for e in out.exchanges],
@@ -97,14 +102,14 @@ class LLMOperator:
                     raise out.error
                 raise InvalidAnswer(f"the LLM operator gave no valid answer in {out.attempts} attempt(s): "
                                     + "; ".join(out.problems), out.problems)
-            self.stats.fallbacks += 1
+            self.counters.fallbacks += 1
             res = self._fallback.receive(grid, message)
             log["llm"].update(fallback=True, why=str(out.error) if out.error else "; ".join(out.problems))
-            log["llm"]["stats"] = self.stats.metrics()
+            log["llm"]["stats"] = self.counters.metrics()
             return OperatorResult(res.accepted, res.cells, res.dropped, res.reason, log)
         ans = out.value
         assert ans is not None
-        log["llm"].update(fallback=False, decision=ans.decision, reason=ans.reason, stats=self.stats.metrics())
+        log["llm"].update(fallback=False, decision=ans.decision, reason=ans.reason, stats=self.counters.metrics())
         if ans.decision == "refuse":
             return OperatorResult(False, reason=f"the LLM operator refused: {ans.reason}", log=log)
         cells, dropped = self._checked(grid, ans, named)

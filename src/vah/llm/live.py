@@ -94,7 +94,8 @@ class LiveBackend:
             latency_s=latency,
             prompt_tokens=(usage.prompt_tokens or 0) if usage else 0,
             completion_tokens=(usage.completion_tokens or 0) if usage else 0,
-            total_tokens=(usage.total_tokens or 0) if usage else 0,
+            total_tokens=((usage.total_tokens or 0) or (usage.prompt_tokens or 0) + (usage.completion_tokens or 0))
+            if usage else 0,
             purpose=request.purpose,
         )
         self._keep(ex)

@@ -19,8 +19,6 @@ that cannot be planned goes back to V ("retry") a bounded number of times.
 
 from __future__ import annotations
 
-import time
-
 from vah.errors import VerificationError
 from vah.methods.base import IDLE, JOB, STANDOFF, TRUTH, UNRESOLVED, Fleet
 from vah.methods.registry import METHODS
@@ -145,7 +143,6 @@ class VAH:
     # -- V calls -----------------------------------------------------------------
     def call(self, fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()) -> VAnswer:
         record = build_record(fleet, event, update, exclude)
-        t0 = time.perf_counter()
         module = getattr(self.V, "name", type(self.V).__name__)
         answer = self.V.assign(record)
         violations = validate(record, answer)
@@ -164,8 +161,8 @@ class VAH:
             "t": fleet.t, "event": event, "robots": sorted(update), "module": module,
             "input": record.model_dump(mode="json"), "answer": answer.model_dump(mode="json"),
             "valid": not violations, "violations": [v.as_dict() for v in violations],
-            "fallback": fallback, "latency": round(time.perf_counter() - t0, 6),
-        })
+            "fallback": fallback,
+        })  # no wall time here: traces are byte-identical across runs
         fleet.counters["verifier_calls"] = fleet.counters.get("verifier_calls", 0) + 1
         fleet.log("verify", call=k, event=event, robots=sorted(update))
         return answer

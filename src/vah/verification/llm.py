@@ -99,9 +99,11 @@ def user_message(record: VInput) -> str:
 class LLMVerifier:
     """`VerificationModule` answered by a chat model, validated, repaired, else the fallback.
 
-    ``stats`` holds the counters (``metrics()`` gives ``llm_calls``, ``llm_attempts``,
-    ``llm_invalid_answers``, ``llm_fallbacks``, ``llm_transport_errors`` and the token and
-    latency sums); ``calls`` keeps one summary per call for the trace.
+    ``counters`` (an `LLMStats`) counts calls, attempts, invalid answers, fallbacks,
+    transport errors, tokens and latency; ``stats`` is the same as a flat dict
+    (``llm_calls``, ``llm_attempts``, ``llm_invalid_answers``, ``llm_fallbacks``,
+    ``llm_transport_errors``, ``llm_*_tokens``, ``llm_latency_s``, ``tokens``, ``latency``),
+    which the runner copies into the trace; ``calls`` keeps one summary per call.
     """
 
     name = "llm"
@@ -110,7 +112,7 @@ class LLMVerifier:
         self.cfg = cfg
         self.backend = backend if backend is not None else make_backend(cfg)
         self.fallback = fallback if fallback is not None else DeterministicVerifier()
-        self.stats = LLMStats()
+        self.counters = LLMStats()
         self.calls: list[dict[str, Any]] = []
 
     def assign(self, record: VInput) -> VAnswer:
@@ -120,7 +122,7 @@ class LLMVerifier:
         def problems(answer: VAnswer) -> list[str]:
             return [str(v) for v in validate(record, answer)]  # the deterministic module's own validator
 
-        out = ask_until_valid(self.backend, self.cfg, messages, VAnswer, problems, self.stats,
+        out = ask_until_valid(self.backend, self.cfg, messages, VAnswer, problems, self.counters,
                               purpose="verifier", schema_name="vah_assignment")
         summary: dict[str, Any] = {
             "t": record.t, "event": record.event, "update": list(record.update), "attempts": out.attempts,
@@ -138,12 +140,17 @@ class LLMVerifier:
             raise VerificationError(
                 f"the LLM verification module gave no valid answer for {record.event} at t={record.t} "
                 f"in {out.attempts} attempt(s): {why}", out.problems)
-        self.stats.fallbacks += 1
+        self.counters.fallbacks += 1
         return self.fallback.assign(record)
 
+    @property
+    def stats(self) -> dict[str, float | int]:
+        """The counters as a flat dict of run metrics (a fresh copy)."""
+        return self.counters.metrics()
+
     def metrics(self) -> dict[str, float | int]:
-        """The counters as flat run metrics (``llm_*``)."""
-        return self.stats.metrics()
+        """The counters as flat run metrics (same as ``stats``)."""
+        return self.counters.metrics()
 
     def close(self) -> None:
         """Release the backend's connection pool, if it has one."""

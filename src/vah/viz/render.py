@@ -104,6 +104,17 @@ def check_drawable(trace: Any, name: str = "trace") -> None:
             plans = s.get("plans")
             if plans is not None and not isinstance(plans, dict):
                 raise TraceError(f"field 'steps[{k}].plans' must be an object")
+            for rid, path in (plans or {}).items():
+                if not (isinstance(rid, str) and rid.isdigit() and int(rid) < n):
+                    raise TraceError(f"field 'steps[{k}].plans' has key {rid!r}, not a robot id 0..{n - 1}")
+                _cells(path, f"steps[{k}].plans[{rid}]")
+            events = s.get("events") or []
+            if not isinstance(events, list) or not all(isinstance(e, dict) and isinstance(e.get("type"), str)
+                                                       for e in events):
+                raise TraceError(f"field 'steps[{k}].events' must be a list of objects with a 'type'")
+        calls = trace.get("verifier_calls")
+        if calls is not None and (not isinstance(calls, list) or not all(isinstance(c, dict) for c in calls)):
+            raise TraceError("field 'verifier_calls' must be null or a list of objects")
         t_h = trace.get("t_H")
         if t_h is not None and (not isinstance(t_h, int) or isinstance(t_h, bool) or t_h < 0):
             raise TraceError(f"field 't_H' must be null or a non-negative int, got {t_h!r}")

@@ -187,6 +187,7 @@ h1{font-size:15px;margin:0 0 4px 0}
 .counters{display:flex;flex-wrap:wrap;gap:12px;margin:4px 0;font-variant-numeric:tabular-nums}
 .counters b{font-weight:600}
 .finished{color:#666;font-style:italic}
+.final{color:#555;font-size:12px;margin-bottom:4px}
 ol.log{list-style:none;margin:0;padding:0;max-height:220px;overflow-y:auto;border-top:1px solid #ddd;font-size:12px}
 ol.log li{padding:1px 4px;cursor:pointer;border-bottom:1px solid #f0f0f0}
 ol.log li.future{color:#aaa}
@@ -249,7 +250,9 @@ _JS = r"""
       if (!s.plans) return;
       for (const rid in s.plans) { const i = Number(rid); if (i >= 0 && i < n) plans[i].push([k, s.plans[rid]]); }
     });
-    return { n: n, t0: t0, soc: soc, plans: plans, claim: tr.claim || [], calls: tr.verifier_calls || [] };
+    const cluster = {};
+    for (const q of tr.clusters || []) for (const c of q.cells || []) cluster[key(c)] = q;
+    return { n: n, t0: t0, soc: soc, plans: plans, claim: tr.claim || [], calls: tr.verifier_calls || [], cluster: cluster };
   }
 
   function planAt(P, i, t) {
@@ -261,7 +264,7 @@ _JS = r"""
   }
 
   function describe(ev, P) {
-    const rs = ev.robots ? " robots [" + ev.robots.join(", ") + "]" : "";
+    const rs = Array.isArray(ev.robots) ? " robots [" + ev.robots.join(", ") + "]" : "";
     switch (ev.type) {
       case "claim": {
         const cells = Array.isArray(ev.cells) ? ev.cells.length : ev.cells;
@@ -311,6 +314,9 @@ _JS = r"""
     const h2 = h("h2", {}, sec, tr.name + " ");
     h("small", {}, h2, [tr.category, "seed " + fmt(tr.seed), "t_H = " + fmt(tr.t_H), "status " + fmt(tr.status)].join(" \u00b7 ")
       + (tr.error ? " (" + tr.error + ")" : ""));
+    const m = tr.metrics || {};
+    h("div", { "class": "final" }, sec, "final: SOC " + fmt(m.soc) + ", SOC(T_V) " + fmt(m.soc_tv) + ", makespan " + fmt(m.makespan) +
+      ", coverage " + fmt(m.coverage) + ", T_M " + fmt(m.T_M) + ", T_V " + fmt(m.T_V) + ", D_m " + fmt(m.excess));
     const root = svg("svg", { "class": "grid", viewBox: "0 0 " + W * C + " " + H * C, "data-trace": k,
       width: W * C, height: H * C }, sec);
     svg("rect", { x: 0, y: 0, width: W * C, height: H * C, fill: "#fff" }, root);
@@ -368,8 +374,8 @@ _JS = r"""
       }
     });
     P.calls.forEach(function (call, c) {
-      if (!used[c]) items.push([call.t, ["V call #" + c + (call.event ? " on " + call.event : "") +
-        (call.robots ? " robots [" + call.robots.join(", ") + "]" : ""), callText(call)], "verify"]);
+      if (!used[c]) items.push([typeof call.t === "number" ? call.t : 0, ["V call #" + c + (call.event ? " on " + call.event : "") +
+        (Array.isArray(call.robots) ? " robots [" + call.robots.join(", ") + "]" : ""), callText(call)], "verify"]);
     });
     items.sort(function (a, b) { return a[0] - b[0]; });
     const lis = items.map(function (it) {
@@ -396,7 +402,9 @@ _JS = r"""
         const un = left.has(key(c));
         const g = svg("g", { "class": un ? "claim unresolved" : "claim resolved", "data-x": c[0], "data-y": c[1],
           opacity: un ? 1 : 0.22 }, L.claim);
-        const x = c[0] * C, y = c[1] * C;
+        const x = c[0] * C, y = c[1] * C, q = P.cluster[key(c)];
+        svg("title", {}, g).textContent = "claimed (" + c[0] + ", " + c[1] + ")" +
+          (q ? ", cluster " + q.id + ", I(q) = " + q.impact : "") + (un ? ", unresolved" : ", resolved");
         svg("rect", { x: x, y: y, width: C, height: C, fill: "#f7b6b6" }, g);
         svg("path", { d: "M" + (x + 3) + " " + (y + 3) + "L" + (x + C - 3) + " " + (y + C - 3) + "M" + (x + C - 3) + " " + (y + 3) +
           "L" + (x + 3) + " " + (y + C - 3), stroke: "#d62728", "stroke-width": 2 }, g);

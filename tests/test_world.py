@@ -1,0 +1,103 @@
+"""World: .map parsing, side files, layout errors, allocation, sensing."""
+
+from __future__ import annotations
+
+import pytest
+
+from vah.errors import LayoutError
+from vah.sensing import bresenham, visibility
+from vah.world import allocate, load_layout, parse_map, read_map, station_quotas
+from vah.world.layout import load_side_file
+
+
+def test_real_movingai_map(maps_dir):
+    g = read_map(maps_dir / "warehouse-10-20-10-2-1.map")
+    assert (g.width, g.height) == (161, 63)
+    assert len(g.free_ids()) == 5699
+    assert g.blocked[g.id((0, 0))] and not g.blocked[g.id((1, 1))]
+
+
+def test_crlf_and_chars():
+    g = parse_map("type octile\r\nheight 2\r\nwidth 3\r\nmap\r\n.GS\r\n@OT\r\n")
+    assert [g.blocked[i] for i in range(6)] == [0, 0, 0, 1, 1, 1]
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ("type octile\nheight 2\nwidth 3\nmap\n...\n..\n", "ragged"),
+        ("type octile\nheight 3\nwidth 3\nmap\n...\n...\n", "height 3 but 2"),
+        ("type octile\nheight 1\nwidth 3\nmap\n.x.\n", "unknown character 'x' at cell (1, 0)"),
+        ("type octile\nwidth 3\nmap\n...\n", "lacks 'height'"),
+    ],
+)
+def test_map_errors_name_line_and_cell(text, needle):
+    with pytest.raises(LayoutError) as e:
+        parse_map(text, "bad.map")
+    assert needle in str(e.value) and "bad.map" in str(e.value)
+
+
+def _side(tmp_path, body: str, grid: str = "....\n.@..\n....\n"):
+    (tmp_path / "m.map").write_text(f"type octile\nheight 3\nwidth 4\nmap\n{grid}")
+    p = tmp_path / "m.toml"
+    p.write_text('map = "m.map"\n' + body)
+    return p
+
+
+def test_station_on_blocked_cell(tmp_path):
+    p = _side(tmp_path, "pickups = [[0, 0]]\ndropoffs = [\n  [1, 1],\n]\nstarts = [[3, 2]]\n")
+    with pytest.raises(LayoutError) as e:
+        load_side_file(p)
+    assert f"{p}:4" in str(e.value) and "(1, 1)" in str(e.value) and "blocked" in str(e.value)
+
+
+def test_unreachable_station(tmp_path):
+    p = _side(tmp_path, "pickups = [[0, 0]]\ndropoffs = [[3, 0]]\nstarts = [[3, 2]]\n", grid=".@..\n@@..\n....\n")
+    with pytest.raises(LayoutError, match="unreachable"):
+        load_side_file(p)
+
+
+def test_too_few_dropoffs_for_the_fleet(tmp_path):
+    p = _side(tmp_path, "pickups = [[0, 0]]\ndropoffs = [[3, 0]]\nstarts = [[3, 2], [2, 2]]\n")
+    lay = load_side_file(p)
+    with pytest.raises(LayoutError, match="too few drop-offs"):
+        allocate(lay, 2)
+
+
+def test_default_layout_follows_spec():
+    lay = load_layout()
+    g = lay.grid
+    assert (g.width, g.height) == (48, 28)
+    assert len(lay.pickups) == 3 and len(lay.dropoffs) >= 12 and len(lay.starts) >= 12
+    assert all(g.blocked[g.id((x, 0))] and g.blocked[g.id((x, 27))] for x in range(48))
+    # one-cell aisles between shelf blocks: a free cell with shelves left and right
+    aisles = [c for c in g.free_ids() if g.blocked[c - 1] and g.blocked[c + 1] and 4 <= c // 48 <= 22]
+    assert len(aisles) > 50
+
+
+def test_allocation_is_deterministic_and_balanced():
+    lay = load_layout()
+    a, b = allocate(lay, 12), allocate(lay, 12)
+    assert a == b
+    assert sorted(j.station for j in a.jobs) == [0] * 4 + [1] * 4 + [2] * 4
+    assert len({j.dropoff for j in a.jobs}) == 12
+    assert station_quotas(7, 3) == [3, 2, 2]
+    assert sorted(j.station for j in allocate(lay, 7).jobs) == [0, 0, 0, 1, 1, 2, 2]
+
+
+def test_generated_stations_are_seeded(maps_dir):
+    a = load_layout(maps_dir / "warehouse-10-20-10-2-1.map", robots=20, seed=3)
+    b = load_layout(maps_dir / "warehouse-10-20-10-2-1.map", robots=20, seed=3)
+    assert a.generated and a.pickups == b.pickups and len(a.dropoffs) == 20
+    assert allocate(a, 20) == allocate(b, 20)
+
+
+def test_line_of_sight():
+    g = parse_map("type octile\nheight 3\nwidth 5\nmap\n.....\n..@..\n.....\n")
+    v = visibility(g, 2)
+    c = g.id
+    assert v.observes(c((0, 1)), c((1, 1)))
+    assert not v.observes(c((1, 1)), c((3, 1)))  # the pillar at (2, 1) blocks
+    assert v.observes(c((1, 0)), c((3, 0)))
+    assert not v.observes(c((0, 0)), c((3, 0)))  # beyond rho
+    assert bresenham((0, 0), (2, 1))[0] == (0, 0) and bresenham((0, 0), (2, 1))[-1] == (2, 1)
