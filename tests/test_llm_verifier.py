@@ -116,6 +116,10 @@ def test_valid_answer_is_returned_from_one_fresh_prompt():
     m = v.metrics()
     assert (m["llm_calls"], m["llm_attempts"], m["llm_invalid_answers"], m["llm_fallbacks"]) == (1, 1, 0, 0)
     assert m["llm_total_tokens"] > 0 and m["llm_latency_s"] > 0
+    # the runner copies ``V.stats`` (a dict) into the trace; the sweep's columns are these names
+    assert isinstance(v.stats, dict) and v.stats == m
+    assert {"llm_calls", "llm_attempts", "llm_invalid_answers", "llm_fallbacks", "tokens", "latency"} <= set(m)
+    assert m["tokens"] == m["llm_total_tokens"]
     assert v.calls[0]["fallback"] is False
 
 
