@@ -71,6 +71,7 @@ def experiment(
         "progress": False if no_progress else None,
     })
     cfg = build_config(*layers)
+    cfg.check()
     ms = cfg.resolved_methods()
     if cfg.methods is None:
         from vah.experiments import PAPER_METHODS

@@ -107,6 +107,15 @@ class ExperimentConfig(BaseModel):
             METHODS.spec(m)  # RegistryError with a suggestion when unknown
         return self.methods
 
+    def check(self) -> None:
+        """Fail early (before any run) on an unknown method, verifier or operator name."""
+        from vah.claims import OPERATORS
+        from vah.verification import VERIFIERS
+
+        self.resolved_methods()
+        VERIFIERS.spec(self.verifier)
+        OPERATORS.spec(self.operator)
+
     def identity(self) -> dict[str, Any]:
         """The fields that decide every result (methods resolved)."""
         d = self.model_dump(exclude=set(EXECUTION_FIELDS))

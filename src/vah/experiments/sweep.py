@@ -123,6 +123,7 @@ def run_sweep(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
     """Run (or resume) a sweep into ``out``; each finished repetition is committed at once."""
     out = Path(out)
     console = console or Console(stderr=True, highlight=False)
+    cfg.check()
     identity = cfg.identity()
     t0 = time.perf_counter()
     with ResultsStore(out) as store:
