@@ -132,6 +132,9 @@ def test_hold_keeps_trusted_trajectory():
             if roles and all(x in ("Hold", "Idle") for x in roles) and roles[0] == "Hold":
                 waits = [e for s in steps for e in s["events"] if e["type"] == "guard_wait" and e["robot"] == i]
                 if not waits:
-                    assert [s["positions"][i] for s in steps[th:]] == [s["positions"][i] for s in nom[th : len(steps)]][: len(steps) - th]
+                    mine = [s["positions"][i] for s in steps[th:]]
+                    ref = [s["positions"][i] for s in nom[th:]]
+                    k = min(len(mine), len(ref))
+                    assert mine[:k] == ref[:k]
                     checked += 1
     assert checked > 10

@@ -35,7 +35,8 @@ pytestmark = pytest.mark.browser
 CHROMIUM = next((p for p in ("/usr/bin/chromium", shutil.which("chromium") or "") if p and os.path.exists(p)), None)
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--remote-debugging-pipe"]
+         "--disable-background-timer-throttling", "--disable-renderer-backgrounding",
+         "--disable-backgrounding-occluded-windows", "--remote-debugging-pipe"]
 VIEW_W, VIEW_H = 1400, 1000
 
 
@@ -273,10 +274,13 @@ def test_real_input_and_screenshot(browser: Browser, real_pair: list[dict], tmp_
     # Play advances by itself; pause stops it.
     page.slide(0)
     page.js("document.getElementById('play').click()")
-    time.sleep(0.7)
+    end = time.monotonic() + 5  # poll: a loaded CI machine may run timers late
+    while page.js("vahReplay.step()") < 2 and time.monotonic() < end:
+        time.sleep(0.05)
     page.js("document.getElementById('play').click()")
     played = page.js("vahReplay.step()")
-    assert played >= 1
+    assert played >= 2
+    assert page.robots(0) == tr["steps"][played]["positions"]
     time.sleep(0.4)
     assert page.js("vahReplay.step()") == played
     # The screenshot shows the grid: many colours, robot 0's colour and the claim red.
