@@ -133,7 +133,7 @@ class Page:
         self.b = browser
         tid = browser.send("Target.createTarget", {"url": "about:blank"})["targetId"]
         self.sid = browser.send("Target.attachToTarget", {"targetId": tid, "flatten": True})["sessionId"]
-        for m in ("Runtime.enable", "Log.enable", "Page.enable"):
+        for m in ("Runtime.enable", "Log.enable", "Page.enable", "Network.enable"):
             self.send(m)
         self.send("Emulation.setDeviceMetricsOverride",
                   {"width": VIEW_W, "height": VIEW_H, "deviceScaleFactor": 1, "mobile": False})
@@ -161,6 +161,12 @@ class Page:
                     or (e["method"] == "Log.entryAdded" and p.get("entry", {}).get("level") == "error")):
                 out.append(e)
         return out
+
+    def requests(self) -> list[str]:
+        """Every URL the page asked for."""
+        self.js("0")
+        return [e["params"]["request"]["url"] for e in self.b.events
+                if e.get("sessionId") == self.sid and e["method"] == "Network.requestWillBeSent"]
 
     def robots(self, trace: int) -> list[list[int]]:
         """Robot cells read back from the DOM, in robot order."""
@@ -223,6 +229,8 @@ def test_side_by_side_replay(browser: Browser, real_pair: list[dict], tmp_path: 
     path = write_replay(real_pair, tmp_path / "pair.html", names=["naive.json", "nominal.json"])
     page = Page(browser, path)
     assert page.errors() == []
+    # Self-contained: the page itself is the only thing fetched (data: URIs never hit the network).
+    assert [u for u in page.requests() if not u.startswith("data:")] == [path.resolve().as_uri()]
     assert page.js("document.querySelectorAll('section.panel').length") == 2
     n_steps = max(len(t["steps"]) for t in real_pair)
     assert page.js("Number(document.getElementById('slider').max)") == n_steps - 1
