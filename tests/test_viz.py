@@ -300,6 +300,12 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     capsys.readouterr()
     assert main(["render", str(a), "--at", "99", "--out", str(tmp_path / "g.png")]) == 2
     assert "0..5" in capsys.readouterr().err
+    assert main(["render", str(a), "--at", "soon", "--out", str(tmp_path / "g.png")]) == 2
+    assert "'t_H' or 'end'" in capsys.readouterr().err
+    assert main(["render", str(a), "--at", "t_H", "--out", str(tmp_path / "h.png")]) == 0
+    assert "step 2 of" in capsys.readouterr().out
+    assert main(["render", str(a), "--at", "end", "--out", str(tmp_path / "h.png")]) == 0
+    assert "step 5 of" in capsys.readouterr().out
     assert main(["render", str(tmp_path / "missing.json"), "--at", "0", "--out", str(tmp_path / "g.png")]) == 2
     assert "missing.json" in capsys.readouterr().err
     other = small_trace()

@@ -7,13 +7,14 @@ from pathlib import Path
 import typer
 
 from vah.cli.app import app
+from vah.errors import ConfigError
 from vah.trace import load_trace
 
 
 @app.command()
 def render(
     trace: Path = typer.Argument(..., help="A trace JSON written by `vah run --trace`."),
-    at: int = typer.Option(..., "--at", help="The time step to draw (0 .. last step)."),
+    at: str = typer.Option(..., "--at", help="The time step to draw: 0 .. last step, 't_H' or 'end'."),
     out: Path = typer.Option(..., "--out", "-o", help="The PNG to write."),
     cell_px: int = typer.Option(16, "--cell-px", help="Pixels per grid cell."),
     no_paths: bool = typer.Option(False, "--no-paths", help="Leave out the planned paths."),
@@ -23,8 +24,24 @@ def render(
     from vah.viz.render import render_png  # matplotlib only when drawing
 
     data = load_trace(trace)
-    render_png(data, at, out, cell_px=cell_px, paths=not no_paths, sensing=not no_sensing)
-    typer.echo(f"wrote {out} (step {at} of {trace})")
+    t = _step(data, at, trace)
+    render_png(data, t, out, cell_px=cell_px, paths=not no_paths, sensing=not no_sensing)
+    typer.echo(f"wrote {out} (step {t} of {trace})")
+
+
+def _step(data: dict, at: str, trace: Path) -> int:
+    """--at as a step: an int, 't_H' (the injection step, like the paper's figure) or 'end'."""
+    word = at.strip().lower()
+    if word in ("t_h", "th"):
+        if data.get("t_H") is None:
+            raise ConfigError(f"--at t_H: {trace} has no claim (field 't_H' is null)")
+        return int(data["t_H"])
+    if word in ("end", "last"):
+        return len(data.get("steps") or [None]) - 1
+    try:
+        return int(word)
+    except ValueError:
+        raise ConfigError(f"--at {at!r}: expected a step number, 't_H' or 'end'") from None
 
 
 @app.command()
