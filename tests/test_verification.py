@@ -1,0 +1,111 @@
+"""Stand-offs, the greedy cover, the validator (one answer per violation) and V."""
+
+from __future__ import annotations
+
+import pytest
+
+from vah.methods.vah import build_record
+from vah.runner import RunConfig
+from vah.runner.run import inject, rng_for
+from vah.runner.scenario import get_layout, get_scenario, new_fleet
+from vah.sensing import visibility
+from vah.sim import scan
+from vah.verification import Assignment, DeterministicVerifier, VAnswer, greedy_cover, standoffs, validate
+from vah.verification.standoffs import Standoffs
+from vah.world import parse_map
+
+
+def test_greedy_cover_known_answer_and_ties():
+    # two robots, stand-offs a (sees 1, 2), b (sees 2, 3), c (sees 3)
+    so = Standoffs({10: frozenset({1, 2}), 11: frozenset({2, 3}), 12: frozenset({3})},
+                   {0: {10: 5, 11: 2, 12: 1}, 1: {10: 5, 11: 2, 12: 1}})
+    picks = greedy_cover(so, {1, 2, 3}, [0, 1])
+    # gain 2 ties between 10 and 11; 11 is nearer; robots tie at distance 2: lower index first
+    assert picks[0] == (0, 11, frozenset({2, 3}))
+    assert picks[1] == (1, 10, frozenset({1}))
+
+
+def test_standoffs_respect_walls_and_parked():
+    g = parse_map("type octile\nheight 3\nwidth 5\nmap\n.....\n.@@@.\n.....\n")
+    vis = visibility(g, 2)
+    U = {g.id((2, 0))}
+    so = standoffs(g, vis, U, frozenset(U), [g.id((0, 2))], [], [0])
+    assert g.id((2, 0)) not in so.visible  # the claimed cell is no stand-off
+    assert all(u in so.dist[0] for u in so.visible)  # all reachable around the shelf
+    assert so.dist[0][g.id((0, 0))] == 2
+
+
+@pytest.fixture(scope="module")
+def initial():
+    cfg = RunConfig(robots=12, seed=2, category="mixed", method="vah")
+    sc = get_scenario(get_layout(None, 12), 12)
+    inj = inject(sc, cfg)
+    f = new_fleet(sc, inj.t_H, rng_for(2, 3))
+    f.t_H, f.X, f.Xt, f.trusted = inj.t_H, inj.claim, set(inj.claim), list(f.plans)
+    f.extra["clusters"] = inj.clusters
+    scan(f)
+    rec = build_record(f, "initial", list(range(12)))
+    return rec, DeterministicVerifier().assign(rec)
+
+
+def _codes(rec, ans):
+    return {v.code for v in validate(rec, ans)}
+
+
+def test_deterministic_answer_is_valid_and_json(initial):
+    rec, ans = initial
+    assert validate(rec, ans) == []
+    assert '"update":[0,1,2,3,4,5,6,7,8,9,10,11]' in rec.to_json()
+    assert any(a.role == "Verify" for a in ans.assignments)
+
+
+def _swap(ans, robot, **kw):
+    out = [a.model_copy(update=kw) if a.robot == robot else a for a in ans.assignments]
+    return VAnswer(assignments=out, notes=ans.notes, split_clusters=ans.split_clusters)
+
+
+def test_validator_rejects_each_kind(initial):
+    rec, ans = initial
+    ver = [a for a in ans.assignments if a.role == "Verify"]
+    other = [a for a in ans.assignments if a.role != "Verify"]
+    v0 = ver[0]
+    assert "unknown_robot" in _codes(rec, VAnswer(assignments=[*ans.assignments, Assignment(robot=99, role="Hold")]))
+    assert "missing_robot" in _codes(rec, VAnswer(assignments=ans.assignments[1:]))
+    assert "rest_outside_close" in _codes(rec, _swap(ans, ans.assignments[0].robot, role="Rest", standoff=None, watch=[]))
+    if len(ver) > 1:
+        assert "duplicate_standoff" in _codes(rec, _swap(ans, ver[1].robot, standoff=v0.standoff, watch=v0.watch))
+    assert "unknown_standoff" in _codes(rec, _swap(ans, v0.robot, standoff=(0, 0)))
+    far = [s for s in rec.standoffs if v0.robot not in s.reach]
+    if far:
+        assert "unreachable_standoff" in _codes(rec, _swap(ans, v0.robot, standoff=far[0].cell))
+    unseen = [c for q in rec.clusters for c in q.unresolved if c not in {tuple(x) for s in rec.standoffs if tuple(s.cell) == tuple(v0.standoff) for x in s.visible}]
+    assert unseen
+    assert "invisible_watch" in _codes(rec, _swap(ans, v0.robot, watch=[*v0.watch, unseen[0]]))
+    assert "watch_not_unresolved" in _codes(rec, _swap(ans, v0.robot, watch=[(0, 0)]))
+    assert "missing_dedicated_verifier" in _codes(rec, _swap(ans, v0.robot, role="Adapt", standoff=None, watch=[]))
+    robots = {r.id: r for r in rec.robots}
+    T = max(next(s for s in rec.standoffs if tuple(s.cell) == tuple(a.standoff)).reach[a.robot] for a in ver)
+    early = [a for a in other if robots[a.robot].K is not None and robots[a.robot].K <= T]
+    if early:
+        assert "hold_timing" in _codes(rec, _swap(ans, early[0].robot, role="Hold"))
+    late = [a for a in other if robots[a.robot].K is None and not robots[a.robot].delivered]
+    if late:
+        assert "adapt_timing" in _codes(rec, _swap(ans, late[0].robot, role="Adapt"))
+    assert early or late
+
+
+def test_close_rules_at_most_one_per_offpath_cluster():
+    from vah.verification.record import ClusterInfo, RobotInfo, StandoffInfo, VInput
+
+    r = [RobotInfo(id=i, position=(i, 0), pickup=(0, 0), dropoff=(i, 0), carrying=True, delivered=True, role="Idle",
+                   trajectory=[(i, 0)], K=None, blocked=False) for i in range(2)]
+    rec = VInput(t=5, event="E3", rho=2, claim=[(5, 5)], observed=[], robots=r, scans=[], update=[0, 1],
+                 clusters=[ClusterInfo(id=0, impact=0, cells=[(5, 5)], unresolved=[(5, 5)])],
+                 standoffs=[StandoffInfo(cell=(5, 4), visible=[(5, 5)], reach={0: 3, 1: 4}),
+                            StandoffInfo(cell=(4, 5), visible=[(5, 5)], reach={0: 3, 1: 2})])
+    both = VAnswer(assignments=[Assignment(robot=0, role="Verify", standoff=(5, 4), watch=[(5, 5)]),
+                                Assignment(robot=1, role="Verify", standoff=(4, 5), watch=[(5, 5)])])
+    assert "close_overassigned" in _codes(rec, both)
+    ans = DeterministicVerifier().assign(rec)
+    assert validate(rec, ans) == []
+    assert sorted(a.role for a in ans.assignments) == ["Rest", "Verify"]
