@@ -111,8 +111,10 @@ def _store(tmp: Path) -> Path:
     reps: dict[tuple, RepResult] = {}
     for r in ROWS:
         key = (r["robots"], r["category"], r["rep"])
+        op = {"llm_calls": 1, "llm_attempts": 2, "tokens": 50} if key == (3, "low", 0) else {}
         rr = reps.setdefault(key, RepResult(r["robots"], r["category"], r["rep"], "ok", 1000 + r["rep"], 0, None,
-                                            3, 2, {"Naive Replan would be infeasible": 1}, None, 0.1))
+                                            3, 2, {"Naive Replan would be infeasible": 1}, None, 0.1,
+                                            operator_stats=op))
         m = {k: r[k] for k in ("soc", "soc_tv", "makespan", "coverage", "excess")}
         rr.runs.append({"method": r["method"], "status": r["status"], "error": "boom" if r["status"] == "failed" else None,
                         "wall": 0.01, "metrics": {**m, "llm_calls": 2} if r["method"] == "vah" else m,
@@ -139,4 +141,5 @@ def test_write_report_from_a_store(tmp_path: Path) -> None:
     assert "1 failed run(s)" in md and "1 infeasible run(s)" in md and "boom" in md
     assert "Naive Replan would be infeasible: 2" in md  # redraws summed per condition (low, 3: two reps)
     assert "| Ours | 14 |" in md  # LLM calls summed: 7 stored vah runs with a counter of 2 each
+    assert "| Operator (successful injections) | 1 | 2 | — | — | 50 | — |" in md
     assert "figures/snapshot.png" not in md  # no repetition with a t_H to re-run

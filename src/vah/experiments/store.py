@@ -2,7 +2,8 @@
 
 Tables
 - ``repetitions``: one row per (N, category, rep): the successful seed and
-  attempt, t_H, |X|, draws and redraws by cause (JSON), status.
+  attempt, t_H, |X|, draws and redraws by cause (JSON), an LLM operator's
+  counters (JSON), status.
 - ``runs``: one row per (N, category, rep, method): condition, seed, t_H, |X|,
   every paper metric as a column, the LLM counters as columns, every numeric
   metric and counter as JSON, wall time and code version.
@@ -43,7 +44,7 @@ CREATE TABLE IF NOT EXISTS sweeps (
 CREATE TABLE IF NOT EXISTS repetitions (
     robots INTEGER NOT NULL, category TEXT NOT NULL, rep INTEGER NOT NULL,
     status TEXT NOT NULL, seed INTEGER, attempt INTEGER NOT NULL, t_H INTEGER, claim_size INTEGER,
-    draws INTEGER NOT NULL, redraws TEXT NOT NULL, error TEXT, wall REAL NOT NULL,
+    draws INTEGER NOT NULL, redraws TEXT NOT NULL, operator_stats TEXT NOT NULL, error TEXT, wall REAL NOT NULL,
     code_version TEXT NOT NULL, finished REAL NOT NULL,
     PRIMARY KEY (robots, category, rep)
 );
@@ -57,8 +58,8 @@ CREATE TABLE IF NOT EXISTS runs (
 );
 """
 
-#: Columns that differ between two identical computations (timing, provenance).
-VOLATILE: frozenset[str] = frozenset({"wall", "finished", "code_version"})
+#: Columns and metric keys that differ between two identical computations (timing, provenance).
+VOLATILE: frozenset[str] = frozenset({"wall", "finished", "code_version", "latency", "llm_latency_s"})
 
 
 class ResultsStore:
@@ -128,9 +129,9 @@ class ResultsStore:
                 new = list(r.runs)
                 cur.execute(
                     "INSERT INTO repetitions (robots, category, rep, status, seed, attempt, t_H, claim_size, draws, "
-                    "redraws, error, wall, code_version, finished) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                    "redraws, operator_stats, error, wall, code_version, finished) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
                     (r.robots, r.category, r.rep, r.status, r.seed, r.attempt, r.t_H, r.claim_size, r.draws,
-                     json.dumps(r.redraws, sort_keys=True), r.error, r.wall, code_version, time.time()),
+                     json.dumps(r.redraws, sort_keys=True), json.dumps(r.operator_stats, sort_keys=True), r.error, r.wall, code_version, time.time()),
                 )
             cols = ["robots", "category", "rep", "method", "seed", "t_H", "claim_size", "status", "error",
                     *METRIC_COLUMNS, *LLM_COLUMNS, "metrics", "wall", "code_version"]
@@ -174,6 +175,7 @@ class ResultsStore:
         for row in self.con.execute("SELECT * FROM repetitions ORDER BY robots, category, rep"):
             d = dict(row)
             d["redraws"] = json.loads(d["redraws"])
+            d["operator_stats"] = json.loads(d["operator_stats"])
             rows.append(d)
         return rows
 
@@ -184,5 +186,9 @@ class ResultsStore:
 
 
 def stable(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Rows without the volatile columns, for comparing two sweeps."""
-    return [{k: v for k, v in r.items() if k not in VOLATILE} for r in rows]
+    """Rows without the volatile columns (nor volatile keys inside JSON columns), for comparing sweeps."""
+
+    def strip(v: Any) -> Any:
+        return {k: x for k, x in v.items() if k not in VOLATILE} if isinstance(v, dict) else v
+
+    return [{k: strip(v) for k, v in r.items() if k not in VOLATILE} for r in rows]

@@ -61,6 +61,7 @@ class RepResult:
     error: str | None
     wall: float
     runs: list[dict[str, Any]] = field(default_factory=list)
+    operator_stats: dict[str, Any] = field(default_factory=dict)  # an LLM operator's counters, if any
 
 
 def _numeric(d: dict[str, Any]) -> dict[str, float | int | None]:
@@ -134,8 +135,9 @@ def run_repetition(job: Job) -> RepResult:
         for k, v in inj.redraws.items():
             redraws[k] = redraws.get(k, 0) + int(v)
         draws += int(inj.draws)
+        op_stats = ((inj.operator or {}).get("log") or {}).get("llm", {}).get("stats") or {}
         return RepResult(job.robots, job.category, job.rep, "ok", seed, attempt, inj.t_H, len(inj.claim),
-                         draws, redraws, None, time.perf_counter() - t0, rows)
+                         draws, redraws, None, time.perf_counter() - t0, rows, _numeric(dict(op_stats)))
     return RepResult(job.robots, job.category, job.rep, "failed", None, job.max_attempts, None, None, draws, redraws,
                      f"no successful injection in {job.max_attempts} attempts", time.perf_counter() - t0, [])
 

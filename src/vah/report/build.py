@@ -135,8 +135,11 @@ def _failed_md(runs: Sequence[Row], reps: Sequence[Row]) -> list[str]:
     return out
 
 
-def _llm_md(runs: Sequence[Row], methods: Sequence[str]) -> list[str]:
+def _llm_md(runs: Sequence[Row], methods: Sequence[str], reps: Sequence[Row] = ()) -> list[str]:
     rows = []
+    op: Counter = Counter()
+    for r in reps:
+        op.update({k: v for k, v in (r.get("operator_stats") or {}).items() if isinstance(v, int | float)})
     for m in methods:
         mine = [r for r in runs if r["method"] == m]
         vals = {k: [r[k] for r in mine if r.get(k) is not None] for k in LLM_COLUMNS}
@@ -148,10 +151,16 @@ def _llm_md(runs: Sequence[Row], methods: Sequence[str]) -> list[str]:
             cells.append("—" if not xs else (f"{sum(xs) / len(xs):.2f} s mean" if k == "latency"
                                               else f"{sum(xs):g}"))
         rows.append([display(m), *cells])
+    if op:
+        cells = [f"{op[k]:g}" if k in op else "—" for k in LLM_COLUMNS[:5]]
+        lat = op.get("latency")
+        n_rep = sum(1 for r in reps if r.get("operator_stats"))
+        rows.append(["Operator (successful injections)", *cells, "—" if lat is None else f"{lat / max(n_rep, 1):.2f} s mean"])
     if not rows:
         return ["No LLM counters: every run used the deterministic modules (no LLM calls)."]
-    return _md_table(["Method", "calls", "attempts", "invalid answers", "fallbacks", "tokens", "latency"], rows,
-                     "lcccccc")
+    return ["Sums over all stored runs; latency is the mean per run (per injection for the operator).", "",
+            *_md_table(["Method", "calls", "attempts", "invalid answers", "fallbacks", "tokens", "latency"], rows,
+                       "lcccccc")]
 
 
 def _snapshot_trace(identity: dict, reps: Sequence[Row], methods: Sequence[str]) -> dict | None:
@@ -223,7 +232,7 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         *summary_markdown(summ), "",
         "## Redraws", "", *_redraws_md(reps), "",
         "## Failed runs", "", *_failed_md(runs, reps), "",
-        "## LLM counters", "", *_llm_md(runs, methods), "",
+        "## LLM counters", "", *_llm_md(runs, methods, reps), "",
     ]
     if figures_too:
         lines += ["## Figures", "",
