@@ -12,7 +12,7 @@ from rich.table import Table
 from vah import api
 from vah.cli.app import app, layout_app
 
-console = Console(highlight=False)
+console = Console(highlight=False, width=120)
 
 METRIC_KEYS = ("soc", "soc_tv", "makespan", "coverage", "T_M", "T_V", "excess")
 
@@ -130,3 +130,34 @@ def layout_show(
         typer.echo(f"  S{k}: {c}")
 
 
+
+
+PAPER_METHODS = ["nominal", "naive", "verify-min", "verify-all", "rule-vah", "vah"]
+
+
+@app.command()
+def demo(
+    robots: int = typer.Option(12, "--robots", "-n", help="Fleet size N."),
+    seed: int = typer.Option(0, "--seed", "-s", help="The repetition's seed."),
+    category: str = typer.Option("mixed", "--category", "-c", help="low, high, mixed or kill."),
+    out: Path = typer.Option(Path("out/demo"), "--out", help="Folder for the traces and the replay."),
+) -> None:
+    """The paper's story in one command: one claim, every method, a comparison table,
+    traces and a side-by-side replay (Naive Replan vs VAH)."""
+    if category == "none":
+        raise typer.BadParameter("the demo needs a claim: low, high, mixed or kill", param_hint="--category")
+    cfg = api.RunConfig(robots=robots, seed=seed, category=category)
+    results = api.run_methods(cfg, PAPER_METHODS)
+    head = results[0].trace
+    console.print(f"N = {robots}, seed {seed}, category {category} on {head['layout']} ({head['width']}x{head['height']})")
+    print_claim(head)
+    console.print(metrics_table([(r.config.method, r.status, r.metrics) for r in results],
+                                "every method from the same state at t_H (D_m: excess moves over Nominal)"))
+    out.mkdir(parents=True, exist_ok=True)
+    for r in results:
+        api.write_trace(r.trace, out / f"{r.config.method}.json")
+    by = {r.config.method: r.trace for r in results}
+    replay_path = out / "replay.html"
+    api.write_replay([by["naive"], by["vah"]], replay_path)
+    console.print(f"traces: {out}/<method>.json")
+    console.print(f"replay: {replay_path} (open it in a browser: Naive Replan and VAH side by side)")

@@ -142,7 +142,6 @@ def plan_path(
     parent: dict[int, int] = {s0: -1}
     heap: list[tuple[int, int]] = [(((t0 + ht0) * _M + h0) * _M + (_M - 1 - t0), s0)]
     closed: set[int] = set()
-    shortcut: dict[int, list[int]] = {}
     expanded = 0
     found: int | None = None
     while heap:
@@ -202,10 +201,7 @@ def plan_path(
                 ns = (nt * L1 + nleg) * n + nx
             else:
                 h = dl[nx] + tl
-                if last_leg:
-                    ht = h if nt + h >= gb else gb - nt
-                else:
-                    ht = htime(nx, nt, leg)
+                ht = (h if nt + h >= gb else gb - nt) if last_leg else htime(nx, nt, leg)
                 ns = sbase + nx
             if h >= INF or ht >= INF:
                 continue

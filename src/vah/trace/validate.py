@@ -85,9 +85,8 @@ def validate_trace(trace: dict) -> list[Violation]:
                         out.append(Violation(t, i, "job order", "delivered without its resource"))
         else:
             for i, r in enumerate(robots):
-                if s["delivered"][i] or s["carrying"][i]:
-                    if list(pos[i]) != list(r["start"]) or s["delivered"][i]:
-                        out.append(Violation(t, i, "job order", "starts carrying or delivered"))
+                if (s["delivered"][i] or s["carrying"][i]) and (list(pos[i]) != list(r["start"]) or s["delivered"][i]):
+                    out.append(Violation(t, i, "job order", "starts carrying or delivered"))
                 if list(pos[i]) != list(r["start"]):
                     out.append(Violation(t, i, "start", f"starts at {pos[i]}, not {r['start']}"))
         prev = s

@@ -64,7 +64,7 @@ class Layout:
 
 
 def _line_of(text: str, cell: Cell) -> int | None:
-    pat = re.compile(r"\[\s*%d\s*,\s*%d\s*\]" % cell)
+    pat = re.compile(rf"\[\s*{cell[0]}\s*,\s*{cell[1]}\s*\]")
     for i, line in enumerate(text.splitlines(), 1):
         if pat.search(line.split("#", 1)[0]):
             return i

@@ -1,0 +1,3 @@
+from vah.cli import main
+
+main()
