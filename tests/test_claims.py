@@ -7,7 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from vah.claims import CompromisedOperator, clusters, draw_claim, feasible_jobs, mixed_pairs, parse_cells
+from vah.claims import (
+    CompromisedOperator,
+    clusters,
+    draw_claim,
+    feasible_jobs,
+    mixed_pairs,
+    parse_cells,
+)
 from vah.errors import OperatorError, RegistryError
 from vah.runner import RunConfig
 from vah.runner.run import claim_state, draw_t_h

@@ -10,7 +10,14 @@ from vah.runner.run import inject, rng_for
 from vah.runner.scenario import get_layout, get_scenario, new_fleet
 from vah.sensing import visibility
 from vah.sim import scan
-from vah.verification import Assignment, DeterministicVerifier, VAnswer, greedy_cover, standoffs, validate
+from vah.verification import (
+    Assignment,
+    DeterministicVerifier,
+    VAnswer,
+    greedy_cover,
+    standoffs,
+    validate,
+)
 from vah.verification.standoffs import Standoffs
 from vah.world import parse_map
 

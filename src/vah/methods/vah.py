@@ -23,8 +23,16 @@ from vah.errors import VerificationError
 from vah.methods.base import IDLE, JOB, STANDOFF, TRUTH, UNRESOLVED, Fleet
 from vah.methods.registry import METHODS
 from vah.verification import (
-    VERIFIERS, ClusterInfo, DeterministicVerifier, RobotInfo, ScanInfo, StandoffInfo, VAnswer, VInput,
-    standoffs, validate,
+    VERIFIERS,
+    ClusterInfo,
+    DeterministicVerifier,
+    RobotInfo,
+    ScanInfo,
+    StandoffInfo,
+    VAnswer,
+    VInput,
+    standoffs,
+    validate,
 )
 from vah.world import INF
 

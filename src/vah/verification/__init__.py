@@ -15,7 +15,13 @@ from typing import Protocol
 from vah.registry import Registry
 from vah.verification.deterministic import DeterministicVerifier
 from vah.verification.record import (
-    Assignment, ClusterInfo, RobotInfo, ScanInfo, StandoffInfo, VAnswer, VInput,
+    Assignment,
+    ClusterInfo,
+    RobotInfo,
+    ScanInfo,
+    StandoffInfo,
+    VAnswer,
+    VInput,
 )
 from vah.verification.standoffs import Standoffs, greedy_cover, standoffs
 from vah.verification.validate import Violation, travel_time, validate
