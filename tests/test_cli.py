@@ -81,3 +81,19 @@ def test_readme_python_example_runs():
     ns: dict = {}
     exec(compile(blocks[0], "README.md", "exec"), ns)  # noqa: S102
     assert ns["result"].status == "ok"
+
+
+def test_run_with_llm_verifier_over_http(capsys):
+    """`vah run --verifier llm` against a local chat-completions server: an answer
+    that never validates is repaired, then falls back, and is counted."""
+    from vah.llm.fake_server import FakeChatServer, Reply
+
+    with FakeChatServer(default=Reply.json({"assignments": []})) as url:
+        code = main(["run", "-m", "vah", "-c", "low", "-n", "3", "-s", "1", "--json", "--verifier", "llm",
+                     "--llm-base-url", url, "--llm-model", "test-model"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    m = data["metrics"]
+    assert data["status"] == "ok"
+    assert m["llm_calls"] >= 1 and m["llm_fallbacks"] >= 1 and m["llm_invalid_answers"] >= 1
+    assert m["llm_attempts"] >= 3 * m["llm_fallbacks"]

@@ -29,11 +29,37 @@ def check_config(cfg: RunConfig) -> None:
         CATEGORIES.spec(cfg.category)
 
 
-def run_methods(cfg: RunConfig, methods: list[str]) -> list[RunResult]:
+def run_methods(cfg: RunConfig, methods: list[str], **method_kw) -> list[RunResult]:
+    """Every method on one shared injection; ``method_kw`` (e.g. ``verifier=``) goes to VAH."""
     check_config(cfg)
     for m in methods:
         METHODS.spec(m)
-    return _run_methods(cfg, methods)[1]
+    return _run_methods(cfg, methods, **method_kw)[1]
+
+
+def llm_config(**overrides):
+    """An `LLMConfig` from VAH_LLM_BASE_URL / VAH_LLM_MODEL, with non-None overrides."""
+    from vah.llm import LLMConfig
+
+    return LLMConfig.from_env(**overrides)
+
+
+def llm_verifier(cfg):
+    """The LLM verification module over ``cfg``'s endpoint (validated answers, fallback)."""
+    from vah.verification.llm import make_llm_verifier
+
+    return make_llm_verifier(cfg)
+
+
+def use_llm_operator(cfg) -> None:
+    """Register the LLM operator as ``operator="llm"`` for this process."""
+    from functools import partial
+
+    from vah.claims import OPERATORS
+    from vah.claims.llm_operator import make_llm_operator
+
+    if "llm" not in OPERATORS:
+        OPERATORS.register("llm", "an LLM reads the message and accepts or refuses", partial(make_llm_operator, cfg))
 
 
 def write_side_file(layout: Layout, path: str | Path) -> None:

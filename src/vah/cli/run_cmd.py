@@ -60,10 +60,26 @@ def run(
     replay: Path | None = typer.Option(None, "--replay", help="Write a self-contained HTML replay here."),
     write_stations: Path | None = typer.Option(None, "--write-stations", help="Write the (generated) stations as a side file."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a summary."),
+    operator: str = typer.Option("compromised", "--operator", help="compromised (default) or llm."),
+    llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="OpenAI-compatible endpoint (or VAH_LLM_BASE_URL)."),
+    llm_model: str | None = typer.Option(None, "--llm-model", help="Model name (or VAH_LLM_MODEL)."),
+    llm_api_key_env: str | None = typer.Option(None, "--llm-api-key-env", help="Environment variable holding the API key."),
+    llm_cassette: Path | None = typer.Option(None, "--llm-cassette", help="JSONL cassette for record / replay."),
+    llm_mode: str | None = typer.Option(None, "--llm-mode", help="live, record or replay."),
+    llm_on_invalid: str | None = typer.Option(None, "--llm-on-invalid", help="fallback (default) or fail."),
 ) -> None:
     """Run one method on one scenario; prints the claim, its clusters and the metrics,
     with Nominal's metrics from the same state for comparison."""
-    cfg = api.RunConfig(robots=robots, seed=seed, method=method, category=category, layout=layout, verifier=verifier)
+    method_kw = {}
+    if verifier == "llm" or operator == "llm":
+        llm_cfg = api.llm_config(base_url=llm_base_url, model=llm_model, api_key_env=llm_api_key_env,
+                                 cassette=str(llm_cassette) if llm_cassette else None, mode=llm_mode, on_invalid=llm_on_invalid)
+        if verifier == "llm":
+            method_kw["verifier"] = api.llm_verifier(llm_cfg)
+        if operator == "llm":
+            api.use_llm_operator(llm_cfg)
+    cfg = api.RunConfig(robots=robots, seed=seed, method=method, category=category, layout=layout,
+                        verifier=verifier, operator=operator)
     api.check_config(cfg)
     lay = api.load_layout(layout, robots=robots)
     if lay.generated and not as_json:
@@ -74,7 +90,7 @@ def run(
         if not as_json:
             console.print(f"wrote stations to {write_stations}")
     methods = [method] if method == "nominal" or category == "none" else [method, "nominal"]
-    results = api.run_methods(cfg, methods)
+    results = api.run_methods(cfg, methods, **method_kw)
     res = results[0]
     if trace is not None:
         api.write_trace(res.trace, trace)

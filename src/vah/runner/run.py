@@ -158,7 +158,7 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     fleet.Xt = set(inj.claim)
     fleet.trusted = list(fleet.plans)
     fleet.extra["clusters"] = inj.clusters
-    kw = dict(method_kw)
+    kw = dict(method_kw) if cfg.method == "vah" else {}  # only VAH takes a verification module
     if cfg.method == "vah" and "verifier" not in kw:
         kw["verifier_name"] = cfg.verifier
     ctl = spec.factory(**kw)
@@ -189,6 +189,8 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     m = run_metrics(trace) if status == "ok" else run_metrics({**trace, "steps": trace["steps"][:0] or trace["steps"]})
     if status != "ok":
         m = {k: None for k in m}
+    if "llm" in trace:  # llm_calls, llm_attempts, llm_invalid_answers, llm_fallbacks, tokens, latency
+        m.update({k: v for k, v in trace["llm"].items() if isinstance(v, int | float)})
     trace["metrics"] = m
     return RunResult(cfg, trace, m, status, error, time.perf_counter() - t0, dict(fleet.counters))
 
