@@ -19,7 +19,7 @@ import numpy as np
 matplotlib.use("Agg")  # no display, ever (set before anything draws)
 
 from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Rectangle  # noqa: E402
+from matplotlib.patches import Patch, Rectangle  # noqa: E402
 
 from vah.report.tables import conditions, display  # noqa: E402
 
@@ -80,16 +80,22 @@ def soc_makespan(summary: Sequence[Row], methods: Sequence[str], base: Path) -> 
 
 
 def mixed_soc_tm_tv(summary: Sequence[Row], methods: Sequence[str], base: Path, category: str = "mixed") -> list[Path]:
-    """Per N, per method: SOC at T_M (solid) and at max(T_M, T_V) (hatched)."""
+    """Per N, per verifying method: SOC at T_M (solid) and at max(T_M, T_V) (hatched).
+
+    Nominal and Naive never verify (their SOC(T_V) is their SOC), so they are left out
+    as in the paper, unless nothing else was run.
+    """
+    shown = [m for m in methods if m not in ("nominal", "naive")] or list(methods)
     rows = [r for r in summary if r["category"] == category]
     ns = sorted({r["N"] for r in rows})
     idx = {(r["N"], r["method"]): r for r in rows}
     fig = Figure(figsize=(7, 3.6), layout="constrained")
     ax = fig.subplots()
     col = _colors(len(methods))
-    width = 0.8 / max(2 * len(methods), 1)
-    for k, m in enumerate(methods):
-        for h, (key, hatch, lab) in enumerate((("soc_mean", None, "T_M"), ("soc_tv_mean", "//", "T_V"))):
+    width = 0.8 / max(2 * len(shown), 1)
+    for k, m in enumerate(shown):
+        c = col[list(methods).index(m)]  # the same colour as in the other figure
+        for h, (key, hatch) in enumerate((("soc_mean", None), ("soc_tv_mean", "//"))):
             xs, ys = [], []
             for x, n in enumerate(ns):
                 r = idx.get((n, m))
@@ -97,15 +103,18 @@ def mixed_soc_tm_tv(summary: Sequence[Row], methods: Sequence[str], base: Path, 
                     continue
                 xs.append(x - 0.4 + width * (2 * k + h + 0.5))
                 ys.append(r[key])
-            ax.bar(xs, ys, width, color=col[k], hatch=hatch, edgecolor="black", linewidth=0.3,
-                   label=f"{display(m)} SOC({lab})")
+            ax.bar(xs, ys, width, color=c, hatch=hatch, edgecolor="black", linewidth=0.3,
+                   label=display(m) if h == 0 else None)
     ax.set_xticks(range(len(ns)), [str(n) for n in ns])
     ax.set_xlabel("N")
     ax.set_ylabel("SOC")
     ax.set_title(f"SOC at T_M and T_V under {category.capitalize()}", fontsize=10)
     ax.grid(axis="y", alpha=0.3)
     if ns:
-        ax.legend(fontsize=6, ncols=2)
+        handles, _ = ax.get_legend_handles_labels()
+        handles += [Patch(facecolor="white", edgecolor="black", label="SOC(T_M)"),
+                    Patch(facecolor="white", edgecolor="black", hatch="//", label="SOC(T_V)")]
+        ax.legend(handles=handles, fontsize=7, ncols=2)
     else:
         ax.text(0.5, 0.5, f"no {category} runs", ha="center", va="center", transform=ax.transAxes)
     return _save(fig, base)
