@@ -213,3 +213,19 @@ def test_resume_adds_methods_to_stored_repetitions(tmp_path: Path) -> None:
     assert main(["experiment", *base, "--methods", "nominal,naive", "--out", str(fresh)]) == 0
     assert _rows(grow) == _rows(fresh)
     assert 'methods = ["nominal", "naive"]' in (grow / "config.toml").read_text()
+
+
+def test_preset_then_config_then_flags(tmp_path: Path) -> None:
+    from vah.experiments import PAPER_METHODS, presets
+
+    cfg = build_config(presets()["paper"])
+    assert (cfg.robots, cfg.categories, cfg.reps) == ((3, 6, 9, 12), ("low", "high", "mixed", "kill"), 15)
+    assert set(cfg.resolved_methods()) <= set(PAPER_METHODS) and "naive" in cfg.resolved_methods()
+    toml = tmp_path / "c.toml"
+    toml.write_text("[experiment]\nreps = 1\ncategories = ['low']\nmethods = ['nominal']\n")
+    out = tmp_path / "p"
+    assert main(["experiment", "--preset", "paper", "--config", str(toml), "--robots", "3", "--workers", "1",
+                 "--no-progress", "--no-report", "--out", str(out)]) == 0
+    got = build_config(load_toml(out / "config.toml"))
+    assert (got.robots, got.categories, got.methods, got.reps) == ((3,), ("low",), ("nominal",), 1)
+    assert main(["experiment", "--preset", "nope", "--out", str(out)]) == 2
