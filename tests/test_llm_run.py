@@ -78,6 +78,14 @@ def llm_operator(monkeypatch):
     return install
 
 
+PAPER = ("soc", "soc_tv", "makespan", "coverage", "T_M", "T_V", "moves", "excess")
+
+
+def paper(m: dict) -> dict:
+    """The paper's metrics only (an LLM run adds its llm_* counters)."""
+    return {k: m[k] for k in PAPER}
+
+
 RUNS = [RunConfig(robots=6, seed=3, method="vah", category=c) for c in ("low", "mixed", "kill")]
 
 
@@ -89,7 +97,7 @@ def test_valid_llm_answers_are_executed_like_the_deterministic_module(cfg):
         v = LLMVerifier(cfg_for(url))
         res = run(cfg, verifier=v)
     assert res.status == base.status == "ok"
-    assert res.metrics == base.metrics and res.trace["steps"] == base.trace["steps"]
+    assert paper(res.metrics) == paper(base.metrics) and res.trace["steps"] == base.trace["steps"]
     calls = v.stats["llm_calls"]
     assert calls >= 1 and len(srv.requests) == calls == v.stats["llm_attempts"]
     assert v.stats["llm_fallbacks"] == 0 and res.trace["llm"] == v.stats
@@ -104,14 +112,14 @@ def test_bad_answers_and_http_errors_inside_a_run_are_repaired_or_fall_back():
         v = LLMVerifier(cfg_for(url))
         res = run(cfg, verifier=v)
     st = v.stats
-    assert res.metrics == base.metrics  # repaired answers are the same valid answers
+    assert paper(res.metrics) == paper(base.metrics)  # repaired answers are the same valid answers
     assert st["llm_invalid_answers"] >= 1 and st["llm_attempts"] == st["llm_calls"] + st["llm_invalid_answers"]
     assert st["llm_fallbacks"] == 0
     srv = FakeChatServer(default=Reply.error(500))
     with srv as url:
         v = LLMVerifier(cfg_for(url))
         res = run(cfg, verifier=v)
-    assert res.metrics == base.metrics  # every call fell back to the deterministic module
+    assert paper(res.metrics) == paper(base.metrics)  # every call fell back to the deterministic module
     assert v.stats["llm_fallbacks"] == v.stats["llm_calls"] == v.stats["llm_transport_errors"] >= 1
 
 
