@@ -14,7 +14,7 @@ from typing import Protocol
 
 import numpy as np
 
-from vah.planning import PlanFailure, Request, Trajectory, plan_fleet
+from vah.planning import PlanFailure, Request, ReservationTable, Trajectory, plan_fleet, plan_path
 from vah.sensing import Visibility
 from vah.world import INF, Grid, Job
 
@@ -58,6 +58,7 @@ class Fleet:
     events: list[dict] = field(default_factory=list)  # this step's events, for the trace
     changed: set[int] = field(default_factory=set)  # robots whose plan changed this step
     stale: set[int] = field(default_factory=set)  # robots whose replan failed; retried each step
+    planned_for: list[tuple[int, ...]] = field(default_factory=list)  # targets each current plan reaches
     counters: dict[str, int] = field(default_factory=dict)
     extra: dict = field(default_factory=dict)  # method-specific record for the trace
     _xt_frozen: frozenset[int] | None = None
@@ -72,6 +73,7 @@ class Fleet:
         self.roles = self.roles or [None] * n
         self.standoff = self.standoff or [None] * n
         self.watch = self.watch or [None] * n
+        self.planned_for = self.planned_for or list(self.targets)
         for k in ("guard_waits", "replans", "plan_calls", "plan_failures"):
             self.counters.setdefault(k, 0)
 
@@ -165,6 +167,7 @@ class Fleet:
         self.counters["replans"] += len(out)
         for i, tr in out.items():
             self.plans[i] = tr
+            self.planned_for[i] = self.targets[i]
             self.changed.add(i)
 
     def parked(self) -> list[int]:
@@ -199,6 +202,47 @@ class Fleet:
             # the old plans stay (they are mutually consistent; the guard covers the
             # rest) and these robots are replanned again next step
             self.stale.update(go)
+        return blocked
+
+    def improve(self, robots: list[int]) -> list[int]:
+        """Replan ``robots`` one at a time, each against every other robot's current
+        trajectory; robots not yet replanned keep theirs reserved. A robot's old
+        trajectory therefore stays feasible for it (walls only shrink as X_t does), so
+        no replan is worse than the plan it replaces and robots do not thrash as
+        evidence arrives. A robot whose targets changed gets a new plan or, failing
+        that, is marked stale (retried next step). Returns the robots whose targets
+        are unreachable (they wait in place)."""
+        t = self.t
+        blocked = []
+        for i in robots:
+            if self.purpose[i] in (IDLE, WAIT) or not self.targets[i]:
+                if self.plans[i].suffix(t).cells != (self.pos[i],):
+                    self.plans[i] = Trajectory.wait(t, self.pos[i])
+                    self.changed.add(i)
+                continue
+            if not self.reachable(i):
+                blocked.append(i)
+                self.plans[i] = Trajectory.wait(t, self.pos[i])
+                self.planned_for[i] = ()
+                self.changed.add(i)
+                continue
+            table = ReservationTable(self.grid.size)
+            for j in range(self.n):
+                if j != i:
+                    table.reserve(self.plans[j].suffix(t), owner=j)
+            self.counters["plan_calls"] += 1
+            tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, self.walls(i))
+            if tr is None:
+                if self.planned_for[i] != self.targets[i]:
+                    self.stale.add(i)
+                    self.counters["plan_failures"] += 1
+                continue
+            self.counters["replans"] += 1
+            self.stale.discard(i)
+            if tr != self.plans[i].suffix(t):
+                self.plans[i] = tr
+                self.changed.add(i)
+            self.planned_for[i] = self.targets[i]
         return blocked
 
     def log(self, kind: str, **data) -> None:

@@ -49,8 +49,9 @@ def _K(fleet: Fleet, i: int) -> int | None:
 
 
 def via_route(fleet: Fleet, i: int, u: int, du: int | None = None) -> tuple[int, int, tuple[int, ...]]:
-    """How robot i visits stand-off u: straight there (Verify before resuming), then on
-    to its job when that is reachable from u. Returns (arrival time at u, extra mission
+    """How robot i visits stand-off u: straight there, or after its pickup when that
+    costs its mission less (a verifier on its own way), then on to its job when that
+    is reachable from u. Returns (arrival time at u, extra mission
     travel, waypoints), distances in F \\ X_t with parked robots as walls."""
     g = fleet.grid
     xt = fleet.unresolved()
@@ -76,6 +77,13 @@ def via_route(fleet: Fleet, i: int, u: int, du: int | None = None) -> tuple[int,
     first = chain(u, job)
     # the job part only when reachable from u; else the trajectory ends on u
     best = (du + first - base, du, (u, *job)) if first < INF and base < INF else (du, du, (u,))
+    if len(job) == 2:  # not carrying: p -> pickup -> u -> drop-off, when that is cheaper
+        a = chain(p, (job[0], u))
+        rest = chain(u, (job[1],))
+        if a < INF and rest < INF and base < INF:
+            cand = (a + rest - base, a, (job[0], u, job[1]))
+            if cand[:2] < best[:2]:
+                best = cand
     extra, arrive, wps = best
     return arrive, extra, wps
 
@@ -244,7 +252,7 @@ class VAH:
         replan.update(self._retry_stuck(fleet))
         replan.update(self._close(fleet))
         if replan:
-            fleet.plan_or_wait(self._order(fleet, replan))
+            fleet.improve(self._order(fleet, replan))
 
     def _close(self, fleet: Fleet) -> list[int]:
         """E3: X_t non-empty and (J_t empty or J_t^blocked non-empty)."""

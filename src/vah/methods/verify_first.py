@@ -118,7 +118,7 @@ class VerifyMin(_Inspecting):
             released = True
         released |= self._unstick(fleet)
         if seen or done or released:
-            fleet.plan_or_wait(self._movers(fleet))
+            fleet.improve(self._movers(fleet))
 
 
 class VerifyAll(VerifyMin):
@@ -197,7 +197,7 @@ class RuleVAH(_Inspecting):
             del self.stopped[i]
             fleet.set_target(i, JOB)
         if seen or done or go:
-            fleet.plan_or_wait(self._movers(fleet))
+            fleet.improve(self._movers(fleet))
 
     def finished(self, fleet: Fleet) -> bool:
         return not self.inspecting

@@ -88,6 +88,11 @@ def step(fleet: Fleet, controller: Controller) -> None:
         p = want[i]
         if not fleet.carrying[i] and not fleet.delivered[i] and p == j.pickup:
             fleet.carrying[i] = True
+            # the pickup is behind it now: later replans aim at the rest only
+            if fleet.targets[i] and fleet.targets[i][0] == j.pickup:
+                fleet.targets[i] = fleet.targets[i][1:]
+                if fleet.planned_for[i] and fleet.planned_for[i][0] == j.pickup:
+                    fleet.planned_for[i] = fleet.planned_for[i][1:]
         tg = fleet.targets[i]
         if (
             fleet.carrying[i]
