@@ -232,6 +232,12 @@ class Fleet:
                     table.reserve(self.plans[j].suffix(t), owner=j)
             self.counters["plan_calls"] += 1
             tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, self.walls(i))
+            if tr is None and self.purpose[i] == STANDOFF and len(self.targets[i]) > 1:
+                # the job behind the stand-off is blocked for now (a robot waits on a
+                # station, say): go and look first; the robot is replanned on arrival
+                u = self.standoff[i]
+                self.targets[i] = (u,) if u in self.targets[i] else self.targets[i][:1]
+                tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, self.walls(i))
             if tr is None:
                 if self.planned_for[i] != self.targets[i]:
                     self.stale.add(i)

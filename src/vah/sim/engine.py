@@ -132,13 +132,10 @@ def _replan_after_guard(fleet: Fleet, robots: list[int]) -> None:
 
 
 def _retry_stale(fleet: Fleet) -> None:
-    robots = sorted(fleet.stale)
-    try:
-        fleet.replan(robots)
-    except PlanningError:
+    """Robots whose last replan failed try again, one at a time against the others."""
+    fleet.improve(sorted(fleet.stale))
+    if fleet.stale:
         fleet.counters["stalled"] = fleet.counters.get("stalled", 0) + 1
-        return
-    fleet.stale.clear()
 
 
 def simulate(
