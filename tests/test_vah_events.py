@@ -1,0 +1,100 @@
+"""VAH's events E0-E3, each on a crafted claim, with its effect."""
+
+from __future__ import annotations
+
+from vah.claims import clusters
+from vah.runner import Injection, RunConfig
+from vah.runner.run import claim_state, run_method
+from vah.runner.scenario import get_layout, get_scenario
+from vah.trace import validate_trace
+
+N, TH = 3, 4
+
+
+def _run(cells_xy):
+    sc = get_scenario(get_layout(None, N), N)
+    st = claim_state(sc, TH)
+    g = sc.layout.grid
+    X = frozenset(g.id(c) for c in cells_xy)
+    inj = Injection(TH, X, clusters(g, X, st.trajectory_cells()), {}, 1, {}, {})
+    res = run_method(sc, RunConfig(robots=N, seed=1, category="low", method="vah"), inj)
+    assert res.status == "ok" and validate_trace(res.trace) == []
+    return sc, st, res.trace
+
+
+def _events(tr, kind):
+    return [e for s in tr["steps"] for e in s["events"] if e["type"] == kind]
+
+
+def _path_cell(st, i, k):
+    return st.grid.cell(st.trusted[i].cells[k])
+
+
+def test_e1_verifier_resolves_and_adapts():
+    sc, st, _ = _run([])  # noqa: F841 - warm the scenario
+    target = _path_cell(st, 0, 30)
+    _, _, tr = _run([target])
+    first = tr["verifier_calls"][0]
+    roles = {a["robot"]: a["role"] for a in first["answer"]["assignments"]}
+    verifier = next(r for r, role in roles.items() if role == "Verify")
+    e1 = _events(tr, "E1")
+    assert e1 and e1[0]["robots"] == [verifier]
+    call = next(c for c in tr["verifier_calls"] if c["event"] == "E1")
+    assert call["robots"] == [verifier] and call["answer"]["assignments"][0]["role"] == "Adapt"
+    t = e1[0]["t"]
+    assert tr["steps"][t]["unresolved"] == []  # its watch is resolved at that step
+
+
+def test_e0_incidental_scan_replans_without_a_call():
+    sc, st, _ = _run([])
+    g = st.grid
+    on = st.trajectory_cells()
+    # a near-path cell (I(q) = 0): observed in passing, deferred by V
+    near = next(c for c in st.trusted[1].cells[8:] for nb in g.neighbours[c]
+                if nb not in on and nb not in st.pickups and nb not in st.dropoffs and nb not in st.pos)
+    cell = next(nb for nb in g.neighbours[near] if nb not in on and nb not in st.pickups and nb not in st.dropoffs)
+    _, _, tr = _run([g.cell(cell)])
+    assert tr["clusters"][0]["impact"] == 0
+    first = tr["verifier_calls"][0]["answer"]["assignments"]
+    assert all(a["role"] != "Verify" for a in first)  # I(q) = 0 waits for the close event
+    e0 = _events(tr, "E0")
+    assert e0, "the cell is seen in passing"
+    assert [c["t"] for c in tr["verifier_calls"]].count(e0[0]["t"]) == 0  # no call of V
+
+
+def test_e2_drop_off_makes_a_robot_idle_without_a_call():
+    _, st, _ = _run([])
+    _, _, tr = _run([_path_cell(st, 2, 25)])
+    e2 = _events(tr, "E2")
+    assert e2
+    for e in e2:
+        assert tr["steps"][e["t"]]["roles"][e["robots"][0]] in ("Idle", "Rest", "Verify")
+        assert not [c for c in tr["verifier_calls"] if c["t"] == e["t"] and c["event"] == "E2"]
+
+
+def test_e3_close_sends_an_idle_robot_to_an_offpath_cluster():
+    sc, st, _ = _run([])
+    g = st.grid
+    on = st.trajectory_cells()
+    w = g.width
+    far = next(c for c in range(g.size) if not g.blocked[c] and len(g.neighbours[c]) < 4 and c not in st.pickups
+               and c not in st.dropoffs and c not in st.pos
+               and all(abs(c % w - p % w) + abs(c // w - p // w) > 5 for p in on))
+    _, _, tr = _run([g.cell(far)])
+    e3 = _events(tr, "E3")
+    assert e3, "X_t is not empty when the last job is delivered"
+    t3 = e3[0]["t"]
+    assert all(tr["steps"][t3]["delivered"])
+    close = next(c for c in tr["verifier_calls"] if c["event"] == "E3")
+    assert sum(a["role"] == "Verify" for a in close["answer"]["assignments"]) == 1  # at most one per I(q)=0 cluster
+    assert tr["metrics"]["coverage"] == 1.0 and tr["metrics"]["T_V"] > tr["metrics"]["T_M"]
+
+
+def test_e3_close_releases_a_sealed_drop_off():
+    sc, st, _ = _run([])
+    g = st.grid
+    seal = [g.cell(nb) for nb in g.neighbours[st.jobs[1].dropoff]]
+    _, _, tr = _run(seal)
+    assert all(tr["steps"][-1]["delivered"]) and tr["steps"][-1]["unresolved"] == []
+    events = {e["type"] for s in tr["steps"] for e in s["events"]}
+    assert "E1" in events  # the seal is inspected, then robot 1 delivers
