@@ -10,6 +10,7 @@ executed. Modules are chosen by name from ``VERIFIERS``.
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Protocol
 
 from vah.registry import Registry
@@ -34,7 +35,10 @@ class VerificationModule(Protocol):
 
 
 VERIFIERS = Registry("verifier")
-VERIFIERS.register("deterministic", "rule-exact solver with exact assignments (default, no network)", DeterministicVerifier)
+VERIFIERS.register("deterministic", "rule-exact solver: minimise T, then the total detour (default, no network)", DeterministicVerifier)
+VERIFIERS.register(
+    "deterministic-detour", "rule-exact solver: minimise the total detour, then T", partial(DeterministicVerifier, "detour")
+)
 
 __all__ = [
     "VERIFIERS", "Assignment", "ClusterInfo", "DeterministicVerifier", "RobotInfo", "ScanInfo", "StandoffInfo",
