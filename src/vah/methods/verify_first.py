@@ -14,7 +14,7 @@
 
 from __future__ import annotations
 
-from vah.methods.base import IDLE, JOB, SNAPSHOT, STANDOFF, TRUTH, UNRESOLVED, WAIT, Fleet
+from vah.methods.base import JOB, SNAPSHOT, STANDOFF, TRUTH, UNRESOLVED, WAIT, Fleet
 from vah.methods.registry import METHODS
 from vah.verification import greedy_cover, standoffs
 
@@ -23,6 +23,14 @@ def cover(fleet: Fleet, robots: list[int]):
     U = fleet.unresolved()
     so = standoffs(fleet.grid, fleet.vis, U, U, fleet.pos, fleet.parked(), robots)
     return so, greedy_cover(so, U, robots)
+
+
+def _record_inspectors(fleet: Fleet, picks) -> None:
+    """The inspectors' stand-offs and assigned cells, for the trace."""
+    cell = fleet.grid.cell
+    fleet.extra["inspectors"] = [
+        {"robot": i, "standoff": list(cell(u)), "cells": [list(cell(c)) for c in sorted(cells)]} for i, u, cells in picks
+    ]
 
 
 class _Inspecting:
@@ -36,6 +44,17 @@ class _Inspecting:
         self.inspecting: set[int] = set()
         self.waiting: set[int] = set()
         self.stuck = 0
+
+    def _start(self, fleet: Fleet):
+        """Greedy cover over the robots with jobs; its inspectors are dispatched and
+        every robot plans on F \\ X_t until its method says otherwise."""
+        job = fleet.active()
+        so, picks = cover(fleet, job)
+        for i in range(fleet.n):
+            fleet.belief[i] = UNRESOLVED
+        for i, u, cells in picks:
+            self._dispatch(fleet, i, u, cells)
+        return job, so, picks
 
     def _dispatch(self, fleet: Fleet, i: int, u: int, cells: frozenset[int]) -> None:
         fleet.roles[i] = "Verify"
@@ -91,21 +110,13 @@ class _Inspecting:
 
 class VerifyMin(_Inspecting):
     def begin(self, fleet: Fleet) -> None:
-        job = fleet.active()
-        _, picks = cover(fleet, job)
-        for i in range(fleet.n):
-            fleet.belief[i] = UNRESOLVED
-        for i, u, cells in picks:
-            self._dispatch(fleet, i, u, cells)
+        job, _, picks = self._start(fleet)
         for i in job:
             if i not in self.inspecting:
                 self.waiting.add(i)
                 fleet.roles[i] = "Wait"
                 fleet.set_target(i, WAIT)
-        fleet.extra["inspectors"] = [
-            {"robot": i, "standoff": list(fleet.grid.cell(u)), "cells": [list(fleet.grid.cell(c)) for c in sorted(cells)]}
-            for i, u, cells in picks
-        ]
+        _record_inspectors(fleet, picks)
         if not self.inspecting:
             self._release(fleet)
         fleet.plan_or_wait(self._movers(fleet))
@@ -123,13 +134,8 @@ class VerifyMin(_Inspecting):
 
 class VerifyAll(VerifyMin):
     def begin(self, fleet: Fleet) -> None:
-        job = fleet.active()
-        so, picks = cover(fleet, job)
-        for i in range(fleet.n):
-            fleet.belief[i] = UNRESOLVED
+        job, so, picks = self._start(fleet)
         used = {u for _, u, _ in picks}
-        for i, u, cells in picks:
-            self._dispatch(fleet, i, u, cells)
         extra = []
         for i in job:
             if i in self.inspecting:
@@ -142,10 +148,7 @@ class VerifyAll(VerifyMin):
             used.add(u)
             self._dispatch(fleet, i, u, so.visible[u])
             extra.append((i, u, so.visible[u]))
-        fleet.extra["inspectors"] = [
-            {"robot": i, "standoff": list(fleet.grid.cell(u)), "cells": [list(fleet.grid.cell(c)) for c in sorted(cells)]}
-            for i, u, cells in picks + extra
-        ]
+        _record_inspectors(fleet, picks + extra)
         fleet.plan_or_wait(self._movers(fleet))
 
 
@@ -157,11 +160,8 @@ class RuleVAH(_Inspecting):
         self.stopped: dict[int, frozenset[int]] = {}
 
     def begin(self, fleet: Fleet) -> None:
-        job = fleet.active()
-        _, picks = cover(fleet, job)
+        job, _, picks = self._start(fleet)
         fleet.snapshot = fleet.unresolved()
-        for i, u, cells in picks:
-            self._dispatch(fleet, i, u, cells)
         parked = frozenset(fleet.pos[j] for j in fleet.parked())
         for i in job:
             if i in self.inspecting:
@@ -179,13 +179,7 @@ class RuleVAH(_Inspecting):
                 fleet.belief[i] = UNRESOLVED
                 fleet.set_target(i, WAIT)
                 self.stopped[i] = frozenset(B)
-        for i in range(fleet.n):
-            if fleet.purpose[i] == IDLE:
-                fleet.belief[i] = UNRESOLVED
-        fleet.extra["inspectors"] = [
-            {"robot": i, "standoff": list(fleet.grid.cell(u)), "cells": [list(fleet.grid.cell(c)) for c in sorted(cells)]}
-            for i, u, cells in picks
-        ]
+        _record_inspectors(fleet, picks)
         # Hold trajectories stay as trusted (reserved first); inspectors, then Adapt, are planned
         adapt = [i for i in job if fleet.roles[i] == "Adapt"]
         fleet.plan_or_wait(sorted(self.inspecting) + adapt)
