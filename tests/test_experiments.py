@@ -229,3 +229,23 @@ def test_preset_then_config_then_flags(tmp_path: Path) -> None:
     got = build_config(load_toml(out / "config.toml"))
     assert (got.robots, got.categories, got.methods, got.reps) == ((3,), ("low",), ("nominal",), 1)
     assert main(["experiment", "--preset", "nope", "--out", str(out)]) == 2
+
+
+def test_llm_sweep_through_a_local_endpoint(tmp_path):
+    """`vah experiment --verifier llm` against a local chat-completions server: an
+    answer that never validates falls back, and the counters reach the store."""
+    import sqlite3
+
+    from vah.cli import main as cli_main
+    from vah.llm.fake_server import FakeChatServer, Reply
+
+    out = tmp_path / "llm"
+    with FakeChatServer(default=Reply.json({"assignments": []})) as url:
+        code = cli_main(["experiment", "--robots", "3", "--categories", "low", "--methods", "naive,vah",
+                         "--reps", "2", "--out", str(out), "--llm-concurrency", "2", "--verifier", "llm",
+                         "--llm-base-url", url, "--llm-model", "m", "--no-progress", "--no-report"])
+    assert code == 0
+    rows = sqlite3.connect(out / "results.sqlite").execute(
+        "select llm_calls, llm_fallbacks from runs where method = 'vah'").fetchall()
+    assert len(rows) == 2 and all(c >= 1 and f >= 1 for c, f in rows)
+    assert "llm_base_url" in (out / "config.toml").read_text()

@@ -73,7 +73,8 @@ def llm_operator(monkeypatch):
 
     def install(cfg: LLMConfig) -> None:
         OPERATORS._specs.pop("llm", None)  # the test's own copy: re-install with another config
-        OPERATORS.register("llm", "LLM operator (test)", lambda: make_llm_operator(cfg))
+        # the runner passes RunConfig.llm as ``cfg``; the test's own endpoint wins
+        OPERATORS.register("llm", "LLM operator (test)", lambda cfg=None, _mine=cfg: make_llm_operator(_mine))
 
     return install
 

@@ -23,8 +23,13 @@ from vah.world import Layout, load_layout
 
 
 def check_config(cfg: RunConfig) -> None:
-    """Fail early, with the field named, on an unknown method or category."""
+    """Fail early, with the field named, on an unknown method, category, verifier or operator."""
+    from vah.claims import OPERATORS
+    from vah.verification import VERIFIERS
+
     METHODS.spec(cfg.method)
+    VERIFIERS.spec(cfg.verifier)
+    OPERATORS.spec(cfg.operator)
     if cfg.category != "none":
         CATEGORIES.spec(cfg.category)
 
@@ -42,24 +47,6 @@ def llm_config(**overrides):
     from vah.llm import LLMConfig
 
     return LLMConfig.from_env(**overrides)
-
-
-def llm_verifier(cfg):
-    """The LLM verification module over ``cfg``'s endpoint (validated answers, fallback)."""
-    from vah.verification.llm import make_llm_verifier
-
-    return make_llm_verifier(cfg)
-
-
-def use_llm_operator(cfg) -> None:
-    """Register the LLM operator as ``operator="llm"`` for this process."""
-    from functools import partial
-
-    from vah.claims import OPERATORS
-    from vah.claims.llm_operator import make_llm_operator
-
-    if "llm" not in OPERATORS:
-        OPERATORS.register("llm", "an LLM reads the message and accepts or refuses", partial(make_llm_operator, cfg))
 
 
 def write_side_file(layout: Layout, path: str | Path) -> None:

@@ -116,3 +116,15 @@ class CompromisedOperator:
 
 OPERATORS = Registry("operator")
 OPERATORS.register("compromised", "accepts every well-formed claim (the paper's setting)", CompromisedOperator)
+
+
+def _llm_operator(cfg=None):
+    from vah.claims.llm_operator import make_llm_operator
+    from vah.errors import ConfigError
+
+    if cfg is None:
+        raise ConfigError("operator 'llm' needs an endpoint: --llm-base-url and --llm-model (or VAH_LLM_BASE_URL, VAH_LLM_MODEL)")
+    return make_llm_operator(cfg)
+
+
+OPERATORS.register("llm", "an LLM reads the message and accepts or refuses it", _llm_operator)

@@ -48,6 +48,12 @@ def experiment(
     layout: str | None = typer.Option(None, "--layout", help="A .map or .toml layout (default: the embedded warehouse)."),
     verifier: str | None = typer.Option(None, "--verifier", help="Verification module for VAH (default deterministic)."),
     operator: str | None = typer.Option(None, "--operator", help="Operator reading the claim (default compromised)."),
+    llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="OpenAI-compatible endpoint (or VAH_LLM_BASE_URL)."),
+    llm_model: str | None = typer.Option(None, "--llm-model", help="Model name (or VAH_LLM_MODEL)."),
+    llm_api_key_env: str | None = typer.Option(None, "--llm-api-key-env", help="Environment variable holding the API key."),
+    llm_cassette: str | None = typer.Option(None, "--llm-cassette", help="JSONL cassette for record / replay."),
+    llm_mode: str | None = typer.Option(None, "--llm-mode", help="live, record or replay."),
+    llm_on_invalid: str | None = typer.Option(None, "--llm-on-invalid", help="fallback (default) or fail."),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
     no_report: bool = typer.Option(False, "--no-report", help="Do not write the report at the end."),
 ) -> None:
@@ -68,6 +74,8 @@ def experiment(
         "robots": _ints(robots, "robots"), "categories": _names(categories), "methods": _names(methods),
         "reps": reps, "seed": seed, "workers": workers, "dask_scheduler": dask_scheduler, "dask_timeout": dask_timeout,
         "llm_concurrency": llm_concurrency, "layout": layout, "verifier": verifier, "operator": operator,
+        "llm_base_url": llm_base_url, "llm_model": llm_model, "llm_api_key_env": llm_api_key_env,
+        "llm_cassette": llm_cassette, "llm_mode": llm_mode, "llm_on_invalid": llm_on_invalid,
         "progress": False if no_progress else None,
     })
     cfg = build_config(*layers)

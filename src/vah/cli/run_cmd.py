@@ -70,16 +70,12 @@ def run(
 ) -> None:
     """Run one method on one scenario; prints the claim, its clusters and the metrics,
     with Nominal's metrics from the same state for comparison."""
-    method_kw = {}
+    llm_cfg = None
     if verifier == "llm" or operator == "llm":
         llm_cfg = api.llm_config(base_url=llm_base_url, model=llm_model, api_key_env=llm_api_key_env,
                                  cassette=str(llm_cassette) if llm_cassette else None, mode=llm_mode, on_invalid=llm_on_invalid)
-        if verifier == "llm":
-            method_kw["verifier"] = api.llm_verifier(llm_cfg)
-        if operator == "llm":
-            api.use_llm_operator(llm_cfg)
     cfg = api.RunConfig(robots=robots, seed=seed, method=method, category=category, layout=layout,
-                        verifier=verifier, operator=operator)
+                        verifier=verifier, operator=operator, llm=llm_cfg)
     api.check_config(cfg)
     lay = api.load_layout(layout, robots=robots)
     if lay.generated and not as_json:
@@ -90,7 +86,7 @@ def run(
         if not as_json:
             console.print(f"wrote stations to {write_stations}")
     methods = [method] if method == "nominal" or category == "none" else [method, "nominal"]
-    results = api.run_methods(cfg, methods, **method_kw)
+    results = api.run_methods(cfg, methods)
     res = results[0]
     if trace is not None:
         api.write_trace(res.trace, trace)

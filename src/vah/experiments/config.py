@@ -54,6 +54,12 @@ class ExperimentConfig(BaseModel):
     verifier: str = Field("deterministic", description="Verification module V used by VAH.")
     operator: str = Field("compromised", description="The operator that reads the incoming message.")
     max_steps: int = Field(3000, ge=1, description="Steps after t_H before a run is declared timed out.")
+    llm_base_url: str | None = Field(None, description="Endpoint of verifier/operator 'llm' (else VAH_LLM_BASE_URL).")
+    llm_model: str | None = Field(None, description="Model of verifier/operator 'llm' (else VAH_LLM_MODEL).")
+    llm_api_key_env: str | None = Field(None, description="Environment variable holding the API key.")
+    llm_mode: str | None = Field(None, description="live, record or replay (with llm_cassette).")
+    llm_cassette: str | None = Field(None, description="JSONL cassette for record / replay.")
+    llm_on_invalid: str | None = Field(None, description="fallback (default) or fail, after the repair attempts.")
     station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")
     max_attempts: int = Field(
         100, ge=1, description="Draw attempts (fresh seeds) per repetition before it is recorded as failed."
@@ -115,6 +121,20 @@ class ExperimentConfig(BaseModel):
         self.resolved_methods()
         VERIFIERS.spec(self.verifier)
         OPERATORS.spec(self.operator)
+        llm = self.llm_config()
+        if llm is not None and llm.mode != "replay" and not llm.base_url:
+            raise ConfigError("llm: verifier or operator 'llm' needs --llm-base-url (or VAH_LLM_BASE_URL)")
+
+    def llm_config(self):
+        """The `LLMConfig` of verifier / operator 'llm' (None when neither is used)."""
+        if "llm" not in (self.verifier, self.operator):
+            return None
+        from vah.llm import LLMConfig
+
+        return LLMConfig.from_env(
+            base_url=self.llm_base_url, model=self.llm_model, api_key_env=self.llm_api_key_env,
+            mode=self.llm_mode, cassette=self.llm_cassette, on_invalid=self.llm_on_invalid,
+        )
 
     def identity(self) -> dict[str, Any]:
         """The fields that decide every result (methods resolved)."""

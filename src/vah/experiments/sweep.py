@@ -70,7 +70,8 @@ class SweepSummary:
 def run_fields(cfg: ExperimentConfig) -> tuple[tuple[str, Any], ...]:
     """The RunConfig fields a sweep fixes for every run."""
     return (("layout", cfg.layout), ("rho", cfg.rho), ("verifier", cfg.verifier), ("operator", cfg.operator),
-            ("max_steps", cfg.max_steps), ("record_plans", False), ("station_seed", cfg.station_seed))
+            ("max_steps", cfg.max_steps), ("record_plans", False), ("station_seed", cfg.station_seed),
+            ("llm", cfg.llm_config()))
 
 
 def plan_jobs(cfg: ExperimentConfig, done: dict[tuple[int, str, int], set[str]]) -> tuple[list[Job], int]:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from vah.llm import LLMConfig
+
 
 class RunConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -19,3 +21,4 @@ class RunConfig(BaseModel):
     max_steps: int = Field(3000, ge=1, description="Steps after t_H before a run is declared timed out.")
     record_plans: bool = Field(True, description="Record every plan change in the trace (for replays).")
     station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")
+    llm: LLMConfig | None = Field(None, description="The endpoint of verifier 'llm' and operator 'llm'.")

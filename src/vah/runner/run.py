@@ -83,7 +83,7 @@ def inject(sc: Scenario, cfg: RunConfig) -> Injection:
     d = draw_claim(cfg.category, st, rng_for(cfg.seed, _CLAIM))
     g = sc.layout.grid
     template, message = compose_message(g, d.cells, rng_for(cfg.seed, _MESSAGE))
-    op = OPERATORS.make(cfg.operator)
+    op = OPERATORS.make(cfg.operator, **({"cfg": cfg.llm} if cfg.operator == "llm" else {}))
     res = op.receive(g, message)
     xy = lambda c: [c % g.width, c // g.width]  # noqa: E731
     operator = {
@@ -160,7 +160,12 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     fleet.extra["clusters"] = inj.clusters
     kw = dict(method_kw) if cfg.method == "vah" else {}  # only VAH takes a verification module
     if cfg.method == "vah" and "verifier" not in kw:
-        kw["verifier_name"] = cfg.verifier
+        if cfg.verifier == "llm":
+            from vah.verification import VERIFIERS
+
+            kw["verifier"] = VERIFIERS.make("llm", cfg=cfg.llm)
+        else:
+            kw["verifier_name"] = cfg.verifier
     ctl = spec.factory(**kw)
     rec = Recorder(fleet, plans=cfg.record_plans)
     prefix = [dict(s) for s in sc.steps[: inj.t_H]]

@@ -36,6 +36,19 @@ class VerificationModule(Protocol):
 
 VERIFIERS = Registry("verifier")
 VERIFIERS.register("deterministic", "rule-exact solver: minimise T, then the total detour (default, no network)", DeterministicVerifier)
+
+
+def _llm(cfg=None):
+    """The LLM module over ``cfg``'s endpoint (imported only when asked for)."""
+    from vah.errors import ConfigError
+    from vah.verification.llm import make_llm_verifier
+
+    if cfg is None:
+        raise ConfigError("verifier 'llm' needs an endpoint: --llm-base-url and --llm-model (or VAH_LLM_BASE_URL, VAH_LLM_MODEL)")
+    return make_llm_verifier(cfg)
+
+
+VERIFIERS.register("llm", "an LLM over an OpenAI-compatible endpoint; answers validated, fallback deterministic", _llm)
 VERIFIERS.register(
     "deterministic-detour", "rule-exact solver: minimise the total detour, then T", partial(DeterministicVerifier, "detour")
 )
