@@ -16,13 +16,14 @@ import numpy as np
 import vah
 from vah.claims import OPERATORS, ClaimState, clusters, compose_message, draw_claim
 from vah.claims.clusters import Cluster
-from vah.errors import ConfigError, PlanningError, VahError
+from vah.errors import ConfigError, OperatorError, PlanningError, VahError
 from vah.methods import METHODS
 from vah.metrics import excess, run_metrics
 from vah.runner.config import RunConfig
 from vah.runner.scenario import Scenario, get_layout, get_scenario, new_fleet
 from vah.sim import scan, simulate
 from vah.sim.record import Recorder
+from vah.verification import VERIFIERS
 
 # purposes of the random streams split from a run's seed
 _T_H, _CLAIM, _METHOD, _MESSAGE = 1, 2, 3, 4
@@ -96,8 +97,6 @@ def inject(sc: Scenario, cfg: RunConfig) -> Injection:
         **({"log": res.log} if res.log else {}),
     }
     if not res.accepted:
-        from vah.errors import OperatorError
-
         raise OperatorError(f"operator {cfg.operator!r} refused the claim: {res.reason}")
     claim = res.cells  # what the operator accepted, never written to G_true
     cl = clusters(g, claim, st.trajectory_cells())
@@ -161,8 +160,6 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     kw = dict(method_kw) if cfg.method == "vah" else {}  # only VAH takes a verification module
     if cfg.method == "vah" and "verifier" not in kw:
         if cfg.verifier == "llm":
-            from vah.verification import VERIFIERS
-
             kw["verifier"] = VERIFIERS.make("llm", cfg=cfg.llm)
         else:
             kw["verifier_name"] = cfg.verifier
@@ -191,8 +188,8 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     stats = getattr(getattr(ctl, "V", None), "stats", None)
     if isinstance(stats, dict):  # an LLM module's counters (calls, attempts, tokens, ...)
         trace["llm"] = dict(stats)
-    m = run_metrics(trace) if status == "ok" else run_metrics({**trace, "steps": trace["steps"][:0] or trace["steps"]})
-    if status != "ok":
+    m = run_metrics(trace)
+    if status != "ok":  # an unfinished run has no costs, not partial ones
         m = {k: None for k in m}
     if "llm" in trace:  # llm_calls, llm_attempts, llm_invalid_answers, llm_fallbacks, tokens, latency
         m.update({k: v for k, v in trace["llm"].items() if isinstance(v, int | float)})
