@@ -65,6 +65,12 @@ def test_layout_show_and_generated_stations(tmp_path, maps_dir, capsys):
     assert main(["run", "--layout", str(maps_dir / "warehouse-10-20-10-2-1.map"), "-n", "5", "--write-stations", str(side)]) == 0
     out = capsys.readouterr().out
     assert "generated" in out and side.exists() and "dropoffs" in side.read_text()
+    # the written side file loads back, with the same stations
+    from vah.world import load_layout
+
+    back = load_layout(side)
+    gen = load_layout(maps_dir / "warehouse-10-20-10-2-1.map", robots=5)
+    assert back.pickups == gen.pickups and back.dropoffs == gen.dropoffs and back.grid.width == 161
 
 
 def test_methods_lists_all(capsys):

@@ -50,7 +50,13 @@ def llm_config(**overrides):
 
 
 def write_side_file(layout: Layout, path: str | Path) -> None:
-    name = Path(layout.map_path).name if layout.map_path else None
+    """Write the layout's stations as a side file whose ``map`` points at its grid."""
+    import os
+
+    path = Path(path)
+    name = None
+    if layout.map_path:
+        name = os.path.relpath(Path(layout.map_path).resolve(), path.resolve().parent)
     write_text_atomic(path, layout.to_toml(name))
 
 
