@@ -114,6 +114,12 @@ def run(
     console.print(metrics_table(rows, "metrics (costs from t_H; T_M, T_V absolute)"))
     if res.error:
         console.print(f"{res.status}: {res.error}")
+    m = res.metrics
+    if m.get("llm_calls") is not None:
+        console.print(f"LLM: {m['llm_calls']} call(s), {m.get('llm_attempts')} attempt(s), "
+                      f"{m.get('llm_invalid_answers')} invalid answer(s), {m.get('llm_fallbacks')} fallback(s) "
+                      f"to the deterministic module, {m.get('llm_transport_errors', 0)} transport error(s), "
+                      f"{m.get('tokens', 0)} tokens")
     if trace is not None:
         console.print(f"trace: {trace}")
     if replay is not None:
