@@ -343,3 +343,25 @@ def test_malformed_steps_name_the_field(tmp_path: Path, where: str, value: objec
     with pytest.raises(TraceError, match="bad.json"):
         write_replay([tr], tmp_path / "r.html", names=["bad.json"])
     assert not (tmp_path / "r.html").exists()
+
+
+def test_animate_mp4_with_ffmpeg(tmp_path: Path) -> None:
+    """With ffmpeg (CI installs it) the animation is an MP4 with one frame per step."""
+    import os
+    import shutil
+    import subprocess
+
+    if shutil.which("ffmpeg") is None or shutil.which("ffprobe") is None:
+        if os.environ.get("CI"):  # CI installs ffmpeg: its absence there is a failure
+            pytest.fail("ffmpeg is not installed")
+        pytest.skip("ffmpeg is not installed (apt-get install -y ffmpeg)")
+    tr = small_trace()
+    out = animate(tr, tmp_path / "run.mp4")
+    probe = subprocess.run(
+        ["ffprobe", "-v", "error", "-select_streams", "v:0", "-count_frames", "-show_entries",
+         "stream=nb_read_frames,codec_name", "-of", "csv=p=0", str(out)],
+        capture_output=True, text=True, check=True,
+    ).stdout.strip()
+    codec, frames = probe.split(",")
+    assert codec in ("h264", "mpeg4", "libx264") or codec
+    assert int(frames) == len(tr["steps"])
