@@ -135,6 +135,7 @@ class Fleet:
         self.targets[i] = targets
         if purpose in (IDLE, WAIT) or not targets:
             self.plans[i] = Trajectory.wait(self.t, self.pos[i])
+            self.planned_for[i] = ()
             self.changed.add(i)
 
     def remaining_moves(self, i: int) -> int:
@@ -150,6 +151,7 @@ class Fleet:
         for i in robots:
             if self.purpose[i] in (IDLE, WAIT) or not self.targets[i]:
                 self.plans[i] = Trajectory.wait(t, self.pos[i])
+                self.planned_for[i] = ()
                 self.changed.add(i)
             else:
                 todo.append(i)
@@ -193,6 +195,7 @@ class Fleet:
         blocked = [i for i in robots if self.purpose[i] not in (IDLE, WAIT) and self.targets[i] and not self.reachable(i)]
         for i in blocked:
             self.plans[i] = Trajectory.wait(self.t, self.pos[i])
+            self.planned_for[i] = ()
             self.changed.add(i)
         go = [i for i in robots if i not in blocked]
         try:
@@ -213,12 +216,19 @@ class Fleet:
         that, is marked stale (retried next step). Returns the robots whose targets
         are unreachable (they wait in place)."""
         t = self.t
-        blocked = []
+        # robots with new targets first, together and in priority order (their old
+        # plans serve nothing now and would only block each other)
+        fresh = [i for i in robots if self.planned_for[i] != self.targets[i]
+                 and self.purpose[i] not in (IDLE, WAIT) and self.targets[i]]
+        blocked = self.plan_or_wait(fresh) if fresh else []
         for i in robots:
+            if i in fresh and (i in blocked or i not in self.stale):
+                continue  # planned above (a fresh robot that failed gets one more try alone)
             if self.purpose[i] in (IDLE, WAIT) or not self.targets[i]:
                 if self.plans[i].suffix(t).cells != (self.pos[i],):
                     self.plans[i] = Trajectory.wait(t, self.pos[i])
                     self.changed.add(i)
+                self.planned_for[i] = ()
                 continue
             if not self.reachable(i):
                 blocked.append(i)
