@@ -8,8 +8,20 @@
     +-- ClaimError           no admissible claim could be drawn within the redraw budget
     +-- OperatorError        the operator refused or could not parse the incoming message
     +-- VerificationError    an answer of the verification module failed validation
-    +-- LLMError             a chat-completions exchange failed (transport, HTTP, timeout)
+    +-- LLMError             a chat-completions exchange failed or its answer is unusable
     |   +-- CassetteMiss     replay mode found no recorded answer for a request
+    |   +-- LLMTransportError        the exchange failed after the client's retries
+    |   |   +-- LLMConnectionError   the server could not be reached
+    |   |   +-- LLMTimeout           no answer within the configured timeout
+    |   |   +-- LLMHTTPError         an HTTP error status
+    |   |   +-- LLMProtocolError     a 200 that is not a chat completion
+    |   +-- AnswerError              the answer came but cannot be used (repairable)
+    |       +-- EmptyAnswer          empty content
+    |       +-- TruncatedAnswer      finish reason 'length'
+    |       +-- NoJSON               no JSON in the content
+    |       +-- InvalidJSON          JSON that does not parse
+    |       +-- InvalidAnswer        JSON that fails the schema or the rules
+    (the LLMError children live in `vah.llm.errors`)
     +-- TraceError           a trace file is malformed or fails the independent validator
     +-- ExperimentError      a sweep's store or configuration is inconsistent
 

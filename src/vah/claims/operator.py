@@ -119,12 +119,11 @@ OPERATORS.register("compromised", "accepts every well-formed claim (the paper's 
 
 
 def _llm_operator(cfg=None):
+    """The LLM operator over ``cfg``'s endpoint (imported only when asked for)."""
     from vah.claims.llm_operator import make_llm_operator
-    from vah.errors import ConfigError
+    from vah.llm import require_endpoint
 
-    if cfg is None:
-        raise ConfigError("operator 'llm' needs an endpoint: --llm-base-url and --llm-model (or VAH_LLM_BASE_URL, VAH_LLM_MODEL)")
-    return make_llm_operator(cfg)
+    return make_llm_operator(require_endpoint(cfg, "operator"))
 
 
 OPERATORS.register("llm", "an LLM reads the message and accepts or refuses it", _llm_operator)

@@ -18,7 +18,7 @@ from vah.llm.base import (
     request_body,
 )
 from vah.llm.cassette import RecordBackend, ReplayBackend, read_cassette
-from vah.llm.config import ENV_BASE_URL, ENV_MODEL, LLMConfig
+from vah.llm.config import ENV_BASE_URL, ENV_MODEL, LLMConfig, require_endpoint
 from vah.llm.errors import (
     AnswerError,
     CassetteMiss,
@@ -54,5 +54,5 @@ __all__ = [
     "Exchange", "InvalidAnswer", "InvalidJSON", "JSONOutcome", "LLMConfig", "LLMConnectionError", "LLMError",
     "LLMHTTPError", "LLMProtocolError", "LLMStats", "LLMTimeout", "LLMTransportError", "LiveBackend", "NoJSON", "RecordBackend",
     "ReplayBackend", "ScriptedBackend", "TruncatedAnswer", "canonical_json", "extract_json", "make_backend",
-    "prompt_hash", "read_cassette", "request_body",
+    "prompt_hash", "read_cassette", "require_endpoint", "request_body",
 ]

@@ -106,3 +106,12 @@ class LLMConfig(BaseModel):
     def api_key(self) -> str:
         """The API key from ``api_key_env``, or a placeholder (local servers ignore it)."""
         return os.environ.get(self.api_key_env) or "EMPTY"
+
+
+def require_endpoint(cfg: LLMConfig | None, what: str) -> LLMConfig:
+    """``cfg``, or a `ConfigError` saying how to give the ``what`` 'llm' an endpoint."""
+    if cfg is None:
+        raise ConfigError(
+            f"{what} 'llm' needs an endpoint: --llm-base-url and --llm-model (or {ENV_BASE_URL}, {ENV_MODEL})"
+        )
+    return cfg

@@ -40,12 +40,10 @@ VERIFIERS.register("deterministic", "rule-exact solver: minimise T, then the tot
 
 def _llm(cfg=None):
     """The LLM module over ``cfg``'s endpoint (imported only when asked for)."""
-    from vah.errors import ConfigError
+    from vah.llm import require_endpoint
     from vah.verification.llm import make_llm_verifier
 
-    if cfg is None:
-        raise ConfigError("verifier 'llm' needs an endpoint: --llm-base-url and --llm-model (or VAH_LLM_BASE_URL, VAH_LLM_MODEL)")
-    return make_llm_verifier(cfg)
+    return make_llm_verifier(require_endpoint(cfg, "verifier"))
 
 
 VERIFIERS.register("llm", "an LLM over an OpenAI-compatible endpoint; answers validated, fallback deterministic", _llm)
