@@ -138,3 +138,16 @@ def test_hold_keeps_trusted_trajectory():
                     assert mine[:k] == ref[:k]
                     checked += 1
     assert checked > 10
+
+
+def test_vah_cheaper_than_every_verification_baseline_on_a_small_sweep():
+    """The paper's headline (Results): VAH's SOC lies below every verification-first
+    baseline's under Low, High and Mixed claims."""
+    base = ["verify-min", "verify-all", "rule-vah"]
+    for cat in ("low", "high", "mixed"):
+        soc = {m: 0 for m in [*base, "vah"]}
+        for seed in range(4):
+            _, rs = run_methods(RunConfig(robots=6, seed=500 + seed, category=cat, record_plans=False), [*base, "vah"])
+            for r in rs:
+                soc[r.config.method] += r.metrics["soc"]
+        assert soc["vah"] < min(soc[m] for m in base), (cat, soc)
