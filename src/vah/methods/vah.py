@@ -51,37 +51,31 @@ def _K(fleet: Fleet, i: int) -> int | None:
 def via_route(fleet: Fleet, i: int, u: int, du: int | None = None) -> tuple[int, int, tuple[int, ...]]:
     """How robot i visits stand-off u: straight there, or after its pickup when that
     costs its mission less (a verifier on its own way), then on to its job when that
-    is reachable from u. Returns (arrival time at u, extra mission
-    travel, waypoints), distances in F \\ X_t with parked robots as walls."""
+    is reachable from u. Returns (arrival time at u, extra mission travel, waypoints),
+    distances in F \\ X_t with parked robots as walls. Every BFS is rooted at the
+    robot or at one of its job's cells (the grid is undirected), so the maps are
+    shared by all the stand-offs a call weighs."""
     g = fleet.grid
-    xt = fleet.unresolved()
-    pk = frozenset(fleet.pos[j] for j in fleet.parked()) - {fleet.pos[i]}
-    walls = xt | pk
     p = fleet.pos[i]
+    walls = fleet.unresolved() | (frozenset(fleet.pos[j] for j in fleet.parked()) - {p})
     if du is None:
-        du = g.distances(u, walls)[p]
+        du = g.distances(p, walls)[u]
     job = fleet.job_waypoints(i)
     if not job:
         return du, du, (u,)
-
-    def chain(start: int, legs: tuple[int, ...]) -> int:
-        total, at = 0, start
-        for w in legs:
-            d = g.distances(w, walls)[at]
-            if d >= INF:
-                return INF
-            total, at = total + d, w
-        return total
-
-    base = chain(p, job)
-    first = chain(u, job)
+    first_leg = g.distances(job[0], walls)
+    tail = 0
+    for a, b in zip(job, job[1:], strict=False):
+        tail += g.distances(b, walls)[a]
+    base = first_leg[p] + tail
+    first = first_leg[u] + tail
     # the job part only when reachable from u; else the trajectory ends on u
     best = (du + first - base, du, (u, *job)) if first < INF and base < INF else (du, du, (u,))
     if len(job) == 2:  # not carrying: p -> pickup -> u -> drop-off, when that is cheaper
-        a = chain(p, (job[0], u))
-        rest = chain(u, (job[1],))
-        if a < INF and rest < INF and base < INF:
-            cand = (a + rest - base, a, (job[0], u, job[1]))
+        arrive = first_leg[p] + first_leg[u]
+        rest = g.distances(job[1], walls)[u]
+        if arrive < INF and rest < INF and base < INF:
+            cand = (arrive + rest - base, arrive, (job[0], u, job[1]))
             if cand[:2] < best[:2]:
                 best = cand
     extra, arrive, wps = best

@@ -74,14 +74,24 @@ def plan_path(
     hwalls = walls | parked if parked else walls
     swalls = walls | held if held else walls
     dh = [grid.distances(g, hwalls) for g in wp]
-    ds = [grid.distances(g, swalls) for g in wp] if swalls != hwalls else dh
-    tail_h = [0] * (L + 1)
-    tail_s = [0] * (L + 1)
-    for k in range(L - 2, -1, -1):
-        a = dh[k + 1][wp[k]]
-        b = ds[k + 1][wp[k]]
-        tail_h[k] = tail_h[k + 1] + a if a < INF and tail_h[k + 1] < INF else INF
-        tail_s[k] = tail_s[k + 1] + b if b < INF and tail_s[k + 1] < INF else INF
+
+    def tails(d: list[list[int]]) -> list[int]:
+        out = [0] * (L + 1)
+        for k in range(L - 2, -1, -1):
+            a = d[k + 1][wp[k]]
+            out[k] = out[k + 1] + a if a < INF and out[k + 1] < INF else INF
+        return out
+
+    tail_h = tails(dh)
+    # the static maps (cells held forever as walls) are built only if the search
+    # outlives the table: most searches end before it, and these walls change often
+    static: list = []
+
+    def static_maps() -> tuple[list[list[int]], list[int]]:
+        if not static:
+            ds_ = [grid.distances(g, swalls) for g in wp] if swalls != hwalls else dh
+            static.extend((ds_, tails(ds_)))
+        return static[0], static[1]
     t_last = table.horizon_end
     # Time bounds from the table itself, still consistent: an intermediate waypoint
     # can only be visited when its cell is free (E), the goal only after its last
@@ -162,6 +172,7 @@ def plan_path(
         m = best[s]
         expanded += 1
         if t >= t_last:
+            ds, tail_s = static_maps()
             rem = ds[leg][c] + tail_s[leg]
             if rem < INF and t + rem <= horizon:
                 heappush(heap, ((((t + rem) * _M + m + rem) * _M + (_M - 1 - t)), -1 - s))
@@ -218,6 +229,7 @@ def plan_path(
         s = -1 - found
         c = s % n
         leg = (s // n) % L1
+        ds, _ = static_maps()
         tail = _static_path(grid, c, wp[leg:], ds[leg:], swalls)
         found = s
     cells = []
