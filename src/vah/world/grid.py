@@ -117,7 +117,8 @@ class Grid:
                             dist[n] = d
                             push(n)
         cache[key] = dist
-        if len(cache) > 4096:
+        # bounded by cells, not maps: about 64 MB of lists whatever the grid's size
+        if len(cache) > min(4096, max(64, 8_000_000 // self.size)):
             cache.popitem(last=False)
         return dist
 
