@@ -1,7 +1,7 @@
 """Validation of any answer of V against the rules of Methodology / Verify-Adapt-Hold
 Assignment and Event-Driven Role Updates. An answer with any violation is never executed.
 
-Codes: unknown_robot, duplicate_robot, missing_robot, bad_role, rest_outside_close,
+Codes: unknown_robot, duplicate_robot, missing_robot, rest_outside_close,
 idle_dispatched, missing_standoff, unexpected_standoff, unknown_standoff,
 unreachable_standoff, duplicate_standoff, excluded_standoff, empty_watch,
 watch_not_unresolved, invisible_watch, deferred_cluster, missing_dedicated_verifier,
