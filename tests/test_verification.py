@@ -116,3 +116,71 @@ def test_close_rules_at_most_one_per_offpath_cluster():
     ans = DeterministicVerifier().assign(rec)
     assert validate(rec, ans) == []
     assert sorted(a.role for a in ans.assignments) == ["Rest", "Verify"]
+
+
+# -- every violation code on one hand-built record -------------------------------------------
+def _record(event="initial", update=(0, 1, 2), exclude=(), blocked0=False, role0=None, k1=10):
+    from vah.verification.record import ClusterInfo, RobotInfo, StandoffInfo, VInput
+
+    traj1 = [(1, y) for y in range(12)]
+    traj1[10] = (9, 9)  # robot 1 first meets an (off-path) claimed cell after 10 steps
+    robots = [
+        RobotInfo(id=0, position=(4, 7), pickup=(0, 0), dropoff=(0, 9), carrying=False, delivered=False, role=role0,
+                  trajectory=[(4, 7), (4, 6), (4, 5), (5, 5)], K=3, blocked=blocked0, blocked_by=[0] if blocked0 else []),
+        RobotInfo(id=1, position=(1, 0), pickup=(0, 0), dropoff=(1, 11), carrying=True, delivered=False, role=None,
+                  trajectory=traj1, K=k1, blocked=False),
+        RobotInfo(id=2, position=(9, 7), pickup=(0, 0), dropoff=(9, 7), carrying=True, delivered=True, role="Idle",
+                  trajectory=[(9, 7)], K=None, blocked=False),
+    ]
+    return VInput(
+        t=3, event=event, rho=2, claim=[(5, 5), (9, 9)], observed=[], robots=robots, scans=[], update=list(update),
+        clusters=[ClusterInfo(id=0, impact=1, cells=[(5, 5)], unresolved=[(5, 5)]),
+                  ClusterInfo(id=1, impact=0, cells=[(9, 9)], unresolved=[(9, 9)])],
+        standoffs=[StandoffInfo(cell=(5, 4), visible=[(5, 5)], reach={0: 3, 1: 4}),
+                   StandoffInfo(cell=(4, 5), visible=[(5, 5)], reach={0: 2}),
+                   StandoffInfo(cell=(9, 8), visible=[(9, 9)], reach={1: 2, 2: 1}),
+                   StandoffInfo(cell=(8, 9), visible=[(9, 9)], reach={1: 3, 2: 2})],
+        exclude=list(exclude),
+    )
+
+
+V0 = Assignment(robot=0, role="Verify", standoff=(4, 5), watch=[(5, 5)])
+H1, H2 = Assignment(robot=1, role="Hold"), Assignment(robot=2, role="Hold")
+
+
+def test_hand_built_record_valid_answer_and_deterministic_agree():
+    rec = _record()
+    assert validate(rec, VAnswer(assignments=[V0, Assignment(robot=1, role="Adapt"), H2])) == []
+    assert validate(rec, DeterministicVerifier().assign(rec)) == []
+
+
+@pytest.mark.parametrize(
+    "code, record, assignments, extra",
+    [
+        ("duplicate_robot", {}, [V0, H1, H1, H2], {}),
+        ("duplicate_standoff", {}, [Assignment(robot=0, role="Verify", standoff=(5, 4), watch=[(5, 5)]),
+                                    Assignment(robot=1, role="Verify", standoff=(5, 4), watch=[(5, 5)]), H2], {}),
+        ("unreachable_standoff", {}, [Assignment(robot=0, role="Verify", standoff=(9, 8), watch=[(9, 9)]),
+                                      Assignment(robot=1, role="Adapt"), H2], {}),
+        ("idle_dispatched", {}, [V0, Assignment(robot=1, role="Adapt"),
+                                 Assignment(robot=2, role="Verify", standoff=(9, 8), watch=[(9, 9)])], {}),
+        ("missing_standoff", {}, [Assignment(robot=0, role="Verify", watch=[(5, 5)]), H1, H2], {}),
+        ("unexpected_standoff", {}, [V0, Assignment(robot=1, role="Adapt", standoff=(5, 4)), H2], {}),
+        ("excluded_standoff", {"exclude": [(4, 5)]}, [V0, Assignment(robot=1, role="Adapt"), H2], {}),
+        ("empty_watch", {}, [Assignment(robot=0, role="Verify", standoff=(4, 5)), H1, H2], {}),
+        ("deferred_cluster", {}, [V0, Assignment(robot=1, role="Verify", standoff=(9, 8), watch=[(9, 9)]), H2], {}),
+        ("false_split", {}, [V0, Assignment(robot=1, role="Adapt"), H2], {"split_clusters": [0]}),
+        ("hold_unwatched", {}, [V0, H1, H2], {}),
+        ("hold_timing", {}, [Assignment(robot=0, role="Hold"),
+                             Assignment(robot=1, role="Verify", standoff=(5, 4), watch=[(5, 5)]), H2], {}),
+        ("adapt_timing", {"k1": None}, [V0, Assignment(robot=1, role="Adapt"), H2], {}),
+        ("e1_not_adapt", {"event": "E1", "update": (0,)}, [Assignment(robot=0, role="Hold")], {}),
+        ("close_no_verifier", {"event": "E3", "update": (2,), "blocked0": True}, [Assignment(robot=2, role="Rest")], {}),
+        ("job_robot_rest", {"event": "E3", "update": (0, 2)}, [Assignment(robot=0, role="Rest"),
+                                                              Assignment(robot=2, role="Rest")], {}),
+    ],
+)
+def test_validator_code(code, record, assignments, extra):
+    rec = _record(**record)
+    codes = {v.code for v in validate(rec, VAnswer(assignments=assignments, **extra))}
+    assert code in codes, codes

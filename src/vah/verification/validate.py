@@ -127,17 +127,18 @@ def _initial_rules(record: VInput, answer: VAnswer, verifiers, watched: set, v: 
                 if cells & {tuple(c) for c in a.watch}:
                     v.append(Violation("deferred_cluster", a.robot, f"cluster {q.id} has I(q)=0: deferred to the close event"))
             continue
-        if any(cells <= {tuple(c) for c in a.watch} for a in verifiers):
-            continue
         reach = [s for s in so.values() if s.reach and cells & {tuple(c) for c in s.visible}]
         seeable = {tuple(c) for s in reach for c in s.visible} & cells
         whole = [s for s in reach if cells <= {tuple(c) for c in s.visible}]
+        if q.id in split and whole:
+            v.append(Violation("false_split", None, f"cluster {q.id}: stand-off {list(whole[0].cell)} sees it whole"))
+            continue
+        if any(cells <= {tuple(c) for c in a.watch} for a in verifiers):
+            continue
         # a capable robot was left without a verify role while this cluster has none
         capable = any(r in free for s in reach for r in s.reach)
         if q.id in split:
-            if whole:
-                v.append(Violation("false_split", None, f"cluster {q.id}: stand-off {list(whole[0].cell)} sees it whole"))
-            elif not seeable <= watched and capable:
+            if not seeable <= watched and capable:
                 v.append(Violation("missing_dedicated_verifier", None, f"cluster {q.id}: split verifiers leave cells unwatched"))
             continue
         if seeable and capable:
@@ -155,7 +156,8 @@ def _initial_rules(record: VInput, answer: VAnswer, verifiers, watched: set, v: 
                 v.append(Violation("hold_timing", a.robot, f"Hold needs K_i > T, but K_i = {K} and T = {T}"))
             elif K is not None and tuple(r.trajectory[K]) not in watched:
                 v.append(Violation("hold_unwatched", a.robot, f"Hold with finite K_i needs {list(r.trajectory[K])} assigned for inspection"))
-        elif K is None or K > T:
+        elif K is None or (K > T and tuple(r.trajectory[K]) in watched):
+            # Adapt only where Hold is not allowed: K_i <= T, or its cell is left unwatched
             v.append(Violation("adapt_timing", a.robot, f"Adapt needs K_i <= T, but K_i = {'inf' if K is None else K} and T = {T}"))
 
 
