@@ -138,9 +138,6 @@ class Fleet:
             self.planned_for[i] = ()
             self.changed.add(i)
 
-    def remaining_moves(self, i: int) -> int:
-        return self.plans[i].suffix(self.t).moves()
-
     # -- planning ------------------------------------------------------------------
     def replan(self, robots: list[int]) -> None:
         """Plan ``robots`` in this priority order from (p_i(t), t) against every other
@@ -239,7 +236,7 @@ class Fleet:
             table = ReservationTable(self.grid.size)
             for j in range(self.n):
                 if j != i:
-                    table.reserve(self.plans[j].suffix(t), owner=j)
+                    table.reserve(self.plans[j].suffix(t))
             self.counters["plan_calls"] += 1
             tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, self.walls(i))
             if tr is None and self.purpose[i] == STANDOFF and len(self.targets[i]) > 1:

@@ -45,8 +45,8 @@ def plan_fleet(
 ) -> dict[int, Trajectory]:
     """Plan ``requests`` in the given order against ``fixed`` (reserved first)."""
     base = ReservationTable(grid.size)
-    for r, tr in sorted((fixed or {}).items()):
-        base.reserve(tr, owner=r)
+    for _, tr in sorted((fixed or {}).items()):
+        base.reserve(tr)
     order = list(range(len(requests)))
     tried: set[tuple[int, ...]] = set()
     last_fail = None
@@ -63,7 +63,7 @@ def plan_fleet(
                 if tr is None:
                     failed = k
                     break
-                table.reserve(tr, owner=rq.robot)
+                table.reserve(tr)
                 out[rq.robot] = tr
             if failed is None:
                 return out

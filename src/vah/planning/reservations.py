@@ -13,7 +13,7 @@ from vah.world.grid import INF
 
 
 class ReservationTable:
-    __slots__ = ("n", "vertex", "edge", "forever_from", "last_vertex", "horizon_end", "owners", "held")
+    __slots__ = ("n", "vertex", "edge", "forever_from", "last_vertex", "horizon_end", "held")
 
     def __init__(self, ncells: int) -> None:
         self.n = ncells
@@ -22,7 +22,6 @@ class ReservationTable:
         self.forever_from: list[int] = [INF] * ncells
         self.last_vertex: list[int] = [-1] * ncells
         self.horizon_end = 0  # latest time at which the table still changes
-        self.owners: list[int] = []
         self.held: dict[int, int] = {}  # cell -> time from which it is held forever
 
     def copy(self) -> ReservationTable:
@@ -33,11 +32,10 @@ class ReservationTable:
         t.forever_from = list(self.forever_from)
         t.last_vertex = list(self.last_vertex)
         t.horizon_end = self.horizon_end
-        t.owners = list(self.owners)
         t.held = dict(self.held)
         return t
 
-    def reserve(self, traj: Trajectory, owner: int = -1, hold: bool = True) -> None:
+    def reserve(self, traj: Trajectory, hold: bool = True) -> None:
         """Reserve every state and transition of ``traj``; with ``hold`` its last cell
         stays reserved for all later times (a finished or parked robot)."""
         n, t0, cells = self.n, traj.t0, traj.cells
@@ -59,7 +57,6 @@ class ReservationTable:
                 self.held[last] = end
         if end > self.horizon_end:
             self.horizon_end = end
-        self.owners.append(owner)
 
     def vertex_free(self, c: int, t: int) -> bool:
         return self.forever_from[c] > t and (t * self.n + c) not in self.vertex
