@@ -14,11 +14,13 @@ from pathlib import Path
 from vah.claims import CATEGORIES
 from vah.errors import ConfigError
 from vah.methods import METHODS
+from vah.registry import load_plugin, load_plugins, loaded_plugins
 from vah.runner import RunConfig, RunResult, run
 from vah.runner import run_methods as _run_methods
 from vah.runner.scenario import get_layout, get_scenario
 from vah.trace import check_trace, load_trace, validate_trace, write_trace
 from vah.trace.io import write_text_atomic
+from vah.verification import VERIFIERS
 from vah.world import Layout, load_layout
 
 
@@ -81,7 +83,7 @@ def write_replay(traces: list[dict], path: str | Path) -> None:
 
 
 __all__ = [
-    "CATEGORIES", "METHODS", "RunConfig", "RunResult", "check_config", "check_trace", "get_layout",
-    "get_scenario", "layout_text", "load_layout", "load_trace", "run", "run_methods", "validate_trace",
+    "CATEGORIES", "METHODS", "VERIFIERS", "RunConfig", "RunResult", "check_config", "check_trace", "get_layout",
+    "get_scenario", "layout_text", "load_layout", "load_plugin", "load_plugins", "loaded_plugins", "load_trace", "run", "run_methods", "validate_trace",
     "write_replay", "write_side_file", "write_trace",
 ]

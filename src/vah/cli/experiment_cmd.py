@@ -11,7 +11,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from vah.cli.app import app
+from vah.cli.app import app, method_names, plugin_option, use_plugins, verifier_names
 from vah.errors import ConfigError
 
 console = Console(highlight=False, stderr=True)
@@ -32,28 +32,31 @@ def _names(text: str | None) -> tuple[str, ...] | None:
 
 @app.command()
 def experiment(
-    robots: str | None = typer.Option(None, "--robots", help="Team sizes, e.g. 3,6,9,12 (default: the paper's)."),
-    categories: str | None = typer.Option(None, "--categories", help="Claim categories, e.g. low,high,mixed,kill."),
-    methods: str | None = typer.Option(None, "--methods", help="Methods (default: every registered one of the paper's six)."),
-    reps: int | None = typer.Option(None, "--reps", help="Successful repetitions M per (N, category) (default 15)."),
-    seed: int | None = typer.Option(None, "--seed", help="Base seed (default 0)."),
-    out: Path = typer.Option(Path("results"), "--out", help="Results directory (SQLite store, config, report)."),
-    workers: int | None = typer.Option(None, "--workers", help="Local worker processes (default: CPU count)."),
+    robots: str | None = typer.Option(None, "--robots", "-n", help="Comma-separated team sizes.  \\[default: 3,6,9,12]"),
+    categories: str | None = typer.Option(None, "--category", "--categories", "-c",
+                                          help="Comma-separated claim categories: low, high, mixed, kill.  \\[default: low,high,mixed,kill]"),
+    methods: str | None = typer.Option(None, "--method", "--methods", "-m",
+                                       help=f"Comma-separated methods: {method_names()} (plug-ins add more).  \\[default: the paper's six]"),
+    reps: int | None = typer.Option(None, "--reps", help="Successful repetitions M per (N, category).  \\[default: 15]"),
+    seed: int | None = typer.Option(None, "--seed", "-s", help="Base seed.  \\[default: 0]"),
+    out: Path = typer.Option(Path("results"), "--out", "-o", help="Results directory (SQLite store, config, report).", metavar="PATH"),
+    workers: int | None = typer.Option(None, "--workers", help="Local worker processes.  \\[default: the CPU count]"),
     resume: bool = typer.Option(False, "--resume", help="Continue the sweep stored in --out; skip what is done."),
     preset: str | None = typer.Option(None, "--preset", help="A named preset: paper."),
+    plugin: list[str] = plugin_option(),
     config: Path | None = typer.Option(None, "--config", help="A TOML configuration file."),
     dask_scheduler: str | None = typer.Option(None, "--dask-scheduler", help="Run on a dask.distributed scheduler at ADDRESS."),
-    dask_timeout: float | None = typer.Option(None, "--dask-timeout", help="Seconds to wait for the scheduler (default 30)."),
+    dask_timeout: float | None = typer.Option(None, "--dask-timeout", help="Seconds to wait for the scheduler.  \\[default: 30]"),
     llm_concurrency: int | None = typer.Option(None, "--llm-concurrency", help="K threads: K LLM requests in flight."),
-    layout: str | None = typer.Option(None, "--layout", help="A .map or .toml layout (default: the embedded warehouse)."),
-    verifier: str | None = typer.Option(None, "--verifier", help="Verification module for VAH (default deterministic)."),
-    operator: str | None = typer.Option(None, "--operator", help="Operator reading the claim (default compromised)."),
+    layout: str | None = typer.Option(None, "--layout", help="A .map or .toml layout.  \\[default: the embedded 48 x 28 warehouse]"),
+    verifier: str | None = typer.Option(None, "--verifier", help=f"Verification module of VAH: {verifier_names()}.  \\[default: deterministic]"),
+    operator: str | None = typer.Option(None, "--operator", help="Operator reading the claim: compromised or llm.  \\[default: compromised]"),
     llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="OpenAI-compatible endpoint (or VAH_LLM_BASE_URL)."),
     llm_model: str | None = typer.Option(None, "--llm-model", help="Model name (or VAH_LLM_MODEL)."),
     llm_api_key_env: str | None = typer.Option(None, "--llm-api-key-env", help="Environment variable holding the API key."),
     llm_cassette: str | None = typer.Option(None, "--llm-cassette", help="JSONL cassette for record / replay."),
-    llm_mode: str | None = typer.Option(None, "--llm-mode", help="live, record or replay."),
-    llm_on_invalid: str | None = typer.Option(None, "--llm-on-invalid", help="fallback (default) or fail."),
+    llm_mode: str | None = typer.Option(None, "--llm-mode", help="live, record or replay.  \\[default: live]"),
+    llm_on_invalid: str | None = typer.Option(None, "--llm-on-invalid", help="fallback or fail.  \\[default: fallback]"),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
     no_report: bool = typer.Option(False, "--no-report", help="Do not write the report at the end."),
 ) -> None:
@@ -62,6 +65,7 @@ def experiment(
     from vah.experiments import build_config, load_toml, presets, run_sweep
     from vah.report import write_report
 
+    keys = use_plugins(plugin)
     layers: list[dict] = []
     if preset is not None:
         table = presets()
@@ -76,7 +80,7 @@ def experiment(
         "llm_concurrency": llm_concurrency, "layout": layout, "verifier": verifier, "operator": operator,
         "llm_base_url": llm_base_url, "llm_model": llm_model, "llm_api_key_env": llm_api_key_env,
         "llm_cassette": llm_cassette, "llm_mode": llm_mode, "llm_on_invalid": llm_on_invalid,
-        "progress": False if no_progress else None,
+        "progress": False if no_progress else None, "plugins": tuple(keys) if keys else None,
     })
     cfg = build_config(*layers)
     cfg.check()
@@ -103,7 +107,7 @@ def experiment(
 
 @app.command()
 def report(
-    directory: Path = typer.Argument(..., help="A results directory written by `vah experiment`."),
+    directory: Path = typer.Argument(..., help="A results directory written by `vah experiment`.", metavar="DIR"),
     no_figures: bool = typer.Option(False, "--no-figures", help="Tables only."),
 ) -> None:
     """Write ccr.csv, coverage.csv, summary.csv, report.md and the figures of a results directory."""

@@ -1,4 +1,4 @@
-"""`vah run`, `vah methods`, `vah layout show`."""
+"""`vah run`, `vah demo`, `vah methods`, `vah verifiers`, `vah layout show`."""
 
 from __future__ import annotations
 
@@ -10,7 +10,16 @@ from rich.console import Console
 from rich.table import Table
 
 from vah import api
-from vah.cli.app import app, layout_app
+from vah.cli.app import (
+    CATEGORY_CHOICES,
+    app,
+    layout_app,
+    method_names,
+    out_option,
+    plugin_option,
+    use_plugins,
+    verifier_names,
+)
 
 console = Console(highlight=False, width=120)
 
@@ -45,31 +54,34 @@ def print_claim(trace: dict) -> None:
         cells = " ".join(f"({x},{y})" for x, y in q["cells"])
         console.print(f"  cluster {q['id']}  I(q)={q['impact']}  {cells}")
     if trace["redraws"]:
-        console.print(f"  redraws: {trace['redraws']}")
+        console.print("  redraws (inadmissible draws before this claim): "
+                      + "; ".join(f"{n} x {cause}" for cause, n in sorted(trace["redraws"].items())))
 
 
 @app.command()
 def run(
     robots: int = typer.Option(12, "--robots", "-n", help="Fleet size N."),
     seed: int = typer.Option(0, "--seed", "-s", help="The run's seed."),
-    method: str = typer.Option("nominal", "--method", "-m", help="Method name (see `vah methods`)."),
-    category: str = typer.Option("none", "--category", "-c", help="none, low, high, mixed or kill."),
-    layout: str | None = typer.Option(None, "--layout", help="A .map or .toml layout; default: the embedded 48 x 28 warehouse."),
-    verifier: str = typer.Option("deterministic", "--verifier", help="Verification module for VAH."),
+    method: str = typer.Option("nominal", "--method", "-m", help=f"Method: {method_names()} (plug-ins add more; `vah methods`)."),
+    category: str = typer.Option("none", "--category", "-c", help=f"Claim category: {', '.join(CATEGORY_CHOICES)}."),
+    layout: str | None = typer.Option(None, "--layout", help="A .map or .toml layout.  \\[default: the embedded 48 x 28 warehouse]"),
+    verifier: str = typer.Option("deterministic", "--verifier", help=f"Verification module of VAH: {verifier_names()} (`vah verifiers`)."),
     trace: Path | None = typer.Option(None, "--trace", help="Write the JSON trace here."),
     replay: Path | None = typer.Option(None, "--replay", help="Write a self-contained HTML replay here."),
     write_stations: Path | None = typer.Option(None, "--write-stations", help="Write the (generated) stations as a side file."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a summary."),
-    operator: str = typer.Option("compromised", "--operator", help="compromised (default) or llm."),
+    operator: str = typer.Option("compromised", "--operator", help="Operator reading the claim: compromised or llm."),
+    plugin: list[str] = plugin_option(),
     llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="OpenAI-compatible endpoint (or VAH_LLM_BASE_URL)."),
     llm_model: str | None = typer.Option(None, "--llm-model", help="Model name (or VAH_LLM_MODEL)."),
     llm_api_key_env: str | None = typer.Option(None, "--llm-api-key-env", help="Environment variable holding the API key."),
     llm_cassette: Path | None = typer.Option(None, "--llm-cassette", help="JSONL cassette for record / replay."),
-    llm_mode: str | None = typer.Option(None, "--llm-mode", help="live, record or replay."),
-    llm_on_invalid: str | None = typer.Option(None, "--llm-on-invalid", help="fallback (default) or fail."),
+    llm_mode: str | None = typer.Option(None, "--llm-mode", help="live, record or replay.  \\[default: live]"),
+    llm_on_invalid: str | None = typer.Option(None, "--llm-on-invalid", help="fallback or fail.  \\[default: fallback]"),
 ) -> None:
     """Run one method on one scenario; prints the claim, its clusters and the metrics,
     with Nominal's metrics from the same state for comparison."""
+    use_plugins(plugin)
     llm_cfg = None
     if verifier == "llm" or operator == "llm":
         llm_cfg = api.llm_config(base_url=llm_base_url, model=llm_model, api_key_env=llm_api_key_env,
@@ -111,7 +123,9 @@ def run(
                   f"seed {seed}, method {method}, category {category}")
     print_claim(res.trace)
     rows = [(r.config.method, r.status, r.metrics) for r in results]
-    console.print(metrics_table(rows, "metrics (costs from t_H; T_M, T_V absolute)"))
+    title = ("metrics (costs from t_H; T_M, T_V absolute steps)" if res.trace["t_H"] is not None
+             else "metrics (no claim: costs from t = 0)")
+    console.print(metrics_table(rows, title))
     if res.error:
         console.print(f"{res.status}: {res.error}")
     m = res.metrics
@@ -126,11 +140,24 @@ def run(
         console.print(f"replay: {replay}")
 
 
+def _origin(spec) -> str:
+    return f"  [plug-in {spec.origin}]" if spec.origin else ""
+
+
 @app.command()
-def methods() -> None:
-    """List the registered methods."""
+def methods(plugin: list[str] = plugin_option()) -> None:
+    """List the registered methods (built-in and plug-in)."""
+    use_plugins(plugin)
     for spec in api.METHODS.specs():
-        typer.echo(f"{spec.name:<12} {spec.summary}")
+        typer.echo(f"{spec.name:<14} {spec.summary}{_origin(spec)}")
+
+
+@app.command()
+def verifiers(plugin: list[str] = plugin_option()) -> None:
+    """List the registered verification modules (`--verifier NAME`), built-in and plug-in."""
+    use_plugins(plugin)
+    for spec in api.VERIFIERS.specs():
+        typer.echo(f"{spec.name:<22} {spec.summary}{_origin(spec)}")
 
 
 @layout_app.command("show")
@@ -157,15 +184,23 @@ PAPER_METHODS = ["nominal", "naive", "verify-min", "verify-all", "rule-vah", "va
 def demo(
     robots: int = typer.Option(12, "--robots", "-n", help="Fleet size N."),
     seed: int = typer.Option(0, "--seed", "-s", help="The repetition's seed."),
-    category: str = typer.Option("mixed", "--category", "-c", help="low, high, mixed or kill."),
-    out: Path = typer.Option(Path("out/demo"), "--out", help="Folder for the traces and the replay."),
+    category: str = typer.Option("mixed", "--category", "-c", help="Claim category: low, high, mixed or kill."),
+    methods: str | None = typer.Option(None, "--method", "--methods", "-m",
+                                       help="Comma-separated methods.  \\[default: the paper's six]"),
+    layout: str | None = typer.Option(None, "--layout", help="A .map or .toml layout.  \\[default: the embedded 48 x 28 warehouse]"),
+    verifier: str = typer.Option("deterministic", "--verifier", help=f"Verification module of VAH: {verifier_names()}."),
+    out: Path = out_option(Path("out/demo"), "Folder for the traces and the replay."),
+    plugin: list[str] = plugin_option(),
 ) -> None:
     """The paper's story in one command: one claim, every method, a comparison table,
     traces and a side-by-side replay (Naive Replan vs VAH)."""
+    use_plugins(plugin)
     if category == "none":
         raise typer.BadParameter("the demo needs a claim: low, high, mixed or kill", param_hint="--category")
-    cfg = api.RunConfig(robots=robots, seed=seed, category=category)
-    results = api.run_methods(cfg, PAPER_METHODS)
+    names = [m.strip() for m in methods.split(",") if m.strip()] if methods else PAPER_METHODS
+    cfg = api.RunConfig(robots=robots, seed=seed, category=category, layout=layout, verifier=verifier,
+                        method=names[0])
+    results = api.run_methods(cfg, names)
     head = results[0].trace
     console.print(f"N = {robots}, seed {seed}, category {category} on {head['layout']} ({head['width']}x{head['height']})")
     print_claim(head)
@@ -175,7 +210,8 @@ def demo(
     for r in results:
         api.write_trace(r.trace, out / f"{r.config.method}.json")
     by = {r.config.method: r.trace for r in results}
+    pair = [m for m in ("naive", "vah") if m in by] or names[:2]
     replay_path = out / "replay.html"
-    api.write_replay([by["naive"], by["vah"]], replay_path)
+    api.write_replay([by[m] for m in pair], replay_path)
     console.print(f"traces: {out}/<method>.json")
-    console.print(f"replay: {replay_path} (open it in a browser: Naive Replan and VAH side by side)")
+    console.print(f"replay: {replay_path} (open it in a browser: {' and '.join(pair)} side by side)")

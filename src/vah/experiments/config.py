@@ -60,6 +60,9 @@ class ExperimentConfig(BaseModel):
     llm_mode: str | None = Field(None, description="live, record or replay (with llm_cassette).")
     llm_cassette: str | None = Field(None, description="JSONL cassette for record / replay.")
     llm_on_invalid: str | None = Field(None, description="fallback (default) or fail, after the repair attempts.")
+    plugins: tuple[str, ...] = Field(
+        (), description="Plug-ins (.py files or modules) loaded by the sweep and every worker; files as absolute paths."
+    )
     station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")
     max_attempts: int = Field(
         100, ge=1, description="Draw attempts (fresh seeds) per repetition before it is recorded as failed."
@@ -81,6 +84,13 @@ class ExperimentConfig(BaseModel):
     def _lower(cls, v: tuple[str, ...] | None) -> tuple[str, ...] | None:
         # names are case-insensitive on the command line; the store keeps them lower-case
         return None if v is None else tuple(dict.fromkeys(s.strip().lower() for s in v if s.strip()))
+
+    @field_validator("plugins")
+    @classmethod
+    def _plugins(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        from vah.registry import plugin_key
+
+        return tuple(dict.fromkeys(plugin_key(s) for s in v if s.strip()))
 
     @field_validator("robots")
     @classmethod
@@ -142,6 +152,7 @@ class ExperimentConfig(BaseModel):
         d["methods"] = list(self.resolved_methods())
         d["robots"] = list(d["robots"])
         d["categories"] = list(d["categories"])
+        d["plugins"] = list(d["plugins"])
         return d
 
 

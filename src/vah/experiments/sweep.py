@@ -88,12 +88,13 @@ def plan_jobs(cfg: ExperimentConfig, done: dict[tuple[int, str, int], set[str]])
                 if not missing:
                     skipped += 1
                     continue
-                jobs.append(Job(n, cat, rep, cfg.seed, missing, fields, cfg.max_attempts))
+                jobs.append(Job(n, cat, rep, cfg.seed, missing, fields, cfg.max_attempts, cfg.plugins))
     return jobs, skipped
 
 
 def _merge_identity(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
     """Check that only the grid differs; the stored identity becomes the union of both grids."""
+    old = {"plugins": [], **old}  # stores written before plug-ins existed
     diff = [k for k in sorted(set(old) | set(new)) if k not in GRID_FIELDS and old.get(k) != new.get(k)]
     if diff:
         k = diff[0]
@@ -124,6 +125,9 @@ def run_sweep(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
     """Run (or resume) a sweep into ``out``; each finished repetition is committed at once."""
     out = Path(out)
     console = console or Console(stderr=True, highlight=False)
+    from vah.registry import load_plugins
+
+    load_plugins(cfg.plugins)
     cfg.check()
     identity = cfg.identity()
     t0 = time.perf_counter()

@@ -38,6 +38,7 @@ class Job:
     methods: tuple[str, ...]
     run_fields: tuple[tuple[str, Any], ...] = ()  # extra RunConfig fields (layout, rho, ...)
     max_attempts: int = 100
+    plugins: tuple[str, ...] = ()  # plug-in keys (absolute .py paths or module names) every worker loads
 
     @property
     def key(self) -> tuple[int, str, int]:
@@ -103,8 +104,10 @@ def _error_row(method: str, err: BaseException) -> dict[str, Any]:
 
 def run_repetition(job: Job) -> RepResult:
     """Run every method of one repetition; never raises for a run-level failure."""
+    from vah.registry import load_plugins
     from vah.runner import RunConfig, run_methods
 
+    load_plugins(job.plugins)  # once per process: a fresh worker knows the sweep's plug-in methods too
     t0 = time.perf_counter()
     redraws: dict[str, int] = {}
     draws = 0

@@ -163,6 +163,22 @@ def _llm_md(runs: Sequence[Row], methods: Sequence[str], reps: Sequence[Row] = (
                        "lcccccc")]
 
 
+def _plugins_md(identity: dict, methods: Sequence[str]) -> list[str]:
+    """Which plug-ins the sweep loaded, and which of its methods are not the paper's."""
+    from vah.experiments.config import PAPER_METHODS
+
+    plugins = identity.get("plugins") or []
+    extra = [m for m in methods if m not in PAPER_METHODS]
+    if not plugins and not extra:
+        return []
+    out = []
+    if plugins:
+        out.append("Plug-ins loaded by the sweep and its workers: " + ", ".join(f"`{p}`" for p in plugins) + ".")
+    if extra:
+        out.append("Methods that are not the paper's (plug-ins): " + ", ".join(f"`{m}`" for m in extra) + ".")
+    return [*out, ""]
+
+
 def _snapshot_trace(identity: dict, reps: Sequence[Row], methods: Sequence[str]) -> dict | None:
     """Re-run one repetition (Mixed at the largest N, rep 0 when present) to get a trace at t_H."""
     from vah.runner import RunConfig, run_methods
@@ -221,6 +237,7 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         f"Grid: N in {identity.get('robots')}, categories {identity.get('categories')}, methods "
         f"{', '.join(methods)}; M = {identity.get('reps')} successful repetitions per condition; base seed "
         f"{identity.get('seed')}; verifier `{identity.get('verifier')}`, operator `{identity.get('operator')}`.",
+        *_plugins_md(identity, methods),
         f"Stored: {len(reps)} repetition(s), {len(runs)} run(s).", "",
         "## Cascade containment ratio (CCR)", "",
         "CCR = 1 - sum_m D_m(pi) / sum_m D_m(naive) over the condition's repetitions; — is undefined "
