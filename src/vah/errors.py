@@ -25,7 +25,9 @@
     +-- TraceError           a trace file is malformed or fails the independent validator
     +-- ExperimentError      a sweep's store or configuration is inconsistent
 
-Anything else escaping from `vah` is a bug and keeps its traceback.
+Anything else escaping from `vah` is a bug and keeps its traceback. The CLI also
+prints a pydantic ``ValidationError`` (a setting out of range) and a usage error of
+its argument parser as one line, exit 2 (see `vah.cli`).
 """
 
 from __future__ import annotations
@@ -84,3 +86,40 @@ class TraceError(VahError):
 
 class ExperimentError(VahError):
     """A sweep's configuration or results store is inconsistent."""
+
+
+#: The longest message the CLI prints; longer ones (a 5,000-digit value echoed) are cut.
+MESSAGE_LIMIT = 400
+
+
+def one_line(text: str, limit: int = MESSAGE_LIMIT) -> str:
+    """``text`` on one line: whitespace runs and control characters become one space,
+    and anything past ``limit`` characters is cut with an ellipsis (errors echo user input)."""
+    out = "".join(ch if ch.isprintable() else " " for ch in str(text))
+    out = " ".join(out.split())
+    return out if len(out) <= limit else out[: limit - 3] + "..."
+
+
+def short_repr(value: object, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters, for messages that name a bad value."""
+    try:
+        r = repr(value)
+    except Exception:  # a value whose repr fails (e.g. a huge int) is named by its type
+        r = f"<{type(value).__name__}>"
+    return r if len(r) <= limit else r[: limit - 3] + "..."
+
+
+def validation_message(err: Exception, where: str = "") -> str:
+    """One line for a pydantic ``ValidationError``: the first failing field, why, and the value
+    (duck-typed on ``err.errors()`` so this module imports nothing)."""
+    try:
+        items = err.errors()  # type: ignore[attr-defined]
+    except Exception:
+        return one_line(f"{where}{err}")
+    if not items:
+        return one_line(f"{where}{err}")
+    e = items[0]
+    field = ".".join(str(x) for x in e.get("loc", ())) or "config"
+    more = f" (and {len(items) - 1} more problem(s))" if len(items) > 1 else ""
+    got = f" (got {short_repr(e['input'])})" if "input" in e else ""
+    return one_line(f"{where}{field}: {e.get('msg', 'invalid')}{got}{more}")

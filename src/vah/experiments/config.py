@@ -134,6 +134,26 @@ class ExperimentConfig(BaseModel):
         llm = self.llm_config()
         if llm is not None and llm.mode != "replay" and not llm.base_url:
             raise ConfigError("llm: verifier or operator 'llm' needs --llm-base-url (or VAH_LLM_BASE_URL)")
+        self._preflight()
+
+    def _preflight(self) -> None:
+        """Every run's settings and the layout checked before the first repetition (issue 13):
+        a bad layout or an out-of-range team size fails the sweep at once, with one line."""
+        from vah.runner.config import RunConfig
+        from vah.world import load_layout
+
+        llm = self.llm_config()
+        for n in self.robots:
+            try:
+                RunConfig(robots=n, seed=self.seed, category=self.categories[0], layout=self.layout, rho=self.rho,
+                          verifier=self.verifier, operator=self.operator, max_steps=self.max_steps,
+                          station_seed=self.station_seed, llm=llm)
+            except ValidationError as err:
+                raise ConfigError(_field_message(err)) from None
+        # a .map without a side file gets stations for the largest team; every team must fit
+        lay = load_layout(self.layout, robots=max(self.robots), seed=self.station_seed)
+        for n in self.robots:
+            lay.check_fleet(n)
 
     def llm_config(self):
         """The `LLMConfig` of verifier / operator 'llm' (None when neither is used)."""
@@ -197,9 +217,13 @@ def build_config(*layers: dict[str, Any]) -> ExperimentConfig:
     try:
         return ExperimentConfig(**merged)
     except ValidationError as err:
-        e = err.errors()[0]
-        field = ".".join(str(x) for x in e["loc"]) or "config"
-        raise ConfigError(f"{field}: {e['msg']} (got {e.get('input')!r})") from None
+        raise ConfigError(_field_message(err)) from None
+
+
+def _field_message(err: ValidationError) -> str:
+    from vah.errors import validation_message
+
+    return validation_message(err)
 
 
 def _toml_value(v: Any) -> str:
