@@ -43,7 +43,12 @@ def station_quotas(robots: int, stations: int) -> list[int]:
 
 def allocate(layout: Layout, robots: int) -> Allocation:
     """Two exact assignments (scipy's Hungarian solver): robots to station slots by
-    d(start, pickup), then drop-offs to robots by d(pickup, drop-off)."""
+    d(start, pickup), then drop-offs to robots by d(pickup, drop-off).
+
+    The grid is 4-connected and undirected, so d(a, b) = d(b, a): both cost matrices
+    come from one BFS per pickup station (3 in all), never one per drop-off -- with
+    hundreds of drop-offs a per-pair lookup thrashed the distance cache (about N^2
+    BFS runs). The costs, hence the assignments, are the same as per-pair BFS."""
     layout.check_fleet(robots)
     g = layout.grid
     starts = [g.id(c) for c in layout.starts[:robots]]
@@ -52,23 +57,23 @@ def allocate(layout: Layout, robots: int) -> Allocation:
     quotas = station_quotas(robots, len(pickups))
     slots = [s for s, q in enumerate(quotas) for _ in range(q)]
     big = float(g.size * 4)
-
-    def d(a: int, b: int) -> float:
-        v = g.distances(b)[a]
-        return big if v >= INF else float(v)
-
-    cost = np.array([[d(st, pickups[s]) for s in slots] for st in starts])
+    # row s: d(pickup s, c) for every cell c, unreachable = big
+    dist = np.array([g.distances(p) for p in pickups], dtype=np.float64)
+    dist[dist >= INF] = big
+    cost = dist[np.array(slots, dtype=np.intp)][:, np.array(starts, dtype=np.intp)].T
     rows, cols = linear_sum_assignment(cost)
     station_of = [0] * robots
     for r, c in zip(rows, cols, strict=True):
         station_of[r] = slots[c]
-    cost2 = np.array([[d(pickups[station_of[i]], dj) for dj in drops] for i in range(robots)])
+    cost2 = dist[np.array(station_of, dtype=np.intp)][:, np.array(drops, dtype=np.intp)]
     rows2, cols2 = linear_sum_assignment(cost2)
     drop_of = [0] * robots
     for r, c in zip(rows2, cols2, strict=True):
         drop_of[r] = drops[c]
+    slot_col = {s: slots.index(s) for s in set(slots)}
+    drop_col = {d: k for k, d in enumerate(drops)}
     for i in range(robots):
-        if cost[i, slots.index(station_of[i])] >= big or cost2[i, drops.index(drop_of[i])] >= big:
+        if cost[i, slot_col[station_of[i]]] >= big or cost2[i, drop_col[drop_of[i]]] >= big:
             raise LayoutError(f"{layout.source}: robot {i} cannot reach its pickup or drop-off")
     jobs = tuple(Job(pickups[station_of[i]], drop_of[i], station_of[i]) for i in range(robots))
     return Allocation(tuple(starts), jobs)
