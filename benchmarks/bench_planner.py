@@ -1,22 +1,31 @@
-"""Planner speed (issue 2): median time to plan a fleet's nominal trajectories.
+"""Planner speed (issues 2 and 12): fleet plans, and the ten fixed MAPF instances.
 
-Prints the median over repeated runs of prioritized planning of all robots from
-t = 0 (pickup -> drop-off, two legs) on the default 48 x 28 layout with 12 robots
-and on the MovingAI map warehouse-10-20-10-2-1 with 100 robots, plus node
-expansions per second.
+1. The median time of prioritized planning of all robots from t = 0 (pickup ->
+   drop-off, two legs) on the default 48 x 28 layout with 12 robots and on the
+   MovingAI map warehouse-10-20-10-2-1 with 100 robots, plus node expansions.
+2. With ``--instances``: the ten one-shot instances of ``../shared/bench``
+   (start -> goal, then hold), sum of costs (SoC = sum of arrival times after
+   which the agent never leaves its goal) and median CPU time per instance, beside
+   the C++ ECBS (w = 1.5) figures of that directory's README.
 
     python benchmarks/bench_planner.py [--maps-dir ../shared/maps] [--repeat 15]
+    python benchmarks/bench_planner.py --instances [--bench-dir ../shared/bench] [--repeat 5]
+
+Timings are CPU seconds (``time.process_time``) on a shared machine: noisy, compare
+them only as ratios measured on one machine.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import re
 import statistics
 import time
 from pathlib import Path
 
 from vah.planning import STATS, Request, plan_fleet
-from vah.world import allocate, load_layout
+from vah.world import allocate, load_layout, read_map
 
 
 def bench(layout, robots: int, repeat: int) -> tuple[float, float, int]:
@@ -26,18 +35,66 @@ def bench(layout, robots: int, repeat: int) -> tuple[float, float, int]:
     times = []
     STATS["expanded"] = 0
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = time.process_time()
         plan_fleet(layout.grid, reqs)
-        times.append(time.perf_counter() - t)
-    return statistics.median(times), STATS["expanded"] / sum(times), STATS["expanded"] // repeat
+        times.append(time.process_time() - t)
+    return statistics.median(times), STATS["expanded"] / max(sum(times), 1e-9), STATS["expanded"] // repeat
+
+
+def ecbs_reference(bench_dir: Path) -> dict[str, tuple[int, float]]:
+    """instance -> (ECBS SoC, ECBS seconds) from the bench README's table."""
+    out = {}
+    readme = bench_dir / "README.md"
+    if readme.exists():
+        for line in readme.read_text().splitlines():
+            m = re.match(r"\|\s*(\S+)\s*\|\s*\d+\s*\|\s*(\d+)\s*\|\s*\d+\s*\|\s*([\d.]+)\s*\|", line)
+            if m:
+                out[m.group(1)] = (int(m.group(2)), float(m.group(3)))
+    return out
+
+
+def instances(bench_dir: Path, maps_dir: Path, repeat: int) -> list[dict]:
+    ref = ecbs_reference(bench_dir)
+    rows = []
+    grids: dict[str, object] = {}
+    for path in sorted(bench_dir.glob("*.json")):
+        data = json.loads(path.read_text())
+        mp = bench_dir / data["map"]
+        if not mp.exists():
+            mp = maps_dir / data["map"]
+        if data["map"] not in grids:
+            grids[data["map"]] = read_map(mp)
+        g = grids[data["map"]]
+        reqs = [Request(i, g.id(tuple(a["start"])), 0, (g.id(tuple(a["goal"])),)) for i, a in enumerate(data["agents"])]
+        plan_fleet(g, reqs)  # warm the distance caches
+        times = []
+        for _ in range(repeat):
+            t = time.process_time()
+            out = plan_fleet(g, reqs)
+            times.append(time.process_time() - t)
+        soc = sum(tr.end for tr in out.values())
+        e_soc, e_s = ref.get(path.stem, (0, float("nan")))
+        rows.append({"instance": path.stem, "agents": len(reqs), "soc": soc, "min_s": min(times),
+                     "median_s": statistics.median(times), "ecbs_soc": e_soc, "ecbs_s": e_s})
+    return rows
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     here = Path(__file__).resolve().parent
     ap.add_argument("--maps-dir", default=str(here.parent.parent / "shared" / "maps"))
+    ap.add_argument("--bench-dir", default=str(here.parent.parent / "shared" / "bench"))
     ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--instances", action="store_true", help="the ten fixed instances beside C++ ECBS")
     a = ap.parse_args()
+    if a.instances:
+        rows = instances(Path(a.bench_dir), Path(a.maps_dir), a.repeat)
+        print("| instance | agents | vah SoC | ECBS SoC | SoC ratio | vah CPU s (min / median) | ECBS s | time ratio |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+        for r in rows:
+            print(f"| {r['instance']} | {r['agents']} | {r['soc']} | {r['ecbs_soc']} | {r['soc'] / max(r['ecbs_soc'], 1):.3f} "
+                  f"| {r['min_s']:.4f} / {r['median_s']:.4f} | {r['ecbs_s']} | {r['median_s'] / r['ecbs_s']:.2f} |")
+        return
     med, rate, exp = bench(load_layout(), 12, a.repeat)
     print(f"default 48x28, 12 robots: median {med * 1e3:.2f} ms per fleet plan "
           f"(target <= 10 ms), {exp} expansions, {rate:,.0f} expansions/s")

@@ -1,4 +1,5 @@
-"""Space-time A* over (cell, time, leg) (paper, Shared Space-Time Planner, Eq. 3).
+"""Safe-interval space-time A* over (cell, safe interval, leg) (paper, Shared
+Space-Time Planner, Eq. 3).
 
 gamma_i = STP((p_i(t0), t0), a_i, F_i^plan, Z_<i): the robot visits its waypoints
 in order (pickup -> drop-off, or a stand-off), never enters a cell outside its
@@ -6,11 +7,20 @@ traversable set F_i^plan (true free cells minus ``walls``), and avoids every
 vertex and swap reservation of Z. Visiting an intermediate waypoint costs no time.
 The final waypoint counts only where the robot may then hold it forever.
 
+The search is safe-interval path planning (SIPP): a state is a cell, one of its
+safe intervals (the free times between two reservations) and the leg, so a wait
+of any length is one transition, not one state per time step (queues at a shared
+pickup no longer explode). Each state keeps its Pareto set of (arrival, moves)
+labels: a later arrival with fewer moves is kept, so the result stays exactly
+lexicographically optimal -- earliest arrival, then fewest moves -- as the
+brute-force property test checks.
+
 Search order is lexicographic on (arrival time, moves): the key (t + h, m + h)
 with h the exact BFS distance through the remaining waypoints is monotone along
 every path, so the first goal popped arrives earliest and, among the earliest,
-with the fewest moves. Remaining ties prefer deeper states, then the smaller
-state id, so the result is deterministic.
+with the fewest moves. Remaining ties prefer deeper labels, then the older
+label, so the result is deterministic. A move is taken at its earliest safe
+departure; the robot waits on its cell before it.
 
 Once t passes the table's last change (``horizon_end``) only permanently held
 cells still matter; the rest of the path is then the static BFS path, which
@@ -19,6 +29,7 @@ bounds every search (a failing one included) to t <= horizon_end.
 
 from __future__ import annotations
 
+from bisect import bisect_left, bisect_right
 from heapq import heappop, heappush
 
 from vah.planning.reservations import ReservationTable
@@ -131,9 +142,10 @@ def plan_path(
     if horizon is None:
         horizon = max(t0, t_last) + L * n + 1
     L1 = L + 1
-    vres, eres = table.vertex, table.edge
+    eres = table.edge
     lastv = table.last_vertex
-    nbw = grid.with_wait
+    times = table.times
+    nbr = grid.neighbours
 
     leg = 0
     while leg < L - 1 and start == wp[leg]:
@@ -147,96 +159,143 @@ def plan_path(
     if ht0 >= INF:
         return None
 
-    s0 = (t0 * L1 + leg) * n + start
-    best = {s0: 0}
-    parent: dict[int, int] = {s0: -1}
-    heap: list[tuple[int, int]] = [(((t0 + ht0) * _M + h0) * _M + (_M - 1 - t0), s0)]
-    closed: set[int] = set()
+    # Safe-interval search: a label is (cell, arrival time t, moves m, leg) in one
+    # safe interval of its cell (between two reserved times); waiting inside the
+    # interval is implicit. Labels of one (cell, interval, leg) state are kept
+    # Pareto-optimal in (t, m): a later arrival with fewer moves is not dominated,
+    # so the search stays exact for (arrival, moves), not only for arrival.
+    lab_c = [start]
+    lab_t = [t0]
+    lab_m = [0]
+    lab_leg = [leg]
+    lab_par = [-1]
+    alive = [True]
+    iid0 = bisect_right(times[start], t0)
+    labels: dict[int, list[int]] = {(iid0 * L1 + leg) * n + start: [0]}
+    heap: list[tuple[int, int]] = [(((t0 + ht0) * _M + h0) * _M + (_M - 1 - t0), 0)]
     expanded = 0
     found: int | None = None
+    static_from = -1
     while heap:
-        _, s = heappop(heap)
-        if s < 0:  # a static completion: the path to state -1-s, then the BFS path
-            found = s
+        _, lid = heappop(heap)
+        if lid < 0:  # a static completion: the path to label -1-lid, then the BFS path
+            static_from = -1 - lid
             break
-        if s in closed:
+        if not alive[lid]:
             continue
-        closed.add(s)
-        c = s % n
-        rest = s // n
-        leg = rest % L1
-        t = rest // L1
+        alive[lid] = False  # expanded once
+        leg = lab_leg[lid]
         if leg == L:
-            found = s
+            found = lid
             break
-        m = best[s]
+        c = lab_c[lid]
+        t = lab_t[lid]
+        m = lab_m[lid]
         expanded += 1
         if t >= t_last:
             ds, tail_s = static_maps()
             rem = ds[leg][c] + tail_s[leg]
             if rem < INF and t + rem <= horizon:
-                heappush(heap, ((((t + rem) * _M + m + rem) * _M + (_M - 1 - t)), -1 - s))
+                heappush(heap, ((((t + rem) * _M + m + rem) * _M + (_M - 1 - t)), -1 - lid))
             continue
         if t >= horizon:
             continue
-        nt = t + 1
-        vbase = nt * n
-        ec = t * n * n + c
+        # last time the robot may stay on c: before its next reservation
+        ts = times[c]
+        k = bisect_right(ts, t)
+        e = ts[k] - 1 if k < len(ts) else INF
+        if ff[c] <= e:
+            e = ff[c] - 1
+        amax = e + 1 if e < horizon else horizon  # latest arrival at a neighbour
+        nm = m + 1
         dl = dh[leg]
         tl = tail_h[leg]
         wleg = wp[leg]
-        sbase = (nt * L1 + leg) * n
-        cw = (nt * _M + m) * _M + (_M - 1 - nt)  # key of a wait, less the h terms
-        cm = cw + _M  # key of a move, less the h terms
         last_leg = leg == L - 1
-        for nx in nbw[c]:
-            if ff[nx] <= nt or (vbase + nx) in vres:
+        for nx in nbr[c]:
+            if nx in walls:
                 continue
-            if nx == c:
-                nm, base = m, cw
-            else:
-                if nx in walls or (ec + nx * n) in eres:
+            tn = times[nx]
+            ffn = ff[nx]
+            a = t + 1
+            j = bisect_left(tn, a)
+            ln = len(tn)
+            while a <= amax and a < ffn:
+                if j < ln and tn[j] == a:  # nx reserved at a: skip the reserved run
+                    a += 1
+                    j += 1
                     continue
-                nm, base = m + 1, cm
-            if nx == wleg:
-                nleg = leg
-                while nleg < L - 1 and nx == wp[nleg]:
-                    nleg += 1
-                if nleg == L - 1 and nx == goal and ff[goal] >= INF and lastv[goal] <= nt:
-                    nleg = L
-                if nleg == L:
-                    h = ht = 0
-                else:
-                    h = dh[nleg][nx] + tail_h[nleg]
-                    ht = htime(nx, nt, nleg)
-                ns = (nt * L1 + nleg) * n + nx
-            else:
-                h = dl[nx] + tl
-                ht = (h if nt + h >= gb else gb - nt) if last_leg else htime(nx, nt, leg)
-                ns = sbase + nx
-            if h >= INF or ht >= INF:
-                continue
-            if best.get(ns, INF) <= nm:
-                continue
-            best[ns] = nm
-            parent[ns] = s
-            heappush(heap, (ht * _MM + h * _M + base, ns))
+                iend = tn[j] - 1 if j < ln else INF  # nx free on [a, iend]
+                if ffn <= iend:
+                    iend = ffn - 1
+                lim = iend if iend < amax else amax
+                while a <= lim and ((a - 1) * n + nx) * n + c in eres:  # a swap
+                    a += 1
+                if a <= lim:
+                    # one successor label: the earliest arrival in this interval of nx
+                    if nx == wleg:
+                        nleg = leg
+                        while nleg < L - 1 and nx == wp[nleg]:
+                            nleg += 1
+                        if nleg == L - 1 and nx == goal and ff[goal] >= INF and lastv[goal] <= a:
+                            nleg = L
+                        if nleg == L:
+                            h = ht = 0
+                        else:
+                            h = dh[nleg][nx] + tail_h[nleg]
+                            ht = htime(nx, a, nleg)
+                    else:
+                        nleg = leg
+                        h = dl[nx] + tl
+                        ht = (h if a + h >= gb else gb - a) if last_leg else htime(nx, a, leg)
+                    if h < INF and ht < INF:
+                        sid = (j * L1 + nleg) * n + nx
+                        same = labels.get(sid)
+                        dominated = False
+                        if same is not None:
+                            for o in same:
+                                if lab_t[o] <= a and lab_m[o] <= nm:
+                                    dominated = True
+                                    break
+                        if not dominated:
+                            nid = len(lab_c)
+                            lab_c.append(nx)
+                            lab_t.append(a)
+                            lab_m.append(nm)
+                            lab_leg.append(nleg)
+                            lab_par.append(lid)
+                            alive.append(True)
+                            if same is None:
+                                labels[sid] = [nid]
+                            else:
+                                for o in same:  # drop the labels the new one dominates
+                                    if a <= lab_t[o] and nm <= lab_m[o]:
+                                        alive[o] = False
+                                same[:] = [o for o in same if alive[o] or lab_t[o] < a or lab_m[o] < nm]
+                                same.append(nid)
+                            heappush(heap, (((a + ht) * _M + nm + h) * _M + (_M - 1 - a), nid))
+                if j >= ln:
+                    break
+                a = tn[j]
     STATS["expanded"] += expanded
-    if found is None:
+    if found is None and static_from < 0:
         return None
     tail: list[int] = []
-    if found < 0:
-        s = -1 - found
-        c = s % n
-        leg = (s // n) % L1
+    if found is None:
+        found = static_from
+        leg = lab_leg[found]
         ds, _ = static_maps()
-        tail = _static_path(grid, c, wp[leg:], ds[leg:], swalls)
-        found = s
-    cells = []
-    s = found
-    while s >= 0:
-        cells.append(s % n)
-        s = parent[s]
-    cells.reverse()
+        tail = _static_path(grid, lab_c[found], wp[leg:], ds[leg:], swalls)
+    chain = []
+    lid = found
+    while lid >= 0:
+        chain.append(lid)
+        lid = lab_par[lid]
+    chain.reverse()
+    cells = [start]
+    for lid in chain[1:]:
+        c = cells[-1]
+        cells.extend([c] * (lab_t[lid] - 1 - lab_t[lab_par[lid]]))  # wait on c, then move
+        cells.append(lab_c[lid])
     cells.extend(tail)
     return Trajectory(t0, tuple(cells))

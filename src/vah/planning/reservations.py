@@ -1,62 +1,147 @@
 """The shared reservation table Z = (Z^V, Z^E) (paper, Shared Space-Time Planner, Eq. 2).
 
-Vertex reservations are ints ``t * n + cell``, edge reservations ints
-``(t * n + a) * n + b`` for a move a -> b between t and t + 1, so that every check
-on the search's hot path is one set lookup. A reserved trajectory holds its last
-cell from its end time on (``forever_from``).
+Incremental: ``reserve`` adds one trajectory and ``release`` removes it again, each
+in O(len(trajectory)) (plus a bisect per cell), so a fleet can replan one robot --
+release its old trajectory, plan, reserve the new one -- without rebuilding the
+table from every other robot (O(N * T)). After any sequence of reserve/release the
+table equals one built from scratch from the trajectories still reserved (tested).
+
+Layout of the data, all read by the planner's hot loop:
+
+- ``vertex``: ``t * n + cell`` -> how many reserved trajectories occupy cell at t
+  (``key in vertex`` is the vertex test);
+- ``edge``: ``(t * n + a) * n + b`` -> count, for a move a -> b between t and t + 1;
+- ``times[cell]``: the sorted distinct times at which cell is reserved (the safe
+  intervals of safe-interval path planning lie between them);
+- ``forever_from[cell]``: the earliest end time of a held trajectory ending on
+  cell (``INF`` if none): a finished or parked robot holds its last cell from then
+  on; ``held`` is the same as a dict over held cells only;
+- ``last_vertex[cell]``: the latest reserved time of cell (-1 if none);
+- ``horizon_end``: the latest end time of any reserved trajectory: after it only
+  held cells matter.
+
+Trajectories are reserved by value: ``release(traj, hold)`` must be given the same
+trajectory (and ``hold``) that was reserved. Counts make overlapping trajectories
+(an inconsistent set) safe to add and remove.
 """
 
 from __future__ import annotations
+
+from bisect import bisect_left, insort
 
 from vah.planning.trajectory import Trajectory
 from vah.world.grid import INF
 
 
 class ReservationTable:
-    __slots__ = ("n", "vertex", "edge", "forever_from", "last_vertex", "horizon_end", "held")
+    __slots__ = ("n", "vertex", "edge", "times", "forever_from", "last_vertex", "held",
+                 "_held_ends", "_ends", "horizon_end")
 
     def __init__(self, ncells: int) -> None:
         self.n = ncells
-        self.vertex: set[int] = set()
-        self.edge: set[int] = set()
+        self.vertex: dict[int, int] = {}
+        self.edge: dict[int, int] = {}
+        self.times: list[list[int]] = [[] for _ in range(ncells)]
         self.forever_from: list[int] = [INF] * ncells
         self.last_vertex: list[int] = [-1] * ncells
-        self.horizon_end = 0  # latest time at which the table still changes
         self.held: dict[int, int] = {}  # cell -> time from which it is held forever
+        self._held_ends: dict[int, list[int]] = {}  # cell -> end times of held trajectories
+        self._ends: dict[int, int] = {}  # end time -> number of trajectories ending then
+        self.horizon_end = 0  # latest time at which the table still changes
 
     def copy(self) -> ReservationTable:
         t = ReservationTable.__new__(ReservationTable)
         t.n = self.n
-        t.vertex = set(self.vertex)
-        t.edge = set(self.edge)
+        t.vertex = dict(self.vertex)
+        t.edge = dict(self.edge)
+        t.times = [ts[:] if ts else [] for ts in self.times]
         t.forever_from = list(self.forever_from)
         t.last_vertex = list(self.last_vertex)
-        t.horizon_end = self.horizon_end
         t.held = dict(self.held)
+        t._held_ends = {c: v[:] for c, v in self._held_ends.items()}
+        t._ends = dict(self._ends)
+        t.horizon_end = self.horizon_end
         return t
 
     def reserve(self, traj: Trajectory, hold: bool = True) -> None:
         """Reserve every state and transition of ``traj``; with ``hold`` its last cell
         stays reserved for all later times (a finished or parked robot)."""
         n, t0, cells = self.n, traj.t0, traj.cells
-        vertex, edge, lastv = self.vertex, self.edge, self.last_vertex
+        vertex, edge, lastv, times = self.vertex, self.edge, self.last_vertex, self.times
         prev = -1
         for k, c in enumerate(cells):
             t = t0 + k
-            vertex.add(t * n + c)
-            if t > lastv[c]:
-                lastv[c] = t
+            key = t * n + c
+            cnt = vertex.get(key, 0)
+            vertex[key] = cnt + 1
+            if not cnt:
+                ts = times[c]
+                if not ts or ts[-1] < t:
+                    ts.append(t)
+                else:
+                    insort(ts, t)
+                if t > lastv[c]:
+                    lastv[c] = t
             if prev >= 0 and prev != c:
-                edge.add(((t - 1) * n + prev) * n + c)
+                ek = ((t - 1) * n + prev) * n + c
+                edge[ek] = edge.get(ek, 0) + 1
             prev = c
         end = t0 + len(cells) - 1
         if hold:
             last = cells[-1]
+            self._held_ends.setdefault(last, []).append(end)
             if end < self.forever_from[last]:
                 self.forever_from[last] = end
                 self.held[last] = end
+        self._ends[end] = self._ends.get(end, 0) + 1
         if end > self.horizon_end:
             self.horizon_end = end
+
+    def release(self, traj: Trajectory, hold: bool = True) -> None:
+        """Remove a trajectory reserved earlier with ``reserve(traj, hold)``: the table
+        is then what it would be had ``traj`` never been reserved. O(len(traj))."""
+        n, t0, cells = self.n, traj.t0, traj.cells
+        vertex, edge, lastv, times = self.vertex, self.edge, self.last_vertex, self.times
+        prev = -1
+        for k, c in enumerate(cells):
+            t = t0 + k
+            key = t * n + c
+            cnt = vertex.get(key)
+            if cnt is None:
+                raise KeyError(f"release: cell {c} at t={t} is not reserved")
+            if cnt > 1:
+                vertex[key] = cnt - 1
+            else:
+                del vertex[key]
+                ts = times[c]
+                del ts[bisect_left(ts, t)]
+                lastv[c] = ts[-1] if ts else -1
+            if prev >= 0 and prev != c:
+                ek = ((t - 1) * n + prev) * n + c
+                cnt = edge[ek]
+                if cnt > 1:
+                    edge[ek] = cnt - 1
+                else:
+                    del edge[ek]
+            prev = c
+        end = t0 + len(cells) - 1
+        if hold:
+            last = cells[-1]
+            ends = self._held_ends[last]
+            ends.remove(end)
+            if ends:
+                self.forever_from[last] = self.held[last] = min(ends)
+            else:
+                del self._held_ends[last]
+                del self.held[last]
+                self.forever_from[last] = INF
+        cnt = self._ends[end]
+        if cnt > 1:
+            self._ends[end] = cnt - 1
+        else:
+            del self._ends[end]
+            if end == self.horizon_end:
+                self.horizon_end = max(self._ends, default=0)
 
     def vertex_free(self, c: int, t: int) -> bool:
         return self.forever_from[c] > t and (t * self.n + c) not in self.vertex
@@ -69,3 +154,8 @@ class ReservationTable:
     def can_end(self, c: int, t: int) -> bool:
         """May a trajectory end on c at t and hold it forever (nobody uses c later)?"""
         return self.forever_from[c] >= INF and self.last_vertex[c] <= t
+
+    def state(self) -> tuple:
+        """Everything that defines the table, for equality checks (tests)."""
+        return (self.vertex, self.edge, [ts for ts in self.times], self.forever_from, self.last_vertex,
+                self.held, self.horizon_end)
