@@ -70,8 +70,42 @@ def test_ccr_table_known_answers() -> None:
     # paper order: categories low, high, mixed, kill; N ascending; methods as given
     assert [(r["category"], r["N"]) for r in t][::2] == [("low", 3), ("low", 12), ("high", 3), ("mixed", 3), ("kill", 3)]
     text = csv_text(t, CCR_COLUMNS)
-    assert text.splitlines()[0] == "category,N,method,ccr"
-    assert "low,3,verify-min,-1.000000" in text and "kill,3,vah," in text.splitlines()
+    assert text.splitlines()[0] == "category,N,method,ccr,n,ci_low,ci_high"
+    # the interval of two repetitions: their resamples give -0.5 ({0, 0}), -1 and -1.25 ({1, 1})
+    assert "low,3,verify-min,-1.000000,2,-1.250000,-0.500000" in text.splitlines()
+    assert "kill,3,vah,,1,," in text.splitlines()  # undefined CCR: no interval either
+    assert "mixed,3,vah,0.500000,1,," in text.splitlines()  # one pair: no interval
+
+
+def test_intervals_are_paired_seeded_and_contain_the_estimate() -> None:
+    from vah.report.stats import bootstrap_indices, ci_mean, condition_seed
+
+    rows = [row("low", 6, k, m, e, soc=100 + 3 * k + (10 if m == "vah" else 0), coverage=c)
+            for k in range(12) for m, e, c in (("naive", 10 + k, 0.5 + k / 40), ("vah", k % 4, 1.0))]
+    a, b = ccr_table(rows, ["naive", "vah"]), ccr_table(list(reversed(rows)), ["naive", "vah"])
+    assert a == b  # a pure function of the rows, whatever their order
+    (r,) = a
+    assert r["n"] == 12 and r["ci_low"] <= r["ccr"] <= r["ci_high"] and r["ci_low"] < r["ci_high"]
+    cov = {x["method"]: x for x in coverage_table(rows, ["naive", "vah"])}
+    assert cov["vah"]["ci_low"] == cov["vah"]["ci_high"] == 1.0  # no spread, no width
+    assert cov["naive"]["ci_low"] < cov["naive"]["coverage"] < cov["naive"]["ci_high"]
+    s = {x["method"]: x for x in summary_table(rows, ["naive", "vah"])}
+    # paired resampling: vah's SOC is naive's + 10 in every repetition, so its interval is shifted by 10 exactly
+    assert s["vah"]["soc_ci_low"] == pytest.approx(s["naive"]["soc_ci_low"] + 10)
+    assert s["vah"]["soc_ci_high"] == pytest.approx(s["naive"]["soc_ci_high"] + 10)
+    assert s["vah"]["excess_n"] == 12 and s["vah"]["T_V_n"] == 0 and s["vah"]["T_V_ci_low"] is None
+    idx = bootstrap_indices(12, condition_seed("low", 6))
+    assert (idx == bootstrap_indices(12, condition_seed("low", 6))).all() and idx.shape == (2000, 12)
+    assert ci_mean([1.0, None], idx[:, :2]) == (None, None)
+
+
+def test_paired_test_and_holm() -> None:
+    from vah.report.stats import holm, paired_test
+
+    t = paired_test([1, 2, 3, 4, 5, 6, 7, 8], [11, 12, 13, 14, 15, 16, 17, 18])
+    assert t["n"] == 8 and t["median_diff"] == -10 and t["p"] < 0.01
+    assert paired_test([1, 2], [1, 2])["p"] is None  # no non-zero difference: undefined
+    assert holm([0.01, None, 0.04, 0.03]) == [pytest.approx(0.03), None, pytest.approx(0.06), pytest.approx(0.06)]
 
 
 def test_coverage_table_known_answers() -> None:
@@ -82,7 +116,10 @@ def test_coverage_table_known_answers() -> None:
     assert _get(t, "kill", 3, "vah", "coverage") == pytest.approx(0.5)
     assert _get(t, "low", 12, "vah", "coverage") == pytest.approx(1.0)  # the failed run is left out
     md = "\n".join(coverage_markdown(t, METHODS, 12))
-    assert "| Scenario | Naive | Verify-Min | Ours |" in md and "| Low | 75% | — | 100% |" in md
+    assert "| Scenario | Naive | Verify-Min | Ours |" in md and "| Low | 75.0% [50.0%, 100%] (n=2) | — | 100% (n=1) |" in md
+    from vah.report.build import _pct
+
+    assert _pct(0.998) == "99.8%" and _pct(1.0) == "100%" and _pct(0.9996) == "100.0%"
 
 
 def test_summary_table_known_answers() -> None:
@@ -96,15 +133,17 @@ def test_summary_table_known_answers() -> None:
     assert k["runs"] == 0 and k["soc_mean"] is None and k["soc_std"] is None
     one = next(x for x in t if (x["category"], x["N"], x["method"]) == ("high", 3, "vah"))
     assert one["runs"] == 1 and one["soc_std"] is None  # a sample std needs two runs
-    assert csv_text(t, SUMMARY_COLUMNS).splitlines()[0] == (
-        "category,N,method,runs,soc_mean,soc_std,makespan_mean,makespan_std,soc_tv_mean")
+    assert csv_text(t, SUMMARY_COLUMNS).splitlines()[0].startswith(
+        "category,N,method,runs,soc_mean,soc_std,makespan_mean,makespan_std,soc_tv_mean,soc_n,soc_ci_low,soc_ci_high,")
+    for k in ("makespan", "T_M", "T_V", "excess"):
+        assert {f"{k}_mean", f"{k}_n", f"{k}_ci_low", f"{k}_ci_high"} <= set(SUMMARY_COLUMNS)
 
 
 def test_ccr_markdown_is_laid_out_like_the_paper() -> None:
     md = ccr_markdown(ccr_table(ROWS, METHODS), METHODS)
-    assert md[0] == "| Scenario | N | Verify-Min | Ours |"
-    assert md[2] == "| Low | 3 | -1.00 | 0.90 |"
-    assert md[3] == "|  | 12 | — | — |"  # the category is written once per block
+    assert md[0] == "| Scenario | N | n | Verify-Min | Ours |"
+    assert md[2] == "| Low | 3 | 2 | -1.00 [-1.25, -0.50] | 0.90 [0.85, 1.00] |"
+    assert md[3] == "|  | 12 | 0/2 | — | — |"  # the category is written once per block
 
 
 def _store(tmp: Path) -> Path:
@@ -143,3 +182,34 @@ def test_write_report_from_a_store(tmp_path: Path) -> None:
     assert "| Ours | 14 |" in md  # LLM calls summed: 7 stored vah runs with a counter of 2 each
     assert "| Operator (successful injections) | 1 | 2 | — | — | 50 | — |" in md
     assert "figures/snapshot.png" not in md  # no repetition with a t_H to re-run
+
+
+def test_tiny_sweep_has_sane_intervals_and_a_runs_table(tmp_path: Path) -> None:
+    import csv
+
+    from vah.experiments import ExperimentConfig, run_sweep
+
+    cfg = ExperimentConfig(robots=(3,), categories=("low",), methods=("nominal", "naive", "vah"), reps=3,
+                           workers=1, progress=False)
+    run_sweep(cfg, tmp_path)
+    write_report(tmp_path, figures_too=False)
+
+    def read(name: str) -> list[dict]:
+        with open(tmp_path / name, newline="") as f:
+            return list(csv.DictReader(f))
+
+    for name, key in (("ccr.csv", "ccr"), ("coverage.csv", "coverage")):
+        rows = read(name)
+        assert rows and {"ci_low", "ci_high", "n"} <= set(rows[0])
+        for r in rows:
+            if r[key] and r["ci_low"]:
+                assert float(r["ci_low"]) - 1e-9 <= float(r[key]) <= float(r["ci_high"]) + 1e-9, r
+                assert int(r["n"]) == 3
+    runs = read("runs.csv")
+    assert len(runs) == 9 and {r["method"] for r in runs} == {"nominal", "naive", "vah"}
+    assert set(runs[0]) >= {"seed", "t_H", "status", "soc", "makespan", "coverage", "T_M", "T_V", "excess", "redraws"}
+    for r in read("summary.csv"):
+        for k in ("soc", "makespan", "T_M", "excess"):
+            assert float(r[f"{k}_ci_low"]) - 1e-9 <= float(r[f"{k}_mean"]) <= float(r[f"{k}_ci_high"]) + 1e-9
+    md = (tmp_path / "report.md").read_text()
+    assert "Wilcoxon signed-rank" in md and "| Low | 3 | Ours | 3 |" in md

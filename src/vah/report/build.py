@@ -17,6 +17,7 @@ from vah.report import figures
 from vah.report.tables import (
     CCR_COLUMNS,
     COVERAGE_COLUMNS,
+    RUNS_COLUMNS,
     SUMMARY_COLUMNS,
     ccr_table,
     conditions,
@@ -24,6 +25,7 @@ from vah.report.tables import (
     csv_text,
     display,
     method_order,
+    runs_table,
     summary_table,
 )
 
@@ -43,7 +45,15 @@ def _f(v: float | None, digits: int = 2) -> str:
 
 
 def _pct(v: float | None) -> str:
-    return "—" if v is None else f"{100 * v:.0f}%"
+    """A percentage with one decimal, except exactly 100 (99.8 % must not read as 100 %)."""
+    if v is None:
+        return "—"
+    return "100%" if v == 1.0 else f"{100 * v:.1f}%"
+
+
+def _ci(lo: float | None, hi: float | None, fmt=None) -> str:
+    fmt = fmt or (lambda v: f"{v:.2f}")
+    return "" if lo is None or hi is None else f" [{fmt(lo)}, {fmt(hi)}]"
 
 
 def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]], align: str | None = None) -> list[str]:
@@ -57,33 +67,87 @@ def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]], align: str |
 def ccr_markdown(ccr: Sequence[Row], methods: Sequence[str]) -> list[str]:
     """Rows category x N, columns the methods (as the paper's CCR table)."""
     cols = [m for m in methods if m not in ("naive", "nominal")] or [m for m in methods if m != "naive"]
-    idx = {(r["category"], r["N"], r["method"]): r["ccr"] for r in ccr}
+    idx = {(r["category"], r["N"], r["method"]): r for r in ccr}
+
+    def cell(r: Row | None) -> str:
+        if r is None:
+            return "—"
+        return _f(r["ccr"]) + _ci(r.get("ci_low"), r.get("ci_high"))
+
     rows, last = [], None
     for cat, n in conditions(ccr):
-        rows.append([cat.capitalize() if cat != last else "", str(n), *(_f(idx.get((cat, n, m))) for m in cols)])
+        pairs = {idx[(cat, n, m)].get("n") for m in cols if (cat, n, m) in idx}
+        rows.append([cat.capitalize() if cat != last else "", str(n),
+                     "/".join(str(k) for k in sorted(p for p in pairs if p is not None)) or "0",
+                     *(cell(idx.get((cat, n, m))) for m in cols)])
         last = cat
-    return _md_table(["Scenario", "N", *map(display, cols)], rows, "ll" + "c" * len(cols))
+    return _md_table(["Scenario", "N", "n", *map(display, cols)], rows, "lll" + "c" * len(cols))
 
 
 def coverage_markdown(cov: Sequence[Row], methods: Sequence[str], n: int) -> list[str]:
     """Coverage at one N: rows categories, columns methods (nominal left out, as in the paper)."""
     cols = [m for m in methods if m != "nominal"] or list(methods)
-    idx = {(r["category"], r["method"]): r["coverage"] for r in cov if r["N"] == n}
+    idx = {(r["category"], r["method"]): r for r in cov if r["N"] == n}
     cats = list(dict.fromkeys(r["category"] for r in cov if r["N"] == n))
-    rows = [[c.capitalize(), *(_pct(idx.get((c, m))) for m in cols)] for c in cats]
+
+    def cell(r: Row | None) -> str:
+        if r is None or r["coverage"] is None:
+            return "—"
+        return _pct(r["coverage"]) + _ci(r.get("ci_low"), r.get("ci_high"), _pct) + f" (n={r.get('n')})"
+
+    rows = [[c.capitalize(), *(cell(idx.get((c, m))) for m in cols)] for c in cats]
     return _md_table(["Scenario", *map(display, cols)], rows)
 
 
 def summary_markdown(summary: Sequence[Row]) -> list[str]:
+    """Mean [95 % bootstrap CI] per metric; n = finished runs (T_V: runs where X was fully observed)."""
     rows = []
     for r in summary:
-        def sd(k: str, r: Row = r) -> str:
-            return "" if r[k] is None else f" ± {r[k]:.1f}"
+        def mci(k: str, r: Row = r) -> str:
+            return _f(r.get(f"{k}_mean"), 1) + _ci(r.get(f"{k}_ci_low"), r.get(f"{k}_ci_high"), lambda v: f"{v:.1f}")
 
+        tv_n = r.get("T_V_n")
         rows.append([r["category"].capitalize(), str(r["N"]), display(r["method"]), str(r["runs"]),
-                     _f(r["soc_mean"], 1) + sd("soc_std"), _f(r["makespan_mean"], 1) + sd("makespan_std"),
-                     _f(r["soc_tv_mean"], 1)])
-    return _md_table(["Scenario", "N", "Method", "runs", "SOC", "Makespan", "SOC(T_V)"], rows, "lllcccc")
+                     mci("soc"), mci("makespan"), _f(r["soc_tv_mean"], 1), mci("T_M"),
+                     mci("T_V") + ("" if tv_n is None or tv_n == r["runs"] else f" (n={tv_n})"), mci("excess")])
+    return _md_table(["Scenario", "N", "Method", "n", "SOC", "Makespan", "SOC(T_V)", "T_M", "T_V", "D_m"],
+                     rows, "lllccccccc")
+
+
+def paired_md(runs: Sequence[Row], methods: Sequence[str], reference: str = "naive") -> list[str]:
+    """Wilcoxon signed-rank of each method's D_m against Naive Replan's, paired by repetition."""
+    from vah.report.stats import holm, paired_test
+
+    if reference not in methods:
+        return [f"No paired tests: {reference} was not run."]
+    by: dict[tuple[str, int, str], dict[int, Row]] = defaultdict(dict)
+    for r in runs:
+        by[(r["category"], int(r["robots"]), r["method"])][int(r["rep"])] = r
+    tests = []
+    for cat, n in conditions(runs):
+        ref = by.get((cat, n, reference), {})
+        for m in methods:
+            if m in (reference, "nominal"):
+                continue
+            mine = by.get((cat, n, m), {})
+            reps = sorted(k for k in set(ref) & set(mine)
+                          if ref[k].get("excess") is not None and mine[k].get("excess") is not None)
+            if not reps:
+                tests.append((cat, n, m, {"n": 0, "median_diff": None, "stat": None, "p": None}))
+                continue
+            tests.append((cat, n, m, paired_test([mine[k]["excess"] for k in reps], [ref[k]["excess"] for k in reps])))
+    adj = holm([t["p"] for *_, t in tests])
+
+    def p_text(p: float | None) -> str:
+        return "—" if p is None else ("< 0.0001" if p < 1e-4 else f"{p:.4f}")
+
+    rows = [[c.capitalize(), str(n), display(m), str(t["n"]), _f(t["median_diff"], 1),
+             _f(t["stat"], 1), p_text(t["p"]), p_text(a)] for (c, n, m, t), a in zip(tests, adj, strict=True)]
+    return [f"Wilcoxon signed-rank test (two-sided, scipy; zero differences dropped) of each method's D_m "
+            f"against {display(reference)}'s on the same repetitions (same t_H and claim); n = complete pairs, "
+            "median of D_m(method) - D_m(naive) in moves; Holm = Holm-adjusted over the whole table. "
+            "— : no pair (e.g. Naive Replan cannot finish under Kill) or no non-zero difference.", "",
+            *_md_table(["Scenario", "N", "Method", "n", "median diff", "W", "p", "p (Holm)"], rows, "lllccccc")]
 
 
 def _redraws_md(reps: Sequence[Row]) -> list[str]:
@@ -209,6 +273,7 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
     methods = method_order(runs, identity.get("methods"))
     ccr, cov, summ = ccr_table(runs, methods), coverage_table(runs, methods), summary_table(runs, methods)
     out = {
+        "runs.csv": _write(d / "runs.csv", csv_text(runs_table(runs, reps, methods), RUNS_COLUMNS)),
         "ccr.csv": _write(d / "ccr.csv", csv_text(ccr, CCR_COLUMNS)),
         "coverage.csv": _write(d / "coverage.csv", csv_text(cov, COVERAGE_COLUMNS)),
         "summary.csv": _write(d / "summary.csv", csv_text(summ, SUMMARY_COLUMNS)),
@@ -241,12 +306,20 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         f"Stored: {len(reps)} repetition(s), {len(runs)} run(s).", "",
         "## Cascade containment ratio (CCR)", "",
         "CCR = 1 - sum_m D_m(pi) / sum_m D_m(naive) over the condition's repetitions; — is undefined "
-        "(the denominator is 0, or Naive Replan cannot finish: Kill).", "",
+        "(the denominator is 0, or Naive Replan cannot finish: Kill). [a, b]: 95 % percentile-bootstrap "
+        "interval (B = 2000 resamples of the repetitions, drawn once per condition and shared by every method: "
+        "paired; seeded, so the same rows give the same interval); n = repetitions paired with Naive Replan.", "",
         *ccr_markdown(ccr, methods), "",
         f"## Coverage at N = {n_cov} (at max(T_M, T_V))", "",
+        "Mean over finished runs [95 % bootstrap interval] (n = finished runs); one decimal unless exactly 100 %.",
+        "",
         *coverage_markdown(cov, methods, n_cov), "",
-        "## SOC and makespan (mean ± sample std over finished runs)", "",
+        "## SOC, makespan, T_M, T_V and D_m", "",
+        "Mean [95 % bootstrap interval of the mean] over the n finished runs (T_V: over the runs where X "
+        "was fully observed, n given when fewer); SOC, SOC(T_V) and D_m in moves from t_H, makespan in steps "
+        "from t_H, T_M and T_V absolute steps. Sample standard deviations are in `summary.csv`.", "",
         *summary_markdown(summ), "",
+        "## Paired comparison with Naive Replan", "", *paired_md(runs, methods), "",
         "## Redraws", "", *_redraws_md(reps), "",
         "## Failed runs", "", *_failed_md(runs, reps), "",
         "## LLM counters", "", *_llm_md(runs, methods, reps), "",

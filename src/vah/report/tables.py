@@ -11,7 +11,13 @@ metric keys ``soc``, ``soc_tv``, ``makespan``, ``coverage``, ``excess``
 - Coverage: the mean over the finished runs of |observed X| / |X|.
 - Summary: runs = finished runs; means and sample standard deviations
   (ddof = 1; None with fewer than two runs) of SOC and makespan, the mean of
-  SOC(T_V).
+  SOC(T_V); and for SOC, makespan, T_M, T_V and D_m (``excess``) the mean, its
+  n and a 95 % bootstrap interval.
+- Intervals (``ci_low``, ``ci_high``): percentile bootstrap over the
+  condition's repetitions, B = 2000 resamples drawn once per condition and
+  shared by every method (paired, `vah.report.stats`); None with fewer than
+  two values.
+- Runs: one row per repetition and method (``runs_table``).
 Every table is sorted category (paper order), N, method (given order).
 """
 
@@ -25,6 +31,7 @@ from typing import Any
 
 from vah.experiments.config import PAPER_CATEGORIES, PAPER_METHODS
 from vah.metrics import ccr as ccr_of
+from vah.report.stats import bootstrap_indices, ci_ccr, ci_mean, condition_seed
 
 Row = dict[str, Any]
 
@@ -77,11 +84,18 @@ def _std(xs: Sequence[float]) -> float | None:
     return statistics.stdev(xs) if len(xs) >= 2 else None
 
 
+def _universe(rows: Sequence[Row], cat: str, n: int) -> tuple[list[int], object]:
+    """The condition's repetitions (sorted) and its shared bootstrap resamples of them."""
+    reps = sorted({int(r["rep"]) for r in rows if r["category"] == cat and int(r["robots"]) == n})
+    return reps, bootstrap_indices(len(reps), condition_seed(cat, n))
+
+
 def ccr_table(rows: Sequence[Row], methods: Sequence[str] | None = None, reference: str = "naive") -> list[Row]:
-    """(category, N, method, ccr) for every method except the reference, per condition."""
+    """(category, N, method, ccr, n, ci_low, ci_high) for every method except the reference."""
     by = _by(rows)
     out = []
     for cat, n in conditions(rows):
+        universe, idx = _universe(rows, cat, n)
         ref = {r["rep"]: r.get("excess") for r in by.get((cat, n, reference), [])}
         for m in method_order(rows, methods):
             if m == reference:
@@ -89,18 +103,28 @@ def ccr_table(rows: Sequence[Row], methods: Sequence[str] | None = None, referen
             mine = {r["rep"]: r.get("excess") for r in by.get((cat, n, m), [])}
             reps = sorted(set(ref) & set(mine))  # paired by repetition: the same t_H and X
             value = ccr_of([mine[k] for k in reps], [ref[k] for k in reps]) if reps else None
-            out.append({"category": cat, "N": n, "method": m, "ccr": value})
+            lo = hi = None
+            if value is not None:
+                lo, hi = ci_ccr([mine.get(k) if k in ref else None for k in universe],
+                                [ref.get(k) if k in mine else None for k in universe], idx)
+            out.append({"category": cat, "N": n, "method": m, "ccr": value, "n": len(reps),
+                        "ci_low": lo, "ci_high": hi})
     return out
 
 
 def coverage_table(rows: Sequence[Row], methods: Sequence[str] | None = None) -> list[Row]:
-    """(category, N, method, coverage): the mean coverage over finished runs (None when none)."""
+    """(category, N, method, coverage, n, ci_low, ci_high): the mean coverage over finished runs."""
     by = _by(rows)
     out = []
     for cat, n in conditions(rows):
+        universe, idx = _universe(rows, cat, n)
         for m in method_order(rows, methods):
-            cov = [float(r["coverage"]) for r in _finished(by.get((cat, n, m), [])) if r.get("coverage") is not None]
-            out.append({"category": cat, "N": n, "method": m, "coverage": _mean(cov)})
+            per = {r["rep"]: float(r["coverage"]) for r in _finished(by.get((cat, n, m), []))
+                   if r.get("coverage") is not None}
+            cov = list(per.values())
+            lo, hi = ci_mean([per.get(k) for k in universe], idx)
+            out.append({"category": cat, "N": n, "method": m, "coverage": _mean(cov), "n": len(cov),
+                        "ci_low": lo, "ci_high": hi})
     return out
 
 
@@ -114,18 +138,52 @@ def summary_table(rows: Sequence[Row], methods: Sequence[str] | None = None) -> 
             soc = [float(r["soc"]) for r in fin]
             mk = [float(r["makespan"]) for r in fin if r.get("makespan") is not None]
             tv = [float(r["soc_tv"]) for r in fin if r.get("soc_tv") is not None]
-            out.append({
+            row = {
                 "category": cat, "N": n, "method": m, "runs": len(fin),
                 "soc_mean": _mean(soc), "soc_std": _std(soc),
                 "makespan_mean": _mean(mk), "makespan_std": _std(mk), "soc_tv_mean": _mean(tv),
-            })
+            }
+            universe, idx = _universe(rows, cat, n)
+            per_rep = {r["rep"]: r for r in fin}
+            for key in CI_METRICS:
+                vals = [None if k not in per_rep or per_rep[k].get(key) is None else float(per_rep[k][key])
+                        for k in universe]
+                have = [v for v in vals if v is not None]
+                lo, hi = ci_mean(vals, idx)
+                row.update({f"{key}_n": len(have), f"{key}_ci_low": lo, f"{key}_ci_high": hi})
+                row.setdefault(f"{key}_mean", _mean(have))
+            out.append(row)
     return out
 
 
-CCR_COLUMNS = ("category", "N", "method", "ccr")
-COVERAGE_COLUMNS = ("category", "N", "method", "coverage")
+#: Metrics with a mean, n and 95 % interval in summary.csv (``excess`` is D_m).
+CI_METRICS: tuple[str, ...] = ("soc", "makespan", "T_M", "T_V", "excess")
+#: The columns of runs.csv: one row per repetition and method.
+RUNS_COLUMNS = ("category", "N", "rep", "method", "seed", "t_H", "claim_size", "status", "soc", "soc_tv",
+                "makespan", "coverage", "T_M", "T_V", "excess", "redraws", "error")
+
+
+def runs_table(rows: Sequence[Row], reps: Sequence[Row] = (), methods: Sequence[str] | None = None) -> list[Row]:
+    """One row per stored (repetition, method); ``redraws`` counts the repetition's redraws."""
+    redraws = {(r["category"], int(r["robots"]), int(r["rep"])): int(sum((r.get("redraws") or {}).values()))
+               for r in reps}
+    order = {m: k for k, m in enumerate(method_order(rows, methods))}
+    out = []
+    for r in sorted(rows, key=lambda r: (_cat_key(r["category"]), int(r["robots"]), int(r["rep"]),
+                                         order.get(r["method"], 99))):
+        d = {c: r.get(c) for c in RUNS_COLUMNS}
+        d["N"] = int(r["robots"])
+        d["redraws"] = redraws.get((r["category"], int(r["robots"]), int(r["rep"])))
+        out.append(d)
+    return out
+
+
+CCR_COLUMNS = ("category", "N", "method", "ccr", "n", "ci_low", "ci_high")
+COVERAGE_COLUMNS = ("category", "N", "method", "coverage", "n", "ci_low", "ci_high")
 SUMMARY_COLUMNS = ("category", "N", "method", "runs", "soc_mean", "soc_std", "makespan_mean", "makespan_std",
-                   "soc_tv_mean")
+                   "soc_tv_mean",
+                   *(f"{k}_{s}" for k in CI_METRICS for s in ("mean", "n", "ci_low", "ci_high")
+                     if f"{k}_{s}" not in ("soc_mean", "makespan_mean")))
 
 
 def csv_text(table: Sequence[Row], columns: Sequence[str]) -> str:
