@@ -25,13 +25,15 @@ from vah.world import Layout, load_layout
 
 
 def check_config(cfg: RunConfig) -> None:
-    """Fail early, with the field named, on an unknown method, category, verifier or operator."""
+    """Fail early, with the field named, on an unknown method, category, verifier, operator or allocator."""
     from vah.claims import OPERATORS
+    from vah.claims.allocation import ALLOCATORS
     from vah.verification import VERIFIERS
 
     METHODS.spec(cfg.method)
     VERIFIERS.spec(cfg.verifier)
     OPERATORS.spec(cfg.operator)
+    ALLOCATORS.spec(cfg.allocator)
     if cfg.category != "none":
         CATEGORIES.spec(cfg.category)
 

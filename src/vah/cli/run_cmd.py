@@ -58,6 +58,18 @@ def print_claim(trace: dict) -> None:
                       + "; ".join(f"{n} x {cause}" for cause, n in sorted(trace["redraws"].items())))
 
 
+def print_allocation(trace: dict) -> None:
+    """One line on a non-exact t = 0 allocation: valid model answer or counted fallback, cost vs exact."""
+    a = trace.get("allocation")
+    if not a or a.get("allocator") == "exact":
+        return
+    how = {"llm": "the model's first answer was valid", "repaired": f"valid after {a['attempts']} attempts",
+           "fallback": f"FALLBACK to the exact allocation after {a['attempts']} attempt(s): {str(a.get('why'))[:200]}"}
+    console.print(f"allocation by {a['allocator']}: {how.get(a['source'], a['source'])}; cost {a['cost']} "
+                  f"vs exact {a['exact_cost']} (sum of distances, gap {a['cost'] - a['exact_cost']:+d}); "
+                  f"{a['invalid_answers']} invalid answer(s)")
+
+
 @app.command()
 def run(
     robots: int = typer.Option(12, "--robots", "-n", help="Fleet size N."),
@@ -71,6 +83,7 @@ def run(
     write_stations: Path | None = typer.Option(None, "--write-stations", help="Write the (generated) stations as a side file."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a summary."),
     operator: str = typer.Option("compromised", "--operator", help="Operator reading the claim: compromised or llm."),
+    allocator: str = typer.Option("exact", "--allocator", help="Who allocates the mission at t = 0: exact or llm."),
     plugin: list[str] = plugin_option(),
     llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="OpenAI-compatible endpoint (or VAH_LLM_BASE_URL)."),
     llm_model: str | None = typer.Option(None, "--llm-model", help="Model name (or VAH_LLM_MODEL)."),
@@ -83,11 +96,11 @@ def run(
     with Nominal's metrics from the same state for comparison."""
     use_plugins(plugin)
     llm_cfg = None
-    if verifier == "llm" or operator == "llm":
+    if "llm" in (verifier, operator, allocator):
         llm_cfg = api.llm_config(base_url=llm_base_url, model=llm_model, api_key_env=llm_api_key_env,
                                  cassette=str(llm_cassette) if llm_cassette else None, mode=llm_mode, on_invalid=llm_on_invalid)
     cfg = api.RunConfig(robots=robots, seed=seed, method=method, category=category, layout=layout,
-                        verifier=verifier, operator=operator, llm=llm_cfg)
+                        verifier=verifier, operator=operator, llm=llm_cfg, allocator=allocator)
     api.check_config(cfg)
     lay = api.load_layout(layout, robots=robots)
     if lay.generated and not as_json:
@@ -117,10 +130,13 @@ def run(
             "nominal": results[1].metrics if len(results) > 1 else res.metrics,
             "counters": res.counters,
         }
+        if allocator != "exact":
+            out["allocation"] = res.trace.get("allocation")
         typer.echo(json.dumps(out, sort_keys=True))
         return
     console.print(f"layout {res.trace['layout']} {res.trace['width']}x{res.trace['height']}, N = {robots}, "
                   f"seed {seed}, method {method}, category {category}")
+    print_allocation(res.trace)
     print_claim(res.trace)
     rows = [(r.config.method, r.status, r.metrics) for r in results]
     title = ("metrics (costs from t_H; T_M, T_V absolute steps)" if res.trace["t_H"] is not None

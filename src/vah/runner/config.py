@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from vah.claims.allocation_record import AllocationRecord
 from vah.llm import LLMConfig
 
 
@@ -21,4 +22,8 @@ class RunConfig(BaseModel):
     max_steps: int = Field(3000, ge=1, description="Steps after t_H before a run is declared timed out.")
     record_plans: bool = Field(True, description="Record every plan change in the trace (for replays).")
     station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")
-    llm: LLMConfig | None = Field(None, description="The endpoint of verifier 'llm' and operator 'llm'.")
+    llm: LLMConfig | None = Field(None, description="The endpoint of verifier, operator and allocator 'llm'.")
+    allocator: str = Field("exact", description="Who allocates the mission at t = 0: exact (default) or llm.")
+    allocation: AllocationRecord | None = Field(
+        None, description="A pinned t = 0 allocation from an earlier allocator call (the sweep asks once per N "
+        "so that every process runs the same one); None asks `allocator`.")

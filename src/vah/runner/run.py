@@ -134,7 +134,14 @@ def _trace_head(sc: Scenario, cfg: RunConfig, inj: Injection) -> dict:
         "redraws": inj.redraws,
         "claim_detail": {k: v for k, v in inj.detail.items()},
         "operator": inj.operator,
+        **({"allocation": sc.allocation.trace_section()} if sc.allocation is not None else {}),
     }
+
+
+def _allocation_metrics(sc: Scenario, m: dict) -> None:
+    """A non-exact allocator's cost, the exact cost and the gap (exact runs keep their metrics unchanged)."""
+    if sc.allocation is not None and sc.allocation.allocator != "exact":
+        m.update(sc.allocation.metrics())
 
 
 def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> RunResult:
@@ -149,6 +156,7 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
         trace["status"] = "ok"
         trace["counters"] = {}
         m = run_metrics(trace)
+        _allocation_metrics(sc, m)
         trace["metrics"] = m
         return RunResult(cfg, trace, m, "ok", wall=time.perf_counter() - t0)
     fleet = new_fleet(sc, inj.t_H, rng_for(cfg.seed, _METHOD))
@@ -193,6 +201,7 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
         m = {k: None for k in m}
     if "llm" in trace:  # llm_calls, llm_attempts, llm_invalid_answers, llm_fallbacks, tokens, latency
         m.update({k: v for k, v in trace["llm"].items() if isinstance(v, int | float)})
+    _allocation_metrics(sc, m)
     trace["metrics"] = m
     return RunResult(cfg, trace, m, status, error, time.perf_counter() - t0, dict(fleet.counters))
 
@@ -203,10 +212,15 @@ def nominal_moves(sc: Scenario, t_h: int | None) -> list[int]:
     return [tr.suffix(t).moves() for tr in sc.nominal]
 
 
+def scenario_for(cfg: RunConfig) -> Scenario:
+    """The shared scenario of ``cfg``: its layout, N, rho and t = 0 allocation (``cfg.allocator``)."""
+    lay = get_layout(cfg.layout, cfg.robots, cfg.station_seed)
+    return get_scenario(lay, cfg.robots, cfg.rho, cfg.allocator, cfg.llm, cfg.allocation)
+
+
 def run(cfg: RunConfig, **method_kw) -> RunResult:
     """Run one configuration; metrics include ``excess`` D_m against Nominal."""
-    lay = get_layout(cfg.layout, cfg.robots, cfg.station_seed)
-    sc = get_scenario(lay, cfg.robots, cfg.rho)
+    sc = scenario_for(cfg)
     inj = inject(sc, cfg)
     res = run_method(sc, cfg, inj, **method_kw)
     add_excess(res, sc, inj)
@@ -223,8 +237,7 @@ def add_excess(res: RunResult, sc: Scenario, inj: Injection) -> None:
 
 def run_methods(cfg: RunConfig, methods: list[str], **method_kw) -> tuple[Injection, list[RunResult]]:
     """Every method on one shared injection (the paper's comparison on one claim)."""
-    lay = get_layout(cfg.layout, cfg.robots, cfg.station_seed)
-    sc = get_scenario(lay, cfg.robots, cfg.rho)
+    sc = scenario_for(cfg)
     inj = inject(sc, cfg)
     out = []
     for m in methods:
@@ -235,4 +248,5 @@ def run_methods(cfg: RunConfig, methods: list[str], **method_kw) -> tuple[Inject
     return inj, out
 
 
-__all__ = ["Injection", "RunConfig", "RunResult", "VahError", "inject", "run", "run_method", "run_methods"]
+__all__ = ["Injection", "RunConfig", "RunResult", "VahError", "inject", "run", "run_method", "run_methods",
+           "scenario_for"]

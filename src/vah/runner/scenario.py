@@ -3,17 +3,19 @@
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
 
+from vah.claims.allocation import AllocationRecord, exact_outcome, make_allocator, pinned_outcome
 from vah.methods.base import Fleet
 from vah.methods.nominal import Nominal
 from vah.planning import Trajectory
 from vah.sensing import Visibility, visibility
 from vah.sim import simulate
 from vah.sim.record import Recorder
-from vah.world import Allocation, Layout, allocate, load_layout
+from vah.world import Allocation, Layout, load_layout
 
 
 @dataclass(frozen=True)
@@ -24,6 +26,7 @@ class Scenario:
     nominal: tuple[Trajectory, ...]  # planned at t = 0
     steps: tuple[dict, ...]  # the executed nominal mission, t = 0 .. T_nom
     T_nom: int
+    allocation: AllocationRecord | None = None  # how ``alloc`` was obtained (the trace's ``allocation``)
 
     @property
     def n(self) -> int:
@@ -31,6 +34,7 @@ class Scenario:
 
 
 _CACHE: dict[tuple, Scenario] = {}
+_ASK = threading.Lock()  # one model call per allocation even when threads share the cache
 _LAYOUTS: dict[tuple, Layout] = {}
 
 
@@ -61,12 +65,32 @@ def new_fleet(sc: Scenario, t: int = 0, rng: np.random.Generator | None = None) 
     )
 
 
-def get_scenario(layout: Layout, robots: int, rho: int = 2) -> Scenario:
-    key = (layout.source, layout.generated, robots, rho)
+def allocation_key(allocator: str = "exact", llm=None, pinned: AllocationRecord | None = None) -> tuple:
+    """What decides the allocation of a (layout, N): the pinned choice, else the allocator (and its endpoint)."""
+    if pinned is not None:
+        return ("pinned", pinned)
+    return (allocator,) if allocator == "exact" else (allocator, llm)
+
+
+def get_scenario(layout: Layout, robots: int, rho: int = 2, allocator: str = "exact", llm=None,
+                 pinned: AllocationRecord | None = None) -> Scenario:
+    """The scenario of (layout, N, rho) under ``allocator`` (or the ``pinned`` allocation), cached."""
+    akey = allocation_key(allocator, llm, pinned)
+    key = (layout.source, layout.generated, robots, rho, akey)
     sc = _CACHE.get(key)
     if sc is not None:
         return sc
-    alloc = allocate(layout, robots)
+    if pinned is not None:
+        outcome = pinned_outcome(layout, robots, pinned)
+    elif allocator == "exact":
+        outcome = exact_outcome(layout, robots)
+    else:
+        with _ASK:
+            sc = _CACHE.get(key)
+            if sc is not None:
+                return sc
+            outcome = make_allocator(allocator, llm).allocate(layout, robots)
+    alloc = outcome.alloc
     vis = visibility(layout.grid, rho)
     g = layout.grid
     fleet = Fleet(
@@ -81,6 +105,6 @@ def get_scenario(layout: Layout, robots: int, rho: int = 2) -> Scenario:
     fleet.changed = set(range(robots))
     rec.record(fleet, all_plans=True)
     simulate(fleet, ctl, max_steps=100 * g.size, on_step=rec.record)
-    sc = Scenario(layout, alloc, vis, nominal, tuple(rec.steps), fleet.t)
+    sc = Scenario(layout, alloc, vis, nominal, tuple(rec.steps), fleet.t, outcome.record)
     _CACHE[key] = sc
     return sc
