@@ -27,7 +27,12 @@ from vah.llm import ChatBackend, LLMConfig, LLMStats, make_backend
 from vah.llm.errors import InvalidAnswer
 from vah.llm.repair import ask_until_valid
 from vah.world import INF, Layout
-from vah.world.allocation_check import allocation_cost, allocation_of, choice_problems, station_capacity
+from vah.world.allocation_check import (
+    allocation_cost,
+    allocation_of,
+    choice_problems,
+    station_capacity,
+)
 
 SYSTEM_PROMPT = """\
 You are the operator of a fleet of autonomous transport robots in a warehouse. At the start \

@@ -207,6 +207,9 @@ def demo(
     verifier: str = typer.Option("deterministic", "--verifier", help=f"Verification module of VAH: {verifier_names()}."),
     out: Path = out_option(Path("out/demo"), "Folder for the traces and the replay."),
     plugin: list[str] = plugin_option(),
+    allocator: str = typer.Option("exact", "--allocator", help="Who allocates the mission at t = 0: exact or llm."),
+    llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="Endpoint of allocator 'llm' (or VAH_LLM_BASE_URL)."),
+    llm_model: str | None = typer.Option(None, "--llm-model", help="Model of allocator 'llm' (or VAH_LLM_MODEL)."),
 ) -> None:
     """The paper's story in one command: one claim, every method, a comparison table,
     traces and a side-by-side replay (Naive Replan vs VAH)."""
@@ -214,11 +217,13 @@ def demo(
     if category == "none":
         raise typer.BadParameter("the demo needs a claim: low, high, mixed or kill", param_hint="--category")
     names = [m.strip() for m in methods.split(",") if m.strip()] if methods else PAPER_METHODS
+    llm_cfg = api.llm_config(base_url=llm_base_url, model=llm_model) if "llm" in (allocator, verifier) else None
     cfg = api.RunConfig(robots=robots, seed=seed, category=category, layout=layout, verifier=verifier,
-                        method=names[0])
+                        method=names[0], allocator=allocator, llm=llm_cfg)
     results = api.run_methods(cfg, names)
     head = results[0].trace
     console.print(f"N = {robots}, seed {seed}, category {category} on {head['layout']} ({head['width']}x{head['height']})")
+    print_allocation(head)
     print_claim(head)
     console.print(metrics_table([(r.config.method, r.status, r.metrics) for r in results],
                                 "every method from the same state at t_H (D_m: excess moves over Nominal)"))

@@ -53,6 +53,8 @@ class ExperimentConfig(BaseModel):
     rho: int = Field(2, ge=0, le=10, description="Chebyshev sensing radius rho.")
     verifier: str = Field("deterministic", description="Verification module V used by VAH.")
     operator: str = Field("compromised", description="The operator that reads the incoming message.")
+    allocator: str = Field("exact", description="Who allocates the mission at t = 0: exact (default) or llm "
+                           "(asked once per N, then pinned for every run).")
     max_steps: int = Field(3000, ge=1, description="Steps after t_H before a run is declared timed out.")
     llm_base_url: str | None = Field(None, description="Endpoint of verifier/operator 'llm' (else VAH_LLM_BASE_URL).")
     llm_model: str | None = Field(None, description="Model of verifier/operator 'llm' (else VAH_LLM_MODEL).")
@@ -124,16 +126,18 @@ class ExperimentConfig(BaseModel):
         return self.methods
 
     def check(self) -> None:
-        """Fail early (before any run) on an unknown method, verifier or operator name."""
+        """Fail early (before any run) on an unknown method, verifier, operator or allocator name."""
         from vah.claims import OPERATORS
+        from vah.claims.allocation import ALLOCATORS
         from vah.verification import VERIFIERS
 
         self.resolved_methods()
         VERIFIERS.spec(self.verifier)
         OPERATORS.spec(self.operator)
+        ALLOCATORS.spec(self.allocator)
         llm = self.llm_config()
         if llm is not None and llm.mode != "replay" and not llm.base_url:
-            raise ConfigError("llm: verifier or operator 'llm' needs --llm-base-url (or VAH_LLM_BASE_URL)")
+            raise ConfigError("llm: verifier, operator or allocator 'llm' needs --llm-base-url (or VAH_LLM_BASE_URL)")
         self._preflight()
 
     def _preflight(self) -> None:
@@ -147,7 +151,7 @@ class ExperimentConfig(BaseModel):
             try:
                 RunConfig(robots=n, seed=self.seed, category=self.categories[0], layout=self.layout, rho=self.rho,
                           verifier=self.verifier, operator=self.operator, max_steps=self.max_steps,
-                          station_seed=self.station_seed, llm=llm)
+                          station_seed=self.station_seed, llm=llm, allocator=self.allocator)
             except ValidationError as err:
                 raise ConfigError(_field_message(err)) from None
         # a .map without a side file gets stations for the largest team; every team must fit
@@ -156,8 +160,8 @@ class ExperimentConfig(BaseModel):
             lay.check_fleet(n)
 
     def llm_config(self):
-        """The `LLMConfig` of verifier / operator 'llm' (None when neither is used)."""
-        if "llm" not in (self.verifier, self.operator):
+        """The `LLMConfig` of verifier / operator / allocator 'llm' (None when none is used)."""
+        if "llm" not in (self.verifier, self.operator, self.allocator):
             return None
         from vah.llm import LLMConfig
 

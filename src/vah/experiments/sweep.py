@@ -71,16 +71,46 @@ def run_fields(cfg: ExperimentConfig) -> tuple[tuple[str, Any], ...]:
     """The RunConfig fields a sweep fixes for every run."""
     return (("layout", cfg.layout), ("rho", cfg.rho), ("verifier", cfg.verifier), ("operator", cfg.operator),
             ("max_steps", cfg.max_steps), ("record_plans", False), ("station_seed", cfg.station_seed),
-            ("llm", cfg.llm_config()))
+            ("llm", cfg.llm_config()), ("allocator", cfg.allocator))
 
 
-def plan_jobs(cfg: ExperimentConfig, done: dict[tuple[int, str, int], set[str]]) -> tuple[list[Job], int]:
+def allocation_meta_key(n: int) -> str:
+    """The store's meta key of the pinned allocation of team size ``n``."""
+    return f"allocation:{n}"
+
+
+def pin_allocations(cfg: ExperimentConfig, store: ResultsStore) -> dict[int, Any]:
+    """A non-exact allocator is asked once per N, in this process; its record is stored and pinned in
+    every job, so all workers run the same allocation (SPEC.md: one allocation per (layout, N)). A
+    resumed sweep reuses the stored record instead of asking again."""
+    if cfg.allocator == "exact":
+        return {}
+    from vah.claims.allocation import AllocationRecord, make_allocator
+    from vah.runner.scenario import get_layout
+
+    pins: dict[int, Any] = {}
+    allocator = None
+    for n in sorted(cfg.robots):
+        stored = store.meta(allocation_meta_key(n))
+        if stored is not None:
+            pins[n] = AllocationRecord.model_validate_json(stored)
+            continue
+        allocator = allocator or make_allocator(cfg.allocator, cfg.llm_config())
+        rec = allocator.allocate(get_layout(cfg.layout, n, cfg.station_seed), n).record
+        store.set_meta(allocation_meta_key(n), rec.model_dump_json())
+        pins[n] = rec
+    return pins
+
+
+def plan_jobs(cfg: ExperimentConfig, done: dict[tuple[int, str, int], set[str]],
+              pins: dict[int, Any] | None = None) -> tuple[list[Job], int]:
     """The jobs still to run (only the missing methods of a partly stored repetition) and the skip count."""
     methods = cfg.resolved_methods()
-    fields = run_fields(cfg)
+    base = run_fields(cfg)
     jobs, skipped = [], 0
     # largest teams first: the slowest jobs start early, which evens out the pool's tail
     for n in sorted(cfg.robots, reverse=True):
+        fields = base + ((("allocation", pins[n]),) if pins and n in pins else ())
         for cat in cfg.categories:
             for rep in range(cfg.reps):
                 have = done.get((n, cat, rep), set())
@@ -94,7 +124,7 @@ def plan_jobs(cfg: ExperimentConfig, done: dict[tuple[int, str, int], set[str]])
 
 def _merge_identity(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
     """Check that only the grid differs; the stored identity becomes the union of both grids."""
-    old = {"plugins": [], **old}  # stores written before plug-ins existed
+    old = {"plugins": [], "allocator": "exact", **old}  # stores written before plug-ins / the allocator field
     diff = [k for k in sorted(set(old) | set(new)) if k not in GRID_FIELDS and old.get(k) != new.get(k)]
     if diff:
         k = diff[0]
@@ -143,7 +173,7 @@ def run_sweep(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
                                                                           "robots": tuple(identity["robots"]),
                                                                           "categories": tuple(identity["categories"]),
                                                                           "reps": identity["reps"]})))
-        jobs, skipped = plan_jobs(cfg, store.done())
+        jobs, skipped = plan_jobs(cfg, store.done(), pin_allocations(cfg, store))
         summary = SweepSummary(out, len(jobs), skipped, methods=cfg.resolved_methods())
         if resume and skipped:
             summary.notes.append(f"resumed: {skipped} repetition(s) already stored")

@@ -243,7 +243,38 @@ def _plugins_md(identity: dict, methods: Sequence[str]) -> list[str]:
     return [*out, ""]
 
 
-def _snapshot_trace(identity: dict, reps: Sequence[Row], methods: Sequence[str]) -> dict | None:
+def allocation_records(st: ResultsStore, identity: dict) -> dict[int, dict]:
+    """The pinned allocation of each N of a non-exact allocator (empty for the exact one)."""
+    if identity.get("allocator", "exact") == "exact":
+        return {}
+    out = {}
+    for n in identity.get("robots") or []:
+        raw = st.meta(f"allocation:{n}")
+        if raw is not None:
+            out[int(n)] = json.loads(raw)
+    return out
+
+
+def _allocation_md(identity: dict, records: dict[int, dict]) -> list[str]:
+    """The allocator's cost against the exact allocation (sum of distances d(start, pickup) + d(pickup, drop-off))."""
+    if not records:
+        return [f"Allocator `{identity.get('allocator')}`: no stored allocation."]
+    rows = []
+    for n, r in sorted(records.items()):
+        gap = r["cost"] - r["exact_cost"]
+        rel = "—" if not r["exact_cost"] else f"{100 * gap / r['exact_cost']:+.1f}%"
+        rows.append([str(n), r["source"], str(r["attempts"]), str(r["invalid_answers"]), str(r["exact_cost"]),
+                     str(r["cost"]), f"{gap:+d}", rel])
+    fb = sum(1 for r in records.values() if r["source"] == "fallback")
+    return [f"Allocator `{identity.get('allocator')}`, asked once per N and pinned for every run; "
+            f"{fb} of {len(records)} allocation(s) fell back to the exact one (a fallback's cost is the exact "
+            "cost). Cost: sum over robots of d(start, pickup) + d(pickup, drop-off) on the true grid.", "",
+            *_md_table(["N", "source", "attempts", "invalid answers", "exact cost", "cost", "gap", "gap %"], rows,
+                       "lccccccc")]
+
+
+def _snapshot_trace(identity: dict, reps: Sequence[Row], methods: Sequence[str],
+                    records: dict[int, dict] | None = None) -> dict | None:
     """Re-run one repetition (Mixed at the largest N, rep 0 when present) to get a trace at t_H."""
     from vah.runner import RunConfig, run_methods
 
@@ -253,7 +284,9 @@ def _snapshot_trace(identity: dict, reps: Sequence[Row], methods: Sequence[str])
     ok.sort(key=lambda r: (r["category"] != "mixed", -r["robots"], r["rep"]))
     r = ok[0]
     m = "naive" if "naive" in methods else methods[0]
-    cfg = RunConfig(robots=r["robots"], seed=r["seed"], category=r["category"], method=m,
+    pinned = (records or {}).get(int(r["robots"]))
+    extra = {"allocator": identity["allocator"], "allocation": pinned} if pinned is not None else {}
+    cfg = RunConfig(**extra, robots=r["robots"], seed=r["seed"], category=r["category"], method=m,
                     layout=identity.get("layout"), rho=identity.get("rho", 2),
                     verifier=identity.get("verifier", "deterministic"), operator=identity.get("operator", "compromised"),
                     max_steps=identity.get("max_steps", 3000), station_seed=identity.get("station_seed", 0))
@@ -270,6 +303,7 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         runs, reps = st.runs(), st.repetitions()
         identity = json.loads(st.meta("identity") or "{}")
         versions = sorted({r["code_version"] for r in reps})
+        records = allocation_records(st, identity)
     methods = method_order(runs, identity.get("methods"))
     ccr, cov, summ = ccr_table(runs, methods), coverage_table(runs, methods), summary_table(runs, methods)
     out = {
@@ -286,7 +320,7 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
             out[f"figures/{p.name}"] = p
         for p in figures.mixed_soc_tm_tv(summ, methods, fdir / "mixed_soc_tm_tv"):
             out[f"figures/{p.name}"] = p
-        trace = _snapshot_trace(identity, reps, methods) if methods else None
+        trace = _snapshot_trace(identity, reps, methods, records) if methods else None
         if trace is not None:
             paths, how = figures.snapshot(trace, fdir / "snapshot")
             for p in paths:
@@ -301,7 +335,8 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         "",
         f"Grid: N in {identity.get('robots')}, categories {identity.get('categories')}, methods "
         f"{', '.join(methods)}; M = {identity.get('reps')} successful repetitions per condition; base seed "
-        f"{identity.get('seed')}; verifier `{identity.get('verifier')}`, operator `{identity.get('operator')}`.",
+        f"{identity.get('seed')}; verifier `{identity.get('verifier')}`, operator `{identity.get('operator')}`"
+        + (f", allocator `{identity['allocator']}`." if identity.get("allocator", "exact") != "exact" else "."),
         *_plugins_md(identity, methods),
         f"Stored: {len(reps)} repetition(s), {len(runs)} run(s).", "",
         "## Cascade containment ratio (CCR)", "",
@@ -324,6 +359,8 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         "## Failed runs", "", *_failed_md(runs, reps), "",
         "## LLM counters", "", *_llm_md(runs, methods, reps), "",
     ]
+    if identity.get("allocator", "exact") != "exact":
+        lines += ["## Allocation at t = 0", "", *_allocation_md(identity, records), ""]
     if figures_too:
         lines += ["## Figures", "",
                   "- SOC and makespan per scenario and team size: `figures/soc_makespan.png` (`.pdf`)",
