@@ -298,3 +298,15 @@ def test_demo_and_experiment_know_the_option(capsys):
     assert main(["experiment", "--allocator", "exakt", "--no-progress", "--no-report"]) == 2
     assert "did you mean 'exact'" in capsys.readouterr().err
     assert main(["demo", "--allocator", "exakt"]) == 2
+
+
+def test_record_then_replay_gives_the_same_allocation_without_a_server(tmp_path):
+    s, d = swapped(6)
+    cas = tmp_path / "alloc.jsonl"
+    with FakeChatServer([Reply.ok("not json"), Reply.ok(answer(s, d))]) as url:
+        cfg = LLMConfig(base_url=url, model="fake", max_retries=0, mode="record", cassette=cas)
+        rec = LLMAllocator(cfg).allocate(LAY, 6).record
+    replay = LLMAllocator(LLMConfig(model="fake", mode="replay", cassette=cas)).allocate(LAY, 6).record
+    assert rec.source == replay.source == "repaired"
+    assert (replay.stations, replay.dropoffs, replay.rejected) == (rec.stations, rec.dropoffs, rec.rejected) == (
+        s, d, rec.rejected)
