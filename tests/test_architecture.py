@@ -6,7 +6,7 @@ import ast
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parent.parent / "src" / "vah"
-ORDER = ["errors", "registry", "world", "sensing", "planning", "llm", "claims", "verification",
+ORDER = ["errors", "files", "registry", "world", "sensing", "planning", "llm", "claims", "verification",
          "methods", "trace", "sim", "metrics", "runner", "experiments", "viz", "report", "api", "cli"]
 
 

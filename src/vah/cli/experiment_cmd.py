@@ -13,6 +13,7 @@ from rich.console import Console
 
 from vah.cli.app import app, method_names, plugin_option, use_plugins, verifier_names
 from vah.errors import ConfigError
+from vah.files import output_dir
 
 console = Console(highlight=False, stderr=True)
 
@@ -86,6 +87,7 @@ def experiment(
     })
     cfg = build_config(*layers)
     cfg.check()
+    output_dir(out)  # a file given as --out fails before the sweep line is printed
     ms = cfg.resolved_methods()
     if cfg.methods is None:
         from vah.experiments import PAPER_METHODS

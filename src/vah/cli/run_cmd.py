@@ -20,6 +20,7 @@ from vah.cli.app import (
     use_plugins,
     verifier_names,
 )
+from vah.files import check_target, output_dir
 
 console = Console(highlight=False, width=120)
 
@@ -102,6 +103,8 @@ def run(
     cfg = api.RunConfig(robots=robots, seed=seed, method=method, category=category, layout=layout,
                         verifier=verifier, operator=operator, llm=llm_cfg, allocator=allocator)
     api.check_config(cfg)
+    for target in (trace, replay, write_stations):
+        check_target(target)  # a bad output path fails before the run, not after
     lay = api.load_layout(layout, robots=robots)
     if lay.generated and not as_json:
         console.print(f"note: {lay.source} has no side file; generated {len(lay.pickups)} pickups, "
@@ -218,6 +221,7 @@ def demo(
         raise typer.BadParameter("the demo needs a claim: low, high, mixed or kill", param_hint="--category")
     names = [m.strip() for m in methods.split(",") if m.strip()] if methods else PAPER_METHODS
     llm_cfg = api.llm_config(base_url=llm_base_url, model=llm_model) if "llm" in (allocator, verifier) else None
+    output_dir(out)  # before the runs: `--out /etc/hostname` fails at once
     cfg = api.RunConfig(robots=robots, seed=seed, category=category, layout=layout, verifier=verifier,
                         method=names[0], allocator=allocator, llm=llm_cfg)
     results = api.run_methods(cfg, names)
@@ -227,7 +231,6 @@ def demo(
     print_claim(head)
     console.print(metrics_table([(r.config.method, r.status, r.metrics) for r in results],
                                 "every method from the same state at t_H (D_m: excess moves over Nominal)"))
-    out.mkdir(parents=True, exist_ok=True)
     for r in results:
         api.write_trace(r.trace, out / f"{r.config.method}.json")
     by = {r.config.method: r.trace for r in results}

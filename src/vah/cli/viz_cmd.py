@@ -51,12 +51,13 @@ def animate(
     fps: float = typer.Option(4.0, "--fps", help="Frames (steps) per second."),
     every: int = typer.Option(1, "--every", help="Keep every k-th step (the last is always kept)."),
     cell_px: int = typer.Option(12, "--cell-px", help="Pixels per grid cell."),
+    max_frames: int | None = typer.Option(None, "--max-frames", min=1, help="Refuse animations of more frames.  \\[default: 1000 or VAH_MAX_FRAMES]"),
 ) -> None:
     """Play the whole run as an animated GIF (or MP4 where ffmpeg exists)."""
     from vah.viz.animate import animate as _animate
 
     data = load_trace(trace)
-    _animate(data, out, fps=fps, step_every=every, cell_px=cell_px)
+    _animate(data, out, fps=fps, step_every=every, cell_px=cell_px, max_frames=max_frames)
     typer.echo(f"wrote {out} ({len(data['steps'])} steps of {trace})")
 
 

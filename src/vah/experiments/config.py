@@ -16,13 +16,13 @@ Precedence when several sources speak: model defaults < ``--preset`` <
 from __future__ import annotations
 
 import os
-import tomllib
 from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from vah.errors import ConfigError
+from vah.files import read_toml
 
 #: The paper's four claim categories (section Experiments / Claim Categories).
 PAPER_CATEGORIES: tuple[str, ...] = ("low", "high", "mixed", "kill")
@@ -199,12 +199,7 @@ def presets() -> dict[str, dict[str, Any]]:
 def load_toml(path: str | Path) -> dict[str, Any]:
     """The fields of a TOML file (top level or an ``[experiment]`` table); unknown keys fail."""
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"config file {p} does not exist") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{p}: not valid TOML: {err}") from None
+    data = read_toml(p, "config file", ConfigError)
     if "experiment" in data and isinstance(data["experiment"], dict):
         data = data["experiment"]
     unknown = sorted(set(data) - set(ExperimentConfig.model_fields))

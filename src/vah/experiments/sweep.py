@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import functools
 import json
-import os
 import subprocess
 import time
 from dataclasses import dataclass, field
@@ -33,6 +32,7 @@ from vah.experiments.config import GRID_FIELDS, PAPER_CATEGORIES, ExperimentConf
 from vah.experiments.executors import execute
 from vah.experiments.store import ResultsStore
 from vah.experiments.worker import Job, RepResult
+from vah.files import output_dir, write_text_atomic
 
 CONFIG_NAME = "config.toml"
 #: run statuses that count as a failed run in the progress bar and the report
@@ -141,9 +141,7 @@ def _merge_identity(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    write_text_atomic(path, text, ExperimentError)
 
 
 def _is_failed(r: RepResult) -> bool:
@@ -159,8 +157,12 @@ def run_sweep(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
 
     load_plugins(cfg.plugins)
     cfg.check()
+    output_dir(out, "--out", ExperimentError)
     identity = cfg.identity()
     t0 = time.perf_counter()
+    if resume and not ResultsStore.exists(out):
+        # not refused: a sweep killed before its first commit is resumed the same way
+        console.print(f"note: --resume: {out} holds no stored sweep yet; starting a new one")
     with ResultsStore(out) as store:
         stored = store.meta("identity")
         if stored is not None and not resume and store.count("repetitions") > 0:

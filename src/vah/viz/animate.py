@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import shutil
 from pathlib import Path
 
@@ -10,7 +11,15 @@ import numpy as np
 from PIL import Image
 
 from vah.errors import ConfigError
-from vah.viz.render import check_drawable, draw_dynamic, draw_static, frame_figure, header_title
+from vah.files import atomic_path, check_target, limit
+from vah.viz.render import (
+    check_drawable,
+    check_image_size,
+    draw_dynamic,
+    draw_static,
+    frame_figure,
+    header_title,
+)
 
 
 def _frames(trace: dict, cell_px: int, step_every: int, **layers: bool):
@@ -36,10 +45,11 @@ def _frames(trace: dict, cell_px: int, step_every: int, **layers: bool):
 
 
 def animate(trace: dict, path: str | Path, *, fps: float = 4.0, cell_px: int = 12, step_every: int = 1,
-            **layers: bool) -> Path:
+            max_frames: int | None = None, **layers: bool) -> Path:
     """Write the whole run as ``.gif`` (Pillow) or ``.mp4`` (ffmpeg) and return the path.
 
-    ``step_every`` keeps every k-th step (the last step is always kept); ``layers``
+    ``step_every`` keeps every k-th step (the last step is always kept); at most
+    ``max_frames`` frames (default VAH_MAX_FRAMES, 1,000) are drawn; ``layers``
     passes ``paths``, ``sensing``, ``roles`` to `draw_frame`.
     """
     check_drawable(trace)
@@ -47,15 +57,23 @@ def animate(trace: dict, path: str | Path, *, fps: float = 4.0, cell_px: int = 1
     suffix = path.suffix.lower()
     if suffix not in (".gif", ".mp4"):
         raise ConfigError(f"--out {path}: an animation is written as .gif or .mp4")
-    if fps <= 0 or step_every < 1 or cell_px < 2:
-        raise ConfigError(f"animation needs fps > 0, step_every >= 1, cell_px >= 2 (got {fps}, {step_every}, {cell_px})")
+    # `not fps > 0` also refuses NaN, which passes `fps <= 0`
+    if not (fps > 0 and math.isfinite(fps)) or fps > 1000 or step_every < 1 or cell_px < 2:
+        raise ConfigError(f"animation needs 0 < fps <= 1000, step_every >= 1, cell_px >= 2 "
+                          f"(got {fps}, {step_every}, {cell_px})")
+    check_image_size(trace, cell_px)
+    n = len(trace["steps"])
+    frames = -(-n // step_every) + (1 if (n - 1) % step_every else 0)
+    cap = max_frames if max_frames is not None else limit("frames")
+    if frames > cap:
+        raise ConfigError(f"the animation would have {frames:,} frames, over the limit of {cap:,}: keep every "
+                          f"{-(-n // cap)}-th step with --every, or raise --max-frames (VAH_MAX_FRAMES)")
+    check_target(path)
     ffmpeg = shutil.which("ffmpeg")
     if suffix == ".mp4" and ffmpeg is None:
         # Checked before drawing anything, so the user learns at once.
         raise ConfigError(f"--out {path}: writing .mp4 needs ffmpeg on PATH (not found); write a .gif instead")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{suffix}")
-    try:
+    with atomic_path(path, suffix) as tmp:
         if suffix == ".gif":
             images = [Image.fromarray(a) for a in _frames(trace, cell_px, step_every, **layers)]
             # An adaptive palette per frame keeps robot colours distinct after quantising.
@@ -64,9 +82,6 @@ def animate(trace: dict, path: str | Path, *, fps: float = 4.0, cell_px: int = 1
                            duration=int(round(1000 / fps)), loop=0, disposal=1)
         else:
             _write_mp4(trace, tmp, ffmpeg, fps, cell_px, step_every, **layers)
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 

@@ -22,6 +22,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
 from vah.errors import ConfigError, TraceError  # noqa: E402
+from vah.files import atomic_path, check_target, limit
 
 # A qualitative palette wide enough for the paper's N = 12 (tab20's dark half first
 # so neighbouring ids differ strongly); larger fleets cycle.
@@ -105,7 +106,7 @@ def check_drawable(trace: Any, name: str = "trace") -> None:
             if plans is not None and not isinstance(plans, dict):
                 raise TraceError(f"field 'steps[{k}].plans' must be an object")
             for rid, path in (plans or {}).items():
-                if not (isinstance(rid, str) and rid.isdigit() and int(rid) < n):
+                if not (isinstance(rid, str) and rid.isascii() and rid.isdigit() and int(rid) < n):
                     raise TraceError(f"field 'steps[{k}].plans' has key {rid!r}, not a robot id 0..{n - 1}")
                 _cells(path, f"steps[{k}].plans[{rid}]")
             events = s.get("events") or []
@@ -123,6 +124,17 @@ def check_drawable(trace: Any, name: str = "trace") -> None:
             raise TraceError(f"field 'rho' must be a non-negative int, got {rho!r}")
     except TraceError as err:
         raise TraceError(f"{name}: {err}") from None
+
+
+def check_image_size(trace: dict, cell_px: int, header_px: int = 24) -> None:
+    """`ConfigError` unless ``cell_px`` is 1..256 and the image stays within VAH_MAX_IMAGE_PIXELS."""
+    if not isinstance(cell_px, int) or isinstance(cell_px, bool) or not 1 <= cell_px <= 256:
+        raise ConfigError(f"--cell-px {cell_px!r}: expected 1 .. 256 pixels per cell")
+    w, h = trace["width"] * cell_px, trace["height"] * cell_px + header_px
+    cap = limit("image_pixels")
+    if w * h > cap:
+        raise ConfigError(f"--cell-px {cell_px}: a {w} x {h} image has {w * h:,} pixels, over the limit of {cap:,} "
+                          "(use a smaller --cell-px, or raise VAH_MAX_IMAGE_PIXELS)")
 
 
 def check_step(trace: dict, t: int) -> int:
@@ -366,19 +378,19 @@ def render_png(trace: dict, t: int, path: str | Path, *, cell_px: int = 16, head
     """
     check_drawable(trace)
     check_step(trace, t)
+    check_image_size(trace, cell_px, header_px)
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise ConfigError(f"--out {path}: a render is written as .png")
+    check_target(path)
     fig, ax = frame_figure(trace, cell_px, header_px)
     try:
         draw_frame(ax, trace, t, **layers)
         if layers.get("title", True):
             header_title(fig, ax, header_px)
-        path.parent.mkdir(parents=True, exist_ok=True)
         # Write beside the target and rename, so a reader never sees half a PNG.
-        tmp = path.with_name(f".{path.name}.tmp.png")
-        fig.savefig(tmp, dpi=fig.dpi)
-        tmp.replace(path)
+        with atomic_path(path, ".png") as tmp:
+            fig.savefig(tmp, dpi=fig.dpi)
     finally:
         plt.close(fig)
     return path

@@ -11,7 +11,8 @@ from collections import OrderedDict, deque
 from collections.abc import Iterable
 from pathlib import Path
 
-from vah.errors import LayoutError
+from vah.errors import LayoutError, short_repr
+from vah.files import limit, read_text
 
 Cell = tuple[int, int]
 INF = 1 << 30
@@ -135,12 +136,8 @@ def read_map(path: str | Path) -> Grid:
     no border is stripped. Every defect is reported with the file, line and cell.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise LayoutError(f"{path}: cannot read map file ({err.strerror or err})") from None
-    except UnicodeDecodeError:
-        raise LayoutError(f"{path}: map file is not UTF-8 text") from None
+    # a regular file of bounded size only (a FIFO or /dev/zero would never end)
+    text = read_text(path, "map file", LayoutError)
     return parse_map(text, str(path))
 
 
@@ -161,9 +158,15 @@ def parse_map(text: str, name: str = "<map>") -> Grid:
     for key in ("height", "width"):
         if key not in header:
             raise LayoutError(f"{name}: header lacks '{key}'")
-        if not header[key].isdigit() or int(header[key]) <= 0:
-            raise LayoutError(f"{name}: header '{key}' must be a positive integer, got {header[key]!r}")
+        v = header[key]
+        # ASCII digits only: str.isdigit accepts '²', which int() does not
+        if not (v.isascii() and v.isdigit() and len(v) <= 9 and int(v) > 0):
+            raise LayoutError(f"{name}: header '{key}' must be a positive integer, got {short_repr(v)}")
     w, h = int(header["width"]), int(header["height"])
+    cap = limit("map_cells")
+    if w * h > cap:
+        raise LayoutError(f"{name}: a {w} x {h} map has {w * h:,} cells, over the limit of {cap:,} "
+                          "(raise it with VAH_MAX_MAP_CELLS)")
     rows = lines[i + 1 :]
     first = i + 2  # 1-based line number of the first row
     if len(rows) != h:

@@ -8,7 +8,6 @@ naming the grid file relative to the side file). Layouts are data, never code.
 from __future__ import annotations
 
 import re
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -16,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from vah.errors import LayoutError
+from vah.files import loads_toml, read_text
 from vah.world.grid import INF, Cell, Grid, read_map
 
 DEFAULT_LAYOUT = "warehouse-48x28"
@@ -128,18 +128,12 @@ def _default_paths() -> tuple[Path, Path]:
 
 
 def load_side_file(path: Path, grid: Grid | None = None) -> Layout:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise LayoutError(f"{path}: cannot read side file ({err.strerror or err})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise LayoutError(f"{path}: not valid TOML ({err})") from None
+    text = read_text(path, "side file", LayoutError)
+    data = loads_toml(text, str(path), LayoutError)
     map_path = None
     if grid is None:
         m = data.get("map")
-        if not isinstance(m, str):
+        if not isinstance(m, str) or not m.strip() or "\x00" in m:
             raise LayoutError(f"{path}: side file lacks 'map' (the .map file it describes)")
         map_path = (path.parent / m).resolve()
         grid = read_map(map_path)
@@ -158,19 +152,35 @@ def load_side_file(path: Path, grid: Grid | None = None) -> Layout:
     return layout
 
 
+def _largest_component(grid: Grid, free: list[int]) -> set[int]:
+    """The largest 4-connected component of F (the first by smallest cell id on a tie), in
+    one linear pass: a BFS per component was quadratic on maps of many small components."""
+    label = [-1] * grid.size
+    best: list[int] = []
+    nb = grid.neighbours
+    for s in free:
+        if label[s] >= 0:
+            continue
+        label[s] = s
+        comp, k = [s], 0
+        while k < len(comp):
+            for n in nb[comp[k]]:
+                if label[n] < 0:
+                    label[n] = s
+                    comp.append(n)
+            k += 1
+        if len(comp) > len(best):
+            best = comp
+    return set(best)
+
+
 def generate_stations(grid: Grid, robots: int, seed: int, source: str, pickups: int = 3) -> Layout:
     """Seeded stations for a bare ``.map``: in its largest component, on open cells
     (all 8 neighbours free, so a parked robot never cuts a corridor), spaced apart."""
     free = grid.free_ids()
     if not free:
         raise LayoutError(f"{source}: map has no free cell")
-    best: set[int] = set()
-    left = set(free)
-    while left:
-        comp = grid.component(next(iter(sorted(left))))
-        left -= comp
-        if len(comp) > len(best):
-            best = comp
+    best = _largest_component(grid, free)
     w = grid.width
 
     def open_cell(c: int) -> bool:
