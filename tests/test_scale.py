@@ -50,3 +50,24 @@ def test_allocation_equals_the_per_pair_way_on_the_default_layout(robots):
 def test_allocation_equals_the_per_pair_way_on_a_movingai_map(maps_dir, robots, seed):
     lay = load_layout(maps_dir / "warehouse-10-20-10-2-1.map", robots=robots, seed=seed)
     assert allocate(lay, robots) == old_allocate(lay, robots)
+
+
+def test_generated_stations_fill_the_map_then_say_how_many_fit(maps_dir):
+    from vah.errors import LayoutError
+
+    mp = maps_dir / "warehouse-10-20-10-2-1.map"
+    small = load_layout(mp, robots=20, seed=3)
+    # a fleet the seeded random draw cannot host is packed row by row instead
+    big = load_layout(mp, robots=350, seed=3)
+    g = big.grid
+    cells = big.pickups + big.dropoffs + big.starts
+    assert len(set(cells)) == 3 + 2 * 350 and len(small.dropoffs) == 20
+    ids = {g.id(c) for c in cells}
+    for c in ids:  # spaced: no two stations 8-adjacent
+        x, y = g.cell(c)
+        assert not any(g.id((x + dx, y + dy)) in ids for dx in (-1, 0, 1) for dy in (-1, 0, 1) if dx or dy)
+    assert allocate(big, 350) == allocate(load_layout(mp, robots=350, seed=3), 350)
+    with pytest.raises(LayoutError) as e:
+        load_layout(mp, robots=500, seed=0)
+    msg = str(e.value)
+    assert "\n" not in msg and "at most 358 robots" in msg and "500 robots need 1003" in msg

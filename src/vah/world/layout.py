@@ -176,7 +176,11 @@ def _largest_component(grid: Grid, free: list[int]) -> set[int]:
 
 def generate_stations(grid: Grid, robots: int, seed: int, source: str, pickups: int = 3) -> Layout:
     """Seeded stations for a bare ``.map``: in its largest component, on open cells
-    (all 8 neighbours free, so a parked robot never cuts a corridor), spaced apart."""
+    (all 8 neighbours free, so a parked robot never cuts a corridor), spaced apart
+    (no two 8-adjacent). Cells are drawn in a seeded random order; when that order
+    leaves too little room, the map is packed row by row instead, which fits as many
+    stations as this rule allows (``LayoutError`` saying how many robots fit when even
+    that is too few)."""
     free = grid.free_ids()
     if not free:
         raise LayoutError(f"{source}: map has no free cell")
@@ -190,21 +194,38 @@ def generate_stations(grid: Grid, robots: int, seed: int, source: str, pickups: 
         return all(not grid.blocked[(y + dy) * w + x + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1))
 
     cand = sorted(c for c in best if open_cell(c))
-    rng = np.random.default_rng([seed, 0x57A7])
-    rng.shuffle(cand)
     need = pickups + 2 * max(robots, 12)
-    chosen: list[int] = []
-    taken: set[int] = set()
-    for c in cand:
-        if c in taken:
-            continue
-        chosen.append(c)
-        x, y = c % w, c // w
-        taken.update((y + dy) * w + x + dx for dy in (-1, 0, 1) for dx in (-1, 0, 1))
-        if len(chosen) == need:
-            break
+
+    def pack(order: list[int], limit: int) -> list[int]:
+        # greedy: take a cell unless a chosen one is among its 8 neighbours
+        chosen: list[int] = []
+        taken: set[int] = set()
+        for c in order:
+            if c in taken:
+                continue
+            chosen.append(c)
+            x, y = c % w, c // w
+            taken.update((y + dy) * w + x + dx for dy in (-1, 0, 1) for dx in (-1, 0, 1))
+            if len(chosen) == limit:
+                break
+        return chosen
+
+    shuffled = list(cand)
+    rng = np.random.default_rng([seed, 0x57A7])
+    rng.shuffle(shuffled)
+    chosen = pack(shuffled, need)
     if len(chosen) < need:
-        raise LayoutError(f"{source}: cannot place {need} spaced stations on open cells of this map")
+        # a seeded random packing wastes room: pack row by row (a lattice in open
+        # areas, the most this rule fits on a warehouse map), then draw the roles
+        chosen = pack(cand, len(cand))
+        if len(chosen) < need:
+            fit = max(0, (len(chosen) - pickups) // 2)
+            raise LayoutError(
+                f"{source}: room for {len(chosen)} spaced stations on open cells, so at most {fit} robots "
+                f"({pickups} pickups + a drop-off and a start per robot); {robots} robots need {need}"
+            )
+        rng.shuffle(chosen)
+        chosen = chosen[:need]
     cells = [grid.cell(c) for c in chosen]
     n = max(robots, 12)
     layout = Layout(
