@@ -94,15 +94,65 @@ def plan_path(
         return out
 
     tail_h = tails(dh)
-    # the static maps (cells held forever as walls) are built only if the search
-    # outlives the table: most searches end before it, and these walls change often
-    static: list = []
+    # Past the table's end the rest of the path is a shortest path in F minus
+    # walls minus every held cell. Those walls change with every reservation, so no
+    # BFS map is built for them: a point-to-point A* guided by dh (exact on fewer
+    # walls, hence admissible) gives each needed segment, cached for this call.
+    same_walls = swalls == hwalls
+    segs: dict[tuple[int, int], list[int] | None] = {}
+    nbs = grid.neighbours
 
-    def static_maps() -> tuple[list[list[int]], list[int]]:
-        if not static:
-            ds_ = [grid.distances(g, swalls) for g in wp] if swalls != hwalls else dh
-            static.extend((ds_, tails(ds_)))
-        return static[0], static[1]
+    def seg(a: int, k: int) -> list[int] | None:
+        """Shortest path a -> wp[k] in F minus swalls (the cells after a), or None."""
+        key = (a, k)
+        if key in segs:
+            return segs[key]
+        hk = dh[k]
+        g_ = wp[k]
+        out: list[int] | None
+        if hk[a] >= INF or g_ in swalls:
+            out = None
+        elif same_walls:
+            out = _static_path(grid, a, [g_], [hk], swalls)
+        else:
+            out = None
+            gs = {a: 0}
+            par = {a: -1}
+            q = [(hk[a], 0, a)]
+            while q:
+                _, ng, x = heappop(q)
+                if x == g_:
+                    out = []
+                    while x != a:
+                        out.append(x)
+                        x = par[x]
+                    out.reverse()
+                    break
+                gx = -ng
+                if gx > gs[x]:
+                    continue
+                gn = gx + 1
+                for y in nbs[x]:
+                    if y in swalls or hk[y] >= INF or gs.get(y, INF) <= gn:
+                        continue
+                    gs[y] = gn
+                    par[y] = x
+                    heappush(q, (gn + hk[y], -gn, y))
+        segs[key] = out
+        return out
+
+    def static_rest(c: int, leg: int) -> list[int] | None:
+        """The static path from c through wp[leg:], or None."""
+        out = seg(c, leg)
+        if out is None:
+            return None
+        out = list(out)
+        for k in range(leg, L - 1):
+            nxt = seg(wp[k], k + 1)
+            if nxt is None:
+                return None
+            out.extend(nxt)
+        return out
     t_last = table.horizon_end
     # Time bounds from the table itself, still consistent: an intermediate waypoint
     # can only be visited when its cell is free (E), the goal only after its last
@@ -144,7 +194,7 @@ def plan_path(
     L1 = L + 1
     eres = table.edge
     lastv = table.last_vertex
-    times = table.times
+    tget = table.times.get
     nbr = grid.neighbours
 
     leg = 0
@@ -164,13 +214,9 @@ def plan_path(
     # interval is implicit. Labels of one (cell, interval, leg) state are kept
     # Pareto-optimal in (t, m): a later arrival with fewer moves is not dominated,
     # so the search stays exact for (arrival, moves), not only for arrival.
-    lab_c = [start]
-    lab_t = [t0]
-    lab_m = [0]
-    lab_leg = [leg]
-    lab_par = [-1]
+    lab = [(start, t0, 0, leg, -1)]  # (cell, arrival, moves, leg, parent label)
     alive = [True]
-    iid0 = bisect_right(times[start], t0)
+    iid0 = bisect_right(tget(start, ()), t0)
     labels: dict[int, list[int]] = {(iid0 * L1 + leg) * n + start: [0]}
     heap: list[tuple[int, int]] = [(((t0 + ht0) * _M + h0) * _M + (_M - 1 - t0), 0)]
     expanded = 0
@@ -178,30 +224,39 @@ def plan_path(
     static_from = -1
     while heap:
         _, lid = heappop(heap)
-        if lid < 0:  # a static completion: the path to label -1-lid, then the BFS path
-            static_from = -1 - lid
-            break
+        if lid < 0:  # a static completion: the path to a label, then the static path
+            if not lid & 1:  # even: its key was exact
+                static_from = (-2 - lid) >> 1
+                break
+            sl = (-1 - lid) >> 1  # odd: its key was a lower bound; make it exact
+            c, t, m, leg, _ = lab[sl]
+            rest = static_rest(c, leg)
+            if rest is None:
+                continue
+            rem = len(rest)
+            if rem == dh[leg][c] + tail_h[leg]:  # the bound was exact: still the least key
+                static_from = sl
+                break
+            if t + rem <= horizon:
+                heappush(heap, ((((t + rem) * _M + m + rem) * _M + (_M - 1 - t)), -2 - 2 * sl))
+            continue
         if not alive[lid]:
             continue
         alive[lid] = False  # expanded once
-        leg = lab_leg[lid]
+        c, t, m, leg, _ = lab[lid]
         if leg == L:
             found = lid
             break
-        c = lab_c[lid]
-        t = lab_t[lid]
-        m = lab_m[lid]
         expanded += 1
         if t >= t_last:
-            ds, tail_s = static_maps()
-            rem = ds[leg][c] + tail_s[leg]
+            rem = dh[leg][c] + tail_h[leg]  # a lower bound on the static rest
             if rem < INF and t + rem <= horizon:
-                heappush(heap, ((((t + rem) * _M + m + rem) * _M + (_M - 1 - t)), -1 - lid))
+                heappush(heap, ((((t + rem) * _M + m + rem) * _M + (_M - 1 - t)), -1 - 2 * lid))
             continue
         if t >= horizon:
             continue
         # last time the robot may stay on c: before its next reservation
-        ts = times[c]
+        ts = tget(c, ())
         k = bisect_right(ts, t)
         e = ts[k] - 1 if k < len(ts) else INF
         if ff[c] <= e:
@@ -215,87 +270,101 @@ def plan_path(
         for nx in nbr[c]:
             if nx in walls:
                 continue
-            tn = times[nx]
+            tn = tget(nx)
             ffn = ff[nx]
             a = t + 1
-            j = bisect_left(tn, a)
-            ln = len(tn)
-            while a <= amax and a < ffn:
-                if j < ln and tn[j] == a:  # nx reserved at a: skip the reserved run
-                    a += 1
-                    j += 1
+            if tn is None:  # nx never reserved: one interval, no swap possible
+                if a > amax or a >= ffn:
                     continue
-                iend = tn[j] - 1 if j < ln else INF  # nx free on [a, iend]
-                if ffn <= iend:
-                    iend = ffn - 1
-                lim = iend if iend < amax else amax
-                while a <= lim and ((a - 1) * n + nx) * n + c in eres:  # a swap
-                    a += 1
-                if a <= lim:
-                    # one successor label: the earliest arrival in this interval of nx
-                    if nx == wleg:
-                        nleg = leg
-                        while nleg < L - 1 and nx == wp[nleg]:
-                            nleg += 1
-                        if nleg == L - 1 and nx == goal and ff[goal] >= INF and lastv[goal] <= a:
-                            nleg = L
-                        if nleg == L:
-                            h = ht = 0
-                        else:
-                            h = dh[nleg][nx] + tail_h[nleg]
-                            ht = htime(nx, a, nleg)
+                arrivals: tuple | list = ((a, 0),)
+            else:
+                # the earliest arrival in every safe interval of nx that the window
+                # [t + 1, amax] of departures from c reaches
+                arrivals = []
+                j = bisect_left(tn, a)
+                ln = len(tn)
+                while a <= amax and a < ffn:
+                    if j < ln and tn[j] == a:  # nx reserved at a: skip the reserved run
+                        a += 1
+                        j += 1
+                        continue
+                    iend = tn[j] - 1 if j < ln else INF  # nx free on [a, iend]
+                    if ffn <= iend:
+                        iend = ffn - 1
+                    lim = iend if iend < amax else amax
+                    while a <= lim and ((a - 1) * n + nx) * n + c in eres:  # a swap
+                        a += 1
+                    if a <= lim:
+                        arrivals.append((a, j))
+                    if j >= ln:
+                        break
+                    a = tn[j]
+            if nx != wleg:
+                h = dl[nx] + tl
+                if h >= INF:
+                    continue
+            for a, j in arrivals:
+                if nx == wleg:
+                    nleg = leg
+                    while nleg < L - 1 and nx == wp[nleg]:
+                        nleg += 1
+                    if nleg == L - 1 and nx == goal and ff[goal] >= INF and lastv[goal] <= a:
+                        nleg = L
+                    if nleg == L:
+                        h = ht = 0
                     else:
-                        nleg = leg
-                        h = dl[nx] + tl
-                        ht = (h if a + h >= gb else gb - a) if last_leg else htime(nx, a, leg)
-                    if h < INF and ht < INF:
-                        sid = (j * L1 + nleg) * n + nx
-                        same = labels.get(sid)
-                        dominated = False
-                        if same is not None:
-                            for o in same:
-                                if lab_t[o] <= a and lab_m[o] <= nm:
-                                    dominated = True
-                                    break
-                        if not dominated:
-                            nid = len(lab_c)
-                            lab_c.append(nx)
-                            lab_t.append(a)
-                            lab_m.append(nm)
-                            lab_leg.append(nleg)
-                            lab_par.append(lid)
-                            alive.append(True)
-                            if same is None:
-                                labels[sid] = [nid]
-                            else:
-                                for o in same:  # drop the labels the new one dominates
-                                    if a <= lab_t[o] and nm <= lab_m[o]:
-                                        alive[o] = False
-                                same[:] = [o for o in same if alive[o] or lab_t[o] < a or lab_m[o] < nm]
-                                same.append(nid)
-                            heappush(heap, (((a + ht) * _M + nm + h) * _M + (_M - 1 - a), nid))
-                if j >= ln:
-                    break
-                a = tn[j]
+                        h = dh[nleg][nx] + tail_h[nleg]
+                        ht = htime(nx, a, nleg)
+                else:
+                    nleg = leg
+                    ht = (h if a + h >= gb else gb - a) if last_leg else htime(nx, a, leg)
+                if h >= INF or ht >= INF:
+                    continue
+                sid = (j * L1 + nleg) * n + nx
+                same = labels.get(sid)
+                if same is None:
+                    labels[sid] = [len(lab)]
+                else:
+                    dominated = False
+                    for o in same:
+                        lo = lab[o]
+                        if lo[1] <= a and lo[2] <= nm:
+                            dominated = True
+                            break
+                    if dominated:
+                        continue
+                    keep = []
+                    for o in same:  # drop the labels the new one dominates
+                        lo = lab[o]
+                        if a <= lo[1] and nm <= lo[2]:
+                            alive[o] = False
+                        else:
+                            keep.append(o)
+                    keep.append(len(lab))
+                    labels[sid] = keep
+                heappush(heap, (((a + ht) * _M + nm + h) * _M + (_M - 1 - a), len(lab)))
+                lab.append((nx, a, nm, nleg, lid))
+                alive.append(True)
     STATS["expanded"] += expanded
     if found is None and static_from < 0:
         return None
     tail: list[int] = []
     if found is None:
         found = static_from
-        leg = lab_leg[found]
-        ds, _ = static_maps()
-        tail = _static_path(grid, lab_c[found], wp[leg:], ds[leg:], swalls)
+        rest = static_rest(lab[found][0], lab[found][3])
+        assert rest is not None  # it was found
+        tail = rest
     chain = []
     lid = found
     while lid >= 0:
         chain.append(lid)
-        lid = lab_par[lid]
+        lid = lab[lid][4]
     chain.reverse()
     cells = [start]
     for lid in chain[1:]:
         c = cells[-1]
-        cells.extend([c] * (lab_t[lid] - 1 - lab_t[lab_par[lid]]))  # wait on c, then move
-        cells.append(lab_c[lid])
+        cn, ta, _, _, par = lab[lid]
+        cells.extend([c] * (ta - 1 - lab[par][1]))  # wait on c, then move
+        cells.append(cn)
     cells.extend(tail)
     return Trajectory(t0, tuple(cells))

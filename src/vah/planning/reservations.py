@@ -11,8 +11,9 @@ Layout of the data, all read by the planner's hot loop:
 - ``vertex``: ``t * n + cell`` -> how many reserved trajectories occupy cell at t
   (``key in vertex`` is the vertex test);
 - ``edge``: ``(t * n + a) * n + b`` -> count, for a move a -> b between t and t + 1;
-- ``times[cell]``: the sorted distinct times at which cell is reserved (the safe
-  intervals of safe-interval path planning lie between them);
+- ``times``: cell -> the sorted distinct times at which it is reserved (cells
+  never reserved are absent); the safe intervals of safe-interval path planning
+  lie between these times;
 - ``forever_from[cell]``: the earliest end time of a held trajectory ending on
   cell (``INF`` if none): a finished or parked robot holds its last cell from then
   on; ``held`` is the same as a dict over held cells only;
@@ -41,7 +42,7 @@ class ReservationTable:
         self.n = ncells
         self.vertex: dict[int, int] = {}
         self.edge: dict[int, int] = {}
-        self.times: list[list[int]] = [[] for _ in range(ncells)]
+        self.times: dict[int, list[int]] = {}
         self.forever_from: list[int] = [INF] * ncells
         self.last_vertex: list[int] = [-1] * ncells
         self.held: dict[int, int] = {}  # cell -> time from which it is held forever
@@ -54,7 +55,7 @@ class ReservationTable:
         t.n = self.n
         t.vertex = dict(self.vertex)
         t.edge = dict(self.edge)
-        t.times = [ts[:] if ts else [] for ts in self.times]
+        t.times = {c: ts[:] for c, ts in self.times.items()}
         t.forever_from = list(self.forever_from)
         t.last_vertex = list(self.last_vertex)
         t.held = dict(self.held)
@@ -69,22 +70,29 @@ class ReservationTable:
         n, t0, cells = self.n, traj.t0, traj.cells
         vertex, edge, lastv, times = self.vertex, self.edge, self.last_vertex, self.times
         prev = -1
-        for k, c in enumerate(cells):
-            t = t0 + k
+        t = t0 - 1
+        for c in cells:
+            t += 1
             key = t * n + c
-            cnt = vertex.get(key, 0)
-            vertex[key] = cnt + 1
-            if not cnt:
-                ts = times[c]
-                if not ts or ts[-1] < t:
+            if key in vertex:
+                vertex[key] += 1
+            else:
+                vertex[key] = 1
+                ts = times.get(c)
+                if ts is None:
+                    times[c] = [t]
+                elif ts[-1] < t:
                     ts.append(t)
                 else:
                     insort(ts, t)
                 if t > lastv[c]:
                     lastv[c] = t
-            if prev >= 0 and prev != c:
+            if prev != c and prev >= 0:
                 ek = ((t - 1) * n + prev) * n + c
-                edge[ek] = edge.get(ek, 0) + 1
+                if ek in edge:
+                    edge[ek] += 1
+                else:
+                    edge[ek] = 1
             prev = c
         end = t0 + len(cells) - 1
         if hold:
@@ -115,7 +123,11 @@ class ReservationTable:
                 del vertex[key]
                 ts = times[c]
                 del ts[bisect_left(ts, t)]
-                lastv[c] = ts[-1] if ts else -1
+                if ts:
+                    lastv[c] = ts[-1]
+                else:
+                    lastv[c] = -1
+                    del times[c]
             if prev >= 0 and prev != c:
                 ek = ((t - 1) * n + prev) * n + c
                 cnt = edge[ek]
@@ -157,5 +169,5 @@ class ReservationTable:
 
     def state(self) -> tuple:
         """Everything that defines the table, for equality checks (tests)."""
-        return (self.vertex, self.edge, [ts for ts in self.times], self.forever_from, self.last_vertex,
+        return (self.vertex, self.edge, self.times, self.forever_from, self.last_vertex,
                 self.held, self.horizon_end)
