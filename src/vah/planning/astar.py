@@ -354,17 +354,17 @@ def plan_path(
         rest = static_rest(lab[found][0], lab[found][3])
         assert rest is not None  # it was found
         tail = rest
-    chain = []
+    rev: list[int] = []  # the cells after the start, last first
     lid = found
-    while lid >= 0:
-        chain.append(lid)
-        lid = lab[lid][4]
-    chain.reverse()
-    cells = [start]
-    for lid in chain[1:]:
-        c = cells[-1]
+    while lid > 0:
         cn, ta, _, _, par = lab[lid]
-        cells.extend([c] * (ta - 1 - lab[par][1]))  # wait on c, then move
-        cells.append(cn)
+        rev.append(cn)
+        pc, pt = lab[par][0], lab[par][1]
+        if ta - 1 > pt:  # wait on the parent's cell, then move
+            rev.extend([pc] * (ta - 1 - pt))
+        lid = par
+    rev.append(start)
+    rev.reverse()
+    cells = rev
     cells.extend(tail)
     return Trajectory(t0, tuple(cells))
