@@ -7,6 +7,7 @@ column, as in the MovingAI ``.map`` format.
 
 from __future__ import annotations
 
+from array import array
 from collections import OrderedDict, deque
 from collections.abc import Iterable
 from pathlib import Path
@@ -15,7 +16,9 @@ from vah.errors import LayoutError, short_repr
 from vah.files import limit, read_text
 
 Cell = tuple[int, int]
-INF = 1 << 30
+INF = 1 << 30  # fits int32: the compact distance cache stores it as is
+HOT_CELLS = 4_000_000  # list entries in the hot distance cache (about 32 MB + ints)
+COLD_CELLS = 64_000_000  # int32 entries in the compact distance cache (256 MB)
 
 FREE_CHARS = frozenset(".GS")
 BLOCKED_CHARS = frozenset("@OTW")
@@ -28,7 +31,7 @@ class Grid:
     order (up, left, right, down), so every search that walks it is deterministic.
     """
 
-    __slots__ = ("width", "height", "blocked", "neighbours", "with_wait", "name", "_dist_cache")
+    __slots__ = ("width", "height", "blocked", "neighbours", "with_wait", "name", "_dist_cache", "_cold_cache")
 
     def __init__(self, width: int, height: int, blocked: Iterable[bool], name: str = "grid") -> None:
         self.width = width
@@ -58,6 +61,7 @@ class Grid:
         # the wait move first, then the moves: what every space-time search walks
         self.with_wait: tuple[tuple[int, ...], ...] = tuple((c, *nb[c]) for c in range(width * height))
         self._dist_cache: OrderedDict = OrderedDict()
+        self._cold_cache: OrderedDict = OrderedDict()
 
     # -- addressing -----------------------------------------------------------
     @property
@@ -87,7 +91,15 @@ class Grid:
         """Exact BFS distance from every cell to ``goal`` in F minus ``walls`` (cached).
 
         Used as the planner's consistent heuristic and as the geometric A* distance
-        d_i(u) of the stand-off machinery. Unreachable cells get ``INF``.
+        d_i(u) of the stand-off machinery. Unreachable cells get ``INF``. The grid is
+        undirected, so this is also the distance *from* ``goal`` to every cell.
+
+        Two cache tiers, both bounded by cells, not maps, so the bound holds on any
+        grid: a hot LRU of Python lists (what the search indexes fastest, about
+        ``HOT_CELLS`` entries) over a compact LRU of int32 arrays (4 bytes a cell,
+        about ``COLD_CELLS`` cells, 256 MB) that takes what the hot tier evicts. With a fleet of hundreds the maps every
+        replan needs outnumber the hot tier, and a plain LRU then missed on every
+        access; a cold hit costs one ``tolist`` (about 1 ms on 321 x 123), not a BFS.
         """
         key = (goal, walls)
         cache = self._dist_cache
@@ -95,32 +107,42 @@ class Grid:
         if hit is not None:
             cache.move_to_end(key)
             return hit
-        dist = [INF] * self.size
-        if not self.blocked[goal] and goal not in walls:
-            dist[goal] = 0
-            q = deque([goal])
-            nb = self.neighbours
-            pop, push = q.popleft, q.append
-            if walls:
-                while q:
-                    c = pop()
-                    d = dist[c] + 1
-                    for n in nb[c]:
-                        if dist[n] == INF and n not in walls:
-                            dist[n] = d
-                            push(n)
-            else:
-                while q:
-                    c = pop()
-                    d = dist[c] + 1
-                    for n in nb[c]:
-                        if dist[n] == INF:
-                            dist[n] = d
-                            push(n)
+        cold = self._cold_cache
+        arr = cold.pop(key, None)
+        dist = arr.tolist() if arr is not None else self._bfs(goal, walls)
         cache[key] = dist
-        # bounded by cells, not maps: about 64 MB of lists whatever the grid's size
-        if len(cache) > min(4096, max(64, 8_000_000 // self.size)):
-            cache.popitem(last=False)
+        if len(cache) > max(8, HOT_CELLS // self.size):
+            # demote the least recently used list to the compact tier
+            k, lst = cache.popitem(last=False)
+            cold[k] = array("i", lst)
+            if len(cold) > max(16, COLD_CELLS // self.size):
+                cold.popitem(last=False)
+        return dist
+
+    def _bfs(self, goal: int, walls: frozenset[int]) -> list[int]:
+        dist = [INF] * self.size
+        if self.blocked[goal] or goal in walls:
+            return dist
+        dist[goal] = 0
+        q = deque([goal])
+        nb = self.neighbours
+        pop, push = q.popleft, q.append
+        if walls:
+            while q:
+                c = pop()
+                d = dist[c] + 1
+                for n in nb[c]:
+                    if dist[n] == INF and n not in walls:
+                        dist[n] = d
+                        push(n)
+        else:
+            while q:
+                c = pop()
+                d = dist[c] + 1
+                for n in nb[c]:
+                    if dist[n] == INF:
+                        dist[n] = d
+                        push(n)
         return dist
 
     def component(self, start: int, walls: frozenset[int] = frozenset()) -> set[int]:
