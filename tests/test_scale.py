@@ -71,3 +71,103 @@ def test_generated_stations_fill_the_map_then_say_how_many_fit(maps_dir):
         load_layout(mp, robots=500, seed=0)
     msg = str(e.value)
     assert "\n" not in msg and "at most 358 robots" in msg and "500 robots need 1003" in msg
+
+
+# -- incremental reservation table --------------------------------------------
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from vah.planning import ReservationTable, Trajectory, plan_path  # noqa: E402
+from vah.world.grid import Grid  # noqa: E402
+
+_G = Grid(5, 4, [False] * 20)
+
+
+@st.composite
+def trajectories(draw):
+    c = draw(st.integers(0, 19))
+    cells = [c]
+    for _ in range(draw(st.integers(0, 10))):
+        c = draw(st.sampled_from((c, *_G.neighbours[c])))
+        cells.append(c)
+    return Trajectory(draw(st.integers(0, 5)), tuple(cells)), draw(st.booleans())
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(trajectories(), min_size=1, max_size=8), st.data())
+def test_release_then_reserve_equals_a_rebuild(trs, data):
+    tab = ReservationTable(_G.size)
+    for tr, hold in trs:
+        tab.reserve(tr, hold)
+    # release a random subset (duplicates included), one at a time
+    gone = data.draw(st.lists(st.integers(0, len(trs) - 1), unique=True))
+    for k in gone:
+        tab.release(*trs[k])
+    kept = [trs[k] for k in range(len(trs)) if k not in gone]
+    ref = ReservationTable(_G.size)
+    for tr, hold in kept:
+        ref.reserve(tr, hold)
+    assert tab.state() == ref.state()
+    # and a copy then re-adding the released ones equals the full table
+    back = tab.copy()
+    for k in gone:
+        back.reserve(*trs[k])
+    full = ReservationTable(_G.size)
+    for tr, hold in trs:
+        full.reserve(tr, hold)
+    assert back.state() == full.state()
+    # the planner sees the same world in both
+    assert plan_path(_G, 0, 0, (19,), tab) == plan_path(_G, 0, 0, (19,), ref)
+
+
+def test_release_of_an_unreserved_trajectory_is_an_error():
+    tab = ReservationTable(_G.size)
+    with pytest.raises(KeyError):
+        tab.release(Trajectory(0, (1, 2)))
+
+
+# -- fallback of prioritized planning --------------------------------------------
+
+from vah.planning import PlanFailure, Request, plan_fleet, plan_fleet_or_wait  # noqa: E402
+
+
+def conflict_free(trs, horizon):
+    """No two trajectories (holding their last cell) share a cell or swap."""
+    trs = list(trs)
+    for t in range(horizon):
+        at = [tr.at(t) for tr in trs]
+        assert len(set(at)) == len(at), f"vertex conflict at t={t}"
+        nxt = [tr.at(t + 1) for tr in trs]
+        moves = {(a, b) for a, b in zip(at, nxt, strict=True) if a != b}
+        assert not any((b, a) in moves for a, b in moves), f"swap at t={t}"
+
+
+def test_fallback_plans_who_can_and_leaves_the_rest_waiting():
+    g = Grid(4, 1, [False] * 4)
+    reqs = [Request(0, 0, 0, (3,)), Request(1, 3, 0, (1,))]
+    with pytest.raises(PlanFailure):
+        plan_fleet(g, reqs)
+    out, waiting = plan_fleet_or_wait(g, reqs)
+    assert waiting == [0] and out[0] == Trajectory.wait(0, 0)
+    assert out[1].last == 1
+    conflict_free(out.values(), 20)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 10_000), st.integers(2, 9))
+def test_fallback_is_always_collision_free(seed, robots):
+    rng = np.random.default_rng(seed)
+    row = [False, False, True, False, False]
+    g = Grid(5, 3, row + [False] * 5 + row)  # two rooms joined by a one-cell door
+    free = g.free_ids()
+    cells = rng.permutation(free)
+    starts, goals = cells[:robots], rng.permutation(free)[:robots]
+    reqs = [Request(i, int(s), 0, (int(t),)) for i, (s, t) in enumerate(zip(starts, goals, strict=True))]
+    out, waiting = plan_fleet_or_wait(g, reqs, rng=np.random.default_rng(seed))
+    assert sorted(out) == list(range(robots))
+    conflict_free(out.values(), 3 * g.size + 40)
+    for r in waiting:
+        assert out[r].cells == (reqs[r].start,)
+    for r in set(range(robots)) - set(waiting):
+        assert out[r].last == reqs[r].waypoints[-1]

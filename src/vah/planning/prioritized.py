@@ -3,7 +3,16 @@
 Robots are planned one at a time against the reservations of the fixed
 trajectories and of those planned before them. On a failure the same requests
 are retried in another order: the failing robot first, then random orders from
-the caller's seeded generator, a bounded number of times; then `PlanningError`.
+the caller's seeded generator, a bounded number of times; then `PlanFailure`.
+
+Prioritized planning is incomplete (a large fleet can fail in every order).
+`plan_fleet_or_wait` is the fallback that never fails: the orders above first;
+if all fail, one more pass in the first order in which every robot not yet
+planned is reserved as waiting on its start for good. A robot is then planned
+against that, or, if it has no trajectory, keeps its wait; so the result is
+always collision-free (given fixed trajectories that keep off the start cells
+from t0 on), and the robots left waiting are returned for the caller to retry
+later (docs/semantics.md, Planner).
 """
 
 from __future__ import annotations
@@ -81,3 +90,35 @@ def plan_fleet(
         f"through {[grid.cell(w) for w in rq.waypoints]} after {len(tried)} planning order(s)",
         rq.robot,
     )
+
+
+def plan_fleet_or_wait(
+    grid: Grid,
+    requests: list[Request],
+    fixed: dict[int, Trajectory] | None = None,
+    rng: np.random.Generator | None = None,
+    retries: int = 6,
+) -> tuple[dict[int, Trajectory], list[int]]:
+    """`plan_fleet`, or when every order fails, plans in which the robots that found
+    no trajectory wait in place; returns (trajectories, robots left waiting)."""
+    try:
+        return plan_fleet(grid, requests, fixed, rng, retries), []
+    except PlanFailure:
+        pass
+    table = ReservationTable(grid.size)
+    for _, tr in sorted((fixed or {}).items()):
+        table.reserve(tr)
+    waits = [Trajectory.wait(rq.t0, rq.start) for rq in requests]
+    for w in waits:
+        table.reserve(w)
+    out: dict[int, Trajectory] = {}
+    waiting: list[int] = []
+    for k, rq in enumerate(requests):
+        table.release(waits[k])
+        tr = plan_path(grid, rq.start, rq.t0, rq.waypoints, table, rq.walls)
+        if tr is None:
+            tr = waits[k]
+            waiting.append(rq.robot)
+        table.reserve(tr)
+        out[rq.robot] = tr
+    return out, waiting
