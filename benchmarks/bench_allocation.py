@@ -9,14 +9,16 @@ The endpoint is ``--llm-base-url`` / ``--llm-model`` (else VAH_LLM_BASE_URL / VA
 Without one, the script starts the local fake OpenAI-compatible server
 (`vah.llm.fake_server`) answering with a GREEDY HEURISTIC, not a language model: each robot
 in turn takes the nearest station with room (keeping every station's minimum reachable),
-then the nearest free drop-off. Its figures measure that heuristic and the plumbing
-(prompt, schema, validation), not any model: say so wherever they are quoted.
+then the nearest free drop-off. ``--fake round-robin`` answers robot i -> station i mod S,
+drop-off i instead, ignoring every distance (a careless answer that is still valid). Their
+figures measure those heuristics and the plumbing (prompt, schema, validation, cost), not
+any model: say so wherever they are quoted.
 
 ``--serve`` only runs that fake server and prints its base URL, for trying
 ``vah run --allocator llm --llm-base-url URL`` by hand (Ctrl-C stops it).
 
     .venv/bin/python benchmarks/bench_allocation.py [--robots 3,6,9,12] [--layout FILE]
-        [--llm-base-url URL --llm-model NAME] [--serve]
+        [--llm-base-url URL --llm-model NAME] [--fake greedy|round-robin] [--serve]
 """
 
 from __future__ import annotations
@@ -62,16 +64,28 @@ def greedy_answer(body: dict) -> Reply:
     return Reply.json({"assignments": out, "reason": "greedy nearest station, then nearest drop-off"})
 
 
+def round_robin_answer(body: dict) -> Reply:
+    """Robot i -> station i mod S, drop-off i: valid (the quotas hold) but blind to distances."""
+    rec = json.loads(body["messages"][1]["content"].split("\n", 1)[1])
+    ns = len(rec["stations"])
+    rows = [{"robot": i, "station": i % ns, "dropoff": i} for i in range(rec["robots"])]
+    return Reply.json({"assignments": rows, "reason": "round robin"})
+
+
+FAKES = {"greedy": greedy_answer, "round-robin": round_robin_answer}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--robots", default="3,6,9,12")
     ap.add_argument("--layout", default=None)
     ap.add_argument("--llm-base-url", default=None)
     ap.add_argument("--llm-model", default=None)
+    ap.add_argument("--fake", choices=sorted(FAKES), default="greedy", help="the fake server's answer policy")
     ap.add_argument("--serve", action="store_true", help="only run the fake server and print its URL")
     args = ap.parse_args()
     if args.serve:
-        srv = FakeChatServer(greedy_answer, model="fake-greedy")
+        srv = FakeChatServer(FAKES[args.fake], model=f"fake-{args.fake}")
         print(srv.start(), flush=True)
         try:
             while True:
@@ -82,9 +96,9 @@ def main() -> int:
     cfg = LLMConfig.from_env(base_url=args.llm_base_url, model=args.llm_model)
     srv = None
     if not cfg.base_url:
-        srv = FakeChatServer(greedy_answer, model="fake-greedy")
-        cfg = cfg.model_copy(update={"base_url": srv.start(), "model": "fake-greedy", "timeout": 30.0})
-        print("no endpoint configured: the local fake server answers with a greedy heuristic (NOT a model)")
+        srv = FakeChatServer(FAKES[args.fake], model=f"fake-{args.fake}")
+        cfg = cfg.model_copy(update={"base_url": srv.start(), "model": f"fake-{args.fake}", "timeout": 30.0})
+        print(f"no endpoint configured: the local fake server answers with the {args.fake} heuristic (NOT a model)")
     print(f"endpoint {cfg.base_url} model {cfg.model}; cost = sum of d(start, pickup) + d(pickup, drop-off)")
     print(f"{'N':>4} {'source':>9} {'attempts':>8} {'exact':>7} {'llm':>7} {'gap':>6} {'gap %':>7}")
     try:

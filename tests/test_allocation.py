@@ -310,3 +310,28 @@ def test_record_then_replay_gives_the_same_allocation_without_a_server(tmp_path)
     assert rec.source == replay.source == "repaired"
     assert (replay.stations, replay.dropoffs, replay.rejected) == (rec.stations, rec.dropoffs, rec.rejected) == (
         s, d, rec.rejected)
+
+
+def test_every_method_runs_a_distance_blind_llm_allocation_validly():
+    """Robot i -> station i mod 3, drop-off i: valid but far from the exact one; the oracle checks every trace."""
+    from vah.runner import run_methods
+
+    n = 6
+    rr = answer([i % 3 for i in range(n)], list(range(n)))
+    methods = ["nominal", "naive", "verify-min", "verify-all", "rule-vah", "vah"]
+    with FakeChatServer(default=Reply.ok(rr)) as url:
+        cfg = RunConfig(robots=n, seed=1, method="vah", category="mixed", allocator="llm",
+                        llm=LLMConfig(base_url=url, model="fake", max_retries=0))
+        _, results = run_methods(cfg, methods)
+    for r in results:
+        assert r.status == "ok" and validate_trace(r.trace) == [], r.config.method
+        assert [x["dropoff"] for x in r.trace["robots"]] == [list(LAY.dropoffs[j]) for j in range(n)]
+        assert r.metrics["allocation_gap"] > 0
+
+
+def test_fail_mode_on_the_command_line_is_one_line_exit_2(capsys):
+    with FakeChatServer(default=Reply.ok("[]")) as url:
+        code = main(["run", "-n", "3", "--allocator", "llm", "--llm-base-url", url, "--llm-model", "fake",
+                     "--llm-on-invalid", "fail"])
+    err = capsys.readouterr().err
+    assert code == 2 and "no valid allocation in 3 attempt(s)" in err and "Traceback" not in err
