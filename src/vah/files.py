@@ -3,8 +3,9 @@ TOML, atomic writes that cannot harm (issue 13).
 
 Limits (README "Limits and errors"); each can be raised with its environment variable:
 
-    VAH_MAX_FILE_BYTES      16 MiB       a map, side file, sweep config or cassette
+    VAH_MAX_FILE_BYTES      16 MiB       a map, side file or sweep config
     VAH_MAX_TRACE_BYTES     256 MiB      a trace file
+    VAH_MAX_CASSETTE_BYTES  256 MiB      an LLM cassette (JSONL) replayed
     VAH_MAX_MAP_CELLS       1,048,576    width x height of a map or trace (1024 x 1024)
     VAH_MAX_TRACE_STEPS     200,000      steps of a trace read back
     VAH_MAX_FRAMES          1,000        frames of one animation (also `vah animate --max-frames`)
@@ -39,6 +40,7 @@ MIB = 1 << 20
 LIMITS: dict[str, tuple[str, int]] = {
     "file_bytes": ("VAH_MAX_FILE_BYTES", 16 * MIB),
     "trace_bytes": ("VAH_MAX_TRACE_BYTES", 256 * MIB),
+    "cassette_bytes": ("VAH_MAX_CASSETTE_BYTES", 256 * MIB),
     "map_cells": ("VAH_MAX_MAP_CELLS", 1024 * 1024),
     "trace_steps": ("VAH_MAX_TRACE_STEPS", 200_000),
     "frames": ("VAH_MAX_FRAMES", 1_000),

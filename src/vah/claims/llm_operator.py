@@ -95,7 +95,7 @@ class LLMOperator:
                               purpose="operator", schema_name="operator_decision")
         log: dict = {"llm": {"model": self.cfg.model, "attempts": out.attempts,
                              "exchanges": [e.summary() for e in out.exchanges],
-                             "rejected": out.history}}
+                             "rejected": out.history, "answers": out.log}}
         if not out.ok:
             if self.cfg.on_invalid == "fail":
                 if out.error is not None:

@@ -59,6 +59,8 @@ def experiment(
     llm_cassette: str | None = typer.Option(None, "--llm-cassette", help="JSONL cassette for record / replay."),
     llm_mode: str | None = typer.Option(None, "--llm-mode", help="live, record or replay.  \\[default: live]"),
     llm_on_invalid: str | None = typer.Option(None, "--llm-on-invalid", help="fallback or fail.  \\[default: fallback]"),
+    llm_timeout: float | None = typer.Option(None, "--llm-timeout", help="Seconds to wait for one LLM answer.  \\[default: 120]"),
+    llm_max_retries: int | None = typer.Option(None, "--llm-max-retries", help="Transport retries per LLM request.  \\[default: 2]"),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
     no_report: bool = typer.Option(False, "--no-report", help="Do not write the report at the end."),
 ) -> None:
@@ -83,6 +85,7 @@ def experiment(
         "allocator": allocator,
         "llm_base_url": llm_base_url, "llm_model": llm_model, "llm_api_key_env": llm_api_key_env,
         "llm_cassette": llm_cassette, "llm_mode": llm_mode, "llm_on_invalid": llm_on_invalid,
+        "llm_timeout": llm_timeout, "llm_max_retries": llm_max_retries,
         "progress": False if no_progress else None, "plugins": tuple(keys) if keys else None,
     })
     cfg = build_config(*layers)

@@ -92,6 +92,8 @@ def run(
     llm_cassette: Path | None = typer.Option(None, "--llm-cassette", help="JSONL cassette for record / replay."),
     llm_mode: str | None = typer.Option(None, "--llm-mode", help="live, record or replay.  \\[default: live]"),
     llm_on_invalid: str | None = typer.Option(None, "--llm-on-invalid", help="fallback or fail.  \\[default: fallback]"),
+    llm_timeout: float | None = typer.Option(None, "--llm-timeout", help="Seconds to wait for one LLM answer.  \\[default: 120]"),
+    llm_max_retries: int | None = typer.Option(None, "--llm-max-retries", help="Transport retries per LLM request.  \\[default: 2]"),
 ) -> None:
     """Run one method on one scenario; prints the claim, its clusters and the metrics,
     with Nominal's metrics from the same state for comparison."""
@@ -99,7 +101,8 @@ def run(
     llm_cfg = None
     if "llm" in (verifier, operator, allocator):
         llm_cfg = api.llm_config(base_url=llm_base_url, model=llm_model, api_key_env=llm_api_key_env,
-                                 cassette=str(llm_cassette) if llm_cassette else None, mode=llm_mode, on_invalid=llm_on_invalid)
+                                 cassette=str(llm_cassette) if llm_cassette else None, mode=llm_mode, on_invalid=llm_on_invalid,
+                                 timeout=llm_timeout, max_retries=llm_max_retries)
     cfg = api.RunConfig(robots=robots, seed=seed, method=method, category=category, layout=layout,
                         verifier=verifier, operator=operator, llm=llm_cfg, allocator=allocator)
     api.check_config(cfg)

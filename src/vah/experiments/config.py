@@ -62,6 +62,8 @@ class ExperimentConfig(BaseModel):
     llm_mode: str | None = Field(None, description="live, record or replay (with llm_cassette).")
     llm_cassette: str | None = Field(None, description="JSONL cassette for record / replay.")
     llm_on_invalid: str | None = Field(None, description="fallback (default) or fail, after the repair attempts.")
+    llm_timeout: float | None = Field(None, gt=0, le=3600, allow_inf_nan=False, description="Seconds to wait for one LLM answer (None: 120).")
+    llm_max_retries: int | None = Field(None, ge=0, le=10, description="Transport retries per LLM request (None: 2).")
     plugins: tuple[str, ...] = Field(
         (), description="Plug-ins (.py files or modules) loaded by the sweep and every worker; files as absolute paths."
     )
@@ -75,7 +77,7 @@ class ExperimentConfig(BaseModel):
     dask_scheduler: str | None = Field(
         None, description="Address of a dask.distributed scheduler; None runs locally (execution only)."
     )
-    dask_timeout: float = Field(30.0, gt=0, description="Seconds to wait for the dask scheduler (execution only).")
+    dask_timeout: float = Field(30.0, gt=0, allow_inf_nan=False, description="Seconds to wait for the dask scheduler (execution only).")
     llm_concurrency: int | None = Field(
         None, ge=1, description="Run repetitions on K threads to keep K LLM requests in flight (execution only)."
     )
@@ -168,6 +170,7 @@ class ExperimentConfig(BaseModel):
         return LLMConfig.from_env(
             base_url=self.llm_base_url, model=self.llm_model, api_key_env=self.llm_api_key_env,
             mode=self.llm_mode, cassette=self.llm_cassette, on_invalid=self.llm_on_invalid,
+            timeout=self.llm_timeout, max_retries=self.llm_max_retries,
         )
 
     def identity(self) -> dict[str, Any]:

@@ -13,12 +13,12 @@ One line: ``{"key": sha256, "attempt": n, "request": body, "exchange": {...}}``.
 from __future__ import annotations
 
 import fcntl
-import json
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
 from vah.errors import ConfigError
+from vah.files import check_target, loads_json, read_text
 from vah.llm import errors as llm_errors
 from vah.llm.base import (
     ChatRequest,
@@ -54,6 +54,7 @@ class RecordBackend:
             raise ConfigError("record mode needs a cassette file (--llm-cassette)")
         self.cfg = cfg
         self.path = Path(cfg.cassette)
+        check_target(self.path)  # appending to a FIFO or device would block or harm
         self.live = live or LiveBackend(cfg)
         self.exchanges: list[Exchange] = []
 
@@ -78,19 +79,47 @@ class RecordBackend:
         self.live.close()
 
 
+_EXCHANGE_TYPES: dict[str, tuple[type, ...]] = {
+    "model": (str,), "prompt_hash": (str,), "attempt": (int,), "content": (str,), "reasoning": (str,),
+    "finish_reason": (str, type(None)), "latency_s": (int, float), "prompt_tokens": (int,),
+    "completion_tokens": (int,), "total_tokens": (int,), "error": (str, type(None)),
+    "error_type": (str, type(None)), "purpose": (str,), "extra": (dict,),
+}
+
+
+def _entry_problem(entry: Any) -> str | None:
+    """Why ``entry`` is not a cassette line (None when it is one)."""
+    if not isinstance(entry, dict):
+        return "not a JSON object"
+    if not isinstance(entry.get("key"), str):
+        return "'key' is not a string"
+    att = entry.get("attempt")
+    if not isinstance(att, int) or isinstance(att, bool) or not 0 < att < 1000:
+        return "'attempt' is not a small positive integer"
+    ex = entry.get("exchange")
+    if not isinstance(ex, dict):
+        return "'exchange' is not an object"
+    for k, types in _EXCHANGE_TYPES.items():
+        if k in ex and (not isinstance(ex[k], types) or isinstance(ex[k], bool)):
+            return f"'exchange.{k}' has the wrong type ({type(ex[k]).__name__})"
+    if not isinstance(ex.get("model"), str) or not isinstance(ex.get("prompt_hash"), str):
+        return "'exchange' lacks 'model' or 'prompt_hash'"
+    return None
+
+
 def read_cassette(path: Path) -> list[dict[str, Any]]:
-    """Every line of a cassette; a malformed line is a `ConfigError` naming it."""
+    """Every line of a cassette (a bounded read of a regular file); a malformed line is a
+    `ConfigError` naming it."""
     entries = []
-    with path.open(encoding="utf-8") as fh:
-        for n, line in enumerate(fh, 1):
-            if not line.strip():
-                continue
-            try:
-                entry = json.loads(line)
-                entry["key"], entry["attempt"], entry["exchange"]  # noqa: B018  # required fields
-            except (ValueError, KeyError, TypeError) as err:
-                raise ConfigError(f"{path}:{n}: not a cassette line ({err})") from None
-            entries.append(entry)
+    text = read_text(path, "cassette", ConfigError, limit_name="cassette_bytes")
+    for n, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        entry = loads_json(line, f"{path}:{n}", ConfigError)
+        why = _entry_problem(entry)
+        if why:
+            raise ConfigError(f"{path}:{n}: not a cassette line ({why})")
+        entries.append(entry)
     return entries
 
 
@@ -102,7 +131,7 @@ class ReplayBackend:
             raise ConfigError("replay mode needs a cassette file (--llm-cassette)")
         self.cfg = cfg
         self.path = Path(cfg.cassette)
-        if not self.path.is_file():
+        if not self.path.exists():
             raise ConfigError(f"cassette {self.path} does not exist (record it first with --llm-mode record)")
         self._index: dict[tuple[str, int], list[dict[str, Any]]] = defaultdict(list)
         for entry in read_cassette(self.path):

@@ -40,7 +40,7 @@ class LLMConfig(BaseModel):
         description="Name of the environment variable holding the API key (the key itself is never "
         "stored in the config). Unset means a placeholder key, which local servers accept.",
     )
-    timeout: float = Field(120.0, gt=0, description="Seconds to wait for one HTTP response before the client gives up.")
+    timeout: float = Field(120.0, gt=0, le=3600, allow_inf_nan=False, description="Seconds to wait for one HTTP response before the client gives up.")
     max_retries: int = Field(
         2, ge=0, le=10,
         description="Transport retries done by the openai client (HTTP 408/409/429/5xx, connection errors, "
@@ -59,6 +59,16 @@ class LLMConfig(BaseModel):
     max_attempts: int = Field(
         3, ge=1, le=20,
         description="Answers asked per decision: the first one plus repairs after a parse error or a rule violation.",
+    )
+    max_answer_chars: int = Field(
+        100_000, ge=1, le=100_000_000,
+        description="Longest answer content accepted: a longer one is an invalid answer, rejected unparsed "
+        "(a 12 MB answer must not be parsed, echoed or stored).",
+    )
+    max_feedback_chars: int = Field(
+        16_000, ge=200, le=10_000_000,
+        description="Longest rejected answer echoed back in a repair message, and longest list of its problems "
+        "sent with it; also the cut of each raw answer recorded in the trace.",
     )
     on_invalid: OnInvalid = Field(
         "fallback",

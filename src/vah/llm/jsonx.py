@@ -14,6 +14,7 @@ import re
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from vah.files import depth, limit
 from vah.llm.errors import AnswerError, EmptyAnswer, InvalidJSON, NoJSON, TruncatedAnswer
 
 Kind = Literal["ok", "empty", "truncated", "no_json", "invalid_json"]
@@ -41,6 +42,27 @@ class JSONOutcome:
         if self.ok:
             return self.value
         raise _ERRORS[self.kind](self.problem)
+
+
+def _loads(text: str) -> Any:
+    """``json.loads`` whose every failure is a ``JSONDecodeError`` (deep nesting and 5,000-digit
+    numbers raise other errors), and whose value is at most VAH_MAX_JSON_DEPTH deep."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError:
+        raise
+    except RecursionError:
+        raise json.JSONDecodeError("nested too deeply", text, 0) from None
+    except ValueError as err:
+        raise json.JSONDecodeError(str(err)[:100], text, 0) from None
+    _check_depth(value, text)
+    return value
+
+
+def _check_depth(value: Any, text: str) -> None:
+    cap = limit("json_depth")
+    if depth(value) > cap:
+        raise json.JSONDecodeError(f"nested deeper than {cap} levels", text, 0)
 
 
 def _skip_balanced(text: str, i: int) -> int:
@@ -81,7 +103,15 @@ def _decode_first(text: str) -> tuple[Any, str] | None:
             i += 1
             continue
         try:
-            value, end = decoder.raw_decode(text, i)
+            try:
+                value, end = decoder.raw_decode(text, i)
+            except RecursionError:
+                raise json.JSONDecodeError("nested too deeply", text, i) from None
+            except json.JSONDecodeError:
+                raise
+            except ValueError as verr:
+                raise json.JSONDecodeError(str(verr)[:100], text, i) from None
+            _check_depth(value, text)
         except json.JSONDecodeError as err:
             first_error = first_error or f"{err.msg} at character {err.pos}"
             i = _skip_balanced(text, i)
@@ -110,12 +140,12 @@ def extract_json(content: str | None, finish_reason: str | None = None) -> JSONO
     if not text:
         return JSONOutcome("empty", problem="the answer was empty; reply with the JSON object in the message content")
     try:
-        return JSONOutcome("ok", json.loads(text))
+        return JSONOutcome("ok", _loads(text))
     except json.JSONDecodeError as err:
         whole_error = f"{err.msg} at character {err.pos}"
     for m in _FENCE.finditer(text):
         try:
-            return JSONOutcome("ok", json.loads(m.group(2).strip()))
+            return JSONOutcome("ok", _loads(m.group(2).strip()))
         except json.JSONDecodeError:
             continue
     embedded = _decode_first(text)

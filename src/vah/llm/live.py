@@ -12,7 +12,7 @@ from typing import Any
 
 import openai
 
-from vah.errors import ConfigError
+from vah.errors import ConfigError, one_line
 from vah.llm.base import ChatRequest, Exchange, log_exchange, prompt_hash, request_body
 from vah.llm.config import LLMConfig
 from vah.llm.errors import (
@@ -37,18 +37,29 @@ def _reasoning_of(message: Any) -> str:
     return "\n".join(parts)
 
 
+def _kind(v: Any) -> str:
+    return "missing" if v is None else f"a {type(v).__name__}"
+
+
+def _clip(err: Exception, limit: int = 300) -> str:
+    """An error's text on one short line: a server's error body can be megabytes."""
+    return one_line(f"{type(err).__name__}: {err}", limit)
+
+
 def _map_error(err: Exception, cfg: LLMConfig) -> LLMError:
     """Turn an ``openai`` exception into the `vah` error tree with a useful one-line message."""
     where = f"{cfg.base_url} (model {cfg.model!r})"
     if isinstance(err, openai.APITimeoutError):
         return LLMTimeout(f"no answer from {where} within {cfg.timeout:g}s after {cfg.max_retries} retries")
     if isinstance(err, openai.APIConnectionError):
-        return LLMConnectionError(f"cannot reach {where}: {err}")
+        return LLMConnectionError(f"cannot reach {where}: {one_line(str(err), 300)}")
     if isinstance(err, openai.AuthenticationError):
-        return LLMHTTPError(f"{where} rejected the API key from ${cfg.api_key_env}: {err}", err.status_code)
+        return LLMHTTPError(f"{where} rejected the API key from ${cfg.api_key_env}: {one_line(str(err), 300)}",
+                            err.status_code)
     if isinstance(err, openai.APIStatusError):
-        return LLMHTTPError(f"{where} answered HTTP {err.status_code}: {err.message}", err.status_code)
-    return LLMTransportError(f"chat completion from {where} failed: {type(err).__name__}: {err}")
+        return LLMHTTPError(f"{where} answered HTTP {err.status_code}: {one_line(str(err.message), 300)}",
+                            err.status_code)
+    return LLMTransportError(f"chat completion from {where} failed: {_clip(err)}")
 
 
 class LiveBackend:
@@ -74,32 +85,55 @@ class LiveBackend:
             raise self._failed(_map_error(err, self.cfg), key, request, start) from err
         except ValueError as err:  # a 200 whose body is not JSON, or not a chat completion
             raise self._failed(LLMProtocolError(
-                f"{self.cfg.base_url} sent a malformed chat completion: {type(err).__name__}: {err}"),
+                f"{self.cfg.base_url} sent a malformed chat completion: {_clip(err)}"),
                 key, request, start) from err
         latency = time.perf_counter() - start
-        choices = getattr(resp, "choices", None)
-        if not choices:
-            raise self._failed(LLMProtocolError(f"{self.cfg.base_url} sent a chat completion without choices"),
-                               key, request, start)
-        choice = choices[0]
-        message = choice.message
-        usage = resp.usage
-        ex = Exchange(
-            model=resp.model or self.cfg.model,
-            prompt_hash=key,
-            attempt=request.attempt,
-            content=(message.content or "") if message is not None else "",
-            reasoning=_reasoning_of(message) if message is not None else "",
-            finish_reason=choice.finish_reason,
-            latency_s=latency,
-            prompt_tokens=(usage.prompt_tokens or 0) if usage else 0,
-            completion_tokens=(usage.completion_tokens or 0) if usage else 0,
-            total_tokens=((usage.total_tokens or 0) or (usage.prompt_tokens or 0) + (usage.completion_tokens or 0))
-            if usage else 0,
-            purpose=request.purpose,
-        )
+        try:
+            ex = self._exchange(resp, key, request, latency)
+        except (AttributeError, TypeError, IndexError, KeyError, ValueError) as err:
+            # the client builds its response objects without validation: `{"choices": "nope"}` arrives as is
+            raise self._failed(LLMProtocolError(
+                f"{self.cfg.base_url} sent a 200 that is not a chat completion ({_clip(err)})"),
+                key, request, start) from None
         self._keep(ex)
         return ex
+
+    def _exchange(self, resp: Any, key: str, request: ChatRequest, latency: float) -> Exchange:
+        """The `Exchange` of a response, every field type-checked (`ValueError` when it is not a chat completion)."""
+        choices = getattr(resp, "choices", None)
+        if not isinstance(choices, list) or not choices:
+            raise ValueError(f"'choices' is {_kind(choices)}, not a non-empty list")
+        choice = choices[0]
+        message = getattr(choice, "message", None)
+        if message is None or isinstance(message, str | int | float | list | dict):
+            raise ValueError(f"'choices[0].message' is {_kind(message)}, not a message object")
+        content = getattr(message, "content", None)
+        if content is not None and not isinstance(content, str):
+            raise ValueError(f"'choices[0].message.content' is {_kind(content)}, not a string")
+        finish = getattr(choice, "finish_reason", None)
+        if finish is not None and not isinstance(finish, str):
+            raise ValueError(f"'choices[0].finish_reason' is {_kind(finish)}, not a string")
+        model = getattr(resp, "model", None)
+        usage = getattr(resp, "usage", None)
+
+        def tokens(name: str) -> int:
+            v = getattr(usage, name, None) if usage is not None else None
+            return v if isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 10**12 else 0
+
+        prompt, completion = tokens("prompt_tokens"), tokens("completion_tokens")
+        return Exchange(
+            model=model if isinstance(model, str) and model else self.cfg.model,
+            prompt_hash=key,
+            attempt=request.attempt,
+            content=content or "",
+            reasoning=_reasoning_of(message),
+            finish_reason=finish,
+            latency_s=latency,
+            prompt_tokens=prompt,
+            completion_tokens=completion,
+            total_tokens=tokens("total_tokens") or prompt + completion,
+            purpose=request.purpose,
+        )
 
     def _failed(self, err: LLMError, key: str, request: ChatRequest, start: float) -> LLMError:
         """Log the failed exchange and attach it to ``err`` (the record backend stores it)."""

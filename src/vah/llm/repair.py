@@ -58,9 +58,18 @@ def pydantic_problems(err: ValidationError) -> list[str]:
     return [f"{'.'.join(str(p) for p in e['loc']) or 'answer'}: {e['msg']}" for e in err.errors()]
 
 
-def repair_message(problems: Sequence[str]) -> str:
-    """The user turn that sends the problems back."""
+def clip(text: str, limit: int) -> str:
+    """``text`` cut to ``limit`` characters, saying how much was left out."""
+    if len(text) <= limit:
+        return text
+    return text[:limit] + f" ... [{len(text) - limit:,} more characters cut]"
+
+
+def repair_message(problems: Sequence[str], limit: int | None = None) -> str:
+    """The user turn that sends the problems back (at most ``limit`` characters of them)."""
     lines = "\n".join(f"- {p}" for p in problems)
+    if limit is not None:
+        lines = clip(lines, limit)
     return (f"Your answer was rejected because of these problems:\n{lines}\n"
             "Reply again with the complete corrected JSON object only, following the same format.")
 
@@ -75,6 +84,8 @@ class RepairOutcome(Generic[T]):
     error: LLMError | None = None  # transport failure that ended the loop
     exchanges: list[Exchange] = field(default_factory=list)
     history: list[list[str]] = field(default_factory=list)  # problems of each rejected attempt
+    # every attempt as the trace records it: attempt, raw answer (cut), and its problems or transport error
+    log: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -111,17 +122,40 @@ def ask_until_valid(
                 stats.add_exchange(failed)
                 out.exchanges.append(failed)
             out.error = err
+            out.log.append({"attempt": attempt, "error": clip(str(err), cfg.max_feedback_chars),
+                            "error_type": type(err).__name__})
             return out
         stats.add_exchange(ex)
         out.exchanges.append(ex)
-        problems = _check(ex, answer_model, validate, out)
+        content = ex.content if isinstance(ex.content, str) else ""
+        if len(content) > cfg.max_answer_chars:
+            # never parsed nor echoed whole: a huge answer would grow every later request
+            problems = [f"the answer has {len(content):,} characters, over the limit of {cfg.max_answer_chars:,}; "
+                        "reply with the JSON object only"]
+        else:
+            problems = _check(ex, answer_model, validate, out)
+        out.log.append({"attempt": attempt, "answer": clip(content, cfg.max_feedback_chars),
+                        "valid": not problems, "problems": problems_cut(problems, cfg.max_feedback_chars)})
         if not problems:
             return out
         stats.invalid_answers += 1
-        out.problems = problems
-        out.history.append(problems)
-        convo += [{"role": "assistant", "content": ex.content or "(empty answer)"},
-                  {"role": "user", "content": repair_message(problems)}]
+        out.problems = problems_cut(problems, cfg.max_feedback_chars)
+        out.history.append(out.problems)
+        convo += [{"role": "assistant", "content": clip(content, cfg.max_feedback_chars) or "(empty answer)"},
+                  {"role": "user", "content": repair_message(problems, cfg.max_feedback_chars)}]
+    return out
+
+
+def problems_cut(problems: Sequence[str], limit: int) -> list[str]:
+    """The first problems whose text fits in ``limit`` characters (at least one, itself cut)."""
+    out: list[str] = []
+    used = 0
+    for p in problems:
+        if out and used + len(p) > limit:
+            out.append(f"... {len(problems) - len(out)} more problem(s)")
+            break
+        out.append(clip(p, limit))
+        used += len(p)
     return out
 
 

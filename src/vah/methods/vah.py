@@ -155,6 +155,7 @@ class VAH:
         record = build_record(fleet, event, update, exclude)
         module = getattr(self.V, "name", type(self.V).__name__)
         answer = self.V.assign(record)
+        inner = dict(getattr(self.V, "last_call", None) or {})  # an LLM module's attempts and own fallback
         violations = validate(record, answer)
         fallback = False
         if violations:
@@ -171,7 +172,7 @@ class VAH:
             "t": fleet.t, "event": event, "robots": sorted(update), "module": module,
             "input": record.model_dump(mode="json"), "answer": answer.model_dump(mode="json"),
             "valid": not violations, "violations": [v.as_dict() for v in violations],
-            "fallback": fallback,
+            **inner, "fallback": fallback or bool(inner.get("fallback")),
         })  # no wall time here: traces are byte-identical across runs
         fleet.counters["verifier_calls"] = fleet.counters.get("verifier_calls", 0) + 1
         fleet.log("verify", call=k, event=event, robots=sorted(update))

@@ -114,6 +114,10 @@ class LLMVerifier:
         self.fallback = fallback if fallback is not None else DeterministicVerifier()
         self.counters = LLMStats()
         self.calls: list[dict[str, Any]] = []
+        # what the caller's trace records of the latest call (VAH merges it into verifier_calls[k]):
+        # every attempt (raw answer cut to max_feedback_chars, its problems or transport error), and
+        # whether this module fell back to the deterministic one internally, and why
+        self.last_call: dict[str, Any] | None = None
 
     def assign(self, record: VInput) -> VAnswer:
         """One fresh prompt for ``record``; a validated answer, or the fallback's."""
@@ -129,11 +133,14 @@ class LLMVerifier:
             "rejected": out.history, "exchanges": [e.summary() for e in out.exchanges],
         }
         self.calls.append(summary)
+        self.last_call = {"llm_attempts": out.log, "fallback": False}
         if out.value is not None:
             summary["fallback"] = False
             return out.value
         why = str(out.error) if out.error is not None else "; ".join(out.problems)
         summary.update(fallback=self.cfg.on_invalid == "fallback", why=why)
+        self.last_call.update(fallback=self.cfg.on_invalid == "fallback", fallback_why=why,
+                              answered_by=getattr(self.fallback, "name", type(self.fallback).__name__))
         if self.cfg.on_invalid == "fail":
             if out.error is not None:
                 raise out.error

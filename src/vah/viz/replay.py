@@ -303,7 +303,10 @@ _JS = r"""
     if (s.length > 600) s = s.slice(0, 600) + " ...";
     s += "  | valid: " + fmt(call.valid);
     if (call.attempts !== undefined && call.attempts !== null) s += ", attempts: " + fmt(call.attempts);
-    if (call.fallback) s += ", fallback: " + (typeof call.fallback === "string" ? call.fallback : JSON.stringify(call.fallback));
+    if (Array.isArray(call.llm_attempts)) s += ", LLM answers: " + call.llm_attempts.length + " (" +
+      call.llm_attempts.filter(function (a) { return a && a.valid === true; }).length + " valid)";
+    if (call.fallback) s += ", FALLBACK" + (call.answered_by ? " to " + fmt(call.answered_by) : "") + ": " +
+      (call.fallback_why ? String(call.fallback_why).slice(0, 300) : (typeof call.fallback === "string" ? call.fallback : JSON.stringify(call.fallback)));
     if (call.violations && call.violations.length) s += ", violations: " + JSON.stringify(call.violations).slice(0, 300);
     if (call.module) s = "V = " + call.module + "; " + s;
     return s;
