@@ -335,3 +335,20 @@ def test_fail_mode_on_the_command_line_is_one_line_exit_2(capsys):
                      "--llm-on-invalid", "fail"])
     err = capsys.readouterr().err
     assert code == 2 and "no valid allocation in 3 attempt(s)" in err and "Traceback" not in err
+
+
+_TRIPLE = st.tuples(st.integers(-2, 14), st.integers(-1, 4), st.integers(-1, 21))
+
+
+@settings(max_examples=30, deadline=None)
+@given(answers=st.lists(st.lists(_TRIPLE, max_size=16), min_size=3, max_size=3), n=st.integers(1, 12))
+def test_whatever_the_model_answers_the_allocation_returned_is_valid(answers, n):
+    """Invariant: a returned allocation always passes the rules; 'fallback' exactly when no answer did."""
+    texts = [json.dumps({"assignments": [{"robot": r, "station": s, "dropoff": d} for r, s, d in a],
+                         "reason": ""}) for a in answers]
+    out = LLMAllocator(CFG, ScriptedBackend(texts)).allocate(LAY, n)
+    assert allocation_problems(LAY, out.alloc) == [] and len(out.alloc) == n
+    any_valid = any(choice_problems(LAY, n, a) == [] for a in answers)
+    assert (out.record.source == "fallback") == (not any_valid)
+    if out.record.source == "fallback":
+        assert out.alloc == allocate(LAY, n)
