@@ -78,6 +78,7 @@ def run(
     method: str = typer.Option("nominal", "--method", "-m", help=f"Method: {method_names()} (plug-ins add more; `vah methods`)."),
     category: str = typer.Option("none", "--category", "-c", help=f"Claim category: {', '.join(CATEGORY_CHOICES)}."),
     layout: str | None = typer.Option(None, "--layout", help="A .map or .toml layout.  \\[default: the embedded 48 x 28 warehouse]"),
+    scen: Path | None = typer.Option(None, "--scen", help="A MovingAI .scen: robot i's start and a drop-off from line i of the first N (needs --layout MAP)."),
     verifier: str = typer.Option("deterministic", "--verifier", help=f"Verification module of VAH: {verifier_names()} (`vah verifiers`)."),
     trace: Path | None = typer.Option(None, "--trace", help="Write the JSON trace here."),
     replay: Path | None = typer.Option(None, "--replay", help="Write a self-contained HTML replay here."),
@@ -103,12 +104,20 @@ def run(
         llm_cfg = api.llm_config(base_url=llm_base_url, model=llm_model, api_key_env=llm_api_key_env,
                                  cassette=str(llm_cassette) if llm_cassette else None, mode=llm_mode, on_invalid=llm_on_invalid,
                                  timeout=llm_timeout, max_retries=llm_max_retries)
+    scen_note = None
+    if scen is not None:
+        if layout is None:
+            raise typer.BadParameter("--scen needs --layout MAP (the .map the scenario is for)", param_hint="--scen")
+        layout, scen_note = _scen_side_file(layout, scen, robots, write_stations)
+        write_stations = None  # written already
     cfg = api.RunConfig(robots=robots, seed=seed, method=method, category=category, layout=layout,
                         verifier=verifier, operator=operator, llm=llm_cfg, allocator=allocator)
     api.check_config(cfg)
     for target in (trace, replay, write_stations):
         check_target(target)  # a bad output path fails before the run, not after
     lay = api.load_layout(layout, robots=robots)
+    if scen_note and not as_json:
+        console.print(scen_note, soft_wrap=True)
     if lay.generated and not as_json:
         console.print(f"note: {lay.source} has no side file; generated {len(lay.pickups)} pickups, "
                       f"{len(lay.dropoffs)} drop-offs and {len(lay.starts)} starts (seed 0)")
@@ -164,6 +173,29 @@ def run(
 
 def _origin(spec) -> str:
     return f"  [plug-in {spec.origin}]" if spec.origin else ""
+
+
+def _scen_side_file(map_path: str, scen: Path, robots: int, dest: Path | None) -> tuple[str, str]:
+    """The stations of MAP + SCEN as a side file the runner loads; (its path, a note).
+
+    Without ``--write-stations`` it goes to a per-content folder under the temp dir, so
+    the same command loads the same file (and writes the same trace).
+    """
+    import hashlib
+    import tempfile
+
+    from vah.world.scen import scen_layout
+
+    lay = scen_layout(map_path, scen, robots)
+    if dest is None:
+        key = hashlib.sha1(f"{Path(map_path).resolve()}|{scen.resolve()}|{robots}|{scen.read_bytes()!r}".encode()).hexdigest()[:12]
+        folder = Path(tempfile.gettempdir()) / "vah-scen" / key
+        folder.mkdir(parents=True, exist_ok=True)
+        dest = folder / f"{Path(map_path).stem}-{scen.stem}.toml"
+    api.write_side_file(lay, dest)
+    where = "" if dest.parent.parent.name == "vah-scen" else f"; wrote stations to {dest}"
+    return str(dest), (f"{scen}: starts and drop-offs of the first {robots} line(s); "
+                       f"{len(lay.pickups)} pickup(s) from {'the side file' if Path(map_path).with_suffix('.toml').exists() else 'generated stations'}{where}")
 
 
 @app.command()

@@ -1,4 +1,4 @@
-"""`vah render`, `vah animate`, `vah replay` (issue 8): registered here."""
+"""`vah render`, `vah animate`, `vah replay` (issue 8), `vah export` (issue 14): registered here."""
 
 from __future__ import annotations
 
@@ -73,3 +73,17 @@ def replay(
     names = [f"{p.name} ({d.get('method', '?')})" for p, d in zip(traces, data, strict=True)]
     write_replay(data, out, names=names)
     typer.echo(f"wrote {out} ({len(data)} trace(s))")
+
+
+@app.command()
+def export(
+    trace: Path = typer.Argument(..., help="A trace JSON written by `vah run --trace`.", metavar="TRACE"),
+    fmt: str = typer.Option("mapf-visualizer", "--format", "-f",
+                            help="mapf-visualizer (one t:(x,y),... line per step) or scen (a MovingAI scenario)."),
+    out: Path = typer.Option(..., "--out", "-o", help="The file to write; the map goes beside it as .map.", metavar="PATH"),
+) -> None:
+    """Write the run for other MAPF tools: Kei18's mapf-visualizer or a MovingAI .scen, with the .map beside it."""
+    from vah.viz.export import export as _export
+
+    files = _export(load_trace(trace), fmt, out)
+    typer.echo(f"wrote {files[0]} ({fmt}) and {files[1]} (the map)")
