@@ -213,3 +213,60 @@ def test_tiny_sweep_has_sane_intervals_and_a_runs_table(tmp_path: Path) -> None:
             assert float(r[f"{k}_ci_low"]) - 1e-9 <= float(r[f"{k}_mean"]) <= float(r[f"{k}_ci_high"]) + 1e-9
     md = (tmp_path / "report.md").read_text()
     assert "Wilcoxon signed-rank" in md and "| Low | 3 | Ours | 3 |" in md
+
+
+def test_figures_embed_truetype_at_ieee_sizes(tmp_path: Path) -> None:
+    """pdffonts lists no Type 3 font; the PDFs are 3.5 in or 7.16 in wide; PNG and PDF are one drawing."""
+    import re
+    import shutil
+    import subprocess
+
+    from vah.experiments import ExperimentConfig, run_sweep
+
+    cfg = ExperimentConfig(robots=(3,), categories=("mixed", "kill"), methods=("nominal", "naive", "verify-min", "vah"),
+                           reps=2, workers=1, progress=False)
+    run_sweep(cfg, tmp_path)
+    write_report(tmp_path)
+    fdir = tmp_path / "figures"
+    widths = {}
+    for name in ("soc_makespan", "mixed_soc_tm_tv", "snapshot"):
+        pdf = (fdir / f"{name}.pdf").read_bytes()
+        box = re.search(rb"/MediaBox \[ *0 0 ([0-9.]+) ([0-9.]+) *\]", pdf)
+        assert box, name
+        widths[name] = float(box.group(1)) / 72
+        assert b"/Subtype /Type3" not in pdf and b"/FontType 3" not in pdf, name
+        assert b"/FontFile2" in pdf, name  # an embedded TrueType program
+        if shutil.which("pdffonts"):
+            out = subprocess.run(["pdffonts", str(fdir / f"{name}.pdf")], capture_output=True, text=True).stdout
+            body = out.splitlines()[2:]
+            assert body and all("Type 3" not in line for line in body) and all("TrueType" in line for line in body), out
+        from PIL import Image
+
+        w, h = Image.open(fdir / f"{name}.png").size
+        assert abs(w / 300 - widths[name]) < 0.02  # the PNG is the same figure at 300 dpi
+    assert widths["mixed_soc_tm_tv"] == pytest.approx(3.5, abs=0.01)
+    assert widths["soc_makespan"] == pytest.approx(7.16, abs=0.01) and widths["snapshot"] == pytest.approx(7.16, abs=0.01)
+    from vah.report.figures import PAPER_RC
+
+    assert PAPER_RC["pdf.fonttype"] == 42 and PAPER_RC["font.size"] >= 7
+
+
+def test_infeasible_is_written_on_the_figure() -> None:
+    from vah.report import figures
+
+    summ = summary_table(ROWS, METHODS)
+    fig_text: list[str] = []
+    orig = figures._save
+
+    def grab(fig, base):
+        fig_text.extend(t.get_text() for ax in fig.axes for t in ax.texts)
+        fig_text.append(fig._suptitle.get_text() if fig._suptitle else "")
+        return []
+
+    figures._save = grab
+    try:
+        figures.soc_makespan(summ, METHODS, Path("unused"))
+    finally:
+        figures._save = orig
+    assert "infeasible" in fig_text  # Naive under Kill: no plan at t_H
+    assert any("95 % bootstrap CI" in t and "n = " in t for t in fig_text)

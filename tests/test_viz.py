@@ -113,18 +113,30 @@ def test_png_size_matches_grid(tmp_path: Path) -> None:
 
 def test_robots_drawn_at_their_cells(tmp_path: Path) -> None:
     tr = small_trace()
+
+    def disc(img, cell):
+        x, y = cell
+        return img[HEADER + y * CP + 3: HEADER + (y + 1) * CP - 3, x * CP + 3: (x + 1) * CP - 3]
+
     for t in (0, 3):
         img = png(tr, t, tmp_path, paths=False, sensing=False)
-        # Robot 1 never carries, so its centre shows its colour; its start cell is empty after it left.
-        assert close(pixel(img, tr["steps"][t]["positions"][1]), rgb(ROBOT_COLORS[1]))
+        # Robot 1's disc shows its colour around its id (white strokes)
+        d = disc(img, tr["steps"][t]["positions"][1])
+        assert any(close(p, rgb(ROBOT_COLORS[1])) for p in d.reshape(-1, 3))
+        assert (d.min(axis=2) > 50).sum() >= 3  # the id: lighter strokes on the colour (min channel 14)
         if t == 3:
-            assert close(pixel(img, [7, 1]), np.array([255, 255, 255]), 5)
-    # A carrying robot shows its letter (white) on its colour.
+            assert close(pixel(img, [7, 1]), np.array([255, 255, 255]), 5)  # its start cell is empty after it left
+    # A carrying robot shows a gold dot (the pickup colour) at its lower left, and its id
+    from vah.viz.render import PICKUP_COLOR
+
     img = png(tr, 3, tmp_path, paths=False, sensing=False)
     x, y = tr["steps"][3]["positions"][0]
-    disc = img[HEADER + y * CP + 3: HEADER + (y + 1) * CP - 3, x * CP + 3: (x + 1) * CP - 3]
-    assert (disc.min(axis=2) > 220).sum() > 3  # white letter strokes
-    assert any(close(p, rgb(ROBOT_COLORS[0])) for p in disc.reshape(-1, 3))
+    dot = img[HEADER + int((y + 0.8) * CP), int((x + 0.2) * CP)]
+    assert close(dot, rgb(PICKUP_COLOR), 40)
+    assert any(close(p, rgb(ROBOT_COLORS[0])) for p in disc(img, (x, y)).reshape(-1, 3))
+    img0 = png(tr, 0, tmp_path, paths=False, sensing=False)  # not carrying yet: no dot
+    x0, y0 = tr["steps"][0]["positions"][0]
+    assert not close(img0[HEADER + int((y0 + 0.8) * CP), int((x0 + 0.2) * CP)], rgb(PICKUP_COLOR), 40)
 
 
 def test_claim_crosses_before_during_after(tmp_path: Path) -> None:
@@ -291,7 +303,12 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     write_trace(tr, a)
     b = tmp_path / "b.json"
     write_trace(vah_like(tr), b)
+    from vah.viz.render import legend_band_px
+
     assert main(["render", str(a), "--at", "3", "--out", str(tmp_path / "f.png")]) == 0
+    band = legend_band_px(tr, CP)
+    assert band > 0 and Image.open(tmp_path / "f.png").size == (9 * CP, 7 * CP + HEADER + band)  # legend below
+    assert main(["render", str(a), "--at", "3", "--no-legend", "--out", str(tmp_path / "f.png")]) == 0
     assert Image.open(tmp_path / "f.png").size == (9 * CP, 7 * CP + HEADER)
     assert main(["animate", str(a), "--out", str(tmp_path / "f.gif")]) == 0
     assert Image.open(tmp_path / "f.gif").n_frames == 6
@@ -365,3 +382,16 @@ def test_animate_mp4_with_ffmpeg(tmp_path: Path) -> None:
     codec, frames = probe.split(",")
     assert codec in ("h264", "mpeg4", "libx264") or codec
     assert int(frames) == len(tr["steps"])
+
+
+def test_legend_names_every_glyph_and_role() -> None:
+    from vah.viz.render import ROLE_ABBREV, legend_handles
+
+    tr = vah_like(small_trace())
+    tr["steps"][4]["roles"] = ["Resume", "Rest"]
+    labels = [h.get_label() for h in legend_handles(tr)]
+    for word in ("wall", "shelf", "pickup station", "drop-off", "robot i", "carrying", "planned path",
+                 "sensing square", "claimed cell, unresolved", "claimed cell, observed", "stand-off"):
+        assert any(word in lab for lab in labels), word
+    assert "Rs = Resume: goes on after verification" in labels and any(lab.startswith("R = Rest") for lab in labels)
+    assert len(set(ROLE_ABBREV.values())) == len(ROLE_ABBREV)  # no letter means two roles

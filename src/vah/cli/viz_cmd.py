@@ -19,13 +19,15 @@ def render(
     cell_px: int = typer.Option(16, "--cell-px", help="Pixels per grid cell."),
     no_paths: bool = typer.Option(False, "--no-paths", help="Leave out the planned paths."),
     no_sensing: bool = typer.Option(False, "--no-sensing", help="Leave out the sensing squares."),
+    no_legend: bool = typer.Option(False, "--no-legend", help="Leave out the legend band under the map."),
 ) -> None:
-    """Draw the warehouse at step T: shelves, stations, robots, claimed cells, sensing, roles, plans."""
-    from vah.viz.render import render_png  # matplotlib only when drawing
+    """Draw the warehouse at step T: shelves, stations, robots (ids), claimed cells, sensing, roles, plans, legend."""
+    from vah.viz.render import legend_band_px, render_png  # matplotlib only when drawing
 
     data = load_trace(trace)
     t = _step(data, at, trace)
-    render_png(data, t, out, cell_px=cell_px, paths=not no_paths, sensing=not no_sensing)
+    render_png(data, t, out, cell_px=cell_px, paths=not no_paths, sensing=not no_sensing,
+               legend_px=0 if no_legend else legend_band_px(data, cell_px))
     typer.echo(f"wrote {out} (step {t} of {trace})")
 
 
@@ -50,14 +52,15 @@ def animate(
     out: Path = typer.Option(..., "--out", "-o", help="The .gif (or .mp4, needs ffmpeg) to write."),
     fps: float = typer.Option(4.0, "--fps", help="Frames (steps) per second."),
     every: int = typer.Option(1, "--every", help="Keep every k-th step (the last is always kept)."),
-    cell_px: int = typer.Option(12, "--cell-px", help="Pixels per grid cell."),
+    cell_px: int = typer.Option(16, "--cell-px", help="Pixels per grid cell."),
     max_frames: int | None = typer.Option(None, "--max-frames", min=1, help="Refuse animations of more frames.  \\[default: 1000 or VAH_MAX_FRAMES]"),
+    no_legend: bool = typer.Option(False, "--no-legend", help="Leave out the legend band under the map."),
 ) -> None:
-    """Play the whole run as an animated GIF (or MP4 where ffmpeg exists)."""
+    """Play the whole run as an animated GIF (or MP4 where ffmpeg exists), with a legend."""
     from vah.viz.animate import animate as _animate
 
     data = load_trace(trace)
-    _animate(data, out, fps=fps, step_every=every, cell_px=cell_px, max_frames=max_frames)
+    _animate(data, out, fps=fps, step_every=every, cell_px=cell_px, max_frames=max_frames, legend=not no_legend)
     typer.echo(f"wrote {out} ({len(data['steps'])} steps of {trace})")
 
 

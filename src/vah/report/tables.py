@@ -140,6 +140,7 @@ def summary_table(rows: Sequence[Row], methods: Sequence[str] | None = None) -> 
             tv = [float(r["soc_tv"]) for r in fin if r.get("soc_tv") is not None]
             row = {
                 "category": cat, "N": n, "method": m, "runs": len(fin),
+                "infeasible": sum(1 for r in by.get((cat, n, m), []) if r.get("status") == "infeasible"),
                 "soc_mean": _mean(soc), "soc_std": _std(soc),
                 "makespan_mean": _mean(mk), "makespan_std": _std(mk), "soc_tv_mean": _mean(tv),
             }
@@ -157,7 +158,7 @@ def summary_table(rows: Sequence[Row], methods: Sequence[str] | None = None) -> 
 
 
 #: Metrics with a mean, n and 95 % interval in summary.csv (``excess`` is D_m).
-CI_METRICS: tuple[str, ...] = ("soc", "makespan", "T_M", "T_V", "excess")
+CI_METRICS: tuple[str, ...] = ("soc", "makespan", "T_M", "T_V", "excess", "soc_tv")
 #: The columns of runs.csv: one row per repetition and method.
 RUNS_COLUMNS = ("category", "N", "rep", "method", "seed", "t_H", "claim_size", "status", "soc", "soc_tv",
                 "makespan", "coverage", "T_M", "T_V", "excess", "redraws", "error")
@@ -183,7 +184,8 @@ COVERAGE_COLUMNS = ("category", "N", "method", "coverage", "n", "ci_low", "ci_hi
 SUMMARY_COLUMNS = ("category", "N", "method", "runs", "soc_mean", "soc_std", "makespan_mean", "makespan_std",
                    "soc_tv_mean",
                    *(f"{k}_{s}" for k in CI_METRICS for s in ("mean", "n", "ci_low", "ci_high")
-                     if f"{k}_{s}" not in ("soc_mean", "makespan_mean")))
+                     if f"{k}_{s}" not in ("soc_mean", "makespan_mean", "soc_tv_mean")),
+                   "infeasible")
 
 
 def csv_text(table: Sequence[Row], columns: Sequence[str]) -> str:

@@ -19,12 +19,14 @@ from vah.viz.render import (
     draw_static,
     frame_figure,
     header_title,
+    legend_band_px,
 )
 
 
-def _frames(trace: dict, cell_px: int, step_every: int, **layers: bool):
+def _frames(trace: dict, cell_px: int, step_every: int, legend: bool = True, **layers: bool):
     """Yield one RGB array per shown step, reusing one figure (a new one per frame is slow)."""
-    fig, ax = frame_figure(trace, cell_px=cell_px, header_px=24)
+    fig, ax = frame_figure(trace, cell_px=cell_px, header_px=24,
+                           legend_px=legend_band_px(trace, cell_px) if legend else 0)
     try:
         n = len(trace["steps"])
         shown = list(range(0, n, step_every))
@@ -44,13 +46,14 @@ def _frames(trace: dict, cell_px: int, step_every: int, **layers: bool):
         plt.close(fig)
 
 
-def animate(trace: dict, path: str | Path, *, fps: float = 4.0, cell_px: int = 12, step_every: int = 1,
+def animate(trace: dict, path: str | Path, *, fps: float = 4.0, cell_px: int = 16, step_every: int = 1,
             max_frames: int | None = None, **layers: bool) -> Path:
     """Write the whole run as ``.gif`` (Pillow) or ``.mp4`` (ffmpeg) and return the path.
 
     ``step_every`` keeps every k-th step (the last step is always kept); at most
     ``max_frames`` frames (default VAH_MAX_FRAMES, 1,000) are drawn; ``layers``
-    passes ``paths``, ``sensing``, ``roles`` to `draw_frame`.
+    passes ``paths``, ``sensing``, ``roles`` to `draw_frame` and ``legend`` (default on)
+    draws every glyph's meaning in a band under the map.
     """
     check_drawable(trace)
     path = Path(path)

@@ -37,13 +37,23 @@ FREE_COLOR = "#ffffff"
 PICKUP_COLOR = "#f2c14e"
 CLAIM_COLOR = "#d62728"
 CLAIM_FILL = "#f7b6b6"
+# One label per role, never shared: Verify-Min/All's "Resume" is not Rest's "R".
 ROLE_ABBREV: dict[str, str] = {
     "Verify": "V", "Adapt": "A", "Hold": "H", "Rest": "R", "Stop": "S", "Wait": "W", "Idle": "I",
+    "Resume": "Rs",
 }
 ROLE_COLORS: dict[str, str] = {
     "Verify": "#d62728", "Adapt": "#ff7f0e", "Hold": "#1f77b4", "Rest": "#7f7f7f",
-    "Stop": "#000000", "Wait": "#bcbd22", "Idle": "#c7c7c7",
+    "Stop": "#000000", "Wait": "#bcbd22", "Idle": "#c7c7c7", "Resume": "#2ca02c",
 }
+#: What each role means, for legends (paper, Methodology; Verify-Min/All's Resume).
+ROLE_MEANING: dict[str, str] = {
+    "Verify": "Verify: to a stand-off, looks", "Adapt": "Adapt: avoids unresolved cells",
+    "Hold": "Hold: waits for a verdict", "Rest": "Rest: keeps its trusted plan",
+    "Stop": "Stop: cannot finish, parks", "Wait": "Wait: waits for the verifiers",
+    "Idle": "Idle: delivered", "Resume": "Resume: goes on after verification",
+}
+CARRY_COLOR = PICKUP_COLOR
 
 
 def robot_color(i: int) -> str:
@@ -327,14 +337,19 @@ def draw_dynamic(
         facecolor=[robot_color(i) for i in range(n)],
         edgecolor=[ROLE_COLORS.get(r, "black") if r else "black" for r in role_of],
         linewidth=[1.4 if r else 0.6 for r in role_of], zorder=7)))
+    cell_pt = _cell_points(ax, trace)
+    carried = [(x - 0.3, y + 0.3) for i, (x, y) in enumerate(pos) if carrying[i] and not delivered[i]]
+    if carried:  # a gold dot: carrying its resource (letters are kept for ids and roles)
+        out.append(_add(ax, PatchCollection([Circle(c, 0.17) for c in carried], facecolor=CARRY_COLOR,
+                                            edgecolor="black", linewidth=0.4, zorder=8)))
     for i, (x, y) in enumerate(pos):
-        if carrying[i] and not delivered[i]:
-            out.append(ax.text(x, y, carry_letter(robots[i]), ha="center", va="center", color="white",
-                               fontsize=6, fontweight="bold", zorder=8))
+        out.append(ax.text(x, y, str(i), ha="center", va="center", color="white",
+                           fontsize=max(3.0, 0.42 * cell_pt * (1 if i < 10 else 0.8)), fontweight="bold", zorder=8))
         role = role_of[i]
         if role:
             out.append(ax.text(x + 0.45, y - 0.45, ROLE_ABBREV.get(role, role[:1]), ha="left", va="bottom",
-                               color=ROLE_COLORS.get(role, "black"), fontsize=6, fontweight="bold", zorder=9))
+                               color=ROLE_COLORS.get(role, "black"), fontsize=max(4.0, 0.55 * cell_pt),
+                               fontweight="bold", zorder=9))
 
     if title:
         c = counters_at(trace, t)
@@ -345,14 +360,84 @@ def draw_dynamic(
     return out
 
 
-def frame_figure(trace: dict, cell_px: int = 16, header_px: int = 24, dpi: int = 100) -> tuple[Figure, Axes]:
-    """A figure whose axes map each cell to exactly ``cell_px`` pixels, under a title band."""
+def _cell_points(ax: Axes, trace: dict) -> float:
+    """How many points one grid cell spans on ``ax`` (text is sized from it, so it scales)."""
+    fig = ax.figure
+    w_in = ax.get_position().width * fig.get_figwidth()
+    return max(1.0, w_in * 72 / max(trace["width"], 1))
+
+
+def roles_in(trace: dict) -> list[str]:
+    """Every role that occurs in the trace, in ROLE_ABBREV's order (then any others)."""
+    seen: set[str] = set()
+    for s in trace["steps"]:
+        seen.update(r for r in (s.get("roles") or []) if r)
+    return [r for r in ROLE_ABBREV if r in seen] + sorted(seen - set(ROLE_ABBREV))
+
+
+def legend_handles(trace: dict) -> list[Artist]:
+    """One legend entry per glyph and colour the drawings of ``trace`` use."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    c0 = robot_color(0)
+    rho = int(trace.get("rho") or 0)
+    out: list[Artist] = [
+        Patch(facecolor=WALL_COLOR, label="wall"),
+        Patch(facecolor=SHELF_COLOR, label="shelf (blocked)"),
+        Patch(facecolor=PICKUP_COLOR, edgecolor="#8a6d1d", label="pickup station S0, S1, ..."),
+        Patch(facecolor=c0, alpha=0.45, label="drop-off (its robot's colour)"),
+        Patch(facecolor="none", edgecolor="#b0b0b0", label="drop-off of no robot"),
+        Line2D([], [], marker="o", ms=7, mfc=c0, mec="black", ls="", label="robot i (id inside; ring = role)"),
+        Line2D([], [], marker="o", ms=4, mfc=CARRY_COLOR, mec="black", mew=0.4, ls="",
+               label="carrying its resource"),
+        Line2D([], [], color=c0, lw=1.2, label="planned path"),
+    ]
+    if rho > 0:
+        out.append(Patch(facecolor="none", edgecolor=c0, linestyle="--", label=f"sensing square (rho = {rho})"))
+    if trace.get("claim"):
+        out += [Line2D([], [], marker="X", ms=7, mfc=CLAIM_COLOR, mec=CLAIM_FILL, ls="", label="claimed cell, unresolved"),
+                Line2D([], [], marker="X", ms=7, mfc=CLAIM_COLOR, mec=CLAIM_FILL, alpha=0.25, ls="",
+                       label="claimed cell, observed")]
+    if any(s.get("standoffs") and any(x is not None for x in s["standoffs"]) for s in trace["steps"]):
+        out.append(Line2D([], [], marker="D", ms=5, mfc="none", mec=c0, mew=1.2, ls="", label="stand-off"))
+    for r in roles_in(trace):
+        ab = ROLE_ABBREV.get(r, r[:1])
+        out.append(Line2D([], [], marker=f"${ab}$", ms=7 if len(ab) == 1 else 9, color=ROLE_COLORS.get(r, "black"),
+                          ls="", label=f"{ab} = {ROLE_MEANING.get(r, r)}"))
+    return out
+
+
+def draw_legend(fig: Figure, trace: dict, top: float, fontsize: float = 6.0, ncols: int | None = None) -> None:
+    """The legend in the figure band below ``top`` (figure fraction)."""
+    handles = legend_handles(trace)
+    width_in = fig.get_figwidth()
+    cols = ncols or max(1, min(4, int(width_in / 2.5)))
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, top), ncols=cols, fontsize=fontsize,
+               frameon=False, handlelength=1.4, columnspacing=1.0, borderaxespad=0.2)
+
+
+def legend_rows(trace: dict, width_px: int, dpi: int = 100) -> int:
+    return -(-len(legend_handles(trace)) // max(1, min(4, int(width_px / dpi / 2.5))))
+
+
+def frame_figure(trace: dict, cell_px: int = 16, header_px: int = 24, dpi: int = 100,
+                 legend_px: int = 0) -> tuple[Figure, Axes]:
+    """A figure whose axes map each cell to exactly ``cell_px`` pixels, under a title band and
+    above a legend band of ``legend_px`` pixels (0: none)."""
     w, h = trace["width"], trace["height"]
-    width_px, height_px = w * cell_px, h * cell_px + header_px
+    width_px, height_px = w * cell_px, h * cell_px + header_px + legend_px
     fig = plt.figure(figsize=(width_px / dpi, height_px / dpi), dpi=dpi)
-    ax = fig.add_axes((0, 0, 1, h * cell_px / height_px))
+    ax = fig.add_axes((0, legend_px / height_px, 1, h * cell_px / height_px))
     ax.set_axis_off()
+    if legend_px:
+        draw_legend(fig, trace, legend_px / height_px, fontsize=7.0)
     return fig, ax
+
+
+def legend_band_px(trace: dict, cell_px: int, dpi: int = 100) -> int:
+    """Pixels the legend band needs under a ``cell_px`` frame (rows of 7 pt text)."""
+    return 14 * legend_rows(trace, trace["width"] * cell_px, dpi) + 8
 
 
 def header_title(fig: Figure, ax: Axes, header_px: int) -> None:
@@ -368,12 +453,13 @@ def header_title(fig: Figure, ax: Axes, header_px: int) -> None:
 
 
 def render_png(trace: dict, t: int, path: str | Path, *, cell_px: int = 16, header_px: int = 24,
-               **layers: bool) -> Path:
+               legend_px: int = 0, **layers: bool) -> Path:
     """Write step ``t`` of ``trace`` as a PNG and return its path.
 
     Geometry (relied on by tests): the image is ``width * cell_px`` by
-    ``height * cell_px + header_px`` pixels; cell ``(x, y)`` spans pixels
-    ``[x * cell_px, (x + 1) * cell_px)`` by ``header_px + [y * cell_px, (y + 1) * cell_px)``.
+    ``height * cell_px + header_px + legend_px`` pixels; cell ``(x, y)`` spans pixels
+    ``[x * cell_px, (x + 1) * cell_px)`` by ``header_px + [y * cell_px, (y + 1) * cell_px)``;
+    the legend (every glyph and colour) fills the ``legend_px`` band at the bottom.
     ``layers`` passes ``paths``, ``sensing``, ``roles``, ``title`` to `draw_frame`.
     """
     check_drawable(trace)
@@ -383,7 +469,7 @@ def render_png(trace: dict, t: int, path: str | Path, *, cell_px: int = 16, head
     if path.suffix.lower() != ".png":
         raise ConfigError(f"--out {path}: a render is written as .png")
     check_target(path)
-    fig, ax = frame_figure(trace, cell_px, header_px)
+    fig, ax = frame_figure(trace, cell_px, header_px, legend_px=legend_px)
     try:
         draw_frame(ax, trace, t, **layers)
         if layers.get("title", True):
