@@ -267,6 +267,10 @@ def plan_path(
         tl = tail_h[leg]
         wleg = wp[leg]
         last_leg = leg == L - 1
+        two_left = leg == L - 2
+        if two_left:
+            E_leg = E[leg]
+            legd_leg = legd[leg]
         for nx in nbr[c]:
             if nx in walls:
                 continue
@@ -317,7 +321,18 @@ def plan_path(
                         ht = htime(nx, a, nleg)
                 else:
                     nleg = leg
-                    ht = (h if a + h >= gb else gb - a) if last_leg else htime(nx, a, leg)
+                    if last_leg:
+                        ht = h if a + h >= gb else gb - a
+                    elif two_left:  # htime inlined for the common pickup -> drop-off leg
+                        tau = a + dl[nx]
+                        if tau - t0 < span:
+                            tau = E_leg[tau - t0]
+                            if tau >= INF:
+                                continue
+                        tau += legd_leg
+                        ht = (tau if tau > gb else gb) - a
+                    else:
+                        ht = htime(nx, a, leg)
                 if h >= INF or ht >= INF:
                     continue
                 sid = (j * L1 + nleg) * n + nx
