@@ -17,6 +17,7 @@ of CPU ~ N^k per (map, method) over the completed runs.
         [--cap 300] [--out benchmarks/out/scale.csv] [--plot benchmarks/out/scale.png]
     python benchmarks/bench_scale.py --profile vah --robots 200 --maps warehouse-20-40-10-2-1
 
+``--bfs`` times one BFS distance map, pure Python against scipy's csgraph.
 ``--profile M`` runs method M (or ``planner``) under cProfile instead (stopped
 after ``--cap`` CPU seconds, reporting the part that ran) and prints where the
 CPU time goes, by function and summed by package (methods, sim,
@@ -154,7 +155,6 @@ def profile(spec: dict, top: int, cap: float) -> None:
     """cProfile one measurement in this process; print functions and packages."""
     import cProfile
     import pstats
-
     import signal
 
     class _Cap(Exception):
@@ -201,6 +201,32 @@ def profile(spec: dict, top: int, cap: float) -> None:
             break
 
 
+def bench_bfs(maps: list[str]) -> None:
+    """One distance map: the pure-Python BFS against scipy's (what Grid uses)."""
+    import statistics
+
+    from vah.world import read_map
+
+    for mp in maps:
+        g = read_map(mp)
+        free = g.free_ids()
+        goals = free[:: max(1, len(free) // 20)][:20]
+        walls = frozenset(free[::50])
+        for label, w in (("no walls", frozenset()), ("2 % walls", walls)):
+            res = {}
+            for name, fn in (("python", g._bfs_python), ("csgraph", g._bfs_csgraph)):
+                fn(goals[0], w)  # build the scipy graph once
+                times = []
+                for q in goals:
+                    t = time.process_time()
+                    fn(q, w)
+                    times.append(time.process_time() - t)
+                res[name] = (min(times) * 1e3, statistics.median(times) * 1e3)
+            print(f"{Path(mp).stem} ({g.width} x {g.height}), {label}: python {res['python'][0]:.2f} / "
+                  f"{res['python'][1]:.2f} ms, csgraph {res['csgraph'][0]:.2f} / {res['csgraph'][1]:.2f} ms "
+                  "(min / median of 20 maps)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--maps-dir", default=str(HERE.parent.parent / "shared" / "maps"))
@@ -214,6 +240,7 @@ def main() -> None:
     ap.add_argument("--plot", default=str(HERE / "out" / "scale.png"))
     ap.add_argument("--profile", default=None, help="profile this method (or planner) instead")
     ap.add_argument("--top", type=int, default=25)
+    ap.add_argument("--bfs", action="store_true", help="time one BFS distance map: python vs scipy")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.child:
@@ -221,6 +248,9 @@ def main() -> None:
         return
     maps = [str(Path(a.maps_dir) / f"{m}.map") for m in a.maps.split(",") if m]
     ns = [int(x) for x in a.robots.split(",") if x]
+    if a.bfs:
+        bench_bfs(maps)
+        return
     if a.profile:
         for mp in maps:
             for n in ns:

@@ -171,3 +171,16 @@ def test_fallback_is_always_collision_free(seed, robots):
         assert out[r].cells == (reqs[r].start,)
     for r in set(range(robots)) - set(waiting):
         assert out[r].last == reqs[r].waypoints[-1]
+
+
+@pytest.mark.parametrize("walls_every", [0, 7, 3])
+def test_compiled_bfs_equals_the_python_loop(maps_dir, walls_every):
+    from vah.world import read_map
+
+    g = read_map(maps_dir / "warehouse-10-20-10-2-1.map")
+    free = g.free_ids()
+    walls = frozenset(free[::walls_every]) if walls_every else frozenset()
+    for goal in free[1::997]:
+        if goal in walls:
+            continue
+        assert g._bfs_csgraph(goal, walls) == g._bfs_python(goal, walls)
