@@ -331,3 +331,78 @@ def test_vah_fields_in_page(browser: Browser, tmp_path: Path) -> None:
     # A page error would be caught: the check is live, not vacuous.
     page.js("setTimeout(() => { throw new Error('boom'); }, 0); new Promise(r => setTimeout(r, 50))")
     assert any(e["method"] == "Runtime.exceptionThrown" for e in page.errors())
+
+
+@pytest.fixture(scope="module")
+def cascade_pair() -> list[dict]:
+    """Naive Replan and Verify-Min (its robots Resume) on one mixed claim."""
+    from vah import api
+
+    cfg = api.RunConfig(robots=6, seed=1, method="naive", category="mixed")
+    results = api.run_methods(cfg, ["naive", "verify-min"])
+    assert [r.status for r in results] == ["ok", "ok"]
+    return [r.trace for r in results]
+
+
+def test_replay_shows_the_cascade(browser: Browser, cascade_pair: list[dict], tmp_path: Path) -> None:
+    """Ids, the nominal-vs-actual overlay, changed routes, route / verified events, the strip, the legend."""
+    from vah.viz.replay import derived
+
+    path = write_replay(cascade_pair, tmp_path / "cascade.html", names=["naive", "verify-min"])
+    page = Page(browser, path)
+    assert page.errors() == []
+    assert [u for u in page.requests() if not u.startswith("data:")] == [path.resolve().as_uri()]
+    naive, vmin = cascade_pair
+    d0, d1 = derived(naive), derived(vmin)
+    t_h, n = naive["t_H"], len(naive["robots"])
+    # robot ids on the map
+    assert page.js("[...document.querySelectorAll('g.robot[data-trace=\"0\"] text.rid')].map(e => e.textContent)") \
+        == [str(i) for i in range(n)]
+    # the log says how many routes changed at t_H, and which clusters got verified
+    log0 = page.js("[...document.querySelectorAll('ol.log[data-trace=\"0\"] li')].map(li => li.textContent)")
+    (t_first, robots_first) = d0["routes"][0]
+    assert t_first == t_h
+    want = f"{len(robots_first)} route{'s' if len(robots_first) != 1 else ''} changed at t_H: robots [{', '.join(map(str, robots_first))}]"
+    assert any(want in e for e in log0), log0[:5]
+    log1 = "\n".join(page.js("[...document.querySelectorAll('ol.log[data-trace=\"1\"] li')].map(li => li.textContent)"))
+    assert d1["verified"] and all(f"cluster {q} verified (I(q) = {i}" in log1 for _, q, i, _ in d1["verified"])
+    # changed robots are highlighted from their first change on, and counted
+    page.slide(t_h - 1)
+    assert page.js("document.querySelectorAll('g.robot[data-changed=\"1\"]').length") == 0
+    page.slide(t_h + 1)
+    changed = page.js("[...document.querySelectorAll('g.robot[data-trace=\"0\"]')].filter(g => g.dataset.changed === '1')"
+                      ".map(g => Number(g.dataset.robot))")
+    assert changed == robots_first
+    assert page.js("document.querySelector('[data-counter=changed][data-trace=\"0\"]').textContent") == str(len(robots_first))
+    # the overlay is off, then on: one nominal path per robot (the t = 0 plan), the actual cells so far
+    assert page.js("getComputedStyle(document.querySelector('.panel[data-trace=\"0\"] g.layer-overlay')).display") == "none"
+    page.js("document.querySelector('input[data-layer=overlay]').click()")
+    assert page.js("getComputedStyle(document.querySelector('.panel[data-trace=\"0\"] g.layer-overlay')).display") != "none"
+    assert page.js("document.querySelectorAll('.panel[data-trace=\"0\"] polyline.nominal').length") == n
+    t = t_h + 5
+    page.slide(t)
+    pts = page.js("document.querySelector('.panel[data-trace=\"0\"] polyline.actual[data-robot=\"2\"]').getAttribute('points')")
+    assert len(pts.split()) == t + 1
+    nom = page.js("document.querySelector('.panel[data-trace=\"0\"] polyline.nominal[data-robot=\"2\"]').getAttribute('points')")
+    assert len(nom.split()) == len(naive["steps"][0]["plans"]["2"])
+    # the strip shows the series at the current step; excess moves end at D_m
+    for k, (tr, d) in enumerate(((naive, d0), (vmin, d1))):
+        page.slide(t)
+        for name in ("excess", "unresolved", "coverage"):
+            v = page.js(f"document.querySelector('svg.strip text.now[data-series={name}][data-trace=\"{k}\"]').dataset.value")
+            want_v = d["series"][name][min(t, len(tr["steps"]) - 1)]
+            assert (v == "" and want_v is None) or float(v) == pytest.approx(want_v), (k, name)
+        page.slide(tr["metrics"]["T_M"])
+        v = page.js(f"document.querySelector('svg.strip text.now[data-series=excess][data-trace=\"{k}\"]').dataset.value")
+        assert int(v) == tr["metrics"]["excess"]
+    # Verify-Min's Resume is drawn Rs, never R (Rest); the legend names every role
+    hits = [k for k, s in enumerate(vmin["steps"]) if "Resume" in (s.get("roles") or [])]
+    assert hits
+    page.slide(hits[0])
+    drawn = page.js("[...document.querySelectorAll('g.robot[data-trace=\"1\"]')].filter(g => g.dataset.role === 'Resume')"
+                    ".map(g => g.querySelector('text.role').textContent)")
+    assert drawn and set(drawn) == {"Rs"}
+    legend = page.js("document.getElementById('legend-roles').textContent")
+    for word in ("Rs = Resume", "R = Rest", "V = Verify", "A = Adapt", "H = Hold", "S = Stop", "W = Wait", "I = Idle"):
+        assert word in legend
+    assert page.errors() == []

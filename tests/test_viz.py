@@ -395,3 +395,29 @@ def test_legend_names_every_glyph_and_role() -> None:
         assert any(word in lab for lab in labels), word
     assert "Rs = Resume: goes on after verification" in labels and any(lab.startswith("R = Rest") for lab in labels)
     assert len(set(ROLE_ABBREV.values())) == len(ROLE_ABBREV)  # no letter means two roles
+
+
+def test_replay_derives_routes_verifications_and_series() -> None:
+    from vah import api
+    from vah.viz.replay import cascade_series, cluster_verifications, route_changes
+
+    tr = small_trace()
+    t_h = tr["t_H"]
+    # hand-made: at t_H robot 0 gets a plan equal to the rest of its old one (not a change), robot 1 a new one
+    old0 = tr["steps"][0]["plans"]["0"]
+    tr["steps"][t_h]["plans"] = {"0": old0[t_h:] + [old0[-1]], "1": [[6, 1], [6, 2], [6, 3]]}
+    assert route_changes(tr)[0] == (t_h, [1])
+    ver = cluster_verifications(tr)
+    assert all(t >= t_h for t, *_ in ver)
+    for t, q, _, _ in ver:  # at t no cell of q is unresolved, one step earlier some was (or t = t_H)
+        cells = {tuple(c) for c in next(c for c in tr["clusters"] if c["id"] == q)["cells"]}
+        assert not cells & {tuple(c) for c in tr["steps"][t]["unresolved"]}
+        assert t == t_h or cells & {tuple(c) for c in tr["steps"][t - 1]["unresolved"]}
+    # on real runs the excess series ends at D_m, and coverage at the run's coverage series' last value
+    cfg = api.RunConfig(robots=6, seed=3, method="naive", category="low")
+    for r in api.run_methods(cfg, ["naive", "vah", "nominal"]):
+        s = cascade_series(r.trace)
+        assert s["excess"][r.metrics["T_M"]] == r.metrics["excess"]
+        assert s["unresolved"] == [len(st["unresolved"]) for st in r.trace["steps"]]
+        assert all(v is None for v in s["coverage"][: r.trace["t_H"]])
+    assert route_changes(next(r for r in api.run_methods(cfg, ["nominal"])).trace) == []

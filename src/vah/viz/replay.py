@@ -5,6 +5,14 @@ and a small inline script that draws it as SVG. Robots are ``<g class="robot">``
 elements carrying ``data-trace``, ``data-robot``, ``data-x`` and ``data-y``, so a
 test (or a curious user) can read positions back from the DOM. Two or more traces
 of the same grid are shown side by side on one timeline.
+
+The cascade (issue 14) is derived here from what the trace records, nothing else:
+route changes from the ``plans`` (`route_changes`), cluster verifications from
+``unresolved`` (`cluster_verifications`), each robot's nominal path from the t = 0
+plans, and the strip's series (`cascade_series`: excess moves, |X_t|, coverage).
+The page shows robot ids, a "nominal vs actual" overlay (off by default), a magenta
+ring on robots whose route changed, ``route`` and ``verified`` log entries, the strip
+under each map and a legend of every glyph and role.
 """
 
 from __future__ import annotations
@@ -16,7 +24,7 @@ from typing import Any
 
 from vah.errors import ConfigError, TraceError
 from vah.trace.io import write_text_atomic
-from vah.viz.render import ROBOT_COLORS, ROLE_ABBREV, ROLE_COLORS, check_drawable
+from vah.viz.render import ROBOT_COLORS, ROLE_ABBREV, ROLE_COLORS, ROLE_MEANING, check_drawable
 
 # Fields of a trace the page uses; the rest (e.g. the operator's incoming message)
 # stays out of the file: a replay is a view, not a copy.
@@ -71,12 +79,113 @@ def check_traces(traces: list[dict], names: list[str] | None = None) -> list[str
     return notes
 
 
+def _trim(path: list) -> list:
+    """A path without its trailing waits (a plan that only waits longer is the same route)."""
+    out = [tuple(c) for c in path]
+    while len(out) > 1 and out[-1] == out[-2]:
+        out.pop()
+    return out
+
+
+def route_changes(trace: dict) -> list[tuple[int, list[int]]]:
+    """(t, robots) for every step at which some robot's route changed, from t_H on.
+
+    Derived from the trace's ``plans``: robot i's route changes at t when the plan recorded
+    at t differs (trailing waits aside) from the rest, from t, of the plan it followed
+    until then. Empty when the trace records no plans (sweeps leave them out).
+    """
+    t_h = trace.get("t_H")
+    if t_h is None:
+        return []
+    current: dict[int, tuple[int, list]] = {}
+    out = []
+    for k, st in enumerate(trace["steps"]):
+        changed = []
+        for rid, path in sorted((st.get("plans") or {}).items(), key=lambda kv: int(kv[0])):
+            i = int(rid)
+            if k >= t_h and i in current:
+                k0, old = current[i]
+                rest = old[k - k0:] or old[-1:]
+                if _trim(rest) != _trim(path):
+                    changed.append(i)
+            current[i] = (k, path)
+        if changed:
+            out.append((k, changed))
+    return out
+
+
+def cluster_verifications(trace: dict) -> list[tuple[int, int, int, int]]:
+    """(t, cluster id, I(q), |q|) at the first step from t_H on where no cell of cluster q is
+    unresolved any more: the cluster is verified (fully observed), whatever the method."""
+    t_h = trace.get("t_H")
+    if t_h is None:
+        return []
+    todo = {int(q["id"]): q for q in trace.get("clusters") or []}
+    out = []
+    for k in range(t_h, len(trace["steps"])):
+        left = {tuple(c) for c in trace["steps"][k].get("unresolved") or []}
+        for qid in sorted(todo):
+            q = todo[qid]
+            if not any(tuple(c) in left for c in q["cells"]):
+                out.append((k, qid, int(q.get("impact", 0)), len(q["cells"])))
+                del todo[qid]
+    return out
+
+
+def nominal_paths(trace: dict) -> list[list] | None:
+    """Each robot's plan at t = 0 (its nominal path), or None when the trace has no plans."""
+    first = trace["steps"][0].get("plans") or {}
+    n = len(trace["robots"])
+    if any(str(i) not in first for i in range(n)):
+        return None
+    return [first[str(i)] for i in range(n)]
+
+
+def cascade_series(trace: dict) -> dict[str, list]:
+    """Per step: ``excess`` (moves since t_H minus the nominal paths' moves over the same steps;
+    None without nominal paths), ``unresolved`` (|X_t|) and ``coverage`` (observed share of X)."""
+    steps, n = trace["steps"], len(trace["robots"])
+    t0 = trace.get("t_H")
+    nom = nominal_paths(trace)
+    claim = len(trace.get("claim") or [])
+
+    def nom_at(i: int, k: int) -> tuple:
+        p = nom[i]  # type: ignore[index]
+        return tuple(p[min(k, len(p) - 1)])
+
+    excess, unresolved, coverage = [], [], []
+    run = 0
+    for k, st in enumerate(steps):
+        if t0 is not None and k > t0:
+            moved = sum(tuple(a) != tuple(b) for a, b in zip(steps[k - 1]["positions"], st["positions"], strict=False))
+            nom_moved = sum(nom_at(i, k - 1) != nom_at(i, k) for i in range(n)) if nom is not None else 0
+            run += moved - nom_moved
+        excess.append(run if (nom is not None and t0 is not None) else None)
+        u = len(st.get("unresolved") or [])
+        unresolved.append(u)
+        coverage.append((claim - u) / claim if (claim and t0 is not None and k >= t0) else None)
+    return {"excess": excess, "unresolved": unresolved, "coverage": coverage}
+
+
+def derived(trace: dict) -> dict:
+    """What the page shows beyond the raw trace, computed from the trace alone."""
+    routes = route_changes(trace)
+    first: list[int | None] = [None] * len(trace["robots"])
+    for t, rs in routes:
+        for i in rs:
+            if first[i] is None:
+                first[i] = t
+    return {"routes": routes, "verified": cluster_verifications(trace), "nominal": nominal_paths(trace),
+            "series": cascade_series(trace), "changed_from": first}
+
+
 def _slim(trace: dict, name: str) -> dict:
     out = {k: trace.get(k) for k in _KEEP}
     out["steps"] = [{k: s.get(k) for k in _STEP_KEEP if k in s} for s in trace["steps"]]
     out["name"] = name
     op = trace.get("operator") or {}
     out["operator_template"] = op.get("template") if isinstance(op, dict) else None
+    out["derived"] = derived(trace)
     return out
 
 
@@ -89,6 +198,7 @@ def replay_html(traces: list[dict], names: list[str] | None = None, title: str |
         "colors": list(ROBOT_COLORS),
         "role_colors": ROLE_COLORS,
         "role_abbrev": ROLE_ABBREV,
+        "role_meaning": ROLE_MEANING,
         "notes": notes,
     }
     # '<' never appears outside JSON strings, so escaping it keeps '</script>' out of the data.
@@ -139,6 +249,7 @@ _TEMPLATE = """<!DOCTYPE html>
       <label><input type="checkbox" data-layer="sense" checked> sensing</label>
       <label><input type="checkbox" data-layer="roles" checked> roles</label>
       <label><input type="checkbox" data-layer="claim" checked> claim</label>
+      <label title="each robot's nominal path (t = 0 plan, dashed) and the cells it actually visited so far (solid)"><input type="checkbox" data-layer="overlay"> nominal vs actual</label>
     </span>
   </div>
   <div id="notes"></div>
@@ -151,15 +262,20 @@ _TEMPLATE = """<!DOCTYPE html>
     <li><svg width="14" height="14"><rect width="14" height="14" fill="#8d8d8d"/></svg> shelf / obstacle</li>
     <li><svg width="14" height="14"><rect width="14" height="14" fill="#f2c14e" stroke="#8a6d1d"/></svg> pickup station S<i>k</i></li>
     <li><svg width="14" height="14"><rect width="14" height="14" fill="#1f77b4" opacity="0.45"/></svg> a robot's drop-off (robot's colour)</li>
-    <li><svg width="14" height="14"><circle cx="7" cy="7" r="6" fill="#1f77b4" stroke="#000"/></svg> robot</li>
-    <li><svg width="14" height="14"><circle cx="7" cy="7" r="6" fill="#1f77b4"/><text x="7" y="10.5" font-size="9" text-anchor="middle" fill="#fff" font-weight="bold">A</text></svg> carrying its resource (letter of its station)</li>
+    <li><svg width="14" height="14"><circle cx="7" cy="7" r="6" fill="#1f77b4" stroke="#000"/><text x="7" y="10.5" font-size="9" text-anchor="middle" fill="#fff" font-weight="bold">3</text></svg> robot 3 (its id; ring colour = its role)</li>
+    <li><svg width="14" height="14"><circle cx="7" cy="7" r="6" fill="#1f77b4"/><circle cx="3.5" cy="10.5" r="2.6" fill="#f2c14e" stroke="#000" stroke-width="0.6"/></svg> carrying its resource (gold dot)</li>
+    <li><svg width="16" height="16"><circle cx="8" cy="8" r="7" fill="none" stroke="#e7298a" stroke-width="2" stroke-dasharray="3 2"/></svg> route changed since t<sub>H</sub> (dashed magenta ring)</li>
+    <li><svg width="18" height="14"><path d="M1 7H17" stroke="#1f77b4" stroke-width="1.5" stroke-dasharray="4 3"/></svg> nominal path (t = 0 plan; overlay)</li>
+    <li><svg width="18" height="14"><path d="M1 7H17" stroke="#1f77b4" stroke-width="3" stroke-opacity="0.5"/></svg> actual cells visited so far (overlay)</li>
     <li><svg width="14" height="14"><rect width="14" height="14" fill="#f7b6b6"/><path d="M2 2L12 12M12 2L2 12" stroke="#d62728" stroke-width="2"/></svg> claimed cell, unresolved</li>
     <li><svg width="14" height="14" opacity="0.25"><rect width="14" height="14" fill="#f7b6b6"/><path d="M2 2L12 12M12 2L2 12" stroke="#d62728" stroke-width="2"/></svg> claimed cell, resolved (observed)</li>
     <li><svg width="14" height="14"><rect x="1" y="1" width="12" height="12" fill="none" stroke="#1f77b4" stroke-dasharray="2 2"/></svg> sensing square (radius &rho;)</li>
     <li><svg width="14" height="14"><path d="M1 7H13" stroke="#1f77b4" stroke-width="2"/></svg> planned path</li>
     <li><svg width="14" height="14"><path d="M7 1L13 7L7 13L1 7Z" fill="none" stroke="#1f77b4" stroke-width="1.5"/></svg> stand-off</li>
-    <li id="legend-roles">roles: </li>
+    <li id="legend-roles">roles (letter beside the robot, ring colour): </li>
   </ul>
+  <p class="help">Strip under each map: excess moves (moves since t<sub>H</sub> minus the nominal paths' moves over the same steps; D<sub>m</sub> at the end), unresolved claimed cells |X<sub>t</sub>| and coverage; the grey line is t<sub>H</sub>, the black line the current step.
+  Log: <b>route</b> = robots whose route changed at that step (from the recorded plans); <b>verified</b> = a claimed cluster fully observed.</p>
   <p class="help">Keys: &larr; / &rarr; step, shift+arrow 10 steps, space play/pause, Home / End. Click a log entry to jump to it.
   SOC counts moves since t<sub>H</sub>; coverage is the observed share of the claimed set X; unresolved is |X<sub>t</sub>|.</p>
 </footer>
@@ -197,6 +313,10 @@ ol.log li .ans{display:block;margin-left:46px;color:#555;white-space:pre-wrap;ov
 ol.log li[data-type=verify]{border-left:3px solid #2ca02c}
 ol.log li[data-type=claim]{border-left:3px solid #d62728}
 ol.log li[data-type^=E]{border-left:3px solid #ff7f0e}
+ol.log li[data-type=route]{border-left:3px solid #e7298a}
+ol.log li[data-type=verified]{border-left:3px solid #1f77b4}
+svg.strip{width:100%;height:auto;display:block;margin-top:4px;background:#fafafa;border:1px solid #e4e4e4}
+#legend-roles b{margin-right:12px;font-weight:600}
 ol.log li.future .ans{color:#bbb}
 footer{padding:0 10px 10px 10px}
 footer h2{font-size:14px;margin:4px 0}
@@ -210,7 +330,8 @@ _JS = r"""
 "use strict";
 (function () {
   const DATA = JSON.parse(document.getElementById("vah-data").textContent);
-  const TR = DATA.traces, COLORS = DATA.colors, RC = DATA.role_colors, RA = DATA.role_abbrev;
+  const TR = DATA.traces, COLORS = DATA.colors, RC = DATA.role_colors, RA = DATA.role_abbrev, RM = DATA.role_meaning || {};
+  const HALO = "#e7298a", CARRY = "#f2c14e";
   const C = 16, NS = "http://www.w3.org/2000/svg";
   const nSteps = Math.max.apply(null, TR.map(function (tr) { return tr.steps.length; }));
   const color = function (i) { return COLORS[i % COLORS.length]; };
@@ -348,24 +469,39 @@ _JS = r"""
       t.textContent = "S" + s;
     });
     const layers = {};
-    for (const name of ["claim", "sense", "paths", "stand", "robots"]) layers[name] = svg("g", { "class": "layer-" + name }, root);
+    for (const name of ["claim", "sense", "overlay", "paths", "stand", "robots"]) layers[name] = svg("g", { "class": "layer-" + name }, root);
+    layers.overlay.style.display = "none";  // off until the "nominal vs actual" box is ticked
+    const nominal = (tr.derived || {}).nominal;
+    const actual = [];
+    for (let i = 0; i < P.n; i++) {
+      if (nominal && nominal[i]) svg("polyline", { "class": "nominal", "data-robot": i, fill: "none", stroke: color(i),
+        "stroke-width": 1.5, "stroke-dasharray": "5 4", points: nominal[i].map(function (c) { return (c[0] * C + C / 2) + "," + (c[1] * C + C / 2); }).join(" ") }, layers.overlay);
+      actual.push(svg("polyline", { "class": "actual", "data-robot": i, fill: "none", stroke: color(i), "stroke-width": 4,
+        "stroke-opacity": 0.45, "stroke-linejoin": "round", "stroke-linecap": "round" }, layers.overlay));
+    }
     const robots = [];
     for (let i = 0; i < P.n; i++) {
       const g = svg("g", { "class": "robot", "data-trace": k, "data-robot": i }, layers.robots);
+      const halo = svg("circle", { "class": "halo", r: C * 0.62, fill: "none", stroke: HALO, "stroke-width": 2,
+        "stroke-dasharray": "3 2", display: "none" }, g);
       const circ = svg("circle", { r: C * 0.42, fill: color(i), stroke: "#000", "stroke-width": 1 }, g);
-      const letter = svg("text", { y: 4, "font-size": 10, "font-weight": "bold", "text-anchor": "middle", fill: "#fff" }, g);
+      const letter = svg("text", { "class": "rid", y: 3.5, "font-size": i < 10 ? 9 : 7, "font-weight": "bold", "text-anchor": "middle", fill: "#fff" }, g);
+      letter.textContent = String(i);
+      const carry = svg("circle", { "class": "carry", cx: -C * 0.3, cy: C * 0.3, r: C * 0.17, fill: CARRY, stroke: "#000",
+        "stroke-width": 0.6, display: "none" }, g);
       const role = svg("text", { "class": "role", x: C * 0.45, y: -C * 0.45, "font-size": 10, "font-weight": "bold" }, g);
       svg("title", {}, g).textContent = "robot " + i;
-      robots.push({ g: g, circ: circ, letter: letter, role: role, title: g.lastChild });
+      robots.push({ g: g, circ: circ, letter: letter, role: role, title: g.lastChild, halo: halo, carry: carry });
     }
     const cnt = h("div", { "class": "counters" }, sec);
     const counters = {};
     for (const [name, label] of [["t", "t"], ["soc", "SOC"], ["coverage", "coverage"], ["unresolved", "unresolved"],
-      ["delivered", "delivered"], ["roles", "roles"]]) {
+      ["delivered", "delivered"], ["changed", "routes changed"], ["roles", "roles"]]) {
       const span = h("span", {}, cnt, label + " ");
       counters[name] = h("b", { "data-counter": name, "data-trace": k }, span, "-");
     }
     const fin = h("span", { "class": "finished" }, cnt, "");
+    const strip = buildStrip(sec, tr, k);
     // The event log: every step event, plus V's calls no verify event points at.
     const log = h("ol", { "class": "log", "data-trace": k }, sec);
     const items = [], used = {};
@@ -380,7 +516,19 @@ _JS = r"""
       if (!used[c]) items.push([typeof call.t === "number" ? call.t : 0, ["V call #" + c + (call.event ? " on " + call.event : "") +
         (Array.isArray(call.robots) ? " robots [" + call.robots.join(", ") + "]" : ""), callText(call)], "verify"]);
     });
-    items.sort(function (a, b) { return a[0] - b[0]; });
+    const D = tr.derived || {};
+    for (const rc of D.routes || []) {
+      const t = rc[0], rs = rc[1];
+      const what = rs.length + " route" + (rs.length === 1 ? "" : "s") + " changed" + (t === tr.t_H ? " at t_H" : "");
+      items.push([t, [what + ": robots [" + rs.join(", ") + "]", null], "route"]);
+    }
+    for (const v of D.verified || []) {
+      items.push([v[0], ["cluster " + v[1] + " verified (I(q) = " + v[2] + ", " + v[3] + " cell" + (v[3] === 1 ? "" : "s") +
+        "): fully observed", null], "verified"]);
+    }
+    // stable: at one step the claim comes first, then routes, then the rest
+    const rank = function (ty) { return ty === "claim" ? 0 : (ty === "route" ? 1 : 2); };
+    items.sort(function (a, b) { return (a[0] - b[0]) || (rank(a[2]) - rank(b[2])); });
     const lis = items.map(function (it) {
       const li = h("li", { "data-t": it[0], "data-type": it[2] }, log);
       h("span", { "class": "lt" }, li, "t=" + it[0]);
@@ -390,8 +538,48 @@ _JS = r"""
       return li;
     });
     if (!lis.length) h("li", { "class": "future" }, log, "no events");
-    return { tr: tr, P: P, layers: layers, robots: robots, counters: counters, fin: fin, log: log, lis: lis };
+    return { tr: tr, P: P, layers: layers, robots: robots, counters: counters, fin: fin, log: log, lis: lis,
+      actual: actual, strip: strip };
   }
+
+  // The time-series strip: one row per series, its own scale, t_H and the current step as lines.
+  function buildStrip(sec, tr, k) {
+    const S = (tr.derived || {}).series || {}, T = tr.steps.length;
+    const Wd = 600, rowH = 34, left = 150, right = 54, top = 4;
+    const rows = [["excess", "excess moves", function (v) { return String(v); }],
+      ["unresolved", "unresolved claimed cells", function (v) { return String(v); }],
+      ["coverage", "coverage", function (v) { return (100 * v).toFixed(0) + "%"; }]];
+    const root = svg("svg", { "class": "strip", "data-trace": k, viewBox: "0 0 " + Wd + " " + (rows.length * rowH + top * 2) }, sec);
+    const x = function (t) { return left + (T > 1 ? t / (T - 1) : 0) * (Wd - left - right); };
+    const th = tr.t_H;
+    const out = { x: x, values: {}, labels: {} };
+    rows.forEach(function (row, r) {
+      const name = row[0], vals = S[name] || [], y0 = top + r * rowH;
+      const nums = vals.filter(function (v) { return v !== null && v !== undefined; });
+      const lo = Math.min(0, Math.min.apply(null, nums.length ? nums : [0])), hi = Math.max.apply(null, nums.length ? nums : [1]);
+      const span = (hi - lo) || 1;
+      const y = function (v) { return y0 + rowH - 6 - (v - lo) / span * (rowH - 12); };
+      svg("rect", { x: left, y: y0 + 2, width: Wd - left - right, height: rowH - 4, fill: "#fff", stroke: "#ddd" }, root);
+      svg("text", { x: 4, y: y0 + rowH / 2 + 4, "font-size": 11 }, root).textContent = row[1];
+      svg("text", { x: left - 4, y: y0 + 11, "font-size": 8, "text-anchor": "end", fill: "#777" }, root).textContent = row[2](hi);
+      svg("text", { x: left - 4, y: y0 + rowH - 4, "font-size": 8, "text-anchor": "end", fill: "#777" }, root).textContent = row[2](lo);
+      let pts = "";
+      vals.forEach(function (v, t) { if (v !== null && v !== undefined) pts += x(t) + "," + y(v) + " "; });
+      svg("polyline", { "class": "series", "data-series": name, points: pts.trim(), fill: "none",
+        stroke: name === "excess" ? HALO : (name === "unresolved" ? "#d62728" : "#1f77b4"), "stroke-width": 1.5 }, root);
+      const lab = svg("text", { "class": "now", "data-series": name, "data-trace": k, x: Wd - right + 4, y: y0 + rowH / 2 + 4,
+        "font-size": 11, "font-weight": "bold" }, root);
+      out.values[name] = vals;
+      out.labels[name] = [lab, row[2]];
+    });
+    if (th !== null && th !== undefined) svg("line", { x1: x(th), x2: x(th), y1: top, y2: top + rows.length * rowH, stroke: "#999",
+      "stroke-dasharray": "2 2" }, root);
+    if (!nums_ok(S.excess)) svg("text", { x: left + 6, y: top + 20, "font-size": 10, fill: "#a33" }, root).textContent =
+      "no nominal plans in this trace (recorded without plans): no excess series";
+    out.cursor = svg("line", { "class": "cursor", y1: top, y2: top + rows.length * rowH, stroke: "#000" }, root);
+    return out;
+  }
+  function nums_ok(vals) { return Array.isArray(vals) && vals.some(function (v) { return v !== null && v !== undefined; }); }
 
   function drawPanel(p, t) {
     const tr = p.tr, P = p.P, last = tr.steps.length - 1, tt = Math.min(t, last), s = tr.steps[tt];
@@ -435,6 +623,14 @@ _JS = r"""
       svg("path", { "class": "standoff", "data-robot": i, d: "M" + x + " " + (y - r) + "L" + (x + r) + " " + y + "L" + x + " " + (y + r) + "L" + (x - r) + " " + y + "Z",
         fill: "none", stroke: color(i), "stroke-width": 2 }, L.stand);
     });
+    // overlay: the cells visited up to now
+    p.actual.forEach(function (pl, i) {
+      let pts = "";
+      for (let k2 = 0; k2 <= tt; k2++) { const c = tr.steps[k2].positions[i]; pts += (c[0] * C + C / 2) + "," + (c[1] * C + C / 2) + " "; }
+      pl.setAttribute("points", pts.trim());
+    });
+    const from = (tr.derived || {}).changed_from || [];
+    let nChanged = 0;
     const roleCount = {};
     p.robots.forEach(function (R, i) {
       const c = s.positions[i], role = roles ? roles[i] : null;
@@ -443,12 +639,17 @@ _JS = r"""
       R.g.setAttribute("data-y", c[1]);
       R.g.setAttribute("data-carrying", carrying[i] ? "1" : "0");
       R.g.setAttribute("data-role", role || "");
-      R.letter.textContent = (carrying[i] && !delivered[i]) ? String.fromCharCode(65 + ((tr.robots[i].station || 0) % 26)) : "";
+      R.carry.setAttribute("display", (carrying[i] && !delivered[i]) ? "inline" : "none");
+      const ch = from[i] !== null && from[i] !== undefined && tt >= from[i];
+      R.halo.setAttribute("display", ch ? "inline" : "none");
+      R.g.setAttribute("data-changed", ch ? "1" : "0");
+      if (ch) nChanged++;
       R.circ.setAttribute("stroke", role ? (RC[role] || "#000") : "#000");
       R.circ.setAttribute("stroke-width", role ? 2.5 : 1);
       R.role.textContent = role ? (RA[role] || role.charAt(0)) : "";
       R.role.setAttribute("fill", role ? (RC[role] || "#000") : "#000");
-      R.title.textContent = "robot " + i + " at (" + c[0] + ", " + c[1] + ")" + (role ? " " + role : "") + (delivered[i] ? " delivered" : "");
+      R.title.textContent = "robot " + i + " at (" + c[0] + ", " + c[1] + ")" + (role ? " " + role : "") + (carrying[i] && !delivered[i] ? " carrying" : "") +
+        (ch ? " route changed at t = " + from[i] : "") + (delivered[i] ? " delivered" : "");
       if (role) roleCount[role] = (roleCount[role] || 0) + 1;
     });
     const K = p.counters;
@@ -460,6 +661,15 @@ _JS = r"""
     K.delivered.textContent = delivered.filter(Boolean).length + "/" + n;
     K.roles.textContent = roles ? Object.keys(roleCount).sort().map(function (r) { return r + " " + roleCount[r]; }).join(", ") : "-";
     p.fin.textContent = t > last ? "finished at t = " + last : "";
+    K.changed.textContent = String(nChanged);
+    const st = p.strip;
+    st.cursor.setAttribute("x1", st.x(tt));
+    st.cursor.setAttribute("x2", st.x(tt));
+    for (const name in st.labels) {
+      const v = st.values[name][tt], lab = st.labels[name];
+      lab[0].textContent = (v === null || v === undefined) ? "-" : lab[1](v);
+      lab[0].setAttribute("data-value", (v === null || v === undefined) ? "" : String(v));
+    }
     let now = null;
     for (const li of p.lis) {
       const lt = Number(li.getAttribute("data-t"));
@@ -478,7 +688,10 @@ _JS = r"""
   const notes = document.getElementById("notes");
   for (const note of DATA.notes) h("div", {}, notes, "note: " + note);
   const legendRoles = document.getElementById("legend-roles");
-  for (const r in RA) { const b = h("b", { style: "color:" + RC[r] + ";margin-right:8px" }, legendRoles, RA[r] + " " + r); b.title = r; }
+  for (const r in RA) {
+    const b = h("b", { style: "color:" + RC[r], "data-role": r }, legendRoles, RA[r] + " = " + (RM[r] || r));
+    b.title = r;
+  }
 
   function setStep(t) {
     t = Math.max(0, Math.min(nSteps - 1, Math.round(Number(t)) || 0));
@@ -509,6 +722,7 @@ _JS = r"""
     cb.addEventListener("change", function () {
       const name = cb.getAttribute("data-layer");
       panels.forEach(function (p) { p.layers[name === "roles" ? "stand" : name].style.display = cb.checked ? "" : "none"; });
+      if (name === "overlay") document.body.setAttribute("data-overlay", cb.checked ? "1" : "0");
       if (name === "roles") document.querySelectorAll(".robot .role").forEach(function (e) { e.style.display = cb.checked ? "" : "none"; });
     });
   });
