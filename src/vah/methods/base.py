@@ -60,6 +60,7 @@ class Fleet:
     stale: set[int] = field(default_factory=set)  # robots whose replan failed; retried each step
     planned_for: list[tuple[int, ...]] = field(default_factory=list)  # targets each current plan reaches
     counters: dict[str, int] = field(default_factory=dict)
+    keep_safe: bool = True  # a safe trajectory is replaced only by one with fewer moves, arriving no later
     extra: dict = field(default_factory=dict)  # method-specific record for the trace
     _xt_frozen: frozenset[int] | None = None
 
@@ -252,11 +253,20 @@ class Fleet:
                 continue
             self.counters["replans"] += 1
             self.stale.discard(i)
-            if tr != self.plans[i].suffix(t):
+            cur = self.plans[i].suffix(t)
+            if self.keep_safe and self.planned_for[i] == self.targets[i] and self.safe(i, cur):
+                if not (tr.moves() < cur.moves() and tr.end <= cur.end):
+                    continue  # never make a safe robot worse: keep its trajectory
+            if tr != cur:
                 self.plans[i] = tr
                 self.changed.add(i)
             self.planned_for[i] = self.targets[i]
         return blocked
+
+    def safe(self, i: int, tr: Trajectory) -> bool:
+        """Does ``tr`` stay inside robot i's traversable set F_i^plan?"""
+        w = self.walls(i)
+        return not w or w.isdisjoint(tr.cells)
 
     def log(self, kind: str, **data) -> None:
         self.events.append({"type": kind, "t": self.t, **data})

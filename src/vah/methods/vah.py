@@ -48,47 +48,120 @@ def _K(fleet: Fleet, i: int) -> int | None:
     return None
 
 
-def via_route(fleet: Fleet, i: int, u: int, du: int | None = None) -> tuple[int, int, tuple[int, ...]]:
-    """How robot i visits stand-off u: straight there, or after its pickup when that
-    costs its mission less (a verifier on its own way), then on to its job when that
-    is reachable from u. Returns (arrival time at u, extra mission travel, waypoints),
-    distances in F \\ X_t with parked robots as walls. Every BFS is rooted at the
-    robot or at one of its job's cells (the grid is undirected), so the maps are
-    shared by all the stand-offs a call weighs."""
-    g = fleet.grid
+class Routes:
+    """The distances one record of V needs, with its walls built once: X_t and parked
+    robots (``walls``). Every BFS is rooted at a robot, a job cell or a stand-off and
+    cached by the grid, so all (robot, stand-off) pairs of a call share them."""
+
+    def __init__(self, fleet: Fleet) -> None:
+        self.fleet = fleet
+        self.xt = fleet.unresolved()
+        self.parked = frozenset(fleet.pos[j] for j in fleet.parked())
+        self.walls = self.xt | self.parked
+        self._after: dict[int, list[int]] = {}
+
+    def walls_of(self, i: int) -> frozenset[int]:
+        p = self.fleet.pos[i]
+        return self.walls - {p} if p in self.walls else self.walls
+
+    def dist(self, root: int, i: int | None = None) -> list[int]:
+        return self.fleet.grid.distances(root, self.walls if i is None else self.walls_of(i))
+
+    def after(self, u: int) -> list[int]:
+        """Distances from u once a verifier stands there: the cells u sees are resolved."""
+        d = self._after.get(u)
+        if d is None:
+            seen = self.fleet.vis.seen_sets[u] & self.xt
+            d = self.fleet.grid.distances(u, (self.xt - seen) | self.parked if seen else self.walls)
+            self._after[u] = d
+        return d
+
+    def trusted_moves(self, i: int) -> int:
+        f = self.fleet
+        return f.plans[i].suffix(f.t).moves()
+
+    def adapt_cost(self, i: int) -> int | None:
+        """Extra moves over gamma_i of the shortest route to i's job with X_t as walls."""
+        f = self.fleet
+        job = f.job_waypoints(i)
+        if not job:
+            return None
+        at, total = f.pos[i], 0
+        for g in job:
+            d = self.dist(g, i)[at]
+            if d >= INF:
+                return None
+            total, at = total + d, g
+        return max(0, total - self.trusted_moves(i))
+
+
+def via_route(
+    fleet: Fleet, i: int, u: int, du: int | None = None, routes: Routes | None = None, pricing: str = "trusted"
+) -> tuple[int, int, tuple[int, ...], int]:
+    """How robot i visits stand-off u: straight there, or after its pickup (a verifier
+    on its own way), then on to its job when that is reachable from u.
+
+    Returns (arrival time at u, detour, waypoints, excess): ``detour`` is the extra
+    mission travel against its shortest route with X_t as walls; ``excess`` prices the
+    route against gamma_i, the moves left on its trajectory, with the cells u sees
+    resolved after arrival (the scan there observes them). ``pricing="trusted"``
+    chooses the route of least excess, ``"legacy"`` the one of least detour."""
+    r = routes or Routes(fleet)
     p = fleet.pos[i]
-    walls = fleet.unresolved() | (frozenset(fleet.pos[j] for j in fleet.parked()) - {p})
     if du is None:
-        du = g.distances(p, walls)[u]
+        du = r.dist(p, i)[u]
     job = fleet.job_waypoints(i)
     if not job:
-        return du, du, (u,)
-    first_leg = g.distances(job[0], walls)
+        return du, du, (u,), du
+    first_leg = r.dist(job[0], i)
     tail = 0
     for a, b in zip(job, job[1:], strict=False):
-        tail += g.distances(b, walls)[a]
+        tail += r.dist(b, i)[a]
     base = first_leg[p] + tail
     first = first_leg[u] + tail
-    # the job part only when reachable from u; else the trajectory ends on u
-    best = (du + first - base, du, (u, *job)) if first < INF and base < INF else (du, du, (u,))
-    if len(job) == 2:  # not carrying: p -> pickup -> u -> drop-off, when that is cheaper
+    trusted = r.trusted_moves(i)
+    aft = r.after(u)
+    opts = []  # (excess, detour, arrival, waypoints)
+    if first < INF and base < INF:
+        opts.append((max(0, du + aft[job[0]] + tail - trusted), du + first - base, du, (u, *job)))
+    if len(job) == 2:  # not carrying: p -> pickup -> u -> drop-off
         arrive = first_leg[p] + first_leg[u]
-        rest = g.distances(job[1], walls)[u]
+        rest = r.dist(job[1], i)[u]
         if arrive < INF and rest < INF and base < INF:
-            cand = (arrive + rest - base, arrive, (job[0], u, job[1]))
-            if cand[:2] < best[:2]:
-                best = cand
-    extra, arrive, wps = best
-    return arrive, extra, wps
+            opts.append((max(0, arrive + aft[job[1]] - trusted), arrive + rest - base, arrive, (job[0], u, job[1])))
+    if not opts:  # the job is not reachable from u: the trajectory ends on u
+        return du, du, (u,), du
+    if pricing == "legacy":
+        best = min(opts, key=lambda o: (o[1], o[2]))
+    else:
+        best = min(opts, key=lambda o: (o[0], o[2], o[1]))
+    excess, detour, arrive, wps = best
+    return arrive, detour, wps, excess
 
 
-def build_record(fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()) -> VInput:
+def on_path_standoffs(fleet: Fleet, i: int, candidates) -> dict[int, int]:
+    """Stand-offs gamma_i reaches before its first unresolved cell: u -> steps k."""
+    out: dict[int, int] = {}
+    xt = fleet.Xt
+    for k, c in enumerate(fleet.plans[i].suffix(fleet.t).cells):
+        if c in xt:
+            break
+        if c in candidates and c not in out:
+            out[c] = k
+    return out
+
+
+def build_record(
+    fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = (),
+    on_path: bool = True, pricing: str = "trusted",
+) -> VInput:
     """The input record of V from the fleet (never the operator's message)."""
     g = fleet.grid
     xy = g.cell
     clusters = fleet.extra["clusters"]
     xt = fleet.unresolved()
     parked = fleet.parked()
+    routes = Routes(fleet)
     unresolved_q = [q for q in clusters if q.cells & xt]
     blocked: dict[int, list[int]] = {}
     for i in fleet.active():
@@ -98,12 +171,19 @@ def build_record(fleet: Fleet, event: str, update: list[int], exclude: tuple[int
     so = standoffs(g, fleet.vis, xt, xt, fleet.pos, parked, update)
     arrival: dict[int, dict[int, int]] = {}
     detour: dict[int, dict[int, int]] = {}
+    excess: dict[int, dict[int, int]] = {}
+    onp: dict[int, dict[int, int]] = {}
     for i in update:
-        arrival[i], detour[i] = {}, {}
-        for u, du in so.feasible(i).items():
-            a, d, _ = via_route(fleet, i, u, du)
-            arrival[i][u], detour[i][u] = a, d
+        arrival[i], detour[i], excess[i] = {}, {}, {}
+        feas = so.feasible(i)
+        onp[i] = on_path_standoffs(fleet, i, feas) if on_path and event != "E1" else {}
+        if event == "E1":  # the answer is Adapt: no stand-off is priced
+            continue
+        for u, du in feas.items():
+            a, d, _, x = via_route(fleet, i, u, du, routes, pricing)
+            arrival[i][u], detour[i][u], excess[i][u] = a, d, x
     busy = [fleet.standoff[j] for j in range(fleet.n) if fleet.roles[j] == "Verify" and j not in update and fleet.standoff[j] is not None]
+    upd = set(update)
     robots = []
     for i in range(fleet.n):
         j = fleet.jobs[i]
@@ -115,7 +195,12 @@ def build_record(fleet: Fleet, event: str, update: list[int], exclude: tuple[int
             trajectory=[xy(c) for c in fleet.plans[i].suffix(fleet.t).cells],
             K=None if fleet.delivered[i] else _K(fleet, i),
             blocked=i in blocked, blocked_by=blocked.get(i, []),
+            adapt_cost=routes.adapt_cost(i) if i in upd else None,
         ))
+
+    def per(d: dict[int, dict[int, int]], u: int) -> dict[int, int]:
+        return {i: d[i][u] for i in update if u in d.get(i, {})}
+
     return VInput(
         t=fleet.t, event=event, rho=fleet.vis.rho,
         claim=[xy(c) for c in sorted(fleet.X)],
@@ -127,8 +212,8 @@ def build_record(fleet: Fleet, event: str, update: list[int], exclude: tuple[int
                         claimed_seen=[xy(c) for c in sorted(fleet.vis.seen_sets[fleet.pos[i]] & fleet.X)]) for i in range(fleet.n)],
         standoffs=[StandoffInfo(cell=xy(u), visible=[xy(c) for c in sorted(so.visible[u])],
                                 reach={i: so.dist[i][u] for i in update if u in so.dist.get(i, {})},
-                                arrival={i: arrival[i][u] for i in update if u in arrival.get(i, {})},
-                                detour={i: detour[i][u] for i in update if u in detour.get(i, {})})
+                                arrival=per(arrival, u), detour=per(detour, u), excess=per(excess, u),
+                                on_path=per(onp, u))
                    for u in so.cells() if any(u in so.dist.get(i, {}) for i in update)],
         update=sorted(update),
         busy_standoffs=[xy(c) for c in busy],
@@ -139,9 +224,22 @@ def build_record(fleet: Fleet, event: str, update: list[int], exclude: tuple[int
 class VAH:
     """Event-driven Verify-Adapt-Hold with a pluggable verification module."""
 
-    def __init__(self, verifier: object | None = None, verifier_name: str = "deterministic") -> None:
+    def __init__(
+        self, verifier: object | None = None, verifier_name: str = "deterministic",
+        on_path: bool = True, keep_safe: bool = True, pricing: str | None = None,
+    ) -> None:
+        """``on_path``: offer V the stand-offs each trusted trajectory reaches on its
+        way (a verifier there keeps its trajectory); ``keep_safe``: a replan replaces
+        a safe trajectory only when it has fewer moves and arrives no later;
+        ``pricing``: "trusted" routes verifiers by their excess over the trusted plan,
+        "legacy" by their detour (default: legacy for the ablation modules)."""
         self.V = verifier if verifier is not None else VERIFIERS.make(verifier_name)
         self.fallback = DeterministicVerifier()
+        self.on_path = on_path
+        self.keep_safe = keep_safe
+        legacy = verifier is None and verifier_name in ("deterministic-min-time", "deterministic-detour")
+        self.pricing = pricing or ("legacy" if legacy else "trusted")
+        self.walking: set[int] = set()  # verifiers keeping their trajectory to an on-path stand-off
         self.calls: list[dict] = []
         self.active: dict[int, frozenset[int]] = {}  # verifier -> W_i
         self.close_done: set[tuple] = set()
@@ -152,7 +250,8 @@ class VAH:
 
     # -- V calls -----------------------------------------------------------------
     def call(self, fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()) -> VAnswer:
-        record = build_record(fleet, event, update, exclude)
+        record = build_record(fleet, event, update, exclude, self.on_path, self.pricing)
+        self._record = record
         module = getattr(self.V, "name", type(self.V).__name__)
         answer = self.V.assign(record)
         inner = dict(getattr(self.V, "last_call", None) or {})  # an LLM module's attempts and own fallback
@@ -182,18 +281,26 @@ class VAH:
         """Merge the answer into the retained assignments; returns robots to replan."""
         g = fleet.grid
         todo = []
+        onp = {tuple(s.cell): s.on_path for s in self._record.standoffs}
         for a in answer.assignments:
             i = a.robot
             fleet.standoff[i] = None
             fleet.watch[i] = None
             self.active.pop(i, None)
+            self.walking.discard(i)
             if a.role == "Verify":
                 u = g.id(tuple(a.standoff))
                 w = frozenset(g.id(tuple(c)) for c in a.watch)
                 fleet.roles[i], fleet.standoff[i], fleet.watch[i] = "Verify", u, w
                 fleet.belief[i] = UNRESOLVED
                 self.active[i] = w
-                _, _, wps = via_route(fleet, i, u)
+                if i in onp.get(tuple(a.standoff), {}) and not fleet.delivered[i]:
+                    # on its way: gamma_i reaches u before any unresolved cell; keep it
+                    self.walking.add(i)
+                    fleet.purpose[i] = JOB
+                    fleet.targets[i] = fleet.planned_for[i] = fleet.job_waypoints(i)
+                    continue
+                _, _, wps, _ = via_route(fleet, i, u, pricing=self.pricing)
                 fleet.purpose[i], fleet.targets[i] = STANDOFF, wps
                 todo.append(i)
             elif a.role == "Hold":
@@ -215,13 +322,28 @@ class VAH:
         return sorted(i for i in rs if fleet.roles[i] == "Verify") + sorted(i for i in rs if fleet.roles[i] != "Verify")
 
     def _movers(self, fleet: Fleet) -> list[int]:
-        return self._order(fleet, [i for i in range(fleet.n) if fleet.belief[i] == UNRESOLVED and fleet.purpose[i] != IDLE])
+        return self._order(fleet, [i for i in range(fleet.n) if fleet.belief[i] == UNRESOLVED
+                                   and fleet.purpose[i] != IDLE and i not in self.walking])
+
+    def _check_walking(self, fleet: Fleet) -> list[int]:
+        """An on-path verifier whose trajectory was changed (by the guard, say) no longer
+        passes its stand-off: it goes there as any verifier does."""
+        out = []
+        for i in sorted(self.walking):
+            u = fleet.standoff[i]
+            if i in fleet.changed and u is not None and u not in fleet.plans[i].suffix(fleet.t).cells:
+                self.walking.discard(i)
+                _, _, wps, _ = via_route(fleet, i, u, pricing=self.pricing)
+                fleet.purpose[i], fleet.targets[i] = STANDOFF, wps
+                out.append(i)
+        return out
 
     # -- the method ------------------------------------------------------------------
     def begin(self, fleet: Fleet) -> None:
         fleet.extra["verifier_calls"] = self.calls
         answer = self.call(fleet, "initial", list(range(fleet.n)))
         todo = self.apply(fleet, answer)
+        fleet.keep_safe = self.keep_safe
         fleet.plan_or_wait(self._order(fleet, todo))
 
     def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
@@ -244,6 +366,7 @@ class VAH:
                 fleet.log("E0", robots=[i for i in range(fleet.n) if sp[fleet.pos[i]] & seen])
             self.exhausted = False
             replan.update(self._movers(fleet))
+        replan.update(self._check_walking(fleet))
         replan.update(self._retry_stuck(fleet))
         replan.update(self._close(fleet))
         if replan:

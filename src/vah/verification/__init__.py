@@ -35,7 +35,10 @@ class VerificationModule(Protocol):
 
 
 VERIFIERS = Registry("verifier")
-VERIFIERS.register("deterministic", "rule-exact solver: minimise T, then the total detour (default, no network)", DeterministicVerifier)
+VERIFIERS.register(
+    "deterministic", "rule-exact solver: least expected excess of the fleet over its trusted plan (default, no network)",
+    DeterministicVerifier,
+)
 
 
 def _llm(cfg=None):
@@ -48,7 +51,12 @@ def _llm(cfg=None):
 
 VERIFIERS.register("llm", "an LLM over an OpenAI-compatible endpoint; answers validated, fallback deterministic", _llm)
 VERIFIERS.register(
-    "deterministic-detour", "rule-exact solver: minimise the total detour, then T", partial(DeterministicVerifier, "detour")
+    "deterministic-min-time", "rule-exact solver: minimise T, then the total detour (ablation)",
+    partial(DeterministicVerifier, "time"),
+)
+VERIFIERS.register(
+    "deterministic-detour", "rule-exact solver: minimise the total detour, then T (ablation)",
+    partial(DeterministicVerifier, "detour"),
 )
 
 __all__ = [

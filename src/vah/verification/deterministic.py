@@ -15,6 +15,7 @@ most one robot per I(q) = 0 cluster), and Rest to the others.
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from itertools import combinations
 
 import numpy as np
@@ -30,17 +31,19 @@ def _cells(cs) -> frozenset[tuple]:
 
 
 class DeterministicVerifier:
-    """``objective``: "time" minimises T first, then the total detour (the default);
+    """``objective``: "excess" minimises the fleet's expected excess moves over its
+    trusted plan (the default); "time" minimises T first, then the total detour;
     "detour" minimises the total detour first, then T."""
 
     name = "deterministic"
 
-    def __init__(self, objective: str = "time") -> None:
-        if objective not in ("time", "detour"):
+    def __init__(self, objective: str = "excess") -> None:
+        if objective not in ("excess", "time", "detour"):
             from vah.errors import ConfigError
 
-            raise ConfigError(f"verifier objective must be 'time' or 'detour', got {objective!r}")
+            raise ConfigError(f"verifier objective must be 'excess', 'time' or 'detour', got {objective!r}")
         self.objective = objective
+        self.name = {"excess": "deterministic", "time": "deterministic-min-time", "detour": "deterministic-detour"}[objective]
 
     def assign(self, record: VInput) -> VAnswer:
         if record.event == "initial":
@@ -93,10 +96,16 @@ class DeterministicVerifier:
         return out
 
     def _match(self, record: VInput, tasks, robots: list[int]) -> dict[int, tuple[int, tuple]]:
-        """task index -> (robot, stand-off): min T, then min total detour."""
-        so = {tuple(s.cell): s for s in record.standoffs}
+        """task index -> (robot, stand-off), by ``objective``."""
         if not tasks or not robots:
             return {}
+        if self.objective == "excess":
+            return self._match_excess(record, tasks, robots)
+        so = {tuple(s.cell): s for s in record.standoffs}
+
+        def legacy_cost(s, r: int) -> int:
+            return 0 if r in s.on_path else s.detour.get(r, s.reach[r])
+
         # best stand-off per (task, robot) under a travel bound T
         def table(T: float):
             cost = np.full((len(tasks), len(robots)), _BIG)
@@ -106,13 +115,12 @@ class DeterministicVerifier:
                     best = None
                     for u in allowed:
                         s = so[u]
-                        d = s.reach.get(r)
-                        if d is None:
+                        if r not in s.reach:
                             continue
-                        d = s.arrival.get(r, d)
+                        d = s.travel(r)
                         if d > T:
                             continue
-                        key = (s.detour.get(r, d), d, u)
+                        key = (legacy_cost(s, r), d, u)
                         if best is None or key < best:
                             best = key
                     if best is not None:
@@ -129,8 +137,8 @@ class DeterministicVerifier:
         full = solve(float("inf"))
         target = len(full)
         if self.objective == "detour":
-            return self._distinct(so, tasks, full)
-        ds = sorted({so[u].arrival.get(r, d) for t in tasks for u in t[1] for r, d in so[u].reach.items()})
+            return self._distinct(so, tasks, full, legacy_cost)
+        ds = sorted({so[u].travel(r) for t in tasks for u in t[1] for r in so[u].reach})
         lo, hi = 0, len(ds) - 1
         while lo < hi:  # smallest T that still staffs as many tasks
             mid = (lo + hi) // 2
@@ -139,16 +147,80 @@ class DeterministicVerifier:
             else:
                 lo = mid + 1
         got = solve(ds[lo]) if ds else full
-        return self._distinct(so, tasks, got)
+        return self._distinct(so, tasks, got, legacy_cost)
+
+    def _match_excess(self, record: VInput, tasks, robots: list[int]) -> dict[int, tuple[int, tuple]]:
+        """Least expected excess of the fleet over its trusted plan, exactly: for every
+        candidate bound T (each distinct travel time), one Hungarian assignment of
+        verifiers to tasks, each pair priced by the verifier's excess minus the Adapt
+        cost it would otherwise pay at T; the bound's total adds the Adapt cost of every
+        robot that T forces to Adapt (K_i <= T, or its first cell left unwatched).
+        As many tasks as possible are staffed first; ties go to the smaller T."""
+        so = {tuple(s.cell): s for s in record.standoffs}
+        info = {r.id: r for r in record.robots}
+        watch_all = frozenset().union(*(t[2] for t in tasks))
+
+        def forced(r: int, T: int, watched) -> int:
+            ri = info[r]
+            if ri.delivered or ri.K is None:
+                return 0
+            if ri.K <= T or tuple(ri.trajectory[ri.K]) not in watched:
+                return ri.adapt_cost or 0
+            return 0
+
+        # per (task, robot): options sorted by travel, with the running best (cost, travel, u)
+        steps: dict[tuple[int, int], tuple[list[int], list[tuple]]] = {}
+        bounds: set[int] = set()
+        for a, (_, allowed, _) in enumerate(tasks):
+            for b, r in enumerate(robots):
+                opts = sorted((so[u].travel(r), so[u].cost(r), u) for u in allowed if r in so[u].reach)
+                if not opts:
+                    continue
+                trav, best, cur = [], [], None
+                for d, c, u in opts:
+                    key = (c, d, u)
+                    if cur is None or key < cur:
+                        cur = key
+                    trav.append(d)
+                    best.append(cur)
+                    bounds.add(d)
+                steps[(a, b)] = (trav, best)
+        if not steps:
+            return {}
+        large = 1e7  # staffing a task outweighs any cost
+        best_key, best_got = None, {}
+        for T in sorted(bounds):
+            cost = np.zeros((len(tasks), len(robots)))
+            pick: dict[tuple[int, int], tuple] = {}
+            for (a, b), (trav, best) in steps.items():
+                k = bisect_right(trav, T) - 1
+                if k < 0:
+                    continue
+                c, _, u = best[k]
+                cost[a, b] = c - forced(robots[b], T, watch_all) - large
+                pick[(a, b)] = u
+            rows, cols = linear_sum_assignment(cost)
+            got = {int(a): (robots[int(b)], pick[(int(a), int(b))]) for a, b in zip(rows, cols, strict=True)
+                   if (int(a), int(b)) in pick}
+            got = self._distinct(so, tasks, got, lambda s, r: s.cost(r))
+            verifiers = {r for r, _ in got.values()}
+            watched = frozenset().union(*(tasks[a][2] for a in got)) if got else frozenset()
+            t_act = max((so[u].travel(r) for r, u in got.values()), default=0)
+            total = sum(so[u].cost(r) for r, u in got.values())
+            total += sum(forced(r, t_act, watched) for r in robots if r not in verifiers)
+            key = (-len(got), total, t_act)
+            if best_key is None or key < best_key:
+                best_key, best_got = key, got
+        return best_got
 
     @staticmethod
-    def _distinct(so, tasks, got):
+    def _distinct(so, tasks, got, cost):
         # distinct stand-offs: a later task taking a used stand-off moves to its next best
         used: set[tuple] = set()
         for a in sorted(got):
             r, u = got[a]
             if u in used:
-                alts = sorted((so[x].detour.get(r, so[x].reach[r]), x) for x in tasks[a][1] if x not in used and r in so[x].reach)
+                alts = sorted((cost(so[x], r), x) for x in tasks[a][1] if x not in used and r in so[x].reach)
                 if not alts:
                     del got[a]
                     continue
@@ -165,18 +237,20 @@ class DeterministicVerifier:
         clusters = [q for q in record.clusters if q.impact == 1 and q.unresolved]
         tasks = self._tasks(record, clusters, job, notes, split)
         got = self._match(record, tasks, job)
-        for a, (cid, _, _) in enumerate(tasks):
-            if a not in got:
+        picks = [(r, u, frozenset(tasks[a][2])) for a, (r, u) in sorted(got.items())]
+        picks += self._complete(record, clusters, picks, job, set(split))
+        staffed = {c for _, _, w in picks for c in w}
+        for a, (cid, _, w) in enumerate(tasks):
+            if a not in got and not w <= staffed:
                 notes.append(f"cluster {cid}: no free robot can reach a stand-off for it")
         so = {tuple(s.cell): s for s in record.standoffs}
         out: dict[int, Assignment] = {}
         watched: set[tuple] = set()
         T = 0
-        for a, (r, u) in sorted(got.items()):
-            w = sorted(tasks[a][2])
-            out[r] = Assignment(robot=r, role="Verify", standoff=u, watch=[list(c) for c in w])
+        for r, u, w in picks:
+            out[r] = Assignment(robot=r, role="Verify", standoff=u, watch=[list(c) for c in sorted(w)])
             watched.update(w)
-            T = max(T, so[u].arrival.get(r, so[u].reach[r]))
+            T = max(T, so[u].travel(r))
         for r in upd:
             if r in out:
                 continue
@@ -187,6 +261,48 @@ class DeterministicVerifier:
             else:
                 out[r] = Assignment(robot=r, role="Adapt")
         return VAnswer(assignments=[out[r] for r in upd], notes=notes, split_clusters=sorted(set(split)))
+
+    @staticmethod
+    def _complete(record: VInput, clusters, picks, job: list[int], split: set[int]):
+        """Staff what the matching left open while a free robot can still help: a
+        cluster seen whole gets a free robot at an unused stand-off that sees it whole;
+        a split cluster's unwatched cells get free robots, most new cells first. (The
+        matching keeps stand-offs distinct after the fact and may drop a task.)"""
+        so = {tuple(s.cell): s for s in record.standoffs}
+        vis = {u: _cells(s.visible) for u, s in so.items()}
+        used = {u for _, u, _ in picks} | _cells(record.busy_standoffs) | _cells(record.exclude)
+        verif = {r for r, _, _ in picks}
+        watched = {c for _, _, w in picks for c in w}
+        extra = []
+        for q in clusters:
+            cells = _cells(q.unresolved)
+            if any(cells <= w for _, _, w in picks + extra):
+                continue
+            free = [r for r in job if r not in verif]
+            if q.id not in split:
+                cand = [(so[u].cost(r), so[u].travel(r), r, u) for u, v in vis.items() if cells <= v and u not in used
+                        for r in free if r in so[u].reach]
+                if cand:
+                    _, _, r, u = min(cand)
+                    extra.append((r, u, cells))
+                    used.add(u)
+                    verif.add(r)
+                    watched |= cells
+                continue
+            while True:
+                left = cells - watched
+                free = [r for r in job if r not in verif]
+                cand = [(-len(v & left), so[u].cost(r), so[u].travel(r), r, u) for u, v in vis.items()
+                        if u not in used and v & left for r in free if r in so[u].reach]
+                if not left or not cand:
+                    break
+                _, _, _, r, u = min(cand)
+                w = vis[u] & cells
+                extra.append((r, u, w))
+                used.add(u)
+                verif.add(r)
+                watched |= w
+        return extra
 
     # -- close event -----------------------------------------------------------------
     def _close(self, record: VInput) -> VAnswer:

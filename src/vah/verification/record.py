@@ -42,6 +42,11 @@ class RobotInfo(_Frozen):
     K: int | None = Field(description="Steps before the trusted trajectory first reaches a cell of X_t (None = infinity).")
     blocked: bool = Field(description="Its remaining route is unreachable with X_t as walls.")
     blocked_by: list[int] = Field(default_factory=list, description="Ids of unresolved clusters that block its route.")
+    adapt_cost: int | None = Field(
+        default=None,
+        description="Extra moves over gamma_i if it Adapts now: its shortest route with X_t as walls minus the "
+        "moves left on gamma_i (None: no such route, or no job left).",
+    )
 
 
 class StandoffInfo(_Frozen):
@@ -50,6 +55,29 @@ class StandoffInfo(_Frozen):
     reach: dict[int, int] = Field(description="Robot id -> geometric A* distance d_i(u), feasible robots only.")
     arrival: dict[int, int] = Field(default_factory=dict, description="Robot id -> travel time to u along its mission (straight, or after its pickup when on the way).")
     detour: dict[int, int] = Field(default_factory=dict, description="Robot id -> extra travel of its mission via u.")
+    excess: dict[int, int] = Field(
+        default_factory=dict,
+        description="Robot id -> its expected extra moves over gamma_i when it verifies from u: to u, then on to its "
+        "job with the cells u sees resolved (0 when on its way).",
+    )
+    on_path: dict[int, int] = Field(
+        default_factory=dict,
+        description="Robot id -> k when gamma_i reaches u after k steps, before entering any cell of X_t: it verifies "
+        "on its way, keeping gamma_i; its travel time to u is then k.",
+    )
+
+
+    def travel(self, robot: int) -> int:
+        """Robot's travel time to u: along gamma_i when on its way, else its ``arrival``."""
+        if robot in self.on_path:
+            return self.on_path[robot]
+        return self.arrival.get(robot, self.reach[robot])
+
+    def cost(self, robot: int) -> int:
+        """Robot's expected extra moves when it verifies from u (``excess``, else ``detour``)."""
+        if robot in self.on_path:
+            return 0
+        return self.excess.get(robot, self.detour.get(robot, self.reach[robot]))
 
 
 class ScanInfo(_Frozen):

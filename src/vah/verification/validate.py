@@ -38,7 +38,7 @@ def travel_time(record: VInput, answer: VAnswer) -> int:
         if a.role == "Verify" and a.standoff is not None:
             s = so.get(tuple(a.standoff))
             if s is not None and a.robot in s.reach:
-                T = max(T, s.arrival.get(a.robot, s.reach[a.robot]))
+                T = max(T, s.travel(a.robot))
     return T
 
 
@@ -120,6 +120,8 @@ def _initial_rules(record: VInput, answer: VAnswer, verifiers, watched: set, v: 
     split = set(answer.split_clusters)
     verifying = {a.robot for a in verifiers}
     free = {r.id for r in record.robots if r.id in set(record.update) and not r.delivered} - verifying
+    used = {tuple(a.standoff) for a in verifiers if a.standoff is not None} | {tuple(c) for c in record.busy_standoffs}
+    used |= {tuple(c) for c in record.exclude}
     for q in record.clusters:
         cells = {tuple(c) for c in q.unresolved}
         if q.impact == 0:
@@ -128,20 +130,21 @@ def _initial_rules(record: VInput, answer: VAnswer, verifiers, watched: set, v: 
                     v.append(Violation("deferred_cluster", a.robot, f"cluster {q.id} has I(q)=0: deferred to the close event"))
             continue
         reach = [s for s in so.values() if s.reach and cells & {tuple(c) for c in s.visible}]
-        seeable = {tuple(c) for s in reach for c in s.visible} & cells
         whole = [s for s in reach if cells <= {tuple(c) for c in s.visible}]
         if q.id in split and whole:
             v.append(Violation("false_split", None, f"cluster {q.id}: stand-off {list(whole[0].cell)} sees it whole"))
             continue
         if any(cells <= {tuple(c) for c in a.watch} for a in verifiers):
             continue
-        # a capable robot was left without a verify role while this cluster has none
-        capable = any(r in free for s in reach for r in s.reach)
+        # the answer leaves the cluster open although a free robot could still take an
+        # unused stand-off that sees it whole (or, when split, one of its unwatched cells)
         if q.id in split:
-            if not seeable <= watched and capable:
+            left = cells - watched
+            helps = [s for s in reach if tuple(s.cell) not in used and left & {tuple(c) for c in s.visible}]
+            if left and any(r in free for s in helps for r in s.reach):
                 v.append(Violation("missing_dedicated_verifier", None, f"cluster {q.id}: split verifiers leave cells unwatched"))
             continue
-        if seeable and capable:
+        if any(r in free for s in whole if tuple(s.cell) not in used for r in s.reach):
             v.append(Violation("missing_dedicated_verifier", None, f"cluster {q.id} (I(q)=1) has no dedicated verifier"))
     T = travel_time(record, answer)
     for a in answer.assignments:

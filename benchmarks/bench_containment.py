@@ -1,0 +1,176 @@
+"""Containment ablation: CCR of VAH variants against Naive Replan, per condition.
+
+Every variant runs on the same repetitions as `vah experiment` (same seeds and
+attempts, same shared t_H and claim), so the row of the final variant equals the
+sweep's VAH CCR. Prints, per variant, CCR per (category, N), its mean and minimum,
+how many conditions reach the paper's value, VAH's coverage of I(q) = 1 clusters,
+trace-validator and answer-validator problems, and per-role excess at N = 12.
+
+    python benchmarks/bench_containment.py [--variants final,min-time,...]
+        [--robots 3,6,9,12] [--categories low,high,mixed] [--reps 15] [--seed 0]
+        [--layout NAME_OR_PATH] [--workers 2] [--markdown]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import time
+from collections import defaultdict
+
+#: The paper's CCR for VAH ("Ours"), Table "Cascade containment ratio".
+PAPER = {
+    ("low", 3): 1.00, ("low", 6): 1.00, ("low", 9): 0.98, ("low", 12): 0.96,
+    ("high", 3): -0.65, ("high", 6): 0.81, ("high", 9): 0.89, ("high", 12): 0.83,
+    ("mixed", 3): 0.60, ("mixed", 6): 0.83, ("mixed", 9): 0.86, ("mixed", 12): 0.95,
+}
+
+#: One lever at a time, in the order the README's ablation table lists them.
+VARIANTS: dict[str, dict] = {
+    "min-time": {"verifier_name": "deterministic-min-time", "on_path": False, "keep_safe": False},
+    "detour": {"verifier_name": "deterministic-detour", "on_path": False, "keep_safe": False},
+    "excess": {"verifier_name": "deterministic", "on_path": False, "keep_safe": False},
+    "+on-path": {"verifier_name": "deterministic", "on_path": True, "keep_safe": False},
+    "+replans-kept": {"verifier_name": "deterministic", "on_path": True, "keep_safe": True},
+    "final": {},
+}
+
+
+def _one(args: tuple) -> dict:
+    n, cat, rep, seed0, variants, layout = args
+    from vah.errors import ClaimError, OperatorError
+    from vah.experiments.seeds import repetition_seed
+    from vah.runner import RunConfig
+    from vah.runner.run import add_excess, inject, run_method
+    from vah.runner.scenario import get_layout, get_scenario
+    from vah.trace import validate_trace
+
+    lay = get_layout(layout, n, 0)
+    sc = get_scenario(lay, n, 2)
+    for attempt in range(100):
+        seed = repetition_seed(seed0, n, cat, rep, attempt)
+        cfg = RunConfig(robots=n, seed=seed, category=cat, method="naive", layout=layout, record_plans=False)
+        try:
+            inj = inject(sc, cfg)
+        except (ClaimError, OperatorError):
+            continue
+        break
+    else:  # pragma: no cover
+        raise RuntimeError(f"no injection for {(n, cat, rep)}")
+    out = {"key": (cat, n, rep), "seed": seed, "runs": {}}
+    naive = run_method(sc, cfg, inj)
+    add_excess(naive, sc, inj)
+    out["naive"] = naive.metrics["excess"]
+    impact = [q for q in inj.clusters if q.impact == 1]
+    for name in variants:
+        kw = VARIANTS[name]
+        c = cfg.model_copy(update={"method": "vah"})
+        t0 = time.process_time()
+        res = run_method(sc, c, inj, **kw)
+        add_excess(res, sc, inj)
+        cpu = time.process_time() - t0
+        tr = res.trace
+        problems = validate_trace(tr)
+        bad_answers = sum(1 for k in tr.get("verifier_calls", []) if not k["valid"])
+        # coverage of I(q) = 1 clusters at the end of the run
+        left = {tuple(c) for c in tr["steps"][-1]["unresolved"]}
+        g = sc.layout.grid
+        cov1 = sum(1 for q in impact if not ({g.cell(x) for x in q.cells} & left))
+        # per-role excess: role at t_H (after the initial call)
+        roles = tr["steps"][inj.t_H]["roles"] or []
+        per_role: dict[str, int] = defaultdict(int)
+        moves = res.metrics.get("moves")
+        if moves is not None:
+            for i, (a, b) in enumerate(zip(moves, tr["nominal_moves"], strict=True)):
+                per_role[str(roles[i] if i < len(roles) else None)] += max(0, a - b)
+        out["runs"][name] = {
+            "status": res.status, "excess": res.metrics.get("excess"), "coverage": res.metrics.get("coverage"),
+            "impact_clusters": len(impact), "impact_covered": cov1, "problems": [str(p) for p in problems][:3],
+            "bad_answers": bad_answers, "per_role": dict(per_role), "cpu": cpu, "error": res.error,
+        }
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--variants", default="final")
+    ap.add_argument("--robots", default="3,6,9,12")
+    ap.add_argument("--categories", default="low,high,mixed")
+    ap.add_argument("--reps", type=int, default=15)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--layout", default=None)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--markdown", action="store_true", help="print the CCR table as Markdown")
+    ap.add_argument("--json", default=None, help="write every run's record to this file")
+    a = ap.parse_args()
+    variants = [v.strip() for v in a.variants.split(",") if v.strip()]
+    for v in variants:
+        if v not in VARIANTS:
+            ap.error(f"unknown variant {v!r}; choose from {', '.join(VARIANTS)}")
+    robots = [int(x) for x in a.robots.split(",")]
+    cats = [c.strip() for c in a.categories.split(",")]
+    jobs = [(n, c, r, a.seed, variants, a.layout) for c in cats for n in robots for r in range(a.reps)]
+    t0 = time.perf_counter()
+    with mp.get_context("spawn").Pool(a.workers) as pool:
+        rows = pool.map(_one, jobs, chunksize=1)
+    wall = time.perf_counter() - t0
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(rows, f)
+    conds = [(c, n) for c in cats for n in robots]
+    print(f"{len(jobs)} repetitions x {len(variants)} variant(s) in {wall:.1f} s wall "
+          f"(layout {a.layout or 'warehouse-48x28'})")
+    table: dict[str, dict] = {}
+    for v in variants:
+        ccrs = {}
+        for cond in conds:
+            rs = [r for r in rows if r["key"][:2] == cond]
+            dn = [r["naive"] for r in rs]
+            dm = [r["runs"][v]["excess"] for r in rs]
+            if any(x is None for x in dn + dm) or sum(dn) == 0:
+                ccrs[cond] = None
+            else:
+                ccrs[cond] = 1 - sum(dm) / sum(dn)
+        table[v] = ccrs
+        vals = [x for x in ccrs.values() if x is not None]
+        reach = sum(1 for cond, x in ccrs.items() if x is not None and cond in PAPER and x >= PAPER[cond] - 1e-9)
+        runs = [r["runs"][v] for r in rows]
+        cov1 = sum(x["impact_covered"] for x in runs) / max(1, sum(x["impact_clusters"] for x in runs))
+        probs = sum(1 for x in runs if x["problems"])
+        bad = sum(x["bad_answers"] for x in runs)
+        failed = [(r["key"], r["seed"], r["runs"][v]["error"]) for r in rows if r["runs"][v]["status"] != "ok"]
+        cpu = sum(x["cpu"] for x in runs)
+        print(f"\n[{v}] mean CCR {sum(vals) / len(vals):.3f}, min {min(vals):.2f}, "
+              f">= paper in {reach}/{len(conds)}; I(q)=1 coverage {cov1:.4f}; "
+              f"runs with trace violations {probs}; invalid V answers {bad}; not ok {len(failed)}; VAH CPU {cpu:.1f} s")
+        for c in cats:
+            print(f"  {c:6s} " + "  ".join(f"N={n}: {ccrs[(c, n)]:6.2f}" if ccrs[(c, n)] is not None else f"N={n}:    -  "
+                                          for n in robots))
+        for f in failed[:5]:
+            print("   not ok:", f)
+        for r in rows:
+            if r["runs"][v]["problems"]:
+                print("   violation:", r["key"], r["seed"], r["runs"][v]["problems"][:2])
+                break
+        big = max(robots)
+        for c in cats:
+            pr: dict[str, int] = defaultdict(int)
+            for r in rows:
+                if r["key"][:2] == (c, big):
+                    for role, x in r["runs"][v]["per_role"].items():
+                        pr[role] += x
+            tot = sum(pr.values()) or 1
+            print(f"  per-role excess at N={big} {c}: " + ", ".join(f"{k} {x} ({100 * x / tot:.0f}%)" for k, x in sorted(pr.items())))
+    if a.markdown:
+        print("\n| variant | " + " | ".join(f"{c} {n}" for c, n in conds) + " | mean |")
+        print("| --- |" + " :---: |" * (len(conds) + 1))
+        for v, ccrs in table.items():
+            vals = [x for x in ccrs.values() if x is not None]
+            print(f"| {v} | " + " | ".join("-" if ccrs[k] is None else f"{ccrs[k]:.2f}" for k in conds)
+                  + f" | {sum(vals) / len(vals):.2f} |")
+        print("| paper | " + " | ".join(f"{PAPER[k]:.2f}" if k in PAPER else "-" for k in conds) + " | 0.76 |")
+
+
+if __name__ == "__main__":
+    main()
