@@ -28,11 +28,12 @@ PAPER = {
 
 #: One lever at a time, in the order the README's ablation table lists them.
 VARIANTS: dict[str, dict] = {
-    "min-time": {"verifier_name": "deterministic-min-time", "on_path": False, "keep_safe": False},
-    "detour": {"verifier_name": "deterministic-detour", "on_path": False, "keep_safe": False},
-    "excess": {"verifier_name": "deterministic", "on_path": False, "keep_safe": False},
-    "+on-path": {"verifier_name": "deterministic", "on_path": True, "keep_safe": False},
-    "+replans-kept": {"verifier_name": "deterministic", "on_path": True, "keep_safe": True},
+    "min-time": {"verifier_name": "deterministic-min-time", "on_path": False, "keep_safe": False, "prefer_prefix": False},
+    "detour": {"verifier_name": "deterministic-detour", "on_path": False, "keep_safe": False, "prefer_prefix": False},
+    "excess": {"verifier_name": "deterministic", "on_path": False, "keep_safe": False, "prefer_prefix": False},
+    "+on-path": {"verifier_name": "deterministic", "on_path": True, "keep_safe": False, "prefer_prefix": False},
+    "+replans-kept": {"verifier_name": "deterministic", "on_path": True, "keep_safe": True, "prefer_prefix": False},
+    "+late-detours": {"verifier_name": "deterministic", "on_path": True, "keep_safe": True, "prefer_prefix": True},
     "final": {},
 }
 

@@ -14,7 +14,7 @@ from typing import Protocol
 
 import numpy as np
 
-from vah.planning import PlanFailure, Request, ReservationTable, Trajectory, plan_fleet, plan_path
+from vah.planning import PlanFailure, Request, ReservationTable, Trajectory, keep_prefix, plan_fleet, plan_path
 from vah.sensing import Visibility
 from vah.world import INF, Grid, Job
 
@@ -61,6 +61,7 @@ class Fleet:
     planned_for: list[tuple[int, ...]] = field(default_factory=list)  # targets each current plan reaches
     counters: dict[str, int] = field(default_factory=dict)
     keep_safe: bool = True  # a safe trajectory is replaced only by one with fewer moves, arriving no later
+    prefer_prefix: bool = True  # among equally good replans, the one following the old trajectory longest
     extra: dict = field(default_factory=dict)  # method-specific record for the trace
     _xt_frozen: frozenset[int] | None = None
 
@@ -157,7 +158,8 @@ class Fleet:
             return
         mine = set(todo)
         fixed = {j: self.plans[j].suffix(t) for j in range(self.n) if j not in mine}
-        reqs = [Request(i, self.pos[i], t, self.targets[i], self.walls(i)) for i in todo]
+        reqs = [Request(i, self.pos[i], t, self.targets[i], self.walls(i),
+                        self.plans[i].suffix(t).cells if self.prefer_prefix else ()) for i in todo]
         self.counters["plan_calls"] += 1
         try:
             out = plan_fleet(self.grid, reqs, fixed, rng=self.rng)
@@ -254,6 +256,8 @@ class Fleet:
             self.counters["replans"] += 1
             self.stale.discard(i)
             cur = self.plans[i].suffix(t)
+            if self.prefer_prefix:
+                tr = keep_prefix(self.grid, cur.cells, t, self.targets[i], table, self.walls(i), tr)
             if self.keep_safe and self.planned_for[i] == self.targets[i] and self.safe(i, cur):
                 if not (tr.moves() < cur.moves() and tr.end <= cur.end):
                     continue  # never make a safe robot worse: keep its trajectory

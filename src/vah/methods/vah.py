@@ -226,17 +226,20 @@ class VAH:
 
     def __init__(
         self, verifier: object | None = None, verifier_name: str = "deterministic",
-        on_path: bool = True, keep_safe: bool = True, pricing: str | None = None,
+        on_path: bool = True, keep_safe: bool = True, pricing: str | None = None, prefer_prefix: bool = True,
     ) -> None:
         """``on_path``: offer V the stand-offs each trusted trajectory reaches on its
         way (a verifier there keeps its trajectory); ``keep_safe``: a replan replaces
         a safe trajectory only when it has fewer moves and arrives no later;
         ``pricing``: "trusted" routes verifiers by their excess over the trusted plan,
-        "legacy" by their detour (default: legacy for the ablation modules)."""
+        "legacy" by their detour (default: legacy for the ablation modules);
+        ``prefer_prefix``: among equally good replans, take the one that follows the
+        robot's previous trajectory longest (defers a detour until it is needed)."""
         self.V = verifier if verifier is not None else VERIFIERS.make(verifier_name)
         self.fallback = DeterministicVerifier()
         self.on_path = on_path
         self.keep_safe = keep_safe
+        self.prefer_prefix = prefer_prefix
         legacy = verifier is None and verifier_name in ("deterministic-min-time", "deterministic-detour")
         self.pricing = pricing or ("legacy" if legacy else "trusted")
         self.walking: set[int] = set()  # verifiers keeping their trajectory to an on-path stand-off
@@ -344,6 +347,7 @@ class VAH:
         answer = self.call(fleet, "initial", list(range(fleet.n)))
         todo = self.apply(fleet, answer)
         fleet.keep_safe = self.keep_safe
+        fleet.prefer_prefix = self.prefer_prefix
         fleet.plan_or_wait(self._order(fleet, todo))
 
     def update(self, fleet: Fleet, seen: frozenset[int]) -> None:

@@ -23,6 +23,7 @@ import numpy as np
 
 from vah.errors import PlanningError
 from vah.planning.astar import plan_path
+from vah.planning.prefer import keep_prefix
 from vah.planning.reservations import ReservationTable
 from vah.planning.trajectory import Trajectory
 from vah.world.grid import Grid
@@ -37,6 +38,7 @@ class Request:
     t0: int
     waypoints: tuple[int, ...]
     walls: frozenset[int] = frozenset()
+    prefer: tuple[int, ...] = ()  # a reference path from t0: ties go to the one that follows it longest
 
 
 class PlanFailure(PlanningError):
@@ -72,6 +74,8 @@ def plan_fleet(
                 if tr is None:
                     failed = k
                     break
+                if rq.prefer:
+                    tr = keep_prefix(grid, rq.prefer, rq.t0, rq.waypoints, table, rq.walls, tr)
                 table.reserve(tr)
                 out[rq.robot] = tr
             if failed is None:

@@ -122,9 +122,13 @@ def validate_stations(layout: Layout, text: str = "") -> None:
                 )
 
 
-def _default_paths() -> tuple[Path, Path]:
+#: Layouts shipped with the package, chosen by name (``--layout warehouse-48x28-wide``).
+EMBEDDED_LAYOUTS = ("warehouse-48x28", "warehouse-48x28-wide")
+
+
+def _default_paths(name: str = DEFAULT_LAYOUT) -> tuple[Path, Path]:
     base = resources.files("vah.world") / "data"
-    return Path(str(base / f"{DEFAULT_LAYOUT}.toml")), Path(str(base / f"{DEFAULT_LAYOUT}.map"))
+    return Path(str(base / f"{name}.toml")), Path(str(base / f"{name}.map"))
 
 
 def load_side_file(path: Path, grid: Grid | None = None) -> Layout:
@@ -242,11 +246,12 @@ def generate_stations(grid: Grid, robots: int, seed: int, source: str, pickups: 
 
 
 def load_layout(path: str | Path | None = None, *, robots: int = 12, seed: int = 0) -> Layout:
-    """Load a layout: ``None`` is the embedded default; a ``.toml`` is a side file
+    """Load a layout: ``None`` is the embedded default, an entry of
+    ``EMBEDDED_LAYOUTS`` an embedded layout by name; a ``.toml`` is a side file
     naming its map; a ``.map`` uses the side file of the same stem beside it, or
     gets seeded generated stations (``Layout.generated`` is then True)."""
-    if path is None:
-        side, mp = _default_paths()
+    if path is None or str(path) in EMBEDDED_LAYOUTS:
+        side, mp = _default_paths(DEFAULT_LAYOUT if path is None else str(path))
         return load_side_file(side, read_map(mp))
     p = Path(path)
     if p.suffix.lower() == ".toml":

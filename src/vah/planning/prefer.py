@@ -1,0 +1,85 @@
+"""Among equally good trajectories, the one that stays longest on a reference.
+
+A replanned robot (an Adapt detour, a verifier's way to its stand-off) usually has
+many trajectories of the same arrival time and number of moves. Taking the one
+that follows its previous trajectory for as long as possible defers the detour:
+cells resolved on the way (the robot's own scans see two cells ahead) then shorten
+it at the next replan instead of after the robot has already turned away. The
+result is exactly as good as the planner's (same arrival, same moves), so this is
+a tie-break, not a change of objective.
+
+If the reference's first k steps followed by an optimal continuation are optimal,
+so are its first k' < k steps (followed by the rest of that same trajectory): the
+longest such k is found by bisection, one search per probe.
+"""
+
+from __future__ import annotations
+
+from vah.planning.astar import plan_path
+from vah.planning.reservations import ReservationTable
+from vah.planning.trajectory import Trajectory
+from vah.world.grid import Grid
+
+
+def keep_prefix(
+    grid: Grid,
+    reference: tuple[int, ...],
+    t0: int,
+    waypoints: tuple[int, ...],
+    table: ReservationTable,
+    walls: frozenset[int],
+    best: Trajectory,
+) -> Trajectory:
+    """``best`` (an optimal trajectory from (reference[0], t0)), or an equally good
+    one that shares the longest prefix with ``reference``."""
+    if not reference or reference[0] != best.cells[0] or len(best.cells) < 2:
+        return best
+    target_end, target_moves = best.end, best.moves()
+    # the reference's prefix that is still admissible (walls, reservations) and ends
+    # before its last waypoint; remaining waypoints and moves after each step
+    wp = list(waypoints)
+    legs = [0]
+    moves = [0]
+    leg = 0
+    while leg < len(wp) - 1 and reference[0] == wp[leg]:
+        leg += 1
+    legs[0] = leg
+    blocked = grid.blocked
+    for k in range(1, min(len(reference), len(best.cells))):
+        a, b = reference[k - 1], reference[k]
+        t = t0 + k - 1
+        if a == b:
+            if not table.vertex_free(b, t + 1):
+                break
+        elif b in walls or blocked[b] or not table.move_free(a, b, t):
+            break
+        if leg == len(wp) - 1 and b == wp[-1]:
+            break  # the continuation must still reach the goal
+        while leg < len(wp) - 1 and b == wp[leg]:
+            leg += 1
+        legs.append(leg)
+        moves.append(moves[-1] + (a != b))
+    kmax = len(legs) - 1
+    if kmax == 0 or tuple(best.cells[: kmax + 1]) == tuple(reference[: kmax + 1]):
+        return best
+
+    def attempt(k: int) -> Trajectory | None:
+        rest = plan_path(grid, reference[k], t0 + k, tuple(wp[legs[k]:]), table, walls)
+        if rest is None or rest.end != target_end or moves[k] + rest.moves() != target_moves:
+            return None
+        return Trajectory(t0, tuple(reference[:k]) + rest.cells)
+
+    # best itself may already share a prefix: start the bisection there
+    lo = 0
+    while lo < kmax and best.cells[lo + 1] == reference[lo + 1]:
+        lo += 1
+    found = best
+    hi = kmax
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        tr = attempt(mid)
+        if tr is not None:
+            lo, found = mid, tr
+        else:
+            hi = mid - 1
+    return found
