@@ -14,7 +14,15 @@ from typing import Protocol
 
 import numpy as np
 
-from vah.planning import PlanFailure, Request, ReservationTable, Trajectory, keep_prefix, plan_fleet, plan_path
+from vah.planning import (
+    PlanFailure,
+    Request,
+    ReservationTable,
+    Trajectory,
+    keep_prefix,
+    plan_fleet,
+    plan_path,
+)
 from vah.sensing import Visibility
 from vah.world import INF, Grid, Job
 

@@ -71,15 +71,41 @@ class DeterministicVerifier:
             if not seeable:
                 notes.append(f"cluster {q.id}: no reachable stand-off sees any of its cells")
                 continue
-            cover = self._min_cover(vis, seeable)
+            cover = self._cheap_cover(so, vis, seeable, robots) if self.objective == "excess" else None
+            cover = cover or self._min_cover(vis, seeable)
             split.append(q.id)
             notes.append(
                 f"cluster {q.id}: no single stand-off sees all {len(targets)} unresolved cells; "
                 f"covered by {len(cover)} verifiers" + ("" if seeable == targets else f", {len(targets - seeable)} cell(s) unseeable")
             )
             for u in cover:
-                tasks.append((q.id, [u], vis[u] & seeable))
+                piece = vis[u] & seeable
+                # any stand-off that sees the same piece may serve it
+                alts = [u] + sorted(x for x, v in vis.items() if x != u and piece <= v) if self.objective == "excess" else [u]
+                tasks.append((q.id, alts, piece))
         return tasks
+
+    @staticmethod
+    def _cheap_cover(so, vis: dict[tuple, frozenset], targets: frozenset, robots: list[int]) -> list[tuple] | None:
+        """A cover of a split cluster by 2 or 3 stand-offs of least total cost, each
+        priced by its cheapest robot (its expected excess, 0 on the way)."""
+        rs = set(robots)
+        weight = {}
+        for s in so:
+            u = tuple(s.cell)
+            if vis[u] & targets:
+                costs = [s.cost(r) for r in s.reach if r in rs]
+                if costs:
+                    weight[u] = min(costs)
+        useful = sorted(weight, key=lambda u: (weight[u], -len(vis[u] & targets), u))[:30]
+        best = None
+        for k in (2, 3):
+            for combo in combinations(useful, k):
+                if frozenset().union(*(vis[u] for u in combo)) >= targets:
+                    key = (sum(weight[u] for u in combo), k, combo)
+                    if best is None or key < best:
+                        best = key
+        return list(best[2]) if best else None
 
     @staticmethod
     def _min_cover(vis: dict[tuple, frozenset], targets: frozenset) -> list[tuple]:

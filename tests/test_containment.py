@@ -1,0 +1,202 @@
+"""VAH contains the cascade: the excess objective, on-path verification, replans that
+never make a safe robot worse, late detours, and a module that never breaks its rules."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vah.claims import clusters
+from vah.errors import ClaimError, OperatorError
+from vah.methods.base import Fleet
+from vah.methods.vah import build_record
+from vah.planning import ReservationTable, Trajectory, keep_prefix, plan_path
+from vah.runner import Injection, RunConfig
+from vah.runner.run import claim_state, inject, rng_for, run_method, run_methods
+from vah.runner.scenario import get_layout, get_scenario, new_fleet
+from vah.sim import scan
+from vah.trace import validate_trace
+from vah.verification import VERIFIERS, validate
+from vah.world import parse_map
+
+N, TH = 3, 4
+
+
+def _crafted(cells_xy, n=N, th=TH, **kw):
+    sc = get_scenario(get_layout(None, n), n)
+    stt = claim_state(sc, th)
+    g = sc.layout.grid
+    X = frozenset(g.id(c) for c in cells_xy)
+    inj = Injection(th, X, clusters(g, X, stt.trajectory_cells()), {}, 1, {}, {})
+    res = run_method(sc, RunConfig(robots=n, seed=1, category="low", method="vah"), inj, **kw)
+    assert res.status == "ok" and validate_trace(res.trace) == []
+    return sc, stt, res
+
+
+def test_a_robot_verifying_its_own_cell_on_its_way_has_zero_excess():
+    sc, stt, _ = _crafted([])
+    g = stt.grid
+    # a cell deep on robot 0's trusted path, on nobody else's: it sees it two cells ahead
+    others = set().union(*(set(stt.trusted[j].cells) for j in range(1, N)))
+    cell = next(c for c in stt.trusted[0].cells[20:] if c not in others and c not in stt.pickups
+                and c not in stt.dropoffs)
+    _, _, res = _crafted([g.cell(cell)])
+    tr = res.trace
+    call = tr["verifier_calls"][0]
+    roles = {a["robot"]: a for a in call["answer"]["assignments"]}
+    assert roles[0]["role"] == "Verify"
+    so = next(s for s in call["input"]["standoffs"] if s["cell"] == roles[0]["standoff"])
+    assert "0" in so["on_path"] or 0 in so["on_path"]
+    nominal = [t.suffix(TH).moves() for t in sc.nominal]
+    moves = res.metrics["moves"]
+    assert moves[0] == nominal[0]  # the verifier kept its trusted trajectory
+    assert sum(max(0, a - b) for a, b in zip(moves, nominal, strict=True)) == 0
+
+
+def test_replan_never_adds_moves_to_a_safe_robot():
+    g = parse_map("type octile\nheight 3\nwidth 7\nmap\n.......\n.@@@@@.\n.......\n")
+    from vah.sensing import visibility
+
+    vis = visibility(g, 2)
+    from vah.world import Job
+
+    start, goal = g.id((0, 0)), g.id((6, 0))
+    # a safe trajectory with 6 moves that arrives late (waits first), and a faster one
+    slow = Trajectory(0, (start,) * 3 + tuple(g.id((x, 0)) for x in range(1, 7)))
+    f = Fleet(grid=g, vis=vis, jobs=(Job(start, goal, 0),), t=0, pos=[start], carrying=[True],
+              delivered=[False], plans=[slow])
+    f.targets = [(goal,)]
+    f.planned_for = [(goal,)]
+    f.belief = ["unresolved"]
+    before = f.plans[0].moves()
+    f.improve([0])
+    assert f.plans[0].moves() <= before
+    assert f.plans[0] == slow  # same moves, earlier arrival: kept (nothing to gain in moves)
+    # a detour with more moves than a safe plan is never taken
+    detour = Trajectory(0, tuple(g.id(c) for c in [(0, 0), (0, 1), (0, 2), (1, 2), (2, 2), (3, 2), (4, 2),
+                                                 (5, 2), (6, 2), (6, 1), (6, 0)]))
+    f.plans = [detour]
+    f.improve([0])
+    assert f.plans[0].moves() == 6  # fewer moves and no later: replaced
+
+
+@pytest.mark.parametrize("args", [(12, 636803, "high"), (9, 322699, "high"), (12, 855418, "high"),
+                                  (12, 615020, "mixed")])
+def test_scenarios_that_once_broke_the_module_run_to_the_end(args):
+    n, seed, cat = args
+    _, (res,) = run_methods(RunConfig(robots=n, seed=seed, category=cat, method="vah"), ["vah"])
+    assert res.status == "ok"
+    assert validate_trace(res.trace) == []
+    assert all(c["valid"] for c in res.trace["verifier_calls"])
+
+
+def _records(seeds, cats=("low", "high", "mixed", "kill")):
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        n = int(rng.integers(2, 13))
+        cat = cats[int(rng.integers(len(cats)))]
+        cfg = RunConfig(robots=n, seed=seed, category=cat, method="vah")
+        sc = get_scenario(get_layout(None, n), n)
+        try:
+            inj = inject(sc, cfg)
+        except (ClaimError, OperatorError):
+            continue
+        f = new_fleet(sc, inj.t_H, rng_for(seed, 3))
+        f.t_H, f.X, f.Xt = inj.t_H, inj.claim, set(inj.claim)
+        f.trusted = list(f.plans)
+        f.extra["clusters"] = inj.clusters
+        scan(f)
+        yield build_record(f, "initial", list(range(n)))
+
+
+def test_every_module_obeys_its_validator_on_random_scenarios():
+    mods = {name: VERIFIERS.make(name) for name in ("deterministic", "deterministic-min-time", "deterministic-detour")}
+    seen = 0
+    for rec in _records(range(1000, 1060)):
+        seen += 1
+        for name, mod in mods.items():
+            ans = mod.assign(rec)
+            assert validate(rec, ans) == [], (name, rec.t)
+    assert seen >= 40
+
+
+def _estimate(rec, ans) -> int:
+    """The module's objective: verifiers' excess plus the Adapt cost of every other robot."""
+    so = {tuple(s.cell): s for s in rec.standoffs}
+    robots = {r.id: r for r in rec.robots}
+    total = 0
+    for a in ans.assignments:
+        r = robots[a.robot]
+        if a.role == "Verify":
+            total += so[tuple(a.standoff)].cost(a.robot)
+        elif a.role == "Adapt" and not r.delivered:
+            total += r.adapt_cost or 0
+    return total
+
+
+def test_excess_module_never_prices_above_the_time_first_module():
+    ex, mt = VERIFIERS.make("deterministic"), VERIFIERS.make("deterministic-min-time")
+    better = 0
+    for rec in _records(range(2000, 2040), cats=("low", "mixed")):
+        a, b = ex.assign(rec), mt.assign(rec)
+        va = sum(1 for x in a.assignments if x.role == "Verify")
+        vb = sum(1 for x in b.assignments if x.role == "Verify")
+        if va < vb:  # it staffs at least as many clusters
+            continue
+        assert _estimate(rec, a) <= _estimate(rec, b)
+        better += _estimate(rec, a) < _estimate(rec, b)
+    assert better > 0
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_keep_prefix_is_a_tie_break_only(seed):
+    rng = np.random.default_rng(seed)
+    w, h = 9, 7
+    blocked = rng.random(w * h) < 0.18
+    g = parse_map("type octile\nheight %d\nwidth %d\nmap\n" % (h, w)
+                  + "\n".join("".join("@" if blocked[y * w + x] else "." for x in range(w)) for y in range(h)) + "\n")
+    free = g.free_ids()
+    if len(free) < 6:
+        return
+    a, b, c = (int(x) for x in rng.choice(free, 3, replace=False))
+    table = ReservationTable(g.size)
+    other = plan_path(g, c, 0, (a,), ReservationTable(g.size))
+    if other is not None:
+        table.reserve(other, hold=False)
+    walls = frozenset(int(x) for x in rng.choice(free, 2, replace=False)) - {a, b}
+    best = plan_path(g, a, 0, (b,), table, walls)
+    ref = plan_path(g, a, 0, (b,), ReservationTable(g.size))
+    if best is None or ref is None:
+        return
+    out = keep_prefix(g, ref.cells, 0, (b,), table, walls, best)
+    assert out.end == best.end and out.moves() == best.moves()
+    assert out.cells[0] == a and out.cells[-1] == b
+    for k in range(1, len(out.cells)):
+        x, y = out.cells[k - 1], out.cells[k]
+        assert y == x or y in g.neighbours[x]
+        assert y not in walls and table.vertex_free(y, k)
+        if x != y:
+            assert table.move_free(x, y, k - 1)
+    # it shares at least as long a prefix with the reference as the planner's own answer
+    def shared(tr):
+        k = 0
+        while k + 1 < min(len(tr.cells), len(ref.cells)) and tr.cells[k + 1] == ref.cells[k + 1]:
+            k += 1
+        return k
+    assert shared(out) >= shared(best)
+
+
+def test_two_cell_aisle_layout_has_the_same_stations():
+    a, b = get_layout(None, 12), get_layout("warehouse-48x28-wide", 12)
+    assert (a.grid.width, a.grid.height) == (b.grid.width, b.grid.height) == (48, 28)
+    assert a.pickups == b.pickups and a.dropoffs == b.dropoffs and a.starts == b.starts
+    # every shelf aisle is two cells wide: no free cell between two blocked ones in a row
+    g = b.grid
+    row = [g.blocked[g.id((x, 5))] for x in range(5, 43)]
+    assert not any(row[i - 1] and not row[i] and row[i + 1] for i in range(1, len(row) - 1))
+    _, (res,) = run_methods(RunConfig(robots=6, seed=3, category="high", method="vah",
+                                      layout="warehouse-48x28-wide"), ["vah"])
+    assert res.status == "ok" and validate_trace(res.trace) == []
