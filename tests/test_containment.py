@@ -156,7 +156,7 @@ def test_keep_prefix_is_a_tie_break_only(seed):
     rng = np.random.default_rng(seed)
     w, h = 9, 7
     blocked = rng.random(w * h) < 0.18
-    g = parse_map("type octile\nheight %d\nwidth %d\nmap\n" % (h, w)
+    g = parse_map(f"type octile\nheight {h}\nwidth {w}\nmap\n"
                   + "\n".join("".join("@" if blocked[y * w + x] else "." for x in range(w)) for y in range(h)) + "\n")
     free = g.free_ids()
     if len(free) < 6:

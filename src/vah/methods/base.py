@@ -266,9 +266,9 @@ class Fleet:
             cur = self.plans[i].suffix(t)
             if self.prefer_prefix:
                 tr = keep_prefix(self.grid, cur.cells, t, self.targets[i], table, self.walls(i), tr)
-            if self.keep_safe and self.planned_for[i] == self.targets[i] and self.safe(i, cur):
-                if not (tr.moves() < cur.moves() and tr.end <= cur.end):
-                    continue  # never make a safe robot worse: keep its trajectory
+            if (self.keep_safe and self.planned_for[i] == self.targets[i] and self.safe(i, cur)
+                    and not (tr.moves() < cur.moves() and tr.end <= cur.end)):
+                continue  # never make a safe robot worse: keep its trajectory
             if tr != cur:
                 self.plans[i] = tr
                 self.changed.add(i)
