@@ -71,14 +71,14 @@ def test_replan_never_adds_moves_to_a_safe_robot():
     f.planned_for = [(goal,)]
     f.belief = ["unresolved"]
     before = f.plans[0].moves()
-    f.improve([0])
+    f.plan([0])
     assert f.plans[0].moves() <= before
     assert f.plans[0] == slow  # same moves, earlier arrival: kept (nothing to gain in moves)
     # a detour with more moves than a safe plan is never taken
     detour = Trajectory(0, tuple(g.id(c) for c in [(0, 0), (0, 1), (0, 2), (1, 2), (2, 2), (3, 2), (4, 2),
                                                  (5, 2), (6, 2), (6, 1), (6, 0)]))
     f.plans = [detour]
-    f.improve([0])
+    f.plan([0])
     assert f.plans[0].moves() == 6  # fewer moves and no later: replaced
 
 

@@ -3,12 +3,13 @@
 `Fleet` is the shared world of one run from t_H on: positions, jobs, the claim X
 and the unresolved set X_t (paper, Eq. unresolved_claim_update), every robot's
 trajectory, role and traversable set F_i^plan (paper, Execution with the Shared
-Planner; SPEC.md / Planner). Methods change it only through ``assign`` and
-``replan``; the engine (`vah.sim`) executes it step by step.
+Planner; SPEC.md / Planner). Methods change it only through its
+planning service ``plan`` (and ``replan`` for a whole-fleet batch); the engine (`vah.sim`) executes it step by step.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -149,19 +150,30 @@ class Fleet:
             self.changed.add(i)
 
     # -- planning ------------------------------------------------------------------
+    def _wait(self, i: int) -> None:
+        if self.plans[i].suffix(self.t).cells != (self.pos[i],):
+            self.plans[i] = Trajectory.wait(self.t, self.pos[i])
+            self.changed.add(i)
+        self.planned_for[i] = ()
+
+    def _has_errand(self, i: int) -> bool:
+        return self.purpose[i] not in (IDLE, WAIT) and bool(self.targets[i])
+
     def replan(self, robots: list[int]) -> None:
-        """Plan ``robots`` in this priority order from (p_i(t), t) against every other
-        robot's current trajectory, reserved first (paper, Execution with the Shared
-        Planner). Robots with nothing to reach wait in place. Raises `PlanFailure`."""
+        """Plan ``robots`` together, in this priority order, from (p_i(t), t) against
+        every other robot's current trajectory, reserved first (paper, Execution with the
+        Shared Planner): prioritized planning with its order retries. Robots with nothing
+        to reach wait in place. Raises `PlanFailure`. Used by `plan` and by methods that
+        replan the whole fleet at once (Naive Replan at t_H)."""
         t = self.t
         todo = []
         for i in robots:
-            if self.purpose[i] in (IDLE, WAIT) or not self.targets[i]:
+            if self._has_errand(i):
+                todo.append(i)
+            else:
                 self.plans[i] = Trajectory.wait(t, self.pos[i])
                 self.planned_for[i] = ()
                 self.changed.add(i)
-            else:
-                todo.append(i)
         if not todo:
             return
         mine = set(todo)
@@ -197,83 +209,91 @@ class Fleet:
             at = g
         return True
 
-    def plan_or_wait(self, robots: list[int]) -> list[int]:
-        """Replan ``robots``; those whose targets are unreachable in their F_i^plan wait
-        in place (returned). A planning failure marks the robots stale (retried each step)."""
-        blocked = [i for i in robots if self.purpose[i] not in (IDLE, WAIT) and self.targets[i] and not self.reachable(i)]
-        for i in blocked:
-            self.plans[i] = Trajectory.wait(self.t, self.pos[i])
-            self.planned_for[i] = ()
-            self.changed.add(i)
-        go = [i for i in robots if i not in blocked]
-        try:
-            self.replan(go)
-            self.stale.difference_update(go)
-        except PlanFailure:
-            # the old plans stay (they are mutually consistent; the guard covers the
-            # rest) and these robots are replanned again next step
-            self.stale.update(go)
+    def plan(self, robots: list[int], fresh: Iterable[int] = ()) -> list[int]:
+        """The planning service every method and the engine use (docs/semantics.md,
+        "Planning"). Returns the robots that wait because their targets are unreachable.
+
+        - Robots not in ``robots`` keep their trajectories; they are reserved first.
+        - A robot with nothing to reach (idle, waiting, no targets) waits in place; so
+          does one whose targets are unreachable in F_i^plan with parked robots as walls.
+        - Robots whose trajectory no longer serves them -- listed in ``fresh``, targets
+          changed, or a failed replan earlier (stale) -- are planned together in the given
+          order by prioritized planning (`replan`). If that fails they are planned one at
+          a time below instead.
+        - The others, then any fresh robot the batch could not plan, are replanned one at
+          a time against everyone else's current trajectory (an incremental reservation
+          table: release one, plan, reserve). A safe trajectory (inside F_i^plan) is kept
+          unless the new one has fewer moves and arrives no later (``keep_safe``); a
+          fresh robot that still finds no trajectory keeps its old one and is marked
+          stale, retried at the next step (the guard covers the old one meanwhile).
+        - Among equally good trajectories, the one that follows the old one longest is
+          taken (``prefer_prefix``, `vah.planning.keep_prefix`).
+        """
+        fresh = set(fresh) | self.stale
+        blocked: list[int] = []
+        go: list[int] = []
+        for i in robots:
+            if not self._has_errand(i):
+                self._wait(i)
+            elif not self.reachable(i):
+                blocked.append(i)
+                self._wait(i)
+                self.stale.discard(i)
+            else:
+                go.append(i)
+        batch = [i for i in go if i in fresh or self.planned_for[i] != self.targets[i]]
+        alone = [i for i in go if i not in batch]
+        must: set[int] = set()
+        if batch:
+            try:
+                self.replan(batch)
+                self.stale.difference_update(batch)
+            except PlanFailure:
+                must = set(batch)
+                alone = batch + alone  # one at a time, each against the others' plans
+        if alone:
+            self._one_at_a_time(alone, must)
         return blocked
 
-    def improve(self, robots: list[int]) -> list[int]:
-        """Replan ``robots`` one at a time, each against every other robot's current
-        trajectory; robots not yet replanned keep theirs reserved. A robot's old
-        trajectory therefore stays feasible for it (walls only shrink as X_t does), so
-        no replan is worse than the plan it replaces and robots do not thrash as
-        evidence arrives. A robot whose targets changed gets a new plan or, failing
-        that, is marked stale (retried next step). Returns the robots whose targets
-        are unreachable (they wait in place)."""
+    def _one_at_a_time(self, robots: list[int], must: set[int]) -> None:
         t = self.t
-        # robots with new targets first, together and in priority order (their old
-        # plans serve nothing now and would only block each other)
-        fresh = [i for i in robots if self.planned_for[i] != self.targets[i]
-                 and self.purpose[i] not in (IDLE, WAIT) and self.targets[i]]
-        blocked = self.plan_or_wait(fresh) if fresh else []
+        held = {j: self.plans[j].suffix(t) for j in range(self.n)}
+        table = ReservationTable(self.grid.size)
+        for j in range(self.n):
+            table.reserve(held[j])
         for i in robots:
-            if i in fresh and (i in blocked or i not in self.stale):
-                continue  # planned above (a fresh robot that failed gets one more try alone)
-            if self.purpose[i] in (IDLE, WAIT) or not self.targets[i]:
-                if self.plans[i].suffix(t).cells != (self.pos[i],):
-                    self.plans[i] = Trajectory.wait(t, self.pos[i])
-                    self.changed.add(i)
-                self.planned_for[i] = ()
-                continue
-            if not self.reachable(i):
-                blocked.append(i)
-                self.plans[i] = Trajectory.wait(t, self.pos[i])
-                self.planned_for[i] = ()
-                self.changed.add(i)
-                continue
-            table = ReservationTable(self.grid.size)
-            for j in range(self.n):
-                if j != i:
-                    table.reserve(self.plans[j].suffix(t))
+            cur = held[i]
+            table.release(cur)
             self.counters["plan_calls"] += 1
-            tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, self.walls(i))
+            walls = self.walls(i)
+            tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, walls)
             if tr is None and self.purpose[i] == STANDOFF and len(self.targets[i]) > 1:
                 # the job behind the stand-off is blocked for now (a robot waits on a
                 # station, say): go and look first; the robot is replanned on arrival
                 u = self.standoff[i]
                 self.targets[i] = (u,) if u in self.targets[i] else self.targets[i][:1]
-                tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, self.walls(i))
+                tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, walls)
             if tr is None:
-                if self.planned_for[i] != self.targets[i]:
+                if i in must or self.planned_for[i] != self.targets[i]:
                     self.stale.add(i)
                     self.counters["plan_failures"] += 1
+                table.reserve(cur)
                 continue
             self.counters["replans"] += 1
             self.stale.discard(i)
-            cur = self.plans[i].suffix(t)
             if self.prefer_prefix:
-                tr = keep_prefix(self.grid, cur.cells, t, self.targets[i], table, self.walls(i), tr)
-            if (self.keep_safe and self.planned_for[i] == self.targets[i] and self.safe(i, cur)
-                    and not (tr.moves() < cur.moves() and tr.end <= cur.end)):
+                tr = keep_prefix(self.grid, cur.cells, t, self.targets[i], table, walls, tr)
+            keep = (self.keep_safe and i not in must and self.planned_for[i] == self.targets[i]
+                    and self.safe(i, cur) and not (tr.moves() < cur.moves() and tr.end <= cur.end))
+            if keep:
+                table.reserve(cur)
                 continue  # never make a safe robot worse: keep its trajectory
+            table.reserve(tr)
+            held[i] = tr
             if tr != cur:
                 self.plans[i] = tr
                 self.changed.add(i)
             self.planned_for[i] = self.targets[i]
-        return blocked
 
     def safe(self, i: int, tr: Trajectory) -> bool:
         """Does ``tr`` stay inside robot i's traversable set F_i^plan?"""

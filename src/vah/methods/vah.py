@@ -348,7 +348,7 @@ class VAH:
         todo = self.apply(fleet, answer)
         fleet.keep_safe = self.keep_safe
         fleet.prefer_prefix = self.prefer_prefix
-        fleet.plan_or_wait(self._order(fleet, todo))
+        fleet.plan(self._order(fleet, todo), fresh=todo)
 
     def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
         for e in fleet.events:
@@ -374,7 +374,7 @@ class VAH:
         replan.update(self._retry_stuck(fleet))
         replan.update(self._close(fleet))
         if replan:
-            fleet.improve(self._order(fleet, replan))
+            fleet.plan(self._order(fleet, replan))
 
     def _close(self, fleet: Fleet) -> list[int]:
         """E3: X_t non-empty and (J_t empty or J_t^blocked non-empty)."""

@@ -119,7 +119,8 @@ class VerifyMin(_Inspecting):
         _record_inspectors(fleet, picks)
         if not self.inspecting:
             self._release(fleet)
-        fleet.plan_or_wait(self._movers(fleet))
+        movers = self._movers(fleet)
+        fleet.plan(movers, fresh=movers)
 
     def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
         done = self._check_inspectors(fleet)
@@ -129,7 +130,7 @@ class VerifyMin(_Inspecting):
             released = True
         released |= self._unstick(fleet)
         if seen or done or released:
-            fleet.improve(self._movers(fleet))
+            fleet.plan(self._movers(fleet))
 
 
 class VerifyAll(VerifyMin):
@@ -149,7 +150,8 @@ class VerifyAll(VerifyMin):
             self._dispatch(fleet, i, u, so.visible[u])
             extra.append((i, u, so.visible[u]))
         _record_inspectors(fleet, picks + extra)
-        fleet.plan_or_wait(self._movers(fleet))
+        movers = self._movers(fleet)
+        fleet.plan(movers, fresh=movers)
 
 
 class RuleVAH(_Inspecting):
@@ -182,7 +184,8 @@ class RuleVAH(_Inspecting):
         _record_inspectors(fleet, picks)
         # Hold trajectories stay as trusted (reserved first); inspectors, then Adapt, are planned
         adapt = [i for i in job if fleet.roles[i] == "Adapt"]
-        fleet.plan_or_wait(sorted(self.inspecting) + adapt)
+        todo = sorted(self.inspecting) + adapt
+        fleet.plan(todo, fresh=todo)
 
     def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
         done = self._check_inspectors(fleet)
@@ -191,7 +194,7 @@ class RuleVAH(_Inspecting):
             del self.stopped[i]
             fleet.set_target(i, JOB)
         if seen or done or go:
-            fleet.improve(self._movers(fleet))
+            fleet.plan(self._movers(fleet))
 
     def finished(self, fleet: Fleet) -> bool:
         return not self.inspecting

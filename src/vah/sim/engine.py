@@ -116,24 +116,28 @@ def step(fleet: Fleet, controller: Controller) -> None:
 
 
 def _replan_after_guard(fleet: Fleet, robots: list[int]) -> None:
+    """Robots the guard stopped are behind their plans: replan them (fresh); if some
+    still cannot be planned, every moving robot is replanned together; failing that
+    they wait and are retried next step (``stalled``)."""
+    fleet.plan(robots, fresh=robots)
+    if not fleet.stale.intersection(robots):
+        return
+    movers = [i for i in range(fleet.n) if fleet.purpose[i] != IDLE]
     try:
-        fleet.replan(robots)
+        fleet.replan(movers)
+        fleet.stale.difference_update(movers)
     except PlanningError:
-        movers = [i for i in range(fleet.n) if fleet.purpose[i] not in (IDLE,)]
-        try:
-            fleet.replan(movers)
-        except PlanningError:
-            # nobody can be planned this step: they wait and try again next step
-            for i in robots:
+        # nobody can be planned this step: they wait and try again next step
+        for i in robots:
+            if i in fleet.stale:
                 fleet.plans[i] = fleet.plans[i].wait(fleet.t, fleet.pos[i])
                 fleet.changed.add(i)
-            fleet.stale.update(robots)
-            fleet.counters["stalled"] = fleet.counters.get("stalled", 0) + 1
+        fleet.counters["stalled"] = fleet.counters.get("stalled", 0) + 1
 
 
 def _retry_stale(fleet: Fleet) -> None:
-    """Robots whose last replan failed try again, one at a time against the others."""
-    fleet.improve(sorted(fleet.stale))
+    """Robots whose last replan failed try again (`Fleet.plan` treats them as fresh)."""
+    fleet.plan(sorted(fleet.stale))
     if fleet.stale:
         fleet.counters["stalled"] = fleet.counters.get("stalled", 0) + 1
 
