@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
+from scipy import ndimage
 
 from vah.planning import (
     PlanFailure,
@@ -73,6 +74,7 @@ class Fleet:
     prefer_prefix: bool = True  # among equally good replans, the one following the old trajectory longest
     extra: dict = field(default_factory=dict)  # method-specific record for the trace
     _xt_frozen: frozenset[int] | None = None
+    _regions: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = len(self.jobs)
@@ -196,13 +198,41 @@ class Fleet:
         """Idle robots parked where they stand (obstacles for reachability, SPEC.md)."""
         return [i for i in range(self.n) if self.purpose[i] == IDLE]
 
+    def regions(self, walls: frozenset[int]) -> np.ndarray:
+        """4-connected component labels of F minus ``walls`` (0 on walls), one labelling
+        shared by every reachability question with the same walls."""
+        cache = self._regions
+        lab = cache.get(walls)
+        if lab is None:
+            g = self.grid
+            free = np.frombuffer(g.blocked, dtype=np.uint8) == 0
+            if walls:
+                free = free.copy()
+                free[np.fromiter(walls, dtype=np.int64, count=len(walls))] = False
+            lab = ndimage.label(free.reshape(g.height, g.width))[0].ravel()
+            if len(cache) >= 16:
+                cache.pop(next(iter(cache)))
+            cache[walls] = lab
+        return lab
+
+    def parked_cells(self) -> frozenset[int]:
+        return frozenset(self.pos[j] for j in self.parked())
+
     def reachable(self, i: int, targets: tuple[int, ...] | None = None, walls: frozenset[int] | None = None) -> bool:
-        """Can robot i reach its targets in order, with its walls and parked robots blocked?"""
+        """Can robot i reach its targets in order, with its walls and parked robots blocked?
+        (The grid is undirected: one component labelling answers it for every robot.)"""
         targets = self.targets[i] if targets is None else targets
         walls = self.walls(i) if walls is None else walls
-        pk = frozenset(self.pos[j] for j in self.parked() if j != i)
-        w = walls | pk if pk else walls
+        if not targets:
+            return True
+        pk = self.parked_cells()
         at = self.pos[i]
+        if at not in pk:
+            lab = self.regions(walls | pk if pk else walls)
+            r = lab[at]
+            return bool(r) and all(lab[g] == r for g in targets)
+        pk = pk - {at}
+        w = walls | pk if pk else walls
         for g in targets:
             if self.grid.distances(g, w)[at] >= INF:
                 return False
