@@ -18,7 +18,7 @@ from __future__ import annotations
 from vah.planning.astar import plan_path
 from vah.planning.reservations import ReservationTable
 from vah.planning.trajectory import Trajectory
-from vah.world.grid import Grid
+from vah.world.grid import INF, Grid
 
 
 def keep_prefix(
@@ -63,7 +63,23 @@ def keep_prefix(
     if kmax == 0 or tuple(best.cells[: kmax + 1]) == tuple(reference[: kmax + 1]):
         return best
 
+    # exact distances through the remaining waypoints with the static walls: a lower
+    # bound on any continuation, so most failing probes need no search
+    dist = [grid.distances(g, walls) for g in wp]
+
+    def lower(k: int) -> int:
+        c, total = reference[k], 0
+        for j in range(legs[k], len(wp)):
+            d = dist[j][c]
+            if d >= INF:
+                return d
+            total, c = total + d, wp[j]
+        return total
+
     def attempt(k: int) -> Trajectory | None:
+        lb = lower(k)
+        if moves[k] + lb > target_moves or t0 + k + lb > target_end:
+            return None
         rest = plan_path(grid, reference[k], t0 + k, tuple(wp[legs[k]:]), table, walls)
         if rest is None or rest.end != target_end or moves[k] + rest.moves() != target_moves:
             return None
