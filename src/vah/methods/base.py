@@ -311,13 +311,13 @@ class Fleet:
                 continue
             self.counters["replans"] += 1
             self.stale.discard(i)
-            if self.prefer_prefix:
-                tr = keep_prefix(self.grid, cur.cells, t, self.targets[i], table, walls, tr)
             keep = (self.keep_safe and i not in must and self.planned_for[i] == self.targets[i]
                     and self.safe(i, cur) and not (tr.moves() < cur.moves() and tr.end <= cur.end))
             if keep:
                 table.reserve(cur)
                 continue  # never make a safe robot worse: keep its trajectory
+            if self.prefer_prefix:  # same arrival and moves as tr: decided after the keep test
+                tr = keep_prefix(self.grid, cur.cells, t, self.targets[i], table, walls, tr)
             table.reserve(tr)
             held[i] = tr
             if tr != cur:

@@ -169,6 +169,7 @@ def build_record(
         if not fleet.reachable(i, job, xt):
             blocked[i] = [q.id for q in unresolved_q if fleet.reachable(i, job, xt - q.cells)] or [q.id for q in unresolved_q]
     so = standoffs(g, fleet.vis, xt, xt, fleet.pos, parked, update)
+    consequential = frozenset().union(*(q.cells & xt for q in unresolved_q if q.impact == 1))
     arrival: dict[int, dict[int, int]] = {}
     detour: dict[int, dict[int, int]] = {}
     excess: dict[int, dict[int, int]] = {}
@@ -180,6 +181,8 @@ def build_record(
         if event == "E1":  # the answer is Adapt: no stand-off is priced
             continue
         for u, du in feas.items():
+            if event == "initial" and not (so.visible[u] & consequential):
+                continue  # only I(q) = 1 clusters are staffed now: nothing to price here
             a, d, _, x = via_route(fleet, i, u, du, routes, pricing)
             arrival[i][u], detour[i][u], excess[i][u] = a, d, x
     busy = [fleet.standoff[j] for j in range(fleet.n) if fleet.roles[j] == "Verify" and j not in update and fleet.standoff[j] is not None]

@@ -53,7 +53,11 @@ class StandoffInfo(_Frozen):
     cell: Cell = Field(description="Candidate stand-off u.")
     visible: list[Cell] = Field(description="Unresolved claimed cells visible from u (Vis(u) with X_t).")
     reach: dict[int, int] = Field(description="Robot id -> geometric A* distance d_i(u), feasible robots only.")
-    arrival: dict[int, int] = Field(default_factory=dict, description="Robot id -> travel time to u along its mission (straight, or after its pickup when on the way).")
+    arrival: dict[int, int] = Field(
+        default_factory=dict,
+        description="Robot id -> travel time to u along its mission (straight, or after its pickup when on the way); "
+        "on the initial call given only for stand-offs that see a cell of an I(q)=1 cluster (else d_i(u)).",
+    )
     detour: dict[int, int] = Field(default_factory=dict, description="Robot id -> extra travel of its mission via u.")
     excess: dict[int, int] = Field(
         default_factory=dict,
