@@ -38,6 +38,10 @@ VARIANTS: dict[str, dict] = {
 }
 
 
+def _claim_xy(sc, inj) -> list[tuple[int, int]]:
+    return [sc.layout.grid.cell(c) for c in inj.claim]
+
+
 def _one(args: tuple) -> dict:
     n, cat, rep, seed0, variants, layout = args
     from vah.errors import ClaimError, OperatorError
@@ -63,10 +67,20 @@ def _one(args: tuple) -> dict:
     naive = run_method(sc, cfg, inj)
     add_excess(naive, sc, inj)
     out["naive"] = naive.metrics["excess"]
+    # the oracle bound: on its trusted plan (Nominal, which ignores the claim), does any
+    # robot ever enter a claimed cell nobody has observed yet?
+    nom = run_method(sc, cfg.model_copy(update={"method": "nominal"}), inj).trace["steps"]
+    claimed = set(_claim_xy(sc, inj))
+    unseen = 0
+    for t in range(inj.t_H + 1, len(nom)):
+        before = {tuple(c) for c in nom[t - 1]["unresolved"]}
+        unseen += sum(1 for p in nom[t]["positions"] if tuple(p) in claimed and tuple(p) in before)
+    out["unseen_entries"] = unseen
     impact = [q for q in inj.clusters if q.impact == 1]
     for name in variants:
-        kw = VARIANTS[name]
-        c = cfg.model_copy(update={"method": "vah"})
+        kw = dict(VARIANTS[name])
+        # the module goes through the config (run_method fills verifier_name from it)
+        c = cfg.model_copy(update={"method": "vah", "verifier": kw.pop("verifier_name", "deterministic")})
         t0 = time.process_time()
         res = run_method(sc, c, inj, **kw)
         add_excess(res, sc, inj)
@@ -163,6 +177,9 @@ def main() -> None:
                         pr[role] += x
             tot = sum(pr.values()) or 1
             print(f"  per-role excess at N={big} {c}: " + ", ".join(f"{k} {x} ({100 * x / tot:.0f}%)" for k, x in sorted(pr.items())))
+    bad = sum(1 for r in rows if r["unseen_entries"])
+    print(f"\noracle bound: in {len(rows) - bad} of {len(rows)} repetitions no robot on its trusted plan ever enters "
+          f"a claimed cell before it is observed (rho = 2 sees it first): holding every trusted plan would cost 0 excess")
     if a.markdown:
         print("\n| variant | " + " | ".join(f"{c} {n}" for c, n in conds) + " | mean |")
         print("| --- |" + " :---: |" * (len(conds) + 1))

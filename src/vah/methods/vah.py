@@ -67,14 +67,13 @@ class Routes:
     def dist(self, root: int, i: int | None = None) -> list[int]:
         return self.fleet.grid.distances(root, self.walls if i is None else self.walls_of(i))
 
-    def after(self, u: int) -> list[int]:
-        """Distances from u once a verifier stands there: the cells u sees are resolved."""
-        d = self._after.get(u)
-        if d is None:
-            seen = self.fleet.vis.seen_sets[u] & self.xt
-            d = self.fleet.grid.distances(u, (self.xt - seen) | self.parked if seen else self.walls)
-            self._after[u] = d
-        return d
+    def after(self, g: int, i: int) -> list[int]:
+        """Distances to job cell g once robot i has verified: the claim is expected to be
+        resolved by then (every consequential cluster has a verifier on its way), so
+        only parked robots are walls. Rooted at g: shared by every stand-off."""
+        pk = self.parked
+        p = self.fleet.pos[i]
+        return self.fleet.grid.distances(g, pk - {p} if p in pk else pk)
 
     def trusted_moves(self, i: int) -> int:
         f = self.fleet
@@ -103,8 +102,8 @@ def via_route(
 
     Returns (arrival time at u, detour, waypoints, excess): ``detour`` is the extra
     mission travel against its shortest route with X_t as walls; ``excess`` prices the
-    route against gamma_i, the moves left on its trajectory, with the cells u sees
-    resolved after arrival (the scan there observes them). ``pricing="trusted"``
+    route against gamma_i, the moves left on its trajectory, with the claim expected
+    resolved after the stand-off (``Routes.after``). ``pricing="trusted"``
     chooses the route of least excess, ``"legacy"`` the one of least detour."""
     r = routes or Routes(fleet)
     p = fleet.pos[i]
@@ -120,15 +119,16 @@ def via_route(
     base = first_leg[p] + tail
     first = first_leg[u] + tail
     trusted = r.trusted_moves(i)
-    aft = r.after(u)
     opts = []  # (excess, detour, arrival, waypoints)
     if first < INF and base < INF:
-        opts.append((max(0, du + aft[job[0]] + tail - trusted), du + first - base, du, (u, *job)))
+        free_tail = sum(r.after(b, i)[a] for a, b in zip(job, job[1:], strict=False))
+        opts.append((max(0, du + r.after(job[0], i)[u] + free_tail - trusted), du + first - base, du, (u, *job)))
     if len(job) == 2:  # not carrying: p -> pickup -> u -> drop-off
         arrive = first_leg[p] + first_leg[u]
         rest = r.dist(job[1], i)[u]
         if arrive < INF and rest < INF and base < INF:
-            opts.append((max(0, arrive + aft[job[1]] - trusted), arrive + rest - base, arrive, (job[0], u, job[1])))
+            opts.append((max(0, arrive + r.after(job[1], i)[u] - trusted), arrive + rest - base, arrive,
+                         (job[0], u, job[1])))
     if not opts:  # the job is not reachable from u: the trajectory ends on u
         return du, du, (u,), du
     if pricing == "legacy":

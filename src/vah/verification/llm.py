@@ -46,10 +46,15 @@ still to inspect; together they form X_t).
 role, standoff and watch (current assignment), trajectory (the trusted trajectory from t, \
 one cell per step), K (steps before that trajectory first enters an unresolved claimed \
 cell; null means never), blocked (its remaining route is unreachable when unresolved cells \
-are walls), blocked_by (ids of the clusters that block it).
+are walls), blocked_by (ids of the clusters that block it), adapt_cost (extra moves over \
+its trajectory if it Adapts now; null: no route or no job).
 - scans: the latest scans. standoffs: candidate stand-offs, each with cell, visible (the \
 unresolved claimed cells seen from there), reach (robot id -> travel distance; a robot not \
-listed cannot reach it) and detour.
+listed cannot reach it), arrival (robot id -> travel time to the stand-off on its route), \
+on_path (robot id -> k: its trajectory passes the stand-off after k steps before entering \
+any unresolved cell, so it verifies on its way, keeping its trajectory, with travel time k), \
+excess (robot id -> expected extra moves over its trajectory if it verifies from there; 0 \
+when on_path) and detour.
 - update: the ids of the robots you must assign now. busy_standoffs: stand-offs taken by \
 verifiers you are not updating. exclude: stand-offs that failed to plan.
 
@@ -71,8 +76,8 @@ watch contains all of that cluster's unresolved cells. Only if no reachable stan
 such a cluster whole, cover it with several verifiers and put its id in "split_clusters". \
 Clusters with impact 0 are deferred to the close event: nobody watches them now. Idle \
 (delivered) robots are not sent to verify before the close event; they Hold.
-5. Timing (initial call): T is the largest reach distance from a Verify robot to its \
-stand-off (T = 0 without verifiers). A robot with an undelivered job that is not Verify \
+5. Timing (initial call): T is the largest travel time of a Verify robot to its \
+stand-off: on_path[robot] if listed, else arrival[robot], else reach[robot] (T = 0 without verifiers). A robot with an undelivered job that is not Verify \
 may Hold only if K > T (null K counts as infinite), and then, if K is finite, the cell \
 trajectory[K] must be in some verifier's watch. Adapt is allowed only if K is finite and \
 K <= T. So: K <= T means Adapt, otherwise Hold.
@@ -83,7 +88,10 @@ impact-0 cluster. If any robot is blocked and some stand-off is reachable, send 
 robot. A robot with an undelivered job never Rests (it Adapts or Verifies); the idle robots \
 not sent Rest.
 8. retry: give the robot a different stand-off that is not in "exclude", or let it Adapt.
-Prefer verifiers and stand-offs with short travel: a small T lets more robots Hold.
+Objective: within these rules, minimise the fleet's expected extra moves: the sum of the \
+verifiers' excess at their stand-offs plus the adapt_cost of every robot that must Adapt. \
+Verifying on one's way (on_path) costs nothing; a large T forces every robot with K <= T to \
+Adapt, so weigh a far verifier against the Adapt costs it causes.
 
 Answer with one JSON object and nothing else:
 {"assignments": [{"robot": <id>, "role": "Verify" | "Adapt" | "Hold" | "Rest", \
