@@ -107,3 +107,10 @@ def test_hostile_cassette_lines_are_one_line_errors(tmp_path, capsys):
         assert len(err.strip().splitlines()) == 1 and "c.jsonl" in err
     assert main([*RUN, "--llm-mode", "record", "--llm-cassette", "/dev/null", "--llm-base-url", "http://x/v1"]) == 2
     assert "character device" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("url", ["http://[::1", "notaurl", "ftp://x/v1", "http://127.0.0.1:99999/v1", "http://"])
+def test_bad_endpoint_urls_are_one_line_errors(capsys, url):
+    assert main([*RUN, "--llm-base-url", url]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "base_url" in err

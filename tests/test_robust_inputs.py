@@ -246,3 +246,16 @@ def test_resume_on_an_empty_folder_says_so(capsys, tmp_path):
     assert main(["experiment", "--robots", "3", "--reps", "1", "--methods", "nominal", "--categories", "low",
                  "--out", str(out), "--resume", "--no-progress", "--no-report", "--workers", "1"]) == 0
     assert "holds no stored sweep yet" in " ".join(capsys.readouterr().err.split())
+
+
+@pytest.mark.parametrize("kind", ["fifo", "binary", "dir"])
+def test_hostile_scenario_files(capsys, tmp_path, maps_dir, kind):
+    scen = tmp_path / "x.scen"
+    if kind == "fifo":
+        os.mkfifo(scen)
+    elif kind == "dir":
+        scen.mkdir()
+    else:
+        scen.write_bytes(b"version 1\n\xff\xfe 0\tmap\n")
+    line = _err(capsys, ["run", "-n", "3", "--layout", maps_dir / "warehouse-10-20-10-2-1.map", "--scen", scen])
+    assert "x.scen" in line

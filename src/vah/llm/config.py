@@ -11,8 +11,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 from typing import Any, Literal
+from urllib.parse import urlsplit
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from vah.errors import ConfigError
 
@@ -80,6 +81,20 @@ class LLMConfig(BaseModel):
         "'replay' answers from the cassette only and never opens a connection.",
     )
     cassette: Path | None = Field(None, description="JSONL cassette file; required in record and replay modes.")
+
+    @field_validator("base_url")
+    @classmethod
+    def _url(cls, v: str | None) -> str | None:
+        if v is None:
+            return v
+        try:
+            parts = urlsplit(v)
+            parts.port  # noqa: B018  # raises on a bad port
+        except ValueError as err:
+            raise ValueError(f"not a URL ({err})") from None
+        if parts.scheme not in ("http", "https") or not parts.hostname:
+            raise ValueError("expected an http:// or https:// URL with a host, e.g. http://127.0.0.1:8000/v1")
+        return v
 
     @model_validator(mode="after")
     def _cassette_for_mode(self) -> LLMConfig:

@@ -69,9 +69,12 @@ class LiveBackend:
         if not cfg.base_url:
             raise ConfigError("the LLM needs a base URL: pass --llm-base-url or set VAH_LLM_BASE_URL")
         self.cfg = cfg
-        self.client = openai.OpenAI(
-            base_url=cfg.base_url, api_key=cfg.api_key(), timeout=cfg.timeout, max_retries=cfg.max_retries
-        )
+        try:
+            self.client = openai.OpenAI(
+                base_url=cfg.base_url, api_key=cfg.api_key(), timeout=cfg.timeout, max_retries=cfg.max_retries
+            )
+        except Exception as err:  # the client parses the URL here (httpx's InvalidURL is no ValueError)
+            raise ConfigError(f"--llm-base-url {one_line(cfg.base_url, 120)!r}: not a usable URL ({_clip(err, 160)})") from None
         self.exchanges: list[Exchange] = []
 
     def complete(self, request: ChatRequest) -> Exchange:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from collections import Counter, defaultdict
 from collections.abc import Sequence
 from pathlib import Path
@@ -34,9 +33,9 @@ FAILED = frozenset({"failed", "timeout", "error"})
 
 
 def _write(path: Path, text: str) -> Path:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    from vah.files import write_text_atomic  # follows symlinks, refuses non-regular targets
+
+    write_text_atomic(path, text)
     return path
 
 

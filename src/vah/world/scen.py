@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from vah.errors import LayoutError
+from vah.files import read_text
 from vah.world.grid import INF, Cell, Grid
 from vah.world.layout import Layout, generate_stations, load_side_file, validate_stations
 
@@ -59,10 +60,7 @@ def parse_scen(text: str, name: str = "<scen>") -> list[ScenEntry]:
 
 def read_scen(path: str | Path) -> list[ScenEntry]:
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        raise LayoutError(f"{p}: cannot read scenario file ({err.strerror or err})") from None
+    text = read_text(p, "scenario file", LayoutError)  # bounded, regular files only, strict UTF-8
     return parse_scen(text, str(p))
 
 
