@@ -92,3 +92,4 @@ def test_two_worker_sweep_loads_the_plugin(tmp_path):
     assert 'plugins = ["' + str(EXAMPLE) + '"]' in (out / "config.toml").read_text()
     rep = (out / "report.md").read_text()
     assert "vah_plugin_example.py" in rep and "`naive-reversed`" in rep
+    assert "sweep: N = 3 x low x 2 reps" in p.stderr and "[" not in p.stderr.split("sweep:")[1].split(";")[0]

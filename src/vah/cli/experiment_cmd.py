@@ -100,7 +100,8 @@ def experiment(
             console.print(f"note: not registered, left out: {', '.join(missing)}")
     where = f"dask scheduler {cfg.dask_scheduler}" if cfg.dask_scheduler else (
         f"{cfg.llm_concurrency} threads" if cfg.llm_concurrency else f"{cfg.workers} local worker(s)")
-    console.print(f"sweep: N {list(cfg.robots)} x {list(cfg.categories)} x {cfg.reps} reps, methods {', '.join(ms)}; "
+    console.print(f"sweep: N = {', '.join(map(str, cfg.robots))} x {', '.join(cfg.categories)} x {cfg.reps} reps, "
+                  f"methods {', '.join(ms)}; "
                   f"seed {cfg.seed}; {where}; out {out}")
     s = run_sweep(cfg, out, resume=resume, console=console)
     for n in s.notes:

@@ -332,7 +332,8 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         "# vah experiment report", "",
         f"Results: `{d / DB_NAME}`; configuration: `config.toml`; code version(s): {', '.join(versions) or '—'}.",
         "",
-        f"Grid: N in {identity.get('robots')}, categories {identity.get('categories')}, methods "
+        f"Grid: N in {{{', '.join(map(str, identity.get('robots') or []))}}}, categories "
+        f"{', '.join(identity.get('categories') or [])}, methods "
         f"{', '.join(methods)}; M = {identity.get('reps')} successful repetitions per condition; base seed "
         f"{identity.get('seed')}; verifier `{identity.get('verifier')}`, operator `{identity.get('operator')}`"
         + (f", allocator `{identity['allocator']}`." if identity.get("allocator", "exact") != "exact" else "."),
