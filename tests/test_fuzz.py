@@ -276,7 +276,8 @@ def test_fuzz_traces(capsys, tmp_path, trace_data, seed):
     cmd = rng.choice([["render", p, "--at", rng.choice(["0", "end", "t_H", "-1", "99999"]), "-o",
                        tmp_path / "a.png", "--cell-px", "2"],
                       ["replay", p, "-o", tmp_path / "r.html"],
-                      ["animate", p, "-o", tmp_path / "a.gif", "--cell-px", "2", "--every", "50"]])
+                      ["animate", p, "-o", tmp_path / "a.gif", "--cell-px", "2", "--every", "50"],
+                      ["export", p, "-f", rng.choice(["mapf-visualizer", "scen", "bogus"]), "-o", tmp_path / "x.txt"]])
     cli_ok(capsys, cmd, f"trace case {seed}")
 
 

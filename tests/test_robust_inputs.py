@@ -259,3 +259,29 @@ def test_hostile_scenario_files(capsys, tmp_path, maps_dir, kind):
         scen.write_bytes(b"version 1\n\xff\xfe 0\tmap\n")
     line = _err(capsys, ["run", "-n", "3", "--layout", maps_dir / "warehouse-10-20-10-2-1.map", "--scen", scen])
     assert "x.scen" in line
+
+
+def test_largest_component_matches_the_per_component_bfs():
+    """The one-pass labelling picks the same component as the old BFS-per-component loop
+    (the generated stations, hence every number on a bare .map, stay the same)."""
+    import random
+
+    from vah.world.grid import Grid
+    from vah.world.layout import _largest_component
+
+    def old(grid: Grid) -> set[int]:
+        best: set[int] = set()
+        left = set(grid.free_ids())
+        while left:
+            comp = grid.component(min(left))
+            left -= comp
+            if len(comp) > len(best):
+                best = comp
+        return best
+
+    rng = random.Random(13)
+    for _ in range(200):
+        w, h = rng.randint(1, 12), rng.randint(1, 12)
+        p = rng.random()
+        g = Grid(w, h, [rng.random() < p for _ in range(w * h)])
+        assert _largest_component(g, g.free_ids()) == old(g)

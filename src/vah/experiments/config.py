@@ -55,7 +55,7 @@ class ExperimentConfig(BaseModel):
     operator: str = Field("compromised", description="The operator that reads the incoming message.")
     allocator: str = Field("exact", description="Who allocates the mission at t = 0: exact (default) or llm "
                            "(asked once per N, then pinned for every run).")
-    max_steps: int = Field(3000, ge=1, description="Steps after t_H before a run is declared timed out.")
+    max_steps: int = Field(3000, ge=1, le=1_000_000, description="Steps after t_H before a run is declared timed out.")
     llm_base_url: str | None = Field(None, description="Endpoint of verifier/operator 'llm' (else VAH_LLM_BASE_URL).")
     llm_model: str | None = Field(None, description="Model of verifier/operator 'llm' (else VAH_LLM_MODEL).")
     llm_api_key_env: str | None = Field(None, description="Environment variable holding the API key.")
@@ -69,7 +69,7 @@ class ExperimentConfig(BaseModel):
     )
     station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")
     max_attempts: int = Field(
-        100, ge=1, description="Draw attempts (fresh seeds) per repetition before it is recorded as failed."
+        100, ge=1, le=100_000, description="Draw attempts (fresh seeds) per repetition before it is recorded as failed."
     )
     workers: int = Field(
         default_factory=lambda: os.cpu_count() or 1, ge=1, description="Local worker processes (execution only)."
