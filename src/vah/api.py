@@ -5,6 +5,10 @@
     >>> result = api.run(cfg)
     >>> result.status, result.metrics["soc"] is not None
     ('ok', True)
+
+Bring your own method or verifier: register it on ``METHODS`` / ``VERIFIERS`` in a module
+and load that module with ``load_plugin("my_methods.py")`` (the CLI's ``--plugin``; sweeps
+load ``ExperimentConfig.plugins`` in every worker). See ``examples/vah_plugin_example.py``.
 """
 
 from __future__ import annotations
