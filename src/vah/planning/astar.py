@@ -41,20 +41,21 @@ _M = 1 << 21
 _MM = _M * _M  # key = ((t + h_time) * _M + m + h_moves) * _M + (_M - 1 - t)
 
 
-def _static_path(grid: Grid, c: int, legs: list[int], dists: list[list[int]], walls: frozenset[int]) -> list[int]:
+def _static_path(grid: Grid, c: int, goal: int, d: list[int], walls: frozenset[int]) -> list[int] | None:
+    """Walk down the distance map d from c to goal avoiding ``walls``: a shortest path
+    (the cells after c) when d is exact for these walls or the walk never meets one
+    of the extra walls; None when every downhill step is walled."""
     out = []
     nb = grid.neighbours
-    for k, goal in enumerate(legs):
-        d = dists[k]
-        while c != goal:
-            dc = d[c] - 1
-            for n in nb[c]:
-                if d[n] == dc and n not in walls:
-                    c = n
-                    break
-            else:  # pragma: no cover - distances are exact, a step always exists
-                raise AssertionError("static path lost")
-            out.append(c)
+    while c != goal:
+        dc = d[c] - 1
+        for n in nb[c]:
+            if d[n] == dc and n not in walls:
+                c = n
+                break
+        else:
+            return None
+        out.append(c)
     return out
 
 
@@ -109,13 +110,12 @@ def plan_path(
             return segs[key]
         hk = dh[k]
         g_ = wp[k]
-        out: list[int] | None
         if hk[a] >= INF or g_ in swalls:
-            out = None
-        elif same_walls:
-            out = _static_path(grid, a, [g_], [hk], swalls)
-        else:
-            out = None
+            segs[key] = None
+            return None
+        # downhill on dh first: exact whenever it is not walled in by held cells
+        out = _static_path(grid, a, g_, hk, swalls)
+        if out is None and not same_walls:
             gs = {a: 0}
             par = {a: -1}
             q = [(hk[a], 0, a)]
