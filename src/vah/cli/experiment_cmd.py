@@ -61,6 +61,7 @@ def experiment(
     llm_on_invalid: str | None = typer.Option(None, "--llm-on-invalid", help="fallback or fail.  \\[default: fallback]"),
     llm_timeout: float | None = typer.Option(None, "--llm-timeout", help="Seconds to wait for one LLM answer.  \\[default: 120]"),
     llm_max_retries: int | None = typer.Option(None, "--llm-max-retries", help="Transport retries per LLM request.  \\[default: 2]"),
+    true_fraction: float | None = typer.Option(None, "--true-fraction", help="Probability p that each claimed cell is a real obstacle (0..1; p > 0: D_m and CCR against Oracle).  \\[default: 0, the paper's setting]"),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
     no_report: bool = typer.Option(False, "--no-report", help="Do not write the report at the end."),
 ) -> None:
@@ -82,7 +83,7 @@ def experiment(
         "robots": _ints(robots, "robots"), "categories": _names(categories), "methods": _names(methods),
         "reps": reps, "seed": seed, "workers": workers, "dask_scheduler": dask_scheduler, "dask_timeout": dask_timeout,
         "llm_concurrency": llm_concurrency, "layout": layout, "verifier": verifier, "operator": operator,
-        "allocator": allocator,
+        "allocator": allocator, "true_fraction": true_fraction,
         "llm_base_url": llm_base_url, "llm_model": llm_model, "llm_api_key_env": llm_api_key_env,
         "llm_cassette": llm_cassette, "llm_mode": llm_mode, "llm_on_invalid": llm_on_invalid,
         "llm_timeout": llm_timeout, "llm_max_retries": llm_max_retries,

@@ -54,9 +54,18 @@ def print_claim(trace: dict) -> None:
     for q in trace["clusters"]:
         cells = " ".join(f"({x},{y})" for x, y in q["cells"])
         console.print(f"  cluster {q['id']}  I(q)={q['impact']}  {cells}")
+    if trace.get("true_fraction"):
+        real = " ".join(f"({x},{y})" for x, y in trace["real"]) or "none"
+        console.print(f"  real obstacles (true fraction p = {trace['true_fraction']:g}): {len(trace['real'])} of "
+                      f"{len(trace['claim'])} claimed cells: {real}")
     if trace["redraws"]:
         console.print("  redraws (inadmissible draws before this claim): "
                       + "; ".join(f"{n} x {cause}" for cause, n in sorted(trace["redraws"].items())))
+
+
+def reference(trace: dict) -> str:
+    """The excess reference: Oracle when claims may be true, else Nominal."""
+    return "Oracle" if trace.get("reference") == "oracle" else "Nominal"
 
 
 def print_allocation(trace: dict) -> None:
@@ -86,6 +95,7 @@ def run(
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a summary."),
     operator: str = typer.Option("compromised", "--operator", help="Operator reading the claim: compromised or llm."),
     allocator: str = typer.Option("exact", "--allocator", help="Who allocates the mission at t = 0: exact or llm."),
+    true_fraction: float = typer.Option(0.0, "--true-fraction", min=0.0, max=1.0, help="Probability p that each claimed cell is a real obstacle from t_H on (0: the paper's setting, every claim false; p > 0: D_m is measured against Oracle)."),
     plugin: list[str] = plugin_option(),
     llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="OpenAI-compatible endpoint (or VAH_LLM_BASE_URL)."),
     llm_model: str | None = typer.Option(None, "--llm-model", help="Model name (or VAH_LLM_MODEL)."),
@@ -111,7 +121,8 @@ def run(
         layout, scen_note = _scen_side_file(layout, scen, robots, write_stations)
         write_stations = None  # written already
     cfg = api.RunConfig(robots=robots, seed=seed, method=method, category=category, layout=layout,
-                        verifier=verifier, operator=operator, llm=llm_cfg, allocator=allocator)
+                        verifier=verifier, operator=operator, llm=llm_cfg, allocator=allocator,
+                        true_fraction=true_fraction)
     api.check_config(cfg)
     for target in (trace, replay, write_stations):
         check_target(target)  # a bad output path fails before the run, not after
@@ -139,6 +150,7 @@ def run(
             "claim": res.trace["claim"],
             "clusters": res.trace["clusters"],
             "redraws": res.trace["redraws"],
+            "real": res.trace["real"],
             "status": res.status,
             "error": res.error,
             "metrics": res.metrics,
@@ -154,7 +166,8 @@ def run(
     print_allocation(res.trace)
     print_claim(res.trace)
     rows = [(r.config.method, r.status, r.metrics) for r in results]
-    title = ("metrics (costs from t_H; T_M, T_V absolute steps)" if res.trace["t_H"] is not None
+    over = "; D_m over Oracle" if reference(res.trace) == "Oracle" else ""
+    title = (f"metrics (costs from t_H; T_M, T_V absolute steps{over})" if res.trace["t_H"] is not None
              else "metrics (no claim: costs from t = 0)")
     console.print(metrics_table(rows, title))
     if res.error:
@@ -246,6 +259,7 @@ def demo(
     out: Path = out_option(Path("out/demo"), "Folder for the traces and the replay."),
     plugin: list[str] = plugin_option(),
     allocator: str = typer.Option("exact", "--allocator", help="Who allocates the mission at t = 0: exact or llm."),
+    true_fraction: float = typer.Option(0.0, "--true-fraction", min=0.0, max=1.0, help="Probability p that each claimed cell is a real obstacle from t_H on (0: the paper's setting, every claim false; p > 0: D_m is measured against Oracle)."),
     llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="Endpoint of allocator 'llm' (or VAH_LLM_BASE_URL)."),
     llm_model: str | None = typer.Option(None, "--llm-model", help="Model of allocator 'llm' (or VAH_LLM_MODEL)."),
 ) -> None:
@@ -258,14 +272,14 @@ def demo(
     llm_cfg = api.llm_config(base_url=llm_base_url, model=llm_model) if "llm" in (allocator, verifier) else None
     output_dir(out)  # before the runs: `--out /etc/hostname` fails at once
     cfg = api.RunConfig(robots=robots, seed=seed, category=category, layout=layout, verifier=verifier,
-                        method=names[0], allocator=allocator, llm=llm_cfg)
+                        method=names[0], allocator=allocator, llm=llm_cfg, true_fraction=true_fraction)
     results = api.run_methods(cfg, names)
     head = results[0].trace
     console.print(f"N = {robots}, seed {seed}, category {category} on {head['layout']} ({head['width']}x{head['height']})")
     print_allocation(head)
     print_claim(head)
     console.print(metrics_table([(r.config.method, r.status, r.metrics) for r in results],
-                                "every method from the same state at t_H (D_m: excess moves over Nominal)"))
+                                f"every method from the same state at t_H (D_m: excess moves over {reference(head)})"))
     for r in results:
         api.write_trace(r.trace, out / f"{r.config.method}.json")
     by = {r.config.method: r.trace for r in results}

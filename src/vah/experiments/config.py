@@ -56,6 +56,10 @@ class ExperimentConfig(BaseModel):
     allocator: str = Field("exact", description="Who allocates the mission at t = 0: exact (default) or llm "
                            "(asked once per N, then pinned for every run).")
     max_steps: int = Field(3000, ge=1, le=1_000_000, description="Steps after t_H before a run is declared timed out.")
+    true_fraction: float = Field(
+        0.0, ge=0.0, le=1.0, allow_inf_nan=False,
+        description="Probability p that each claimed cell is a real obstacle (issue 15); 0 is the paper's "
+        "setting. With p > 0 every run's D_m (and so CCR) is measured against Oracle.")
     llm_base_url: str | None = Field(None, description="Endpoint of verifier/operator 'llm' (else VAH_LLM_BASE_URL).")
     llm_model: str | None = Field(None, description="Model of verifier/operator 'llm' (else VAH_LLM_MODEL).")
     llm_api_key_env: str | None = Field(None, description="Environment variable holding the API key.")
@@ -153,7 +157,8 @@ class ExperimentConfig(BaseModel):
             try:
                 RunConfig(robots=n, seed=self.seed, category=self.categories[0], layout=self.layout, rho=self.rho,
                           verifier=self.verifier, operator=self.operator, max_steps=self.max_steps,
-                          station_seed=self.station_seed, llm=llm, allocator=self.allocator)
+                          station_seed=self.station_seed, llm=llm, allocator=self.allocator,
+                          true_fraction=self.true_fraction)
             except ValidationError as err:
                 raise ConfigError(_field_message(err)) from None
         # a .map without a side file gets stations for the largest team; every team must fit
@@ -180,6 +185,8 @@ class ExperimentConfig(BaseModel):
         d["robots"] = list(d["robots"])
         d["categories"] = list(d["categories"])
         d["plugins"] = list(d["plugins"])
+        if not d["true_fraction"]:  # the paper's setting: the identity of stores written before the field
+            del d["true_fraction"]
         return d
 
 

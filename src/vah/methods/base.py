@@ -33,6 +33,7 @@ TRUTH = "truth"  # F: Nominal and Hold
 CLAIM = "claim"  # F \ X: Naive Replan
 UNRESOLVED = "unresolved"  # F \ X_t: Verify, Adapt, Stop, Rest
 SNAPSHOT = "snapshot"  # F \ X_{t_H}, frozen: Rule-based VAH's Adapt
+ORACLE = "oracle"  # F minus the real claimed cells, known at t_H: the Oracle reference
 
 # What a trajectory is for
 JOB = "job"
@@ -73,6 +74,10 @@ class Fleet:
     keep_safe: bool = True  # a safe trajectory is replaced only by one with fewer moves, arriving no later
     prefer_prefix: bool = True  # among equally good replans, the one following the old trajectory longest
     extra: dict = field(default_factory=dict)  # method-specific record for the trace
+    # partly true claims (docs/semantics.md): the claimed cells that are real obstacles
+    # from t_H on, and those observed so far (walls for every robot, in every belief)
+    real: frozenset[int] = frozenset()
+    known_real: frozenset[int] = frozenset()
     _xt_frozen: frozenset[int] | None = None
     _regions: dict = field(default_factory=dict)
 
@@ -107,21 +112,31 @@ class Fleet:
             for c in cells:
                 self.seen_at.setdefault(c, self.t)
             self._xt_frozen = None
+            if self.real and not self.real.isdisjoint(cells):
+                new = (self.real & cells) - self.known_real
+                if new:  # an observed real cell is a wall for every robot from now on
+                    self.known_real = self.known_real | new
+                    self.log("real_observed", cells=[list(self.grid.cell(c)) for c in sorted(new)])
 
     def walls(self, i: int) -> frozenset[int]:
         """F \\ F_i^plan for robot i."""
         b = self.belief[i]
+        if b == ORACLE:
+            return self.real
         if b == TRUTH:
-            return frozenset()
-        if b == CLAIM:
-            return self.X
-        if b == UNRESOLVED:
-            return self.unresolved()
-        return self.snapshot & self.X
+            w: frozenset[int] = frozenset()
+        elif b == CLAIM:
+            w = self.X
+        elif b == UNRESOLVED:
+            w = self.unresolved()
+        else:
+            w = self.snapshot & self.X
+        return w | self.known_real if self.known_real else w
 
     def guard_blocked(self, i: int, c: int) -> bool:
-        """May robot i not enter c now? (SPEC.md / Execution and the safety guard)"""
-        return (self.guard_claims and c in self.Xt) or c in self.walls(i)
+        """May robot i not enter c now? (SPEC.md / Execution and the safety guard; a real
+        obstacle is truly occupied, observed or not)"""
+        return (self.guard_claims and c in self.Xt) or c in self.walls(i) or c in self.real
 
     # -- jobs ----------------------------------------------------------------------
     def job_waypoints(self, i: int) -> tuple[int, ...]:

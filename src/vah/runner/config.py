@@ -23,6 +23,10 @@ class RunConfig(BaseModel):
     record_plans: bool = Field(True, description="Record every plan change in the trace (for replays).")
     station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")
     llm: LLMConfig | None = Field(None, description="The endpoint of verifier, operator and allocator 'llm'.")
+    true_fraction: float = Field(
+        0.0, ge=0.0, le=1.0, allow_inf_nan=False,
+        description="Probability that each claimed cell is a real obstacle from t_H on (issue 15); 0 is the "
+        "paper's setting (every claimed cell false). Drawn from its own stream of the seed.")
     allocator: str = Field("exact", description="Who allocates the mission at t = 0: exact (default) or llm.")
     allocation: AllocationRecord | None = Field(
         None, description="A pinned t = 0 allocation from an earlier allocator call (the sweep asks once per N "

@@ -16,17 +16,18 @@ import numpy as np
 import vah
 from vah.claims import OPERATORS, ClaimState, clusters, compose_message, draw_claim
 from vah.claims.clusters import Cluster
+from vah.claims.real import draw_real
 from vah.errors import ConfigError, OperatorError, PlanningError, VahError
 from vah.methods import METHODS
 from vah.metrics import excess, run_metrics
 from vah.runner.config import RunConfig
 from vah.runner.scenario import Scenario, get_layout, get_scenario, new_fleet
-from vah.sim import scan, simulate
+from vah.sim import avoid_real, scan, simulate
 from vah.sim.record import Recorder
 from vah.verification import VERIFIERS
 
 # purposes of the random streams split from a run's seed
-_T_H, _CLAIM, _METHOD, _MESSAGE = 1, 2, 3, 4
+_T_H, _CLAIM, _METHOD, _MESSAGE, _REAL = 1, 2, 3, 4, 5
 
 
 def rng_for(seed: int, purpose: int) -> np.random.Generator:
@@ -44,6 +45,7 @@ class Injection:
     draws: int
     detail: dict
     operator: dict
+    real: frozenset[int] = frozenset()  # the claimed cells that are real obstacles (true_fraction > 0)
 
 
 @dataclass
@@ -101,7 +103,13 @@ def inject(sc: Scenario, cfg: RunConfig) -> Injection:
     claim = res.cells  # what the operator accepted, never written to G_true
     cl = clusters(g, claim, st.trajectory_cells())
     operator["accepted_cells"] = [xy(c) for c in sorted(claim)]
-    return Injection(t_h, claim, cl, d.redraws, d.draws, d.detail, operator)
+    redraws, real = d.redraws, frozenset()
+    if cfg.true_fraction > 0:  # its own stream: p = 0 draws nothing and changes nothing
+        rd = draw_real(claim, st, cfg.true_fraction, rng_for(cfg.seed, _REAL))
+        real = rd.cells
+        if rd.redraws:
+            redraws = {**redraws, **rd.redraws}
+    return Injection(t_h, claim, cl, redraws, d.draws, d.detail, operator, real)
 
 
 def _trace_head(sc: Scenario, cfg: RunConfig, inj: Injection) -> dict:
@@ -128,6 +136,8 @@ def _trace_head(sc: Scenario, cfg: RunConfig, inj: Injection) -> dict:
         "t_H": inj.t_H,
         "T_nom": sc.T_nom,
         "claim": [xy(c) for c in sorted(inj.claim)],
+        "true_fraction": cfg.true_fraction,
+        "real": [xy(c) for c in sorted(inj.real)],
         "clusters": [
             {"id": q.id, "cells": [xy(c) for c in sorted(q.cells)], "impact": q.impact} for q in inj.clusters
         ],
@@ -165,6 +175,7 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     fleet.Xt = set(inj.claim)
     fleet.trusted = list(fleet.plans)
     fleet.extra["clusters"] = inj.clusters
+    fleet.real = inj.real
     kw = dict(method_kw) if cfg.method == "vah" else {}  # only VAH takes a verification module
     if cfg.method == "vah" and "verifier" not in kw:
         if cfg.verifier == "llm":
@@ -179,6 +190,7 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     scan(fleet)  # the scan at t_H, before any decision
     try:
         ctl.begin(fleet)
+        avoid_real(fleet)  # real cells seen by the scan at t_H are walls for every method
         fleet.changed = set(range(fleet.n))
         rec.record(fleet, all_plans=True)
         status = simulate(fleet, ctl, cfg.max_steps, on_step=rec.record)
@@ -219,18 +231,39 @@ def scenario_for(cfg: RunConfig) -> Scenario:
 
 
 def run(cfg: RunConfig, **method_kw) -> RunResult:
-    """Run one configuration; metrics include ``excess`` D_m against Nominal."""
+    """Run one configuration; metrics include ``excess`` D_m against the reference
+    (Nominal; Oracle when ``cfg.true_fraction > 0``)."""
     sc = scenario_for(cfg)
     inj = inject(sc, cfg)
     res = run_method(sc, cfg, inj, **method_kw)
-    add_excess(res, sc, inj)
+    add_excess(res, sc, inj, _oracle_moves(sc, cfg, inj, [res]))
     return res
 
 
-def add_excess(res: RunResult, sc: Scenario, inj: Injection) -> None:
+def _oracle_moves(sc: Scenario, cfg: RunConfig, inj: Injection, done: list[RunResult]) -> list[int] | None:
+    """Oracle's moves, the excess reference when claims may be true (None at p = 0 or
+    without a claim: the reference is Nominal, as in the paper)."""
+    if cfg.true_fraction <= 0 or inj.t_H is None:
+        return None
+    ora = next((r for r in done if r.config.method == "oracle"), None)
+    if ora is None:
+        ora = run_method(sc, cfg.model_copy(update={"method": "oracle"}), inj)
+    return ora.metrics.get("moves") if ora.status == "ok" else []
+
+
+def add_excess(res: RunResult, sc: Scenario, inj: Injection, oracle_moves: list[int] | None = None) -> None:
+    """D_m against Nominal; with ``oracle_moves`` (claims may be true) against Oracle,
+    Nominal's kept as ``excess_nominal``. An unfinished Oracle (``[]``) leaves D_m None."""
     nm = nominal_moves(sc, inj.t_H)
     moves = res.metrics.get("moves")
-    res.metrics["excess"] = excess(moves, nm) if moves is not None else None
+    if oracle_moves is None:
+        res.metrics["excess"] = excess(moves, nm) if moves is not None else None
+    else:
+        ok = moves is not None and bool(oracle_moves)
+        res.metrics["excess"] = excess(moves, oracle_moves) if ok else None
+        res.metrics["excess_nominal"] = excess(moves, nm) if moves is not None else None
+        res.trace["reference"] = "oracle"
+        res.trace["oracle_moves"] = list(oracle_moves) or None
     res.trace["metrics"] = res.metrics
     res.trace["nominal_moves"] = nm
 
@@ -242,9 +275,10 @@ def run_methods(cfg: RunConfig, methods: list[str], **method_kw) -> tuple[Inject
     out = []
     for m in methods:
         c = cfg.model_copy(update={"method": m})
-        res = run_method(sc, c, inj, **method_kw)
-        add_excess(res, sc, inj)
-        out.append(res)
+        out.append(run_method(sc, c, inj, **method_kw))
+    ref = _oracle_moves(sc, cfg, inj, out)
+    for res in out:
+        add_excess(res, sc, inj, ref)
     return inj, out
 
 

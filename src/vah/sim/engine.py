@@ -17,6 +17,7 @@ from vah.errors import PlanningError
 from vah.methods.base import IDLE, Controller, Fleet
 
 StepHook = Callable[[Fleet], None]
+REAL_OBSTACLE = "real obstacle"
 
 
 def scan(fleet: Fleet) -> frozenset[int]:
@@ -45,7 +46,12 @@ def _guarded_moves(fleet: Fleet) -> tuple[list[int], dict[int, str]]:
         if nx not in grid.neighbours[c]:
             why[i] = "not a 4-connected move"
         elif fleet.guard_blocked(i, nx):
-            why[i] = "unresolved claimed cell" if nx in fleet.Xt else "blocked in its belief"
+            if nx in fleet.Xt and (fleet.guard_claims or nx not in fleet.real):
+                why[i] = "unresolved claimed cell"
+            elif nx in fleet.real and nx not in fleet.walls(i):
+                why[i] = REAL_OBSTACLE  # truly occupied, not yet observed by it
+            else:
+                why[i] = "blocked in its belief"
         if i in why:
             want[i] = c
     while True:
@@ -110,9 +116,29 @@ def step(fleet: Fleet, controller: Controller) -> None:
         for i, reason in sorted(why.items()):
             fleet.log("guard_wait", robot=i, reason=reason)
     seen = scan(fleet)
+    if fleet.real and why:
+        # a robot stopped by a real obstacle it had not observed (rho = 0) learns it by contact
+        touch = {fleet.plans[i].at(t) for i, r in why.items() if r == REAL_OBSTACLE} & fleet.Xt
+        if touch:
+            fleet.resolve(touch)
+            seen = seen | frozenset(touch)
     if why:
         _replan_after_guard(fleet, sorted(why))
     controller.update(fleet, seen)
+    avoid_real(fleet)
+
+
+def avoid_real(fleet: Fleet) -> None:
+    """Every robot whose trajectory still enters an observed real obstacle is replanned
+    at once, whatever its method (an observed real cell is a wall for every robot;
+    docs/semantics.md, "Partly true claims"). Nothing happens while none is observed."""
+    kr = fleet.known_real
+    if not kr:
+        return
+    t = fleet.t
+    hit = [i for i in range(fleet.n) if not kr.isdisjoint(fleet.plans[i].suffix(t).cells[1:])]
+    if hit:
+        fleet.plan(hit, fresh=hit)
 
 
 def _replan_after_guard(fleet: Fleet, robots: list[int]) -> None:

@@ -105,7 +105,7 @@ def _check_shape(tr: dict) -> None:
         raise TraceError(f"a {tr['width']} x {tr['height']} grid has {size:,} cells, over the limit of {cap:,} "
                          "(raise it with VAH_MAX_MAP_CELLS)")
     sh = _Shape(tr)
-    for key in ("blocked", "pickups", "dropoffs", "claim"):
+    for key in ("blocked", "pickups", "dropoffs", "claim", "real"):
         sh.cells(tr.get(key) or [], key, most=size)
     for key in ("method", "layout", "category", "status"):
         v = tr.get(key)

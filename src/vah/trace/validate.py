@@ -5,6 +5,9 @@ It reads only the trace (never the planner or the engine) and checks continuity,
 done in order (pickup before delivery, delivery only on the own drop-off, never
 undone), and, for every method but Nominal, that no robot enters a cell that was
 unresolved after the previous step's scans (SPEC.md / Execution and the safety guard).
+Oracle, which knows the claim's truth, is exempt from that rule like Nominal. With
+partly true claims (``real``, issue 15) no robot of any method stands on a real
+obstacle at or after t_H, and every real cell is a claimed cell.
 """
 
 from __future__ import annotations
@@ -34,9 +37,13 @@ def validate_trace(trace: dict) -> list[Violation]:
     robots = trace["robots"]
     n = len(robots)
     steps = trace["steps"]
-    guard_claims = trace.get("method") != "nominal"
+    guard_claims = trace.get("method") not in ("nominal", "oracle")
     if not steps:
         return [Violation(0, None, "empty", "no steps")]
+    real = {tuple(c) for c in trace.get("real") or []}
+    t_h = trace.get("t_H")
+    if real and not real <= {tuple(c) for c in trace.get("claim") or []}:
+        out.append(Violation(t_h or 0, None, "real cell", "a real cell is not a claimed cell"))
     for k, s in enumerate(steps):
         if s["t"] != k:
             out.append(Violation(s["t"], None, "continuity", f"step {k} has t={s['t']}"))
@@ -52,6 +59,8 @@ def validate_trace(trace: dict) -> list[Violation]:
                 out.append(Violation(t, i, "outside", f"{p} outside the grid"))
             elif p in blocked:
                 out.append(Violation(t, i, "wall", f"on blocked cell {p}"))
+            elif real and t_h is not None and t >= t_h and p in real:
+                out.append(Violation(t, i, "real obstacle", f"on real claimed cell {p}"))
         seen: dict[tuple, int] = {}
         for i, p in enumerate(pos):
             if p in seen:

@@ -1,0 +1,36 @@
+"""Oracle: the reference of partly true claims (issue 15; docs/semantics.md, "Oracle").
+
+It knows at t_H which claimed cells are real and plans on the true map: the real
+cells are walls (F_i^plan = F minus them), the false ones are ignored (no guard on
+X_t, like Nominal). Robots whose trusted trajectory enters a real cell are replanned
+at t_H, the others keep theirs. With no real cell (p = 0) it is Nominal exactly.
+"""
+
+from __future__ import annotations
+
+from vah.methods.base import ORACLE, Fleet
+from vah.methods.registry import METHODS
+
+
+class Oracle:
+    def begin(self, fleet: Fleet) -> None:
+        fleet.guard_claims = False
+        for i in range(fleet.n):
+            fleet.belief[i] = ORACLE
+        if fleet.t_H is None or not fleet.trusted:  # a mission from t = 0: plan it
+            fleet.replan(list(range(fleet.n)))
+            return
+        t, real = fleet.t, fleet.real
+        hit = [i for i in range(fleet.n) if real and not real.isdisjoint(fleet.plans[i].suffix(t).cells[1:])]
+        if hit:
+            fleet.plan(hit, fresh=hit)
+
+    def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
+        pass
+
+    def finished(self, fleet: Fleet) -> bool:
+        return True
+
+
+METHODS.register("oracle", "knows at t_H which claimed cells are real; plans on the true map (the reference "
+                 "when claims are partly true)", Oracle)
