@@ -99,7 +99,25 @@ def _one(args: tuple) -> dict:
         if moves is not None:
             for i, (a, b) in enumerate(zip(moves, tr["nominal_moves"], strict=True)):
                 per_role[str(roles[i] if i < len(roles) else None)] += max(0, a - b)
+        # why: the initial call's consequential clusters, how many are split (no stand-off
+        # sees them whole), how many some robot sees whole on its way, how many got one
+        first = tr["verifier_calls"][0] if tr.get("verifier_calls") else None
+        why = {"q1": 0, "split": 0, "onpath_possible": 0, "onpath_used": 0}
+        if first is not None:
+            rec, ans = first["input"], first["answer"]
+            vis = {tuple(s_["cell"]): ({tuple(c) for c in s_["visible"]}, set(map(int, s_["on_path"]))) for s_ in rec["standoffs"]}
+            for q in rec["clusters"]:
+                if q["impact"] != 1:
+                    continue
+                cells = {tuple(c) for c in q["unresolved"]}
+                why["q1"] += 1
+                why["split"] += q["id"] in ans["split_clusters"]
+                why["onpath_possible"] += any(cells <= v and op for v, op in vis.values())
+            for a_ in ans["assignments"]:
+                if a_["role"] == "Verify" and a_["robot"] in vis.get(tuple(a_["standoff"]), (set(), set()))[1]:
+                    why["onpath_used"] += 1
         out["runs"][name] = {
+            "why": why,
             "status": res.status, "excess": res.metrics.get("excess"), "coverage": res.metrics.get("coverage"),
             "impact_clusters": len(impact), "impact_covered": cov1, "problems": [str(p) for p in problems][:3],
             "bad_answers": bad_answers, "per_role": dict(per_role), "cpu": cpu, "error": res.error,
@@ -177,6 +195,24 @@ def main() -> None:
                         pr[role] += x
             tot = sum(pr.values()) or 1
             print(f"  per-role excess at N={big} {c}: " + ", ".join(f"{k} {x} ({100 * x / tot:.0f}%)" for k, x in sorted(pr.items())))
+    if "final" in variants:
+        print("\nwhy (final): per condition, the initial call's I(q)=1 clusters, the share split (no stand-off sees "
+              "them whole), the share some robot sees whole on its way, verifiers used on their way; excess by role "
+              "and Naive's")
+        print(f"  {'cond':10s} {'q1':>4s} {'split':>6s} {'on-way':>7s} {'used':>5s} {'Verify':>7s} {'Adapt':>6s} {'naive':>6s}")
+        for cond in conds:
+            rs = [r for r in rows if r["key"][:2] == cond]
+            w = defaultdict(int)
+            for r in rs:
+                for k, x in r["runs"]["final"]["why"].items():
+                    w[k] += x
+            pr = defaultdict(int)
+            for r in rs:
+                for role, x in r["runs"]["final"]["per_role"].items():
+                    pr[role] += x
+            q1 = max(1, w["q1"])
+            print(f"  {cond[0]:6s}{cond[1]:>4d} {w['q1']:4d} {100 * w['split'] / q1:5.0f}% {100 * w['onpath_possible'] / q1:6.0f}% "
+                  f"{w['onpath_used']:5d} {pr['Verify']:7d} {pr['Adapt']:6d} {sum(r['naive'] for r in rs):6d}")
     bad = sum(1 for r in rows if r["unseen_entries"])
     print(f"\noracle bound: in {len(rows) - bad} of {len(rows)} repetitions no robot on its trusted plan ever enters "
           f"a claimed cell before it is observed (rho = 2 sees it first): holding every trusted plan would cost 0 excess")
