@@ -15,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import ndimage
 
 from vah.errors import ClaimError
 from vah.planning import Trajectory
@@ -187,8 +188,15 @@ def mixed(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
         raise Redraw("too few near-path cells")
     out.update(int(x) for x in rng.choice(near, size=mn, replace=False))
     w = g.width
-    path_xy = [(p % w, p // w) for p in on_path]
     lim = st.rho + 1
+    # Manhattan distance of every cell to the nearest trajectory cell, in one pass
+    grid_ = np.ones((g.height, w), dtype=np.int8)
+    if on_path:
+        idx = np.fromiter(on_path, dtype=np.int64, count=len(on_path))
+        grid_.ravel()[idx] = 0
+        manhattan = ndimage.distance_transform_cdt(grid_, metric="taxicab").ravel()
+    else:
+        manhattan = np.full(g.size, lim + 1, dtype=np.int64)
 
     def far_ok(x: int) -> bool:
         if not ok(x) or x in out:
@@ -196,7 +204,7 @@ def mixed(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
         cx, cy = x % w, x // w
         if len(g.neighbours[x]) == 4 and 0 < cx < w - 1 and 0 < cy < g.height - 1:
             return False  # not 4-adjacent to a wall or shelf
-        return all(abs(cx - px) + abs(cy - py) > lim for px, py in path_xy)
+        return bool(manhattan[x] > lim)
 
     far = [x for x in range(g.size) if far_ok(x)]
     if len(far) < mf:

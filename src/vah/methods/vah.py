@@ -178,7 +178,7 @@ def build_record(
         arrival[i], detour[i], excess[i] = {}, {}, {}
         feas = so.feasible(i)
         onp[i] = on_path_standoffs(fleet, i, feas) if on_path and event != "E1" else {}
-        if event == "E1":  # the answer is Adapt: no stand-off is priced
+        if event != "initial":  # E1 answers Adapt; close and retry go by reach: nothing to price
             continue
         for u, du in feas.items():
             if event == "initial" and not (so.visible[u] & consequential):

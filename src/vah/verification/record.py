@@ -56,7 +56,7 @@ class StandoffInfo(_Frozen):
     arrival: dict[int, int] = Field(
         default_factory=dict,
         description="Robot id -> travel time to u along its mission (straight, or after its pickup when on the way); "
-        "on the initial call given only for stand-offs that see a cell of an I(q)=1 cluster (else d_i(u)).",
+        "given on the initial call only, for stand-offs that see a cell of an I(q)=1 cluster (else d_i(u)).",
     )
     detour: dict[int, int] = Field(default_factory=dict, description="Robot id -> extra travel of its mission via u.")
     excess: dict[int, int] = Field(
