@@ -13,11 +13,12 @@ from vah.errors import ClaimError, OperatorError
 from vah.methods.base import Fleet
 from vah.methods.vah import build_record
 from vah.planning import ReservationTable, Trajectory, keep_prefix, plan_path
-from vah.runner import Injection, RunConfig
+from vah.runner import Injection, RunConfig, run
 from vah.runner.run import claim_state, inject, rng_for, run_method, run_methods
 from vah.runner.scenario import get_layout, get_scenario, new_fleet
 from vah.sim import scan
 from vah.trace import validate_trace
+from vah.trace.io import dumps
 from vah.verification import VERIFIERS, validate
 from vah.world import parse_map
 
@@ -200,3 +201,13 @@ def test_two_cell_aisle_layout_has_the_same_stations():
     _, (res,) = run_methods(RunConfig(robots=6, seed=3, category="high", method="vah",
                                       layout="warehouse-48x28-wide"), ["vah"])
     assert res.status == "ok" and validate_trace(res.trace) == []
+
+
+@pytest.mark.parametrize("name", [n for n in VERIFIERS.names() if n != "llm"])
+def test_every_verification_module_is_deterministic_and_valid(name):
+    cfg = RunConfig(robots=9, seed=5, category="high", method="vah", verifier=name)
+    a, b = run(cfg), run(cfg)
+    assert dumps(a.trace) == dumps(b.trace)
+    assert a.status == "ok" and validate_trace(a.trace) == []
+    assert all(c["valid"] for c in a.trace["verifier_calls"])
+    assert {c["module"] for c in a.trace["verifier_calls"]} == {name}
