@@ -285,3 +285,25 @@ def test_largest_component_matches_the_per_component_bfs():
         p = rng.random()
         g = Grid(w, h, [rng.random() < p for _ in range(w * h)])
         assert _largest_component(g, g.free_ids()) == old(g)
+
+
+def test_a_side_file_of_many_stations_loads(tmp_path):
+    """20,000 stations: the file:line lookup runs only for an error (it was one scan of the
+    whole file per station: minutes here)."""
+    from vah.world import load_layout
+
+    n = 300
+    (tmp_path / "open.map").write_text(f"type octile\nheight {n}\nwidth {n}\nmap\n" + ("." * n + "\n") * n)
+    cells = [(x, y) for y in range(2, n - 2) for x in range(2, n - 2)]
+
+    def listing(cs):
+        return "[" + ",\n".join(f"[{x}, {y}]" for x, y in cs) + "]"
+
+    side = tmp_path / "open.toml"
+    side.write_text(f'map = "open.map"\npickups = [[0, 0], [1, 0]]\ndropoffs = {listing(cells[:10000])}\n'
+                    f"starts = {listing(cells[10000:20000])}\n")
+    lay = load_layout(side)
+    assert len(lay.starts) == 10000 and len(lay.dropoffs) == 10000
+    side.write_text(side.read_text().replace("[5, 40]", "[5, 400]"))
+    with pytest.raises(LayoutError, match=r"open.toml:\d+: .*outside"):
+        load_layout(side)

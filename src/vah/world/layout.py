@@ -72,6 +72,7 @@ def _line_of(text: str, cell: Cell) -> int | None:
 
 
 def _where(name: str, text: str, cell: Cell) -> str:
+    # only on an error: a scan of the whole text per listed cell would be quadratic
     line = _line_of(text, cell)
     return f"{name}:{line}" if line else name
 
@@ -96,15 +97,14 @@ def validate_stations(layout: Layout, text: str = "") -> None:
     seen: dict[Cell, str] = {}
     for kind, cells in (("pickup", layout.pickups), ("drop-off", layout.dropoffs), ("start", layout.starts)):
         for c in cells:
-            where = _where(name, text, c)
             if not g.in_bounds(c):
-                raise LayoutError(f"{where}: {kind} cell {c} lies outside the {g.width} x {g.height} grid")
+                raise LayoutError(f"{_where(name, text, c)}: {kind} cell {c} lies outside the {g.width} x {g.height} grid")
             if g.blocked[g.id(c)]:
-                raise LayoutError(f"{where}: {kind} cell {c} is on a blocked cell")
+                raise LayoutError(f"{_where(name, text, c)}: {kind} cell {c} is on a blocked cell")
             if kind != "start" and c in seen:
-                raise LayoutError(f"{where}: {kind} cell {c} is already a {seen[c]}")
+                raise LayoutError(f"{_where(name, text, c)}: {kind} cell {c} is already a {seen[c]}")
             if kind == "start" and c in seen and seen[c] == "start":
-                raise LayoutError(f"{where}: start cell {c} is listed twice")
+                raise LayoutError(f"{_where(name, text, c)}: start cell {c} is listed twice")
             seen.setdefault(c, kind)
     if not layout.pickups:
         raise LayoutError(f"{name}: no pickup stations listed")
