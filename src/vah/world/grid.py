@@ -32,7 +32,7 @@ class Grid:
     order (up, left, right, down), so every search that walks it is deterministic.
     """
 
-    __slots__ = ("width", "height", "blocked", "neighbours", "with_wait", "name", "_dist_cache", "_cold_cache",
+    __slots__ = ("width", "height", "blocked", "neighbours", "name", "_dist_cache", "_cold_cache",
                  "_csr")
 
     def __init__(self, width: int, height: int, blocked: Iterable[bool], name: str = "grid") -> None:
@@ -60,8 +60,6 @@ class Grid:
                 out.append(c + width)
             nb.append(tuple(out))
         self.neighbours: tuple[tuple[int, ...], ...] = tuple(nb)
-        # the wait move first, then the moves: what every space-time search walks
-        self.with_wait: tuple[tuple[int, ...], ...] = tuple((c, *nb[c]) for c in range(width * height))
         self._dist_cache: OrderedDict = OrderedDict()
         self._cold_cache: OrderedDict = OrderedDict()
         self._csr = None  # the 4-neighbour graph for scipy, built on first use
