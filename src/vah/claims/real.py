@@ -5,7 +5,9 @@ truth at t_H. The draw comes from its own random stream (split from the run's se
 by the runner), so p = 0 consumes nothing and changes nothing. Like the claim
 generators, an inadmissible draw is redrawn and counted: a real cell is never under
 a robot, and the real cells never seal a remaining job for good (every robot must
-still reach its pickup and drop-off with the real cells and parked robots as walls).
+still reach its pickup and drop-off with the real cells and parked robots as walls)
+nor cut any free cell off from the rest of the map (so every claimed cell that is not
+real can still be reached and observed).
 The claimed set X itself is never changed.
 """
 
@@ -15,12 +17,23 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import ndimage
 
 from vah.claims.generators import ClaimState, feasible_jobs
 from vah.errors import ClaimError
 
 #: The counted cause of a redraw of the real cells (the prefix tells it from a claim redraw).
 SEALS = "real cells seal a remaining job"
+ENCLOSES = "real cells enclose free cells"
+
+
+def _components(st: ClaimState, walls: frozenset[int]) -> int:
+    g = st.grid
+    free = np.frombuffer(g.blocked, dtype=np.uint8) == 0
+    if walls:
+        free = free.copy()
+        free[np.fromiter(walls, dtype=np.int64, count=len(walls))] = False
+    return int(ndimage.label(free.reshape(g.height, g.width))[1])
 
 
 @dataclass
@@ -41,11 +54,16 @@ def draw_real(claim: frozenset[int], st: ClaimState, p: float, rng: np.random.Ge
     occupied = set(st.pos)
     cells = [c for c in sorted(claim) if c not in occupied]  # never under a robot
     causes: Counter[str] = Counter()
+    base = _components(st, frozenset())
     for attempt in range(1, budget + 1):
         u = rng.random(len(cells))
         real = frozenset(c for c, x in zip(cells, u, strict=True) if x < p)
         if real and feasible_jobs(st, set(real)):
             causes[SEALS] += 1
+            continue
+        if real and _components(st, real) != base:
+            # a pocket of free cells cut off for good: its claimed cells could never be observed
+            causes[ENCLOSES] += 1
             continue
         return RealDraw(real, dict(causes), attempt)
     raise ClaimError(f"no admissible set of real cells in {budget} draws at t_H={st.t_H} "

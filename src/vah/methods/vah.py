@@ -57,7 +57,7 @@ class Routes:
         self.fleet = fleet
         self.xt = fleet.unresolved()
         self.parked = frozenset(fleet.pos[j] for j in fleet.parked())
-        self.walls = self.xt | self.parked
+        self.walls = self.xt | self.parked | fleet.known_real  # observed real cells: walls too
         self._after: dict[int, list[int]] = {}
 
     def walls_of(self, i: int) -> frozenset[int]:
@@ -168,7 +168,7 @@ def build_record(
         job = fleet.job_waypoints(i)
         if not fleet.reachable(i, job, xt):
             blocked[i] = [q.id for q in unresolved_q if fleet.reachable(i, job, xt - q.cells)] or [q.id for q in unresolved_q]
-    so = standoffs(g, fleet.vis, xt, xt, fleet.pos, parked, update)
+    so = standoffs(g, fleet.vis, xt, xt | fleet.known_real, fleet.pos, parked, update)  # real cells: walls
     consequential = frozenset().union(*(q.cells & xt for q in unresolved_q if q.impact == 1))
     arrival: dict[int, dict[int, int]] = {}
     detour: dict[int, dict[int, int]] = {}

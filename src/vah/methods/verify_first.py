@@ -21,7 +21,7 @@ from vah.verification import greedy_cover, standoffs
 
 def cover(fleet: Fleet, robots: list[int]):
     U = fleet.unresolved()
-    so = standoffs(fleet.grid, fleet.vis, U, U, fleet.pos, fleet.parked(), robots)
+    so = standoffs(fleet.grid, fleet.vis, U, U | fleet.known_real, fleet.pos, fleet.parked(), robots)  # real cells: walls
     return so, greedy_cover(so, U, robots)
 
 
