@@ -307,3 +307,23 @@ def test_a_side_file_of_many_stations_loads(tmp_path):
     side.write_text(side.read_text().replace("[5, 40]", "[5, 400]"))
     with pytest.raises(LayoutError, match=r"open.toml:\d+: .*outside"):
         load_layout(side)
+
+
+def test_a_damaged_results_store_is_one_line(capsys, tmp_path):
+    import sqlite3
+
+    out = tmp_path / "res"
+    sweep = ["experiment", "--robots", "3", "--reps", "1", "--methods", "nominal", "--categories", "low",
+             "--out", out, "--no-progress", "--workers", "1"]
+    assert main([str(a) for a in [*sweep, "--no-report"]]) == 0
+    capsys.readouterr()
+    con = sqlite3.connect(out / "results.sqlite")
+    con.execute("UPDATE runs SET metrics = '[1'")
+    con.commit()
+    con.close()
+    assert "damaged" in _err(capsys, ["report", out])
+    con = sqlite3.connect(out / "results.sqlite")
+    con.execute("UPDATE meta SET value = 'garbage' WHERE key = 'identity'")
+    con.commit()
+    con.close()
+    assert "damaged" in _err(capsys, [*sweep, "--resume"])

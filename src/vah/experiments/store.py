@@ -103,6 +103,21 @@ class ResultsStore:
         r = self.con.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
         return None if r is None else r[0]
 
+    def meta_json(self, key: str) -> dict[str, Any] | None:
+        """``meta(key)`` decoded as a JSON object; a damaged store is one `ExperimentError`."""
+        raw = self.meta(key)
+        return None if raw is None else self._json(raw, f"meta '{key}'", dict)
+
+    def _json(self, raw: Any, what: str, kind: type = dict) -> Any:
+        try:
+            value = json.loads(raw)
+        except (TypeError, ValueError, RecursionError):
+            value = None
+        if not isinstance(value, kind):
+            raise ExperimentError(f"{self.path}: {what} is not a JSON {kind.__name__}; the results store is damaged "
+                                  "(use another --out)")
+        return value
+
     def set_meta(self, key: str, value: str) -> None:
         self.con.execute("INSERT INTO meta (key, value) VALUES (?, ?) ON CONFLICT(key) DO UPDATE SET value = excluded.value",
                          (key, value))
@@ -165,7 +180,7 @@ class ResultsStore:
         rows = []
         for row in self.con.execute("SELECT * FROM runs ORDER BY robots, category, rep, method"):
             d = dict(row)
-            d["metrics"] = json.loads(d["metrics"])
+            d["metrics"] = self._json(d["metrics"], "a run's metrics")
             rows.append(d)
         return rows
 
@@ -174,8 +189,8 @@ class ResultsStore:
         rows = []
         for row in self.con.execute("SELECT * FROM repetitions ORDER BY robots, category, rep"):
             d = dict(row)
-            d["redraws"] = json.loads(d["redraws"])
-            d["operator_stats"] = json.loads(d["operator_stats"])
+            d["redraws"] = self._json(d["redraws"], "a repetition's redraws")
+            d["operator_stats"] = self._json(d["operator_stats"], "a repetition's operator stats")
             rows.append(d)
         return rows
 

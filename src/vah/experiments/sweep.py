@@ -168,7 +168,7 @@ def run_sweep(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
         if stored is not None and not resume and store.count("repetitions") > 0:
             raise ExperimentError(f"{out} already holds results; pass --resume to continue them, or another --out")
         if stored is not None and resume:
-            identity = _merge_identity(json.loads(stored), identity)
+            identity = _merge_identity(store.meta_json("identity") or {}, identity)
         store.set_meta("identity", json.dumps(identity, sort_keys=True))
         store.record_sweep(cfg.model_dump(mode="json"), code_version())
         _write_atomic(out / CONFIG_NAME, dump_toml(cfg.model_copy(update={"methods": tuple(identity["methods"]),

@@ -300,7 +300,7 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         raise ExperimentError(f"{d} holds no results ({DB_NAME} is missing); run `vah experiment --out {d}` first")
     with ResultsStore(d) as st:
         runs, reps = st.runs(), st.repetitions()
-        identity = json.loads(st.meta("identity") or "{}")
+        identity = st.meta_json("identity") or {}
         versions = sorted({r["code_version"] for r in reps})
         records = allocation_records(st, identity)
     methods = method_order(runs, identity.get("methods"))
