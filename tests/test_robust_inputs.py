@@ -326,4 +326,6 @@ def test_a_damaged_results_store_is_one_line(capsys, tmp_path):
     con.execute("UPDATE meta SET value = 'garbage' WHERE key = 'identity'")
     con.commit()
     con.close()
-    assert "damaged" in _err(capsys, [*sweep, "--resume"])
+    assert main([str(a) for a in [*sweep, "--resume"]]) == 2  # after its "sweep: ..." line
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("vah: error: ") and "damaged" in err[-1] and "Traceback" not in "".join(err)
