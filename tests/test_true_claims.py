@@ -160,3 +160,18 @@ def test_sweep_field():
     assert ("true_fraction", 0.25) in run_fields(cfg)
     assert cfg.identity()["true_fraction"] == 0.25
     assert "true_fraction" not in ExperimentConfig().identity()  # stores written before the field resume
+
+
+def test_sweep_at_p_measures_against_oracle(tmp_path):
+    from vah.experiments import run_sweep
+    from vah.report import write_report
+
+    cfg = ExperimentConfig(robots=(3,), categories=("low",), reps=2, methods=("naive", "oracle", "vah"),
+                           true_fraction=0.5, workers=1, progress=False)
+    s = run_sweep(cfg, tmp_path)
+    assert s.failed == 0
+    write_report(tmp_path, figures_too=False)
+    rows = (tmp_path / "ccr.csv").read_text().splitlines()
+    ora = [r for r in rows if ",oracle," in r]
+    assert ora and all(r.split(",")[3] in ("", "1.000000") for r in ora)  # Oracle's own D_m is 0
+    assert "measured against Oracle" in (tmp_path / "report.md").read_text()

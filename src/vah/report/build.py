@@ -288,7 +288,8 @@ def _snapshot_trace(identity: dict, reps: Sequence[Row], methods: Sequence[str],
     cfg = RunConfig(**extra, robots=r["robots"], seed=r["seed"], category=r["category"], method=m,
                     layout=identity.get("layout"), rho=identity.get("rho", 2),
                     verifier=identity.get("verifier", "deterministic"), operator=identity.get("operator", "compromised"),
-                    max_steps=identity.get("max_steps", 3000), station_seed=identity.get("station_seed", 0))
+                    max_steps=identity.get("max_steps", 3000), station_seed=identity.get("station_seed", 0),
+                    true_fraction=identity.get("true_fraction", 0.0))
     _, (res,) = run_methods(cfg, [m])
     return res.trace
 
@@ -338,6 +339,9 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         f"{identity.get('seed')}; verifier `{identity.get('verifier')}`, operator `{identity.get('operator')}`"
         + (f", allocator `{identity['allocator']}`." if identity.get("allocator", "exact") != "exact" else "."),
         *_plugins_md(identity, methods),
+        *([f"Partly true claims: each claimed cell is a real obstacle with p = {identity['true_fraction']:g}; "
+           "D_m (and so CCR) is measured against Oracle, not Nominal (docs/semantics.md)."]
+          if identity.get("true_fraction") else []),
         f"Stored: {len(reps)} repetition(s), {len(runs)} run(s).", "",
         "## Cascade containment ratio (CCR)", "",
         "CCR = 1 - sum_m D_m(pi) / sum_m D_m(naive) over the condition's repetitions; — is undefined "
