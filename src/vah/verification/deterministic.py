@@ -176,12 +176,15 @@ class DeterministicVerifier:
         return self._distinct(so, tasks, got, legacy_cost)
 
     def _match_excess(self, record: VInput, tasks, robots: list[int]) -> dict[int, tuple[int, tuple]]:
-        """Least expected excess of the fleet over its trusted plan, exactly: for every
-        candidate bound T (each distinct travel time), one Hungarian assignment of
-        verifiers to tasks, each pair priced by the verifier's excess minus the Adapt
-        cost it would otherwise pay at T; the bound's total adds the Adapt cost of every
-        robot that T forces to Adapt (K_i <= T, or its first cell left unwatched).
-        As many tasks as possible are staffed first; ties go to the smaller T."""
+        """Least expected excess of the fleet over its trusted plan: for every candidate
+        bound T (each distinct travel time), one Hungarian assignment of verifiers to
+        tasks (optimal for its pair costs), each pair priced by the verifier's excess
+        minus the Adapt cost it would otherwise pay at T; each bound's answer is then
+        scored exactly -- verifiers' excess plus the Adapt cost of every robot its
+        actual T forces to Adapt (K_i <= T, or its first cell left unwatched) -- and the
+        best kept. As many tasks as possible are staffed first; ties go to the smaller
+        T. (Stand-offs are made distinct after each assignment, which can cost a little
+        optimality when two tasks want the same stand-off.)"""
         so = {tuple(s.cell): s for s in record.standoffs}
         info = {r.id: r for r in record.robots}
         watch_all = frozenset().union(*(t[2] for t in tasks))
