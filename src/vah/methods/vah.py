@@ -10,10 +10,12 @@ Verify / Adapt / Hold (Rest at close) and four events drive role updates.
 
 Every answer is validated (`vah.verification.validate`) before it is executed;
 an invalid one is replaced by the deterministic module's answer and counted.
-Execution (Methodology / Execution with the Shared Planner): Hold trajectories are
-kept and reserved first, then Verify and Adapt robots are planned on F \\ X_t;
-after an assignment change only the affected robots are replanned; after a scan
-that changes X_t every remaining Verify / Adapt trajectory is replanned. A verifier
+Execution (Methodology / Execution with the Shared Planner), through the fleet's
+planning service `Fleet.plan`: Hold trajectories, and those of verifiers on their
+way to an on-path stand-off, are kept and reserved first; then Verify and Adapt
+robots are planned on F \\ X_t; after an assignment change only the affected robots
+are replanned; after a scan that changes X_t every remaining Verify / Adapt
+trajectory is replanned (kept when safe and no replan has fewer moves). A verifier
 that cannot be planned goes back to V ("retry") a bounded number of times.
 """
 
