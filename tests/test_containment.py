@@ -211,3 +211,23 @@ def test_every_verification_module_is_deterministic_and_valid(name):
     assert a.status == "ok" and validate_trace(a.trace) == []
     assert all(c["valid"] for c in a.trace["verifier_calls"])
     assert {c["module"] for c in a.trace["verifier_calls"]} == {name}
+
+
+def test_standoff_distances_rooted_at_standoffs_equal_rooted_at_robots():
+    from vah.sensing import visibility
+    from vah.verification import standoffs
+
+    g = get_layout(None, 12).grid
+    vis = visibility(g, 2)
+    rng = np.random.default_rng(3)
+    free = g.free_ids()
+    for _ in range(20):
+        cells = [int(x) for x in rng.choice(free, 40, replace=False)]
+        X = frozenset(cells[:1])
+        pos = cells[6:40]
+        parked = list(range(0, 34, 3))
+        many = standoffs(g, vis, X, X, pos, parked, range(34))  # 34 robots: rooted at stand-offs
+        for i in range(34):
+            few = standoffs(g, vis, X, X, pos, parked, [i])  # one robot: rooted at the robot
+            assert many.dist[i] == few.dist[i]
+        assert len(many.visible) < 34  # the stand-off-rooted branch was taken

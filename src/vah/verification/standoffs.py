@@ -53,10 +53,31 @@ def standoffs(
         visible[u] = vis.seen_sets[u] & U
     dist: dict[int, dict[int, int]] = {}
     walls_all = Xt | parked_cells
+    robots = list(robots)
+    if len(visible) >= len(robots):
+        for i in robots:
+            walls = walls_all - {pos[i]}
+            d = grid.distances(pos[i], walls)  # symmetric grid: distance from every cell to pos_i
+            dist[i] = {u: d[u] for u in visible if d[u] < INF}
+        return Standoffs(visible, dist)
+    # fewer stand-offs than robots (a close event with many idle robots): one BFS per
+    # stand-off. A parked robot's own cell is a wall of that map; its distance is one
+    # step to its best free neighbour plus that neighbour's (a shortest path never
+    # comes back through its start), so the answer is the same as rooting at robots.
     for i in robots:
-        walls = walls_all - {pos[i]}
-        d = grid.distances(pos[i], walls)  # symmetric grid: distance from every cell to pos_i
-        dist[i] = {u: d[u] for u in visible if d[u] < INF}
+        dist[i] = {}
+    nb = grid.neighbours
+    for u in sorted(visible):
+        d = grid.distances(u, walls_all)
+        for i in robots:
+            p = pos[i]
+            if p in walls_all:
+                best = min((d[x] for x in nb[p]), default=INF)
+                du = best + 1 if best < INF else INF
+            else:
+                du = d[p]
+            if du < INF:
+                dist[i][u] = du
     return Standoffs(visible, dist)
 
 
