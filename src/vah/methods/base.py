@@ -308,9 +308,12 @@ class Fleet:
             table.reserve(held[j])
         for i in robots:
             cur = held[i]
+            walls = self.walls(i)
+            if (self.keep_safe and i not in must and self.planned_for[i] == self.targets[i]
+                    and self.safe(i, cur) and cur.moves() <= self._fewest_moves(i, walls)):
+                continue  # kept: no trajectory has fewer moves than this safe one
             table.release(cur)
             self.counters["plan_calls"] += 1
-            walls = self.walls(i)
             tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, walls)
             if tr is None and self.purpose[i] == STANDOFF and len(self.targets[i]) > 1:
                 # the job behind the stand-off is blocked for now (a robot waits on a
@@ -339,6 +342,17 @@ class Fleet:
                 self.plans[i] = tr
                 self.changed.add(i)
             self.planned_for[i] = self.targets[i]
+
+    def _fewest_moves(self, i: int, walls: frozenset[int]) -> int:
+        """A lower bound on the moves of any trajectory of robot i: its static shortest
+        route through its targets in F minus ``walls``."""
+        at, total = self.pos[i], 0
+        for g in self.targets[i]:
+            d = self.grid.distances(g, walls)[at]
+            if d >= INF:
+                return INF
+            total, at = total + d, g
+        return total
 
     def safe(self, i: int, tr: Trajectory) -> bool:
         """Does ``tr`` stay inside robot i's traversable set F_i^plan?"""
