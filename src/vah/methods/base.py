@@ -309,8 +309,7 @@ class Fleet:
         for i in robots:
             cur = held[i]
             walls = self.walls(i)
-            if (self.keep_safe and i not in must and self.planned_for[i] == self.targets[i]
-                    and self.safe(i, cur) and cur.moves() <= self._fewest_moves(i, walls)):
+            if self._keepable(i, cur, must) and cur.moves() <= self._fewest_moves(i, walls):
                 continue  # kept: no trajectory has fewer moves than this safe one
             table.release(cur)
             self.counters["plan_calls"] += 1
@@ -329,9 +328,7 @@ class Fleet:
                 continue
             self.counters["replans"] += 1
             self.stale.discard(i)
-            keep = (self.keep_safe and i not in must and self.planned_for[i] == self.targets[i]
-                    and self.safe(i, cur) and not (tr.moves() < cur.moves() and tr.end <= cur.end))
-            if keep:
+            if self._keepable(i, cur, must) and not (tr.moves() < cur.moves() and tr.end <= cur.end):
                 table.reserve(cur)
                 continue  # never make a safe robot worse: keep its trajectory
             if self.prefer_prefix:  # same arrival and moves as tr: decided after the keep test
@@ -342,6 +339,11 @@ class Fleet:
                 self.plans[i] = tr
                 self.changed.add(i)
             self.planned_for[i] = self.targets[i]
+
+    def _keepable(self, i: int, cur: Trajectory, must: set[int]) -> bool:
+        """May robot i keep ``cur`` (``keep_safe``): it still serves its targets, stays in
+        F_i^plan, and the robot is not one that must get a new trajectory?"""
+        return self.keep_safe and i not in must and self.planned_for[i] == self.targets[i] and self.safe(i, cur)
 
     def _fewest_moves(self, i: int, walls: frozenset[int]) -> int:
         """A lower bound on the moves of any trajectory of robot i: its static shortest
