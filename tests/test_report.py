@@ -270,3 +270,21 @@ def test_infeasible_is_written_on_the_figure() -> None:
         figures._save = orig
     assert "infeasible" in fig_text  # Naive under Kill: no plan at t_H
     assert any("95 % bootstrap CI" in t and "n = " in t for t in fig_text)
+
+
+def test_report_names_built_in_extra_methods_apart_from_plug_ins() -> None:
+    from vah.report.build import _plugins_md
+
+    out = " ".join(_plugins_md({"plugins": []}, [*METHODS, "oracle", "my-own"]))
+    assert "Built-in methods beyond the paper's six: `oracle`." in out
+    assert "(plug-ins): `my-own`." in out and "`oracle`, " not in out
+
+
+def test_a_damaged_stored_allocation_is_one_line(tmp_path: Path) -> None:
+    from vah.errors import ExperimentError
+    from vah.report.build import allocation_records
+
+    with ResultsStore(tmp_path / "s") as st:
+        st.set_meta("allocation:3", "{not json")
+        with pytest.raises(ExperimentError, match="stored allocation for N = 3"):
+            allocation_records(st, {"allocator": "llm", "robots": [3]})

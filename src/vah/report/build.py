@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from collections import Counter, defaultdict
 from collections.abc import Sequence
@@ -12,6 +11,7 @@ from typing import Any
 from vah.errors import ExperimentError
 from vah.experiments.store import DB_NAME, ResultsStore
 from vah.experiments.worker import LLM_COLUMNS
+from vah.files import loads_json
 from vah.report import figures
 from vah.report.tables import (
     CCR_COLUMNS,
@@ -237,8 +237,14 @@ def _plugins_md(identity: dict, methods: Sequence[str]) -> list[str]:
     out = []
     if plugins:
         out.append("Plug-ins loaded by the sweep and its workers: " + ", ".join(f"`{p}`" for p in plugins) + ".")
-    if extra:
-        out.append("Methods that are not the paper's (plug-ins): " + ", ".join(f"`{m}`" for m in extra) + ".")
+    from vah.methods import METHODS
+
+    builtin = [m for m in extra if m in METHODS and METHODS.spec(m).origin is None]
+    plug = [m for m in extra if m not in builtin]
+    if builtin:
+        out.append("Built-in methods beyond the paper's six: " + ", ".join(f"`{m}`" for m in builtin) + ".")
+    if plug:
+        out.append("Methods that are not the paper's (plug-ins): " + ", ".join(f"`{m}`" for m in plug) + ".")
     return [*out, ""]
 
 
@@ -250,7 +256,7 @@ def allocation_records(st: ResultsStore, identity: dict) -> dict[int, dict]:
     for n in identity.get("robots") or []:
         raw = st.meta(f"allocation:{n}")
         if raw is not None:
-            out[int(n)] = json.loads(raw)
+            out[int(n)] = loads_json(raw, f"{st.path}: stored allocation for N = {n}", ExperimentError)
     return out
 
 
