@@ -58,7 +58,7 @@ class Routes:
     def __init__(self, fleet: Fleet) -> None:
         self.fleet = fleet
         self.xt = fleet.unresolved()
-        self.parked = frozenset(fleet.pos[j] for j in fleet.parked())
+        self.parked = fleet.parked_cells()
         self.walls = self.xt | self.parked | fleet.known_real  # observed real cells: walls too
         self._after: dict[int, list[int]] = {}
 
@@ -66,8 +66,9 @@ class Routes:
         p = self.fleet.pos[i]
         return self.walls - {p} if p in self.walls else self.walls
 
-    def dist(self, root: int, i: int | None = None) -> list[int]:
-        return self.fleet.grid.distances(root, self.walls if i is None else self.walls_of(i))
+    def dist(self, root: int, i: int) -> list[int]:
+        """Distances to ``root`` with robot i's walls (X_t and the other parked robots)."""
+        return self.fleet.grid.distances(root, self.walls_of(i))
 
     def after(self, g: int, i: int) -> list[int]:
         """Distances to job cell g once robot i has verified: the claim is expected to be

@@ -164,7 +164,7 @@ class RuleVAH(_Inspecting):
     def begin(self, fleet: Fleet) -> None:
         job, _, picks = self._start(fleet)
         fleet.snapshot = fleet.unresolved()
-        parked = frozenset(fleet.pos[j] for j in fleet.parked())
+        parked = fleet.parked_cells()
         for i in job:
             if i in self.inspecting:
                 continue
