@@ -1,4 +1,4 @@
-"""MovingAI interop (issue 14): `vah run --layout MAP --scen F.scen`, `vah export` and their round trips."""
+"""MovingAI interop: `vah run --layout MAP --scen F.scen`, `vah export` and their round trips."""
 
 from __future__ import annotations
 
@@ -48,7 +48,15 @@ def test_run_with_a_scen_uses_its_cells_and_exports_round_trip(tmp_path, capsys)
     assert validate_trace(t) == []
     es = read_scen(p)[:10]
     assert [tuple(r["start"]) for r in t["robots"]] == [e.start for e in es]  # line i is robot i's start
-    assert {tuple(r["dropoff"]) for r in t["robots"]} == {e.goal for e in es}  # the lines' goals, allocated
+    # paired per line: robot i delivers to line i's goal
+    assert [tuple(r["dropoff"]) for r in t["robots"]] == [e.goal for e in es]
+    assert [tuple(r["dropoff"]) for r in t["robots"]] == [tuple(c) for c in t["dropoffs"]]
+    delivered = {}
+    for s in t["steps"]:
+        for i, (c, d) in enumerate(zip(s["positions"], s["delivered"], strict=True)):
+            if d and i not in delivered:
+                delivered[i] = tuple(c)  # where robot i stood when its delivery was recorded
+    assert delivered == {i: e.goal for i, e in enumerate(es)}
     # mapf-visualizer: one line per step, robot i at position i
     out = tmp_path / "sol.txt"
     assert main(["export", str(tr), "--format", "mapf-visualizer", "-o", str(out)]) == 0
@@ -61,8 +69,7 @@ def test_run_with_a_scen_uses_its_cells_and_exports_round_trip(tmp_path, capsys)
     sc = tmp_path / "back.scen"
     assert main(["export", str(tr), "-f", "scen", "-o", str(sc)]) == 0
     back = read_scen(sc)
-    assert [e.start for e in back] == [e.start for e in es]
-    assert {e.goal for e in back} == {e.goal for e in es}
+    assert [(e.start, e.goal) for e in back] == [(e.start, e.goal) for e in es]  # the lines themselves
     assert all(e.optimal == shortest(g, e.start, e.goal) for e in back)
     lay = scen_layout(tmp_path / "back.map", sc, 10)  # and it loads as a scenario of the exported map
     assert lay.starts == tuple(e.start for e in es)
@@ -99,3 +106,29 @@ def test_scen_needs_a_map_and_export_a_known_format(tmp_path, capsys):
     assert main(["run", "-n", "3", "--trace", str(tr)]) == 0
     assert main(["export", str(tr), "-f", "nope", "-o", str(tmp_path / "x.txt")]) == 2
     assert "choose from mapf-visualizer, scen" in capsys.readouterr().err
+
+
+def test_paired_side_file_round_trips_and_the_pairing_is_a_rule(tmp_path):
+    from vah.claims.allocation import pinned_outcome
+    from vah.claims.allocation_record import exact_outcome
+    from vah.errors import ConfigError
+    from vah.world.allocation_check import allocation_problems
+    from vah.world.layout import load_layout
+
+    p = _scen(tmp_path)
+    lay = scen_layout(MAP, p, 6)
+    assert lay.paired_dropoffs
+    side = tmp_path / "paired.toml"
+    side.write_text(lay.to_toml(str(MAP)))
+    back = load_layout(side)
+    assert back.paired_dropoffs and back.dropoffs == lay.dropoffs and back.starts == lay.starts
+    out = exact_outcome(back, 6)
+    g = back.grid
+    assert [j.dropoff for j in out.alloc.jobs] == [g.id(c) for c in back.dropoffs]
+    assert out.record.dropoffs == tuple(range(6)) and allocation_problems(back, out.alloc) == []
+    swapped = out.record.model_copy(update={"dropoffs": (1, 0, 2, 3, 4, 5)})
+    with pytest.raises(ConfigError, match="robot 0: its drop-off is fixed to drop-off 0"):
+        pinned_outcome(back, 6, swapped)
+    side.write_text(side.read_text().replace("paired_dropoffs = true", "paired_dropoffs = 1"))
+    with pytest.raises(LayoutError, match="'paired_dropoffs' must be true or false"):
+        load_layout(side)

@@ -11,7 +11,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from vah.world import Allocation, Layout, allocate
+from vah.world import Allocation, Job, Layout, allocate
 from vah.world.allocation_check import allocation_cost, choice_of
 
 Source = Literal["exact", "llm", "repaired", "fallback"]
@@ -60,8 +60,17 @@ class AllocationOutcome:
 
 
 def exact_outcome(layout: Layout, robots: int, allocator: str = "exact") -> AllocationOutcome:
-    """The exact allocation and its record."""
+    """The exact allocation and its record.
+
+    On a layout with ``paired_dropoffs`` (a MovingAI scenario) robot i's drop-off is
+    ``layout.dropoffs[i]``: the stations come from the same first assignment (robots to
+    station slots by d(start, pickup)) and the drop-off assignment is not solved.
+    """
     alloc = allocate(layout, robots)
+    if layout.paired_dropoffs:
+        g = layout.grid
+        alloc = Allocation(alloc.starts, tuple(Job(j.pickup, g.id(layout.dropoffs[i]), j.station)
+                                               for i, j in enumerate(alloc.jobs)))
     cost = allocation_cost(layout, alloc)
     st, dr = choice_of(layout, alloc)
     return AllocationOutcome(alloc, AllocationRecord(allocator=allocator, source="exact", stations=st,

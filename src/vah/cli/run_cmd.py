@@ -87,7 +87,7 @@ def run(
     method: str = typer.Option("nominal", "--method", "-m", help=f"Method: {method_names()} (plug-ins add more; `vah methods`)."),
     category: str = typer.Option("none", "--category", "-c", help=f"Claim category: {', '.join(CATEGORY_CHOICES)}."),
     layout: str | None = typer.Option(None, "--layout", help="A .map or .toml layout.  \\[default: the embedded 48 x 28 warehouse]"),
-    scen: Path | None = typer.Option(None, "--scen", help="A MovingAI .scen: robot i's start and a drop-off from line i of the first N (needs --layout MAP)."),
+    scen: Path | None = typer.Option(None, "--scen", help="A MovingAI .scen: robot i starts on line i's start and delivers to line i's goal (the first N lines; needs --layout MAP)."),
     verifier: str = typer.Option("deterministic", "--verifier", help=f"Verification module of VAH: {verifier_names()} (`vah verifiers`)."),
     trace: Path | None = typer.Option(None, "--trace", help="Write the JSON trace here."),
     replay: Path | None = typer.Option(None, "--replay", help="Write a self-contained HTML replay here."),
@@ -207,7 +207,7 @@ def _scen_side_file(map_path: str, scen: Path, robots: int, dest: Path | None) -
         dest = folder / f"{Path(map_path).stem}-{scen.stem}.toml"
     api.write_side_file(lay, dest)
     where = "" if dest.parent.parent.name == "vah-scen" else f"; wrote stations to {dest}"
-    return str(dest), (f"{scen}: starts and drop-offs of the first {robots} line(s); "
+    return str(dest), (f"{scen}: starts and drop-offs of the first {robots} line(s), paired per line; "
                        f"{len(lay.pickups)} pickup(s) from {'the side file' if Path(map_path).with_suffix('.toml').exists() else 'generated stations'}{where}")
 
 

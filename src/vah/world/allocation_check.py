@@ -4,8 +4,8 @@ Operator and claims; issue 16).
 An allocation is valid when every robot 0..N-1 has exactly one pickup station and
 one drop-off; each station serves N/3 robots, read as between floor(N/S) and
 ceil(N/S) of them (S stations, the quotas of the exact allocator up to which
-stations take the extra robot); drop-offs are distinct layout drop-offs; and
-every robot can reach its pickup from its start and its drop-off from its
+stations take the extra robot); drop-offs are distinct layout drop-offs (on a
+layout with ``paired_dropoffs``, robot i's is drop-off i); and every robot can reach its pickup from its start and its drop-off from its
 pickup on the true grid. The checks are pure functions of the layout, so the
 LLM allocator's answers and the exact allocator's output pass the same rules.
 
@@ -120,6 +120,11 @@ def allocation_problems(layout: Layout, alloc: Allocation) -> list[str]:
         if len(rs) > 1:
             problems.append(f"drop-off {g.cell(cell)} is given to robots {', '.join(map(str, rs))}; "
                             "each robot needs its own drop-off")
+    if layout.paired_dropoffs:
+        for i, j in enumerate(alloc.jobs):
+            if i < len(layout.dropoffs) and j.dropoff != g.id(layout.dropoffs[i]):
+                problems.append(f"robot {i}: its drop-off is fixed to drop-off {i} {layout.dropoffs[i]} "
+                                f"(the scenario pairs them), not {g.cell(j.dropoff)}")
     for i, (st, j) in enumerate(zip(alloc.starts, alloc.jobs, strict=True)):
         if g.distances(j.pickup)[st] >= INF:
             problems.append(f"robot {i} cannot reach its pickup {g.cell(j.pickup)} from its start {g.cell(st)}")

@@ -2,7 +2,9 @@
 
 The grid is a MovingAI ``.map`` file; the stations live in a small TOML side file
 (``pickups``, ``dropoffs``, ``starts``, each a list of ``[x, y]``; optional ``map``
-naming the grid file relative to the side file). Layouts are data, never code.
+naming the grid file relative to the side file; optional ``paired_dropoffs = true``
+when drop-off i belongs to robot i, as in a MovingAI scenario where line i gives
+agent i's start and goal). Layouts are data, never code.
 """
 
 from __future__ import annotations
@@ -24,7 +26,9 @@ DEFAULT_LAYOUT = "warehouse-48x28"
 @dataclass(frozen=True)
 class Layout:
     """Grid + stations. ``source`` names the files for messages; ``generated`` is True
-    when the stations were drawn for a map without a side file."""
+    when the stations were drawn for a map without a side file; ``paired_dropoffs`` is
+    True when ``dropoffs[i]`` is robot i's drop-off (a MovingAI scenario's goals, line by
+    line), so the t = 0 allocation chooses only the pickup stations."""
 
     grid: Grid
     pickups: tuple[Cell, ...]
@@ -33,6 +37,7 @@ class Layout:
     source: str = "<layout>"
     generated: bool = False
     map_path: str | None = field(default=None, compare=False)
+    paired_dropoffs: bool = False
 
     @property
     def name(self) -> str:
@@ -56,6 +61,8 @@ class Layout:
             return "[\n" + "".join(f"    [{x}, {y}],\n" for x, y in cs) + "]"
 
         head = f'map = "{map_name}"\n\n' if map_name else ""
+        if self.paired_dropoffs:
+            head += "# drop-off i is robot i's (the lines of a MovingAI scenario, in order)\npaired_dropoffs = true\n\n"
         return (
             "# vah layout side file: stations as [x, y], (0, 0) upper left, x the column.\n"
             + head
@@ -141,9 +148,13 @@ def load_side_file(path: Path, grid: Grid | None = None) -> Layout:
             raise LayoutError(f"{path}: side file lacks 'map' (the .map file it describes)")
         map_path = (path.parent / m).resolve()
         grid = read_map(map_path)
-    unknown = set(data) - {"map", "pickups", "dropoffs", "starts", "name"}
+    unknown = set(data) - {"map", "pickups", "dropoffs", "starts", "name", "paired_dropoffs"}
     if unknown:
-        raise LayoutError(f"{path}: unknown key(s) {sorted(unknown)}; expected map, pickups, dropoffs, starts")
+        raise LayoutError(f"{path}: unknown key(s) {sorted(unknown)}; expected map, pickups, dropoffs, starts, "
+                          "paired_dropoffs")
+    paired = data.get("paired_dropoffs", False)
+    if not isinstance(paired, bool):
+        raise LayoutError(f"{path}: 'paired_dropoffs' must be true or false, got {paired!r}")
     layout = Layout(
         grid=grid,
         pickups=_cells(str(path), text, data, "pickups"),
@@ -151,7 +162,11 @@ def load_side_file(path: Path, grid: Grid | None = None) -> Layout:
         starts=_cells(str(path), text, data, "starts"),
         source=str(path),
         map_path=str(map_path) if map_path else None,
+        paired_dropoffs=paired,
     )
+    if paired and len(layout.dropoffs) != len(layout.starts):
+        raise LayoutError(f"{path}: paired_dropoffs needs one drop-off per start, got {len(layout.dropoffs)} "
+                          f"drop-offs and {len(layout.starts)} starts")
     validate_stations(layout, text)
     return layout
 
@@ -262,5 +277,6 @@ def load_layout(path: str | Path | None = None, *, robots: int = 12, seed: int =
     side = p.with_suffix(".toml")
     if side.exists():
         lay = load_side_file(side, grid)
-        return Layout(lay.grid, lay.pickups, lay.dropoffs, lay.starts, source=lay.source, map_path=str(p))
+        return Layout(lay.grid, lay.pickups, lay.dropoffs, lay.starts, source=lay.source, map_path=str(p),
+                      paired_dropoffs=lay.paired_dropoffs)
     return generate_stations(grid, robots, seed, str(p))

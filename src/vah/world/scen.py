@@ -2,8 +2,10 @@
 
 A ``version 1`` line, then one tab-separated line per agent: bucket, map, map
 width, map height, start x, start y, goal x, goal y, optimal length. ``vah run
---layout MAP --scen FILE.scen`` takes robot i's start and a drop-off from line i
-(the first N lines); pickups come from MAP's side file or are generated. Cells
+--layout MAP --scen FILE.scen`` takes robot i's start and its drop-off from line i
+(the first N lines: robot i starts on line i's start and delivers to line i's
+goal, ``Layout.paired_dropoffs``); pickups come from MAP's side file or are
+generated, and the t = 0 allocation chooses only each robot's pickup station. Cells
 are ``(x, y)`` with ``(0, 0)`` the upper-left corner, as in the ``.map`` file and
 in vah's traces.
 """
@@ -82,7 +84,8 @@ def check_scen(entries: list[ScenEntry], grid: Grid, map_path: str | Path, name:
 
 
 def scen_layout(map_path: str | Path, scen_path: str | Path, robots: int, station_seed: int = 0) -> Layout:
-    """The layout of MAP with the first ``robots`` starts and goals of the scenario.
+    """The layout of MAP with the first ``robots`` starts and goals of the scenario, paired:
+    robot i starts on line i's start and its drop-off is line i's goal.
 
     Pickups: MAP's side file (same stem, ``.toml``) when there is one, else generated
     (seeded) on cells that are not a scenario cell.
@@ -108,7 +111,8 @@ def scen_layout(map_path: str | Path, scen_path: str | Path, robots: int, statio
     clash = [c for c in pickups if c in set(goals)]
     if clash:
         raise LayoutError(f"{sp}: goal {clash[0]} is also a pickup station of {mp.name}; drop the line or edit the stations")
-    lay = Layout(grid, tuple(pickups), goals, starts, source=f"{mp}+{sp.name}", map_path=str(mp))
+    lay = Layout(grid, tuple(pickups), goals, starts, source=f"{mp}+{sp.name}", map_path=str(mp),
+                 paired_dropoffs=True)
     validate_stations(lay)
     return lay
 
