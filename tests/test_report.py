@@ -216,39 +216,86 @@ def test_tiny_sweep_has_sane_intervals_and_a_runs_table(tmp_path: Path) -> None:
 
 
 def test_figures_embed_truetype_at_ieee_sizes(tmp_path: Path) -> None:
-    """pdffonts lists no Type 3 font; the PDFs are 3.5 in or 7.16 in wide; PNG and PDF are one drawing."""
+    """Every figure at both IEEE widths (``name`` 3.5 in, ``name-wide`` 7.16 in, from the PDF's MediaBox);
+    pdffonts lists no Type 3 font; PNG and PDF are one drawing."""
     import re
     import shutil
     import subprocess
 
-    from vah.experiments import ExperimentConfig, run_sweep
+    from PIL import Image
 
+    from vah.experiments import ExperimentConfig, run_sweep
+    from vah.report.figures import WIDTHS
+
+    assert WIDTHS == {"": 3.5, "-wide": 7.16}
     cfg = ExperimentConfig(robots=(3,), categories=("mixed", "kill"), methods=("nominal", "naive", "verify-min", "vah"),
                            reps=2, workers=1, progress=False)
     run_sweep(cfg, tmp_path)
-    write_report(tmp_path)
+    files = write_report(tmp_path)
     fdir = tmp_path / "figures"
-    widths = {}
+    seen = set()
     for name in ("soc_makespan", "mixed_soc_tm_tv", "snapshot"):
-        pdf = (fdir / f"{name}.pdf").read_bytes()
-        box = re.search(rb"/MediaBox \[ *0 0 ([0-9.]+) ([0-9.]+) *\]", pdf)
-        assert box, name
-        widths[name] = float(box.group(1)) / 72
-        assert b"/Subtype /Type3" not in pdf and b"/FontType 3" not in pdf, name
-        assert b"/FontFile2" in pdf, name  # an embedded TrueType program
-        if shutil.which("pdffonts"):
-            out = subprocess.run(["pdffonts", str(fdir / f"{name}.pdf")], capture_output=True, text=True).stdout
-            body = out.splitlines()[2:]
-            assert body and all("Type 3" not in line for line in body) and all("TrueType" in line for line in body), out
-        from PIL import Image
-
-        w, h = Image.open(fdir / f"{name}.png").size
-        assert abs(w / 300 - widths[name]) < 0.02  # the PNG is the same figure at 300 dpi
-    assert widths["mixed_soc_tm_tv"] == pytest.approx(3.5, abs=0.01)
-    assert widths["soc_makespan"] == pytest.approx(7.16, abs=0.01) and widths["snapshot"] == pytest.approx(7.16, abs=0.01)
+        for suffix, want in WIDTHS.items():
+            stem = f"{name}{suffix}"
+            assert f"figures/{stem}.pdf" in files and f"figures/{stem}.png" in files, stem
+            pdf = (fdir / f"{stem}.pdf").read_bytes()
+            box = re.search(rb"/MediaBox \[ *0 0 ([0-9.]+) ([0-9.]+) *\]", pdf)
+            assert box, stem
+            width, height = float(box.group(1)) / 72, float(box.group(2)) / 72
+            assert width == pytest.approx(want, abs=0.01), stem
+            assert b"/Subtype /Type3" not in pdf and b"/FontType 3" not in pdf, stem
+            assert b"/FontFile2" in pdf, stem  # an embedded TrueType program
+            if shutil.which("pdffonts"):
+                out = subprocess.run(["pdffonts", str(fdir / f"{stem}.pdf")], capture_output=True, text=True).stdout
+                body = out.splitlines()[2:]
+                assert body and all("Type 3" not in line for line in body), out
+                assert all("TrueType" in line and " yes " in line for line in body), out  # embedded
+            w, h = Image.open(fdir / f"{stem}.png").size
+            # the PNG is the same figure (same size) at 300 dpi
+            assert abs(w / 300 - width) < 0.02 and abs(h / 300 - height) < 0.02, stem
+            seen.add(stem)
+    assert len(seen) == 6
+    md = (tmp_path / "report.md").read_text()
+    assert "`figures/soc_makespan.png`" in md and "`figures/soc_makespan-wide.png`" in md
     from vah.report.figures import PAPER_RC
 
     assert PAPER_RC["pdf.fonttype"] == 42 and PAPER_RC["font.size"] >= 7
+
+
+def _texts_fit(fig, skip_axes=()) -> list[str]:
+    """Problems of ``fig``'s text: under MIN_TEXT_PT, or drawn outside the figure (measured with Agg)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.text import Text
+
+    from vah.report.figures import MIN_TEXT_PT, paper_style
+
+    canvas = FigureCanvasAgg(fig)
+    with paper_style():
+        canvas.draw()
+    renderer = canvas.get_renderer()
+    bad = [f"{t.get_text()!r}: {t.get_fontsize()} pt" for t in fig.findobj(Text)
+           if t.get_visible() and t.get_text().strip() and t.axes not in skip_axes
+           and t.get_fontsize() < MIN_TEXT_PT - 1e-9]
+    # what is drawn (the tight box leaves out ticks beyond the axis limits) lies inside the page
+    box, page = fig.get_tightbbox(renderer), fig.bbox_inches
+    if box.x0 < -0.01 or box.y0 < -0.01 or box.x1 > page.x1 + 0.01 or box.y1 > page.y1 + 0.01:
+        bad.append(f"drawn box {box.bounds} reaches outside the {page.width} x {page.height} in figure")
+    return bad
+
+
+@pytest.mark.parametrize("width", [3.5, 7.16])
+def test_figure_text_is_readable_at_both_widths(width: float) -> None:
+    from vah import api
+    from vah.report import figures
+
+    summ = summary_table(ROWS, METHODS)
+    assert _texts_fit(figures.soc_makespan_figure(summ, METHODS, width)) == []
+    assert _texts_fit(figures.mixed_soc_tm_tv_figure(summ, METHODS, width)) == []
+    trace = api.run(api.RunConfig(robots=6, seed=1, category="mixed", method="vah")).trace
+    fig = figures.snapshot_figure(trace, int(trace["t_H"]), width)
+    assert fig.get_figwidth() == pytest.approx(width)
+    # glyphs inside grid cells scale with the cell; everything else (title, legend) must read
+    assert _texts_fit(fig, skip_axes=fig.axes[:1]) == []
 
 
 def test_infeasible_is_written_on_the_figure() -> None:

@@ -373,9 +373,14 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         lines += ["## Allocation at t = 0", "", *_allocation_md(identity, records), ""]
     if figures_too:
         lines += ["## Figures", "",
-                  "- SOC and makespan per scenario and team size: `figures/soc_makespan.png` (`.pdf`)",
-                  "- SOC at T_M and T_V under Mixed: `figures/mixed_soc_tm_tv.png` (`.pdf`)",
-                  *(["- Warehouse at t_H: `figures/snapshot.png` (`.pdf`)"] if fig_notes else []),
+                  "Each figure in one-column (3.5 in, `NAME.png` / `.pdf`) and two-column (7.16 in, "
+                  "`NAME-wide.png` / `.pdf`) width; PNG (300 dpi) and PDF are the same drawing.", "",
+                  "- SOC and makespan per scenario and team size: `figures/soc_makespan.png`, "
+                  "`figures/soc_makespan-wide.png` (`.pdf`)",
+                  "- SOC at T_M and T_V under Mixed: `figures/mixed_soc_tm_tv.png`, "
+                  "`figures/mixed_soc_tm_tv-wide.png` (`.pdf`)",
+                  *(["- Warehouse at t_H: `figures/snapshot.png`, `figures/snapshot-wide.png` (`.pdf`)"]
+                    if fig_notes else []),
                   *[f"- {n}" for n in fig_notes], ""]
     out["report.md"] = _write(d / "report.md", "\n".join(lines))
     return out

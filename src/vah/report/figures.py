@@ -1,25 +1,31 @@
-"""The paper's figures with matplotlib (Agg, no pyplot state), each drawn once and saved as
-PNG and PDF from the same Figure.
+"""The paper's figures with matplotlib (Agg, no pyplot state), each drawn once per width
+and saved as PNG and PDF from the same Figure.
 
 Made for a paper: TrueType (Type 42) fonts embedded in the PDFs (IEEE PDF eXpress
-rejects Type 3), IEEE sizes (one column 3.5 in, two columns 7.16 in) with 7-8 pt
-text at that size, units on the axes, a legend for every colour and glyph, and
-error bars that say what they are.
+rejects Type 3), every figure in both IEEE widths -- ``<name>.png`` / ``<name>.pdf``
+one column (3.5 in), ``<name>-wide.png`` / ``<name>-wide.pdf`` two columns (7.16 in),
+see `WIDTHS` -- with 6-8 pt text at that size (the layout changes with the width, not
+only the scale), units on the axes, a legend for every colour and glyph, and error
+bars that say what they are.
 
-- ``soc_makespan`` (7.16 in): SOC and makespan bars per scenario and team size
-  (paper, Fig. "Sum of costs and Makespan"); error bars the 95 % bootstrap
-  interval of the mean (`vah.report.stats`); "infeasible" where a method has no
-  finished run because it cannot plan at t_H (Naive Replan under Kill).
-- ``mixed_soc_tm_tv`` (3.5 in): SOC at T_M and at max(T_M, T_V) under Mixed, with
-  the same error bars (the paper's figure has none).
-- ``snapshot`` (7.16 in): the warehouse at t_H (paper, simulation figure) drawn by
-  `vah.viz.render.draw_frame`, with its legend, from a trace re-run from one
-  stored repetition's seed.
+- ``soc_makespan``: SOC and makespan bars per scenario and team size (paper, Fig.
+  "Sum of costs and Makespan"); one row per category at one column, a 2 x categories
+  grid at two; error bars the 95 % bootstrap interval of the mean
+  (`vah.report.stats`); "infeasible" where a method has no finished run because it
+  cannot plan at t_H (Naive Replan under Kill).
+- ``mixed_soc_tm_tv``: SOC at T_M and at max(T_M, T_V) under Mixed, with the same
+  error bars (the paper's figure has none).
+- ``snapshot``: the warehouse at t_H (paper, simulation figure) drawn by
+  `vah.viz.render.draw_frame`, with its legend, from a trace re-run from one stored
+  repetition's seed. The glyphs inside grid cells (robot ids, role letters) scale with
+  the cell, so at one column (0.07 in per cell on the 48 x 28 warehouse) they are
+  small; titles and the legend keep 6.5-8 pt at both widths.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import textwrap
+from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -36,6 +42,10 @@ from vah.report.tables import conditions, display  # noqa: E402
 Row = dict[str, Any]
 #: IEEE column widths in inches.
 COLUMN_IN, DOUBLE_IN = 3.5, 7.16
+#: file-name suffix -> width: every figure is written at both (``<name>`` and ``<name>-wide``).
+WIDTHS: dict[str, float] = {"": COLUMN_IN, "-wide": DOUBLE_IN}
+#: the smallest text drawn outside the grid cells of a snapshot, in points
+MIN_TEXT_PT = 6.0
 #: metadata left out so that the same data gives the same files
 _META_PDF = {"CreationDate": None, "Creator": None, "Producer": None}
 _META_PNG = {"Software": None}
@@ -63,6 +73,23 @@ def _save(fig: Figure, base: Path) -> list[Path]:
     return out
 
 
+def _both_widths(make: Callable[[float], Figure], base: Path) -> list[Path]:
+    """``make(width)`` at every width of `WIDTHS`, each Figure saved as PNG and PDF."""
+    out: list[Path] = []
+    for suffix, width in WIDTHS.items():
+        out += _save(make(width), base.with_name(base.name + suffix))
+    return out
+
+
+def _wrap(text: str, width_in: float, pt: float) -> str:
+    """``text`` in lines that fit ``width_in`` at ``pt`` (DejaVu Sans averages about 0.6 em a character)."""
+    return textwrap.fill(text, width=max(20, int(width_in * 72 / (0.6 * pt))))
+
+
+def _narrow(width_in: float) -> bool:
+    return width_in < (COLUMN_IN + DOUBLE_IN) / 2
+
+
 def _colors(n: int) -> list:
     from matplotlib import colormaps
 
@@ -86,19 +113,31 @@ def _n_text(rows: Sequence[Row]) -> str:
 
 
 def soc_makespan(summary: Sequence[Row], methods: Sequence[str], base: Path) -> list[Path]:
-    """Two rows (SOC, makespan) x one column per category; grouped bars by N, one bar per method."""
+    """`soc_makespan_figure` at both widths: ``base`` (.png, .pdf) and ``base-wide``."""
+    return _both_widths(lambda w: soc_makespan_figure(summary, methods, w), base)
+
+
+def soc_makespan_figure(summary: Sequence[Row], methods: Sequence[str], width_in: float = DOUBLE_IN) -> Figure:
+    """SOC and makespan, one panel each per category; grouped bars by N, one bar per method.
+
+    Two columns: 2 rows (SOC, makespan) x one column per category. One column: one
+    row per category, SOC left and makespan right, so each panel keeps its width.
+    """
     conds = conditions(summary)
     cats = list(dict.fromkeys(c for c, _ in conds))
     ns = sorted({n for _, n in conds})
     idx = {(r["category"], r["N"], r["method"]): r for r in summary}
+    narrow = _narrow(width_in)
+    ncat = max(len(cats), 1)
     with paper_style():
-        fig = Figure(figsize=(DOUBLE_IN, 4.2), layout="constrained")
-        axes = fig.subplots(2, max(len(cats), 1), squeeze=False)
+        height = 0.3 + 1.55 * ncat + 0.9 if narrow else 4.2
+        fig = Figure(figsize=(width_in, height), layout="constrained")
+        grid = fig.subplots(ncat, 2, squeeze=False) if narrow else fig.subplots(2, ncat, squeeze=False)
         width = 0.8 / max(len(methods), 1)
         col = _colors(len(methods))
         for j, cat in enumerate(cats):
             for i, (key, label) in enumerate((("soc", "SOC [moves]"), ("makespan", "Makespan [steps]"))):
-                ax = axes[i][j]
+                ax = grid[j][i] if narrow else grid[i][j]
                 top = max([(idx[(cat, n, m)].get(f"{key}_ci_high") or idx[(cat, n, m)].get(f"{key}_mean") or 0)
                            for n in ns for m in methods if (cat, n, m) in idx] or [1])
                 for k, m in enumerate(methods):
@@ -110,8 +149,8 @@ def soc_makespan(summary: Sequence[Row], methods: Sequence[str], base: Path) -> 
                             continue
                         if r[f"{key}_mean"] is None:
                             word = "infeasible" if r.get("infeasible") else "no finished run"
-                            ax.text(xk, top * 0.03, word, rotation=90, ha="center", va="bottom", fontsize=5.5,
-                                    color=col[k])
+                            ax.text(xk, top * 0.03, word, rotation=90, ha="center", va="bottom",
+                                    fontsize=MIN_TEXT_PT, color=col[k])
                             continue
                         xs.append(xk)
                         ys.append(r[f"{key}_mean"])
@@ -121,18 +160,31 @@ def soc_makespan(summary: Sequence[Row], methods: Sequence[str], base: Path) -> 
                     ax.bar(xs, ys, width, yerr=[lo, hi] if xs else None, capsize=1.5, color=col[k],
                            label=display(m), error_kw={"elinewidth": 0.6, "capthick": 0.6})
                 ax.set_xticks(range(len(ns)), [str(n) for n in ns])
-                ax.set_title(cat.capitalize() if i == 0 else "")
-                ax.set_xlabel("team size N [robots]" if i == 1 else "")
-                if j == 0:
-                    ax.set_ylabel(label)
+                if narrow:
+                    ax.set_title(f"{cat.capitalize()}: {label.split(' [')[0]}")
+                    ax.set_ylabel(label if i == 0 else label.replace("Makespan", "makespan"))
+                    ax.set_xlabel("team size N [robots]" if j == ncat - 1 else "")
+                else:
+                    ax.set_title(cat.capitalize() if i == 0 else "")
+                    ax.set_xlabel("team size N [robots]" if i == 1 else "")
+                    if j == 0:
+                        ax.set_ylabel(label)
                 ax.grid(axis="y", alpha=0.3, linewidth=0.5)
         handles = [Patch(facecolor=col[k], label=display(m)) for k, m in enumerate(methods)]
-        fig.legend(handles=handles, loc="outside lower center", ncols=min(len(methods), 6), frameon=False)
-        fig.suptitle(f"Bars: mean over finished runs; {ERRBAR_NOTE}; {_n_text(summary)}; costs from t_H")
-        return _save(fig, base)
+        ncols = min(len(methods), 3 if narrow else 6) or 1
+        fig.legend(handles=handles, loc="outside lower center", ncols=ncols, frameon=False)
+        fig.suptitle(_wrap(f"Bars: mean over finished runs; {ERRBAR_NOTE}; {_n_text(summary)}; costs from t_H",
+                           width_in, PAPER_RC["figure.titlesize"]))
+    return fig
 
 
 def mixed_soc_tm_tv(summary: Sequence[Row], methods: Sequence[str], base: Path, category: str = "mixed") -> list[Path]:
+    """`mixed_soc_tm_tv_figure` at both widths: ``base`` (.png, .pdf) and ``base-wide``."""
+    return _both_widths(lambda w: mixed_soc_tm_tv_figure(summary, methods, w, category), base)
+
+
+def mixed_soc_tm_tv_figure(summary: Sequence[Row], methods: Sequence[str], width_in: float = COLUMN_IN,
+                           category: str = "mixed") -> Figure:
     """Per N, per verifying method: SOC at T_M (solid) and at max(T_M, T_V) (hatched), with 95 % CIs.
 
     Nominal and Naive never verify (their SOC(T_V) is their SOC), so they are left out
@@ -143,7 +195,8 @@ def mixed_soc_tm_tv(summary: Sequence[Row], methods: Sequence[str], base: Path, 
     ns = sorted({r["N"] for r in rows})
     idx = {(r["N"], r["method"]): r for r in rows}
     with paper_style():
-        fig = Figure(figsize=(COLUMN_IN, 2.9), layout="constrained")
+        narrow = _narrow(width_in)
+        fig = Figure(figsize=(width_in, 2.9 if narrow else 3.0), layout="constrained")
         ax = fig.subplots()
         col = _colors(len(methods))
         width = 0.8 / max(2 * len(shown), 1)
@@ -165,39 +218,74 @@ def mixed_soc_tm_tv(summary: Sequence[Row], methods: Sequence[str], base: Path, 
         ax.set_xticks(range(len(ns)), [str(n) for n in ns])
         ax.set_xlabel("team size N [robots]")
         ax.set_ylabel("SOC [moves from t_H]")
-        ax.set_title(f"SOC at T_M and at max(T_M, T_V), {category.capitalize()}\n"
-                     f"{ERRBAR_NOTE.replace(' over repetitions', '')}; {_n_text(rows)}", fontsize=6.5)
+        note = f"{ERRBAR_NOTE.replace(' over repetitions', '')}; {_n_text(rows)}"
+        ax.set_title(f"SOC at T_M and at max(T_M, T_V), {category.capitalize()}\n" + _wrap(note, width_in, 6.5),
+                     fontsize=6.5)
         ax.grid(axis="y", alpha=0.3, linewidth=0.5)
         if ns:
             handles = [Patch(facecolor=col[list(methods).index(m)], label=display(m)) for m in shown]
             handles += [Patch(facecolor="white", edgecolor="black", label="SOC(T_M)"),
                         Patch(facecolor="white", edgecolor="black", hatch="////", label="SOC(T_V)")]
-            fig.legend(handles=handles, loc="outside lower center", ncols=3, frameon=False, fontsize=6.5)
+            fig.legend(handles=handles, loc="outside lower center", ncols=3 if narrow else min(len(handles), 6),
+                       frameon=False, fontsize=6.5)
         else:
             ax.text(0.5, 0.5, f"no {category} runs", ha="center", va="center", transform=ax.transAxes)
-        return _save(fig, base)
+    return fig
+
+
+def snapshot_figure(trace: dict, t: int, width_in: float = DOUBLE_IN) -> Figure:
+    """The warehouse at step t (`vah.viz.render.draw_frame`) above the legend of every glyph.
+
+    The legend takes as many columns (up to 4, one per 2.5 in; 2 at one column) as fit
+    the width, at 6.5 pt or else 6 pt: a layout is drawn and measured, and a legend wider
+    than the figure is tried smaller, then with one column fewer.
+    """
+    most = max(1, min(4, int(width_in / 2.5), 2 if _narrow(width_in) else 4))
+    tries = [(k, pt) for k in range(most, 0, -1) for pt in (6.5, MIN_TEXT_PT)]
+    for ncols, pt in tries:
+        fig = _snapshot_layout(trace, t, width_in, ncols, pt)
+        if (ncols, pt) == tries[-1] or _legend_fits(fig):
+            return fig
+    raise AssertionError("unreachable: the last layout is always returned")
+
+
+def _legend_fits(fig: Figure) -> bool:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    with paper_style():
+        canvas.draw()
+    box = fig.legends[0].get_window_extent(canvas.get_renderer())
+    return box.x0 >= fig.bbox.x0 and box.x1 <= fig.bbox.x1
+
+
+def _snapshot_layout(trace: dict, t: int, width_in: float, ncols: int, legend_pt: float = 6.5) -> Figure:
+    from vah.viz.render import draw_frame, draw_legend, legend_handles
+
+    w, h = trace["width"], trace["height"]
+    map_h = width_in * h / w
+    rows = -(-len(legend_handles(trace)) // ncols)
+    leg_h = 0.16 * legend_pt / 6.5 * rows + 0.1
+    title = (f"{trace.get('method', '')}: {trace.get('category', '')} claim at t_H = {trace.get('t_H')}, "
+             f"t = {t}, N = {len(trace['robots'])}, |X| = {len(trace.get('claim') or [])}")
+    title = _wrap(title, width_in, PAPER_RC["figure.titlesize"])
+    head = 0.25 + 0.13 * title.count("\n")
+    total = map_h + leg_h + head
+    with paper_style():
+        fig = Figure(figsize=(width_in, total))
+        ax = fig.add_axes((0, leg_h / total, 1, map_h / total))
+        draw_frame(ax, trace, min(t, len(trace["steps"]) - 1), title=False)
+        fig.suptitle(title, y=1 - 0.06 / total, va="top")
+        draw_legend(fig, trace, leg_h / total, fontsize=legend_pt, ncols=ncols)
+    return fig
 
 
 def draw_snapshot(trace: dict, t: int, base: Path, formats: Sequence[str] = ("png", "pdf"),
                   width_in: float = DOUBLE_IN) -> list[Path]:
-    """The warehouse at step t (`vah.viz.render.draw_frame`) with the legend of every glyph,
-    one Figure saved in every format."""
-    from vah.viz.render import draw_frame, draw_legend, legend_rows
-
-    w, h = trace["width"], trace["height"]
-    map_h = width_in * h / w
-    rows = legend_rows(trace, int(width_in * 100))
-    leg_h = 0.16 * rows + 0.1
+    """`snapshot_figure` at one width, one Figure saved in every format."""
+    fig = snapshot_figure(trace, t, width_in)
+    out = []
     with paper_style():
-        fig = Figure(figsize=(width_in, map_h + leg_h + 0.25))
-        total = map_h + leg_h + 0.25
-        ax = fig.add_axes((0, leg_h / total, 1, map_h / total))
-        draw_frame(ax, trace, min(t, len(trace["steps"]) - 1), title=False)
-        fig.suptitle(f"{trace.get('method', '')}: {trace.get('category', '')} claim at t_H = {trace.get('t_H')}, "
-                     f"t = {t}, N = {len(trace['robots'])}, |X| = {len(trace.get('claim') or [])}", y=1 - 0.06 / total,
-                     va="top")
-        draw_legend(fig, trace, leg_h / total, fontsize=6.5)
-        out = []
         for fmt in formats:
             p = base.with_suffix(f".{fmt}")
             fig.savefig(p, dpi=300 if fmt == "png" else None, metadata=_META_PNG if fmt == "png" else _META_PDF)
@@ -206,10 +294,14 @@ def draw_snapshot(trace: dict, t: int, base: Path, formats: Sequence[str] = ("pn
 
 
 def snapshot(trace: dict, base: Path) -> tuple[list[Path], str]:
-    """PNG and PDF: one drawing (`draw_snapshot`), two files."""
+    """PNG and PDF at both widths (``base``, ``base-wide``): one drawing per width, two files each."""
     t = int(trace.get("t_H") or 0)
-    return draw_snapshot(trace, t, base), "vah.report.figures.draw_snapshot (vah.viz.render.draw_frame)"
+    out: list[Path] = []
+    for suffix, width in WIDTHS.items():
+        out += draw_snapshot(trace, t, base.with_name(base.name + suffix), width_in=width)
+    return out, "vah.report.figures.draw_snapshot (vah.viz.render.draw_frame)"
 
 
-__all__ = ["COLUMN_IN", "DOUBLE_IN", "PAPER_RC", "draw_snapshot", "mixed_soc_tm_tv", "paper_style",
-           "snapshot", "soc_makespan"]
+__all__ = ["COLUMN_IN", "DOUBLE_IN", "MIN_TEXT_PT", "PAPER_RC", "WIDTHS", "draw_snapshot", "mixed_soc_tm_tv",
+           "mixed_soc_tm_tv_figure", "paper_style", "snapshot", "snapshot_figure", "soc_makespan",
+           "soc_makespan_figure"]
