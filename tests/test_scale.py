@@ -184,3 +184,37 @@ def test_compiled_bfs_equals_the_python_loop(maps_dir, walls_every):
         if goal in walls:
             continue
         assert g._bfs_csgraph(goal, walls) == g._bfs_python(goal, walls)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.sampled_from([0, 3, 60, 900]))
+def test_point_distance_equals_the_bfs_map(maps_dir, seed, nwalls):
+    """`Grid.distance` (downhill walk, else A* on the wall-free map) is the BFS map's value."""
+    g = _map_grid(maps_dir)
+    rng = np.random.default_rng(seed)
+    free = np.array(g.free_ids())
+    walls = frozenset(int(c) for c in rng.choice(free, nwalls, replace=False)) if nwalls else frozenset()
+    for a, b in rng.choice(free, (5, 2)):
+        assert g.distance(int(a), int(b), walls) == g.distances(int(b), walls)[int(a)]
+
+
+@pytest.mark.parametrize("walls_at", ["roots", "cols"])
+def test_distance_rows_equal_bfs_maps_with_the_wall_end_open(maps_dir, walls_at):
+    """`Grid.distance_rows`: a root (or a col) on a wall is left (or reached) as if it were
+    not a wall; every other wall is never entered."""
+    g = _map_grid(maps_dir)
+    rng = np.random.default_rng(7)
+    free = [int(c) for c in rng.permutation(g.free_ids())]
+    roots, cols = free[:25], free[25:60]
+    walls = frozenset(free[60:800]) | frozenset((roots if walls_at == "roots" else cols)[:8])
+    m = g.distance_rows(roots, cols, walls, walls_at=walls_at)
+    for a, r in enumerate(roots):
+        for b, c in enumerate(cols):
+            assert m[a, b] == g.distances(c, walls - {r, c})[r]
+    assert (m < INF).any() and (m >= INF).any()  # both kinds occur
+
+
+def _map_grid(maps_dir):
+    from vah.world import read_map
+
+    return read_map(maps_dir / "warehouse-10-20-10-2-1.map")

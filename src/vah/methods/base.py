@@ -350,7 +350,7 @@ class Fleet:
         route through its targets in F minus ``walls``."""
         at, total = self.pos[i], 0
         for g in self.targets[i]:
-            d = self.grid.distances(g, walls)[at]
+            d = self.grid.distance(at, g, walls)  # no BFS map for walls that change every step
             if d >= INF:
                 return INF
             total, at = total + d, g

@@ -61,6 +61,7 @@ class Routes:
         self.parked = fleet.parked_cells()
         self.walls = self.xt | self.parked | fleet.known_real  # observed real cells: walls too
         self._after: dict[int, list[int]] = {}
+        self._moves: dict[int, int] = {}
 
     def walls_of(self, i: int) -> frozenset[int]:
         p = self.fleet.pos[i]
@@ -79,8 +80,11 @@ class Routes:
         return self.fleet.grid.distances(g, pk - {p} if p in pk else pk)
 
     def trusted_moves(self, i: int) -> int:
-        f = self.fleet
-        return f.plans[i].suffix(f.t).moves()
+        m = self._moves.get(i)
+        if m is None:  # once per robot and record, not per (robot, stand-off) pair
+            f = self.fleet
+            m = self._moves[i] = f.plans[i].suffix(f.t).moves()
+        return m
 
     def adapt_cost(self, i: int) -> int | None:
         """Extra moves over gamma_i of the shortest route to i's job with X_t as walls."""

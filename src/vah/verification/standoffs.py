@@ -54,30 +54,20 @@ def standoffs(
     dist: dict[int, dict[int, int]] = {}
     walls_all = Xt | parked_cells
     robots = list(robots)
-    if len(visible) >= len(robots):
+    us = list(visible)
+    ps = [pos[i] for i in robots]
+    # d_i(u) with X_t and the other parked robots as walls (a robot's own cell is not a
+    # wall for it): one compiled BFS per robot, or per stand-off when those are fewer
+    # (a close event with many idle robots); same distances either way
+    if len(us) >= len(robots):
+        m = grid.distance_rows(ps, us, walls_all, walls_at="roots").tolist()
+        row = dict(zip(robots, m, strict=True))
         for i in robots:
-            walls = walls_all - {pos[i]}
-            d = grid.distances(pos[i], walls)  # symmetric grid: distance from every cell to pos_i
-            dist[i] = {u: d[u] for u in visible if d[u] < INF}
-        return Standoffs(visible, dist)
-    # fewer stand-offs than robots (a close event with many idle robots): one BFS per
-    # stand-off. A parked robot's own cell is a wall of that map; its distance is one
-    # step to its best free neighbour plus that neighbour's (a shortest path never
-    # comes back through its start), so the answer is the same as rooting at robots.
-    for i in robots:
-        dist[i] = {}
-    nb = grid.neighbours
-    for u in sorted(visible):
-        d = grid.distances(u, walls_all)
-        for i in robots:
-            p = pos[i]
-            if p in walls_all:
-                best = min((d[x] for x in nb[p]), default=INF)
-                du = best + 1 if best < INF else INF
-            else:
-                du = d[p]
-            if du < INF:
-                dist[i][u] = du
+            dist[i] = {u: d for u, d in zip(us, row[i], strict=True) if d < INF}
+    else:
+        m = grid.distance_rows(us, ps, walls_all, walls_at="cols").T.tolist()
+        for i, r in zip(robots, m, strict=True):
+            dist[i] = {u: d for u, d in zip(us, r, strict=True) if d < INF}
     return Standoffs(visible, dist)
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from array import array
 from collections import OrderedDict, deque
 from collections.abc import Iterable
+from heapq import heappop, heappush
 from pathlib import Path
 
 from vah.errors import LayoutError, short_repr
@@ -120,6 +121,96 @@ class Grid:
                 cold.popitem(last=False)
         return dist
 
+    def distance(self, a: int, b: int, walls: frozenset[int] = frozenset()) -> int:
+        """``distances(b, walls)[a]`` without a BFS map for these walls: the walls of a
+        fleet change every step (X_t shrinks, robots park), so such a map is rarely
+        reused. An A* from a to b guided by the wall-free map of b (cached, exact
+        without walls, hence consistent) gives the same exact length; usually the
+        downhill walk on that map meets no wall and no search is needed at all."""
+        d0 = self.distances(b)
+        if d0[a] >= INF or not walls:
+            return d0[a]
+        if a in walls or b in walls:
+            return INF
+        nb = self.neighbours
+        c = a
+        while c != b:  # downhill on the wall-free map: exact if it never meets a wall
+            dc = d0[c] - 1
+            for x in nb[c]:
+                if d0[x] == dc and x not in walls:
+                    c = x
+                    break
+            else:
+                break
+        if c == b:
+            return d0[a]
+        gs = {a: 0}
+        q = [(d0[a], 0, a)]
+        while q:
+            f, ng, x = heappop(q)
+            if x == b:
+                return f
+            gx = -ng
+            if gx > gs[x]:
+                continue
+            gn = gx + 1
+            for y in nb[x]:
+                if y in walls or gs.get(y, INF) <= gn:
+                    continue
+                gs[y] = gn
+                heappush(q, (gn + d0[y], -gn, y))
+        return INF
+
+    def distance_rows(self, roots: list[int], cols: list[int], walls: frozenset[int] = frozenset(),
+                      walls_at: str = "roots"):
+        """Distances from every root to every cell of ``cols`` on paths that enter no
+        wall, one compiled BFS per root (an int64 array, ``INF`` where unreachable).
+
+        ``walls_at`` says which end may itself be a wall: ``"roots"`` (a root on a wall
+        leaves it, the same as ``distances(root, walls - {root})``: a shortest path never
+        comes back through its start) or ``"cols"`` (a wall cell of ``cols`` is reached
+        as the path's last cell). One directed graph serves every root, so the walls
+        need no per-root map. Roots are processed in blocks, so memory stays
+        O(block * cells)."""
+        import numpy as np
+        from scipy.sparse.csgraph import shortest_path
+
+        out = np.full((len(roots), len(cols)), INF, dtype=np.int64)
+        if not roots or not cols:
+            return out
+        graph = self._graph()
+        if walls:
+            graph = graph.copy()
+            w = np.zeros(self.size, dtype=bool)
+            w[np.fromiter(walls, dtype=np.int64, count=len(walls))] = True
+            row_of = np.repeat(np.arange(self.size), np.diff(graph.indptr))
+            # no edge into a wall (walls at the roots) or out of one (walls at the cols)
+            graph.data[w[graph.indices] if walls_at == "roots" else w[row_of]] = 0.0
+            graph.eliminate_zeros()
+        cidx = np.asarray(cols, dtype=np.int64)
+        bad = np.frombuffer(self.blocked, dtype=np.uint8).astype(bool)
+        block = max(1, 2_000_000 // self.size)
+        for s in range(0, len(roots), block):
+            rs = roots[s:s + block]
+            d = shortest_path(graph, method="D", directed=True, unweighted=True, indices=rs)
+            d = np.atleast_2d(d)[:, cidx]
+            d[np.isinf(d)] = INF
+            out[s:s + block] = d.astype(np.int64)
+        if bad.any():
+            out[:, bad[cidx]] = INF  # a blocked cell is never reached (it has no edges anyway)
+            out[bad[np.asarray(roots, dtype=np.int64)], :] = INF
+        return out
+
+    def _graph(self):
+        if self._csr is None:
+            import numpy as np
+            from scipy.sparse import csr_matrix
+
+            rows = [c for c in range(self.size) for _ in self.neighbours[c]]
+            cols = [x for c in range(self.size) for x in self.neighbours[c]]
+            self._csr = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(self.size, self.size))
+        return self._csr
+
     def _bfs(self, goal: int, walls: frozenset[int]) -> list[int]:
         if self.blocked[goal] or goal in walls:
             return [INF] * self.size
@@ -133,13 +224,7 @@ class Grid:
         import numpy as np
         from scipy.sparse.csgraph import shortest_path
 
-        if self._csr is None:
-            from scipy.sparse import csr_matrix
-
-            rows = [c for c in range(self.size) for _ in self.neighbours[c]]
-            cols = [x for c in range(self.size) for x in self.neighbours[c]]
-            self._csr = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(self.size, self.size))
-        graph = self._csr
+        graph = self._graph()
         if walls:
             # drop every edge into or out of a wall cell
             graph = graph.copy()
