@@ -15,7 +15,7 @@ import pytest
 
 from vah.claims.llm_operator import SYSTEM_PROMPT as OPERATOR_PROMPT
 from vah.claims.llm_operator import make_llm_operator
-from vah.claims.operator import OPERATORS
+from vah.claims.operators import OPERATORS
 from vah.errors import OperatorError
 from vah.llm import LLMConfig
 from vah.llm.fake_server import FakeChatServer, Reply

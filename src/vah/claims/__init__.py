@@ -12,11 +12,11 @@ from vah.claims.generators import (
 
 __all__ = ["CATEGORIES", "ClaimDraw", "ClaimState", "Cluster", "clusters", "draw_claim", "feasible_jobs", "mixed_pairs"]
 from vah.claims.operator import (  # noqa: E402
-    OPERATORS,
     CompromisedOperator,
     OperatorResult,
     compose_message,
     parse_cells,
 )
+from vah.claims.operators import OPERATORS  # noqa: E402
 
 __all__ += ["OPERATORS", "CompromisedOperator", "OperatorResult", "compose_message", "parse_cells"]

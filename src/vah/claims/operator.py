@@ -21,7 +21,6 @@ from typing import Protocol
 import numpy as np
 
 from vah.errors import OperatorError
-from vah.registry import Registry
 from vah.world import Grid
 
 MAX_MESSAGE_CHARS = 20_000
@@ -112,18 +111,3 @@ class CompromisedOperator:
         if not cells:
             return OperatorResult(False, dropped=tuple(dropped), reason="the message names no valid cell")
         return OperatorResult(True, cells, tuple(dropped))
-
-
-OPERATORS = Registry("operator")
-OPERATORS.register("compromised", "accepts every well-formed claim (the paper's setting)", CompromisedOperator)
-
-
-def _llm_operator(cfg=None):
-    """The LLM operator over ``cfg``'s endpoint (imported only when asked for)."""
-    from vah.claims.llm_operator import make_llm_operator
-    from vah.llm import require_endpoint
-
-    return make_llm_operator(require_endpoint(cfg, "operator"))
-
-
-OPERATORS.register("llm", "an LLM reads the message and accepts or refuses it", _llm_operator)
