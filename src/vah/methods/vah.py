@@ -208,8 +208,19 @@ def build_record(
             adapt_cost=routes.adapt_cost(i) if i in upd else None,
         ))
 
-    def per(d: dict[int, dict[int, int]], u: int) -> dict[int, int]:
-        return {i: d[i][u] for i in update if u in d.get(i, {})}
+    def invert(d: dict[int, dict[int, int]]) -> dict[int, dict[int, int]]:
+        # u -> {i: value} in update order, once, not one scan of every robot per stand-off
+        inv: dict[int, dict[int, int]] = {}
+        for i in update:
+            for u, v in d.get(i, {}).items():
+                inv.setdefault(u, {})[i] = v
+        return inv
+
+    inv = {k: invert(d) for k, d in (("arrival", arrival), ("detour", detour), ("excess", excess), ("on_path", onp),
+                                      ("reach", so.dist))}
+
+    def per(k: str, u: int) -> dict[int, int]:
+        return dict(inv[k].get(u, {}))
 
     return VInput(
         t=fleet.t, event=event, rho=fleet.vis.rho,
@@ -221,10 +232,10 @@ def build_record(
         scans=[ScanInfo(robot=i, position=xy(fleet.pos[i]),
                         claimed_seen=[xy(c) for c in sorted(fleet.vis.seen_sets[fleet.pos[i]] & fleet.X)]) for i in range(fleet.n)],
         standoffs=[StandoffInfo(cell=xy(u), visible=[xy(c) for c in sorted(so.visible[u])],
-                                reach={i: so.dist[i][u] for i in update if u in so.dist.get(i, {})},
-                                arrival=per(arrival, u), detour=per(detour, u), excess=per(excess, u),
-                                on_path=per(onp, u))
-                   for u in so.cells() if any(u in so.dist.get(i, {}) for i in update)],
+                                reach=per("reach", u),
+                                arrival=per("arrival", u), detour=per("detour", u), excess=per("excess", u),
+                                on_path=per("on_path", u))
+                   for u in so.cells() if u in inv["reach"]],
         update=sorted(update),
         busy_standoffs=[xy(c) for c in busy],
         exclude=[xy(c) for c in exclude],

@@ -351,16 +351,15 @@ class DeterministicVerifier:
         so = [s for s in record.standoffs if tuple(s.cell) not in busy]
         cost = np.full((len(targets), len(upd)), _BIG)
         pick: dict[tuple[int, int], tuple] = {}
+        vis = [_cells(s.visible) for s in so]  # once per stand-off, not per (target, robot, stand-off)
         for a, q in enumerate(targets):
             cells = _cells(q.unresolved) - watched_by_others
+            sees = [(s, n) for s, n in ((s, len(v & cells)) for s, v in zip(so, vis, strict=True)) if n]
             for b, r in enumerate(upd):
                 best = None
-                for s in so:
+                for s, seen in sees:
                     d = s.reach.get(r)
                     if d is None:
-                        continue
-                    seen = len(_cells(s.visible) & cells)
-                    if seen == 0:
                         continue
                     key = (-seen, d, tuple(s.cell))
                     if best is None or key < best:
