@@ -80,6 +80,8 @@ class Fleet:
     known_real: frozenset[int] = frozenset()
     _xt_frozen: frozenset[int] | None = None
     _regions: dict = field(default_factory=dict)
+    _parked_memo: tuple | None = None
+    _wpk_memo: tuple | None = None
 
     def __post_init__(self) -> None:
         n = len(self.jobs)
@@ -231,7 +233,24 @@ class Fleet:
         return lab
 
     def parked_cells(self) -> frozenset[int]:
-        return frozenset(self.pos[j] for j in self.parked())
+        # asked once per robot per step (reachability): rebuilt only when a purpose or a
+        # position changed (two C-speed tuple copies instead of an O(N) Python scan)
+        key = (tuple(self.purpose), tuple(self.pos))
+        m = self._parked_memo
+        if m is not None and m[0] == key:
+            return m[1]
+        pk = frozenset(self.pos[j] for j in self.parked())
+        self._parked_memo = (key, pk)
+        return pk
+
+    def _with_parked(self, walls: frozenset[int], pk: frozenset[int]) -> frozenset[int]:
+        """walls | pk, the same object while both are (so the labelling cache hits by identity)."""
+        m = self._wpk_memo
+        if m is not None and m[0] is walls and m[1] is pk:
+            return m[2]
+        w = walls | pk if pk else walls
+        self._wpk_memo = (walls, pk, w)
+        return w
 
     def reachable(self, i: int, targets: tuple[int, ...] | None = None, walls: frozenset[int] | None = None) -> bool:
         """Can robot i reach its targets in order, with its walls and parked robots blocked?
@@ -243,7 +262,7 @@ class Fleet:
         pk = self.parked_cells()
         at = self.pos[i]
         if at not in pk:
-            lab = self.regions(walls | pk if pk else walls)
+            lab = self.regions(self._with_parked(walls, pk))
             r = lab[at]
             return bool(r) and all(lab[g] == r for g in targets)
         pk = pk - {at}
