@@ -60,8 +60,10 @@ class Routes:
         self.xt = fleet.unresolved()
         self.parked = fleet.parked_cells()
         self.walls = self.xt | self.parked | fleet.known_real  # observed real cells: walls too
-        self._after: dict[int, list[int]] = {}
+        self._after: dict[tuple[int, int], list[int]] = {}
+        self._dist: dict[tuple[int, int], list[int]] = {}
         self._moves: dict[int, int] = {}
+        self._terms: dict[int, tuple] = {}
 
     def walls_of(self, i: int) -> frozenset[int]:
         p = self.fleet.pos[i]
@@ -69,7 +71,12 @@ class Routes:
 
     def dist(self, root: int, i: int) -> list[int]:
         """Distances to ``root`` with robot i's walls (X_t and the other parked robots)."""
-        return self.fleet.grid.distances(root, self.walls_of(i))
+        p = self.fleet.pos[i]
+        key = (root, p if p in self.walls else -1)  # the walls depend on i only through that
+        d = self._dist.get(key)
+        if d is None:
+            d = self._dist[key] = self.fleet.grid.distances(root, self.walls_of(i))
+        return d
 
     def after(self, g: int, i: int) -> list[int]:
         """Distances to job cell g once robot i has verified: the claim is expected to be
@@ -77,7 +84,23 @@ class Routes:
         only parked robots are walls. Rooted at g: shared by every stand-off."""
         pk = self.parked
         p = self.fleet.pos[i]
-        return self.fleet.grid.distances(g, pk - {p} if p in pk else pk)
+        key = (g, p if p in pk else -1)
+        d = self._after.get(key)
+        if d is None:
+            d = self._after[key] = self.fleet.grid.distances(g, pk - {p} if p in pk else pk)
+        return d
+
+    def terms(self, i: int, job: tuple[int, ...]) -> tuple:
+        """The parts of `via_route` that do not depend on the stand-off, once per robot."""
+        t = self._terms.get(i)
+        if t is None:
+            p = self.fleet.pos[i]
+            first_leg = self.dist(job[0], i)
+            tail = 0
+            for a, b in zip(job, job[1:], strict=False):
+                tail += self.dist(b, i)[a]
+            t = self._terms[i] = (first_leg, tail, first_leg[p] + tail, self.trusted_moves(i))
+        return t
 
     def trusted_moves(self, i: int) -> int:
         m = self._moves.get(i)
@@ -119,13 +142,8 @@ def via_route(
     job = fleet.job_waypoints(i)
     if not job:
         return du, du, (u,), du
-    first_leg = r.dist(job[0], i)
-    tail = 0
-    for a, b in zip(job, job[1:], strict=False):
-        tail += r.dist(b, i)[a]
-    base = first_leg[p] + tail
+    first_leg, tail, base, trusted = r.terms(i, job)
     first = first_leg[u] + tail
-    trusted = r.trusted_moves(i)
     opts = []  # (excess, detour, arrival, waypoints)
     if first < INF and base < INF:
         free_tail = sum(r.after(b, i)[a] for a, b in zip(job, job[1:], strict=False))
