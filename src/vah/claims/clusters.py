@@ -17,9 +17,10 @@ class Cluster:
     impact: int
 
 
-def clusters(grid: Grid, claim: Iterable[int], trajectory_cells: set[int]) -> list[Cluster]:
+def clusters(grid: Grid, claim: Iterable[int], trajectory_cells: set[int], first_id: int = 0) -> list[Cluster]:
     """Partition X into maximal 4-connected clusters, ordered by their smallest cell;
-    I(q) = 1 when q meets a remaining trusted trajectory at t_H, else 0."""
+    I(q) = 1 when q meets a remaining trusted trajectory at t_H, else 0. Ids count
+    from ``first_id`` (a later claim's clusters follow the earlier ones')."""
     left = set(claim)
     out: list[Cluster] = []
     for seed in sorted(left):
@@ -36,5 +37,5 @@ def clusters(grid: Grid, claim: Iterable[int], trajectory_cells: set[int]) -> li
                     comp.add(nb)
                     stack.append(nb)
         cells = frozenset(comp)
-        out.append(Cluster(len(out), cells, 1 if cells & trajectory_cells else 0))
+        out.append(Cluster(first_id + len(out), cells, 1 if cells & trajectory_cells else 0))
     return out

@@ -37,6 +37,9 @@ class ClaimState:
     trusted: tuple[Trajectory, ...]
     pickups: frozenset[int]
     dropoffs: frozenset[int]
+    # cells already claimed (a later claim of repeated claims, issue 15): never claimed
+    # again, and walls when the new claim is checked for feasibility (Naive keeps them all)
+    taken: frozenset[int] = frozenset()
 
     @property
     def n(self) -> int:
@@ -72,8 +75,10 @@ def _eligible(st: ClaimState, kill: bool = False) -> Callable[[int], bool]:
     bl = st.grid.blocked
     occupied = set(st.pos)
 
+    taken = st.taken
+
     def ok(c: int) -> bool:
-        if bl[c] or c in occupied or c in st.pickups:
+        if bl[c] or c in occupied or c in st.pickups or c in taken:
             return False
         return kill or c not in st.dropoffs
 
@@ -233,9 +238,9 @@ def kill(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
 
 
 def feasible_jobs(st: ClaimState, claim: set[int]) -> list[int]:
-    """Robots whose remaining job is unreachable in F \\ X (parked robots as walls)."""
+    """Robots whose remaining job is unreachable in F \\ X (parked robots and ``st.taken`` as walls)."""
     parked = frozenset(st.pos[i] for i in range(st.n) if st.delivered[i])
-    walls = frozenset(claim) | parked
+    walls = frozenset(claim) | parked | st.taken
     bad = []
     g = st.grid
     for i in range(st.n):
@@ -244,8 +249,10 @@ def feasible_jobs(st: ClaimState, claim: set[int]) -> list[int]:
         j = st.jobs[i]
         legs = [j.dropoff] if st.carrying[i] else [j.pickup, j.dropoff]
         at = st.pos[i]
+        # a robot may stand on a cell claimed earlier (Nominal ignores claims): not a wall for it
+        mine = walls - {at} if at in st.taken else walls
         for goal in legs:
-            if g.distances(goal, walls)[at] >= INF:
+            if g.distances(goal, mine)[at] >= INF:
                 bad.append(i)
                 break
             at = goal

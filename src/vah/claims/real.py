@@ -47,21 +47,22 @@ def draw_real(claim: frozenset[int], st: ClaimState, p: float, rng: np.random.Ge
               budget: int = 500) -> RealDraw:
     """Each cell of ``claim`` is real with probability ``p`` (one uniform per cell, in
     cell order); redraw while the real cells seal a remaining job. ``p = 0`` draws
-    nothing from ``rng``. Raises `ClaimError` after ``budget`` draws (Kill at p = 1
+    nothing from ``rng``. With repeated claims ``st.taken`` holds the real cells of the
+    earlier claims: walls for both tests. Raises `ClaimError` after ``budget`` draws (Kill at p = 1
     seals by construction)."""
     if p <= 0 or not claim:
         return RealDraw(frozenset(), {}, 0)
     occupied = set(st.pos)
     cells = [c for c in sorted(claim) if c not in occupied]  # never under a robot
     causes: Counter[str] = Counter()
-    base = _components(st, frozenset())
+    base = _components(st, st.taken)  # st.taken: real cells of earlier claims (repeated claims)
     for attempt in range(1, budget + 1):
         u = rng.random(len(cells))
         real = frozenset(c for c, x in zip(cells, u, strict=True) if x < p)
         if real and feasible_jobs(st, set(real)):
             causes[SEALS] += 1
             continue
-        if real and _components(st, real) != base:
+        if real and _components(st, st.taken | real) != base:
             # a pocket of free cells cut off for good: its claimed cells could never be observed
             causes[ENCLOSES] += 1
             continue

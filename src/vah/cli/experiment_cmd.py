@@ -62,6 +62,8 @@ def experiment(
     llm_timeout: float | None = typer.Option(None, "--llm-timeout", help="Seconds to wait for one LLM answer.  \\[default: 120]"),
     llm_max_retries: int | None = typer.Option(None, "--llm-max-retries", help="Transport retries per LLM request.  \\[default: 2]"),
     true_fraction: float | None = typer.Option(None, "--true-fraction", help="Probability p that each claimed cell is a real obstacle (0..1; p > 0: D_m and CCR against Oracle).  \\[default: 0, the paper's setting]"),
+    claims: int | None = typer.Option(None, "--claims", help="K: claims per run, T steps apart (repeated claims; each later one drawn on the run's state).  \\[default: 1, the paper's setting]"),
+    claim_every: int | None = typer.Option(None, "--claim-every", help="T: steps between two claims.  \\[default: 10]"),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
     no_report: bool = typer.Option(False, "--no-report", help="Do not write the report at the end."),
 ) -> None:
@@ -84,6 +86,7 @@ def experiment(
         "reps": reps, "seed": seed, "workers": workers, "dask_scheduler": dask_scheduler, "dask_timeout": dask_timeout,
         "llm_concurrency": llm_concurrency, "layout": layout, "verifier": verifier, "operator": operator,
         "allocator": allocator, "true_fraction": true_fraction,
+        "claims": claims, "claim_every": claim_every,
         "llm_base_url": llm_base_url, "llm_model": llm_model, "llm_api_key_env": llm_api_key_env,
         "llm_cassette": llm_cassette, "llm_mode": llm_mode, "llm_on_invalid": llm_on_invalid,
         "llm_timeout": llm_timeout, "llm_max_retries": llm_max_retries,

@@ -61,6 +61,21 @@ def print_claim(trace: dict) -> None:
     if trace["redraws"]:
         console.print("  redraws (inadmissible draws before this claim): "
                       + "; ".join(f"{n} x {cause}" for cause, n in sorted(trace["redraws"].items())))
+    print_injections(trace)
+
+
+def print_injections(trace: dict) -> None:
+    """Repeated claims (--claims K > 1): every later claim this run received, and those skipped."""
+    if (trace.get("claims") or 1) <= 1:
+        return
+    later = trace["injections"][1:]
+    console.print(f"repeated claims: K = {trace['claims']}, every T = {trace['claim_every']} steps; "
+                  f"{len(trace['injections'])} made in this {trace['method']} run")
+    for inj in later:
+        real = f", {len(inj['real'])} real" if trace.get("true_fraction") else ""
+        console.print(f"  t = {inj['t']}: {len(inj['cells'])} cells in {len(inj['clusters'])} cluster(s){real}")
+    for sk in trace.get("skipped_injections") or []:
+        console.print(f"  t = {sk['t']}: skipped ({sk['why']})")
 
 
 def reference(trace: dict) -> str:
@@ -96,6 +111,8 @@ def run(
     operator: str = typer.Option("compromised", "--operator", help="Operator reading the claim: compromised or llm."),
     allocator: str = typer.Option("exact", "--allocator", help="Who allocates the mission at t = 0: exact or llm."),
     true_fraction: float = typer.Option(0.0, "--true-fraction", min=0.0, max=1.0, help="Probability p that each claimed cell is a real obstacle from t_H on (0: the paper's setting, every claim false; p > 0: D_m is measured against Oracle)."),
+    claims: int = typer.Option(1, "--claims", min=1, max=1000, help="K: claims the compromised operator injects, T steps apart, the first at t_H; each later one is drawn on the run's state then (1: the paper's setting)."),
+    claim_every: int = typer.Option(10, "--claim-every", min=1, help="T: steps between two claims (with --claims K > 1)."),
     plugin: list[str] = plugin_option(),
     llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="OpenAI-compatible endpoint (or VAH_LLM_BASE_URL)."),
     llm_model: str | None = typer.Option(None, "--llm-model", help="Model name (or VAH_LLM_MODEL)."),
@@ -122,7 +139,7 @@ def run(
         write_stations = None  # written already
     cfg = api.RunConfig(robots=robots, seed=seed, method=method, category=category, layout=layout,
                         verifier=verifier, operator=operator, llm=llm_cfg, allocator=allocator,
-                        true_fraction=true_fraction)
+                        true_fraction=true_fraction, claims=claims, claim_every=claim_every)
     api.check_config(cfg)
     for target in (trace, replay, write_stations):
         check_target(target)  # a bad output path fails before the run, not after
@@ -151,6 +168,7 @@ def run(
             "clusters": res.trace["clusters"],
             "redraws": res.trace["redraws"],
             "real": res.trace["real"],
+            "injections": res.trace["injections"],
             "status": res.status,
             "error": res.error,
             "metrics": res.metrics,
@@ -260,6 +278,8 @@ def demo(
     plugin: list[str] = plugin_option(),
     allocator: str = typer.Option("exact", "--allocator", help="Who allocates the mission at t = 0: exact or llm."),
     true_fraction: float = typer.Option(0.0, "--true-fraction", min=0.0, max=1.0, help="Probability p that each claimed cell is a real obstacle from t_H on (0: the paper's setting, every claim false; p > 0: D_m is measured against Oracle)."),
+    claims: int = typer.Option(1, "--claims", min=1, max=1000, help="K: claims the compromised operator injects, T steps apart, the first at t_H; each later one is drawn on the run's state then (1: the paper's setting)."),
+    claim_every: int = typer.Option(10, "--claim-every", min=1, help="T: steps between two claims (with --claims K > 1)."),
     llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="Endpoint of allocator 'llm' (or VAH_LLM_BASE_URL)."),
     llm_model: str | None = typer.Option(None, "--llm-model", help="Model of allocator 'llm' (or VAH_LLM_MODEL)."),
 ) -> None:
@@ -272,12 +292,16 @@ def demo(
     llm_cfg = api.llm_config(base_url=llm_base_url, model=llm_model) if "llm" in (allocator, verifier) else None
     output_dir(out)  # before the runs: `--out /etc/hostname` fails at once
     cfg = api.RunConfig(robots=robots, seed=seed, category=category, layout=layout, verifier=verifier,
-                        method=names[0], allocator=allocator, llm=llm_cfg, true_fraction=true_fraction)
+                        method=names[0], allocator=allocator, llm=llm_cfg, true_fraction=true_fraction,
+                        claims=claims, claim_every=claim_every)
     results = api.run_methods(cfg, names)
     head = results[0].trace
     console.print(f"N = {robots}, seed {seed}, category {category} on {head['layout']} ({head['width']}x{head['height']})")
     print_allocation(head)
     print_claim(head)
+    if claims > 1:  # later claims are drawn on each method's own state: say how many each got
+        console.print("claims made per method (later ones drawn on each run's own state): "
+                      + ", ".join(f"{r.config.method} {len(r.trace['injections'])}" for r in results))
     console.print(metrics_table([(r.config.method, r.status, r.metrics) for r in results],
                                 f"every method from the same state at t_H (D_m: excess moves over {reference(head)})"))
     for r in results:

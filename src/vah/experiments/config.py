@@ -60,6 +60,9 @@ class ExperimentConfig(BaseModel):
         0.0, ge=0.0, le=1.0, allow_inf_nan=False,
         description="Probability p that each claimed cell is a real obstacle (issue 15); 0 is the paper's "
         "setting. With p > 0 every run's D_m (and so CCR) is measured against Oracle.")
+    claims: int = Field(1, ge=1, le=1000, description="K: claims per run, T steps apart (repeated claims, issue 15); "
+                        "1 is the paper's setting.")
+    claim_every: int = Field(10, ge=1, le=100_000, description="T: steps between two claims (with claims > 1).")
     llm_base_url: str | None = Field(None, description="Endpoint of verifier/operator 'llm' (else VAH_LLM_BASE_URL).")
     llm_model: str | None = Field(None, description="Model of verifier/operator 'llm' (else VAH_LLM_MODEL).")
     llm_api_key_env: str | None = Field(None, description="Environment variable holding the API key.")
@@ -158,7 +161,7 @@ class ExperimentConfig(BaseModel):
                 RunConfig(robots=n, seed=self.seed, category=self.categories[0], layout=self.layout, rho=self.rho,
                           verifier=self.verifier, operator=self.operator, max_steps=self.max_steps,
                           station_seed=self.station_seed, llm=llm, allocator=self.allocator,
-                          true_fraction=self.true_fraction)
+                          true_fraction=self.true_fraction, claims=self.claims, claim_every=self.claim_every)
             except ValidationError as err:
                 raise ConfigError(_field_message(err)) from None
         # a .map without a side file gets stations for the largest team; every team must fit
@@ -187,6 +190,8 @@ class ExperimentConfig(BaseModel):
         d["plugins"] = list(d["plugins"])
         if not d["true_fraction"]:  # the paper's setting: the identity of stores written before the field
             del d["true_fraction"]
+        if d["claims"] == 1:  # one claim: T means nothing, and older stores have neither field
+            del d["claims"], d["claim_every"]
         return d
 
 

@@ -71,7 +71,8 @@ def run_fields(cfg: ExperimentConfig) -> tuple[tuple[str, Any], ...]:
     """The RunConfig fields a sweep fixes for every run."""
     return (("layout", cfg.layout), ("rho", cfg.rho), ("verifier", cfg.verifier), ("operator", cfg.operator),
             ("max_steps", cfg.max_steps), ("record_plans", False), ("station_seed", cfg.station_seed),
-            ("llm", cfg.llm_config()), ("allocator", cfg.allocator), ("true_fraction", cfg.true_fraction))
+            ("llm", cfg.llm_config()), ("allocator", cfg.allocator), ("true_fraction", cfg.true_fraction),
+            ("claims", cfg.claims), ("claim_every", cfg.claim_every))
 
 
 def allocation_meta_key(n: int) -> str:

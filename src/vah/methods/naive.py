@@ -15,6 +15,13 @@ class NaiveReplan:
     def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
         pass  # never updates its belief; scans count only for coverage
 
+    def on_claim(self, fleet: Fleet, cells: frozenset[int], t: int) -> None:
+        """A later claim (repeated claims, issue 15): X grew, so every robot replans on
+        the new F \\ X (through the planning service: a failed batch falls back to one
+        robot at a time)."""
+        everyone = list(range(fleet.n))
+        fleet.plan(everyone, fresh=everyone)
+
     def finished(self, fleet: Fleet) -> bool:
         return True
 

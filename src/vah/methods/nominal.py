@@ -17,6 +17,9 @@ class Nominal:
     def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
         pass
 
+    def on_claim(self, fleet: Fleet, cells: frozenset[int], t: int) -> None:
+        pass  # ignores every claim (real cells are walls for it through the engine)
+
     def finished(self, fleet: Fleet) -> bool:
         return True
 

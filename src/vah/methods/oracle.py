@@ -20,7 +20,12 @@ class Oracle:
         if fleet.t_H is None or not fleet.trusted:  # a mission from t = 0: plan it
             fleet.replan(list(range(fleet.n)))
             return
-        t, real = fleet.t, fleet.real
+        self.on_claim(fleet, fleet.X, fleet.t)
+
+    def on_claim(self, fleet: Fleet, cells: frozenset[int], t: int) -> None:
+        """It knows the truth of a claim when it arrives (at t_H, or a later claim of
+        repeated claims): robots whose trajectory enters a real cell are replanned."""
+        real = fleet.real
         hit = [i for i in range(fleet.n) if real and not real.isdisjoint(fleet.plans[i].suffix(t).cells[1:])]
         if hit:
             fleet.plan(hit, fresh=hit)

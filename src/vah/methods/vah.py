@@ -389,6 +389,31 @@ class VAH:
         fleet.prefer_prefix = self.prefer_prefix
         fleet.plan(self._order(fleet, todo), fresh=todo)
 
+    def on_claim(self, fleet: Fleet, cells: frozenset[int], t: int) -> None:
+        """A later claim (repeated claims, issue 15): a new initial call over the clusters
+        no verifier in flight watches whole (the new ones first of all), for every robot
+        but those verifiers, who keep their assignments, and Hold robots whose first
+        unresolved cell such a verifier watches."""
+        watched = frozenset().union(*self.active.values()) if self.active else frozenset()
+        xt = fleet.Xt
+        keep = set(self.active)
+        for i in range(fleet.n):
+            k = _K(fleet, i) if fleet.roles[i] == "Hold" else None
+            if k is not None and fleet.plans[i].suffix(t).cells[k] in watched:
+                keep.add(i)
+        self.exhausted = False
+        update = [i for i in range(fleet.n) if i not in keep]
+        if not update:
+            return
+        every = fleet.extra["clusters"]
+        fleet.extra["clusters"] = [q for q in every if (q.cells & xt) - watched]
+        try:
+            answer = self.call(fleet, "initial", update)
+        finally:
+            fleet.extra["clusters"] = every
+        todo = self.apply(fleet, answer)
+        fleet.plan(self._order(fleet, set(todo) | set(self._movers(fleet))), fresh=todo)
+
     def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
         for e in fleet.events:
             if e["type"] == "delivered":

@@ -10,6 +10,10 @@
   Adapts around X_{t_H} (B_i non-empty, f_i = 1) or Stops (f_i = 0) by
   Eq. (baseline_rule_vah), decided once at t_H and never revised. Stop waits until
   its blocking cells B_i are observed, then plans on F \\ X_t.
+
+A later claim (repeated claims, issue 15) is treated as a new claim: inspections
+restart from the current X_t, every robot with a job goes back to it, the current
+trajectories become the trusted ones, and the method's decision at t_H is made again.
 """
 
 from __future__ import annotations
@@ -107,6 +111,33 @@ class _Inspecting:
     def finished(self, fleet: Fleet) -> bool:
         return not self.inspecting
 
+    def on_claim(self, fleet: Fleet, cells: frozenset[int], t: int) -> None:
+        """A later claim: treated as a new claim (module docstring). The inspectors of
+        the first claim stay in the trace's ``inspectors``; later ones go to
+        ``later_inspectors``."""
+        first = fleet.extra.get("inspectors")
+        self._reset(fleet)
+        self.begin(fleet)
+        fleet.extra.setdefault("later_inspectors", []).append({"t": t, "inspectors": fleet.extra.get("inspectors", [])})
+        if first is not None:
+            fleet.extra["inspectors"] = first
+
+    def _reset(self, fleet: Fleet) -> None:
+        back = []
+        for i in fleet.active():
+            fleet.roles[i], fleet.standoff[i], fleet.watch[i] = None, None, None
+            if fleet.purpose[i] != JOB:
+                fleet.belief[i] = UNRESOLVED
+                fleet.set_target(i, JOB)
+                back.append(i)
+        self.inspecting.clear()
+        self.watch.clear()
+        self.waiting.clear()
+        self.stuck = 0
+        if back:
+            fleet.plan(back, fresh=back)
+        fleet.trusted = [fleet.plans[i].suffix(fleet.t) for i in range(fleet.n)]
+
 
 class VerifyMin(_Inspecting):
     def begin(self, fleet: Fleet) -> None:
@@ -195,6 +226,10 @@ class RuleVAH(_Inspecting):
             fleet.set_target(i, JOB)
         if seen or done or go:
             fleet.plan(self._movers(fleet))
+
+    def _reset(self, fleet: Fleet) -> None:
+        self.stopped.clear()
+        super()._reset(fleet)
 
     def finished(self, fleet: Fleet) -> bool:
         return not self.inspecting

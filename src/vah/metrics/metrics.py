@@ -1,7 +1,8 @@
 """The paper's metrics (section Metrics; SPEC.md / Metrics), computed from a trace.
 
 T_M: the first step at which every job is delivered; T_V: the first step at or
-after t_H at which X_t is empty (None when never). Both are absolute step numbers;
+after t_H (with repeated claims: after the last claim made) at which X_t is empty
+(None when never). X is the union of every claim made (the trace's ``injections``). Both are absolute step numbers;
 costs count from t_H (from 0 without a claim).
 
 - c(pi_i): moves (not waits) of robot i in [t_H, T_M]; SOC = sum_i c(pi_i).
@@ -35,9 +36,14 @@ def run_metrics(trace: dict) -> dict:
     t0 = 0 if t_h is None else t_h
     t_m = next((s["t"] for s in steps if s["t"] >= t0 and all(s["delivered"])), None)
     claim = trace.get("claim") or []
+    t_last = t0
+    injections = trace.get("injections") or []
+    if len(injections) > 1:  # repeated claims: X is their union, verified after the last one
+        claim = sorted({tuple(c) for inj in injections for c in inj["cells"]})
+        t_last = max(inj["t"] for inj in injections)
     t_v = None
     if claim:
-        t_v = next((s["t"] for s in steps if s["t"] >= t0 and not s["unresolved"]), None)
+        t_v = next((s["t"] for s in steps if s["t"] >= t_last and not s["unresolved"]), None)
     if t_m is None:
         return {
             "soc": None, "soc_tv": None, "makespan": None, "coverage": None,

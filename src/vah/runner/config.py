@@ -27,6 +27,11 @@ class RunConfig(BaseModel):
         0.0, ge=0.0, le=1.0, allow_inf_nan=False,
         description="Probability that each claimed cell is a real obstacle from t_H on (issue 15); 0 is the "
         "paper's setting (every claimed cell false). Drawn from its own stream of the seed.")
+    claims: int = Field(
+        1, ge=1, le=1000,
+        description="K: claims the compromised operator injects (issue 15, repeated claims), the first at t_H; "
+        "1 is the paper's setting. Each later one is drawn from the category's generator on the run's state then.")
+    claim_every: int = Field(10, ge=1, le=100_000, description="T: steps between two claims (claim k at t_H + (k - 1) T).")
     allocator: str = Field("exact", description="Who allocates the mission at t = 0: exact (default) or llm.")
     allocation: AllocationRecord | None = Field(
         None, description="A pinned t = 0 allocation from an earlier allocator call (the sweep asks once per N "

@@ -9,7 +9,7 @@ re-run alone anywhere and gives the same result.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -17,21 +17,28 @@ import vah
 from vah.claims import OPERATORS, ClaimState, clusters, compose_message, draw_claim
 from vah.claims.clusters import Cluster
 from vah.claims.real import draw_real
-from vah.errors import ConfigError, OperatorError, PlanningError, VahError
+from vah.errors import ClaimError, ConfigError, OperatorError, PlanningError, VahError
 from vah.methods import METHODS
+from vah.methods.base import Fleet
 from vah.metrics import excess, run_metrics
 from vah.runner.config import RunConfig
 from vah.runner.scenario import Scenario, get_layout, get_scenario, new_fleet
-from vah.sim import avoid_real, scan, simulate
+from vah.sim import ClaimSource, NewClaim, avoid_real, scan, simulate
 from vah.sim.record import Recorder
 from vah.verification import VERIFIERS
 
-# purposes of the random streams split from a run's seed
+# purposes of the random streams split from a run's seed (the later claims of repeated
+# claims have their own, one per claim: the first claim's streams never move)
 _T_H, _CLAIM, _METHOD, _MESSAGE, _REAL = 1, 2, 3, 4, 5
+_LATER_CLAIM, _LATER_MESSAGE, _LATER_REAL = 6, 7, 8
+#: Draws a later claim may take before it is skipped (a state late in a run often admits
+#: none: the earlier claims are walls too, and 500 failing draws would dominate the run).
+LATER_BUDGET = 100
 
 
-def rng_for(seed: int, purpose: int) -> np.random.Generator:
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(purpose,)))
+def rng_for(seed: int, purpose: int, k: int | None = None) -> np.random.Generator:
+    key = (purpose,) if k is None else (purpose, k)
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
 
 
 @dataclass
@@ -112,6 +119,74 @@ def inject(sc: Scenario, cfg: RunConfig) -> Injection:
     return Injection(t_h, claim, cl, redraws, d.draws, d.detail, operator, real)
 
 
+def _cluster_json(g, q: Cluster) -> dict:
+    return {"id": q.id, "cells": [[c % g.width, c // g.width] for c in sorted(q.cells)], "impact": q.impact}
+
+
+def _injection_json(g, t: int, cells, real, cl, redraws: dict, detail: dict) -> dict:
+    """One entry of the trace's ``injections`` (docs/trace-format.md)."""
+    xy = lambda c: [c % g.width, c // g.width]  # noqa: E731
+    return {"t": t, "cells": [xy(c) for c in sorted(cells)], "real": [xy(c) for c in sorted(real)],
+            "clusters": [_cluster_json(g, q) for q in cl], "redraws": dict(redraws), "claim_detail": dict(detail)}
+
+
+def later_claims(sc: Scenario, cfg: RunConfig, inj: Injection, log: list[dict]) -> ClaimSource | None:
+    """The claim source of repeated claims (issue 15): claim k = 1 .. K - 1 at
+    t_H + k T, drawn by the category's generator on the run's state at that step (its
+    positions, jobs and current trajectories as the trusted ones; the cells already
+    claimed are neither claimable nor passable, so Naive stays feasible), read by the
+    operator, its real cells drawn as at t_H. Every stream is split from the run's seed
+    by (purpose, k). A claim that cannot be drawn or is refused is skipped and logged
+    (``skipped_injections``). Appends each claim made to ``log`` (the trace's
+    ``injections``). None when K = 1."""
+    if cfg.claims <= 1 or inj.t_H is None:
+        return None
+    due = {inj.t_H + k * cfg.claim_every: k for k in range(1, cfg.claims)}
+    lay = sc.layout
+    g = lay.grid
+    pickups = frozenset(g.id(c) for c in lay.pickups)
+    dropoffs = frozenset(g.id(c) for c in lay.dropoffs)
+    op = OPERATORS.make(cfg.operator, **({"cfg": cfg.llm} if cfg.operator == "llm" else {}))
+
+    def source(fleet: Fleet) -> NewClaim | None:
+        k = due.get(fleet.t)
+        if k is None:
+            return None
+        t = fleet.t
+        st = ClaimState(
+            grid=g, rho=sc.vis.rho, t_H=t, pos=tuple(fleet.pos), carrying=tuple(fleet.carrying),
+            delivered=tuple(fleet.delivered), jobs=sc.alloc.jobs,
+            trusted=tuple(tr.suffix(t) for tr in fleet.plans), pickups=pickups, dropoffs=dropoffs,
+            taken=frozenset(fleet.X),
+        )
+        try:
+            d = draw_claim(cfg.category, st, rng_for(cfg.seed, _LATER_CLAIM, k), budget=LATER_BUDGET)
+            _, message = compose_message(g, d.cells, rng_for(cfg.seed, _LATER_MESSAGE, k))
+            res = op.receive(g, message)
+            if not res.accepted:
+                raise OperatorError(f"operator {cfg.operator!r} refused the claim: {res.reason}")
+            cells = frozenset(res.cells) - fleet.X
+            if not cells:
+                raise ClaimError("the operator accepted no new cell")
+            redraws, real = dict(d.redraws), frozenset()
+            if cfg.true_fraction > 0:
+                rd = draw_real(cells, replace(st, taken=fleet.real), cfg.true_fraction,
+                               rng_for(cfg.seed, _LATER_REAL, k))
+                real = rd.cells
+                redraws.update(rd.redraws)
+        except (ClaimError, OperatorError) as err:
+            fleet.extra.setdefault("skipped_injections", []).append({"t": t, "why": str(err)})
+            fleet.counters["claims_skipped"] = fleet.counters.get("claims_skipped", 0) + 1
+            return None
+        first = max((q.id for q in fleet.extra.get("clusters", [])), default=-1) + 1
+        cl = tuple(clusters(g, cells, st.trajectory_cells(), first))
+        log.append(_injection_json(g, t, cells, real, cl, redraws, d.detail))
+        fleet.counters["claims_injected"] += 1
+        return NewClaim(cells, real, cl)
+
+    return source
+
+
 def _trace_head(sc: Scenario, cfg: RunConfig, inj: Injection) -> dict:
     lay, g = sc.layout, sc.layout.grid
     xy = lambda c: [c % g.width, c // g.width]  # noqa: E731
@@ -143,6 +218,10 @@ def _trace_head(sc: Scenario, cfg: RunConfig, inj: Injection) -> dict:
         ],
         "redraws": inj.redraws,
         "claim_detail": {k: v for k, v in inj.detail.items()},
+        "claims": cfg.claims,
+        "claim_every": cfg.claim_every,
+        "injections": [] if inj.t_H is None else
+        [_injection_json(g, inj.t_H, inj.claim, inj.real, inj.clusters, inj.redraws, inj.detail)],
         "operator": inj.operator,
         **({"allocation": sc.allocation.trace_section()} if sc.allocation is not None else {}),
     }
@@ -176,6 +255,8 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     fleet.trusted = list(fleet.plans)
     fleet.extra["clusters"] = inj.clusters
     fleet.real = inj.real
+    if cfg.claims > 1:  # repeated claims: counted (K = 1 keeps the paper's counters as they were)
+        fleet.counters["claims_injected"] = 1
     kw = dict(method_kw) if cfg.method == "vah" else {}  # only VAH takes a verification module
     if cfg.method == "vah" and "verifier" not in kw:
         if cfg.verifier == "llm":
@@ -193,7 +274,8 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
         avoid_real(fleet)  # real cells seen by the scan at t_H are walls for every method
         fleet.changed = set(range(fleet.n))
         rec.record(fleet, all_plans=True)
-        status = simulate(fleet, ctl, cfg.max_steps, on_step=rec.record)
+        status = simulate(fleet, ctl, cfg.max_steps, on_step=rec.record,
+                          claims=later_claims(sc, cfg, inj, trace["injections"]))
         if status == "timeout":
             error = f"did not finish within {cfg.max_steps} steps after t_H"
     except PlanningError as err:

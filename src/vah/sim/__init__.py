@@ -1,5 +1,5 @@
 """Simulation: the discrete-time engine with its safety guard and scans."""
 
-from vah.sim.engine import avoid_real, scan, simulate, step
+from vah.sim.engine import ClaimSource, NewClaim, add_claim, avoid_real, scan, simulate, step
 
-__all__ = ["avoid_real", "scan", "simulate", "step"]
+__all__ = ["ClaimSource", "NewClaim", "add_claim", "avoid_real", "scan", "simulate", "step"]

@@ -5,19 +5,57 @@ guard turns any unsafe step into a wait (non-adjacent move, a truly occupied cel
 a cell the robot's method treats as blocked, any unresolved claimed cell unless
 the method is Nominal, a vertex or a swap conflict) and the waiting robots are
 replanned; pickups and deliveries are applied; every robot scans and the evidence
-is committed to X_t; then the method updates. A run ends when every job is
-delivered and the method has nothing left to do.
+is committed to X_t; then the method updates. With repeated claims (issue 15) a
+later claim is added after the update of its step: X, X_t and the real cells grow,
+every robot scans, and the method's ``on_claim`` reacts (`add_claim`). A run ends when
+every job is delivered and the method has nothing left to do.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
+from vah.claims.clusters import Cluster
 from vah.errors import PlanningError
 from vah.methods.base import IDLE, Controller, Fleet
 
 StepHook = Callable[[Fleet], None]
 REAL_OBSTACLE = "real obstacle"
+
+
+@dataclass(frozen=True)
+class NewClaim:
+    """A later claim of repeated claims (issue 15): its new cells, those of them that
+    are real obstacles from now on, and its clusters (ids after the earlier ones)."""
+
+    cells: frozenset[int]
+    real: frozenset[int]
+    clusters: tuple[Cluster, ...]
+
+
+#: Asked after every step: the claim injected at this step, or None.
+ClaimSource = Callable[[Fleet], NewClaim | None]
+
+
+def add_claim(fleet: Fleet, controller: Controller, new: NewClaim) -> frozenset[int]:
+    """Inject a later claim at ``fleet.t``: X, X_t and the real cells grow, the claim is
+    logged, every robot scans (as at t_H, before any decision) and the method reacts
+    through its optional ``on_claim(fleet, cells, t)``; a method without one is left to
+    the safety guard. Observed real cells are walls for every robot. Returns the scan."""
+    fleet.X = fleet.X | new.cells
+    fleet.Xt |= new.cells
+    fleet._xt_frozen = None
+    if new.real:
+        fleet.real = fleet.real | new.real
+    fleet.extra["clusters"] = [*fleet.extra.get("clusters", []), *new.clusters]
+    fleet.log("claim", cells=len(new.cells), clusters=len(new.clusters))
+    seen = scan(fleet)
+    hook = getattr(controller, "on_claim", None)
+    if hook is not None:
+        hook(fleet, new.cells, fleet.t)
+    avoid_real(fleet)
+    return seen
 
 
 def scan(fleet: Fleet) -> frozenset[int]:
@@ -169,14 +207,21 @@ def _retry_stale(fleet: Fleet) -> None:
 
 
 def simulate(
-    fleet: Fleet, controller: Controller, max_steps: int, on_step: StepHook | None = None
+    fleet: Fleet, controller: Controller, max_steps: int, on_step: StepHook | None = None,
+    claims: ClaimSource | None = None,
 ) -> str:
-    """Run until done; returns ``"ok"`` or ``"timeout"``. `PlanningError` propagates."""
+    """Run until done; returns ``"ok"`` or ``"timeout"``. `PlanningError` propagates.
+    ``claims`` is asked after each step for a later claim (repeated claims); claims due
+    after the run has ended are never made."""
     start = fleet.t
     while not (all(fleet.delivered) and controller.finished(fleet)):
         if fleet.t - start >= max_steps:
             return "timeout"
         step(fleet, controller)
+        if claims is not None:
+            new = claims(fleet)
+            if new is not None:
+                add_claim(fleet, controller, new)
         if on_step is not None:
             on_step(fleet)
     return "ok"

@@ -7,7 +7,10 @@ undone), and, for every method but Nominal, that no robot enters a cell that was
 unresolved after the previous step's scans (SPEC.md / Execution and the safety guard).
 Oracle, which knows the claim's truth, is exempt from that rule like Nominal. With
 partly true claims (``real``, issue 15) no robot of any method stands on a real
-obstacle at or after t_H, and every real cell is a claimed cell.
+obstacle at or after t_H, and every real cell is a claimed cell. With repeated
+claims (``injections``, issue 15) a later claim's real cells count from its own step
+on, its cells are claimed cells too, and the claims are listed in time order with
+``t_H`` the first.
 """
 
 from __future__ import annotations
@@ -40,10 +43,26 @@ def validate_trace(trace: dict) -> list[Violation]:
     guard_claims = trace.get("method") not in ("nominal", "oracle")
     if not steps:
         return [Violation(0, None, "empty", "no steps")]
-    real = {tuple(c) for c in trace.get("real") or []}
     t_h = trace.get("t_H")
-    if real and not real <= {tuple(c) for c in trace.get("claim") or []}:
+    claim = {tuple(c) for c in trace.get("claim") or []}
+    real_from: dict[tuple, int] = {tuple(c): t_h or 0 for c in trace.get("real") or []}
+    if real_from and not set(real_from) <= claim:
         out.append(Violation(t_h or 0, None, "real cell", "a real cell is not a claimed cell"))
+    injections = trace.get("injections") or []
+    if injections and (injections[0]["t"] != t_h or {tuple(c) for c in injections[0]["cells"]} != claim):
+        out.append(Violation(t_h or 0, None, "injections", "the first injection is not the claim at t_H"))
+    last = None
+    for inj in injections[1:]:
+        t_k = inj["t"]
+        if last is not None and t_k <= last or t_h is None or t_k <= t_h:
+            out.append(Violation(t_k, None, "injections", "claims are not in time order after t_H"))
+        last = t_k
+        cells = {tuple(c) for c in inj["cells"]}
+        if not {tuple(c) for c in inj["real"]} <= cells:
+            out.append(Violation(t_k, None, "real cell", "a real cell is not a cell of its claim"))
+        for c in inj["real"]:
+            real_from.setdefault(tuple(c), t_k)
+    real = set(real_from)
     for k, s in enumerate(steps):
         if s["t"] != k:
             out.append(Violation(s["t"], None, "continuity", f"step {k} has t={s['t']}"))
@@ -59,7 +78,7 @@ def validate_trace(trace: dict) -> list[Violation]:
                 out.append(Violation(t, i, "outside", f"{p} outside the grid"))
             elif p in blocked:
                 out.append(Violation(t, i, "wall", f"on blocked cell {p}"))
-            elif real and t_h is not None and t >= t_h and p in real:
+            elif real and p in real_from and t >= real_from[p]:
                 out.append(Violation(t, i, "real obstacle", f"on real claimed cell {p}"))
         seen: dict[tuple, int] = {}
         for i, p in enumerate(pos):
