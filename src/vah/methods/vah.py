@@ -393,10 +393,12 @@ class VAH:
         """A later claim (repeated claims, issue 15): a new initial call over the clusters
         no verifier in flight watches whole (the new ones first of all), for every robot
         but those verifiers, who keep their assignments, and Hold robots whose first
-        unresolved cell such a verifier watches."""
-        watched = frozenset().union(*self.active.values()) if self.active else frozenset()
+        unresolved cell such a verifier watches. A verifier whose stand-off the new
+        cells cut off is not in flight any more: it is asked again too."""
+        # a verifier whose stand-off the new cells cut off is asked again, like the others
+        keep = {i for i in self.active if fleet.standoff[i] is None or fleet.reachable(i, (fleet.standoff[i],))}
+        watched = frozenset().union(*(self.active[i] for i in keep)) if keep else frozenset()
         xt = fleet.Xt
-        keep = set(self.active)
         for i in range(fleet.n):
             k = _K(fleet, i) if fleet.roles[i] == "Hold" else None
             if k is not None and fleet.plans[i].suffix(t).cells[k] in watched:
