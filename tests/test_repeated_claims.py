@@ -114,13 +114,13 @@ def test_vah_makes_a_new_initial_call_and_verifiers_in_flight_keep_theirs():
             assert set(before["roles"]) <= {"Verify", "Hold"}
             continue
         assert len(calls) == 2 and calls[1]["t"] == t2
-        # the verifiers in flight at t2 are not in the new call and keep their stand-offs
-        assert not set(flying) & set(calls[1]["robots"])
+        # verifiers in flight at t2 are left out of the new call (unless the new cells cut
+        # their stand-off off) and keep their stand-offs
+        kept = [i for i in flying if i not in calls[1]["robots"]]
         after = tr["steps"][t2]
-        for i in flying:
-            if after["roles"][i] == "Verify":
-                assert after["standoffs"][i] == before["standoffs"][i]
-        found = found or bool(flying)
+        for i in kept:
+            assert after["roles"][i] == "Verify" and after["standoffs"][i] == before["standoffs"][i]
+        found = found or bool(kept)
     assert found  # some seed has a verifier in flight at the second claim
 
 
