@@ -28,18 +28,60 @@ PAPER = {
 
 #: One lever at a time, in the order the README's ablation table lists them.
 VARIANTS: dict[str, dict] = {
-    "min-time": {"verifier_name": "deterministic-min-time", "on_path": False, "keep_safe": False, "prefer_prefix": False},
-    "detour": {"verifier_name": "deterministic-detour", "on_path": False, "keep_safe": False, "prefer_prefix": False},
-    "excess": {"verifier_name": "deterministic", "on_path": False, "keep_safe": False, "prefer_prefix": False},
-    "+on-path": {"verifier_name": "deterministic", "on_path": True, "keep_safe": False, "prefer_prefix": False},
-    "+replans-kept": {"verifier_name": "deterministic", "on_path": True, "keep_safe": True, "prefer_prefix": False},
-    "+late-detours": {"verifier_name": "deterministic", "on_path": True, "keep_safe": True, "prefer_prefix": True},
+    "min-time": {"verifier_name": "deterministic-min-time", "on_path": False, "keep_safe": False, "prefer_prefix": False,
+                 "adapt_slack": 0},
+    "detour": {"verifier_name": "deterministic-detour", "on_path": False, "keep_safe": False, "prefer_prefix": False,
+               "adapt_slack": 0},
+    "excess": {"lazy": False, "on_path": False, "keep_safe": False, "prefer_prefix": False, "adapt_slack": 0},
+    "+on-path": {"lazy": False, "on_path": True, "keep_safe": False, "prefer_prefix": False, "adapt_slack": 0},
+    "+replans-kept": {"lazy": False, "on_path": True, "keep_safe": True, "prefer_prefix": False, "adapt_slack": 0},
+    "+late-detours": {"lazy": False, "adapt_slack": 0},
+    "+lazy-adapt-4": {"adapt_slack": 4},
+    "+lazy-adapt-8": {"adapt_slack": 8},
+    "+lazy-adapt-16": {"adapt_slack": 16},
     "final": {},
 }
 
 
 def _claim_xy(sc, inj) -> list[tuple[int, int]]:
     return [sc.layout.grid.cell(c) for c in inj.claim]
+
+
+def _t_rule(rec: dict, ans: dict) -> dict:
+    """What the one global T costs at the initial call, for ANY valid answer.
+
+    ``T_min`` is a lower bound on T: every I(q) = 1 cluster needs a verifier at a
+    stand-off that sees it whole (or, for a cluster no cell sees whole, one per cell),
+    and no robot gets there faster than its BFS distance on F minus X_t and parked
+    robots. A robot whose trusted plan meets X_t within T_min steps (K_i <= T_min)
+    therefore cannot Hold under any valid answer: it must Verify or Adapt.
+    ``meet``: robots with an undelivered job whose trusted plan meets X_t (K finite);
+    ``cannot_hold``: those with K_i <= T_min; ``T``: the answer's own T."""
+    reach = [({tuple(c) for c in s_["visible"]}, min(s_["reach"].values())) for s_ in rec["standoffs"] if s_["reach"]]
+    t_min = 0
+    for q in rec["clusters"]:
+        if q["impact"] != 1:
+            continue
+        cells = {tuple(c) for c in q["unresolved"]}
+        whole = [d for v, d in reach if cells <= v]
+        if whole:
+            m = min(whole)
+        else:
+            m = max((min((d for v, d in reach if c in v), default=0) for c in cells), default=0)
+        t_min = max(t_min, m)
+    robots = {r["id"]: r for r in rec["robots"]}
+    ks = [r["K"] for r in robots.values() if not r["delivered"] and r["K"] is not None]
+    so = {tuple(s_["cell"]): s_ for s_ in rec["standoffs"]}
+    t = 0
+    for a_ in ans["assignments"]:
+        if a_["role"] == "Verify":
+            s_ = so[tuple(a_["standoff"])]
+            r = str(a_["robot"]) if str(a_["robot"]) in s_["reach"] else a_["robot"]
+            for key in ("on_path", "arrival", "reach"):
+                if r in s_[key]:
+                    t = max(t, s_[key][r])
+                    break
+    return {"meet": len(ks), "cannot_hold": sum(1 for k in ks if k <= t_min), "T_min": t_min, "T": t}
 
 
 def _one(args: tuple) -> dict:
@@ -79,6 +121,10 @@ def _one(args: tuple) -> dict:
     impact = [q for q in inj.clusters if q.impact == 1]
     for name in variants:
         kw = dict(VARIANTS[name])
+        if not kw.pop("lazy", True):
+            from vah.verification import DeterministicVerifier
+
+            kw["verifier"] = DeterministicVerifier(lazy=False)
         # the module goes through the config (run_method fills verifier_name from it)
         c = cfg.model_copy(update={"method": "vah", "verifier": kw.pop("verifier_name", "deterministic")})
         t0 = time.process_time()
@@ -116,6 +162,7 @@ def _one(args: tuple) -> dict:
             for a_ in ans["assignments"]:
                 if a_["role"] == "Verify" and a_["robot"] in vis.get(tuple(a_["standoff"]), (set(), set()))[1]:
                     why["onpath_used"] += 1
+            why.update(_t_rule(rec, ans))
         out["runs"][name] = {
             "why": why,
             "status": res.status, "excess": res.metrics.get("excess"), "coverage": res.metrics.get("coverage"),
@@ -199,7 +246,8 @@ def main() -> None:
         print("\nwhy (final): per condition, the initial call's I(q)=1 clusters, the share split (no stand-off sees "
               "them whole), the share some robot sees whole on its way, verifiers used on their way; excess by role "
               "and Naive's")
-        print(f"  {'cond':10s} {'q1':>4s} {'split':>6s} {'on-way':>7s} {'used':>5s} {'Verify':>7s} {'Adapt':>6s} {'naive':>6s}")
+        print(f"  {'cond':10s} {'q1':>4s} {'split':>6s} {'on-way':>7s} {'used':>5s} {'Verify':>7s} {'Adapt':>6s} {'naive':>6s}"
+              f" {'meet':>5s} {'no-Hold':>8s} {'T_min':>6s} {'T':>5s}")
         for cond in conds:
             rs = [r for r in rows if r["key"][:2] == cond]
             w = defaultdict(int)
@@ -212,7 +260,8 @@ def main() -> None:
                     pr[role] += x
             q1 = max(1, w["q1"])
             print(f"  {cond[0]:6s}{cond[1]:>4d} {w['q1']:4d} {100 * w['split'] / q1:5.0f}% {100 * w['onpath_possible'] / q1:6.0f}% "
-                  f"{w['onpath_used']:5d} {pr['Verify']:7d} {pr['Adapt']:6d} {sum(r['naive'] for r in rs):6d}")
+                  f"{w['onpath_used']:5d} {pr['Verify']:7d} {pr['Adapt']:6d} {sum(r['naive'] for r in rs):6d}"
+                  f" {w['meet']:5d} {w['cannot_hold']:8d} {w['T_min'] / len(rs):6.1f} {w['T'] / len(rs):5.1f}")
     bad = sum(1 for r in rows if r["unseen_entries"])
     print(f"\noracle bound: in {len(rows) - bad} of {len(rows)} repetitions no robot on its trusted plan ever enters "
           f"a claimed cell before it is observed (rho = 2 sees it first): holding every trusted plan would cost 0 excess")

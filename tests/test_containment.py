@@ -124,7 +124,8 @@ def test_every_module_obeys_its_validator_on_random_scenarios():
 
 
 def _estimate(rec, ans) -> int:
-    """The module's objective: verifiers' excess plus the Adapt cost of every other robot."""
+    """The module's objective: verifiers' excess plus the Adapt cost of every other robot
+    (0 for a lazy Adapt that sees its first unresolved cell before its detour must start)."""
     so = {tuple(s.cell): s for s in rec.standoffs}
     robots = {r.id: r for r in rec.robots}
     total = 0
@@ -133,7 +134,8 @@ def _estimate(rec, ans) -> int:
         if a.role == "Verify":
             total += so[tuple(a.standoff)].cost(a.robot)
         elif a.role == "Adapt" and not r.delivered:
-            total += r.adapt_cost or 0
+            lazy_free = r.sees_first is not None and r.detour_by is not None and r.sees_first <= r.detour_by
+            total += 0 if lazy_free else (r.adapt_cost or 0)
     return total
 
 
@@ -188,6 +190,15 @@ def test_keep_prefix_is_a_tie_break_only(seed):
             k += 1
         return k
     assert shared(out) >= shared(best)
+    # with slack (lazy Adapt): never worse than best by more than the slack, still valid,
+    # and it keeps at least as long a prefix as without slack
+    lazy = keep_prefix(g, ref.cells, 0, (b,), table, walls, best, slack=3)
+    assert lazy.end <= best.end + 3 and lazy.moves() <= best.moves() + 3
+    assert lazy.cells[0] == a and lazy.cells[-1] == b
+    for k in range(1, len(lazy.cells)):
+        x, y = lazy.cells[k - 1], lazy.cells[k]
+        assert (y == x or y in g.neighbours[x]) and y not in walls and table.vertex_free(y, k)
+    assert shared(lazy) >= shared(out)
 
 
 def test_two_cell_aisle_layout_has_the_same_stations():

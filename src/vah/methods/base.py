@@ -73,6 +73,7 @@ class Fleet:
     counters: dict[str, int] = field(default_factory=dict)
     keep_safe: bool = True  # a safe trajectory is replaced only by one with fewer moves, arriving no later
     prefer_prefix: bool = True  # among equally good replans, the one following the old trajectory longest
+    adapt_slack: int = 0  # lazy Adapt: moves an Adapt detour may cost over the best to start later
     extra: dict = field(default_factory=dict)  # method-specific record for the trace
     # partly true claims (docs/semantics.md): the claimed cells that are real obstacles
     # from t_H on, and those observed so far (walls for every robot, in every belief)
@@ -197,8 +198,7 @@ class Fleet:
             return
         mine = set(todo)
         fixed = {j: self.plans[j].suffix(t) for j in range(self.n) if j not in mine}
-        reqs = [Request(i, self.pos[i], t, self.targets[i], self.walls(i),
-                        self.plans[i].suffix(t).cells if self.prefer_prefix else ()) for i in todo]
+        reqs = [Request(i, self.pos[i], t, self.targets[i], self.walls(i), *self._reference(i)) for i in todo]
         self.counters["plan_calls"] += 1
         try:
             out = plan_fleet(self.grid, reqs, fixed, rng=self.rng)
@@ -351,13 +351,29 @@ class Fleet:
                 table.reserve(cur)
                 continue  # never make a safe robot worse: keep its trajectory
             if self.prefer_prefix:  # same arrival and moves as tr: decided after the keep test
-                tr = keep_prefix(self.grid, cur.cells, t, self.targets[i], table, walls, tr)
+                ref, slack = self._reference(i, cur)
+                tr = keep_prefix(self.grid, ref, t, self.targets[i], table, walls, tr, slack)
             table.reserve(tr)
             held[i] = tr
             if tr != cur:
                 self.plans[i] = tr
                 self.changed.add(i)
             self.planned_for[i] = self.targets[i]
+
+    def _reference(self, i: int, cur: Trajectory | None = None) -> tuple[tuple[int, ...], int]:
+        """The trajectory a replan of robot i should follow longest, and by how many
+        moves it may be worse than the best to do so: the current one at no cost; for
+        an Adapt robot still on its trusted trajectory, that trajectory with
+        ``adapt_slack`` (a lazy, provisional detour: with rho = 2 the robot usually
+        sees the claimed cell itself before the detour would start)."""
+        if not self.prefer_prefix:
+            return (), 0
+        t = self.t
+        if self.adapt_slack and self.roles and self.roles[i] == "Adapt" and self.trusted:
+            tr = self.trusted[i]
+            if tr.end >= t and tr.at(t) == self.pos[i]:
+                return tr.suffix(t).cells, self.adapt_slack
+        return (cur or self.plans[i].suffix(t)).cells, 0
 
     def _keepable(self, i: int, cur: Trajectory, must: set[int]) -> bool:
         """May robot i keep ``cur`` (``keep_safe``): it still serves its targets, stays in

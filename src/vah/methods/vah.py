@@ -39,6 +39,7 @@ from vah.verification import (
 from vah.world import INF
 
 MAX_RETRIES = 3
+LAZY = 10**6  # adapt_slack without a bound: an Adapt robot keeps gamma_i while any detour can still start
 
 
 def _K(fleet: Fleet, i: int) -> int | None:
@@ -124,6 +125,52 @@ class Routes:
         return max(0, total - self.trusted_moves(i))
 
 
+def lazy_adapt(fleet: Fleet, routes: Routes, i: int, K: int | None, slack: int) -> tuple[int | None, int | None]:
+    """(sees_first, detour_by) of robot i: the first step of gamma_i whose scan sees
+    gamma_i's first unresolved cell (step K), and the latest step before K at which a
+    detour with X_t as walls still costs at most ``slack`` moves over the shortest one.
+    When sees_first <= detour_by an Adapt robot that keeps gamma_i that long (lazy
+    Adapt) sees the cell itself first and, if it is false, never detours."""
+    if K is None or K == 0:
+        return None, None
+    cells = fleet.plans[i].suffix(fleet.t).cells
+    target = cells[K]
+    seen = fleet.vis.seen_sets
+    sees = next((k for k in range(K) if target in seen[cells[k]]), None)
+    wp = list(fleet.job_waypoints(i))
+    if not wp:
+        return sees, None
+    dist = [routes.dist(g, i) for g in wp]
+    walls = routes.walls_of(i)
+
+    def rest(k: int, leg: int) -> int:
+        c, total = cells[k], 0
+        for j in range(leg, len(wp)):
+            d = dist[j][c]
+            if d >= INF:
+                return INF
+            total, c = total + d, wp[j]
+        return total
+
+    leg, moves, best, by = 0, 0, None, None
+    for k in range(K):
+        c = cells[k]
+        if k and (c in walls):
+            break
+        if k and c != cells[k - 1]:
+            moves += 1
+        while leg < len(wp) - 1 and c == wp[leg]:
+            leg += 1
+        r = rest(k, leg)
+        if r >= INF:
+            continue
+        if best is None:
+            best = moves + r
+        if moves + r <= best + slack:
+            by = k
+    return sees, by
+
+
 def via_route(
     fleet: Fleet, i: int, u: int, du: int | None = None, routes: Routes | None = None, pricing: str = "trusted"
 ) -> tuple[int, int, tuple[int, ...], int]:
@@ -178,7 +225,7 @@ def on_path_standoffs(fleet: Fleet, i: int, candidates) -> dict[int, int]:
 
 def build_record(
     fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = (),
-    on_path: bool = True, pricing: str = "trusted",
+    on_path: bool = True, pricing: str = "trusted", slack: int = 0,
 ) -> VInput:
     """The input record of V from the fleet (never the operator's message)."""
     g = fleet.grid
@@ -215,15 +262,18 @@ def build_record(
     robots = []
     for i in range(fleet.n):
         j = fleet.jobs[i]
+        K = None if fleet.delivered[i] else _K(fleet, i)
         robots.append(RobotInfo(
             id=i, position=xy(fleet.pos[i]), pickup=xy(j.pickup), dropoff=xy(j.dropoff),
             carrying=fleet.carrying[i], delivered=fleet.delivered[i], role=fleet.roles[i],
             standoff=xy(fleet.standoff[i]) if fleet.standoff[i] is not None else None,
             watch=[xy(c) for c in sorted(fleet.watch[i] or ())],
             trajectory=[xy(c) for c in fleet.plans[i].suffix(fleet.t).cells],
-            K=None if fleet.delivered[i] else _K(fleet, i),
+            K=K,
             blocked=i in blocked, blocked_by=blocked.get(i, []),
             adapt_cost=routes.adapt_cost(i) if i in upd else None,
+            **dict(zip(("sees_first", "detour_by"), lazy_adapt(fleet, routes, i, K, slack)
+                       if i in upd and not fleet.delivered[i] else (None, None), strict=True)),
         ))
 
     def invert(d: dict[int, dict[int, int]]) -> dict[int, dict[int, int]]:
@@ -266,6 +316,7 @@ class VAH:
     def __init__(
         self, verifier: object | None = None, verifier_name: str = "deterministic",
         on_path: bool = True, keep_safe: bool = True, pricing: str | None = None, prefer_prefix: bool = True,
+        adapt_slack: int | None = None,
     ) -> None:
         """``on_path``: offer V the stand-offs each trusted trajectory reaches on its
         way (a verifier there keeps its trajectory); ``keep_safe``: a replan replaces
@@ -279,6 +330,7 @@ class VAH:
         self.on_path = on_path
         self.keep_safe = keep_safe
         self.prefer_prefix = prefer_prefix
+        self.adapt_slack = LAZY if adapt_slack is None else adapt_slack
         legacy = verifier is None and verifier_name in ("deterministic-min-time", "deterministic-detour")
         self.pricing = pricing or ("legacy" if legacy else "trusted")
         self.walking: set[int] = set()  # verifiers keeping their trajectory to an on-path stand-off
@@ -292,7 +344,7 @@ class VAH:
 
     # -- V calls -----------------------------------------------------------------
     def call(self, fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()) -> VAnswer:
-        record = build_record(fleet, event, update, exclude, self.on_path, self.pricing)
+        record = build_record(fleet, event, update, exclude, self.on_path, self.pricing, self.adapt_slack)
         self._record = record
         module = getattr(self.V, "name", type(self.V).__name__)
         answer = self.V.assign(record)
@@ -387,6 +439,7 @@ class VAH:
         todo = self.apply(fleet, answer)
         fleet.keep_safe = self.keep_safe
         fleet.prefer_prefix = self.prefer_prefix
+        fleet.adapt_slack = self.adapt_slack
         fleet.plan(self._order(fleet, todo), fresh=todo)
 
     def on_claim(self, fleet: Fleet, cells: frozenset[int], t: int) -> None:

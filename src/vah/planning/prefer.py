@@ -29,12 +29,15 @@ def keep_prefix(
     table: ReservationTable,
     walls: frozenset[int],
     best: Trajectory,
+    slack: int = 0,
 ) -> Trajectory:
     """``best`` (an optimal trajectory from (reference[0], t0)), or an equally good
-    one that shares the longest prefix with ``reference``."""
+    one that shares the longest prefix with ``reference``. With ``slack`` > 0 the
+    trajectory may have up to ``slack`` more moves and arrive up to ``slack`` steps
+    later than ``best`` (a provisional detour that starts later: VAH's lazy Adapt)."""
     if not reference or reference[0] != best.cells[0] or len(best.cells) < 2:
         return best
-    target_end, target_moves = best.end, best.moves()
+    target_end, target_moves = best.end + slack, best.moves() + slack
     # the reference's prefix that is still admissible (walls, reservations) and ends
     # before its last waypoint; remaining waypoints and moves after each step
     wp = list(waypoints)
@@ -81,7 +84,7 @@ def keep_prefix(
         if moves[k] + lb > target_moves or t0 + k + lb > target_end:
             return None
         rest = plan_path(grid, reference[k], t0 + k, tuple(wp[legs[k]:]), table, walls)
-        if rest is None or rest.end != target_end or moves[k] + rest.moves() != target_moves:
+        if rest is None or rest.end > target_end or moves[k] + rest.moves() > target_moves:
             return None
         return Trajectory(t0, tuple(reference[:k]) + rest.cells)
 

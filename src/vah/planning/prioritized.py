@@ -39,6 +39,7 @@ class Request:
     waypoints: tuple[int, ...]
     walls: frozenset[int] = frozenset()
     prefer: tuple[int, ...] = ()  # a reference path from t0: ties go to the one that follows it longest
+    slack: int = 0  # moves / steps the preferred trajectory may cost over the best (`keep_prefix`)
 
 
 class PlanFailure(PlanningError):
@@ -75,7 +76,7 @@ def plan_fleet(
                     failed = k
                     break
                 if rq.prefer:
-                    tr = keep_prefix(grid, rq.prefer, rq.t0, rq.waypoints, table, rq.walls, tr)
+                    tr = keep_prefix(grid, rq.prefer, rq.t0, rq.waypoints, table, rq.walls, tr, rq.slack)
                 table.reserve(tr)
                 out[rq.robot] = tr
             if failed is None:

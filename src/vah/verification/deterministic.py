@@ -3,14 +3,19 @@
 It obeys every rule of Methodology / Verify-Adapt-Hold Assignment. On the initial
 call each unresolved I(q) = 1 cluster gets a dedicated verifier whose watch set
 holds all its unresolved cells, seen from one reachable stand-off (stand-offs
-distinct). Verifiers are chosen to minimise T (the longest travel to a stand-off)
-first, then the fleet's total detour, by a bottleneck search over exact
-assignments (scipy's Hungarian solver). A cluster that no single stand-off sees
-whole is covered by as few stand-offs as possible and reported in the answer.
-Non-verifiers Hold when K_i > T (and their first unresolved cell is watched),
-else Adapt. E1 returns Adapt; E3 sends robots (idle first) to the clusters that
-block a mission, or to every unresolved cluster once every job is delivered (at
-most one robot per I(q) = 0 cluster), and Rest to the others.
+distinct). Verifiers are chosen to minimise the fleet's expected excess over its
+trusted plan (``objective="excess"``, the default): each verifier's extra moves
+over its trusted trajectory (0 when it passes a stand-off on its way) plus the
+Adapt cost of every robot the resulting T forces to Adapt, with one exact
+assignment (scipy's Hungarian solver) per candidate T. The former objectives stay
+as ablation modules: ``deterministic-min-time`` (T first, then the total detour)
+and ``deterministic-detour`` (the detour first). A cluster that no single
+stand-off sees whole is covered by the cheapest two or three stand-offs and
+reported in the answer. Non-verifiers Hold when K_i > T (and their first
+unresolved cell is watched), else Adapt. E1 returns Adapt; E3 sends robots (idle
+first) to the clusters that block a mission, or to every unresolved cluster once
+every job is delivered (at most one robot per I(q) = 0 cluster), and Rest to the
+others.
 """
 
 from __future__ import annotations
@@ -37,12 +42,13 @@ class DeterministicVerifier:
 
     name = "deterministic"
 
-    def __init__(self, objective: str = "excess") -> None:
+    def __init__(self, objective: str = "excess", lazy: bool = True) -> None:
         if objective not in ("excess", "time", "detour"):
             from vah.errors import ConfigError
 
             raise ConfigError(f"verifier objective must be 'excess', 'time' or 'detour', got {objective!r}")
         self.objective = objective
+        self.lazy = lazy  # price an Adapt robot at 0 when it sees its first cell before its detour must start
         self.name = {"excess": "deterministic", "time": "deterministic-min-time", "detour": "deterministic-detour"}[objective]
 
     def assign(self, record: VInput) -> VAnswer:
@@ -194,6 +200,8 @@ class DeterministicVerifier:
             if ri.delivered or ri.K is None:
                 return 0
             if ri.K <= T or tuple(ri.trajectory[ri.K]) not in watched:
+                if self.lazy and ri.sees_first is not None and ri.detour_by is not None and ri.sees_first <= ri.detour_by:
+                    return 0  # a lazy Adapt sees the cell itself before its detour must start
                 return ri.adapt_cost or 0
             return 0
 

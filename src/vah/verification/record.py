@@ -47,6 +47,16 @@ class RobotInfo(_Frozen):
         description="Extra moves over gamma_i if it Adapts now: its shortest route with X_t as walls minus the "
         "moves left on gamma_i (None: no such route, or no job left).",
     )
+    sees_first: int | None = Field(
+        default=None,
+        description="Steps along gamma_i until the robot's own scan first sees its first unresolved cell "
+        "(gamma_i at step K), None when it never does before step K.",
+    )
+    detour_by: int | None = Field(
+        default=None,
+        description="The latest step along gamma_i (before K) at which an Adapt detour can still start "
+        "(within the executor's lazy-Adapt slack of the shortest detour); None without a detour.",
+    )
 
 
 class StandoffInfo(_Frozen):
