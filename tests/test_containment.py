@@ -56,6 +56,32 @@ def test_a_robot_verifying_its_own_cell_on_its_way_has_zero_excess():
     assert sum(max(0, a - b) for a, b in zip(moves, nominal, strict=True)) == 0
 
 
+def test_a_robot_that_meets_another_cluster_first_still_verifies_its_own_on_its_way():
+    n = 6
+    sc, stt, _ = _crafted([], n=n)
+    g = stt.grid
+    a, b = g.id((37, 3)), g.id((37, 11))
+    paths = [stt.trusted[j].cells[TH:] for j in range(n)]
+    # the crafted case: A on robots 1 and 3's trusted paths, B later on robot 1's only
+    assert a in paths[1] and a in paths[3] and b in paths[1]
+    assert paths[1].index(a) < paths[1].index(b) and all(b not in paths[j] for j in range(n) if j != 1)
+    nominal = [t.suffix(TH).moves() for t in sc.nominal]
+
+    def excess(res):
+        return sum(max(0, x - y) for x, y in zip(res.metrics["moves"], nominal, strict=True))
+
+    # lazily: robot 1 keeps its trusted path past A (it sees A first) and verifies B on its way
+    _, _, res = _crafted([(37, 3), (37, 11)], n=n)
+    roles = {x["robot"]: x for x in res.trace["verifier_calls"][0]["answer"]["assignments"]}
+    assert roles[1]["role"] == "Verify" and g.id(tuple(roles[1]["standoff"])) in paths[1]
+    assert excess(res) == 0
+    # the strict reading (no lazy execution) pays for it
+    from vah.verification import DeterministicVerifier
+
+    _, _, strict = _crafted([(37, 3), (37, 11)], n=n, adapt_slack=0, verifier=DeterministicVerifier(lazy=False))
+    assert excess(strict) > 0
+
+
 def test_replan_never_adds_moves_to_a_safe_robot():
     g = parse_map("type octile\nheight 3\nwidth 7\nmap\n.......\n.@@@@@.\n.......\n")
     from vah.sensing import visibility

@@ -74,6 +74,7 @@ class Fleet:
     keep_safe: bool = True  # a safe trajectory is replaced only by one with fewer moves, arriving no later
     prefer_prefix: bool = True  # among equally good replans, the one following the old trajectory longest
     adapt_slack: int = 0  # lazy Adapt: moves an Adapt detour may cost over the best to start later
+    lazy: set[int] = field(default_factory=set)  # other robots replanned lazily along their trusted trajectory
     extra: dict = field(default_factory=dict)  # method-specific record for the trace
     # partly true claims (docs/semantics.md): the claimed cells that are real obstacles
     # from t_H on, and those observed so far (walls for every robot, in every belief)
@@ -369,7 +370,7 @@ class Fleet:
         if not self.prefer_prefix:
             return (), 0
         t = self.t
-        if self.adapt_slack and self.roles and self.roles[i] == "Adapt" and self.trusted:
+        if self.adapt_slack and self.trusted and (i in self.lazy or (self.roles and self.roles[i] == "Adapt")):
             tr = self.trusted[i]
             if tr.end >= t and tr.at(t) == self.pos[i]:
                 return tr.suffix(t).cells, self.adapt_slack

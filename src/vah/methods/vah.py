@@ -17,6 +17,13 @@ robots are planned on F \\ X_t; after an assignment change only the affected rob
 are replanned; after a scan that changes X_t every remaining Verify / Adapt
 trajectory is replanned (kept when safe and no replan has fewer moves). A verifier
 that cannot be planned goes back to V ("retry") a bounded number of times.
+
+Lazy execution (docs/semantics.md): an Adapt robot's detour is provisional, so it is
+planned on F minus X_t but follows its trusted trajectory for as long as a detour can
+still start; with rho = 2 the robot usually sees the claimed cell itself first, and a
+false cell then costs it nothing. A verifier whose trusted trajectory reaches its
+stand-off past such cells keeps it the same way. V is told both (``sees_first``,
+``detour_by``, ``on_path``) and prices them.
 """
 
 from __future__ import annotations
@@ -211,21 +218,34 @@ def via_route(
     return arrive, detour, wps, excess
 
 
-def on_path_standoffs(fleet: Fleet, i: int, candidates) -> dict[int, int]:
-    """Stand-offs gamma_i reaches before its first unresolved cell: u -> steps k."""
+def on_path_standoffs(fleet: Fleet, i: int, candidates, lazy: bool = False) -> dict[int, int]:
+    """Stand-offs gamma_i reaches before its first unresolved cell: u -> steps k. With
+    ``lazy`` also those past unresolved cells, each seen by the robot's own scan from
+    an earlier cell of gamma_i (with rho >= 1 always: the cell before it is adjacent),
+    as long as u is reached before any real obstacle it knows of."""
     out: dict[int, int] = {}
     xt = fleet.Xt
-    for k, c in enumerate(fleet.plans[i].suffix(fleet.t).cells):
-        if c in xt:
+    real = fleet.known_real
+    seen = fleet.vis.seen_sets
+    cells = fleet.plans[i].suffix(fleet.t).cells
+    for k, c in enumerate(cells):
+        if c in real:
+            break
+        if c in xt and not (lazy and k > 0 and any(c in seen[cells[j]] for j in range(max(0, k - 3), k))):
             break
         if c in candidates and c not in out:
             out[c] = k
     return out
 
 
+def _first_unresolved(fleet: Fleet, i: int) -> int | None:
+    xt = fleet.Xt
+    return next((k for k, c in enumerate(fleet.plans[i].suffix(fleet.t).cells) if c in xt), None)
+
+
 def build_record(
     fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = (),
-    on_path: bool = True, pricing: str = "trusted", slack: int = 0,
+    on_path: bool = True, pricing: str = "trusted", slack: int = 0, lazy_on_path: bool = False,
 ) -> VInput:
     """The input record of V from the fleet (never the operator's message)."""
     g = fleet.grid
@@ -249,7 +269,7 @@ def build_record(
     for i in update:
         arrival[i], detour[i], excess[i] = {}, {}, {}
         feas = so.feasible(i)
-        onp[i] = on_path_standoffs(fleet, i, feas) if on_path and event != "E1" else {}
+        onp[i] = on_path_standoffs(fleet, i, feas, lazy_on_path) if on_path and event != "E1" else {}
         if event != "initial":  # E1 answers Adapt; close and retry go by reach: nothing to price
             continue
         for u, du in feas.items():
@@ -316,7 +336,7 @@ class VAH:
     def __init__(
         self, verifier: object | None = None, verifier_name: str = "deterministic",
         on_path: bool = True, keep_safe: bool = True, pricing: str | None = None, prefer_prefix: bool = True,
-        adapt_slack: int | None = None,
+        adapt_slack: int | None = None, lazy_on_path: bool = True,
     ) -> None:
         """``on_path``: offer V the stand-offs each trusted trajectory reaches on its
         way (a verifier there keeps its trajectory); ``keep_safe``: a replan replaces
@@ -324,13 +344,20 @@ class VAH:
         ``pricing``: "trusted" routes verifiers by their excess over the trusted plan,
         "legacy" by their detour (default: legacy for the ablation modules);
         ``prefer_prefix``: among equally good replans, take the one that follows the
-        robot's previous trajectory longest (defers a detour until it is needed)."""
+        robot's previous trajectory longest (defers a detour until it is needed);
+        ``adapt_slack``: lazy Adapt, an Adapt robot still on gamma_i keeps it while a
+        detour costing at most this many moves over the shortest can still start
+        (None: while any detour can; 0: the shortest detour, as a tie-break only);
+        ``lazy_on_path`` (with unbounded slack): a verifier whose gamma_i reaches its
+        stand-off past unresolved cells its own scans see first keeps gamma_i the
+        same lazy way (planned on F minus X_t, following gamma_i while it can)."""
         self.V = verifier if verifier is not None else VERIFIERS.make(verifier_name)
         self.fallback = DeterministicVerifier()
         self.on_path = on_path
         self.keep_safe = keep_safe
         self.prefer_prefix = prefer_prefix
         self.adapt_slack = LAZY if adapt_slack is None else adapt_slack
+        self.lazy_on_path = lazy_on_path and self.adapt_slack >= LAZY
         legacy = verifier is None and verifier_name in ("deterministic-min-time", "deterministic-detour")
         self.pricing = pricing or ("legacy" if legacy else "trusted")
         self.walking: set[int] = set()  # verifiers keeping their trajectory to an on-path stand-off
@@ -344,7 +371,8 @@ class VAH:
 
     # -- V calls -----------------------------------------------------------------
     def call(self, fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()) -> VAnswer:
-        record = build_record(fleet, event, update, exclude, self.on_path, self.pricing, self.adapt_slack)
+        record = build_record(fleet, event, update, exclude, self.on_path, self.pricing, self.adapt_slack,
+                              self.lazy_on_path)
         self._record = record
         module = getattr(self.V, "name", type(self.V).__name__)
         answer = self.V.assign(record)
@@ -382,17 +410,27 @@ class VAH:
             fleet.watch[i] = None
             self.active.pop(i, None)
             self.walking.discard(i)
+            fleet.lazy.discard(i)
             if a.role == "Verify":
                 u = g.id(tuple(a.standoff))
                 w = frozenset(g.id(tuple(c)) for c in a.watch)
                 fleet.roles[i], fleet.standoff[i], fleet.watch[i] = "Verify", u, w
                 fleet.belief[i] = UNRESOLVED
                 self.active[i] = w
-                if i in onp.get(tuple(a.standoff), {}) and not fleet.delivered[i]:
-                    # on its way: gamma_i reaches u before any unresolved cell; keep it
-                    self.walking.add(i)
-                    fleet.purpose[i] = JOB
-                    fleet.targets[i] = fleet.planned_for[i] = fleet.job_waypoints(i)
+                k = onp.get(tuple(a.standoff), {}).get(i)
+                if k is not None and not fleet.delivered[i]:
+                    first = _first_unresolved(fleet, i)
+                    if first is None or first > k:
+                        # on its way: gamma_i reaches u before any unresolved cell; keep it
+                        self.walking.add(i)
+                        fleet.purpose[i] = JOB
+                        fleet.targets[i] = fleet.planned_for[i] = fleet.job_waypoints(i)
+                        continue
+                    # on its way past cells it sees first: gamma_i is kept lazily (planned
+                    # on F minus X_t to u then the job, following gamma_i while it can)
+                    fleet.lazy.add(i)
+                    fleet.purpose[i], fleet.targets[i] = STANDOFF, self._via_on_path(fleet, i, u, k)
+                    todo.append(i)
                     continue
                 _, _, wps, _ = via_route(fleet, i, u, pricing=self.pricing)
                 fleet.purpose[i], fleet.targets[i] = STANDOFF, wps
@@ -410,6 +448,16 @@ class VAH:
                 fleet.set_target(i, JOB)
                 todo.append(i)
         return todo
+
+    @staticmethod
+    def _via_on_path(fleet: Fleet, i: int, u: int, k: int) -> tuple[int, ...]:
+        """Robot i's waypoints when gamma_i reaches stand-off u after k steps: u before
+        its pickup when gamma_i meets u first, else between pickup and drop-off."""
+        job = fleet.job_waypoints(i)
+        cells = fleet.plans[i].suffix(fleet.t).cells
+        if len(job) == 2 and job[0] in cells[:k]:
+            return (job[0], u, job[1])
+        return (u, *job)
 
     def _order(self, fleet: Fleet, robots) -> list[int]:
         rs = set(robots)

@@ -47,12 +47,15 @@ role, standoff and watch (current assignment), trajectory (the trusted trajector
 one cell per step), K (steps before that trajectory first enters an unresolved claimed \
 cell; null means never), blocked (its remaining route is unreachable when unresolved cells \
 are walls), blocked_by (ids of the clusters that block it), adapt_cost (extra moves over \
-its trajectory if it Adapts now; null: no route or no job).
+its trajectory if it Adapts now; null: no route or no job), sees_first (steps until its own \
+scan first sees trajectory[K]) and detour_by (the latest step at which its Adapt detour can \
+still start: an Adapt robot follows its trajectory until then).
 - scans: the latest scans. standoffs: candidate stand-offs, each with cell, visible (the \
 unresolved claimed cells seen from there), reach (robot id -> travel distance; a robot not \
 listed cannot reach it), arrival (robot id -> travel time to the stand-off on its route), \
-on_path (robot id -> k: its trajectory passes the stand-off after k steps before entering \
-any unresolved cell, so it verifies on its way, keeping its trajectory, with travel time k), \
+on_path (robot id -> k: its trajectory passes the stand-off after k steps, before entering \
+any unresolved cell or past cells its own scans see first, so it verifies on its way, keeping \
+its trajectory, with travel time k), \
 excess (robot id -> expected extra moves over its trajectory if it verifies from there; 0 \
 when on_path) and detour.
 - update: the ids of the robots you must assign now. busy_standoffs: stand-offs taken by \
@@ -89,9 +92,11 @@ robot. A robot with an undelivered job never Rests (it Adapts or Verifies); the 
 not sent Rest.
 8. retry: give the robot a different stand-off that is not in "exclude", or let it Adapt.
 Objective: within these rules, minimise the fleet's expected extra moves: the sum of the \
-verifiers' excess at their stand-offs plus the adapt_cost of every robot that must Adapt. \
-Verifying on one's way (on_path) costs nothing; a large T forces every robot with K <= T to \
-Adapt, so weigh a far verifier against the Adapt costs it causes.
+verifiers' excess at their stand-offs plus the adapt_cost of every robot that must Adapt, \
+except a robot with sees_first <= detour_by: it sees its first claimed cell itself before its \
+detour starts, so its Adapt is expected to cost nothing. Verifying on one's way (on_path) \
+costs nothing; a large T forces every robot with K <= T to Adapt, so weigh a far verifier \
+against the Adapt costs it causes.
 
 Answer with one JSON object and nothing else:
 {"assignments": [{"robot": <id>, "role": "Verify" | "Adapt" | "Hold" | "Rest", \

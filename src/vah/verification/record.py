@@ -76,8 +76,9 @@ class StandoffInfo(_Frozen):
     )
     on_path: dict[int, int] = Field(
         default_factory=dict,
-        description="Robot id -> k when gamma_i reaches u after k steps, before entering any cell of X_t: it verifies "
-        "on its way, keeping gamma_i; its travel time to u is then k.",
+        description="Robot id -> k when gamma_i reaches u after k steps: it verifies on its way, keeping gamma_i; its "
+        "travel time to u is then k. Before any cell of X_t, or (lazy execution) past cells of X_t that its own scans "
+        "see first: it then keeps gamma_i while a detour to u can still start, and detours only if they are real.",
     )
 
 
