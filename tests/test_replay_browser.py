@@ -406,3 +406,22 @@ def test_replay_shows_the_cascade(browser: Browser, cascade_pair: list[dict], tm
     for word in ("Rs = Resume", "R = Rest", "V = Verify", "A = Adapt", "H = Hold", "S = Stop", "W = Wait", "I = Idle"):
         assert word in legend
     assert page.errors() == []
+
+
+def test_real_cells_and_later_claims_in_page(browser: Browser, tmp_path: Path) -> None:
+    """Real cells get their own glyph and legend entry; a later claim appears at its step."""
+    import test_viz
+
+    tr = test_viz.with_later_claim(test_viz.small_trace())
+    page = Page(browser, write_replay([tr], tmp_path / "real.html"))
+    page.slide(3)
+    assert page.js("document.querySelectorAll('g.claim').length") == 2
+    assert page.js("[...document.querySelectorAll('g.claim.real')].map(g => g.dataset.x + ',' + g.dataset.y)") == ["4,3"]
+    page.slide(4)
+    assert page.js("document.querySelectorAll('g.claim').length") == 3
+    assert page.js("document.querySelectorAll('g.claim.real').length") == 2
+    assert page.js("document.querySelector('[data-counter=coverage]').textContent") == "0.33"
+    assert page.js("document.querySelectorAll('#legend .legend-real').length") == 1
+    assert page.errors() == []
+    plain = Page(browser, write_replay([test_viz.small_trace()], tmp_path / "plain.html"))
+    assert plain.js("document.querySelectorAll('#legend .legend-real').length") == 0

@@ -421,3 +421,39 @@ def test_replay_derives_routes_verifications_and_series() -> None:
         assert s["unresolved"] == [len(st["unresolved"]) for st in r.trace["steps"]]
         assert all(v is None for v in s["coverage"][: r.trace["t_H"]])
     assert route_changes(next(r for r in api.run_methods(cfg, ["nominal"])).trace) == []
+
+
+def with_later_claim(trace: dict) -> dict:
+    """The small trace with (4, 3) real from t_H and a later claim of (5, 5) at t = 4, real."""
+    tr = copy.deepcopy(trace)
+    tr["real"] = [[4, 3]]
+    tr["claims"], tr["claim_every"] = 2, 2
+    tr["injections"] = [{"t": 2, "cells": tr["claim"], "real": [[4, 3]], "clusters": tr["clusters"]},
+                        {"t": 4, "cells": [[5, 5]], "real": [[5, 5]], "clusters": [{"id": 1, "cells": [[5, 5]], "impact": 0}]}]
+    for s in tr["steps"][4:]:
+        s["unresolved"] = s["unresolved"] + [[5, 5]]
+    return tr
+
+
+def test_real_cells_and_later_claims_drawn(tmp_path: Path) -> None:
+    from vah.viz.render import REAL_COLOR, claimed_by, legend_handles
+
+    tr = with_later_claim(small_trace())
+    dark = rgb(REAL_COLOR)
+    at3 = png(tr, 3, tmp_path, paths=False, sensing=False)
+    assert close(pixel(at3, [4, 3]), dark, 30)  # a real cell: the dark square, not the red cross
+    assert not close(pixel(at3, [4, 4]), dark, 60)  # a false claimed cell keeps its cross
+    assert close(pixel(at3, [5, 5]), np.array([255, 255, 255]), 5)  # the later claim is not made yet
+    at4 = png(tr, 4, tmp_path, paths=False, sensing=False)
+    assert close(pixel(at4, [5, 5]), dark, 30)
+    assert claimed_by(tr, 3) == [(4, 3), (4, 4)] and claimed_by(tr, 4) == [(4, 3), (4, 4), (5, 5)]
+    assert counters_at(tr, 4)["coverage"] == pytest.approx(1 - 2 / 3)  # (4, 4) and (5, 5) unresolved of 3
+    labels = [h.get_label() for h in legend_handles(tr)]
+    assert "claimed cell that is a real obstacle" in labels
+    assert "claimed cell that is a real obstacle" not in [h.get_label() for h in legend_handles(small_trace())]
+
+
+def test_replay_keeps_real_cells_and_injections(tmp_path: Path) -> None:
+    tr = with_later_claim(small_trace())
+    html = write_replay([tr], tmp_path / "r.html").read_text()
+    assert "legend-real" in html and '"injections"' in html and '"real"' in html

@@ -37,6 +37,8 @@ FREE_COLOR = "#ffffff"
 PICKUP_COLOR = "#f2c14e"
 CLAIM_COLOR = "#d62728"
 CLAIM_FILL = "#f7b6b6"
+REAL_COLOR = "#4a2511"  # a claimed cell that is a real obstacle (partly true claims)
+REAL_EDGE = "#ff7f0e"
 # One label per role, never shared: Verify-Min/All's "Resume" is not Rest's "R".
 ROLE_ABBREV: dict[str, str] = {
     "Verify": "V", "Adapt": "A", "Hold": "H", "Rest": "R", "Stop": "S", "Wait": "W", "Idle": "I",
@@ -88,8 +90,16 @@ def check_drawable(trace: Any, name: str = "trace") -> None:
             v = trace.get(key)
             if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
                 raise TraceError(f"field '{key}' must be a positive int, got {v!r}")
-        for key in ("blocked", "pickups", "dropoffs", "claim"):
+        for key in ("blocked", "pickups", "dropoffs", "claim", "real"):
             _cells(trace.get(key) or [], key)
+        inj = trace.get("injections") or []
+        if not isinstance(inj, list):
+            raise TraceError("field 'injections' must be a list")
+        for k, i in enumerate(inj):
+            if not isinstance(i, dict) or not isinstance(i.get("t"), int) or isinstance(i.get("t"), bool):
+                raise TraceError(f"field 'injections[{k}]' must be an object with an int 't'")
+            _cells(i.get("cells") or [], f"injections[{k}].cells")
+            _cells(i.get("real") or [], f"injections[{k}].real")
         robots = trace.get("robots")
         if not isinstance(robots, list) or not robots:
             raise TraceError("field 'robots' must be a non-empty list")
@@ -173,6 +183,29 @@ def plans_at(trace: dict, t: int) -> dict[int, list[list[int]]]:
     return out
 
 
+def claimed_by(trace: dict, t: int) -> list[tuple[int, int]]:
+    """Every cell claimed at or before step ``t``: the claim at t_H and, with repeated
+    claims, every later one made by then (the trace's ``injections``)."""
+    inj = trace.get("injections") or []
+    if len(inj) <= 1:
+        t_h = trace.get("t_H")
+        return [tuple(c) for c in trace.get("claim") or []] if t_h is not None and t >= t_h else []
+    return [tuple(c) for i in inj if i["t"] <= t for c in i["cells"]]  # type: ignore[misc]
+
+
+def real_by(trace: dict, t: int) -> list[tuple[int, int]]:
+    """The real obstacles among the claimed cells at step ``t`` (partly true claims)."""
+    inj = trace.get("injections") or []
+    if len(inj) <= 1:
+        t_h = trace.get("t_H")
+        return [tuple(c) for c in trace.get("real") or []] if t_h is not None and t >= t_h else []
+    return [tuple(c) for i in inj if i["t"] <= t for c in i.get("real") or []]  # type: ignore[misc]
+
+
+def has_real(trace: dict) -> bool:
+    return bool(trace.get("real")) or any(i.get("real") for i in trace.get("injections") or [])
+
+
 def claim_state(trace: dict, t: int) -> tuple[list[tuple[int, int]], list[tuple[int, int]]]:
     """(unresolved, resolved) claimed cells at step ``t``.
 
@@ -180,7 +213,7 @@ def claim_state(trace: dict, t: int) -> tuple[list[tuple[int, int]], list[tuple[
     in X_t; before t_H nothing is claimed yet, so nothing is drawn.
     """
     t_h = trace.get("t_H")
-    claim = [tuple(c) for c in trace.get("claim") or []]
+    claim = claimed_by(trace, t)
     if t_h is None or t < t_h or not claim:
         return [], []
     left = {tuple(c) for c in trace["steps"][t].get("unresolved") or []}
@@ -197,7 +230,7 @@ def counters_at(trace: dict, t: int) -> dict[str, Any]:
     soc = 0
     for k in range(t0 + 1, t + 1):
         soc += sum(a != b for a, b in zip(steps[k - 1]["positions"], steps[k]["positions"], strict=False))
-    claim = trace.get("claim") or []
+    claim = claimed_by(trace, t)
     unresolved = len(steps[t].get("unresolved") or [])
     coverage = None
     if claim and t_h is not None and t >= t_h:
@@ -301,6 +334,10 @@ def draw_dynamic(
                                                 facecolor=CLAIM_FILL, edgecolor="none", alpha=alpha, zorder=3)))
             out.append(_add(ax, LineCollection(_cross_segments(cells), colors=CLAIM_COLOR, linewidths=1.6,
                                                alpha=alpha, zorder=3)))
+    real = real_by(trace, t)
+    if real:  # a real obstacle: a dark square over its claim cross, whether observed or not
+        out.append(_add(ax, PatchCollection([Rectangle((x - 0.4, y - 0.4), 0.8, 0.8) for x, y in real],
+                                            facecolor=REAL_COLOR, edgecolor=REAL_EDGE, linewidths=1.0, zorder=3.5)))
 
     pos = step["positions"]
     delivered = step.get("delivered") or [False] * n
@@ -399,6 +436,8 @@ def legend_handles(trace: dict) -> list[Artist]:
         out += [Line2D([], [], marker="X", ms=7, mfc=CLAIM_COLOR, mec=CLAIM_FILL, ls="", label="claimed cell, unresolved"),
                 Line2D([], [], marker="X", ms=7, mfc=CLAIM_COLOR, mec=CLAIM_FILL, alpha=0.25, ls="",
                        label="claimed cell, observed")]
+    if has_real(trace):
+        out.append(Patch(facecolor=REAL_COLOR, edgecolor=REAL_EDGE, label="claimed cell that is a real obstacle"))
     if any(s.get("standoffs") and any(x is not None for x in s["standoffs"]) for s in trace["steps"]):
         out.append(Line2D([], [], marker="D", ms=5, mfc="none", mec=c0, mew=1.2, ls="", label="stand-off"))
     for r in roles_in(trace):

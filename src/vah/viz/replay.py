@@ -30,7 +30,7 @@ from vah.viz.render import ROBOT_COLORS, ROLE_ABBREV, ROLE_COLORS, ROLE_MEANING,
 # stays out of the file: a replay is a view, not a copy.
 _KEEP = ("method", "category", "seed", "layout", "width", "height", "blocked", "pickups", "dropoffs",
          "robots", "rho", "t_H", "T_nom", "claim", "clusters", "status", "error", "metrics", "steps",
-         "verifier_calls", "vah_version")
+         "verifier_calls", "vah_version", "real", "injections")
 _STEP_KEEP = ("t", "positions", "carrying", "delivered", "unresolved", "roles", "standoffs", "events", "plans")
 # Fields two traces must share to be replayed in step, cell for cell.
 _SAME_GRID = ("width", "height", "blocked", "pickups", "dropoffs")
@@ -147,7 +147,7 @@ def cascade_series(trace: dict) -> dict[str, list]:
     steps, n = trace["steps"], len(trace["robots"])
     t0 = trace.get("t_H")
     nom = nominal_paths(trace)
-    claim = len(trace.get("claim") or [])
+    from vah.viz.render import claimed_by
 
     def nom_at(i: int, k: int) -> tuple:
         p = nom[i]  # type: ignore[index]
@@ -163,6 +163,7 @@ def cascade_series(trace: dict) -> dict[str, list]:
         excess.append(run if (nom is not None and t0 is not None) else None)
         u = len(st.get("unresolved") or [])
         unresolved.append(u)
+        claim = len(claimed_by(trace, k))  # with repeated claims: the cells claimed by step k
         coverage.append((claim - u) / claim if (claim and t0 is not None and k >= t0) else None)
     return {"excess": excess, "unresolved": unresolved, "coverage": coverage}
 
@@ -269,6 +270,7 @@ _TEMPLATE = """<!DOCTYPE html>
     <li><svg width="18" height="14"><path d="M1 7H17" stroke="#1f77b4" stroke-width="3" stroke-opacity="0.5"/></svg> actual cells visited so far (overlay)</li>
     <li><svg width="14" height="14"><rect width="14" height="14" fill="#f7b6b6"/><path d="M2 2L12 12M12 2L2 12" stroke="#d62728" stroke-width="2"/></svg> claimed cell, unresolved</li>
     <li><svg width="14" height="14" opacity="0.25"><rect width="14" height="14" fill="#f7b6b6"/><path d="M2 2L12 12M12 2L2 12" stroke="#d62728" stroke-width="2"/></svg> claimed cell, resolved (observed)</li>
+    <li class="legend-real"><svg width="14" height="14"><rect width="14" height="14" fill="#f7b6b6"/><rect x="2" y="2" width="10" height="10" fill="#4a2511" stroke="#ff7f0e" stroke-width="1.5"/></svg> claimed cell that is a real obstacle</li>
     <li><svg width="14" height="14"><rect x="1" y="1" width="12" height="12" fill="none" stroke="#1f77b4" stroke-dasharray="2 2"/></svg> sensing square (radius &rho;)</li>
     <li><svg width="14" height="14"><path d="M1 7H13" stroke="#1f77b4" stroke-width="2"/></svg> planned path</li>
     <li><svg width="14" height="14"><path d="M7 1L13 7L7 13L1 7Z" fill="none" stroke="#1f77b4" stroke-width="1.5"/></svg> stand-off</li>
@@ -373,7 +375,18 @@ _JS = r"""
     });
     const cluster = {};
     for (const q of tr.clusters || []) for (const c of q.cells || []) cluster[key(c)] = q;
-    return { n: n, t0: t0, soc: soc, plans: plans, claim: tr.claim || [], calls: tr.verifier_calls || [], cluster: cluster };
+    for (const inj of tr.injections || []) for (const q of inj.clusters || []) for (const c of q.cells || []) cluster[key(c)] = q;
+    // every claimed cell with the step it was claimed at (later claims of repeated claims) and its truth
+    const claimAt = [], realSet = new Set();
+    const inj = tr.injections || [];
+    if (inj.length > 1) {
+      for (const i of inj) { for (const c of i.cells || []) claimAt.push([c, i.t]); for (const c of i.real || []) realSet.add(key(c)); }
+    } else {
+      for (const c of tr.claim || []) claimAt.push([c, tr.t_H]);
+      for (const c of tr.real || []) realSet.add(key(c));
+    }
+    return { n: n, t0: t0, soc: soc, plans: plans, claim: tr.claim || [], claimAt: claimAt, real: realSet,
+             calls: tr.verifier_calls || [], cluster: cluster };
   }
 
   function planAt(P, i, t) {
@@ -589,16 +602,24 @@ _JS = r"""
     L.claim.replaceChildren();
     if (tr.t_H !== null && tr.t_H !== undefined && tt >= tr.t_H) {
       const left = new Set((s.unresolved || []).map(key));
-      for (const c of P.claim) {
-        const un = left.has(key(c));
+      for (const ca of P.claimAt) {
+        const c = ca[0];
+        if (ca[1] > tt) continue;
+        const un = left.has(key(c)), real = P.real.has(key(c));
         const g = svg("g", { "class": un ? "claim unresolved" : "claim resolved", "data-x": c[0], "data-y": c[1],
           opacity: un ? 1 : 0.22 }, L.claim);
         const x = c[0] * C, y = c[1] * C, q = P.cluster[key(c)];
         svg("title", {}, g).textContent = "claimed (" + c[0] + ", " + c[1] + ")" +
-          (q ? ", cluster " + q.id + ", I(q) = " + q.impact : "") + (un ? ", unresolved" : ", resolved");
+          (q ? ", cluster " + q.id + ", I(q) = " + q.impact : "") + (un ? ", unresolved" : ", resolved") +
+          (real ? ", a real obstacle" : "");
         svg("rect", { x: x, y: y, width: C, height: C, fill: "#f7b6b6" }, g);
         svg("path", { d: "M" + (x + 3) + " " + (y + 3) + "L" + (x + C - 3) + " " + (y + C - 3) + "M" + (x + C - 3) + " " + (y + 3) +
           "L" + (x + 3) + " " + (y + C - 3), stroke: "#d62728", "stroke-width": 2 }, g);
+        if (real) {  // a real obstacle: a dark square, drawn whether observed or not
+          g.setAttribute("opacity", 1);
+          g.setAttribute("class", g.getAttribute("class") + " real");
+          svg("rect", { x: x + 2, y: y + 2, width: C - 4, height: C - 4, fill: "#4a2511", stroke: "#ff7f0e", "stroke-width": 1.5 }, g);
+        }
       }
     }
     L.sense.replaceChildren();
@@ -656,7 +677,8 @@ _JS = r"""
     K.t.textContent = String(tt);
     K.soc.textContent = String(P.soc[tt]);
     const past = tr.t_H !== null && tr.t_H !== undefined && tt >= tr.t_H;
-    K.coverage.textContent = (past && P.claim.length) ? ((P.claim.length - (s.unresolved || []).length) / P.claim.length).toFixed(2) : "-";
+    const claimedNow = P.claimAt.filter(function (ca) { return ca[1] <= tt; }).length;
+    K.coverage.textContent = (past && claimedNow) ? ((claimedNow - (s.unresolved || []).length) / claimedNow).toFixed(2) : "-";
     K.unresolved.textContent = String((s.unresolved || []).length);
     K.delivered.textContent = delivered.filter(Boolean).length + "/" + n;
     K.roles.textContent = roles ? Object.keys(roleCount).sort().map(function (r) { return r + " " + roleCount[r]; }).join(", ") : "-";
@@ -687,6 +709,10 @@ _JS = r"""
   slider.max = String(nSteps - 1);
   const notes = document.getElementById("notes");
   for (const note of DATA.notes) h("div", {}, notes, "note: " + note);
+  // the real-obstacle glyph is listed only when some trace has real cells (partly true claims)
+  if (!panels.some(function (p) { return p.P.real.size > 0; })) {
+    for (const li of document.querySelectorAll("#legend .legend-real")) li.remove();
+  }
   const legendRoles = document.getElementById("legend-roles");
   for (const r in RA) {
     const b = h("b", { style: "color:" + RC[r], "data-role": r }, legendRoles, RA[r] + " = " + (RM[r] || r));
