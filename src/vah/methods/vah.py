@@ -370,20 +370,25 @@ class VAH:
         self.excluded: dict[int, set[int]] = {}
 
     # -- V calls -----------------------------------------------------------------
+    rules = staticmethod(validate)  # the rules every answer is checked by (vah-plus has its own)
+
+    def build(self, fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()) -> VInput:
+        return build_record(fleet, event, update, exclude, self.on_path, self.pricing, self.adapt_slack,
+                            self.lazy_on_path)
+
     def call(self, fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()) -> VAnswer:
-        record = build_record(fleet, event, update, exclude, self.on_path, self.pricing, self.adapt_slack,
-                              self.lazy_on_path)
+        record = self.build(fleet, event, update, exclude)
         self._record = record
         module = getattr(self.V, "name", type(self.V).__name__)
         answer = self.V.assign(record)
         inner = dict(getattr(self.V, "last_call", None) or {})  # an LLM module's attempts and own fallback
-        violations = validate(record, answer)
+        violations = self.rules(record, answer)
         fallback = False
         if violations:
             fallback = True
             fleet.counters["invalid_answers"] = fleet.counters.get("invalid_answers", 0) + 1
             answer = self.fallback.assign(record)
-            again = validate(record, answer)
+            again = self.rules(record, answer)
             if again:
                 raise VerificationError(
                     f"the deterministic module broke its own rules at t={fleet.t}: " + "; ".join(map(str, again)), again

@@ -257,8 +257,9 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     fleet.real = inj.real
     if cfg.claims > 1:  # repeated claims: counted (K = 1 keeps the paper's counters as they were)
         fleet.counters["claims_injected"] = 1
-    kw = dict(method_kw) if cfg.method == "vah" else {}  # only VAH takes a verification module
-    if cfg.method == "vah" and "verifier" not in kw:
+    takes_v = cfg.method in ("vah", "vah-plus")  # only VAH and vah-plus take a verification module
+    kw = dict(method_kw) if takes_v else {}
+    if takes_v and "verifier" not in kw:
         if cfg.verifier == "llm":
             kw["verifier"] = VERIFIERS.make("llm", cfg=cfg.llm)
         else:

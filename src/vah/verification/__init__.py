@@ -15,6 +15,7 @@ from typing import Protocol
 
 from vah.registry import Registry
 from vah.verification.deterministic import DeterministicVerifier
+from vah.verification.plus import PlusInput, PlusRobotInfo, PlusVerifier, validate_plus
 from vah.verification.record import (
     Assignment,
     ClusterInfo,
@@ -51,6 +52,21 @@ def _llm(cfg=None):
 
 VERIFIERS.register("llm", "an LLM over an OpenAI-compatible endpoint; answers validated, fallback deterministic", _llm)
 VERIFIERS.register(
+    "deterministic-plus", "vah-plus's rules: Hold by own sight, per-cluster timing, verifiers only where they pay "
+    "(vah-plus's default)", PlusVerifier,
+)
+
+
+def _llm_plus(cfg=None):
+    """The LLM module under vah-plus's prompt and rules (imported only when asked for)."""
+    from vah.llm import require_endpoint
+    from vah.verification.plus import make_plus_llm_verifier
+
+    return make_plus_llm_verifier(require_endpoint(cfg, "verifier"))
+
+
+VERIFIERS.register("llm-plus", "an LLM under vah-plus's prompt and rules; fallback deterministic-plus", _llm_plus)
+VERIFIERS.register(
     "deterministic-min-time", "rule-exact solver: minimise T, then the total detour (ablation)",
     partial(DeterministicVerifier, "time"),
 )
@@ -60,7 +76,7 @@ VERIFIERS.register(
 )
 
 __all__ = [
-    "VERIFIERS", "Assignment", "ClusterInfo", "DeterministicVerifier", "RobotInfo", "ScanInfo", "StandoffInfo",
+    "VERIFIERS", "Assignment", "ClusterInfo", "DeterministicVerifier", "PlusInput", "PlusRobotInfo", "PlusVerifier", "RobotInfo", "ScanInfo", "StandoffInfo",
     "Standoffs", "VAnswer", "VInput", "VerificationModule", "Violation", "greedy_cover", "standoffs",
-    "travel_time", "validate",
+    "travel_time", "validate", "validate_plus",
 ]

@@ -121,8 +121,11 @@ class LLMVerifier:
 
     name = "llm"
 
-    def __init__(self, cfg: LLMConfig, backend: ChatBackend | None = None, fallback: Any | None = None) -> None:
+    def __init__(self, cfg: LLMConfig, backend: ChatBackend | None = None, fallback: Any | None = None,
+                 prompt: str | None = None, rules: Any | None = None) -> None:
         self.cfg = cfg
+        self.prompt = prompt or SYSTEM_PROMPT  # vah-plus passes its own prompt and rules
+        self.rules = rules or validate
         self.backend = backend if backend is not None else make_backend(cfg)
         self.fallback = fallback if fallback is not None else DeterministicVerifier()
         self.counters = LLMStats()
@@ -134,10 +137,10 @@ class LLMVerifier:
 
     def assign(self, record: VInput) -> VAnswer:
         """One fresh prompt for ``record``; a validated answer, or the fallback's."""
-        messages = [{"role": "system", "content": SYSTEM_PROMPT}, {"role": "user", "content": user_message(record)}]
+        messages = [{"role": "system", "content": self.prompt}, {"role": "user", "content": user_message(record)}]
 
         def problems(answer: VAnswer) -> list[str]:
-            return [str(v) for v in validate(record, answer)]  # the deterministic module's own validator
+            return [str(v) for v in self.rules(record, answer)]  # the deterministic module's own validator
 
         out = ask_until_valid(self.backend, self.cfg, messages, VAnswer, problems, self.counters,
                               purpose="verifier", schema_name="vah_assignment")
@@ -179,6 +182,8 @@ class LLMVerifier:
             close()
 
 
-def make_llm_verifier(cfg: LLMConfig, backend: ChatBackend | None = None, fallback: Any | None = None) -> LLMVerifier:
-    """An LLM verifier for ``cfg``; ``backend`` defaults to ``make_backend(cfg)``, ``fallback`` to the deterministic module."""
-    return LLMVerifier(cfg, backend, fallback)
+def make_llm_verifier(cfg: LLMConfig, backend: ChatBackend | None = None, fallback: Any | None = None,
+                      prompt: str | None = None, rules: Any | None = None) -> LLMVerifier:
+    """An LLM verifier for ``cfg``; ``backend`` defaults to ``make_backend(cfg)``, ``fallback`` to the deterministic
+    module, ``prompt`` and ``rules`` to VAH's system prompt and validator."""
+    return LLMVerifier(cfg, backend, fallback, prompt, rules)
