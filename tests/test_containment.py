@@ -240,9 +240,10 @@ def test_two_cell_aisle_layout_has_the_same_stations():
     assert res.status == "ok" and validate_trace(res.trace) == []
 
 
-@pytest.mark.parametrize("name", [n for n in VERIFIERS.names() if n != "llm"])
+@pytest.mark.parametrize("name", [n for n in VERIFIERS.names() if not n.startswith("llm")])
 def test_every_verification_module_is_deterministic_and_valid(name):
-    cfg = RunConfig(robots=9, seed=5, category="high", method="vah", verifier=name)
+    method = "vah-plus" if name.endswith("-plus") else "vah"  # a -plus module follows vah-plus's rules
+    cfg = RunConfig(robots=9, seed=5, category="high", method=method, verifier=name)
     a, b = run(cfg), run(cfg)
     assert dumps(a.trace) == dumps(b.trace)
     assert a.status == "ok" and validate_trace(a.trace) == []

@@ -37,7 +37,7 @@ def _on_real(trace: dict) -> list[tuple[int, int]]:
 
 def test_registered_with_did_you_mean():
     assert "vah-plus" in METHODS.names() and METHODS.spec("vah-plus").verifies
-    assert {"deterministic-plus", "llm-plus"} <= set(VERIFIERS.names())
+    assert "deterministic-plus" in VERIFIERS.names()
     with pytest.raises(RegistryError, match="did you mean 'vah-plus'"):
         METHODS.spec("vah-plsu")
 
@@ -219,3 +219,14 @@ def test_plus_prompt_states_its_rules():
     p = plus_prompt()
     assert "Timing is per cluster" in p and "sees_at" in p and "Adapt is always allowed" in p
     assert "every unresolved cluster with impact 1 gets a dedicated verifier" not in p
+
+
+def test_a_close_verifier_rests_after_its_watch_and_the_claim_is_covered():
+    """Regression: an idle robot sent at the close resumes as Adapt (rests where it stands), so the
+    next close call can send it again; answering Hold had left it neither idle nor verifying."""
+    r = run(RunConfig(robots=3, seed=123762613367529327, category="mixed", method="vah-plus", true_fraction=0.5))
+    assert r.status == "ok" and validate_trace(r.trace) == []
+    assert r.metrics["coverage"] == 1.0 and r.trace["steps"][-1]["unresolved"] == []
+    e1 = [c for c in r.trace["verifier_calls"] if c["event"] == "E1"]
+    assert e1 and all(a["role"] == "Adapt" for c in e1 for a in c["answer"]["assignments"]
+                      if c["input"]["robots"][a["robot"]]["delivered"])

@@ -11,8 +11,9 @@ docs/semantics.md, "vah-plus":
   observes its first unresolved cell), ``late_cost`` (the price of learning late that
   that cluster is real), ``cluster`` and ``crossing``, and the fleet's ``prior`` (0
   until a claimed cell is observed real, then (r + 1) / (s + 2)).
-- Its default module is ``deterministic-plus`` (`PlusVerifier`); ``llm`` becomes
-  ``llm-plus`` (vah-plus's prompt and rules). Every answer is checked by
+- Its default module is ``deterministic-plus`` (`PlusVerifier`; ``--verifier
+  deterministic``, the default, selects it); ``--verifier llm`` runs the LLM module
+  under vah-plus's prompt and rules, falling back to ``deterministic-plus``. Every answer is checked by
   `validate_plus`; an invalid one is replaced by ``deterministic-plus``'s.
 - Event ``real``: when a scan shows a claimed cell is real, the robots whose
   trajectories enter it are replanned at once and every robot still heading for an
@@ -29,7 +30,7 @@ every robot Holds on its trusted trajectory: the moves until T_M are Nominal's.
 
 from __future__ import annotations
 
-from vah.methods.base import JOB, STANDOFF, TRUTH, UNRESOLVED, Fleet
+from vah.methods.base import IDLE, JOB, STANDOFF, TRUTH, UNRESOLVED, Fleet
 from vah.methods.registry import METHODS
 from vah.methods.vah import VAH, build_record
 from vah.verification import PlusInput, PlusRobotInfo, PlusVerifier, VInput, validate_plus
@@ -118,7 +119,13 @@ class VAHPlus(VAH):
         for a in answer.assignments:
             i = a.robot
             role, purpose = prev[i]
-            if a.role == "Hold" and not fleet.delivered[i] and (role in ("Adapt", "Verify") or purpose == STANDOFF):
+            if a.role != "Hold":
+                continue
+            if fleet.delivered[i]:
+                if fleet.purpose[i] != IDLE:  # a verifier with no job left rests where it stands, as after Adapt
+                    fleet.belief[i] = UNRESOLVED
+                    fleet.set_target(i, IDLE)
+            elif role in ("Adapt", "Verify") or purpose == STANDOFF:
                 fleet.set_target(i, JOB)  # back to its job on its own belief
                 todo.append(i)
         return todo

@@ -260,7 +260,7 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     takes_v = cfg.method in ("vah", "vah-plus")  # only VAH and vah-plus take a verification module
     kw = dict(method_kw) if takes_v else {}
     if takes_v and "verifier" not in kw:
-        if cfg.verifier == "llm":
+        if cfg.verifier == "llm":  # vah-plus puts it under its own prompt and rules
             kw["verifier"] = VERIFIERS.make("llm", cfg=cfg.llm)
         else:
             kw["verifier_name"] = cfg.verifier

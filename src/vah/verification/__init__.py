@@ -56,16 +56,6 @@ VERIFIERS.register(
     "(vah-plus's default)", PlusVerifier,
 )
 
-
-def _llm_plus(cfg=None):
-    """The LLM module under vah-plus's prompt and rules (imported only when asked for)."""
-    from vah.llm import require_endpoint
-    from vah.verification.plus import make_plus_llm_verifier
-
-    return make_plus_llm_verifier(require_endpoint(cfg, "verifier"))
-
-
-VERIFIERS.register("llm-plus", "an LLM under vah-plus's prompt and rules; fallback deterministic-plus", _llm_plus)
 VERIFIERS.register(
     "deterministic-min-time", "rule-exact solver: minimise T, then the total detour (ablation)",
     partial(DeterministicVerifier, "time"),

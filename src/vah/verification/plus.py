@@ -186,9 +186,10 @@ class PlusVerifier:
     def assign(self, record: VInput) -> VAnswer:
         if record.event in ("initial", "real"):
             return self._assign(record)
-        if record.event == "E1":
-            return VAnswer(assignments=[Assignment(robot=r, role=self._hold_or_adapt(record, r, {}))
-                                        for r in record.update])
+        if record.event == "E1":  # a verifier with no job left Adapts: it rests where it stands (as in VAH)
+            robots = {r.id: r for r in record.robots}
+            return VAnswer(assignments=[Assignment(robot=r, role="Adapt" if robots[r].delivered else
+                                                   self._hold_or_adapt(record, r, {})) for r in record.update])
         return self.vah.assign(record)
 
     # -- pricing ---------------------------------------------------------------------
