@@ -230,3 +230,22 @@ def test_a_close_verifier_rests_after_its_watch_and_the_claim_is_covered():
     e1 = [c for c in r.trace["verifier_calls"] if c["event"] == "E1"]
     assert e1 and all(a["role"] == "Adapt" for c in e1 for a in c["answer"]["assignments"]
                       if c["input"]["robots"][a["robot"]]["delivered"])
+
+
+def test_retry_may_reroute_a_close_verifier():
+    """Regression (found by the p = 1 sweep): an idle robot sent at the close that fails to plan goes
+    back to V (retry); its new stand-off re-routes the close's dispatch and is accepted."""
+    rec = record(event="retry").model_copy(update={"update": [1]})
+    rec = rec.model_copy(update={"robots": [r.model_copy(update={"delivered": True, "role": "Verify", "standoff": (8, 8),
+                                                                  "watch": [(9, 9)]}) if r.id == 1 else r
+                                            for r in rec.robots]})
+    again = VAnswer.model_validate({"assignments": [{"robot": 1, "role": "Verify", "standoff": [5, 4],
+                                                     "watch": [[5, 2]]}]})
+    assert "idle_dispatched" in {v.code for v in validate(rec, again)}
+    assert validate_plus(rec, again) == []
+    fresh = rec.model_copy(update={"robots": [r.model_copy(update={"role": "Idle"}) if r.id == 1 else r
+                                              for r in rec.robots]})
+    assert "idle_dispatched" in {v.code for v in validate_plus(fresh, again)}
+    r = run(RunConfig(robots=12, seed=3883736351403208502, category="high", method="vah-plus", true_fraction=1.0,
+                      record_plans=False))
+    assert r.status == "ok" and validate_trace(r.trace) == [] and r.trace["counters"].get("verifier_retries", 0) >= 1

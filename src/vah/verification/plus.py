@@ -120,10 +120,11 @@ def validate_plus(record: VInput, answer: VAnswer) -> list[Violation]:
     - ``unobserved_cluster``: an I(q) = 1 cluster entered by a robot that does not see
       it in time, left without a dedicated verifier although a free robot could take an
       unused stand-off that sees it whole (VAH's maximality, for those clusters only);
-    - ``deferred_cluster`` also on ``real`` events (I(q) = 0 clusters wait for the close).
+    - ``deferred_cluster`` also on ``real`` events (I(q) = 0 clusters wait for the close);
+    - a ``retry`` may give an idle robot that the close event sent another stand-off.
     """
-    v = [x for x in validate(record, answer) if x.code not in RELAXED]
     robots = {r.id: r for r in record.robots}
+    v = [x for x in validate(record, answer) if x.code not in RELAXED and not _redirect(record, robots, x)]
     upd = set(record.update)
     wt = watch_times(record, answer)
     for a in answer.assignments:
@@ -147,6 +148,13 @@ def validate_plus(record: VInput, answer: VAnswer) -> list[Violation]:
                                                f"cluster {q.id} has I(q)=0: deferred to the close event"))
         _unobserved(record, verifiers, v)
     return v
+
+
+def _redirect(record: VInput, robots: dict, x: Violation) -> bool:
+    """A retry that gives an idle close verifier another stand-off re-routes a dispatch of
+    the close event; it does not dispatch an idle robot anew (VAH's rule flags it)."""
+    return (x.code == "idle_dispatched" and record.event == "retry" and x.robot in robots
+            and robots[x.robot].role == "Verify")
 
 
 def _unobserved(record: VInput, verifiers, v: list[Violation]) -> None:
