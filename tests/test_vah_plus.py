@@ -146,7 +146,7 @@ def test_p0_moves_are_nominal(cat):
         assert all(c["valid"] for c in plus.trace["verifier_calls"])
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 10**6), cat=st.sampled_from(["low", "high", "mixed", "kill"]),
        p=st.sampled_from([0.25, 0.5, 1.0]), n=st.integers(2, 9))
 def test_property_safe_with_true_claims(seed, cat, p, n):
@@ -249,3 +249,22 @@ def test_retry_may_reroute_a_close_verifier():
     r = run(RunConfig(robots=12, seed=3883736351403208502, category="high", method="vah-plus", true_fraction=1.0,
                       record_plans=False))
     assert r.status == "ok" and validate_trace(r.trace) == [] and r.trace["counters"].get("verifier_retries", 0) >= 1
+
+
+def test_repeated_claims_are_handled():
+    """K = 3 claims (VAH's on_claim, inherited): a new initial call under vah-plus's rules at each
+    later claim; the validator passes over many seeds, p in {0, 0.5}."""
+    later = 0
+    for seed in range(24):
+        cat = ("low", "high", "mixed")[seed % 3]
+        p = 0.5 if seed % 2 else 0.0
+        r = run(RunConfig(robots=3 + seed % 4, seed=seed, method="vah-plus", category=cat, claims=3, claim_every=4,
+                          true_fraction=p, max_steps=600, record_plans=False))
+        assert r.status == "ok", (seed, r.error)
+        assert validate_trace(r.trace) == [], (seed, cat, p)
+        assert r.trace["counters"].get("invalid_answers", 0) == 0
+        ts = {i["t"] for i in r.trace["injections"][1:]}
+        calls = [c for c in r.trace["verifier_calls"] if c["event"] == "initial" and c["t"] in ts]
+        assert all("prior" in c["input"] and c["valid"] for c in calls)
+        later += len(calls)
+    assert later > 0
