@@ -43,9 +43,9 @@ def test_registered_with_did_you_mean():
 
 
 # -- rules -------------------------------------------------------------------------------------
-def robot(i, pos, traj, K, sees_at=None, delivered=False, role=None, **kw):
+def robot(i, pos, traj, K, sees_first=None, delivered=False, role=None, **kw):
     return PlusRobotInfo(id=i, position=pos, pickup=(0, 0), dropoff=traj[-1], carrying=True, delivered=delivered,
-                         role=role, trajectory=traj, K=K, blocked=False, sees_at=sees_at, **kw)
+                         role=role, trajectory=traj, K=K, blocked=False, sees_first=sees_first, **kw)
 
 
 def record(sees0=3, sees2=7, prior=0.0, event="initial") -> PlusInput:
@@ -55,10 +55,10 @@ def record(sees0=3, sees2=7, prior=0.0, event="initial") -> PlusInput:
         clusters=[ClusterInfo(id=0, impact=1, cells=[(5, 2)], unresolved=[(5, 2)]),
                   ClusterInfo(id=1, impact=0, cells=[(9, 9)], unresolved=[(9, 9)])],
         robots=[
-            robot(0, (1, 2), [(x, 2) for x in range(1, 9)], K=4, sees_at=sees0, cluster=0, crossing=1,
+            robot(0, (1, 2), [(x, 2) for x in range(1, 9)], K=4, sees_first=sees0, cluster=0, crossing=1,
                   adapt_cost=6, late_cost=4),
             robot(1, (5, 6), [(5, 6), (5, 7), (5, 8)], K=None),
-            robot(2, (5, 10), [(5, y) for y in range(10, -1, -1)], K=8, sees_at=sees2, cluster=0, crossing=1,
+            robot(2, (5, 10), [(5, y) for y in range(10, -1, -1)], K=8, sees_first=sees2, cluster=0, crossing=1,
                   adapt_cost=2, late_cost=10),
         ],
         scans=[],
@@ -217,7 +217,7 @@ def test_llm_garbage_falls_back_to_deterministic_plus():
 
 def test_plus_prompt_states_its_rules():
     p = plus_prompt()
-    assert "Timing is per cluster" in p and "sees_at" in p and "Adapt is always allowed" in p
+    assert "Timing is per cluster" in p and "late_cost" in p and "Adapt is always allowed" in p
     assert "every unresolved cluster with impact 1 gets a dedicated verifier" not in p
 
 

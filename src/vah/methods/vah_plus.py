@@ -7,10 +7,10 @@ claim is false. vah-plus is VAH (events E0-E3, the same V interface, the same
 execution) with these changes, its rules in `vah.verification.plus` and
 docs/semantics.md, "vah-plus":
 
-- V's record (`PlusInput`) adds per robot ``sees_at`` (when its own trajectory first
-  observes its first unresolved cell), ``late_cost`` (the price of learning late that
-  that cluster is real), ``cluster`` and ``crossing``, and the fleet's ``prior`` (0
-  until a claimed cell is observed real, then (r + 1) / (s + 2)).
+- V's record (`PlusInput`) adds per robot ``late_cost`` (the price of learning late,
+  at VAH's ``sees_first``, that its first cluster is real), ``cluster`` and
+  ``crossing``, and the fleet's ``prior`` (0 until a claimed cell is observed real,
+  then (r + 1) / (s + 2)).
 - Its default module is ``deterministic-plus`` (`PlusVerifier`; ``--verifier
   deterministic``, the default, selects it); ``--verifier llm`` runs the LLM module
   under vah-plus's prompt and rules, falling back to ``deterministic-plus``. Every answer is checked by
@@ -50,7 +50,6 @@ def _route(fleet: Fleet, at: int, wps: tuple[int, ...], walls: frozenset[int]) -
 def plus_record(fleet: Fleet, rec: VInput, event: str) -> PlusInput:
     """VAH's record with vah-plus's additions (module docstring)."""
     xt = fleet.unresolved()
-    seen_sets = fleet.vis.seen_sets
     of = {c: q for q in fleet.extra["clusters"] for c in q.cells}
     parked = fleet.parked_cells()
     robots = []
@@ -60,10 +59,9 @@ def plus_record(fleet: Fleet, rec: VInput, event: str) -> PlusInput:
         if r.K is not None and not fleet.delivered[i]:
             cells = fleet.plans[i].suffix(fleet.t).cells
             x = cells[r.K]
-            sees = next((k for k in range(r.K) if x in seen_sets[cells[k]]), None)
+            sees = r.sees_first  # VAH's: when its own scans first see x
             q = of.get(x)
             qc = (q.cells & xt) if q is not None else frozenset({x})
-            extra["sees_at"] = sees
             extra["cluster"] = q.id if q is not None else None
             extra["crossing"] = len(qc & set(cells[r.K:]))
             if sees is not None:
@@ -110,7 +108,8 @@ class VAHPlus(VAH):
 
     def build(self, fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()) -> VInput:
         # a real event is priced like the initial call (stand-offs of I(q) = 1 clusters)
-        rec = build_record(fleet, "initial" if event == "real" else event, update, exclude, self.on_path, self.pricing)
+        rec = build_record(fleet, "initial" if event == "real" else event, update, exclude, self.on_path, self.pricing,
+                           self.adapt_slack, self.lazy_on_path)
         return plus_record(fleet, rec, event)
 
     def apply(self, fleet: Fleet, answer) -> list[int]:

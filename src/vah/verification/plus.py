@@ -7,7 +7,7 @@ so holding its trusted plan never enters an unresolved cell. vah-plus keeps the
 safety invariant and drops the redundant rules:
 
 - **Hold by own sight.** A robot may Hold toward its first unresolved cell when its
-  own trajectory observes that cell before reaching it (``sees_at`` in the record),
+  own trajectory observes that cell before reaching it (``sees_first`` in the record),
   or when a verifier watching that cell arrives before it would enter it: timing is
   per cluster (that verifier's travel time), not one global T.
 - **Verifiers only where they pay.** An I(q) = 1 cluster needs a dedicated verifier
@@ -23,11 +23,13 @@ safety invariant and drops the redundant rules:
   against detouring now); if it Adapts it pays ``adapt_cost`` when the claim on its
   way is false. It Holds when P(blocked) * late_cost <= (1 - P(blocked)) * adapt_cost.
 
-The record is VAH's `VInput` with three additions (`PlusInput`): per robot ``sees_at``
-and ``late_cost``, the fleet's ``prior``, and the event ``real`` (a claimed cell was
-observed real: the robots heading for unresolved cells are re-assigned). Every answer
-VAH's rules accept is accepted here too (they are stricter), so VAH's modules can
-drive vah-plus; `validate_plus` is the check of every answer before it is executed.
+The record is VAH's `VInput` (whose ``sees_first`` says when a robot's own scans first
+see its first unresolved cell) with these additions (`PlusInput`): per robot
+``late_cost``, ``cluster`` and ``crossing``, the fleet's ``prior`` and
+``real_observed``, and the event ``real`` (a claimed cell was observed real: the robots
+heading for unresolved cells are re-assigned). Every answer VAH's rules accept is
+accepted here too (they are stricter), so VAH's modules can drive vah-plus;
+`validate_plus` is the check of every answer before it is executed.
 """
 
 from __future__ import annotations
@@ -45,12 +47,9 @@ RELAXED = frozenset({"missing_dedicated_verifier", "hold_timing", "hold_unwatche
 
 
 class PlusRobotInfo(RobotInfo):
-    sees_at: int | None = Field(
-        default=None, description="Steps k < K after which the robot's trajectory first observes trajectory[K], "
-        "its first unresolved cell (None: it does not observe it before reaching it, or K is None).")
     late_cost: int | None = Field(
         default=None, description="Extra moves if it Holds and that cell's cluster turns out real: walk to "
-        "trajectory[sees_at], detour from there, against detouring now (None: no such detour).")
+        "trajectory[sees_first], detour from there, against detouring now (None: no such detour).")
     cluster: int | None = Field(default=None, description="Id of the cluster of trajectory[K].")
     crossing: int = Field(default=0, description="Unresolved cells of that cluster on its trajectory.")
 
@@ -75,7 +74,7 @@ def hold_ok(r: RobotInfo, watch_time: dict[tuple, int]) -> bool:
     before the robot would enter it (per-cluster timing)."""
     if r.delivered or r.K is None:
         return True
-    if getattr(r, "sees_at", None) is not None:
+    if r.sees_first is not None:
         return True
     t = watch_time.get(tuple(r.trajectory[r.K]))
     return t is not None and t < r.K
@@ -159,9 +158,9 @@ def _redirect(record: VInput, robots: dict, x: Violation) -> bool:
 
 def _unobserved(record: VInput, verifiers, v: list[Violation]) -> None:
     upd = set(record.update)
-    blind = set()
+    blind = set()  # first cells the robots being assigned would reach unseen
     for r in record.robots:
-        if not r.delivered and r.K is not None and getattr(r, "sees_at", None) is None:
+        if r.id in upd and not r.delivered and r.K is not None and r.sees_first is None:
             blind.add(tuple(r.trajectory[r.K]))
     if not blind:
         return
@@ -221,7 +220,7 @@ class PlusVerifier:
         if not hold_ok(r, wt):
             return "Adapt"
         t = wt.get(tuple(r.trajectory[r.K]))
-        if t is not None and t < (r.sees_at if getattr(r, "sees_at", None) is not None else r.K):
+        if t is not None and t < (r.sees_first if r.sees_first is not None else r.K):
             return "Hold"  # a verifier resolves it before the robot itself would see it
         hold, adapt = self._expected(record, r)
         return "Hold" if hold <= adapt else "Adapt"
@@ -234,7 +233,7 @@ class PlusVerifier:
         notes: list[str] = []
         split: list[int] = []
         blind = {tuple(r.trajectory[r.K]) for r in record.robots
-                 if not r.delivered and r.K is not None and getattr(r, "sees_at", None) is None}
+                 if r.id in set(upd) and not r.delivered and r.K is not None and r.sees_first is None}
         need = [q for q in record.clusters if q.impact == 1 and q.unresolved and _c(q.unresolved) & blind]
         picks: list[tuple[int, tuple, frozenset]] = []
         if need:  # the VAH rule for the clusters entered unseen: a dedicated verifier each
@@ -289,7 +288,7 @@ class PlusVerifier:
                     for h in heading[q.id]:
                         if h.id == v:
                             continue
-                        seen = h.sees_at if getattr(h, "sees_at", None) is not None else h.K
+                        seen = h.sees_first if h.sees_first is not None else h.K
                         if arrive < seen:
                             saved += min(self._expected(record, h))
                     own = robots[v]
@@ -316,12 +315,12 @@ PLUS_RULES = """\
 4. Initial call and "real" event (a claimed cell was observed to be a real obstacle: the \
 robots heading for unresolved cells are re-assigned). Verifiers are optional, with one \
 exception: a cluster with impact 1 that some robot would enter without seeing it in time \
-(its sees_at is null while its K is not) needs a dedicated verifier whose watch holds all \
+(its sees_first is null while its K is not) needs a dedicated verifier whose watch holds all \
 its unresolved cells, when a free robot can reach an unused stand-off that sees it whole. \
 Clusters with impact 0 are deferred to the close event. Idle (delivered) robots are not \
 sent to verify before the close event; they Hold.
-5. Timing is per cluster: a robot may Hold when K is null, or when sees_at is not null \
-(its own trajectory observes trajectory[K] after sees_at steps, before it could enter it), \
+5. Timing is per cluster: a robot may Hold when K is null, or when sees_first is not null \
+(its own trajectory observes trajectory[K] after sees_first steps, before it could enter it), \
 or when a verifier watching trajectory[K] reaches its stand-off (travel time: on_path, \
 else arrival, else reach) in fewer than K steps. Adapt is always allowed.
 6. E1: every robot in "update" resumes its mission as Adapt, or as Hold where rule 5 allows.
@@ -341,10 +340,9 @@ Holds and nobody is sent.
 """
 
 FIELDS = """\
-- vah-plus adds per robot: sees_at (steps after which its trajectory first observes \
-trajectory[K]; null: not before reaching it), late_cost, cluster (the id of the cluster of \
-trajectory[K]) and crossing (unresolved cells of that cluster on its trajectory); and \
-prior, real_observed (claimed cells observed to be real obstacles).
+- vah-plus adds per robot: late_cost, cluster (the id of the cluster of trajectory[K]) and \
+crossing (unresolved cells of that cluster on its trajectory); and prior, real_observed \
+(claimed cells observed to be real obstacles).
 """
 
 
