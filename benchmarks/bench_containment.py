@@ -243,6 +243,7 @@ def main() -> None:
                         pr[role] += x
             tot = sum(pr.values()) or 1
             print(f"  per-role excess at N={big} {c}: " + ", ".join(f"{k} {x} ({100 * x / tot:.0f}%)" for k, x in sorted(pr.items())))
+    why_rows: list[str] = []
     if "final" in variants:
         print("\nwhy (final): per condition, the initial call's I(q)=1 clusters, the share split (no stand-off sees "
               "them whole), the share some robot sees whole on its way, verifiers used on their way; excess by role "
@@ -260,6 +261,10 @@ def main() -> None:
                 for role, x in r["runs"]["final"]["per_role"].items():
                     pr[role] += x
             q1 = max(1, w["q1"])
+            why_rows.append(f"| {cond[0].capitalize()} {cond[1]} | {w['q1']} | {100 * w['split'] / q1:.0f}% | "
+                            f"{100 * w['onpath_possible'] / q1:.0f}% | {w['onpath_used']} | {pr['Verify']} | {pr['Adapt']} | "
+                            f"{sum(r['naive'] for r in rs)} | {w['meet']} | {w['cannot_hold']} | "
+                            f"{w['T_min'] / len(rs):.1f} | {w['T'] / len(rs):.1f} |")
             print(f"  {cond[0]:6s}{cond[1]:>4d} {w['q1']:4d} {100 * w['split'] / q1:5.0f}% {100 * w['onpath_possible'] / q1:6.0f}% "
                   f"{w['onpath_used']:5d} {pr['Verify']:7d} {pr['Adapt']:6d} {sum(r['naive'] for r in rs):6d}"
                   f" {w['meet']:5d} {w['cannot_hold']:8d} {w['T_min'] / len(rs):6.1f} {w['T'] / len(rs):5.1f}")
@@ -274,6 +279,11 @@ def main() -> None:
             print(f"| {v} | " + " | ".join("-" if ccrs[k] is None else f"{ccrs[k]:.2f}" for k in conds)
                   + f" | {sum(vals) / len(vals):.2f} |")
         print("| paper | " + " | ".join(f"{PAPER[k]:.2f}" if k in PAPER else "-" for k in conds) + " | 0.76 |")
+        if why_rows:
+            print("\n| condition | I(q)=1 clusters | split | seen whole on someone's way | verifiers used on their way "
+                  "| Verify excess | Adapt excess | Naive's excess | meet | no Hold | T_min | T |")
+            print("| --- |" + " ---: |" * 11)
+            print("\n".join(why_rows))
 
 
 if __name__ == "__main__":

@@ -138,6 +138,37 @@ def _records(seeds, cats=("low", "high", "mixed", "kill")):
         yield build_record(f, "initial", list(range(n)))
 
 
+def test_lazy_adapt_fields_of_the_record():
+    # with rho = 2 every robot sees its first unresolved cell before it reaches it, and an
+    # unbounded slack lets a detour start no earlier than the shortest one does
+    from vah.methods.vah import LAZY
+
+    seen = 0
+    for seed in range(3000, 3012):
+        rng = np.random.default_rng(seed)
+        n = int(rng.integers(3, 10))
+        cfg = RunConfig(robots=n, seed=seed, category="high", method="vah")
+        sc = get_scenario(get_layout(None, n), n)
+        try:
+            inj = inject(sc, cfg)
+        except (ClaimError, OperatorError):
+            continue
+        f = new_fleet(sc, inj.t_H, rng_for(seed, 3))
+        f.t_H, f.X, f.Xt = inj.t_H, inj.claim, set(inj.claim)
+        f.trusted = list(f.plans)
+        f.extra["clusters"] = inj.clusters
+        scan(f)
+        strict = build_record(f, "initial", list(range(n)), slack=0)
+        lazy = build_record(f, "initial", list(range(n)), slack=LAZY)
+        for a, b in zip(strict.robots, lazy.robots, strict=True):
+            if a.K is None or a.K == 0 or a.adapt_cost is None:
+                continue
+            seen += 1
+            assert a.sees_first is not None and a.sees_first < a.K
+            assert a.detour_by is not None and b.detour_by is not None and a.detour_by <= b.detour_by < a.K
+    assert seen >= 10
+
+
 def test_every_module_obeys_its_validator_on_random_scenarios():
     mods = {name: VERIFIERS.make(name) for name in ("deterministic", "deterministic-min-time", "deterministic-detour")}
     seen = 0
