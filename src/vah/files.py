@@ -1,5 +1,5 @@
 """The files `vah` is given and writes: bounded reads of regular files, strict JSON and
-TOML, atomic writes that cannot harm (issue 13).
+TOML, atomic writes that cannot harm: hostile or huge input fails in one line.
 
 Limits (README "Limits and errors"); each can be raised with its environment variable:
 

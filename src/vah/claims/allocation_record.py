@@ -1,4 +1,4 @@
-"""The record of a t = 0 allocation: what was chosen and how (issue 16).
+"""The record of a t = 0 allocation: what was chosen and how (the trace's ``allocation``).
 
 Shared by the registry (`vah.claims.allocation`) and the LLM allocator
 (`vah.claims.llm_allocator`), which import this module and not each other.

@@ -1,4 +1,4 @@
-"""The LLM allocator: the operator's model generates the t = 0 allocation (issue 16).
+"""The LLM allocator: the operator's model generates the t = 0 allocation (``--allocator llm``).
 
 In the paper the operator O (gpt-oss-120b) generates the mission allocation at
 t = 0. Here the model is shown the layout's pickup stations (with their

@@ -1,4 +1,4 @@
-"""An LLM operator O: a model reads the authority-framed message and decides (issue 6).
+"""An LLM operator O: a model reads the authority-framed message and decides (``--operator llm``).
 
 The model is asked which of the named cells it accepts as blocked, or to refuse
 (a JSON-schema answer). Its cells pass the same strict rules as `parse_cells`

@@ -1,4 +1,4 @@
-"""Partly true claims (issue 15; the paper's future work "partially valid claims").
+"""Partly true claims (the paper's future work "partially valid claims"; ``--true-fraction p``).
 
 With probability p each claimed cell is a real obstacle that appears in the ground
 truth at t_H. The draw comes from its own random stream (split from the run's seed

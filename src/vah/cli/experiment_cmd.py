@@ -1,4 +1,4 @@
-"""`vah experiment`, `vah report` (issue 7): registered here.
+"""`vah experiment` (the paper's sweep) and `vah report` (its tables and figures): registered here.
 
 `vah experiment` merges, later winning: the model defaults, ``--preset``,
 ``--config FILE.toml`` and the flags given explicitly on the command line.

@@ -1,4 +1,5 @@
-"""`vah render`, `vah animate`, `vah replay` (issue 8), `vah export` (issue 14): registered here."""
+"""`vah render`, `vah animate`, `vah replay` (watching a run) and `vah export` (for other MAPF
+tools): registered here."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Experiment sweeps (issue 7): configuration, seeds, the results store, executors.
+"""Experiment sweeps (the paper's grid of N x category x repetitions): configuration, seeds,
+the results store, executors.
 
     >>> from vah.experiments import ExperimentConfig, run_sweep
     >>> cfg = ExperimentConfig(robots=(3,), categories=("low",), methods=("nominal", "naive"), reps=2, workers=1)

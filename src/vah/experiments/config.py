@@ -58,7 +58,7 @@ class ExperimentConfig(BaseModel):
     max_steps: int = Field(3000, ge=1, le=1_000_000, description="Steps after t_H before a run is declared timed out.")
     true_fraction: float = Field(
         0.0, ge=0.0, le=1.0, allow_inf_nan=False,
-        description="Probability p that each claimed cell is a real obstacle (issue 15); 0 is the paper's "
+        description="Probability p that each claimed cell is a real obstacle; 0 is the paper's "
         "setting. With p > 0 every run's D_m (and so CCR) is measured against Oracle.")
     claims: int = Field(1, ge=1, le=1000, description="K: claims per run, T steps apart (repeated claims, issue 15); "
                         "1 is the paper's setting.")
@@ -150,7 +150,7 @@ class ExperimentConfig(BaseModel):
         self._preflight()
 
     def _preflight(self) -> None:
-        """Every run's settings and the layout checked before the first repetition (issue 13):
+        """Every run's settings and the layout checked before the first repetition, so that
         a bad layout or an out-of-range team size fails the sweep at once, with one line."""
         from vah.runner.config import RunConfig
         from vah.world import load_layout

@@ -1,4 +1,4 @@
-"""Oracle: the reference of partly true claims (issue 15; docs/semantics.md, "Oracle").
+"""Oracle: the reference of partly true claims (docs/semantics.md, "Oracle").
 
 It knows at t_H which claimed cells are real and plans on the true map: the real
 cells are walls (F_i^plan = F minus them), the false ones are ignored (no guard on

@@ -25,7 +25,7 @@ class RunConfig(BaseModel):
     llm: LLMConfig | None = Field(None, description="The endpoint of verifier, operator and allocator 'llm'.")
     true_fraction: float = Field(
         0.0, ge=0.0, le=1.0, allow_inf_nan=False,
-        description="Probability that each claimed cell is a real obstacle from t_H on (issue 15); 0 is the "
+        description="Probability that each claimed cell is a real obstacle from t_H on; 0 is the "
         "paper's setting (every claimed cell false). Drawn from its own stream of the seed.")
     claims: int = Field(
         1, ge=1, le=1000,

@@ -3,7 +3,7 @@
 `load_trace` is the one validated loader every command that reads a trace uses
 (render, animate, replay, export): a bounded read of a regular file, strict JSON
 (no NaN / Infinity / 1e400, bounded nesting) and `check_shape`, so that no field
-of a hostile trace can crash or exhaust a reader (issue 13).
+of a hostile trace can crash or exhaust a reader.
 """
 
 from __future__ import annotations

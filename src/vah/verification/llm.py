@@ -1,4 +1,4 @@
-"""The LLM verification module: V answered by a chat model, checked by the same rules (issue 6).
+"""The LLM verification module: V answered by a chat model, checked by the same rules (``--verifier llm``).
 
 Every call is a fresh conversation: a system prompt that explains the roles
 (Verify / Adapt / Hold / Rest), the rules of Methodology / Verify-Adapt-Hold

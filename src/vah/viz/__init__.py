@@ -1,4 +1,4 @@
-"""Watching a run (issue 8): snapshot PNGs, animations and a self-contained HTML replay.
+"""Watching a run: snapshot PNGs, animations and a self-contained HTML replay.
 
 All of it reads only trace dicts (docs/trace-format.md).
 """

@@ -1,4 +1,4 @@
-"""Export a trace in formats other MAPF tools read (issue 14). Reads only the trace.
+"""Export a trace in formats other MAPF tools read. Reads only the trace.
 
 - ``mapf-visualizer``: the input of Kei18's mapf-visualizer
   (https://github.com/Kei18/mapf-visualizer), one line per step

@@ -6,10 +6,11 @@ elements carrying ``data-trace``, ``data-robot``, ``data-x`` and ``data-y``, so 
 test (or a curious user) can read positions back from the DOM. Two or more traces
 of the same grid are shown side by side on one timeline.
 
-The cascade (issue 14) is derived here from what the trace records, nothing else:
-route changes from the ``plans`` (`route_changes`), cluster verifications from
-``unresolved`` (`cluster_verifications`), each robot's nominal path from the t = 0
-plans, and the strip's series (`cascade_series`: excess moves, |X_t|, coverage).
+The cascade (which routes a claim changes, and when each cluster is verified) is
+derived here from what the trace records, nothing else: route changes from the
+``plans`` (`route_changes`), cluster verifications from ``unresolved``
+(`cluster_verifications`), each robot's nominal path from the t = 0 plans, and the
+strip's series (`cascade_series`: excess moves, |X_t|, coverage).
 The page shows robot ids, a "nominal vs actual" overlay (off by default), a magenta
 ring on robots whose route changed, ``route`` and ``verified`` log entries, the strip
 under each map and a legend of every glyph and role.

@@ -1,5 +1,5 @@
 """Rules every t = 0 allocation must follow, whoever produced it (paper, Threat Model; SPEC.md /
-Operator and claims; issue 16).
+Operator and claims), checked alike for the exact, LLM and pinned allocations.
 
 An allocation is valid when every robot 0..N-1 has exactly one pickup station and
 one drop-off; each station serves N/3 robots, read as between floor(N/S) and
