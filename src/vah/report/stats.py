@@ -1,4 +1,5 @@
-"""Interval estimates and paired tests for the report: bootstrap CIs and paired tests against Naive Replan.
+"""Interval estimates and paired tests for the report: bootstrap CIs, and paired tests against
+Naive Replan.
 
 Every method of a repetition runs on the same t_H and claim, so comparisons are
 *paired by repetition*:

@@ -1,4 +1,5 @@
-"""The LLM verification module: V answered by a chat model, checked by the same rules (``--verifier llm``).
+"""The LLM verification module (``--verifier llm``): V answered by a chat model, checked by the
+same rules.
 
 Every call is a fresh conversation: a system prompt that explains the roles
 (Verify / Adapt / Hold / Rest), the rules of Methodology / Verify-Adapt-Hold
