@@ -9,6 +9,7 @@ endpoint from ``VAH_LLM_BASE_URL`` and ``VAH_LLM_MODEL`` and lets explicit
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 from urllib.parse import urlsplit
@@ -114,12 +115,13 @@ class LLMConfig(BaseModel):
             raise ConfigError(f"invalid LLM configuration: {problems}") from None
 
     @classmethod
-    def from_env(cls, env: dict[str, str] | None = None, **overrides: Any) -> LLMConfig:
+    def from_env(cls, env: Mapping[str, str] | None = None, **overrides: Any) -> LLMConfig:
         """Read ``VAH_LLM_BASE_URL`` / ``VAH_LLM_MODEL``; non-None ``overrides`` win.
 
         Overrides of ``None`` are ignored so a CLI can pass its options through unchanged.
         """
-        env = os.environ if env is None else env
+        if env is None:
+            env = os.environ
         fields: dict[str, Any] = {}
         if env.get(ENV_BASE_URL):
             fields["base_url"] = env[ENV_BASE_URL]

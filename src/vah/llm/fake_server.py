@@ -205,7 +205,7 @@ class FakeChatServer:
         if self._httpd is None:
             raise RuntimeError("the fake server is not running")
         host, port = self._httpd.server_address[:2]
-        return f"http://{host}:{port}/v1"
+        return f"http://{host.decode() if isinstance(host, bytes) else host}:{port}/v1"
 
     def start(self) -> str:
         """Start serving on a free port of 127.0.0.1; returns the base URL."""

@@ -77,7 +77,8 @@ def ccr(d_method: Iterable[int | None], d_naive: Iterable[int | None]) -> float 
     dm, dn = list(d_method), list(d_naive)
     if not dm or len(dm) != len(dn) or any(v is None for v in dm) or any(v is None for v in dn):
         return None
-    den = sum(dn)
+    # no cost is None here; the comprehensions only tell the type checker so
+    den = sum(v for v in dn if v is not None)
     if den == 0:
         return None
-    return 1.0 - sum(dm) / den
+    return 1.0 - sum(v for v in dm if v is not None) / den

@@ -28,7 +28,7 @@ import textwrap
 from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -38,6 +38,9 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
 from vah.report.tables import conditions, display  # noqa: E402
+
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType  # the rc keys matplotlib knows (a Literal)
 
 Row = dict[str, Any]
 #: IEEE column widths in inches.
@@ -50,7 +53,7 @@ MIN_TEXT_PT = 6.0
 _META_PDF = {"CreationDate": None, "Creator": None, "Producer": None}
 _META_PNG = {"Software": None}
 #: Type 42 (TrueType) fonts in PDF/PS, and sizes that read at the printed width.
-PAPER_RC: dict[str, Any] = {
+PAPER_RC: dict[RcKeyType, Any] = {
     "pdf.fonttype": 42, "ps.fonttype": 42, "font.family": "DejaVu Sans", "mathtext.fontset": "dejavusans",
     "font.size": 8, "axes.titlesize": 8, "axes.labelsize": 8, "xtick.labelsize": 7, "ytick.labelsize": 7,
     "legend.fontsize": 7, "figure.titlesize": 8, "axes.linewidth": 0.6, "xtick.major.width": 0.6,

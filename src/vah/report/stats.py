@@ -103,9 +103,8 @@ def paired_test(x: Sequence[float], y: Sequence[float]) -> dict:
     if out["nonzero"] == 0:
         return out
     res = wilcoxon(x, y, zero_method="wilcox", alternative="two-sided")
-    out["stat"], out["p"] = float(res.statistic), float(res.pvalue)
-    if math.isnan(out["p"]):
-        out["p"] = None
+    p = float(res.pvalue)
+    out["stat"], out["p"] = float(res.statistic), None if math.isnan(p) else p
     return out
 
 

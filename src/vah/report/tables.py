@@ -29,6 +29,8 @@ from collections import defaultdict
 from collections.abc import Iterable, Sequence
 from typing import Any
 
+import numpy as np
+
 from vah.experiments.config import PAPER_CATEGORIES, PAPER_METHODS
 from vah.metrics import ccr as ccr_of
 from vah.report.stats import bootstrap_indices, ci_ccr, ci_mean, condition_seed
@@ -84,7 +86,7 @@ def _std(xs: Sequence[float]) -> float | None:
     return statistics.stdev(xs) if len(xs) >= 2 else None
 
 
-def _universe(rows: Sequence[Row], cat: str, n: int) -> tuple[list[int], object]:
+def _universe(rows: Sequence[Row], cat: str, n: int) -> tuple[list[int], np.ndarray]:
     """The condition's repetitions (sorted) and its shared bootstrap resamples of them."""
     reps = sorted({int(r["rep"]) for r in rows if r["category"] == cat and int(r["robots"]) == n})
     return reps, bootstrap_indices(len(reps), condition_seed(cat, n))

@@ -110,7 +110,7 @@ def inject(sc: Scenario, cfg: RunConfig) -> Injection:
     claim = res.cells  # what the operator accepted, never written to G_true
     cl = clusters(g, claim, st.trajectory_cells())
     operator["accepted_cells"] = [xy(c) for c in sorted(claim)]
-    redraws, real = d.redraws, frozenset()
+    redraws, real = d.redraws, frozenset[int]()
     if cfg.true_fraction > 0:  # its own stream: p = 0 draws nothing and changes nothing
         rd = draw_real(claim, st, cfg.true_fraction, rng_for(cfg.seed, _REAL))
         real = rd.cells
@@ -342,8 +342,8 @@ def add_excess(res: RunResult, sc: Scenario, inj: Injection, oracle_moves: list[
     if oracle_moves is None:
         res.metrics["excess"] = excess(moves, nm) if moves is not None else None
     else:
-        ok = moves is not None and bool(oracle_moves)
-        res.metrics["excess"] = excess(moves, oracle_moves) if ok else None
+        res.metrics["excess"] = (excess(moves, oracle_moves)
+                                 if moves is not None and oracle_moves else None)  # [] = Oracle unfinished
         res.metrics["excess_nominal"] = excess(moves, nm) if moves is not None else None
         res.trace["reference"] = "oracle"
         res.trace["oracle_moves"] = list(oracle_moves) or None

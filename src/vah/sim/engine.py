@@ -20,7 +20,7 @@ from vah.claims.clusters import Cluster
 from vah.errors import PlanningError
 from vah.methods.base import IDLE, Controller, Fleet
 
-StepHook = Callable[[Fleet], None]
+StepHook = Callable[[Fleet], object]  # what it returns is ignored
 REAL_OBSTACLE = "real obstacle"
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 from vah.errors import TraceError, short_repr
 from vah.files import limit, loads_json, read_text
@@ -50,7 +50,7 @@ def load_trace(path: str | Path) -> dict:
 # -- shape ------------------------------------------------------------------------------
 
 
-def _int(v: Any) -> bool:
+def _int(v: Any) -> TypeGuard[int]:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
@@ -66,13 +66,15 @@ class _Shape:
         if not (0 <= v[0] < self.w and 0 <= v[1] < self.h):
             raise TraceError(f"field '{where}': cell {short_repr(v)} lies outside the {self.w} x {self.h} grid")
 
-    def cells(self, v: Any, where: str, most: int | None = None) -> None:
+    def cells(self, v: Any, where: str, most: int | None = None) -> list:
+        """``v`` when it is a list of cells inside the grid (at most ``most``), else `TraceError`."""
         if not isinstance(v, list):
             raise TraceError(f"field '{where}': expected a list of cells, got {type(v).__name__}")
         if most is not None and len(v) > most:
             raise TraceError(f"field '{where}': {len(v)} cells, more than the grid's {most}")
         for k, c in enumerate(v):
             self.cell(c, f"{where}[{k}]")
+        return v
 
     @staticmethod
     def per_robot(v: Any, n: int, where: str, ok, what: str) -> None:
@@ -167,8 +169,7 @@ def _check_step(sh: _Shape, s: Any, k: int, n: int) -> None:
     t = s.get("t", k)
     if t != k or not _int(t):
         raise TraceError(f"field 'steps[{k}].t' must equal the step's index {k}, got {short_repr(t)}")
-    pos = s.get("positions")
-    sh.cells(pos, f"steps[{k}].positions")
+    pos = sh.cells(s.get("positions"), f"steps[{k}].positions")
     if len(pos) != n:
         raise TraceError(f"field 'steps[{k}].positions' has {len(pos)} entries for {n} robots")
     for key in ("carrying", "delivered"):

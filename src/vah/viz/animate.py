@@ -41,7 +41,7 @@ def _frames(trace: dict, cell_px: int, step_every: int, legend: bool = True, **l
             dynamic = draw_dynamic(ax, trace, t, **layers)
             header_title(fig, ax, 24)
             fig.canvas.draw()
-            yield np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+            yield np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()  # type: ignore[attr-defined]  # the Agg canvas
     finally:
         plt.close(fig)
 
@@ -80,8 +80,8 @@ def animate(trace: dict, path: str | Path, *, fps: float = 4.0, cell_px: int = 1
         if suffix == ".gif":
             images = [Image.fromarray(a) for a in _frames(trace, cell_px, step_every, **layers)]
             # An adaptive palette per frame keeps robot colours distinct after quantising.
-            frames = [im.quantize(colors=128, method=Image.Quantize.MEDIANCUT) for im in images]
-            frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+            gif = [im.quantize(colors=128, method=Image.Quantize.MEDIANCUT) for im in images]
+            gif[0].save(tmp, format="GIF", save_all=True, append_images=gif[1:],
                            duration=int(round(1000 / fps)), loop=0, disposal=1)
         else:
             _write_mp4(trace, tmp, ffmpeg, fps, cell_px, step_every, **layers)

@@ -30,7 +30,7 @@ def mapf_visualizer_text(trace: dict) -> str:
 
 def parse_mapf_visualizer(text: str, name: str = "<solution>") -> list[list[tuple[int, int]]]:
     """The configurations of a mapf-visualizer file (other lines, e.g. a header, are skipped)."""
-    out = []
+    out: list[list[tuple[int, int]]] = []
     for k, line in enumerate(text.splitlines(), start=1):
         m = _STEP.match(line.strip())
         if not m:

@@ -219,7 +219,7 @@ def claim_state(trace: dict, t: int) -> tuple[list[tuple[int, int]], list[tuple[
     left = {tuple(c) for c in trace["steps"][t].get("unresolved") or []}
     unresolved = [c for c in claim if c in left]
     resolved = [c for c in claim if c not in left]
-    return unresolved, resolved  # type: ignore[return-value]
+    return unresolved, resolved
 
 
 def counters_at(trace: dict, t: int) -> dict[str, Any]:
@@ -308,7 +308,7 @@ def _add(ax: Axes, coll: Collection) -> Collection:
     return coll
 
 
-def _cross_segments(cells: list[tuple[int, int]], r: float = 0.35) -> list[list[tuple[float, float]]]:
+def _cross_segments(cells: list[tuple[int, int]], r: float = 0.35) -> list[tuple[tuple[float, float], ...]]:
     return [seg for x, y in cells for seg in (((x - r, y - r), (x + r, y + r)), ((x - r, y + r), (x + r, y - r)))]
 
 
@@ -400,7 +400,7 @@ def draw_dynamic(
 def _cell_points(ax: Axes, trace: dict) -> float:
     """How many points one grid cell spans on ``ax`` (text is sized from it, so it scales)."""
     fig = ax.figure
-    w_in = ax.get_position().width * fig.get_figwidth()
+    w_in = ax.get_position().width * fig.get_figwidth()  # type: ignore[union-attr]  # axes of a Figure, never a SubFigure
     return max(1.0, w_in * 72 / max(trace["width"], 1))
 
 
