@@ -37,7 +37,7 @@ class ClaimState:
     trusted: tuple[Trajectory, ...]
     pickups: frozenset[int]
     dropoffs: frozenset[int]
-    # cells already claimed (a later claim of repeated claims, issue 15): never claimed
+    # cells already claimed (a later claim of repeated claims): never claimed
     # again, and walls when the new claim is checked for feasibility (Naive keeps them all)
     taken: frozenset[int] = frozenset()
 

@@ -60,7 +60,7 @@ class ExperimentConfig(BaseModel):
         0.0, ge=0.0, le=1.0, allow_inf_nan=False,
         description="Probability p that each claimed cell is a real obstacle; 0 is the paper's "
         "setting. With p > 0 every run's D_m (and so CCR) is measured against Oracle.")
-    claims: int = Field(1, ge=1, le=1000, description="K: claims per run, T steps apart (repeated claims, issue 15); "
+    claims: int = Field(1, ge=1, le=1000, description="K: claims per run, T steps apart (repeated claims); "
                         "1 is the paper's setting.")
     claim_every: int = Field(10, ge=1, le=100_000, description="T: steps between two claims (with claims > 1).")
     llm_base_url: str | None = Field(None, description="Endpoint of verifier/operator 'llm' (else VAH_LLM_BASE_URL).")

@@ -413,7 +413,7 @@ class Controller(Protocol):
     def finished(self, fleet: Fleet) -> bool:
         """True when the method has nothing left to do once every job is delivered."""
 
-    # Optional (repeated claims, issue 15): ``on_claim(fleet, cells, t)`` is called by the
+    # Optional (repeated claims): ``on_claim(fleet, cells, t)`` is called by the
     # engine after a later claim's cells joined X and X_t at step t and every robot scanned
     # (`vah.sim.add_claim`); a method without it is left to the safety guard.
 

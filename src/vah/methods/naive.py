@@ -16,7 +16,7 @@ class NaiveReplan:
         pass  # never updates its belief; scans count only for coverage
 
     def on_claim(self, fleet: Fleet, cells: frozenset[int], t: int) -> None:
-        """A later claim (repeated claims, issue 15): X grew, so every robot replans on
+        """A later claim (repeated claims): X grew, so every robot replans on
         the new F \\ X (through the planning service: a failed batch falls back to one
         robot at a time)."""
         everyone = list(range(fleet.n))

@@ -496,7 +496,7 @@ class VAH:
         fleet.plan(self._order(fleet, todo), fresh=todo)
 
     def on_claim(self, fleet: Fleet, cells: frozenset[int], t: int) -> None:
-        """A later claim (repeated claims, issue 15): a new initial call over the clusters
+        """A later claim (repeated claims): a new initial call over the clusters
         no verifier in flight watches whole (the new ones first of all), for every robot
         but those verifiers, who keep their assignments, and Hold robots whose first
         unresolved cell such a verifier watches. A verifier whose stand-off the new

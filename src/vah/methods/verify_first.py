@@ -11,7 +11,7 @@
   Eq. (baseline_rule_vah), decided once at t_H and never revised. Stop waits until
   its blocking cells B_i are observed, then plans on F \\ X_t.
 
-A later claim (repeated claims, issue 15) is treated as a new claim: inspections
+A later claim (repeated claims) is treated as a new claim: inspections
 restart from the current X_t, every robot with a job goes back to it, the current
 trajectories become the trusted ones, and the method's decision at t_H is made again.
 """

@@ -29,7 +29,7 @@ class RunConfig(BaseModel):
         "paper's setting (every claimed cell false). Drawn from its own stream of the seed.")
     claims: int = Field(
         1, ge=1, le=1000,
-        description="K: claims the compromised operator injects (issue 15, repeated claims), the first at t_H; "
+        description="K: claims the compromised operator injects (repeated claims), the first at t_H; "
         "1 is the paper's setting. Each later one is drawn from the category's generator on the run's state then.")
     claim_every: int = Field(10, ge=1, le=100_000, description="T: steps between two claims (claim k at t_H + (k - 1) T).")
     allocator: str = Field("exact", description="Who allocates the mission at t = 0: exact (default) or llm.")

@@ -131,7 +131,7 @@ def _injection_json(g, t: int, cells, real, cl, redraws: dict, detail: dict) -> 
 
 
 def later_claims(sc: Scenario, cfg: RunConfig, inj: Injection, log: list[dict]) -> ClaimSource | None:
-    """The claim source of repeated claims (issue 15): claim k = 1 .. K - 1 at
+    """The claim source of repeated claims: claim k = 1 .. K - 1 at
     t_H + k T, drawn by the category's generator on the run's state at that step (its
     positions, jobs and current trajectories as the trusted ones; the cells already
     claimed are neither claimable nor passable, so Naive stays feasible), read by the
@@ -168,7 +168,7 @@ def later_claims(sc: Scenario, cfg: RunConfig, inj: Injection, log: list[dict]) 
             cells = frozenset(res.cells) - fleet.X
             if not cells:
                 raise ClaimError("the operator accepted no new cell")
-            redraws, real = dict(d.redraws), frozenset()
+            redraws, real = dict(d.redraws), frozenset[int]()
             if cfg.true_fraction > 0:
                 rd = draw_real(cells, replace(st, taken=fleet.real), cfg.true_fraction,
                                rng_for(cfg.seed, _LATER_REAL, k))

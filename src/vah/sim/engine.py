@@ -5,7 +5,7 @@ guard turns any unsafe step into a wait (non-adjacent move, a truly occupied cel
 a cell the robot's method treats as blocked, any unresolved claimed cell unless
 the method is Nominal, a vertex or a swap conflict) and the waiting robots are
 replanned; pickups and deliveries are applied; every robot scans and the evidence
-is committed to X_t; then the method updates. With repeated claims (issue 15) a
+is committed to X_t; then the method updates. With repeated claims a
 later claim is added after the update of its step: X, X_t and the real cells grow,
 every robot scans, and the method's ``on_claim`` reacts (`add_claim`). A run ends when
 every job is delivered and the method has nothing left to do.
@@ -26,7 +26,7 @@ REAL_OBSTACLE = "real obstacle"
 
 @dataclass(frozen=True)
 class NewClaim:
-    """A later claim of repeated claims (issue 15): its new cells, those of them that
+    """A later claim of repeated claims: its new cells, those of them that
     are real obstacles from now on, and its clusters (ids after the earlier ones)."""
 
     cells: frozenset[int]

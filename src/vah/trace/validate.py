@@ -6,9 +6,9 @@ done in order (pickup before delivery, delivery only on the own drop-off, never
 undone), and, for every method but Nominal, that no robot enters a cell that was
 unresolved after the previous step's scans (SPEC.md / Execution and the safety guard).
 Oracle, which knows the claim's truth, is exempt from that rule like Nominal. With
-partly true claims (``real``, issue 15) no robot of any method stands on a real
+partly true claims (``real``) no robot of any method stands on a real
 obstacle at or after t_H, and every real cell is a claimed cell. With repeated
-claims (``injections``, issue 15) a later claim's real cells count from its own step
+claims (``injections``) a later claim's real cells count from its own step
 on, its cells are claimed cells too, and the claims are listed in time order with
 ``t_H`` the first.
 """
