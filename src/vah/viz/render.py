@@ -190,7 +190,7 @@ def claimed_by(trace: dict, t: int) -> list[tuple[int, int]]:
     if len(inj) <= 1:
         t_h = trace.get("t_H")
         return [tuple(c) for c in trace.get("claim") or []] if t_h is not None and t >= t_h else []
-    return [tuple(c) for i in inj if i["t"] <= t for c in i["cells"]]  # type: ignore[misc]
+    return [tuple(c) for i in inj if i["t"] <= t for c in i["cells"]]
 
 
 def real_by(trace: dict, t: int) -> list[tuple[int, int]]:
@@ -199,7 +199,7 @@ def real_by(trace: dict, t: int) -> list[tuple[int, int]]:
     if len(inj) <= 1:
         t_h = trace.get("t_H")
         return [tuple(c) for c in trace.get("real") or []] if t_h is not None and t >= t_h else []
-    return [tuple(c) for i in inj if i["t"] <= t for c in i.get("real") or []]  # type: ignore[misc]
+    return [tuple(c) for i in inj if i["t"] <= t for c in i.get("real") or []]
 
 
 def has_real(trace: dict) -> bool:
