@@ -218,3 +218,25 @@ def _map_grid(maps_dir):
     from vah.world import read_map
 
     return read_map(maps_dir / "warehouse-10-20-10-2-1.map")
+
+
+def test_digest_inputs_keep_the_run_and_name_each_record():
+    """record_inputs="digest": the same run and answers, each call's input replaced by the
+    SHA-256 of the record's JSON (the full record's, recomputed from a full trace)."""
+    import hashlib
+
+    from vah.api import RunConfig, run, validate_trace
+    from vah.verification import VInput
+
+    cfg = RunConfig(robots=12, seed=1, method="vah", category="mixed", record_plans=False)
+    assert cfg.full_inputs() and not cfg.model_copy(update={"robots": 200}).full_inputs()
+    full = run(cfg)
+    dig = run(cfg.model_copy(update={"record_inputs": "digest"}))
+    assert dig.metrics == full.metrics and dig.trace["steps"] == full.trace["steps"]
+    assert validate_trace(dig.trace) == []
+    a, b = full.trace["verifier_calls"], dig.trace["verifier_calls"]
+    assert len(a) == len(b) > 0
+    for x, y in zip(a, b, strict=True):
+        assert "input" not in y and x["answer"] == y["answer"]
+        raw = VInput.model_validate(x["input"]).model_dump_json().encode()
+        assert y["input_digest"] == hashlib.sha256(raw).hexdigest() and y["input_bytes"] == len(raw)

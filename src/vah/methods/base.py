@@ -76,6 +76,7 @@ class Fleet:
     adapt_slack: int = 0  # lazy Adapt: moves an Adapt detour may cost over the best to start later
     lazy: set[int] = field(default_factory=set)  # other robots replanned lazily along their trusted trajectory
     extra: dict = field(default_factory=dict)  # method-specific record for the trace
+    full_inputs: bool = True  # the trace keeps V's input records whole (else their digest; RunConfig.record_inputs)
     # partly true claims (docs/semantics.md): the claimed cells that are real obstacles
     # from t_H on, and those observed so far (walls for every robot, in every belief)
     real: frozenset[int] = frozenset()

@@ -28,6 +28,8 @@ stand-off past such cells keeps it the same way. V is told both (``sees_first``,
 
 from __future__ import annotations
 
+import hashlib
+
 from vah.errors import VerificationError
 from vah.methods.base import IDLE, JOB, STANDOFF, TRUTH, UNRESOLVED, Fleet
 from vah.methods.registry import METHODS
@@ -330,6 +332,15 @@ def build_record(
     )
 
 
+def _input_entry(fleet: Fleet, record: VInput) -> dict:
+    """The trace's copy of V's input record: whole, or for large fleets (``Fleet.full_inputs``
+    false) the SHA-256 of ``record.model_dump_json()`` and its size (docs/trace-format.md)."""
+    if fleet.full_inputs:
+        return {"input": record.model_dump(mode="json")}
+    raw = record.model_dump_json().encode()
+    return {"input_digest": hashlib.sha256(raw).hexdigest(), "input_bytes": len(raw)}
+
+
 class VAH:
     """Event-driven Verify-Adapt-Hold with a pluggable verification module."""
 
@@ -396,7 +407,7 @@ class VAH:
         k = len(self.calls)
         self.calls.append({
             "t": fleet.t, "event": event, "robots": sorted(update), "module": module,
-            "input": record.model_dump(mode="json"), "answer": answer.model_dump(mode="json"),
+            **_input_entry(fleet, record), "answer": answer.model_dump(mode="json"),
             "valid": not violations, "violations": [v.as_dict() for v in violations],
             **inner, "fallback": fallback or bool(inner.get("fallback")),
         })  # no wall time here: traces are byte-identical across runs

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel, ConfigDict, Field
 
 from vah.claims.allocation_record import AllocationRecord
 from vah.llm import LLMConfig
+
+DIGEST_FROM = 200  # robots from which record_inputs="auto" keeps digests
 
 
 class RunConfig(BaseModel):
@@ -21,6 +25,10 @@ class RunConfig(BaseModel):
     operator: str = Field("compromised", description="The operator that reads the incoming message.")
     max_steps: int = Field(3000, ge=1, description="Steps after t_H before a run is declared timed out.")
     record_plans: bool = Field(True, description="Record every plan change in the trace (for replays).")
+    record_inputs: Literal["auto", "full", "digest"] = Field(
+        "auto", description="How a VAH trace keeps each input record of V: full (the serialised record), digest "
+        "(its SHA-256 only: a record holds every robot's trajectory, tens of MB per call at 1000 robots) or auto "
+        f"(full below {DIGEST_FROM} robots, digest from {DIGEST_FROM}; docs/trace-format.md).")
     station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")
     llm: LLMConfig | None = Field(None, description="The endpoint of verifier, operator and allocator 'llm'.")
     true_fraction: float = Field(
@@ -36,3 +44,7 @@ class RunConfig(BaseModel):
     allocation: AllocationRecord | None = Field(
         None, description="A pinned t = 0 allocation from an earlier allocator call (the sweep asks once per N "
         "so that every process runs the same one); None asks `allocator`.")
+
+    def full_inputs(self) -> bool:
+        """Does the trace keep V's input records whole (``record_inputs``)?"""
+        return self.record_inputs == "full" or (self.record_inputs == "auto" and self.robots < DIGEST_FROM)

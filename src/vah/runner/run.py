@@ -255,6 +255,7 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     fleet.trusted = list(fleet.plans)
     fleet.extra["clusters"] = inj.clusters
     fleet.real = inj.real
+    fleet.full_inputs = cfg.full_inputs()
     if cfg.claims > 1:  # repeated claims: counted (K = 1 keeps the paper's counters as they were)
         fleet.counters["claims_injected"] = 1
     takes_v = cfg.method in ("vah", "vah-plus")  # only VAH and vah-plus take a verification module
