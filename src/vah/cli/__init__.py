@@ -26,7 +26,7 @@ from vah.cli import run_cmd  # noqa: F401  (registers commands)
 from vah.cli.app import app
 from vah.errors import VahError, one_line, validation_message
 
-for _mod in ("vah.cli.viz_cmd", "vah.cli.experiment_cmd"):
+for _mod in ("vah.cli.viz_cmd", "vah.cli.experiment_cmd", "vah.cli.attack_cmd"):
     __import__(_mod)
 
 # typer >= 0.24 vendors click as typer._click: its ClickException derives from the public

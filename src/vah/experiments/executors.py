@@ -15,7 +15,7 @@ Results are yielded as they complete so the sweep can commit each at once.
 from __future__ import annotations
 
 import multiprocessing as mp
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import (
     Executor,
     Future,
@@ -88,6 +88,31 @@ def run_dask(jobs: Sequence[Job], address: str, in_flight: int | None = None,
             yield res
     finally:
         client.close()
+
+
+def map_ordered(fn: Callable, items: Sequence, workers: int = 1) -> list:
+    """``[fn(x) for x in items]`` over a local process pool (the sweep's, forkserver), results
+    in submission order, so a caller's next step never depends on which finished first.
+    ``fn`` must be a module-level function of picklable arguments. One worker (or one item)
+    runs inline."""
+    if workers <= 1 or len(items) <= 1:
+        return [fn(x) for x in items]
+    ex = _shared_pool(workers)
+    return list(ex.map(fn, items))
+
+
+_POOLS: dict[int, ProcessPoolExecutor] = {}
+
+
+def _shared_pool(workers: int) -> ProcessPoolExecutor:
+    """One pool per worker count for the process's lifetime: a search maps many small
+    batches, and a fresh pool (and its workers' scenario caches) per batch would dominate."""
+    ex = _POOLS.get(workers)
+    if ex is None:
+        ctx = mp.get_context("forkserver") if "forkserver" in mp.get_all_start_methods() else mp.get_context("spawn")
+        ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        _POOLS[workers] = ex
+    return ex
 
 
 def execute(jobs: Sequence[Job], workers: int = 1, dask_scheduler: str | None = None,
