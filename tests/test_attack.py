@@ -76,3 +76,26 @@ def test_cli_attack(tmp_path, capsys):
     assert (out / "replay.html").exists() and (out / "naive.json").exists()
     assert main(["attack", "-m", "nominal", "-n", "3", "--budget", "2", "--out", str(out)]) == 2
     assert "nominal ignores every claim" in capsys.readouterr().err
+
+
+def test_experiment_attack_in_the_report(tmp_path):
+    from vah.experiments import ExperimentConfig, ResultsStore, run_sweep
+    from vah.experiments.attack import ATTACK_META
+    from vah.report import write_report
+
+    cfg = ExperimentConfig(robots=(3,), categories=("low",), methods=("naive", "vah"), reps=1, workers=1,
+                           progress=False, attack_cells=2, attack_budget=6)
+    assert "attack_cells" not in cfg.identity() and "attack_budget" not in cfg.identity()
+    run_sweep(cfg, tmp_path / "s")
+    with ResultsStore(tmp_path / "s") as st:
+        stored = st.meta_json(ATTACK_META)
+    assert stored["cells"] == 2 and stored["budget"] == 6
+    assert [(r["robots"], r["method"]) for r in stored["rows"]] == [(3, "naive"), (3, "vah")]
+    assert all(r["evaluated"] <= 6 for r in stored["rows"])
+    direct = attack(AttackConfig(method="naive", robots=3, seed=0, cells=2, budget=6))
+    assert stored["rows"][0]["worst_excess"] == direct.best.excess  # the same search as `vah attack`
+    files = write_report(tmp_path / "s", figures_too=False)
+    text = files["report.md"].read_text()
+    assert "## Worst-case claims (`--attack`)" in text and "worst-case D_m" in text
+    csv = (tmp_path / "s" / "attack.csv").read_text().splitlines()
+    assert csv[0].startswith("robots,method,mean_excess") and len(csv) == 3

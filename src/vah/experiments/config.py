@@ -33,6 +33,9 @@ PAPER_ROBOTS: tuple[int, ...] = (3, 6, 9, 12)
 
 #: Fields that only say how runs are executed; they never change a row.
 EXECUTION_FIELDS: frozenset[str] = frozenset({"workers", "dask_scheduler", "dask_timeout", "llm_concurrency", "progress"})
+#: Fields of the attack run after the sweep: they decide the report's worst-case table
+#: (stored with its settings), never a row, so they are not part of the identity.
+ATTACK_FIELDS: frozenset[str] = frozenset({"attack_cells", "attack_budget"})
 #: Identity fields that may grow on ``--resume`` (the grid).
 GRID_FIELDS: frozenset[str] = frozenset({"robots", "categories", "methods", "reps"})
 
@@ -63,6 +66,10 @@ class ExperimentConfig(BaseModel):
     claims: int = Field(1, ge=1, le=1000, description="K: claims per run, T steps apart (repeated claims); "
                         "1 is the paper's setting.")
     claim_every: int = Field(10, ge=1, le=100_000, description="T: steps between two claims (with claims > 1).")
+    attack_cells: int | None = Field(
+        None, ge=1, le=50, description="k of the worst-case attack run after the sweep for every N and method "
+        "(`vah attack`, issue 15); None runs none. Its results go to the report, never into the sweep's rows.")
+    attack_budget: int = Field(100, ge=1, le=100_000, description="Simulations per attack (per N and method).")
     llm_base_url: str | None = Field(None, description="Endpoint of verifier/operator 'llm' (else VAH_LLM_BASE_URL).")
     llm_model: str | None = Field(None, description="Model of verifier/operator 'llm' (else VAH_LLM_MODEL).")
     llm_api_key_env: str | None = Field(None, description="Environment variable holding the API key.")
@@ -183,7 +190,7 @@ class ExperimentConfig(BaseModel):
 
     def identity(self) -> dict[str, Any]:
         """The fields that decide every result (methods resolved)."""
-        d = self.model_dump(exclude=set(EXECUTION_FIELDS))
+        d = self.model_dump(exclude=set(EXECUTION_FIELDS) | set(ATTACK_FIELDS))
         d["methods"] = list(self.resolved_methods())
         d["robots"] = list(d["robots"])
         d["categories"] = list(d["categories"])

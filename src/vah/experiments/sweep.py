@@ -196,5 +196,20 @@ def run_sweep(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
                 summary.failed += _is_failed(r)
                 el = time.perf_counter() - t0
                 progress.update(task, advance=1, failed=summary.failed, rate=f"{summary.done / max(el, 1e-9):.1f} rep/s")
+        if cfg.attack_cells is not None:
+            _attack_after(cfg, store, console)
     summary.wall = time.perf_counter() - t0
     return summary
+
+
+def _attack_after(cfg: ExperimentConfig, store: ResultsStore, console: Console) -> None:
+    """The worst-case attacks (``--attack``), stored once per (k, budget, seed, grid): a resumed
+    sweep with the same settings does not search again."""
+    from vah.experiments.attack import ATTACK_META, run_attacks
+
+    want = {"cells": cfg.attack_cells, "budget": cfg.attack_budget, "seed": cfg.seed}
+    have = store.meta_json(ATTACK_META)
+    grid = {(n, m) for n in cfg.robots for m in cfg.resolved_methods() if m not in ("nominal", "oracle")}
+    if have and {k: have.get(k) for k in want} == want and grid <= {(r["robots"], r["method"]) for r in have["rows"]}:
+        return
+    store.set_meta(ATTACK_META, json.dumps(run_attacks(cfg, console), sort_keys=True))

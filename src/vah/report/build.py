@@ -300,6 +300,32 @@ def _snapshot_trace(identity: dict, reps: Sequence[Row], methods: Sequence[str],
     return res.trace
 
 
+ATTACK_COLUMNS = ("robots", "method", "mean_excess", "runs", "worst_excess", "worst_status", "worst_claim", "t_H",
+                  "evaluated")
+
+
+def attack_table(runs: Sequence[Row], attack: dict) -> list[dict]:
+    """One row per (N, method) attacked: the sweep's mean D_m and the worst case found."""
+    out = []
+    for r in attack["rows"]:
+        ex = [x["excess"] for x in runs if x["robots"] == r["robots"] and x["method"] == r["method"]
+              and x["status"] == "ok" and x["excess"] is not None]
+        out.append({"robots": r["robots"], "method": r["method"],
+                    "mean_excess": round(sum(ex) / len(ex), 2) if ex else None, "runs": len(ex),
+                    "worst_excess": r["worst_excess"], "worst_status": r["status"],
+                    "worst_claim": " ".join(f"({x},{y})" for x, y in r["claim"]), "t_H": r["t_H"],
+                    "evaluated": r["evaluated"]})
+    return out
+
+
+def attack_markdown(rows: Sequence[dict]) -> list[str]:
+    body = [[str(r["robots"]), r["method"], _f(r["mean_excess"], 1) + f" (n = {r['runs']})",
+             ("—" if r["worst_excess"] is None else str(r["worst_excess"]))
+             + ("" if r["worst_status"] == "ok" else f" ({r['worst_status']})"),
+             r["worst_claim"], str(r["evaluated"])] for r in rows]
+    return _md_table(["N", "method", "mean D_m", "worst-case D_m", "worst claim", "claims simulated"], body)
+
+
 def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, Path]:
     """Write ccr.csv, coverage.csv, summary.csv, report.md and the figures into ``directory``."""
     d = Path(directory)
@@ -310,6 +336,7 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         identity = st.meta_json("identity") or {}
         versions = sorted({r["code_version"] for r in reps})
         records = allocation_records(st, identity)
+        attack = st.meta_json("attack")
     methods = method_order(runs, identity.get("methods"))
     ccr, cov, summ = ccr_table(runs, methods), coverage_table(runs, methods), summary_table(runs, methods)
     out = {
@@ -318,6 +345,8 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         "coverage.csv": _write(d / "coverage.csv", csv_text(cov, COVERAGE_COLUMNS)),
         "summary.csv": _write(d / "summary.csv", csv_text(summ, SUMMARY_COLUMNS)),
     }
+    if attack and attack.get("rows"):
+        out["attack.csv"] = _write(d / "attack.csv", csv_text(attack_table(runs, attack), ATTACK_COLUMNS))
     fig_notes: list[str] = []
     if figures_too:
         fdir = d / "figures"
@@ -369,6 +398,14 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         "## Failed runs", "", *_failed_md(runs, reps), "",
         "## LLM counters", "", *_llm_md(runs, methods, reps), "",
     ]
+    if attack and attack.get("rows"):
+        lines += ["## Worst-case claims (`--attack`)", "",
+                  f"The claim of at most k = {attack['cells']} cells on or near the trusted paths that maximises each "
+                  f"method's D_m over Nominal, found by `vah attack` with {attack['budget']} simulations (seed "
+                  f"{attack['seed']}, every claimed cell false), beside the method's mean D_m over this sweep's "
+                  "finished runs of the same N (every category). A worst case that did not finish is marked "
+                  "by its status. Rules: docs/semantics.md, \"Worst-case attacker\".", "",
+                  *attack_markdown(attack_table(runs, attack)), ""]
     if identity.get("allocator", "exact") != "exact":
         lines += ["## Allocation at t = 0", "", *_allocation_md(identity, records), ""]
     if figures_too:
