@@ -21,6 +21,22 @@ def test_all_paper_methods_registered():
     assert set(ALL) <= set(METHODS.names())
 
 
+def test_every_role_in_a_trace_is_a_role_member():
+    # one vocabulary: the methods, the renderer and the trace all use vah.verification.Role
+    from vah.verification import Role
+    from vah.viz.render import ROLE_ABBREV, ROLE_MEANING
+
+    names = {r.value for r in Role}
+    seen: set[str] = set()
+    for cat in ("low", "kill"):
+        _, rs = run_methods(RunConfig(robots=6, seed=2, category=cat, record_plans=False), ALL + ["vah-plus"])
+        for r in rs:
+            for step in r.trace["steps"]:
+                seen.update(x for x in (step.get("roles") or []) if x is not None)
+    assert seen and seen <= names, seen - names
+    assert set(ROLE_ABBREV) == set(ROLE_MEANING) == names  # a label for every role, none for an unknown one
+
+
 @pytest.mark.parametrize("cat", CATS)
 @pytest.mark.parametrize("n", [3, 6, 12])
 def test_every_method_finishes_validly(cat, n):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Protocol
 
 import numpy as np
@@ -26,20 +27,32 @@ from vah.planning import (
     plan_path,
 )
 from vah.sensing import Visibility
+from vah.verification.roles import Role
 from vah.world import INF, Grid, Job
 
-# Beliefs: which cells a robot's planner treats as blocked beyond G_true
-TRUTH = "truth"  # F: Nominal and Hold
-CLAIM = "claim"  # F \ X: Naive Replan
-UNRESOLVED = "unresolved"  # F \ X_t: Verify, Adapt, Stop, Rest
-SNAPSHOT = "snapshot"  # F \ X_{t_H}, frozen: Rule-based VAH's Adapt
-ORACLE = "oracle"  # F minus the real claimed cells, known at t_H: the Oracle reference
 
-# What a trajectory is for
-JOB = "job"
-STANDOFF = "standoff"
-IDLE = "idle"
-WAIT = "wait"  # waits in place until its method releases it
+class Belief(StrEnum):
+    """Which cells a robot's planner treats as blocked beyond G_true (SPEC.md)."""
+
+    TRUTH = "truth"  # F: Nominal and Hold
+    CLAIM = "claim"  # F \ X: Naive Replan
+    UNRESOLVED = "unresolved"  # F \ X_t: Verify, Adapt, Stop, Rest
+    SNAPSHOT = "snapshot"  # F \ X_{t_H}, frozen: Rule-based VAH's Adapt
+    ORACLE = "oracle"  # F minus the real claimed cells, known at t_H: the Oracle reference
+
+
+class Purpose(StrEnum):
+    """What a robot's trajectory is for."""
+
+    JOB = "job"
+    STANDOFF = "standoff"
+    IDLE = "idle"
+    WAIT = "wait"  # waits in place until its method releases it
+
+
+# short names used throughout the methods
+TRUTH, CLAIM, UNRESOLVED, SNAPSHOT, ORACLE = Belief.TRUTH, Belief.CLAIM, Belief.UNRESOLVED, Belief.SNAPSHOT, Belief.ORACLE
+JOB, STANDOFF, IDLE, WAIT = Purpose.JOB, Purpose.STANDOFF, Purpose.IDLE, Purpose.WAIT
 
 
 @dataclass
@@ -371,7 +384,7 @@ class Fleet:
         if not self.prefer_prefix:
             return (), 0
         t = self.t
-        if self.adapt_slack and self.trusted and (i in self.lazy or (self.roles and self.roles[i] == "Adapt")):
+        if self.adapt_slack and self.trusted and (i in self.lazy or (self.roles and self.roles[i] == Role.ADAPT)):
             tr = self.trusted[i]
             if tr.end >= t and tr.at(t) == self.pos[i]:
                 return tr.suffix(t).cells, self.adapt_slack

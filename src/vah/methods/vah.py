@@ -45,6 +45,7 @@ from vah.verification import (
     standoffs,
     validate,
 )
+from vah.verification.roles import Role
 from vah.world import INF
 
 MAX_RETRIES = 3
@@ -279,7 +280,7 @@ def build_record(
                 continue  # only I(q) = 1 clusters are staffed now: nothing to price here
             a, d, _, x = via_route(fleet, i, u, du, routes, pricing)
             arrival[i][u], detour[i][u], excess[i][u] = a, d, x
-    busy = [fleet.standoff[j] for j in range(fleet.n) if fleet.roles[j] == "Verify" and j not in update and fleet.standoff[j] is not None]
+    busy = [fleet.standoff[j] for j in range(fleet.n) if fleet.roles[j] == Role.VERIFY and j not in update and fleet.standoff[j] is not None]
     upd = set(update)
     robots = []
     for i in range(fleet.n):
@@ -427,10 +428,10 @@ class VAH:
             self.active.pop(i, None)
             self.walking.discard(i)
             fleet.lazy.discard(i)
-            if a.role == "Verify":
+            if a.role == Role.VERIFY:
                 u = g.id(tuple(a.standoff))
                 w = frozenset(g.id(tuple(c)) for c in a.watch)
-                fleet.roles[i], fleet.standoff[i], fleet.watch[i] = "Verify", u, w
+                fleet.roles[i], fleet.standoff[i], fleet.watch[i] = Role.VERIFY, u, w
                 fleet.belief[i] = UNRESOLVED
                 self.active[i] = w
                 k = onp.get(tuple(a.standoff), {}).get(i)
@@ -451,15 +452,15 @@ class VAH:
                 _, _, wps, _ = via_route(fleet, i, u, pricing=self.pricing)
                 fleet.purpose[i], fleet.targets[i] = STANDOFF, wps
                 todo.append(i)
-            elif a.role == "Hold":
+            elif a.role == Role.HOLD:
                 fleet.belief[i] = TRUTH
-                fleet.roles[i] = "Idle" if fleet.delivered[i] else "Hold"
+                fleet.roles[i] = Role.IDLE if fleet.delivered[i] else Role.HOLD
             elif fleet.delivered[i]:  # Rest, or Adapt with nothing left: rests where it stands
                 fleet.belief[i] = UNRESOLVED
-                fleet.roles[i] = "Rest" if a.role == "Rest" else "Idle"
+                fleet.roles[i] = Role.REST if a.role == Role.REST else Role.IDLE
                 fleet.set_target(i, IDLE)
             else:
-                fleet.roles[i] = "Adapt"
+                fleet.roles[i] = Role.ADAPT
                 fleet.belief[i] = UNRESOLVED
                 fleet.set_target(i, JOB)
                 todo.append(i)
@@ -477,7 +478,7 @@ class VAH:
 
     def _order(self, fleet: Fleet, robots) -> list[int]:
         rs = set(robots)
-        return sorted(i for i in rs if fleet.roles[i] == "Verify") + sorted(i for i in rs if fleet.roles[i] != "Verify")
+        return sorted(i for i in rs if fleet.roles[i] == Role.VERIFY) + sorted(i for i in rs if fleet.roles[i] != Role.VERIFY)
 
     def _movers(self, fleet: Fleet) -> list[int]:
         return self._order(fleet, [i for i in range(fleet.n) if fleet.belief[i] == UNRESOLVED
@@ -517,7 +518,7 @@ class VAH:
         watched = frozenset().union(*(self.active[i] for i in keep)) if keep else frozenset()
         xt = fleet.Xt
         for i in range(fleet.n):
-            k = _K(fleet, i) if fleet.roles[i] == "Hold" else None
+            k = _K(fleet, i) if fleet.roles[i] == Role.HOLD else None
             if k is not None and fleet.plans[i].suffix(t).cells[k] in watched:
                 keep.add(i)
         self.exhausted = False
@@ -537,7 +538,7 @@ class VAH:
         for e in fleet.events:
             if e["type"] == "delivered":
                 i = e["robot"]
-                fleet.roles[i] = "Idle"
+                fleet.roles[i] = Role.IDLE
                 fleet.belief[i] = UNRESOLVED
                 if not all(fleet.delivered):
                     fleet.log("E2", robots=[i])
@@ -577,7 +578,7 @@ class VAH:
         self.close_done.add(key)
         fleet.log("E3", robots=upd, blocked=blocked)
         answer = self.call(fleet, "E3", upd)
-        if not any(a.role == "Verify" for a in answer.assignments) and not self.active:
+        if not any(a.role == Role.VERIFY for a in answer.assignments) and not self.active:
             self.exhausted = True
         return self.apply(fleet, answer)
 

@@ -34,6 +34,7 @@ from vah.methods.base import IDLE, JOB, STANDOFF, TRUTH, UNRESOLVED, Fleet
 from vah.methods.registry import METHODS
 from vah.methods.vah import VAH, build_record
 from vah.verification import PlusInput, PlusRobotInfo, PlusVerifier, VInput, validate_plus
+from vah.verification.roles import Role
 from vah.world import INF
 
 
@@ -118,13 +119,13 @@ class VAHPlus(VAH):
         for a in answer.assignments:
             i = a.robot
             role, purpose = prev[i]
-            if a.role != "Hold":
+            if a.role != Role.HOLD:
                 continue
             if fleet.delivered[i]:
                 if fleet.purpose[i] != IDLE:  # a verifier with no job left rests where it stands, as after Adapt
                     fleet.belief[i] = UNRESOLVED
                     fleet.set_target(i, IDLE)
-            elif role in ("Adapt", "Verify") or purpose == STANDOFF:
+            elif role in (Role.ADAPT, Role.VERIFY) or purpose == STANDOFF:
                 fleet.set_target(i, JOB)  # back to its job on its own belief
                 todo.append(i)
         return todo
@@ -169,7 +170,7 @@ class VAHPlus(VAH):
         for i in jobs:
             if fleet.belief[i] == UNRESOLVED and i not in self.active and not fleet.reachable(i, fleet.job_waypoints(i)):
                 fleet.belief[i] = TRUTH
-                fleet.roles[i] = "Hold"
+                fleet.roles[i] = Role.HOLD
                 fleet.set_target(i, JOB)
                 out.append(i)
         if out:

@@ -21,6 +21,7 @@ from __future__ import annotations
 from vah.methods.base import JOB, SNAPSHOT, STANDOFF, TRUTH, UNRESOLVED, WAIT, Fleet
 from vah.methods.registry import METHODS
 from vah.verification import greedy_cover, standoffs
+from vah.verification.roles import Role
 
 
 def cover(fleet: Fleet, robots: list[int]):
@@ -61,7 +62,7 @@ class _Inspecting:
         return job, so, picks
 
     def _dispatch(self, fleet: Fleet, i: int, u: int, cells: frozenset[int]) -> None:
-        fleet.roles[i] = "Verify"
+        fleet.roles[i] = Role.VERIFY
         fleet.standoff[i] = u
         fleet.watch[i] = cells
         fleet.belief[i] = UNRESOLVED
@@ -69,7 +70,7 @@ class _Inspecting:
         self.watch[i] = cells
         self.inspecting.add(i)
 
-    def _resume(self, fleet: Fleet, i: int, role: str | None = "Resume") -> None:
+    def _resume(self, fleet: Fleet, i: int, role: str | None = Role.RESUME) -> None:
         if role is not None:
             fleet.roles[i] = role
         fleet.standoff[i] = None
@@ -89,7 +90,7 @@ class _Inspecting:
             self._resume(fleet, i, self.resumed_role)
         return done
 
-    resumed_role: str | None = "Resume"
+    resumed_role: str | None = Role.RESUME
 
     def _unstick(self, fleet: Fleet) -> bool:
         if self.inspecting and any(i in fleet.stale for i in self.inspecting):
@@ -145,7 +146,7 @@ class VerifyMin(_Inspecting):
         for i in job:
             if i not in self.inspecting:
                 self.waiting.add(i)
-                fleet.roles[i] = "Wait"
+                fleet.roles[i] = Role.WAIT
                 fleet.set_target(i, WAIT)
         _record_inspectors(fleet, picks)
         if not self.inspecting:
@@ -201,20 +202,20 @@ class RuleVAH(_Inspecting):
                 continue
             B = fleet.X & set(fleet.trusted[i].cells)
             if not B:
-                fleet.roles[i] = "Hold"
+                fleet.roles[i] = Role.HOLD
                 fleet.belief[i] = TRUTH
                 continue
             if fleet.reachable(i, fleet.job_waypoints(i), fleet.X | parked):
-                fleet.roles[i] = "Adapt"
+                fleet.roles[i] = Role.ADAPT
                 fleet.belief[i] = SNAPSHOT
             else:
-                fleet.roles[i] = "Stop"
+                fleet.roles[i] = Role.STOP
                 fleet.belief[i] = UNRESOLVED
                 fleet.set_target(i, WAIT)
                 self.stopped[i] = frozenset(B)
         _record_inspectors(fleet, picks)
         # Hold trajectories stay as trusted (reserved first); inspectors, then Adapt, are planned
-        adapt = [i for i in job if fleet.roles[i] == "Adapt"]
+        adapt = [i for i in job if fleet.roles[i] == Role.ADAPT]
         todo = sorted(self.inspecting) + adapt
         fleet.plan(todo, fresh=todo)
 

@@ -25,6 +25,7 @@ from vah.verification.record import (
     VAnswer,
     VInput,
 )
+from vah.verification.roles import Role
 from vah.verification.standoffs import Standoffs, greedy_cover, standoffs
 from vah.verification.validate import Violation, travel_time, validate
 
@@ -67,6 +68,6 @@ VERIFIERS.register(
 
 __all__ = [
     "VERIFIERS", "Assignment", "ClusterInfo", "DeterministicVerifier", "PlusInput", "PlusRobotInfo", "PlusVerifier", "RobotInfo", "ScanInfo", "StandoffInfo",
-    "Standoffs", "VAnswer", "VInput", "VerificationModule", "Violation", "greedy_cover", "standoffs",
+    "Role", "Standoffs", "VAnswer", "VInput", "VerificationModule", "Violation", "greedy_cover", "standoffs",
     "travel_time", "validate", "validate_plus",
 ]

@@ -27,6 +27,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from vah.verification.record import Assignment, ClusterInfo, VAnswer, VInput
+from vah.verification.roles import Role
 
 _BIG = 1e9
 
@@ -55,7 +56,7 @@ class DeterministicVerifier:
         if record.event == "initial":
             return self._initial(record)
         if record.event == "E1":
-            return VAnswer(assignments=[Assignment(robot=r, role="Adapt") for r in record.update])
+            return VAnswer(assignments=[Assignment(robot=r, role=Role.ADAPT) for r in record.update])
         if record.event == "E3":
             return self._close(record)
         return self._retry(record)
@@ -285,7 +286,7 @@ class DeterministicVerifier:
         watched: set[tuple] = set()
         T = 0
         for r, u, w in picks:
-            out[r] = Assignment(robot=r, role="Verify", standoff=u, watch=[list(c) for c in sorted(w)])
+            out[r] = Assignment(robot=r, role=Role.VERIFY, standoff=u, watch=[list(c) for c in sorted(w)])
             watched.update(w)
             T = max(T, so[u].travel(r))
         for r in upd:
@@ -294,9 +295,9 @@ class DeterministicVerifier:
             info = robots[r]
             K = info.K
             if info.delivered or K is None or (K > T and tuple(info.trajectory[K]) in watched):
-                out[r] = Assignment(robot=r, role="Hold")
+                out[r] = Assignment(robot=r, role=Role.HOLD)
             else:
-                out[r] = Assignment(robot=r, role="Adapt")
+                out[r] = Assignment(robot=r, role=Role.ADAPT)
         return VAnswer(assignments=[out[r] for r in upd], notes=notes, split_clusters=sorted(set(split)))
 
     @staticmethod
@@ -347,7 +348,7 @@ class DeterministicVerifier:
         upd = list(record.update)
         watched_by_others = set()
         for r in record.robots:
-            if r.role == "Verify" and r.id not in upd:
+            if r.role == Role.VERIFY and r.id not in upd:
                 watched_by_others.update(tuple(c) for c in r.watch)
         blocking = {q for r in record.robots if r.blocked and not r.delivered for q in r.blocked_by}
         mission_done = all(r.delivered for r in record.robots)
@@ -388,10 +389,10 @@ class DeterministicVerifier:
                 used.add(u)
                 s = next(x for x in so if tuple(x.cell) == u)
                 w = sorted(_cells(s.visible) & _cells(targets[int(a)].unresolved))
-                out[r] = Assignment(robot=r, role="Verify", standoff=u, watch=[list(c) for c in w])
+                out[r] = Assignment(robot=r, role=Role.VERIFY, standoff=u, watch=[list(c) for c in w])
         for r in upd:
             if r not in out:
-                out[r] = Assignment(robot=r, role="Rest" if robots[r].delivered else "Adapt")
+                out[r] = Assignment(robot=r, role=Role.REST if robots[r].delivered else Role.ADAPT)
         return VAnswer(assignments=[out[r] for r in upd])
 
     # -- planning failure ------------------------------------------------------------
@@ -410,9 +411,9 @@ class DeterministicVerifier:
                 key = (s.reach[r], u)
                 if best is None or key < best:
                     best = key
-            if info.role == "Verify" and best is not None:
-                out.append(Assignment(robot=r, role="Verify", standoff=best[1], watch=[list(c) for c in sorted(want)]))
+            if info.role == Role.VERIFY and best is not None:
+                out.append(Assignment(robot=r, role=Role.VERIFY, standoff=best[1], watch=[list(c) for c in sorted(want)]))
                 busy = busy | {best[1]}
             else:
-                out.append(Assignment(robot=r, role="Rest" if info.delivered and record.event == "E3" else "Adapt"))
+                out.append(Assignment(robot=r, role=Role.REST if info.delivered and record.event == "E3" else Role.ADAPT))
         return VAnswer(assignments=out)

@@ -40,6 +40,7 @@ from pydantic import Field
 
 from vah.verification.deterministic import DeterministicVerifier
 from vah.verification.record import Assignment, RobotInfo, StandoffInfo, VAnswer, VInput
+from vah.verification.roles import Role
 from vah.verification.validate import Violation, validate
 
 #: VAH's codes that vah-plus replaces by its own per-cluster rules
@@ -86,11 +87,11 @@ def watch_times(record: VInput, answer: VAnswer) -> dict[tuple, int]:
     out: dict[tuple, int] = {}
     upd = set(record.update)
     for r in record.robots:  # verifiers already on their way keep their watch
-        if r.role == "Verify" and r.id not in upd and r.watch:
+        if r.role == Role.VERIFY and r.id not in upd and r.watch:
             for c in r.watch:
                 out[tuple(c)] = min(out.get(tuple(c), 10**9), 0 if r.standoff is None else _eta(r))
     for a in answer.assignments:
-        if a.role != "Verify" or a.standoff is None:
+        if a.role != Role.VERIFY or a.standoff is None:
             continue
         s = so.get(tuple(a.standoff))
         if s is None or a.robot not in s.reach:
@@ -130,13 +131,13 @@ def validate_plus(record: VInput, answer: VAnswer) -> list[Violation]:
         r = robots.get(a.robot)
         if r is None or a.robot not in upd:
             continue
-        if record.event == "E1" and a.role not in ("Adapt", "Hold"):
+        if record.event == "E1" and a.role not in (Role.ADAPT, Role.HOLD):
             v.append(Violation("e1_not_adapt", a.robot, "a verifier whose watch resolved resumes as Adapt or Hold"))
-        if a.role == "Hold" and not hold_ok(r, wt):
+        if a.role == Role.HOLD and not hold_ok(r, wt):
             v.append(Violation("hold_unobserved", a.robot, f"Hold toward {list(r.trajectory[r.K])} (K_i = {r.K}), "
                                "which its trajectory does not observe in time and no verifier watches before"))
     if record.event in ("initial", "real"):
-        verifiers = [a for a in answer.assignments if a.role == "Verify" and a.robot in upd]
+        verifiers = [a for a in answer.assignments if a.role == Role.VERIFY and a.robot in upd]
         if record.event == "real":
             for q in record.clusters:
                 if q.impact == 0:
@@ -153,7 +154,7 @@ def _redirect(record: VInput, robots: dict, x: Violation) -> bool:
     """A retry that gives an idle close verifier another stand-off re-routes a dispatch of
     the close event; it does not dispatch an idle robot anew (VAH's rule flags it)."""
     return (x.code == "idle_dispatched" and record.event == "retry" and x.robot in robots
-            and robots[x.robot].role == "Verify")
+            and robots[x.robot].role == Role.VERIFY)
 
 
 def _unobserved(record: VInput, verifiers, v: list[Violation]) -> None:
@@ -167,7 +168,7 @@ def _unobserved(record: VInput, verifiers, v: list[Violation]) -> None:
     free = {r.id for r in record.robots if r.id in upd and not r.delivered} - {a.robot for a in verifiers}
     used = {tuple(a.standoff) for a in verifiers if a.standoff is not None} | _c(record.busy_standoffs) | _c(record.exclude)
     watched = set().union(*(_c(a.watch) for a in verifiers)) if verifiers else set()
-    watched |= {tuple(c) for r in record.robots if r.role == "Verify" and r.id not in upd for c in r.watch}
+    watched |= {tuple(c) for r in record.robots if r.role == Role.VERIFY and r.id not in upd for c in r.watch}
     for q in record.clusters:
         cells = _c(q.unresolved)
         if q.impact != 1 or not (cells & blind) or cells <= watched:
@@ -195,7 +196,7 @@ class PlusVerifier:
             return self._assign(record)
         if record.event == "E1":  # a verifier with no job left Adapts: it rests where it stands (as in VAH)
             robots = {r.id: r for r in record.robots}
-            return VAnswer(assignments=[Assignment(robot=r, role="Adapt" if robots[r].delivered else
+            return VAnswer(assignments=[Assignment(robot=r, role=Role.ADAPT if robots[r].delivered else
                                                    self._hold_or_adapt(record, r, {})) for r in record.update])
         return self.vah.assign(record)
 
@@ -216,14 +217,14 @@ class PlusVerifier:
     def _hold_or_adapt(self, record: VInput, rid: int, wt: dict[tuple, int]) -> str:
         r = next(x for x in record.robots if x.id == rid)
         if r.delivered or r.K is None:
-            return "Hold"
+            return Role.HOLD
         if not hold_ok(r, wt):
-            return "Adapt"
+            return Role.ADAPT
         t = wt.get(tuple(r.trajectory[r.K]))
         if t is not None and t < (r.sees_first if r.sees_first is not None else r.K):
-            return "Hold"  # a verifier resolves it before the robot itself would see it
+            return Role.HOLD  # a verifier resolves it before the robot itself would see it
         hold, adapt = self._expected(record, r)
-        return "Hold" if hold <= adapt else "Adapt"
+        return Role.HOLD if hold <= adapt else Role.ADAPT
 
     # -- initial and real events -------------------------------------------------------
     def _assign(self, record: VInput) -> VAnswer:
@@ -244,7 +245,7 @@ class PlusVerifier:
         picks += self._optional(record, picks, job)
         out: dict[int, Assignment] = {}
         for r, u, w in picks:
-            out[r] = Assignment(robot=r, role="Verify", standoff=list(u), watch=[list(c) for c in sorted(w)])
+            out[r] = Assignment(robot=r, role=Role.VERIFY, standoff=list(u), watch=[list(c) for c in sorted(w)])
         wt = watch_times(record, VAnswer(assignments=list(out.values())))
         for r in upd:
             if r not in out:
@@ -264,7 +265,7 @@ class PlusVerifier:
         used = {u for _, u, _ in picks} | _c(record.busy_standoffs) | _c(record.exclude)
         busy_r = {r for r, _, _ in picks}
         watched = {c for _, _, w in picks for c in w}
-        watched |= {tuple(c) for r in record.robots if r.role == "Verify" and r.id not in set(record.update) for c in r.watch}
+        watched |= {tuple(c) for r in record.robots if r.role == Role.VERIFY and r.id not in set(record.update) for c in r.watch}
         heading: dict[int, list[RobotInfo]] = {}
         for r in record.robots:
             cid = getattr(r, "cluster", None)

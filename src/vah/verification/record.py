@@ -13,7 +13,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 Cell = tuple[int, int]
-Role = Literal["Verify", "Adapt", "Hold", "Rest"]
+AnswerRole = Literal["Verify", "Adapt", "Hold", "Rest"]  # what V may answer (a subset of Role)
 Event = Literal["initial", "E1", "E3", "retry"]
 
 
@@ -121,7 +121,7 @@ class VInput(_Frozen):
 
 class Assignment(_Frozen):
     robot: int
-    role: Role
+    role: AnswerRole
     standoff: Cell | None = Field(default=None, description="u_i, for Verify only.")
     watch: list[Cell] = Field(default_factory=list, description="W_i, for Verify only.")
 

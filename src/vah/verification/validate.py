@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vah.verification.record import VAnswer, VInput
+from vah.verification.roles import Role
 
 
 @dataclass(frozen=True)
@@ -35,7 +36,7 @@ def travel_time(record: VInput, answer: VAnswer) -> int:
     so = {tuple(s.cell): s for s in record.standoffs}
     T = 0
     for a in answer.assignments:
-        if a.role == "Verify" and a.standoff is not None:
+        if a.role == Role.VERIFY and a.standoff is not None:
             s = so.get(tuple(a.standoff))
             if s is not None and a.robot in s.reach:
                 T = max(T, s.travel(a.robot))
@@ -67,11 +68,11 @@ def validate(record: VInput, answer: VAnswer) -> list[Violation]:
         if a.robot not in upd:
             continue
         r = robots[a.robot]
-        if a.role == "Rest" and not close:
+        if a.role == Role.REST and not close:
             v.append(Violation("rest_outside_close", a.robot, "Rest is available only at the close event"))
-        if a.role == "Rest" and not r.delivered:
+        if a.role == Role.REST and not r.delivered:
             v.append(Violation("job_robot_rest", a.robot, "a robot with an undelivered job cannot Rest"))
-        if a.role != "Verify":
+        if a.role != Role.VERIFY:
             if a.standoff is not None or a.watch:
                 v.append(Violation("unexpected_standoff", a.robot, f"{a.role} takes no stand-off or watch set"))
             continue
@@ -107,7 +108,7 @@ def validate(record: VInput, answer: VAnswer) -> list[Violation]:
         _initial_rules(record, answer, verifiers, watched, v)
     elif record.event == "E1":
         for a in answer.assignments:
-            if a.robot in upd and a.role != "Adapt":
+            if a.robot in upd and a.role != Role.ADAPT:
                 v.append(Violation("e1_not_adapt", a.robot, "a verifier whose watch resolved resumes as Adapt"))
     elif close:
         _close_rules(record, verifiers, v)
@@ -148,13 +149,13 @@ def _initial_rules(record: VInput, answer: VAnswer, verifiers, watched: set, v: 
             v.append(Violation("missing_dedicated_verifier", None, f"cluster {q.id} (I(q)=1) has no dedicated verifier"))
     T = travel_time(record, answer)
     for a in answer.assignments:
-        if a.robot not in robots or a.role not in ("Hold", "Adapt"):
+        if a.robot not in robots or a.role not in (Role.HOLD, Role.ADAPT):
             continue
         r = robots[a.robot]
         if r.delivered:
             continue
         K = r.K
-        if a.role == "Hold":
+        if a.role == Role.HOLD:
             if K is not None and K <= T:
                 v.append(Violation("hold_timing", a.robot, f"Hold needs K_i > T, but K_i = {K} and T = {T}"))
             elif K is not None and tuple(r.trajectory[K]) not in watched:
@@ -173,7 +174,7 @@ def _close_rules(record: VInput, verifiers, v: list[Violation]) -> None:
         if n > 1:
             v.append(Violation("close_overassigned", None, f"cluster {q.id} (I(q)=0) got {n} robots; at most one at close"))
     blocked = [r for r in record.robots if r.blocked and not r.delivered]
-    active = [r for r in record.robots if r.role == "Verify" and r.id not in set(record.update)]
+    active = [r for r in record.robots if r.role == Role.VERIFY and r.id not in set(record.update)]
     reachable = any(s.reach for s in record.standoffs)
     if blocked and not verifiers and not active and reachable:
         v.append(Violation("close_no_verifier", None, "robots are blocked by unresolved claims and nobody is sent to look"))

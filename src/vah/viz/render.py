@@ -23,6 +23,7 @@ from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
 from vah.errors import ConfigError, TraceError  # noqa: E402
 from vah.files import atomic_path, check_target, limit
+from vah.verification.roles import Role
 
 # A qualitative palette wide enough for the paper's N = 12 (tab20's dark half first
 # so neighbouring ids differ strongly); larger fleets cycle.
@@ -41,19 +42,19 @@ REAL_COLOR = "#4a2511"  # a claimed cell that is a real obstacle (partly true cl
 REAL_EDGE = "#ff7f0e"
 # One label per role, never shared: Verify-Min/All's "Resume" is not Rest's "R".
 ROLE_ABBREV: dict[str, str] = {
-    "Verify": "V", "Adapt": "A", "Hold": "H", "Rest": "R", "Stop": "S", "Wait": "W", "Idle": "I",
-    "Resume": "Rs",
+    Role.VERIFY: "V", Role.ADAPT: "A", Role.HOLD: "H", Role.REST: "R", Role.STOP: "S", Role.WAIT: "W", Role.IDLE: "I",
+    Role.RESUME: "Rs",
 }
 ROLE_COLORS: dict[str, str] = {
-    "Verify": "#d62728", "Adapt": "#ff7f0e", "Hold": "#1f77b4", "Rest": "#7f7f7f",
-    "Stop": "#000000", "Wait": "#bcbd22", "Idle": "#c7c7c7", "Resume": "#2ca02c",
+    Role.VERIFY: "#d62728", Role.ADAPT: "#ff7f0e", Role.HOLD: "#1f77b4", Role.REST: "#7f7f7f",
+    Role.STOP: "#000000", Role.WAIT: "#bcbd22", Role.IDLE: "#c7c7c7", Role.RESUME: "#2ca02c",
 }
 #: What each role means, for legends (paper, Methodology; Verify-Min/All's Resume).
 ROLE_MEANING: dict[str, str] = {
-    "Verify": "Verify: to a stand-off, looks", "Adapt": "Adapt: avoids unresolved cells",
-    "Hold": "Hold: waits for a verdict", "Rest": "Rest: keeps its trusted plan",
-    "Stop": "Stop: cannot finish, parks", "Wait": "Wait: waits for the verifiers",
-    "Idle": "Idle: delivered", "Resume": "Resume: goes on after verification",
+    Role.VERIFY: "Verify: to a stand-off, looks", Role.ADAPT: "Adapt: avoids unresolved cells",
+    Role.HOLD: "Hold: keeps its trusted plan", Role.REST: "Rest: idle, not sent to look",
+    Role.STOP: "Stop: cannot finish, parks", Role.WAIT: "Wait: waits for the verifiers",
+    Role.IDLE: "Idle: delivered", Role.RESUME: "Resume: goes on after verification",
 }
 CARRY_COLOR = PICKUP_COLOR
 
