@@ -103,6 +103,21 @@ def measure(spec: dict, cap: float) -> dict:
     return row
 
 
+def _typed(r: dict) -> dict:
+    """A CSV row with its numbers back as numbers (empty fields as None)."""
+    out: dict = {}
+    for k, v in r.items():
+        if v == "":
+            out[k] = None
+        elif k in ("robots", "seed", "violations", "expanded", "soc", "makespan"):
+            out[k] = int(float(v))
+        elif k in ("cpu_s", "peak_mb", "setup_cpu_s", "validate_cpu_s"):
+            out[k] = float(v)
+        else:
+            out[k] = v
+    return out
+
+
 def _limit_cpu(cap: float) -> None:
     import resource
 
@@ -241,6 +256,8 @@ def main() -> None:
     ap.add_argument("--profile", default=None, help="profile this method (or planner) instead")
     ap.add_argument("--top", type=int, default=25)
     ap.add_argument("--bfs", action="store_true", help="time one BFS distance map: python vs scipy")
+    ap.add_argument("--from-csv", default=None,
+                    help="comma-separated CSVs of earlier (e.g. parallel) runs: merge them into --out/--plot, no runs")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.child:
@@ -257,9 +274,17 @@ def main() -> None:
                 profile({"map": mp, "robots": n, "method": a.profile, "category": a.category, "seed": a.seed}, a.top, a.cap)
         return
     rows: list[dict] = []
+    if a.from_csv:
+        for f in a.from_csv.split(","):
+            with open(f, newline="") as fh:
+                rows.extend(_typed(r) for r in csv.DictReader(fh))
+        names = list(dict.fromkeys(r["map"] for r in rows))
+        maps = [str(Path(a.maps_dir) / f"{m}.map") for m in names]
+        ns = sorted({r["robots"] for r in rows})
+        a.methods = ",".join(dict.fromkeys(r["method"] for r in rows))
     fields = ["map", "robots", "method", "category", "seed", "status", "cpu_s", "peak_mb", "setup_cpu_s",
               "validate_cpu_s", "violations", "expanded", "soc", "makespan", "error"]
-    for mp in maps:
+    for mp in (maps if not a.from_csv else ()):
         for m in a.methods.split(","):
             stop = False
             for n in ns:

@@ -10,8 +10,6 @@ from __future__ import annotations
 import time
 from typing import Any
 
-import openai
-
 from vah.errors import ConfigError, one_line
 from vah.llm.base import ChatRequest, Exchange, log_exchange, prompt_hash, request_body
 from vah.llm.config import LLMConfig
@@ -23,6 +21,14 @@ from vah.llm.errors import (
     LLMTimeout,
     LLMTransportError,
 )
+
+
+def _openai():
+    """The ``openai`` package, imported on first use: importing it costs about as much CPU
+    as the rest of ``vah`` together (1.5 s here), and only LLM runs need it."""
+    import openai
+
+    return openai
 
 
 def _reasoning_of(message: Any) -> str:
@@ -48,6 +54,7 @@ def _clip(err: Exception, limit: int = 300) -> str:
 
 def _map_error(err: Exception, cfg: LLMConfig) -> LLMError:
     """Turn an ``openai`` exception into the `vah` error tree with a useful one-line message."""
+    openai = _openai()
     where = f"{cfg.base_url} (model {cfg.model!r})"
     if isinstance(err, openai.APITimeoutError):
         return LLMTimeout(f"no answer from {where} within {cfg.timeout:g}s after {cfg.max_retries} retries")
@@ -69,6 +76,7 @@ class LiveBackend:
         if not cfg.base_url:
             raise ConfigError("the LLM needs a base URL: pass --llm-base-url or set VAH_LLM_BASE_URL")
         self.cfg = cfg
+        openai = _openai()
         try:
             self.client = openai.OpenAI(
                 base_url=cfg.base_url, api_key=cfg.api_key(), timeout=cfg.timeout, max_retries=cfg.max_retries
@@ -84,7 +92,7 @@ class LiveBackend:
         start = time.perf_counter()
         try:
             resp = self.client.chat.completions.create(**body)
-        except openai.OpenAIError as err:
+        except _openai().OpenAIError as err:
             raise self._failed(_map_error(err, self.cfg), key, request, start) from err
         except ValueError as err:  # a 200 whose body is not JSON, or not a chat completion
             raise self._failed(LLMProtocolError(
