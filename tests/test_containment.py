@@ -119,6 +119,20 @@ def test_scenarios_that_once_broke_the_module_run_to_the_end(args):
     assert all(c["valid"] for c in res.trace["verifier_calls"])
 
 
+def test_a_retry_may_reroute_an_idle_close_verifier():
+    # every claimed cell real: an idle robot the close event sent cannot be planned, goes
+    # back to V ("retry") and gets another stand-off; that re-route is not a new dispatch
+    cfg = RunConfig(robots=12, seed=3411292449388639528, category="high", method="vah", true_fraction=1.0)
+    _, (res,) = run_methods(cfg, ["vah"])
+    assert res.status == "ok", res.error
+    assert any(c["event"] == "retry" for c in res.trace["verifier_calls"])
+    assert validate_trace(res.trace) == []
+    assert all(c["valid"] for c in res.trace["verifier_calls"])
+    assert res.status == "ok"
+    assert validate_trace(res.trace) == []
+    assert all(c["valid"] for c in res.trace["verifier_calls"])
+
+
 def _records(seeds, cats=("low", "high", "mixed", "kill")):
     for seed in seeds:
         rng = np.random.default_rng(seed)

@@ -76,7 +76,8 @@ def validate(record: VInput, answer: VAnswer) -> list[Violation]:
             if a.standoff is not None or a.watch:
                 v.append(Violation("unexpected_standoff", a.robot, f"{a.role} takes no stand-off or watch set"))
             continue
-        if r.delivered and not close:
+        # a retry may re-route an idle robot the close event already sent (it is Verify now)
+        if r.delivered and not close and not (record.event == "retry" and r.role == Role.VERIFY):
             v.append(Violation("idle_dispatched", a.robot, "idle robots are dispatched only at the close event"))
         if a.standoff is None:
             v.append(Violation("missing_standoff", a.robot, "Verify needs a stand-off"))
