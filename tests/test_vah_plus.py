@@ -241,7 +241,7 @@ def test_retry_may_reroute_a_close_verifier():
                                             for r in rec.robots]})
     again = VAnswer.model_validate({"assignments": [{"robot": 1, "role": "Verify", "standoff": [5, 4],
                                                      "watch": [[5, 2]]}]})
-    assert "idle_dispatched" in {v.code for v in validate(rec, again)}
+    assert validate(rec, again) == []  # VAH's rules allow the re-route too
     assert validate_plus(rec, again) == []
     fresh = rec.model_copy(update={"robots": [r.model_copy(update={"role": "Idle"}) if r.id == 1 else r
                                               for r in rec.robots]})
