@@ -132,3 +132,14 @@ def test_packages_depend_one_way_in_the_readme_order():
             if u and d and u != d and ORDER.index(d) > ORDER.index(u):
                 bad.append(f"{mod} -> {dep}")
     assert not bad, "imports against the data flow:\n" + "\n".join(sorted(bad))
+
+
+def test_no_issue_numbers_in_the_source():
+    # docstrings and comments say what the code is for, not which ticket asked for it
+    import re
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[1] / "src" / "vah"
+    hits = [f"{p.relative_to(src)}:{i}" for p in sorted(src.rglob("*.py"))
+            for i, line in enumerate(p.read_text().splitlines(), 1) if re.search(r"\bissue \d+", line)]
+    assert hits == []

@@ -1,4 +1,4 @@
-"""`vah attack`: the worst claim of at most k cells for one method (issue 15, part 4)."""
+"""`vah attack`: the worst claim of at most k cells for one method."""
 
 from __future__ import annotations
 

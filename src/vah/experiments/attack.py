@@ -1,4 +1,4 @@
-"""A worst-case attacker (issue 15, part 4): the claim of at most k cells that costs a
+"""A worst-case attacker: the claim of at most k cells that costs a
 method most, found with a fixed simulation budget.
 
 The attacker sees what the category generators see at t_H (docs/semantics.md, "Worst-case

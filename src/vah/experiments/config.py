@@ -68,7 +68,7 @@ class ExperimentConfig(BaseModel):
     claim_every: int = Field(10, ge=1, le=100_000, description="T: steps between two claims (with claims > 1).")
     attack_cells: int | None = Field(
         None, ge=1, le=50, description="k of the worst-case attack run after the sweep for every N and method "
-        "(`vah attack`, issue 15); None runs none. Its results go to the report, never into the sweep's rows.")
+        "(`vah attack`); None runs none. Its results go to the report, never into the sweep's rows.")
     attack_budget: int = Field(100, ge=1, le=100_000, description="Simulations per attack (per N and method).")
     llm_base_url: str | None = Field(None, description="Endpoint of verifier/operator 'llm' (else VAH_LLM_BASE_URL).")
     llm_model: str | None = Field(None, description="Model of verifier/operator 'llm' (else VAH_LLM_MODEL).")

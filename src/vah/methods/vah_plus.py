@@ -1,4 +1,4 @@
-"""vah-plus: Verify-Adapt-Hold without the rules that sensing makes redundant (issue 15 part 5).
+"""vah-plus: Verify-Adapt-Hold without the rules that sensing makes redundant.
 
 With rho >= 1 a robot on its own trajectory always observes a claimed cell one step
 before it could enter it, so the paper's dedicated verifier for every I(q) = 1 cluster

@@ -1,4 +1,4 @@
-"""vah-plus's verification module and its rules (issue 15 part 5; docs/semantics.md, "vah-plus").
+"""vah-plus's verification module and its rules (docs/semantics.md, "vah-plus").
 
 The paper's rules (Methodology / Verify-Adapt-Hold Assignment) pay for safety that
 sensing already gives: with rho >= 1 a robot on its own trajectory always observes a
