@@ -7,7 +7,10 @@ distinct). Verifiers are chosen to minimise the fleet's expected excess over its
 trusted plan (``objective="excess"``, the default): each verifier's extra moves
 over its trusted trajectory (0 when it passes a stand-off on its way) plus the
 Adapt cost of every robot the resulting T forces to Adapt, with one exact
-assignment (scipy's Hungarian solver) per candidate T. The former objectives stay
+assignment (scipy's Hungarian solver) per candidate T. A forced Adapt costs 0 when
+the robot's own scan sees its first unresolved cell before its detour must start
+(``sees_first <= detour_by`` in the record: VAH's lazy Adapt; ``lazy=False`` prices
+every forced Adapt at its ``adapt_cost``). The former objectives stay
 as ablation modules: ``deterministic-min-time`` (T first, then the total detour)
 and ``deterministic-detour`` (the detour first). A cluster that no single
 stand-off sees whole is covered by the cheapest two or three stand-offs and
