@@ -48,6 +48,26 @@ def _claim_xy(sc, inj) -> list[tuple[int, int]]:
     return [sc.layout.grid.cell(c) for c in inj.claim]
 
 
+def repetition(n: int, cat: str, rep: int, seed0: int, layout: str | None):
+    """(scenario, Naive's config, injection) of one repetition, exactly as `vah experiment`
+    draws it (same seeds and attempts, shared t_H and claim)."""
+    from vah.errors import ClaimError, OperatorError
+    from vah.experiments.seeds import repetition_seed
+    from vah.runner import RunConfig
+    from vah.runner.run import inject
+    from vah.runner.scenario import get_layout, get_scenario
+
+    sc = get_scenario(get_layout(layout, n, 0), n, 2)
+    for attempt in range(100):
+        seed = repetition_seed(seed0, n, cat, rep, attempt)
+        cfg = RunConfig(robots=n, seed=seed, category=cat, method="naive", layout=layout, record_plans=False)
+        try:
+            return sc, cfg, inject(sc, cfg)
+        except (ClaimError, OperatorError):
+            continue
+    raise RuntimeError(f"no injection for {(n, cat, rep)}")  # pragma: no cover
+
+
 def _t_rule(rec: dict, ans: dict) -> dict:
     """What the one global T costs at the initial call, for ANY valid answer.
 
@@ -87,25 +107,11 @@ def _t_rule(rec: dict, ans: dict) -> dict:
 
 def _one(args: tuple) -> dict:
     n, cat, rep, seed0, variants, layout = args
-    from vah.errors import ClaimError, OperatorError
-    from vah.experiments.seeds import repetition_seed
-    from vah.runner import RunConfig
-    from vah.runner.run import add_excess, inject, run_method
-    from vah.runner.scenario import get_layout, get_scenario
+    from vah.runner.run import add_excess, run_method
     from vah.trace import validate_trace
 
-    lay = get_layout(layout, n, 0)
-    sc = get_scenario(lay, n, 2)
-    for attempt in range(100):
-        seed = repetition_seed(seed0, n, cat, rep, attempt)
-        cfg = RunConfig(robots=n, seed=seed, category=cat, method="naive", layout=layout, record_plans=False)
-        try:
-            inj = inject(sc, cfg)
-        except (ClaimError, OperatorError):
-            continue
-        break
-    else:  # pragma: no cover
-        raise RuntimeError(f"no injection for {(n, cat, rep)}")
+    sc, cfg, inj = repetition(n, cat, rep, seed0, layout)
+    seed = cfg.seed
     out = {"key": (cat, n, rep), "seed": seed, "runs": {}}
     naive = run_method(sc, cfg, inj)
     add_excess(naive, sc, inj)

@@ -23,7 +23,7 @@ import multiprocessing as mp
 import random
 import time
 
-from bench_containment import PAPER
+from bench_containment import PAPER, repetition
 
 
 class Perturbed:
@@ -51,25 +51,11 @@ class Perturbed:
 
 def _one(args: tuple) -> dict:
     n, cat, rep, seed0, layout, samples, scale, shift = args
-    from vah.errors import ClaimError, OperatorError
-    from vah.experiments.seeds import repetition_seed
-    from vah.runner import RunConfig
-    from vah.runner.run import add_excess, inject, run_method
-    from vah.runner.scenario import get_layout, get_scenario
+    from vah.runner.run import add_excess, run_method
     from vah.trace import validate_trace
 
-    lay = get_layout(layout, n, 0)
-    sc = get_scenario(lay, n, 2)
-    for attempt in range(100):
-        seed = repetition_seed(seed0, n, cat, rep, attempt)
-        cfg = RunConfig(robots=n, seed=seed, category=cat, method="naive", layout=layout, record_plans=False)
-        try:
-            inj = inject(sc, cfg)
-        except (ClaimError, OperatorError):
-            continue
-        break
-    else:  # pragma: no cover
-        raise RuntimeError(f"no injection for {(n, cat, rep)}")
+    sc, cfg, inj = repetition(n, cat, rep, seed0, layout)
+    seed = cfg.seed
     naive = run_method(sc, cfg, inj)
     add_excess(naive, sc, inj)
     c = cfg.model_copy(update={"method": "vah"})

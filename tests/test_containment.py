@@ -133,23 +133,31 @@ def test_a_retry_may_reroute_an_idle_close_verifier():
     assert all(c["valid"] for c in res.trace["verifier_calls"])
 
 
+def _fleet_at_t_H(seed: int, n: int, cat: str) -> Fleet | None:
+    """The fleet at t_H after the scan there, as VAH's initial call sees it (None when
+    the seed draws no admissible claim)."""
+    cfg = RunConfig(robots=n, seed=seed, category=cat, method="vah")
+    sc = get_scenario(get_layout(None, n), n)
+    try:
+        inj = inject(sc, cfg)
+    except (ClaimError, OperatorError):
+        return None
+    f = new_fleet(sc, inj.t_H, rng_for(seed, 3))
+    f.t_H, f.X, f.Xt = inj.t_H, inj.claim, set(inj.claim)
+    f.trusted = list(f.plans)
+    f.extra["clusters"] = inj.clusters
+    scan(f)
+    return f
+
+
 def _records(seeds, cats=("low", "high", "mixed", "kill")):
     for seed in seeds:
         rng = np.random.default_rng(seed)
         n = int(rng.integers(2, 13))
         cat = cats[int(rng.integers(len(cats)))]
-        cfg = RunConfig(robots=n, seed=seed, category=cat, method="vah")
-        sc = get_scenario(get_layout(None, n), n)
-        try:
-            inj = inject(sc, cfg)
-        except (ClaimError, OperatorError):
-            continue
-        f = new_fleet(sc, inj.t_H, rng_for(seed, 3))
-        f.t_H, f.X, f.Xt = inj.t_H, inj.claim, set(inj.claim)
-        f.trusted = list(f.plans)
-        f.extra["clusters"] = inj.clusters
-        scan(f)
-        yield build_record(f, "initial", list(range(n)))
+        f = _fleet_at_t_H(seed, n, cat)
+        if f is not None:
+            yield build_record(f, "initial", list(range(n)))
 
 
 def test_lazy_adapt_fields_of_the_record():
@@ -161,17 +169,9 @@ def test_lazy_adapt_fields_of_the_record():
     for seed in range(3000, 3012):
         rng = np.random.default_rng(seed)
         n = int(rng.integers(3, 10))
-        cfg = RunConfig(robots=n, seed=seed, category="high", method="vah")
-        sc = get_scenario(get_layout(None, n), n)
-        try:
-            inj = inject(sc, cfg)
-        except (ClaimError, OperatorError):
+        f = _fleet_at_t_H(seed, n, "high")
+        if f is None:
             continue
-        f = new_fleet(sc, inj.t_H, rng_for(seed, 3))
-        f.t_H, f.X, f.Xt = inj.t_H, inj.claim, set(inj.claim)
-        f.trusted = list(f.plans)
-        f.extra["clusters"] = inj.clusters
-        scan(f)
         strict = build_record(f, "initial", list(range(n)), slack=0)
         lazy = build_record(f, "initial", list(range(n)), slack=LAZY)
         for a, b in zip(strict.robots, lazy.robots, strict=True):

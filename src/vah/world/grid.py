@@ -178,15 +178,8 @@ class Grid:
         out = np.full((len(roots), len(cols)), INF, dtype=np.int64)
         if not roots or not cols:
             return out
-        graph = self._graph()
-        if walls:
-            graph = graph.copy()
-            w = np.zeros(self.size, dtype=bool)
-            w[np.fromiter(walls, dtype=np.int64, count=len(walls))] = True
-            row_of = np.repeat(np.arange(self.size), np.diff(graph.indptr))
-            # no edge into a wall (walls at the roots) or out of one (walls at the cols)
-            graph.data[w[graph.indices] if walls_at == "roots" else w[row_of]] = 0.0
-            graph.eliminate_zeros()
+        # no edge into a wall (walls at the roots) or out of one (walls at the cols)
+        graph = self._walled_graph(walls, into=walls_at == "roots", out=walls_at != "roots")
         cidx = np.asarray(cols, dtype=np.int64)
         bad = np.frombuffer(self.blocked, dtype=np.uint8).astype(bool)
         block = max(1, 2_000_000 // self.size)
@@ -211,6 +204,26 @@ class Grid:
             self._csr = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(self.size, self.size))
         return self._csr
 
+    def _walled_graph(self, walls, into: bool, out: bool):
+        """The 4-neighbour graph without the edges into (``into``) and / or out of
+        (``out``) the cells of ``walls``; the shared graph itself when there are none."""
+        import numpy as np
+
+        graph = self._graph()
+        if not walls:
+            return graph
+        graph = graph.copy()
+        w = np.zeros(self.size, dtype=bool)
+        w[np.fromiter(walls, dtype=np.int64, count=len(walls))] = True
+        drop = np.zeros(len(graph.data), dtype=bool)
+        if into:
+            drop |= w[graph.indices]
+        if out:
+            drop |= w[np.repeat(np.arange(self.size), np.diff(graph.indptr))]
+        graph.data[drop] = 0.0
+        graph.eliminate_zeros()
+        return graph
+
     def _bfs(self, goal: int, walls: frozenset[int]) -> list[int]:
         if self.blocked[goal] or goal in walls:
             return [INF] * self.size
@@ -224,15 +237,7 @@ class Grid:
         import numpy as np
         from scipy.sparse.csgraph import shortest_path
 
-        graph = self._graph()
-        if walls:
-            # drop every edge into or out of a wall cell
-            graph = graph.copy()
-            w = np.zeros(self.size, dtype=bool)
-            w[np.fromiter(walls, dtype=np.int64, count=len(walls))] = True
-            row_of = np.repeat(np.arange(self.size), np.diff(graph.indptr))
-            graph.data[w[row_of] | w[graph.indices]] = 0.0
-            graph.eliminate_zeros()
+        graph = self._walled_graph(walls, into=True, out=True)  # no edge into or out of a wall
         d = shortest_path(graph, method="D", unweighted=True, indices=goal)
         d[np.isinf(d)] = INF
         return d.astype(np.int64).tolist()
