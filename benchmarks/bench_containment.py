@@ -39,7 +39,8 @@ VARIANTS: dict[str, dict] = {
     "+lazy-adapt-4": {"adapt_slack": 4},
     "+lazy-adapt-8": {"adapt_slack": 8},
     "+lazy-adapt-16": {"adapt_slack": 16},
-    "+lazy-adapt": {"lazy_on_path": False},
+    "+lazy-adapt": {"lazy_on_path": False, "ghost": False},
+    "+lazy-on-path": {"ghost": False},
     "final": {},
 }
 

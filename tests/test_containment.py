@@ -14,7 +14,7 @@ from vah.methods.base import Fleet
 from vah.methods.vah import build_record
 from vah.planning import ReservationTable, Trajectory, keep_prefix, plan_path
 from vah.runner import Injection, RunConfig, run
-from vah.runner.run import claim_state, inject, rng_for, run_method, run_methods
+from vah.runner.run import add_excess, claim_state, inject, rng_for, run_method, run_methods
 from vah.runner.scenario import get_layout, get_scenario, new_fleet
 from vah.sim import scan
 from vah.trace import validate_trace
@@ -314,3 +314,57 @@ def test_standoff_distances_rooted_at_standoffs_equal_rooted_at_robots():
             few = standoffs(g, vis, X, X, pos, parked, [i])  # one robot: rooted at the robot
             assert many.dist[i] == few.dist[i]
         assert len(many.visible) < 34  # the stand-off-rooted branch was taken
+
+
+def _aisle():
+    # a one-cell aisle (x = 2, y = 1..3) between two shelves, open rows above and below
+    g = parse_map("type octile\nheight 5\nwidth 5\nmap\n.....\n.@.@.\n.@.@.\n.@.@.\n.....\n")
+    ref = tuple(g.id((2, y)) for y in range(5))  # straight down the aisle
+    walls = frozenset({g.id((2, 3))})  # a claimed cell in the aisle
+    # a follower two steps behind on the same trusted way
+    follower = Trajectory(0, (g.id((1, 0)), g.id((1, 0)), g.id((2, 0)), g.id((2, 1)), g.id((2, 2)), g.id((2, 2))))
+    return g, ref, walls, follower
+
+
+def test_free_along_matches_the_table():
+    g, ref, walls, follower = _aisle()
+    table = ReservationTable(g.size)
+    assert table.free_along(Trajectory(0, ref))
+    table.reserve(follower)
+    assert not table.free_along(Trajectory(0, ref[:3] + ref[1:2]))  # turns back into the follower at t = 3
+    assert not table.free_along(Trajectory(0, ref[:3]))  # ahead of it, but cannot hold (2, 2) for good
+    assert table.free_along(Trajectory(0, ref))  # ahead of it all the way down
+
+
+@pytest.mark.parametrize("ghost", [False, True])
+def test_a_follower_shortens_a_lazy_prefix_unless_the_detour_is_planned_on_the_static_map(ghost):
+    g, ref, walls, follower = _aisle()
+    goal = (g.id((2, 4)),)
+    table = ReservationTable(g.size)
+    table.reserve(follower)
+    best = plan_path(g, ref[0], 0, goal, table, walls)
+    assert best is not None
+    tr = keep_prefix(g, ref, 0, goal, table, walls, best, slack=10**6, ghost=ghost)
+    assert not walls & set(tr.cells)  # never through the claimed cell
+    shared = next(k for k in range(len(tr.cells)) if k == len(ref) or tr.cells[k] != ref[k])
+    empty = keep_prefix(g, ref, 0, goal, ReservationTable(g.size), walls,
+                        plan_path(g, ref[0], 0, goal, ReservationTable(g.size), walls), slack=10**6)
+    deepest = next(k for k in range(len(empty.cells)) if empty.cells[k] != ref[k])
+    assert deepest == 3  # alone, it walks to (2, 2), next to the cell, before it must turn back
+    # the follower (reserved) blocks the way back: without ghost the detour starts at the top
+    assert shared == (3 if ghost else 1)
+
+
+def test_an_on_path_verifier_followed_down_an_aisle_keeps_its_trusted_trajectory():
+    # High, N = 9, repetition 1 of the paper grid: robot 2 verifies on its way down the
+    # aisle x = 10 past (10, 12), robot 4 two steps behind it on its own trusted way
+    sc = get_scenario(get_layout(None, 9), 9)
+    cfg = RunConfig(robots=9, seed=1405880135210571852, category="high", method="vah")
+    inj = inject(sc, cfg)
+    moves = {}
+    for ghost in (True, False):
+        res = run_method(sc, cfg, inj, ghost=ghost)
+        add_excess(res, sc, inj)
+        assert res.status == "ok" and validate_trace(res.trace) == []
+        moves[ghost] = res.metrics["moves"][2] - res.trace["nominal_moves"][2]
+    assert moves[True] == 0 and moves[False] > 0

@@ -89,6 +89,8 @@ class Fleet:
     adapt_slack: int = 0  # lazy Adapt: moves an Adapt detour may cost over the best to start later
     lazy: set[int] = field(default_factory=set)  # other robots replanned lazily along their trusted trajectory
     extra: dict = field(default_factory=dict)  # method-specific record for the trace
+    ghost_lazy: bool = False  # lazy robots: provisional detour on the static map, gamma_i reserved (VAH.ghost)
+    ghost: set[int] = field(default_factory=set)  # robots whose reservation is gamma_i, not their plan
     full_inputs: bool = True  # the trace keeps V's input records whole (else their digest; RunConfig.record_inputs)
     # partly true claims (docs/semantics.md): the claimed cells that are real obstacles
     # from t_H on, and those observed so far (walls for every robot, in every belief)
@@ -212,11 +214,15 @@ class Fleet:
         if not todo:
             return
         mine = set(todo)
-        fixed = {j: self.plans[j].suffix(t) for j in range(self.n) if j not in mine}
-        reqs = [Request(i, self.pos[i], t, self.targets[i], self.walls(i), *self._reference(i)) for i in todo]
+        fixed = {j: self.reserved(j) for j in range(self.n) if j not in mine}
+        reqs = []
+        for i in todo:
+            ref, slack = self._reference(i)
+            reqs.append(Request(i, self.pos[i], t, self.targets[i], self.walls(i), ref, slack, self._ghost_of(i, ref, slack)))
         self.counters["plan_calls"] += 1
+        ghosted: set[int] = set()
         try:
-            out = plan_fleet(self.grid, reqs, fixed, rng=self.rng)
+            out = plan_fleet(self.grid, reqs, fixed, rng=self.rng, ghosted=ghosted)
         except PlanFailure:
             self.counters["plan_failures"] += 1
             raise
@@ -225,6 +231,10 @@ class Fleet:
             self.plans[i] = tr
             self.planned_for[i] = self.targets[i]
             self.changed.add(i)
+            if i in ghosted:
+                self.ghost.add(i)
+            else:
+                self.ghost.discard(i)
 
     def parked(self) -> list[int]:
         """Idle robots parked where they stand (obstacles for reachability, SPEC.md)."""
@@ -337,15 +347,16 @@ class Fleet:
     def _one_at_a_time(self, robots: list[int], must: set[int]) -> None:
         t = self.t
         held = {j: self.plans[j].suffix(t) for j in range(self.n)}
+        res = {j: self.reserved(j) for j in range(self.n)}
         table = ReservationTable(self.grid.size)
         for j in range(self.n):
-            table.reserve(held[j])
+            table.reserve(res[j])
         for i in robots:
             cur = held[i]
             walls = self.walls(i)
             if self._keepable(i, cur, must) and cur.moves() <= self._fewest_moves(i, walls):
                 continue  # kept: no trajectory has fewer moves than this safe one
-            table.release(cur)
+            table.release(res[i])
             self.counters["plan_calls"] += 1
             tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, walls)
             if tr is None and self.purpose[i] == STANDOFF and len(self.targets[i]) > 1:
@@ -358,22 +369,54 @@ class Fleet:
                 if i in must or self.planned_for[i] != self.targets[i]:
                     self.stale.add(i)
                     self.counters["plan_failures"] += 1
-                table.reserve(cur)
+                table.reserve(res[i])
                 continue
             self.counters["replans"] += 1
             self.stale.discard(i)
             if self._keepable(i, cur, must) and not (tr.moves() < cur.moves() and tr.end <= cur.end):
-                table.reserve(cur)
+                table.reserve(res[i])
                 continue  # never make a safe robot worse: keep its trajectory
+            g = None
             if self.prefer_prefix:  # same arrival and moves as tr: decided after the keep test
                 ref, slack = self._reference(i, cur)
-                tr = keep_prefix(self.grid, ref, t, self.targets[i], table, walls, tr, slack)
-            table.reserve(tr)
+                g = self._ghost_of(i, ref, slack)
+                tr = keep_prefix(self.grid, ref, t, self.targets[i], table, walls, tr, slack, ghost=g is not None)
+            if g is not None and (tr == g or not table.free_along(g)):
+                g = None
+            table.reserve(g if g is not None else tr)
+            res[i] = g if g is not None else tr
             held[i] = tr
             if tr != cur:
                 self.plans[i] = tr
                 self.changed.add(i)
             self.planned_for[i] = self.targets[i]
+            if g is not None:
+                self.ghost.add(i)
+            else:
+                self.ghost.discard(i)
+
+    def reserved(self, j: int) -> Trajectory:
+        """What robot j holds in the others' reservation table from t: its plan, or,
+        for a lazy robot whose provisional detour was planned on the static map and
+        that is still on gamma_j, gamma_j (it expects the claim to be false; should
+        the detour be taken, the safety guard and a replan resolve any conflict)."""
+        t = self.t
+        mine = self.plans[j].suffix(t)
+        if j in self.ghost:
+            tr = self.trusted[j]
+            if tr.end > t and tr.at(t) == self.pos[j] and len(mine.cells) > 1 and mine.cells[1] == tr.at(t + 1):
+                return tr.suffix(t)
+            self.ghost.discard(j)  # it left gamma_j (or waits): its plan is what it does
+        return mine
+
+    def _ghost_of(self, i: int, ref: tuple[int, ...], slack: int) -> Trajectory | None:
+        """gamma_i from t when robot i is replanned lazily along it (``ghost_lazy``)."""
+        if self.ghost_lazy and slack and self.trusted and ref and (
+                i in self.lazy or (self.roles and self.roles[i] == Role.ADAPT)):
+            tr = self.trusted[i]
+            if tr.end >= self.t and tr.at(self.t) == self.pos[i] and tr.suffix(self.t).cells == ref:
+                return tr.suffix(self.t)
+        return None
 
     def _reference(self, i: int, cur: Trajectory | None = None) -> tuple[tuple[int, ...], int]:
         """The trajectory a replan of robot i should follow longest, and by how many

@@ -348,7 +348,7 @@ class VAH:
     def __init__(
         self, verifier: object | None = None, verifier_name: str = "deterministic",
         on_path: bool = True, keep_safe: bool = True, pricing: str | None = None, prefer_prefix: bool = True,
-        adapt_slack: int | None = None, lazy_on_path: bool = True,
+        adapt_slack: int | None = None, lazy_on_path: bool = True, ghost: bool = True,
     ) -> None:
         """``on_path``: offer V the stand-offs each trusted trajectory reaches on its
         way (a verifier there keeps its trajectory); ``keep_safe``: a replan replaces
@@ -362,7 +362,12 @@ class VAH:
         (None: while any detour can; 0: the shortest detour, as a tie-break only);
         ``lazy_on_path`` (with unbounded slack): a verifier whose gamma_i reaches its
         stand-off past unresolved cells its own scans see first keeps gamma_i the
-        same lazy way (planned on F minus X_t, following gamma_i while it can)."""
+        same lazy way (planned on F minus X_t, following gamma_i while it can);
+        ``ghost`` (with unbounded slack): a lazy robot's provisional detour is planned
+        on the static map, and the others' reservation table holds its trusted
+        trajectory instead (it expects the claim to be false), so a robot following it
+        down an aisle does not force its detour to start before it can see the cell
+        (docs/semantics.md, "Lazy Adapt")."""
         self.V = verifier if verifier is not None else VERIFIERS.make(verifier_name)
         self.fallback = DeterministicVerifier()
         self.on_path = on_path
@@ -370,6 +375,7 @@ class VAH:
         self.prefer_prefix = prefer_prefix
         self.adapt_slack = LAZY if adapt_slack is None else adapt_slack
         self.lazy_on_path = lazy_on_path and self.adapt_slack >= LAZY
+        self.ghost = ghost and self.adapt_slack >= LAZY
         legacy = verifier is None and verifier_name in ("deterministic-min-time", "deterministic-detour")
         self.pricing = pricing or ("legacy" if legacy else "trusted")
         self.walking: set[int] = set()  # verifiers keeping their trajectory to an on-path stand-off
@@ -505,6 +511,7 @@ class VAH:
         fleet.keep_safe = self.keep_safe
         fleet.prefer_prefix = self.prefer_prefix
         fleet.adapt_slack = self.adapt_slack
+        fleet.ghost_lazy = self.ghost
         fleet.plan(self._order(fleet, todo), fresh=todo)
 
     def on_claim(self, fleet: Fleet, cells: frozenset[int], t: int) -> None:

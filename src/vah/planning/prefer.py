@@ -30,6 +30,7 @@ def keep_prefix(
     walls: frozenset[int],
     best: Trajectory,
     slack: int = 0,
+    ghost: bool = False,
 ) -> Trajectory:
     """``best`` (an optimal trajectory from (reference[0], t0)), or an equally good
     one that shares the longest prefix with ``reference``. With ``slack`` > 0 the
@@ -79,11 +80,13 @@ def keep_prefix(
             total, c = total + d, wp[j]
         return total
 
+    static = ReservationTable(grid.size) if ghost else table
+
     def attempt(k: int) -> Trajectory | None:
         lb = lower(k)
         if moves[k] + lb > target_moves or t0 + k + lb > target_end:
             return None
-        rest = plan_path(grid, reference[k], t0 + k, tuple(wp[legs[k]:]), table, walls)
+        rest = plan_path(grid, reference[k], t0 + k, tuple(wp[legs[k]:]), static if ghost else table, walls)
         if rest is None or rest.end > target_end or moves[k] + rest.moves() > target_moves:
             return None
         return Trajectory(t0, tuple(reference[:k]) + rest.cells)

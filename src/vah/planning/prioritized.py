@@ -40,6 +40,9 @@ class Request:
     walls: frozenset[int] = frozenset()
     prefer: tuple[int, ...] = ()  # a reference path from t0: ties go to the one that follows it longest
     slack: int = 0  # moves / steps the preferred trajectory may cost over the best (`keep_prefix`)
+    # a lazy robot's trusted trajectory: its provisional detour is planned on the static map
+    # (`keep_prefix` with ``ghost``) and this is reserved for the others instead, when free
+    ghost: Trajectory | None = None
 
 
 class PlanFailure(PlanningError):
@@ -54,8 +57,10 @@ def plan_fleet(
     fixed: dict[int, Trajectory] | None = None,
     rng: np.random.Generator | None = None,
     retries: int = 6,
+    ghosted: set[int] | None = None,
 ) -> dict[int, Trajectory]:
-    """Plan ``requests`` in the given order against ``fixed`` (reserved first)."""
+    """Plan ``requests`` in the given order against ``fixed`` (reserved first).
+    ``ghosted`` collects the robots whose ``ghost`` was reserved instead of their plan."""
     base = ReservationTable(grid.size)
     for _, tr in sorted((fixed or {}).items()):
         base.reserve(tr)
@@ -68,6 +73,7 @@ def plan_fleet(
             tried.add(key)
             table = base.copy() if attempt < retries else base
             out: dict[int, Trajectory] = {}
+            ghosts: set[int] = set()
             failed = None
             for k in order:
                 rq = requests[k]
@@ -76,10 +82,17 @@ def plan_fleet(
                     failed = k
                     break
                 if rq.prefer:
-                    tr = keep_prefix(grid, rq.prefer, rq.t0, rq.waypoints, table, rq.walls, tr, rq.slack)
-                table.reserve(tr)
+                    tr = keep_prefix(grid, rq.prefer, rq.t0, rq.waypoints, table, rq.walls, tr, rq.slack,
+                                     ghost=rq.ghost is not None)
+                if rq.ghost is not None and tr != rq.ghost and table.free_along(rq.ghost):
+                    table.reserve(rq.ghost)
+                    ghosts.add(rq.robot)
+                else:
+                    table.reserve(tr)
                 out[rq.robot] = tr
             if failed is None:
+                if ghosted is not None:
+                    ghosted |= ghosts
                 return out
             last_fail = failed
         if len(requests) <= 1:

@@ -163,6 +163,16 @@ class ReservationTable:
         n = self.n
         return self.vertex_free(b, t + 1) and ((t * n + b) * n + a) not in self.edge
 
+    def free_along(self, traj: Trajectory) -> bool:
+        """Is every state and move of ``traj`` free, and may it end where it ends?"""
+        cells, t0 = traj.cells, traj.t0
+        if not self.vertex_free(cells[0], t0):
+            return False
+        for k in range(1, len(cells)):
+            if not self.move_free(cells[k - 1], cells[k], t0 + k - 1):
+                return False
+        return self.can_end(cells[-1], t0 + len(cells) - 1)
+
     def can_end(self, c: int, t: int) -> bool:
         """May a trajectory end on c at t and hold it forever (nobody uses c later)?"""
         return self.forever_from[c] >= INF and self.last_vertex[c] <= t
