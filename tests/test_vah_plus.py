@@ -246,8 +246,10 @@ def test_retry_may_reroute_a_close_verifier():
     fresh = rec.model_copy(update={"robots": [r.model_copy(update={"role": "Idle"}) if r.id == 1 else r
                                               for r in rec.robots]})
     assert "idle_dispatched" in {v.code for v in validate_plus(fresh, again)}
-    r = run(RunConfig(robots=12, seed=3883736351403208502, category="high", method="vah-plus", true_fraction=1.0,
-                      record_plans=False))
+    # the run that found it (reserving lazy robots' provisional detours, as before ghost reservations)
+    cfg = RunConfig(robots=12, seed=3883736351403208502, category="high", method="vah-plus", true_fraction=1.0,
+                    record_plans=False)
+    r = run(cfg, ghost=False)
     assert r.status == "ok" and validate_trace(r.trace) == [] and r.trace["counters"].get("verifier_retries", 0) >= 1
 
 
