@@ -89,8 +89,8 @@ def test_experiment_attack_in_the_report(tmp_path):
     run_sweep(cfg, tmp_path / "s")
     with ResultsStore(tmp_path / "s") as st:
         stored = st.meta_json(ATTACK_META)
-    assert stored["cells"] == 2 and stored["budget"] == 6
-    assert [(r["robots"], r["method"]) for r in stored["rows"]] == [(3, "naive"), (3, "vah")]
+    assert stored["cells"] == [2] and stored["budget"] == 6
+    assert [(r["robots"], r["cells"], r["method"]) for r in stored["rows"]] == [(3, 2, "naive"), (3, 2, "vah")]
     assert all(r["evaluated"] <= 6 for r in stored["rows"])
     direct = attack(AttackConfig(method="naive", robots=3, seed=0, cells=2, budget=6))
     assert stored["rows"][0]["worst_excess"] == direct.best.excess  # the same search as `vah attack`
@@ -98,4 +98,23 @@ def test_experiment_attack_in_the_report(tmp_path):
     text = files["report.md"].read_text()
     assert "## Worst-case claims (`--attack`)" in text and "worst-case D_m" in text
     csv = (tmp_path / "s" / "attack.csv").read_text().splitlines()
-    assert csv[0].startswith("robots,method,mean_excess") and len(csv) == 3
+    assert csv[0].startswith("robots,method,mean_excess") and csv[0].endswith(",cells") and len(csv) == 3
+
+
+def test_experiment_attack_several_k_at_chosen_n(tmp_path):
+    from vah.experiments import ExperimentConfig, ResultsStore, run_sweep
+    from vah.experiments.attack import ATTACK_META
+    from vah.report import write_report
+
+    cfg = ExperimentConfig(robots=(3, 6), categories=("low",), methods=("naive",), reps=1, workers=1,
+                           progress=False, attack_cells=(1, 2), attack_budget=4, attack_robots=(3,))
+    run_sweep(cfg, tmp_path / "s")
+    with ResultsStore(tmp_path / "s") as st:
+        stored = st.meta_json(ATTACK_META)
+    assert stored["cells"] == [1, 2]
+    assert [(r["robots"], r["cells"]) for r in stored["rows"]] == [(3, 1), (3, 2)]
+    for k, r in zip((1, 2), stored["rows"], strict=True):
+        assert r["worst_excess"] == attack(AttackConfig(method="naive", robots=3, seed=0, cells=k, budget=4)).best.excess
+        assert len(r["claim"]) <= k
+    files = write_report(tmp_path / "s")
+    assert "figures/attack.png" in files and "figures/attack-wide.pdf" in files

@@ -151,8 +151,8 @@ def test_cli_run_claims():
 
 def test_sweep_fields():
     cfg = ExperimentConfig(claims=3, claim_every=7, workers=1)
-    assert dict(run_fields(cfg))["claims"] == 3 and dict(run_fields(cfg))["claim_every"] == 7
-    assert cfg.identity()["claims"] == 3
+    assert "claims" not in dict(run_fields(cfg)) and cfg.settings() == [(0.0, 3, 7)]
+    assert cfg.identity()["claims"] == [3] and cfg.identity()["claim_every"] == [7]
     assert "claims" not in ExperimentConfig(workers=1).identity()  # K = 1: the stored identity of old sweeps
 
 

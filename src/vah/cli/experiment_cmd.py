@@ -27,6 +27,15 @@ def _ints(text: str | None, name: str) -> tuple[int, ...] | None:
         raise ConfigError(f"--{name}: expected comma-separated integers, got {text!r}") from None
 
 
+def _floats(text: str | None, name: str) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    try:
+        return tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise ConfigError(f"--{name}: expected comma-separated numbers, got {text!r}") from None
+
+
 def _names(text: str | None) -> tuple[str, ...] | None:
     return None if text is None else tuple(x.strip() for x in text.split(",") if x.strip())
 
@@ -61,11 +70,12 @@ def experiment(
     llm_on_invalid: str | None = typer.Option(None, "--llm-on-invalid", help="fallback or fail.  \\[default: fallback]"),
     llm_timeout: float | None = typer.Option(None, "--llm-timeout", help="Seconds to wait for one LLM answer.  \\[default: 120]"),
     llm_max_retries: int | None = typer.Option(None, "--llm-max-retries", help="Transport retries per LLM request.  \\[default: 2]"),
-    true_fraction: float | None = typer.Option(None, "--true-fraction", help="Probability p that each claimed cell is a real obstacle (0..1; p > 0: D_m and CCR against Oracle).  \\[default: 0, the paper's setting]"),
-    attack_cells: int | None = typer.Option(None, "--attack", help="After the sweep, the worst claim of at most K cells for every N and method (`vah attack`); the report shows each method's worst-case D_m beside its average.  \\[default: none]", metavar="K"),
+    true_fraction: str | None = typer.Option(None, "--true-fraction", help="Sweep axis: comma-separated probabilities p that each claimed cell is a real obstacle (0..1; p > 0: D_m and CCR against Oracle).  \\[default: 0, the paper's setting]", metavar="P[,P...]"),
+    attack_cells: str | None = typer.Option(None, "--attack", help="After the sweep, the worst claim of at most K cells (comma-separated: several K) for every N and method (`vah attack`); the report shows each method's worst-case D_m beside its average.  \\[default: none]", metavar="K[,K...]"),
     attack_budget: int | None = typer.Option(None, "--attack-budget", help="Simulations per attack.  \\[default: 100]"),
-    claims: int | None = typer.Option(None, "--claims", help="K: claims per run, T steps apart (repeated claims; each later one drawn on the run's state).  \\[default: 1, the paper's setting]"),
-    claim_every: int | None = typer.Option(None, "--claim-every", help="T: steps between two claims.  \\[default: 10]"),
+    attack_robots: str | None = typer.Option(None, "--attack-robots", help="Comma-separated team sizes to attack.  \\[default: every N of the sweep]"),
+    claims: str | None = typer.Option(None, "--claims", help="Sweep axis: comma-separated K, claims per run, T steps apart (repeated claims; each later one drawn on the run's state).  \\[default: 1, the paper's setting]", metavar="K[,K...]"),
+    claim_every: str | None = typer.Option(None, "--claim-every", help="Sweep axis: comma-separated T, steps between two claims (with K > 1).  \\[default: 10]", metavar="T[,T...]"),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
     no_report: bool = typer.Option(False, "--no-report", help="Do not write the report at the end."),
 ) -> None:
@@ -87,8 +97,10 @@ def experiment(
         "robots": _ints(robots, "robots"), "categories": _names(categories), "methods": _names(methods),
         "reps": reps, "seed": seed, "workers": workers, "dask_scheduler": dask_scheduler, "dask_timeout": dask_timeout,
         "llm_concurrency": llm_concurrency, "layout": layout, "verifier": verifier, "operator": operator,
-        "allocator": allocator, "true_fraction": true_fraction,
-        "claims": claims, "claim_every": claim_every, "attack_cells": attack_cells, "attack_budget": attack_budget,
+        "allocator": allocator, "true_fraction": _floats(true_fraction, "true-fraction"),
+        "claims": _ints(claims, "claims"), "claim_every": _ints(claim_every, "claim-every"),
+        "attack_cells": _ints(attack_cells, "attack"), "attack_budget": attack_budget,
+        "attack_robots": _ints(attack_robots, "attack-robots"),
         "llm_base_url": llm_base_url, "llm_model": llm_model, "llm_api_key_env": llm_api_key_env,
         "llm_cassette": llm_cassette, "llm_mode": llm_mode, "llm_on_invalid": llm_on_invalid,
         "llm_timeout": llm_timeout, "llm_max_retries": llm_max_retries,
@@ -106,8 +118,12 @@ def experiment(
             console.print(f"note: not registered, left out: {', '.join(missing)}")
     where = f"dask scheduler {cfg.dask_scheduler}" if cfg.dask_scheduler else (
         f"{cfg.llm_concurrency} threads" if cfg.llm_concurrency else f"{cfg.workers} local worker(s)")
-    console.print(f"sweep: N = {', '.join(map(str, cfg.robots))} x {', '.join(cfg.categories)} x {cfg.reps} reps, "
-                  f"methods {', '.join(ms)}; "
+    from vah.experiments.config import DEFAULT_SETTING, setting_label
+
+    sets = cfg.settings()
+    axes = "" if sets == [DEFAULT_SETTING] else f" x {len(sets)} setting(s) ({'; '.join(map(setting_label, sets))})"
+    console.print(f"sweep: N = {', '.join(map(str, cfg.robots))} x {', '.join(cfg.categories)} x {cfg.reps} reps"
+                  f"{axes}, methods {', '.join(ms)}; "
                   f"seed {cfg.seed}; {where}; out {out}")
     s = run_sweep(cfg, out, resume=resume, console=console)
     for n in s.notes:

@@ -346,28 +346,31 @@ ATTACK_META = "attack"
 
 
 def run_attacks(cfg, console=None) -> dict:
-    """The attack of every (N, method) of a sweep ``cfg`` (an `ExperimentConfig` with
-    ``attack_cells``): k = ``attack_cells``, budget ``attack_budget``, seed the sweep's base
-    seed, p = 0 (D_m over Nominal). Nominal and Oracle are left out (they ignore claims /
-    know their truth). Returns {"cells", "budget", "seed", "rows": [...]} for the report."""
+    """The attacks of every (N, method, k) of a sweep ``cfg`` (an `ExperimentConfig` with
+    ``attack_cells``, one k or several): N over ``attack_robots`` (default every N of the
+    sweep), budget ``attack_budget``, seed the sweep's base seed, p = 0 (D_m over Nominal).
+    Nominal and Oracle are left out (they ignore claims / know their truth). Returns
+    {"cells": [k, ...], "budget", "seed", "rows": [...]} for the report, each row with its k."""
     from vah.methods import METHODS
 
     rows = []
-    for n in sorted(cfg.robots):
-        for m in cfg.resolved_methods():
-            if m in ("nominal", "oracle"):
-                continue
-            METHODS.spec(m)
-            ac = AttackConfig(method=m, robots=n, seed=cfg.seed, cells=cfg.attack_cells, budget=cfg.attack_budget,
-                              layout=cfg.layout, rho=cfg.rho, verifier=cfg.verifier, max_steps=cfg.max_steps,
-                              workers=cfg.workers)
-            r = attack(ac)
-            w = r.best
-            sc = scenario_for(ac.run_config())
-            width = sc.layout.grid.width
-            rows.append({"robots": n, "method": m, "t_H": r.t_H, "worst_excess": w.excess, "status": w.status,
-                         "claim": [[c % width, c // width] for c in w.cells], "evaluated": r.evaluated,
-                         "exhaustive": r.exhaustive})
-            if console is not None:
-                console.print(f"attack N = {n} {m}: worst D_m {w.excess} ({w.status}), {r.evaluated} claims")
-    return {"cells": cfg.attack_cells, "budget": cfg.attack_budget, "seed": cfg.seed, "rows": rows}
+    for n in sorted(cfg.attack_robots or cfg.robots):
+        for k in cfg.attack_cells:
+            for m in cfg.resolved_methods():
+                if m in ("nominal", "oracle"):
+                    continue
+                METHODS.spec(m)
+                ac = AttackConfig(method=m, robots=n, seed=cfg.seed, cells=k, budget=cfg.attack_budget,
+                                  layout=cfg.layout, rho=cfg.rho, verifier=cfg.verifier, max_steps=cfg.max_steps,
+                                  workers=cfg.workers)
+                r = attack(ac)
+                w = r.best
+                sc = scenario_for(ac.run_config())
+                width = sc.layout.grid.width
+                rows.append({"robots": n, "cells": k, "method": m, "t_H": r.t_H, "worst_excess": w.excess,
+                             "status": w.status, "claim": [[c % width, c // width] for c in w.cells],
+                             "evaluated": r.evaluated, "exhaustive": r.exhaustive})
+                if console is not None:
+                    console.print(f"attack N = {n} k = {k} {m}: worst D_m {w.excess} ({w.status}), "
+                                  f"{r.evaluated} claims")
+    return {"cells": list(cfg.attack_cells), "budget": cfg.attack_budget, "seed": cfg.seed, "rows": rows}

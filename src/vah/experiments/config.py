@@ -5,7 +5,9 @@ Fields split in two groups:
 - *identity* fields fix what is computed (grid, seeds, world, modules). A
   results directory belongs to exactly one identity; ``--resume`` refuses a
   configuration whose identity fields differ from the stored one, except that
-  the grid (robots, categories, methods, reps) may grow.
+  the grid (robots, categories, methods, reps) and its axes (true_fraction,
+  claims, claim_every: every repetition runs once per point of their product,
+  see `ExperimentConfig.settings`) may grow.
 - *execution* fields (workers, dask_scheduler, dask_timeout, llm_concurrency, progress) only
   say where and how fast the runs go; they never change a result.
 
@@ -17,7 +19,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
@@ -35,9 +37,30 @@ PAPER_ROBOTS: tuple[int, ...] = (3, 6, 9, 12)
 EXECUTION_FIELDS: frozenset[str] = frozenset({"workers", "dask_scheduler", "dask_timeout", "llm_concurrency", "progress"})
 #: Fields of the attack run after the sweep: they decide the report's worst-case table
 #: (stored with its settings), never a row, so they are not part of the identity.
-ATTACK_FIELDS: frozenset[str] = frozenset({"attack_cells", "attack_budget"})
-#: Identity fields that may grow on ``--resume`` (the grid).
-GRID_FIELDS: frozenset[str] = frozenset({"robots", "categories", "methods", "reps"})
+ATTACK_FIELDS: frozenset[str] = frozenset({"attack_cells", "attack_budget", "attack_robots"})
+#: Identity fields that may grow on ``--resume`` (the grid and its axes).
+GRID_FIELDS: frozenset[str] = frozenset(
+    {"robots", "categories", "methods", "reps", "true_fraction", "claims", "claim_every"}
+)
+#: The sweep axes beyond the paper's grid (N x category x repetition): every repetition is run
+#: once per setting (p, K, T) of their product. A run's seed does not depend on the setting.
+AXIS_FIELDS: tuple[str, ...] = ("true_fraction", "claims", "claim_every")
+#: One point of those axes: (p, K, T), T = 0 when K = 1 (one claim: T means nothing).
+Setting = tuple[float, int, int]
+#: The paper's setting: every claimed cell false, one claim.
+DEFAULT_SETTING: Setting = (0.0, 1, 0)
+#: T given to a run with one claim (RunConfig's default; it is never used).
+ONE_CLAIM_EVERY = 10
+
+_Fraction = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
+_Claims = Annotated[int, Field(ge=1, le=1000)]
+_Every = Annotated[int, Field(ge=1, le=100_000)]
+
+
+def setting_label(s: Setting) -> str:
+    """'p = 0.25, K = 3, T = 10' (T left out with one claim)."""
+    p, k, t = s
+    return f"p = {p:g}, K = {k}" + (f", T = {t}" if k > 1 else "")
 
 
 class ExperimentConfig(BaseModel):
@@ -59,17 +82,20 @@ class ExperimentConfig(BaseModel):
     allocator: str = Field("exact", description="Who allocates the mission at t = 0: exact (default) or llm "
                            "(asked once per N, then pinned for every run).")
     max_steps: int = Field(3000, ge=1, le=1_000_000, description="Steps after t_H before a run is declared timed out.")
-    true_fraction: float = Field(
-        0.0, ge=0.0, le=1.0, allow_inf_nan=False,
-        description="Probability p that each claimed cell is a real obstacle; 0 is the paper's "
-        "setting. With p > 0 every run's D_m (and so CCR) is measured against Oracle.")
-    claims: int = Field(1, ge=1, le=1000, description="K: claims per run, T steps apart (repeated claims); "
-                        "1 is the paper's setting.")
-    claim_every: int = Field(10, ge=1, le=100_000, description="T: steps between two claims (with claims > 1).")
-    attack_cells: int | None = Field(
-        None, ge=1, le=50, description="k of the worst-case attack run after the sweep for every N and method "
-        "(`vah attack`); None runs none. Its results go to the report, never into the sweep's rows.")
-    attack_budget: int = Field(100, ge=1, le=100_000, description="Simulations per attack (per N and method).")
+    true_fraction: tuple[_Fraction, ...] = Field(
+        (0.0,), description="Sweep axis: probabilities p that each claimed cell is a real obstacle; 0 is the "
+        "paper's setting. With p > 0 every run's D_m (and so CCR) is measured against Oracle.")
+    claims: tuple[_Claims, ...] = Field(
+        (1,), description="Sweep axis: K, claims per run, T steps apart (repeated claims); 1 is the paper's setting.")
+    claim_every: tuple[_Every, ...] = Field(
+        (10,), description="Sweep axis: T, steps between two claims (only with K > 1).")
+    attack_cells: tuple[Annotated[int, Field(ge=1, le=50)], ...] | None = Field(
+        None, description="k (one or more) of the worst-case attacks run after the sweep for every N (of "
+        "attack_robots) and method (`vah attack`); None runs none. Their results go to the report, never "
+        "into the sweep's rows.")
+    attack_budget: int = Field(100, ge=1, le=100_000, description="Simulations per attack (per N, method, k).")
+    attack_robots: tuple[int, ...] | None = Field(
+        None, description="Team sizes N attacked after the sweep; None is every N of the sweep.")
     llm_base_url: str | None = Field(None, description="Endpoint of verifier/operator 'llm' (else VAH_LLM_BASE_URL).")
     llm_model: str | None = Field(None, description="Model of verifier/operator 'llm' (else VAH_LLM_MODEL).")
     llm_api_key_env: str | None = Field(None, description="Environment variable holding the API key.")
@@ -96,6 +122,27 @@ class ExperimentConfig(BaseModel):
         None, ge=1, description="Run repetitions on K threads to keep K LLM requests in flight (execution only)."
     )
     progress: bool = Field(True, description="Show a progress bar (execution only).")
+
+    @field_validator("true_fraction", "claims", "claim_every", "attack_cells", "attack_robots", mode="before")
+    @classmethod
+    def _one_or_many(cls, v: Any) -> Any:
+        # a single value (older TOML files, `ExperimentConfig(true_fraction=0.25)`) is an axis of one point
+        return (v,) if isinstance(v, int | float | str) and not isinstance(v, bool) else v
+
+    @field_validator("true_fraction", "claims", "claim_every", "attack_cells", "attack_robots")
+    @classmethod
+    def _axis(cls, v: tuple | None) -> tuple | None:
+        if v is None:
+            return None
+        if not v:
+            raise ValueError("the list is empty")
+        return tuple(dict.fromkeys(v))
+
+    def settings(self) -> list[Setting]:
+        """Every point (p, K, T) of the axes, in the given order; T = 0 with one claim."""
+        out = [(float(p), k, t) for p in self.true_fraction for k in self.claims
+               for t in (self.claim_every if k > 1 else (0,))]
+        return list(dict.fromkeys(out))
 
     @field_validator("categories", "methods")
     @classmethod
@@ -164,13 +211,15 @@ class ExperimentConfig(BaseModel):
 
         llm = self.llm_config()
         for n in self.robots:
-            try:
-                RunConfig(robots=n, seed=self.seed, category=self.categories[0], layout=self.layout, rho=self.rho,
-                          verifier=self.verifier, operator=self.operator, max_steps=self.max_steps,
-                          station_seed=self.station_seed, llm=llm, allocator=self.allocator,
-                          true_fraction=self.true_fraction, claims=self.claims, claim_every=self.claim_every)
-            except ValidationError as err:
-                raise ConfigError(_field_message(err)) from None
+            for p, k, t in self.settings():
+                try:
+                    RunConfig(robots=n, seed=self.seed, category=self.categories[0], layout=self.layout,
+                              rho=self.rho, verifier=self.verifier, operator=self.operator,
+                              max_steps=self.max_steps, station_seed=self.station_seed, llm=llm,
+                              allocator=self.allocator, true_fraction=p, claims=k,
+                              claim_every=t or ONE_CLAIM_EVERY)
+                except ValidationError as err:
+                    raise ConfigError(_field_message(err)) from None
         # a .map without a side file gets stations for the largest team; every team must fit
         lay = load_layout(self.layout, robots=max(self.robots), seed=self.station_seed)
         for n in self.robots:
@@ -195,11 +244,35 @@ class ExperimentConfig(BaseModel):
         d["robots"] = list(d["robots"])
         d["categories"] = list(d["categories"])
         d["plugins"] = list(d["plugins"])
-        if not d["true_fraction"]:  # the paper's setting: the identity of stores written before the field
-            del d["true_fraction"]
-        if d["claims"] == 1:  # one claim: T means nothing, and older stores have neither field
-            del d["claims"], d["claim_every"]
-        return d
+        return normal_axes(d)
+
+
+def normal_axes(identity: dict[str, Any]) -> dict[str, Any]:
+    """An identity with its axes as lists, the paper's values left out: a sweep at the paper's
+    setting has the identity of stores written before the axes, and one written when p, K and
+    T were single values (``true_fraction = 0.25``) reads as an axis of one point."""
+    d = dict(identity)
+    for k in AXIS_FIELDS:
+        if k in d and not isinstance(d[k], list | tuple):
+            d[k] = [d[k]]
+        elif k in d:
+            d[k] = list(d[k])
+    if "true_fraction" in d and all(not p for p in d["true_fraction"]):
+        del d["true_fraction"]
+    if "claims" in d and all(k == 1 for k in d["claims"]):  # one claim: T means nothing
+        del d["claims"]
+    if "claims" not in d:
+        d.pop("claim_every", None)
+    return d
+
+
+def identity_settings(identity: dict[str, Any]) -> list[Setting]:
+    """The settings (p, K, T) of a stored identity (older stores: the paper's)."""
+    d = normal_axes(identity)
+    ps = [float(p) for p in d.get("true_fraction", [0.0])]
+    ks = [int(k) for k in d.get("claims", [1])]
+    ts = [int(t) for t in d.get("claim_every", [ONE_CLAIM_EVERY])]
+    return list(dict.fromkeys((p, k, t if k > 1 else 0) for p in ps for k in ks for t in (ts if k > 1 else [0])))
 
 
 def presets() -> dict[str, dict[str, Any]]:

@@ -28,7 +28,14 @@ from rich.progress import (
 
 import vah
 from vah.errors import ExperimentError
-from vah.experiments.config import GRID_FIELDS, PAPER_CATEGORIES, ExperimentConfig, dump_toml
+from vah.experiments.config import (
+    AXIS_FIELDS,
+    GRID_FIELDS,
+    PAPER_CATEGORIES,
+    ExperimentConfig,
+    dump_toml,
+    normal_axes,
+)
 from vah.experiments.executors import execute
 from vah.experiments.store import ResultsStore
 from vah.experiments.worker import Job, RepResult
@@ -68,11 +75,10 @@ class SweepSummary:
 
 
 def run_fields(cfg: ExperimentConfig) -> tuple[tuple[str, Any], ...]:
-    """The RunConfig fields a sweep fixes for every run."""
+    """The RunConfig fields a sweep fixes for every run (the axes p, K, T come with each Job's setting)."""
     return (("layout", cfg.layout), ("rho", cfg.rho), ("verifier", cfg.verifier), ("operator", cfg.operator),
             ("max_steps", cfg.max_steps), ("record_plans", False), ("station_seed", cfg.station_seed),
-            ("llm", cfg.llm_config()), ("allocator", cfg.allocator), ("true_fraction", cfg.true_fraction),
-            ("claims", cfg.claims), ("claim_every", cfg.claim_every))
+            ("llm", cfg.llm_config()), ("allocator", cfg.allocator))
 
 
 def allocation_meta_key(n: int) -> str:
@@ -103,7 +109,7 @@ def pin_allocations(cfg: ExperimentConfig, store: ResultsStore) -> dict[int, Any
     return pins
 
 
-def plan_jobs(cfg: ExperimentConfig, done: dict[tuple[int, str, int], set[str]],
+def plan_jobs(cfg: ExperimentConfig, done: dict[tuple[int, str, int, float, int, int], set[str]],
               pins: dict[int, Any] | None = None) -> tuple[list[Job], int]:
     """The jobs still to run (only the missing methods of a partly stored repetition) and the skip count."""
     methods = cfg.resolved_methods()
@@ -112,20 +118,23 @@ def plan_jobs(cfg: ExperimentConfig, done: dict[tuple[int, str, int], set[str]],
     # largest teams first: the slowest jobs start early, which evens out the pool's tail
     for n in sorted(cfg.robots, reverse=True):
         fields = base + ((("allocation", pins[n]),) if pins and n in pins else ())
-        for cat in cfg.categories:
-            for rep in range(cfg.reps):
-                have = done.get((n, cat, rep), set())
-                missing = tuple(m for m in methods if m not in have) if "*" not in have else ()
-                if not missing:
-                    skipped += 1
-                    continue
-                jobs.append(Job(n, cat, rep, cfg.seed, missing, fields, cfg.max_attempts, cfg.plugins))
+        for setting in cfg.settings():
+            for cat in cfg.categories:
+                for rep in range(cfg.reps):
+                    have = done.get((n, cat, rep, *setting), set())
+                    missing = tuple(m for m in methods if m not in have) if "*" not in have else ()
+                    if not missing:
+                        skipped += 1
+                        continue
+                    jobs.append(Job(n, cat, rep, cfg.seed, missing, fields, cfg.max_attempts, cfg.plugins,
+                                    setting))
     return jobs, skipped
 
 
 def _merge_identity(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
     """Check that only the grid differs; the stored identity becomes the union of both grids."""
     old = {"plugins": [], "allocator": "exact", **old}  # stores written before plug-ins / the allocator field
+    old, new = normal_axes(old), normal_axes(new)
     diff = [k for k in sorted(set(old) | set(new)) if k not in GRID_FIELDS and old.get(k) != new.get(k)]
     if diff:
         k = diff[0]
@@ -138,7 +147,13 @@ def _merge_identity(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
     merged["categories"] = [c for c in PAPER_CATEGORIES if c in set(old["categories"]) | set(new["categories"])]
     merged["methods"] = list(dict.fromkeys([*old["methods"], *new["methods"]]))
     merged["reps"] = max(old["reps"], new["reps"])
-    return merged
+    # an axis grows like the grid: the union of both, in first-seen order (T only where K > 1 was run)
+    defaults: dict[str, list[Any]] = {"true_fraction": [0.0], "claims": [1], "claim_every": []}
+    for k in AXIS_FIELDS:
+        merged[k] = list(dict.fromkeys([*old.get(k, defaults[k]), *new.get(k, defaults[k])]))
+    if not merged["claim_every"]:
+        del merged["claim_every"]
+    return normal_axes(merged)
 
 
 def _write_atomic(path: Path, text: str) -> None:
@@ -172,10 +187,11 @@ def run_sweep(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
             identity = _merge_identity(store.meta_json("identity") or {}, identity)
         store.set_meta("identity", json.dumps(identity, sort_keys=True))
         store.record_sweep(cfg.model_dump(mode="json"), code_version())
+        axes = {k: tuple(identity[k]) for k in AXIS_FIELDS if k in identity}
         _write_atomic(out / CONFIG_NAME, dump_toml(cfg.model_copy(update={"methods": tuple(identity["methods"]),
                                                                           "robots": tuple(identity["robots"]),
                                                                           "categories": tuple(identity["categories"]),
-                                                                          "reps": identity["reps"]})))
+                                                                          "reps": identity["reps"], **axes})))
         jobs, skipped = plan_jobs(cfg, store.done(), pin_allocations(cfg, store))
         summary = SweepSummary(out, len(jobs), skipped, methods=cfg.resolved_methods())
         if resume and skipped:
@@ -207,9 +223,15 @@ def _attack_after(cfg: ExperimentConfig, store: ResultsStore, console: Console) 
     sweep with the same settings does not search again."""
     from vah.experiments.attack import ATTACK_META, run_attacks
 
-    want = {"cells": cfg.attack_cells, "budget": cfg.attack_budget, "seed": cfg.seed}
+    assert cfg.attack_cells is not None
+    want = {"cells": list(cfg.attack_cells), "budget": cfg.attack_budget, "seed": cfg.seed}
     have = store.meta_json(ATTACK_META)
-    grid = {(n, m) for n in cfg.robots for m in cfg.resolved_methods() if m not in ("nominal", "oracle")}
-    if have and {k: have.get(k) for k in want} == want and grid <= {(r["robots"], r["method"]) for r in have["rows"]}:
+    if have and not isinstance(have.get("cells"), list):  # stored before several k: one k
+        have = {**have, "cells": [have.get("cells")],
+                "rows": [{"cells": have.get("cells"), **r} for r in have.get("rows", [])]}
+    grid = {(n, k, m) for n in (cfg.attack_robots or cfg.robots) for k in cfg.attack_cells
+            for m in cfg.resolved_methods() if m not in ("nominal", "oracle")}
+    if (have and {k: have.get(k) for k in want} == want
+            and grid <= {(r["robots"], r["cells"], r["method"]) for r in have["rows"]}):
         return
     store.set_meta(ATTACK_META, json.dumps(run_attacks(cfg, console), sort_keys=True))

@@ -39,10 +39,11 @@ class Job:
     run_fields: tuple[tuple[str, Any], ...] = ()  # extra RunConfig fields (layout, rho, ...)
     max_attempts: int = 100
     plugins: tuple[str, ...] = ()  # plug-in keys (absolute .py paths or module names) every worker loads
+    setting: tuple[float, int, int] = (0.0, 1, 0)  # (p, K, T) of the sweep's axes; T = 0 with one claim
 
     @property
-    def key(self) -> tuple[int, str, int]:
-        return (self.robots, self.category, self.rep)
+    def key(self) -> tuple[int, str, int, float, int, int]:
+        return (self.robots, self.category, self.rep, *self.setting)
 
 
 @dataclass
@@ -63,6 +64,7 @@ class RepResult:
     wall: float
     runs: list[dict[str, Any]] = field(default_factory=list)
     operator_stats: dict[str, Any] = field(default_factory=dict)  # an LLM operator's counters, if any
+    setting: tuple[float, int, int] = (0.0, 1, 0)  # the Job's (p, K, T)
 
 
 def _numeric(d: dict[str, Any]) -> dict[str, float | int | None]:
@@ -80,6 +82,10 @@ def _row(res: Any) -> dict[str, Any]:
     m = dict(res.metrics)
     counters = _numeric(dict(res.counters))
     allnum = {**counters, **_numeric(m)}
+    if res.trace.get("true_fraction"):  # partly true claims: how close robots came to real cells
+        from vah.metrics import near_real
+
+        allnum["near_real"] = near_real(res.trace)
     row: dict[str, Any] = {
         "method": res.config.method,
         "status": res.status,
@@ -111,7 +117,9 @@ def run_repetition(job: Job) -> RepResult:
     t0 = time.perf_counter()
     redraws: dict[str, int] = {}
     draws = 0
-    fields = dict(job.run_fields)
+    frac, n_claims, every = job.setting
+    # the setting changes the run, never its seed: the repetitions of two settings share t_H and claim
+    fields = {**dict(job.run_fields), "true_fraction": frac, "claims": n_claims, "claim_every": every or 10}
     for attempt in range(job.max_attempts):
         seed = repetition_seed(job.base_seed, job.robots, job.category, job.rep, attempt)
         cfg = RunConfig(robots=job.robots, seed=seed, category=job.category, method=job.methods[0], **fields)
@@ -134,15 +142,18 @@ def run_repetition(job: Job) -> RepResult:
             inj, rows = isolated
             if inj is None:  # every method broke: keep the error rows, the injection is unknown
                 return RepResult(job.robots, job.category, job.rep, "ok", seed, attempt, None, None, draws + 1,
-                                 redraws, "every method raised", time.perf_counter() - t0, rows)
+                                 redraws, "every method raised", time.perf_counter() - t0, rows,
+                                 setting=job.setting)
         for k, v in inj.redraws.items():
             redraws[k] = redraws.get(k, 0) + int(v)
         draws += int(inj.draws)
         op_stats = ((inj.operator or {}).get("log") or {}).get("llm", {}).get("stats") or {}
         return RepResult(job.robots, job.category, job.rep, "ok", seed, attempt, inj.t_H, len(inj.claim),
-                         draws, redraws, None, time.perf_counter() - t0, rows, _numeric(dict(op_stats)))
+                         draws, redraws, None, time.perf_counter() - t0, rows, _numeric(dict(op_stats)),
+                         setting=job.setting)
     return RepResult(job.robots, job.category, job.rep, "failed", None, job.max_attempts, None, None, draws, redraws,
-                     f"no successful injection in {job.max_attempts} attempts", time.perf_counter() - t0, [])
+                     f"no successful injection in {job.max_attempts} attempts", time.perf_counter() - t0, [],
+                     setting=job.setting)
 
 
 def _isolate(cfg: Any, methods: tuple[str, ...]) -> tuple[Any, list[dict[str, Any]]] | None:

@@ -82,3 +82,23 @@ def ccr(d_method: Iterable[int | None], d_naive: Iterable[int | None]) -> float 
     if den == 0:
         return None
     return 1.0 - sum(v for v in dm if v is not None) / den
+
+
+def near_real(trace: dict) -> int:
+    """Robots that ever stood 4-adjacent to a real obstacle among the claimed cells (partly true
+    claims), from the step its claim was made on: how close each method lets its robots come to
+    what is really there. 0 when no claimed cell is real."""
+    injections = trace.get("injections") or (
+        [{"t": trace["t_H"], "real": trace.get("real") or []}] if trace.get("t_H") is not None else [])
+    real = [(int(inj["t"]), {(int(x), int(y)) for x, y in inj.get("real") or []}) for inj in injections]
+    real = [(t, cells) for t, cells in real if cells]
+    if not real:
+        return 0
+    near = [(t, {(x + dx, y + dy) for x, y in cells for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1))})
+            for t, cells in real]
+    seen: set[int] = set()
+    for s in trace["steps"]:
+        for t, ring in near:
+            if s["t"] >= t:
+                seen.update(i for i, (x, y) in enumerate(s["positions"]) if (x, y) in ring)
+    return len(seen)

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from vah.errors import ExperimentError
+from vah.experiments.config import setting_label
 from vah.experiments.store import DB_NAME, ResultsStore
 from vah.experiments.worker import LLM_COLUMNS
 from vah.files import loads_json
@@ -18,18 +19,26 @@ from vah.report.tables import (
     COVERAGE_COLUMNS,
     RUNS_COLUMNS,
     SUMMARY_COLUMNS,
+    by_setting,
     ccr_table,
     conditions,
     coverage_table,
     csv_text,
     display,
     method_order,
+    row_setting,
     runs_table,
     summary_table,
 )
 
 Row = dict[str, Any]
 FAILED = frozenset({"failed", "timeout", "error"})
+#: The sweep axes' columns, first in every CSV of a sweep beyond the paper's setting.
+AXIS_COLUMNS = ("true_fraction", "claims", "claim_every")
+
+
+def _with_axes(table: Sequence[Row], s: tuple[float, int, int]) -> list[Row]:
+    return [{"true_fraction": s[0], "claims": s[1], "claim_every": s[2], **row} for row in table]
 
 
 def _write(path: Path, text: str) -> Path:
@@ -295,22 +304,24 @@ def _snapshot_trace(identity: dict, reps: Sequence[Row], methods: Sequence[str],
                     layout=identity.get("layout"), rho=identity.get("rho", 2),
                     verifier=identity.get("verifier", "deterministic"), operator=identity.get("operator", "compromised"),
                     max_steps=identity.get("max_steps", 3000), station_seed=identity.get("station_seed", 0),
-                    true_fraction=identity.get("true_fraction", 0.0))
+                    true_fraction=row_setting(r)[0], claims=row_setting(r)[1],
+                    claim_every=row_setting(r)[2] or 10)
     _, (res,) = run_methods(cfg, [m])
     return res.trace
 
 
 ATTACK_COLUMNS = ("robots", "method", "mean_excess", "runs", "worst_excess", "worst_status", "worst_claim", "t_H",
-                  "evaluated")
+                  "evaluated", "cells")
 
 
 def attack_table(runs: Sequence[Row], attack: dict) -> list[dict]:
-    """One row per (N, method) attacked: the sweep's mean D_m and the worst case found."""
+    """One row per (N, k, method) attacked: the sweep's mean D_m (at the paper's setting, the
+    attack's: p = 0, one claim) and the worst case found."""
     out = []
     for r in attack["rows"]:
         ex = [x["excess"] for x in runs if x["robots"] == r["robots"] and x["method"] == r["method"]
-              and x["status"] == "ok" and x["excess"] is not None]
-        out.append({"robots": r["robots"], "method": r["method"],
+              and x["status"] == "ok" and x["excess"] is not None and row_setting(x) == (0.0, 1, 0)]
+        out.append({"robots": r["robots"], "method": r["method"], "cells": r.get("cells", attack.get("cells")),
                     "mean_excess": round(sum(ex) / len(ex), 2) if ex else None, "runs": len(ex),
                     "worst_excess": r["worst_excess"], "worst_status": r["status"],
                     "worst_claim": " ".join(f"({x},{y})" for x, y in r["claim"]), "t_H": r["t_H"],
@@ -319,11 +330,11 @@ def attack_table(runs: Sequence[Row], attack: dict) -> list[dict]:
 
 
 def attack_markdown(rows: Sequence[dict]) -> list[str]:
-    body = [[str(r["robots"]), r["method"], _f(r["mean_excess"], 1) + f" (n = {r['runs']})",
+    body = [[str(r["robots"]), str(r["cells"]), r["method"], _f(r["mean_excess"], 1) + f" (n = {r['runs']})",
              ("—" if r["worst_excess"] is None else str(r["worst_excess"]))
              + ("" if r["worst_status"] == "ok" else f" ({r['worst_status']})"),
              r["worst_claim"], str(r["evaluated"])] for r in rows]
-    return _md_table(["N", "method", "mean D_m", "worst-case D_m", "worst claim", "claims simulated"], body)
+    return _md_table(["N", "k", "method", "mean D_m", "worst-case D_m", "worst claim", "claims simulated"], body)
 
 
 def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, Path]:
@@ -338,30 +349,74 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         records = allocation_records(st, identity)
         attack = st.meta_json("attack")
     methods = method_order(runs, identity.get("methods"))
-    ccr, cov, summ = ccr_table(runs, methods), coverage_table(runs, methods), summary_table(runs, methods)
+    run_sets, rep_sets = by_setting(runs), by_setting(reps)
+    settings = sorted(set(run_sets) | set(rep_sets))
+    axes = bool(settings) and settings != [(0.0, 1, 0)]  # a sweep beyond the paper's setting
+    per: dict[tuple[float, int, int], tuple[list[Row], list[Row], list[Row]]] = {}
+    for st_ in settings:
+        rs = run_sets.get(st_, [])
+        per[st_] = (ccr_table(rs, methods), coverage_table(rs, methods), summary_table(rs, methods))
+    if axes:
+        ccr = [row for k, v in per.items() for row in _with_axes(v[0], k)]
+        cov = [row for k, v in per.items() for row in _with_axes(v[1], k)]
+        summ = [row for k, v in per.items() for row in _with_axes(v[2], k)]
+        runs_rows = [row for k in settings for row in _with_axes(
+            runs_table(run_sets.get(k, []), rep_sets.get(k, []), methods), k)]
+        pre: tuple[str, ...] = AXIS_COLUMNS
+    else:
+        ccr, cov, summ = per[settings[0]] if settings else ([], [], [])
+        runs_rows, pre = runs_table(runs, reps, methods), ()
     out = {
-        "runs.csv": _write(d / "runs.csv", csv_text(runs_table(runs, reps, methods), RUNS_COLUMNS)),
-        "ccr.csv": _write(d / "ccr.csv", csv_text(ccr, CCR_COLUMNS)),
-        "coverage.csv": _write(d / "coverage.csv", csv_text(cov, COVERAGE_COLUMNS)),
-        "summary.csv": _write(d / "summary.csv", csv_text(summ, SUMMARY_COLUMNS)),
+        "runs.csv": _write(d / "runs.csv", csv_text(runs_rows, (*pre, *RUNS_COLUMNS))),
+        "ccr.csv": _write(d / "ccr.csv", csv_text(ccr, (*pre, *CCR_COLUMNS))),
+        "coverage.csv": _write(d / "coverage.csv", csv_text(cov, (*pre, *COVERAGE_COLUMNS))),
+        "summary.csv": _write(d / "summary.csv", csv_text(summ, (*pre, *SUMMARY_COLUMNS))),
     }
     if attack and attack.get("rows"):
         out["attack.csv"] = _write(d / "attack.csv", csv_text(attack_table(runs, attack), ATTACK_COLUMNS))
+    # the paper's figures at one setting: the paper's when it was run, else the first
+    fig_set = (0.0, 1, 0) if (0.0, 1, 0) in per else (settings[0] if settings else None)
+    fig_summ = per[fig_set][2] if fig_set is not None else []
     fig_notes: list[str] = []
     if figures_too:
         fdir = d / "figures"
         fdir.mkdir(exist_ok=True)
-        for p in figures.soc_makespan(summ, methods, fdir / "soc_makespan"):
+        for p in figures.soc_makespan(fig_summ, methods, fdir / "soc_makespan"):
             out[f"figures/{p.name}"] = p
-        for p in figures.mixed_soc_tm_tv(summ, methods, fdir / "mixed_soc_tm_tv"):
+        for p in figures.mixed_soc_tm_tv(fig_summ, methods, fdir / "mixed_soc_tm_tv"):
             out[f"figures/{p.name}"] = p
-        trace = _snapshot_trace(identity, reps, methods, records) if methods else None
+        if axes and fig_set is not None:
+            fig_notes.append(f"SOC and makespan figures at {setting_label(fig_set)}")
+        snap_reps = rep_sets.get(fig_set, []) if fig_set is not None else []
+        trace = _snapshot_trace(identity, snap_reps, methods, records) if methods else None
         if trace is not None:
             paths, how = figures.snapshot(trace, fdir / "snapshot")
             for p in paths:
                 out[f"figures/{p.name}"] = p
             fig_notes.append(f"snapshot: {trace['category']} N = {len(trace['robots'])}, seed {trace['seed']}, "
                              f"t_H = {trace['t_H']}, method {trace['method']} (PNG by {how})")
+        for name, paths in figures.axis_figures(runs, methods, fdir).items():
+            for p in paths:
+                out[f"figures/{p.name}"] = p
+            fig_notes.append(f"{name}: `figures/{name}.png`, `figures/{name}-wide.png` (`.pdf`): "
+                             + figures.AXIS_FIGURE_NOTES[name])
+        if attack and attack.get("rows"):
+            paths = figures.attack_figure(attack_table(runs, attack), methods, fdir / "attack")
+            for p in paths:
+                out[f"figures/{p.name}"] = p
+            if paths:
+                fig_notes.append("attack: `figures/attack.png`, `figures/attack-wide.png` (`.pdf`): "
+                                 + figures.AXIS_FIGURE_NOTES["attack"])
+
+    def per_setting(make: Any) -> list[str]:
+        """One table per setting under its own heading (one table at the paper's setting)."""
+        if not axes:
+            return list(make(*per[settings[0]], run_sets.get(settings[0], []))) if settings else []
+        lines: list[str] = []
+        for k, v in per.items():
+            lines += [f"### {setting_label(k)}", "", *make(*v, run_sets.get(k, [])), ""]
+        return lines
+
     ns = sorted({int(r["robots"]) for r in runs})
     n_cov = 12 if 12 in ns else (ns[-1] if ns else 12)
     lines = [
@@ -374,37 +429,41 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         f"{identity.get('seed')}; verifier `{identity.get('verifier')}`, operator `{identity.get('operator')}`"
         + (f", allocator `{identity['allocator']}`." if identity.get("allocator", "exact") != "exact" else "."),
         *_plugins_md(identity, methods),
-        *([f"Partly true claims: each claimed cell is a real obstacle with p = {identity['true_fraction']:g}; "
-           "D_m (and so CCR) is measured against Oracle, not Nominal (docs/semantics.md)."]
-          if identity.get("true_fraction") else []),
+        *([f"Sweep axes: every repetition at {len(settings)} setting(s): "
+           + "; ".join(setting_label(k) for k in settings) + " (p: each claimed cell a real obstacle with "
+           "probability p; K claims T steps apart). A repetition's seed, t_H and first claim are the same "
+           "at every setting. Where p > 0, D_m (and so CCR) is measured against Oracle, not Nominal "
+           "(docs/semantics.md)."] if axes else []),
         f"Stored: {len(reps)} repetition(s), {len(runs)} run(s).", "",
         "## Cascade containment ratio (CCR)", "",
         "CCR = 1 - sum_m D_m(pi) / sum_m D_m(naive) over the condition's repetitions; — is undefined "
         "(the denominator is 0, or Naive Replan cannot finish: Kill). [a, b]: 95 % percentile-bootstrap "
         "interval (B = 2000 resamples of the repetitions, drawn once per condition and shared by every method: "
         "paired; seeded, so the same rows give the same interval); n = repetitions paired with Naive Replan.", "",
-        *ccr_markdown(ccr, methods), "",
+        *per_setting(lambda c, v, s, r: ccr_markdown(c, methods)), "",
         f"## Coverage at N = {n_cov} (at max(T_M, T_V))", "",
         "Mean over finished runs [95 % bootstrap interval] (n = finished runs); one decimal unless exactly 100 %.",
         "",
-        *coverage_markdown(cov, methods, n_cov), "",
+        *per_setting(lambda c, v, s, r: coverage_markdown(v, methods, n_cov)), "",
         "## SOC, makespan, T_M, T_V and D_m", "",
         "Mean [95 % bootstrap interval of the mean] over the n finished runs (T_V: over the runs where X "
         "was fully observed, n given when fewer); SOC, SOC(T_V) and D_m in moves from t_H, makespan in steps "
         "from t_H, T_M and T_V absolute steps. Sample standard deviations are in `summary.csv`.", "",
-        *summary_markdown(summ), "",
-        "## Paired comparison with Naive Replan", "", *paired_md(runs, methods), "",
+        *per_setting(lambda c, v, s, r: summary_markdown(s)), "",
+        "## Paired comparison with Naive Replan", "", *per_setting(lambda c, v, s, r: paired_md(r, methods)), "",
         "## Redraws", "", *_redraws_md(reps), "",
         "## Failed runs", "", *_failed_md(runs, reps), "",
         "## LLM counters", "", *_llm_md(runs, methods, reps), "",
     ]
     if attack and attack.get("rows"):
         lines += ["## Worst-case claims (`--attack`)", "",
-                  f"The claim of at most k = {attack['cells']} cells on or near the trusted paths that maximises each "
+                  "The claim of at most k = "
+                  f"{', '.join(map(str, attack['cells'])) if isinstance(attack['cells'], list) else attack['cells']} "
+                  "cells on or near the trusted paths that maximises each "
                   f"method's D_m over Nominal, found by `vah attack` with {attack['budget']} simulations (seed "
                   f"{attack['seed']}, every claimed cell false), beside the method's mean D_m over this sweep's "
-                  "finished runs of the same N (every category). A worst case that did not finish is marked "
-                  "by its status. Rules: docs/semantics.md, \"Worst-case attacker\".", "",
+                  "finished runs of the same N (every category; p = 0, one claim). A worst case that did not "
+                  "finish is marked by its status. Rules: docs/semantics.md, \"Worst-case attacker\".", "",
                   *attack_markdown(attack_table(runs, attack)), ""]
     if identity.get("allocator", "exact") != "exact":
         lines += ["## Allocation at t = 0", "", *_allocation_md(identity, records), ""]
@@ -417,7 +476,7 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
                   "- SOC at T_M and T_V under Mixed: `figures/mixed_soc_tm_tv.png`, "
                   "`figures/mixed_soc_tm_tv-wide.png` (`.pdf`)",
                   *(["- Warehouse at t_H: `figures/snapshot.png`, `figures/snapshot-wide.png` (`.pdf`)"]
-                    if fig_notes else []),
+                    if "figures/snapshot.png" in out else []),
                   *[f"- {n}" for n in fig_notes], ""]
     out["report.md"] = _write(d / "report.md", "\n".join(lines))
     return out

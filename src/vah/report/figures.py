@@ -24,6 +24,7 @@ bars that say what they are.
 
 from __future__ import annotations
 
+import functools
 import textwrap
 from collections.abc import Callable, Sequence
 from contextlib import contextmanager
@@ -37,7 +38,7 @@ matplotlib.use("Agg")  # no display, ever (set before anything draws)
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from vah.report.tables import conditions, display  # noqa: E402
+from vah.report.tables import conditions, display, row_setting  # noqa: E402
 
 if TYPE_CHECKING:
     from matplotlib.typing import RcKeyType  # the rc keys matplotlib knows (a Literal)
@@ -308,3 +309,167 @@ def snapshot(trace: dict, base: Path) -> tuple[list[Path], str]:
 __all__ = ["COLUMN_IN", "DOUBLE_IN", "MIN_TEXT_PT", "PAPER_RC", "WIDTHS", "draw_snapshot", "mixed_soc_tm_tv",
            "mixed_soc_tm_tv_figure", "paper_style", "snapshot", "snapshot_figure", "soc_makespan",
            "soc_makespan_figure"]
+
+
+#: What each figure of a sweep's axes shows (the report's figure list).
+AXIS_FIGURE_NOTES: dict[str, str] = {
+    "true_fraction": "D_m over Oracle, makespan, coverage and robots that stood next to a real obstacle "
+    "against p (one claim), mean over every condition's finished runs, 95 % bootstrap CI",
+    "claims": "D_m, makespan, coverage and robots next to a real obstacle against the number of claims K "
+    "(at the lowest p run with every K), mean over every condition's finished runs, 95 % bootstrap CI",
+    "attack": "worst-case D_m over Nominal per method and claim size k at the largest N attacked "
+    "(bars), beside the mean D_m of the sweep's random claims at that N (dots)",
+}
+#: The panels of an axis figure: (run key, axis label).
+AXIS_PANELS: tuple[tuple[str, str], ...] = (
+    ("excess", "D_m [moves]"), ("makespan", "makespan [steps]"), ("coverage", "coverage [fraction of X]"),
+    ("near_real", "robots next to real [robots]"),
+)
+
+
+def _axis_value(r: Row, key: str) -> float | None:
+    if r.get("status") != "ok":
+        return None
+    v = r.get(key) if key in r and r.get(key) is not None else (r.get("metrics") or {}).get(key)
+    if key == "near_real" and v is None and not float(r.get("true_fraction") or 0.0):
+        v = 0  # no real cell: no robot next to one
+    return None if v is None else float(v)
+
+
+def _mean_ci(vals: Sequence[float], seed: int) -> tuple[float, float, float]:
+    """Mean and 95 % percentile-bootstrap interval of the mean (B = 2000, seeded)."""
+    import numpy as np
+
+    a = np.asarray(vals, dtype=float)
+    if len(a) < 2:
+        return float(a.mean()), float(a.mean()), float(a.mean())
+    idx = np.random.default_rng(seed).integers(0, len(a), size=(2000, len(a)))
+    means = a[idx].mean(axis=1)
+    return float(a.mean()), float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
+
+
+def axis_series(runs: Sequence[Row], methods: Sequence[str], axis: str) -> dict[str, dict[str, list]]:
+    """Per method and panel key: [(axis value, mean, lo, hi, n)] over the runs of every condition.
+
+    ``axis`` ``true_fraction``: runs with one claim; ``claims``: runs at the lowest p that was run
+    with every K (T pooled). Empty when the axis has fewer than two values there."""
+    if axis == "true_fraction":
+        pool = [r for r in runs if row_setting(r)[1] == 1]
+        value = lambda r: row_setting(r)[0]  # noqa: E731
+    else:
+        ks = {row_setting(r)[1] for r in runs}
+        ps = sorted(p for p in {row_setting(r)[0] for r in runs}
+                    if {row_setting(r)[1] for r in runs if row_setting(r)[0] == p} == ks)
+        pool = [r for r in runs if ps and row_setting(r)[0] == ps[0]]
+        value = lambda r: row_setting(r)[1]  # noqa: E731
+    xs = sorted({value(r) for r in pool})
+    if len(xs) < 2:
+        return {}
+    out: dict[str, dict[str, list]] = {}
+    for j, m in enumerate(methods):
+        mine = [r for r in pool if r["method"] == m]
+        out[m] = {}
+        for i, (key, _) in enumerate(AXIS_PANELS):
+            pts = []
+            for x in xs:
+                vals = [v for r in mine if value(r) == x and (v := _axis_value(r, key)) is not None]
+                if vals:
+                    pts.append((x, *_mean_ci(vals, 1000 * j + 10 * i + xs.index(x)), len(vals)))
+            out[m][key] = pts
+    return out
+
+
+def axis_figures(runs: Sequence[Row], methods: Sequence[str], fdir: Path) -> dict[str, list[Path]]:
+    """The figures of a sweep's axes (``true_fraction.png``, ``claims.png`` at both widths), each
+    drawn when its axis has at least two values."""
+    out: dict[str, list[Path]] = {}
+    for axis in ("true_fraction", "claims"):
+        series = axis_series(runs, methods, axis)
+        if series:
+            out[axis] = _both_widths(functools.partial(_axis_at, series, methods, axis), fdir / axis)
+    return out
+
+
+def _axis_at(series: dict[str, dict[str, list]], methods: Sequence[str], axis: str, width_in: float) -> Figure:
+    return axis_figure(series, methods, axis, width_in)
+
+
+def axis_figure(series: dict[str, dict[str, list]], methods: Sequence[str], axis: str,
+                width_in: float = DOUBLE_IN) -> Figure:
+    """Four panels (D_m, makespan, coverage, robots next to a real obstacle) against the axis, one
+    line per method, error bars the 95 % bootstrap interval of the mean over the runs."""
+    narrow = _narrow(width_in)
+    shown = [m for m in methods if m in series]
+    col = _colors(len(methods))
+    xlabel = "p (real fraction)" if axis == "true_fraction" else "K (claims per run)"
+    with paper_style():
+        fig = Figure(figsize=(width_in, 4.6 if narrow else 2.6), layout="constrained")
+        grid = fig.subplots(2, 2, squeeze=False) if narrow else fig.subplots(1, 4, squeeze=False)
+        axes = [a for row in grid for a in row]
+        for ax, (key, label) in zip(axes, AXIS_PANELS, strict=True):
+            for m in shown:
+                pts = series[m][key]
+                if not pts:
+                    continue
+                k = list(methods).index(m)
+                xs = [p[0] for p in pts]
+                ys = [p[1] for p in pts]
+                err = [[p[1] - p[2] for p in pts], [p[3] - p[1] for p in pts]]
+                ax.errorbar(xs, ys, yerr=err, color=col[k], marker="o", markersize=2.5, linewidth=0.9,
+                            capsize=1.5, elinewidth=0.6, label=display(m))
+            ax.set_title(label.split(" [")[0])
+            ax.set_ylabel(label)
+            ax.set_xlabel(xlabel)
+            xs_all = sorted({p[0] for m in shown for p in series[m][key]})
+            ax.set_xticks(xs_all, [f"{x:g}" for x in xs_all])
+            ax.grid(alpha=0.3, linewidth=0.5)
+        handles = [Patch(facecolor=col[list(methods).index(m)], label=display(m)) for m in shown]
+        fig.legend(handles=handles, loc="outside lower center", ncols=min(len(shown), 4 if narrow else 7) or 1,
+                   frameon=False)
+        ns = sorted({p[4] for m in shown for ps in series[m].values() for p in ps})
+        n_txt = f"n = {ns[0]}-{ns[-1]} runs per point" if ns else "n = 0"
+        what = ("p = fraction of claimed cells that are real; D_m over Oracle where p > 0, over Nominal at p = 0"
+                if axis == "true_fraction" else "K claims per run; D_m over Oracle where p > 0")
+        errs = ERRBAR_NOTE.replace("over repetitions", "over runs")
+        fig.suptitle(_wrap(f"Mean over every condition's finished runs ({what}); {errs}; {n_txt}", width_in,
+                           PAPER_RC["figure.titlesize"]))
+    return fig
+
+
+def attack_figure(rows: Sequence[Row], methods: Sequence[str], base: Path) -> list[Path]:
+    """Worst-case D_m per method and k at the largest N attacked (`attack_table` rows)."""
+    if not rows:
+        return []
+    return _both_widths(lambda w: attack_bars(rows, methods, w), base)
+
+
+def attack_bars(rows: Sequence[Row], methods: Sequence[str], width_in: float = COLUMN_IN) -> Figure:
+    n = max(int(r["robots"]) for r in rows)
+    mine = [r for r in rows if int(r["robots"]) == n]
+    ks = sorted({int(r["cells"]) for r in mine})
+    shown = [m for m in methods if any(r["method"] == m for r in mine)]
+    idx = {(r["method"], int(r["cells"])): r for r in mine}
+    col = _colors(len(ks))
+    with paper_style():
+        fig = Figure(figsize=(width_in, 2.6 if _narrow(width_in) else 2.4), layout="constrained")
+        ax = fig.subplots()
+        w = 0.8 / max(len(ks), 1)
+        for j, k in enumerate(ks):
+            xs = [i - 0.4 + w * (j + 0.5) for i in range(len(shown))]
+            ys = [(idx.get((m, k)) or {}).get("worst_excess") or 0 for m in shown]
+            ax.bar(xs, ys, w, color=col[j], label=f"worst case, k = {k}")
+            for x, m in zip(xs, shown, strict=True):
+                r = idx.get((m, k))
+                if r is not None and r.get("worst_status") not in (None, "ok"):
+                    ax.text(x, 0, r["worst_status"], rotation=90, ha="center", va="bottom", fontsize=MIN_TEXT_PT)
+        means = [next((r["mean_excess"] for r in mine if r["method"] == m and r.get("mean_excess") is not None),
+                      None) for m in shown]
+        ax.plot([i for i, v in enumerate(means) if v is not None], [v for v in means if v is not None], "k_",
+                markersize=9, markeredgewidth=1.2, linestyle="none", label="mean D_m, random claims")
+        ax.set_xticks(range(len(shown)), [display(m) for m in shown], rotation=30 if _narrow(width_in) else 0,
+                      ha="right" if _narrow(width_in) else "center")
+        ax.set_ylabel("D_m over Nominal [moves]")
+        ax.set_title(f"Worst-case claims at N = {n} (every claimed cell false)")
+        ax.grid(axis="y", alpha=0.3, linewidth=0.5)
+        ax.legend(frameon=False, ncols=2 if _narrow(width_in) else 4, loc="upper left")
+    return fig

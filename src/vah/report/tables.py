@@ -190,6 +190,19 @@ SUMMARY_COLUMNS = ("category", "N", "method", "runs", "soc_mean", "soc_std", "ma
                    "infeasible")
 
 
+def row_setting(r: Row) -> tuple[float, int, int]:
+    """The (p, K, T) of a stored row (rows written before the axes: the paper's)."""
+    return (float(r.get("true_fraction") or 0.0), int(r.get("claims") or 1), int(r.get("claim_every") or 0))
+
+
+def by_setting(rows: Sequence[Row]) -> dict[tuple[float, int, int], list[Row]]:
+    """Rows split by setting, settings sorted (p, K, T)."""
+    out: dict[tuple[float, int, int], list[Row]] = defaultdict(list)
+    for r in rows:
+        out[row_setting(r)].append(r)
+    return dict(sorted(out.items()))
+
+
 def csv_text(table: Sequence[Row], columns: Sequence[str]) -> str:
     """CSV with a header; None is an empty field, floats with 6 decimals (stable across runs)."""
 
