@@ -270,3 +270,21 @@ def test_repeated_claims_are_handled():
         assert all("prior" in c["input"] and c["valid"] for c in calls)
         later += len(calls)
     assert later > 0
+
+
+def test_optional_verifiers_with_robots_that_never_see_or_reach_the_cluster():
+    """The priced verifier compares a verifier's arrival with when each robot heading for the
+    cluster would see it (``sees_first``, else its K): a robot without sight (sees_first None)
+    falls back to K, and one tagged with the cluster but never reaching X (K None) is not
+    heading there at all, so no int is ever compared with None."""
+    rec = record(sees0=None, sees2=None, prior=0.5)
+    rec = rec.model_copy(update={"robots": [
+        *rec.robots,
+        robot(3, (2, 9), [(2, 9), (2, 10)], K=None, sees_first=None, cluster=0, crossing=1, adapt_cost=3,
+              late_cost=5),
+    ], "update": [0, 1, 2, 3]})
+    a = PlusVerifier().assign(rec)  # raised TypeError if a None reached `arrive < seen`
+    assert validate_plus(rec, a) == []
+    roles = {x.robot: x.role for x in a.assignments}
+    assert roles[1] == "Verify" and roles[3] in ("Hold", "Adapt")
+    assert PlusVerifier()._optional(rec, [], [1, 3]) != []  # the priced path ran and found a verifier
