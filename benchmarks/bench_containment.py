@@ -39,8 +39,9 @@ VARIANTS: dict[str, dict] = {
     "+lazy-adapt-4": {"adapt_slack": 4},
     "+lazy-adapt-8": {"adapt_slack": 8},
     "+lazy-adapt-16": {"adapt_slack": 16},
-    "+lazy-adapt": {"lazy_on_path": False, "ghost": False},
-    "+lazy-on-path": {"ghost": False},
+    "+lazy-adapt": {"lazy_on_path": False, "ghost": False, "lazy_replan": False},
+    "+lazy-on-path": {"ghost": False, "lazy_replan": False},
+    "+ghost": {"lazy_replan": False},
     "final": {},
 }
 

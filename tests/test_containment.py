@@ -368,3 +368,35 @@ def test_an_on_path_verifier_followed_down_an_aisle_keeps_its_trusted_trajectory
         assert res.status == "ok" and validate_trace(res.trace) == []
         moves[ghost] = res.metrics["moves"][2] - res.trace["nominal_moves"][2]
     assert moves[True] == 0 and moves[False] > 0
+
+
+def test_a_lazy_robot_follows_its_trusted_trajectory_again_once_its_cells_are_seen():
+    # same repetition: robot 1 verifies (37, 7) from (37, 8) on its way down x = 37, past
+    # (37, 3), which it sees at t_H + 1; its first plan had to turn at (37, 2)
+    sc = get_scenario(get_layout(None, 9), 9)
+    cfg = RunConfig(robots=9, seed=1405880135210571852, category="high", method="vah")
+    inj = inject(sc, cfg)
+    extra = {}
+    for lazy_replan in (True, False):
+        res = run_method(sc, cfg, inj, lazy_replan=lazy_replan)
+        add_excess(res, sc, inj)
+        assert res.status == "ok" and validate_trace(res.trace) == []
+        extra[lazy_replan] = res.metrics["moves"][1] - res.trace["nominal_moves"][1]
+    assert extra[True] == 0 and extra[False] > 0
+
+
+def test_a_robot_that_missed_its_pickup_is_not_on_its_trusted_trajectory():
+    sc = get_scenario(get_layout(None, N), N)
+    fleet = new_fleet(sc)
+    fleet.trusted = list(sc.nominal)
+    i = 0
+    tr = fleet.trusted[i]
+    k = tr.cells.index(fleet.jobs[i].pickup)
+    after = next(j for j in range(k + 1, len(tr.cells)) if tr.cells[j] != fleet.jobs[i].pickup)
+    fleet.t, fleet.pos[i] = after, tr.cells[after]
+    fleet.carrying[i] = True
+    assert fleet.on_trusted(i)
+    fleet.carrying[i] = False  # where gamma_i is after its pickup, without the resource
+    assert not fleet.on_trusted(i)
+    fleet.t, fleet.pos[i] = 0, tr.cells[0]
+    assert fleet.on_trusted(i)

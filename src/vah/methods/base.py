@@ -55,6 +55,14 @@ TRUTH, CLAIM, UNRESOLVED, SNAPSHOT, ORACLE = Belief.TRUTH, Belief.CLAIM, Belief.
 JOB, STANDOFF, IDLE, WAIT = Purpose.JOB, Purpose.STANDOFF, Purpose.IDLE, Purpose.WAIT
 
 
+def _shared(a: tuple[int, ...], b: tuple[int, ...]) -> int:
+    """Length of the common prefix of two cell sequences."""
+    k, m = 0, min(len(a), len(b))
+    while k < m and a[k] == b[k]:
+        k += 1
+    return k
+
+
 @dataclass
 class Fleet:
     grid: Grid
@@ -91,6 +99,7 @@ class Fleet:
     extra: dict = field(default_factory=dict)  # method-specific record for the trace
     ghost_lazy: bool = False  # lazy robots: provisional detour on the static map, gamma_i reserved (VAH.ghost)
     ghost: set[int] = field(default_factory=set)  # robots whose reservation is gamma_i, not their plan
+    lazy_deeper: bool = False  # a lazy robot's replan following gamma_i longer replaces a safe one (VAH.lazy_replan)
     full_inputs: bool = True  # the trace keeps V's input records whole (else their digest; RunConfig.record_inputs)
     # partly true claims (docs/semantics.md): the claimed cells that are real obstacles
     # from t_H on, and those observed so far (walls for every robot, in every belief)
@@ -354,7 +363,8 @@ class Fleet:
         for i in robots:
             cur = held[i]
             walls = self.walls(i)
-            if self._keepable(i, cur, must) and cur.moves() <= self._fewest_moves(i, walls):
+            if (self._keepable(i, cur, must) and cur.moves() <= self._fewest_moves(i, walls)
+                    and not (self.lazy_deeper and self._lazy_behind(i, cur))):
                 continue  # kept: no trajectory has fewer moves than this safe one
             table.release(res[i])
             self.counters["plan_calls"] += 1
@@ -373,14 +383,21 @@ class Fleet:
                 continue
             self.counters["replans"] += 1
             self.stale.discard(i)
-            if self._keepable(i, cur, must) and not (tr.moves() < cur.moves() and tr.end <= cur.end):
-                table.reserve(res[i])
-                continue  # never make a safe robot worse: keep its trajectory
+            better = not self._keepable(i, cur, must) or (tr.moves() < cur.moves() and tr.end <= cur.end)
             g = None
             if self.prefer_prefix:  # same arrival and moves as tr: decided after the keep test
                 ref, slack = self._reference(i, cur)
+                if not better and not (slack and self.lazy_deeper):
+                    table.reserve(res[i])
+                    continue  # never make a safe robot worse: keep its trajectory
                 g = self._ghost_of(i, ref, slack)
                 tr = keep_prefix(self.grid, ref, t, self.targets[i], table, walls, tr, slack, ghost=g is not None)
+                if not better and _shared(tr.cells, ref) <= _shared(cur.cells, ref):
+                    table.reserve(res[i])
+                    continue  # a lazy robot takes a replan only to follow gamma_i longer
+            elif not better:
+                table.reserve(res[i])
+                continue
             if g is not None and (tr == g or not table.free_along(g)):
                 g = None
             table.reserve(g if g is not None else tr)
@@ -395,6 +412,23 @@ class Fleet:
             else:
                 self.ghost.discard(i)
 
+    def on_trusted(self, i: int) -> bool:
+        """Is robot i where gamma_i is at t, with the same job progress (a robot that
+        missed its pickup but stands where gamma_i is after it is not on gamma_i)?"""
+        tr, t = self.trusted[i], self.t
+        if tr.end < t or tr.at(t) != self.pos[i]:
+            return False
+        if self.delivered[i]:
+            return True
+        visited = self.jobs[i].pickup in tr.cells[: t - tr.t0 + 1]
+        return visited == self.carrying[i]
+
+    def _lazy_behind(self, i: int, cur: Trajectory) -> bool:
+        """Is robot i replanned lazily along gamma_i and has ``cur`` left it already
+        (a replan may follow it longer now that cells are resolved)?"""
+        ref, slack = self._reference(i, cur)
+        return bool(slack) and _shared(cur.cells, ref) < len(ref)
+
     def reserved(self, j: int) -> Trajectory:
         """What robot j holds in the others' reservation table from t: its plan, or,
         for a lazy robot whose provisional detour was planned on the static map and
@@ -404,7 +438,7 @@ class Fleet:
         mine = self.plans[j].suffix(t)
         if j in self.ghost:
             tr = self.trusted[j]
-            if tr.end > t and tr.at(t) == self.pos[j] and len(mine.cells) > 1 and mine.cells[1] == tr.at(t + 1):
+            if self.on_trusted(j) and tr.end > t and len(mine.cells) > 1 and mine.cells[1] == tr.at(t + 1):
                 return tr.suffix(t)
             self.ghost.discard(j)  # it left gamma_j (or waits): its plan is what it does
         return mine
@@ -414,7 +448,7 @@ class Fleet:
         if self.ghost_lazy and slack and self.trusted and ref and (
                 i in self.lazy or (self.roles and self.roles[i] == Role.ADAPT)):
             tr = self.trusted[i]
-            if tr.end >= self.t and tr.at(self.t) == self.pos[i] and tr.suffix(self.t).cells == ref:
+            if self.on_trusted(i) and tr.suffix(self.t).cells == ref:
                 return tr.suffix(self.t)
         return None
 
@@ -427,10 +461,9 @@ class Fleet:
         if not self.prefer_prefix:
             return (), 0
         t = self.t
-        if self.adapt_slack and self.trusted and (i in self.lazy or (self.roles and self.roles[i] == Role.ADAPT)):
-            tr = self.trusted[i]
-            if tr.end >= t and tr.at(t) == self.pos[i]:
-                return tr.suffix(t).cells, self.adapt_slack
+        lazy = i in self.lazy or (self.roles and self.roles[i] == Role.ADAPT)
+        if self.adapt_slack and self.trusted and lazy and self.on_trusted(i):
+            return self.trusted[i].suffix(t).cells, self.adapt_slack
         return (cur or self.plans[i].suffix(t)).cells, 0
 
     def _keepable(self, i: int, cur: Trajectory, must: set[int]) -> bool:

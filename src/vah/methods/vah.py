@@ -349,6 +349,7 @@ class VAH:
         self, verifier: object | None = None, verifier_name: str = "deterministic",
         on_path: bool = True, keep_safe: bool = True, pricing: str | None = None, prefer_prefix: bool = True,
         adapt_slack: int | None = None, lazy_on_path: bool = True, ghost: bool = True,
+        lazy_replan: bool = True,
     ) -> None:
         """``on_path``: offer V the stand-offs each trusted trajectory reaches on its
         way (a verifier there keeps its trajectory); ``keep_safe``: a replan replaces
@@ -367,7 +368,10 @@ class VAH:
         on the static map, and the others' reservation table holds its trusted
         trajectory instead (it expects the claim to be false), so a robot following it
         down an aisle does not force its detour to start before it can see the cell
-        (docs/semantics.md, "Lazy Adapt")."""
+        (docs/semantics.md, "Lazy Adapt"); ``lazy_replan`` (with unbounded slack): a
+        lazy robot's replan that follows gamma_i longer than its current trajectory
+        replaces it even when it is not shorter (cells resolved since move the last
+        point from which its detour can start deeper)."""
         self.V = verifier if verifier is not None else VERIFIERS.make(verifier_name)
         self.fallback = DeterministicVerifier()
         self.on_path = on_path
@@ -376,6 +380,7 @@ class VAH:
         self.adapt_slack = LAZY if adapt_slack is None else adapt_slack
         self.lazy_on_path = lazy_on_path and self.adapt_slack >= LAZY
         self.ghost = ghost and self.adapt_slack >= LAZY
+        self.lazy_replan = lazy_replan and self.adapt_slack >= LAZY
         legacy = verifier is None and verifier_name in ("deterministic-min-time", "deterministic-detour")
         self.pricing = pricing or ("legacy" if legacy else "trusted")
         self.walking: set[int] = set()  # verifiers keeping their trajectory to an on-path stand-off
@@ -512,6 +517,7 @@ class VAH:
         fleet.prefer_prefix = self.prefer_prefix
         fleet.adapt_slack = self.adapt_slack
         fleet.ghost_lazy = self.ghost
+        fleet.lazy_deeper = self.lazy_replan
         fleet.plan(self._order(fleet, todo), fresh=todo)
 
     def on_claim(self, fleet: Fleet, cells: frozenset[int], t: int) -> None:
