@@ -108,6 +108,22 @@ def test_planner_is_conflict_free_and_as_early_as_brute_force(sc):
     assert (tr.end, tr.moves()) == want
 
 
+@settings(max_examples=300, deadline=None)
+@given(scenarios(), st.sampled_from([1.5, 2.0, 3.0]))
+def test_bounded_planner_is_valid_and_within_its_weight_of_brute_force(sc, w):
+    """The bounded planner (RunConfig.planner): a valid trajectory exactly when one
+    exists, arriving at most w times as late as the earliest (weighted A*)."""
+    g, tab, s, wps, walls = sc
+    tr = plan_path(g, s, 0, wps, tab, walls, weight=w)
+    want = brute(g, s, 0, list(wps), tab, walls, 3 * g.size + tab.horizon_end + 2)
+    if want is None:
+        assert tr is None
+        return
+    assert tr is not None, f"bounded planner failed, brute force arrives at {want}"
+    check_traj(g, tr, tab, walls, s, 0, wps)
+    assert want[0] <= tr.end <= w * want[0]
+
+
 def test_horizon_fails_cleanly():
     g = Grid(5, 1, [False] * 5)
     tab = ReservationTable(g.size)

@@ -40,6 +40,8 @@ class ClaimState:
     # cells already claimed (a later claim of repeated claims): never claimed
     # again, and walls when the new claim is checked for feasibility (Naive keeps them all)
     taken: frozenset[int] = frozenset()
+    # derived arrays shared by the draws of one state (eligible runs of `_stick`)
+    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def n(self) -> int:
@@ -98,40 +100,77 @@ def _single(st: ClaimState, i: int, rng: np.random.Generator, taken: set[int]) -
     return cells[int(rng.integers(len(cells)))]
 
 
+def _runs(st: ClaimState, length: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where a straight run of ``length`` eligible cells starts: (rows, cols) boolean
+    arrays of the horizontal runs (h x (w - length + 1)) and the vertical ones
+    ((h - length + 1) x w), computed once per state and length."""
+    key = ("runs", length)
+    hit = st._memo.get(key)
+    if hit is not None:
+        return hit
+    g = st.grid
+    e = st._memo.get("eligible")
+    if e is None:
+        e = np.frombuffer(g.blocked, dtype=np.uint8) == 0
+        bad = set(st.pos) | st.pickups | st.taken | st.dropoffs
+        if bad:
+            e[np.fromiter(bad, dtype=np.int64, count=len(bad))] = False
+        e = e.reshape(g.height, g.width)
+        st._memo["eligible"] = e
+    w, h = g.width, g.height
+    hor = np.ones((h, max(0, w - length + 1)), dtype=bool)
+    ver = np.ones((max(0, h - length + 1), w), dtype=bool)
+    for d in range(length):
+        hor &= e[:, d : d + hor.shape[1]]
+        ver &= e[d : d + ver.shape[0], :]
+    st._memo[key] = (hor, ver)
+    return hor, ver
+
+
 def _stick(st: ClaimState, i: int, length: int, rng: np.random.Generator) -> list[int]:
     """A straight run of ``length`` eligible cells containing a cell of robot i's
-    remaining trajectory, across the direction of travel where one fits."""
-    g, ok = st.grid, _eligible(st)
+    remaining trajectory, across the direction of travel where one fits.
+
+    Vectorised over the trajectory (a Python scan per cell and offset was most of a
+    large fleet's claim draw); the pool, its order and the draw are those of the scan:
+    runs sorted as cell tuples, i.e. by first cell, a horizontal run before a vertical
+    one from the same cell."""
+    g = st.grid
     w, h = g.width, g.height
-    path = st.trusted[i].cells
-    across: list[tuple[int, ...]] = []
-    along: list[tuple[int, ...]] = []
-    for k in range(1, len(path)):
-        c = path[k]
-        prev = path[k - 1]
-        if c == prev:
-            continue
-        travel_h = abs(c - prev) == 1
-        x, y = c % w, c // w
-        for horizontal in (True, False):
-            runs = across if horizontal != travel_h else along
-            for off in range(length):
-                if horizontal:
-                    x0 = x - off
-                    if x0 < 0 or x0 + length > w:
-                        continue
-                    run = tuple(y * w + x0 + d for d in range(length))
-                else:
-                    y0 = y - off
-                    if y0 < 0 or y0 + length > h:
-                        continue
-                    run = tuple((y0 + d) * w + x for d in range(length))
-                if all(ok(r) for r in run):
-                    runs.append(run)
-    pool = sorted(set(across)) or sorted(set(along))
-    if not pool:
+    path = np.asarray(st.trusted[i].cells, dtype=np.int64)
+    c, prev = path[1:], path[:-1]
+    moved = c != prev
+    c, prev = c[moved], prev[moved]
+    travel_h = np.abs(c - prev) == 1
+    x, y = c % w, c // w
+    hor, ver = _runs(st, length)
+    across: list[np.ndarray] = []
+    along: list[np.ndarray] = []
+    for horizontal in (True, False):
+        for off in range(length):
+            if horizontal:
+                x0 = x - off
+                v = (x0 >= 0) & (x0 + length <= w)
+                v[v] = hor[y[v], x0[v]]
+                start = y * w + x0
+            else:
+                y0 = y - off
+                v = (y0 >= 0) & (y0 + length <= h)
+                v[v] = ver[y0[v], x[v]]
+                start = y0 * w + x
+            # sorts as the cell tuples do (a run of one cell is the same either way)
+            key = start * 2 + (0 if horizontal or length == 1 else 1)
+            is_across = travel_h != horizontal
+            across.append(key[v & is_across])
+            along.append(key[v & ~is_across])
+    pool = np.unique(np.concatenate(across)) if across else np.empty(0, dtype=np.int64)
+    if not len(pool):
+        pool = np.unique(np.concatenate(along)) if along else pool
+    if not len(pool):
         raise Redraw("no room for a stick on a remaining trajectory")
-    return list(pool[int(rng.integers(len(pool)))])
+    k = int(pool[int(rng.integers(len(pool)))])
+    s0, step = k >> 1, (1 if k & 1 == 0 else w)
+    return [s0 + d * step for d in range(length)]
 
 
 def low(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
@@ -243,6 +282,14 @@ def feasible_jobs(st: ClaimState, claim: set[int]) -> list[int]:
     walls = frozenset(claim) | parked | st.taken
     bad = []
     g = st.grid
+    # the grid is undirected: one component labelling of F \ walls answers every robot
+    # whose legs' ends are off the walls (a BFS per robot and leg was most of a large
+    # fleet's claim draw); the rest ask the BFS as before, so the answers are the same
+    free = np.frombuffer(g.blocked, dtype=np.uint8) == 0
+    if walls:
+        free = free.copy()
+        free[np.fromiter(walls, dtype=np.int64, count=len(walls))] = False
+    lab = ndimage.label(free.reshape(g.height, g.width))[0].ravel().tolist()
     for i in range(st.n):
         if st.delivered[i]:
             continue
@@ -252,7 +299,11 @@ def feasible_jobs(st: ClaimState, claim: set[int]) -> list[int]:
         # a robot may stand on a cell claimed earlier (Nominal ignores claims): not a wall for it
         mine = walls - {at} if at in st.taken else walls
         for goal in legs:
-            if g.distances(goal, mine)[at] >= INF:
+            if mine is walls and lab[at] and lab[goal]:
+                if lab[at] != lab[goal]:
+                    bad.append(i)
+                    break
+            elif g.distances(goal, mine)[at] >= INF:
                 bad.append(i)
                 break
             at = goal

@@ -113,6 +113,7 @@ def run(
     true_fraction: float = typer.Option(0.0, "--true-fraction", min=0.0, max=1.0, help="Probability p that each claimed cell is a real obstacle from t_H on (0: the paper's setting, every claim false; p > 0: D_m is measured against Oracle)."),
     claims: int = typer.Option(1, "--claims", min=1, max=1000, help="K: claims the compromised operator injects, T steps apart, the first at t_H; each later one is drawn on the run's state then (1: the paper's setting)."),
     claim_every: int = typer.Option(10, "--claim-every", min=1, help="T: steps between two claims (with --claims K > 1)."),
+    planner: str = typer.Option("auto", "--planner", help="Space-time search: exact, bounded (weighted, for large fleets) or auto (bounded from 100 robots)."),
     plugin: list[str] = plugin_option(),
     llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="OpenAI-compatible endpoint (or VAH_LLM_BASE_URL)."),
     llm_model: str | None = typer.Option(None, "--llm-model", help="Model name (or VAH_LLM_MODEL)."),
@@ -139,7 +140,8 @@ def run(
         write_stations = None  # written already
     cfg = api.RunConfig(robots=robots, seed=seed, method=method, category=category, layout=layout,
                         verifier=verifier, operator=operator, llm=llm_cfg, allocator=allocator,
-                        true_fraction=true_fraction, claims=claims, claim_every=claim_every)
+                        true_fraction=true_fraction, claims=claims, claim_every=claim_every,
+                        planner=planner)  # type: ignore[arg-type]  # pydantic checks the literal
     api.check_config(cfg)
     for target in (trace, replay, write_stations):
         check_target(target)  # a bad output path fails before the run, not after

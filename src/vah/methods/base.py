@@ -100,6 +100,9 @@ class Fleet:
     ghost_lazy: bool = False  # lazy robots: provisional detour on the static map, gamma_i reserved (VAH.ghost)
     ghost: set[int] = field(default_factory=set)  # robots whose reservation is gamma_i, not their plan
     lazy_deeper: bool = False  # a lazy robot's replan following gamma_i longer replaces a safe one (VAH.lazy_replan)
+    # search weight of every plan (`plan_path`): 1 is the exact planner, > 1 the bounded
+    # one that large fleets use (RunConfig.planner, docs/semantics.md "Planner for large fleets")
+    plan_weight: float = 1.0
     full_inputs: bool = True  # the trace keeps V's input records whole (else their digest; RunConfig.record_inputs)
     # partly true claims (docs/semantics.md): the claimed cells that are real obstacles
     # from t_H on, and those observed so far (walls for every robot, in every belief)
@@ -231,7 +234,7 @@ class Fleet:
         self.counters["plan_calls"] += 1
         ghosted: set[int] = set()
         try:
-            out = plan_fleet(self.grid, reqs, fixed, rng=self.rng, ghosted=ghosted)
+            out = plan_fleet(self.grid, reqs, fixed, rng=self.rng, ghosted=ghosted, weight=self.plan_weight)
         except PlanFailure:
             self.counters["plan_failures"] += 1
             raise
@@ -368,13 +371,14 @@ class Fleet:
                 continue  # kept: no trajectory has fewer moves than this safe one
             table.release(res[i])
             self.counters["plan_calls"] += 1
-            tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, walls)
+            w = self.plan_weight
+            tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, walls, weight=w)
             if tr is None and self.purpose[i] == STANDOFF and len(self.targets[i]) > 1:
                 # the job behind the stand-off is blocked for now (a robot waits on a
                 # station, say): go and look first; the robot is replanned on arrival
                 u = self.standoff[i]
                 self.targets[i] = (u,) if u in self.targets[i] else self.targets[i][:1]
-                tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, walls)
+                tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, walls, weight=w)
             if tr is None:
                 if i in must or self.planned_for[i] != self.targets[i]:
                     self.stale.add(i)
@@ -391,7 +395,8 @@ class Fleet:
                     table.reserve(res[i])
                     continue  # never make a safe robot worse: keep its trajectory
                 g = self._ghost_of(i, ref, slack)
-                tr = keep_prefix(self.grid, ref, t, self.targets[i], table, walls, tr, slack, ghost=g is not None)
+                tr = keep_prefix(self.grid, ref, t, self.targets[i], table, walls, tr, slack, ghost=g is not None,
+                                 weight=w)
                 if not better and _shared(tr.cells, ref) <= _shared(cur.cells, ref):
                     table.reserve(res[i])
                     continue  # a lazy robot takes a replan only to follow gamma_i longer

@@ -67,9 +67,19 @@ def plan_path(
     table: ReservationTable,
     walls: frozenset[int] = frozenset(),
     horizon: int | None = None,
+    weight: float = 1.0,
 ) -> Trajectory | None:
-    """Plan one robot; returns None when no trajectory exists within the horizon."""
+    """Plan one robot; returns None when no trajectory exists within the horizon.
+
+    ``weight`` w > 1 orders the search by t + w h (weighted A*): the arrival is then at
+    most w times the earliest (bounded suboptimal), for far fewer expansions on
+    long queues; w = 1 is the exact search."""
     STATS["searches"] += 1
+    # key primary = t * wd + h * wn (w = wn / wd); 1, 1 is today's exact order
+    if weight == 1.0:
+        wn = wd = 1
+    else:
+        wn, wd = round(weight * 64), 64
     wp = list(waypoints)
     L = len(wp)
     if L == 0:
@@ -218,7 +228,7 @@ def plan_path(
     alive = [True]
     iid0 = bisect_right(tget(start, ()), t0)
     labels: dict[int, list[int]] = {(iid0 * L1 + leg) * n + start: [0]}
-    heap: list[tuple[int, int]] = [(((t0 + ht0) * _M + h0) * _M + (_M - 1 - t0), 0)]
+    heap: list[tuple[int, int]] = [(((t0 * wd + ht0 * wn) * _M + h0) * _M + (_M - 1 - t0), 0)]
     expanded = 0
     found: int | None = None
     static_from = -1
@@ -238,7 +248,7 @@ def plan_path(
                 static_from = sl
                 break
             if t + rem <= horizon:
-                heappush(heap, ((((t + rem) * _M + m + rem) * _M + (_M - 1 - t)), -2 - 2 * sl))
+                heappush(heap, ((((t + rem) * wd * _M + m + rem) * _M + (_M - 1 - t)), -2 - 2 * sl))
             continue
         if not alive[lid]:
             continue
@@ -251,7 +261,7 @@ def plan_path(
         if t >= t_last:
             rem = dh[leg][c] + tail_h[leg]  # a lower bound on the static rest
             if rem < INF and t + rem <= horizon:
-                heappush(heap, ((((t + rem) * _M + m + rem) * _M + (_M - 1 - t)), -1 - 2 * lid))
+                heappush(heap, ((((t * wd + rem * wn) * _M + m + rem) * _M + (_M - 1 - t)), -1 - 2 * lid))
             continue
         if t >= horizon:
             continue
@@ -357,7 +367,7 @@ def plan_path(
                             keep.append(o)
                     keep.append(len(lab))
                     labels[sid] = keep
-                heappush(heap, (((a + ht) * _M + nm + h) * _M + (_M - 1 - a), len(lab)))
+                heappush(heap, (((a * wd + ht * wn) * _M + nm + h) * _M + (_M - 1 - a), len(lab)))
                 lab.append((nx, a, nm, nleg, lid))
                 alive.append(True)
     STATS["expanded"] += expanded

@@ -31,11 +31,14 @@ def keep_prefix(
     best: Trajectory,
     slack: int = 0,
     ghost: bool = False,
+    weight: float = 1.0,
 ) -> Trajectory:
     """``best`` (an optimal trajectory from (reference[0], t0)), or an equally good
     one that shares the longest prefix with ``reference``. With ``slack`` > 0 the
     trajectory may have up to ``slack`` more moves and arrive up to ``slack`` steps
-    later than ``best`` (a provisional detour that starts later: VAH's lazy Adapt)."""
+    later than ``best`` (a provisional detour that starts later: VAH's lazy Adapt).
+    ``weight`` is the probes' search weight (`plan_path`): with w > 1 a probe may miss
+    an equally good continuation, so the prefix kept is then only as long as found."""
     if not reference or reference[0] != best.cells[0] or len(best.cells) < 2:
         return best
     target_end, target_moves = best.end + slack, best.moves() + slack
@@ -86,7 +89,8 @@ def keep_prefix(
         lb = lower(k)
         if moves[k] + lb > target_moves or t0 + k + lb > target_end:
             return None
-        rest = plan_path(grid, reference[k], t0 + k, tuple(wp[legs[k]:]), static if ghost else table, walls)
+        rest = plan_path(grid, reference[k], t0 + k, tuple(wp[legs[k]:]), static if ghost else table, walls,
+                         weight=weight)
         if rest is None or rest.end > target_end or moves[k] + rest.moves() > target_moves:
             return None
         return Trajectory(t0, tuple(reference[:k]) + rest.cells)

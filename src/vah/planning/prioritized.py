@@ -58,9 +58,11 @@ def plan_fleet(
     rng: np.random.Generator | None = None,
     retries: int = 6,
     ghosted: set[int] | None = None,
+    weight: float = 1.0,
 ) -> dict[int, Trajectory]:
     """Plan ``requests`` in the given order against ``fixed`` (reserved first).
-    ``ghosted`` collects the robots whose ``ghost`` was reserved instead of their plan."""
+    ``ghosted`` collects the robots whose ``ghost`` was reserved instead of their plan;
+    ``weight`` is each search's weight (`plan_path`: 1 exact, > 1 bounded suboptimal)."""
     base = ReservationTable(grid.size)
     for _, tr in sorted((fixed or {}).items()):
         base.reserve(tr)
@@ -77,13 +79,13 @@ def plan_fleet(
             failed = None
             for k in order:
                 rq = requests[k]
-                tr = plan_path(grid, rq.start, rq.t0, rq.waypoints, table, rq.walls)
+                tr = plan_path(grid, rq.start, rq.t0, rq.waypoints, table, rq.walls, weight=weight)
                 if tr is None:
                     failed = k
                     break
                 if rq.prefer:
                     tr = keep_prefix(grid, rq.prefer, rq.t0, rq.waypoints, table, rq.walls, tr, rq.slack,
-                                     ghost=rq.ghost is not None)
+                                     ghost=rq.ghost is not None, weight=weight)
                 if rq.ghost is not None and tr != rq.ghost and table.free_along(rq.ghost):
                     table.reserve(rq.ghost)
                     ghosts.add(rq.robot)
@@ -116,11 +118,12 @@ def plan_fleet_or_wait(
     fixed: dict[int, Trajectory] | None = None,
     rng: np.random.Generator | None = None,
     retries: int = 6,
+    weight: float = 1.0,
 ) -> tuple[dict[int, Trajectory], list[int]]:
     """`plan_fleet`, or when every order fails, plans in which the robots that found
     no trajectory wait in place; returns (trajectories, robots left waiting)."""
     try:
-        return plan_fleet(grid, requests, fixed, rng, retries), []
+        return plan_fleet(grid, requests, fixed, rng, retries, weight=weight), []
     except PlanFailure:
         pass
     table = ReservationTable(grid.size)
@@ -133,7 +136,7 @@ def plan_fleet_or_wait(
     waiting: list[int] = []
     for k, rq in enumerate(requests):
         table.release(waits[k])
-        tr = plan_path(grid, rq.start, rq.t0, rq.waypoints, table, rq.walls)
+        tr = plan_path(grid, rq.start, rq.t0, rq.waypoints, table, rq.walls, weight=weight)
         if tr is None:
             tr = waits[k]
             waiting.append(rq.robot)

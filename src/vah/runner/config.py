@@ -10,6 +10,8 @@ from vah.claims.allocation_record import AllocationRecord
 from vah.llm import LLMConfig
 
 DIGEST_FROM = 200  # robots from which record_inputs="auto" keeps digests
+BOUNDED_FROM = 100  # robots from which planner="auto" takes the bounded planner
+BOUNDED_WEIGHT = 1.5  # its search weight w: each arrival at most w times the earliest
 
 
 class RunConfig(BaseModel):
@@ -29,6 +31,11 @@ class RunConfig(BaseModel):
         "auto", description="How a VAH trace keeps each input record of V: full (the serialised record), digest "
         "(its SHA-256 only: a record holds every robot's trajectory, tens of MB per call at 1000 robots) or auto "
         f"(full below {DIGEST_FROM} robots, digest from {DIGEST_FROM}; docs/trace-format.md).")
+    planner: Literal["auto", "exact", "bounded"] = Field(
+        "auto", description="The space-time search of every plan: exact (earliest arrival, then fewest moves), "
+        f"bounded (weighted A*, w = {BOUNDED_WEIGHT}: each arrival at most w times the earliest, far fewer "
+        f"expansions on long queues) or auto (exact below {BOUNDED_FROM} robots, bounded from {BOUNDED_FROM}; "
+        "the paper's fleets are exact). The trace records the choice (docs/semantics.md).")
     station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")
     llm: LLMConfig | None = Field(None, description="The endpoint of verifier, operator and allocator 'llm'.")
     true_fraction: float = Field(
@@ -44,6 +51,16 @@ class RunConfig(BaseModel):
     allocation: AllocationRecord | None = Field(
         None, description="A pinned t = 0 allocation from an earlier allocator call (the sweep asks once per N "
         "so that every process runs the same one); None asks `allocator`.")
+
+    def planner_kind(self) -> str:
+        """The planner ``planner`` selects for this fleet: "exact" or "bounded"."""
+        if self.planner != "auto":
+            return self.planner
+        return "bounded" if self.robots >= BOUNDED_FROM else "exact"
+
+    def plan_weight(self) -> float:
+        """The search weight of the selected planner (1 = exact)."""
+        return BOUNDED_WEIGHT if self.planner_kind() == "bounded" else 1.0
 
     def full_inputs(self) -> bool:
         """Does the trace keep V's input records whole (``record_inputs``)?"""

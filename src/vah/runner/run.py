@@ -205,6 +205,7 @@ def _trace_head(sc: Scenario, cfg: RunConfig, inj: Injection) -> dict:
             for i, j in enumerate(sc.alloc.jobs)
         ],
         "rho": sc.vis.rho,
+        "planner": {"name": "exact" if sc.weight == 1.0 else "bounded", "weight": sc.weight},
         "method": cfg.method,
         "category": cfg.category,
         "seed": cfg.seed,
@@ -311,7 +312,7 @@ def nominal_moves(sc: Scenario, t_h: int | None) -> list[int]:
 def scenario_for(cfg: RunConfig) -> Scenario:
     """The shared scenario of ``cfg``: its layout, N, rho and t = 0 allocation (``cfg.allocator``)."""
     lay = get_layout(cfg.layout, cfg.robots, cfg.station_seed)
-    return get_scenario(lay, cfg.robots, cfg.rho, cfg.allocator, cfg.llm, cfg.allocation)
+    return get_scenario(lay, cfg.robots, cfg.rho, cfg.allocator, cfg.llm, cfg.allocation, cfg.plan_weight())
 
 
 def run(cfg: RunConfig, **method_kw) -> RunResult:

@@ -27,6 +27,7 @@ class Scenario:
     steps: tuple[dict, ...]  # the executed nominal mission, t = 0 .. T_nom
     T_nom: int
     allocation: AllocationRecord | None = None  # how ``alloc`` was obtained (the trace's ``allocation``)
+    weight: float = 1.0  # the planner's search weight (RunConfig.plan_weight): 1 exact, > 1 bounded
 
     @property
     def n(self) -> int:
@@ -62,6 +63,7 @@ def new_fleet(sc: Scenario, t: int = 0, rng: np.random.Generator | None = None) 
         delivered=list(st["delivered"]),
         plans=[tr.suffix(t) for tr in sc.nominal] if sc.nominal else [Trajectory.wait(t, p) for p in pos],
         rng=rng if rng is not None else np.random.default_rng(0),
+        plan_weight=sc.weight,
     )
 
 
@@ -73,10 +75,11 @@ def allocation_key(allocator: str = "exact", llm=None, pinned: AllocationRecord 
 
 
 def get_scenario(layout: Layout, robots: int, rho: int = 2, allocator: str = "exact", llm=None,
-                 pinned: AllocationRecord | None = None) -> Scenario:
-    """The scenario of (layout, N, rho) under ``allocator`` (or the ``pinned`` allocation), cached."""
+                 pinned: AllocationRecord | None = None, weight: float = 1.0) -> Scenario:
+    """The scenario of (layout, N, rho) under ``allocator`` (or the ``pinned`` allocation),
+    planned with search weight ``weight`` (1 = exact), cached."""
     akey = allocation_key(allocator, llm, pinned)
-    key = (layout.source, layout.generated, robots, rho, akey)
+    key = (layout.source, layout.generated, robots, rho, akey, weight)
     sc = _CACHE.get(key)
     if sc is not None:
         return sc
@@ -97,6 +100,7 @@ def get_scenario(layout: Layout, robots: int, rho: int = 2, allocator: str = "ex
         grid=g, vis=vis, jobs=alloc.jobs, t=0, pos=list(alloc.starts),
         carrying=[False] * robots, delivered=[False] * robots,
         plans=[Trajectory.wait(0, s) for s in alloc.starts], rng=np.random.default_rng(0),
+        plan_weight=weight,
     )
     ctl = Nominal()
     ctl.begin(fleet)
@@ -105,6 +109,6 @@ def get_scenario(layout: Layout, robots: int, rho: int = 2, allocator: str = "ex
     fleet.changed = set(range(robots))
     rec.record(fleet, all_plans=True)
     simulate(fleet, ctl, max_steps=100 * g.size, on_step=rec.record)
-    sc = Scenario(layout, alloc, vis, nominal, tuple(rec.steps), fleet.t, outcome.record)
+    sc = Scenario(layout, alloc, vis, nominal, tuple(rec.steps), fleet.t, outcome.record, weight)
     _CACHE[key] = sc
     return sc

@@ -8,6 +8,8 @@ Sensing). Claimed cells and robots never block sight. The tables are built once 
 
 from __future__ import annotations
 
+import numpy as np
+
 from vah.world.grid import Cell, Grid
 
 
@@ -39,28 +41,49 @@ class Visibility:
 
     def __init__(self, grid: Grid, rho: int) -> None:
         self.grid, self.rho = grid, rho
-        w, h, bl = grid.width, grid.height, grid.blocked
+        w, h = grid.width, grid.height
+        # Bresenham lines are translation invariant: one line per offset, tested for
+        # every cell at once (numpy); the tables are those of the per-cell scan, in its
+        # order (seen[p] by row then column, seen_by[c] by increasing p)
+        free = (np.frombuffer(grid.blocked, dtype=np.uint8) == 0).reshape(h, w)
+
+        def shifted(dx: int, dy: int) -> np.ndarray:
+            """free[y + dy, x + dx] for every (y, x); False outside the grid."""
+            out = np.zeros((h, w), dtype=bool)
+            ys, yd = (slice(0, h - dy), slice(dy, h)) if dy >= 0 else (slice(-dy, h), slice(0, h + dy))
+            xs, xd = (slice(0, w - dx), slice(dx, w)) if dx >= 0 else (slice(-dx, w), slice(0, w + dx))
+            out[ys, xs] = free[yd, xd]
+            return out
+
+        offsets = [(dx, dy) for dy in range(-rho, rho + 1) for dx in range(-rho, rho + 1)]
+        masks = []
+        for dx, dy in offsets:
+            m = free & shifted(dx, dy)
+            for x, y in bresenham((0, 0), (dx, dy))[1:-1]:
+                m &= shifted(x, y)
+            masks.append(m.ravel())
+        hit = np.stack(masks, axis=1)  # (cells, offsets), row-major: p, then offset order
+        ps, ks = np.nonzero(hit)
+        step = np.array([dy * w + dx for dx, dy in offsets], dtype=np.int64)
+        cs = ps + step[ks]
+        counts = np.bincount(ps, minlength=grid.size).tolist()
+        cl = cs.tolist()
         seen: list[tuple[int, ...]] = []
-        by: list[list[int]] = [[] for _ in range(grid.size)]
-        for p in range(grid.size):
-            if bl[p]:
-                seen.append(())
-                continue
-            px, py = p % w, p // w
-            out = []
-            for cy in range(max(0, py - rho), min(h, py + rho + 1)):
-                for cx in range(max(0, px - rho), min(w, px + rho + 1)):
-                    c = cy * w + cx
-                    if bl[c]:
-                        continue
-                    line = bresenham((px, py), (cx, cy))
-                    if all(not bl[y * w + x] for x, y in line[1:-1]):
-                        out.append(c)
-                        by[c].append(p)
-            seen.append(tuple(out))
+        k = 0
+        for n in counts:
+            seen.append(tuple(cl[k : k + n]))
+            k += n
+        order = np.argsort(cs, kind="stable")
+        by_counts = np.bincount(cs, minlength=grid.size).tolist()
+        pl = ps[order].tolist()
+        by: list[tuple[int, ...]] = []
+        k = 0
+        for n in by_counts:
+            by.append(tuple(pl[k : k + n]))
+            k += n
         self.seen: tuple[tuple[int, ...], ...] = tuple(seen)
         self.seen_sets: tuple[frozenset[int], ...] = tuple(frozenset(s) for s in seen)
-        self.seen_by: tuple[tuple[int, ...], ...] = tuple(tuple(b) for b in by)
+        self.seen_by: tuple[tuple[int, ...], ...] = tuple(by)
 
     def observes(self, p: int, c: int) -> bool:
         return c in self.seen_sets[p]
