@@ -240,3 +240,120 @@ def test_digest_inputs_keep_the_run_and_name_each_record():
         assert "input" not in y and x["answer"] == y["answer"]
         raw = VInput.model_validate(x["input"]).model_dump_json().encode()
         assert y["input_digest"] == hashlib.sha256(raw).hexdigest() and y["input_bytes"] == len(raw)
+
+
+# -- vectorised tables and draws: the same as the per-cell loops they replaced ----------
+
+
+def _visibility_loop(grid, rho):
+    """Visibility as the per-cell Bresenham scan builds it (the reference)."""
+    from vah.sensing.visibility import bresenham
+
+    w, h, bl = grid.width, grid.height, grid.blocked
+    seen, by = [], [[] for _ in range(grid.size)]
+    for p in range(grid.size):
+        out = []
+        if not bl[p]:
+            px, py = p % w, p // w
+            for cy in range(max(0, py - rho), min(h, py + rho + 1)):
+                for cx in range(max(0, px - rho), min(w, px + rho + 1)):
+                    c = cy * w + cx
+                    line = bresenham((px, py), (cx, cy))
+                    if not bl[c] and all(not bl[y * w + x] for x, y in line[1:-1]):
+                        out.append(c)
+                        by[c].append(p)
+        seen.append(tuple(out))
+    return tuple(seen), tuple(tuple(b) for b in by)
+
+
+@pytest.mark.parametrize("rho", [0, 1, 2, 3])
+def test_visibility_tables_equal_the_per_cell_scan(maps_dir, rho):
+    from vah.sensing.visibility import Visibility
+    from vah.world import read_map
+
+    for g in (load_layout(None).grid, read_map(maps_dir / "warehouse-10-20-10-2-1.map")):
+        v = Visibility(g, rho)
+        assert (v.seen, v.seen_by) == _visibility_loop(g, rho)
+        assert all(v.seen_sets[p] == frozenset(v.seen[p]) for p in range(g.size))
+
+
+def _stick_loop(st, i, length, rng):
+    """`_stick` as the per-cell scan draws it (the reference)."""
+    from vah.claims.generators import Redraw, _eligible
+
+    g, ok = st.grid, _eligible(st)
+    w, h = g.width, g.height
+    path = st.trusted[i].cells
+    across, along = [], []
+    for k in range(1, len(path)):
+        c, prev = path[k], path[k - 1]
+        if c == prev:
+            continue
+        travel_h = abs(c - prev) == 1
+        x, y = c % w, c // w
+        for horizontal in (True, False):
+            runs = across if horizontal != travel_h else along
+            for off in range(length):
+                if horizontal:
+                    x0 = x - off
+                    run = tuple(y * w + x0 + d for d in range(length)) if 0 <= x0 and x0 + length <= w else None
+                else:
+                    y0 = y - off
+                    run = tuple((y0 + d) * w + x for d in range(length)) if 0 <= y0 and y0 + length <= h else None
+                if run is not None and all(ok(r) for r in run):
+                    runs.append(run)
+    pool = sorted(set(across)) or sorted(set(along))
+    if not pool:
+        raise Redraw("no room for a stick on a remaining trajectory")
+    return list(pool[int(rng.integers(len(pool)))])
+
+
+@pytest.mark.parametrize("t_h", [1, 25])
+def test_sticks_and_feasibility_equal_the_per_cell_scan(maps_dir, t_h):
+    from vah.claims.generators import Redraw, _stick, feasible_jobs
+    from vah.runner.run import claim_state
+    from vah.runner.scenario import get_layout, get_scenario
+
+    sc = get_scenario(get_layout(str(maps_dir / "warehouse-10-20-10-2-1.map"), 40), 40)
+    st = claim_state(sc, t_h)
+    for i in range(st.n):
+        for length in (1, 2, 3, 5):
+            got, want = [], []
+            for fn, out in ((_stick, got), (_stick_loop, want)):
+                try:
+                    out.append(fn(st, i, length, np.random.default_rng(i * 10 + length)))
+                except Redraw as err:
+                    out.append(str(err))
+            assert got == want
+    g = st.grid
+    rng = np.random.default_rng(t_h)
+    for _ in range(6):  # random claims: the labelling answers as one BFS per robot and leg
+        claim = {int(c) for c in rng.choice(g.free_ids(), size=300, replace=False)} - set(st.pos)
+        parked = frozenset(st.pos[i] for i in range(st.n) if st.delivered[i])
+        walls = frozenset(claim) | parked
+        want = []
+        for i in range(st.n):
+            if st.delivered[i]:
+                continue
+            j, at = st.jobs[i], st.pos[i]
+            for goal in ([j.dropoff] if st.carrying[i] else [j.pickup, j.dropoff]):
+                if g.distances(goal, walls)[at] >= INF:
+                    want.append(i)
+                    break
+                at = goal
+        assert feasible_jobs(st, claim) == want
+
+
+def test_planner_choice_by_fleet_size_is_recorded_in_the_trace():
+    from vah import api
+    from vah.runner.config import BOUNDED_FROM, BOUNDED_WEIGHT, RunConfig
+
+    assert RunConfig(robots=12).planner_kind() == "exact"  # the paper's fleets
+    assert RunConfig(robots=BOUNDED_FROM - 1).plan_weight() == 1.0
+    assert RunConfig(robots=BOUNDED_FROM).planner_kind() == "bounded"
+    assert RunConfig(robots=BOUNDED_FROM, planner="exact").plan_weight() == 1.0
+    for planner, name, weight in (("auto", "exact", 1.0), ("bounded", "bounded", BOUNDED_WEIGHT)):
+        res = api.run(RunConfig(robots=12, method="vah", category="mixed", seed=3, planner=planner))
+        assert res.status == "ok"
+        assert res.trace["planner"] == {"name": name, "weight": weight}
+        assert api.validate_trace(res.trace) == []
