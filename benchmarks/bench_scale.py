@@ -55,8 +55,11 @@ def child(spec: dict) -> dict:
         al = allocate(lay, spec["robots"])
         t1 = time.process_time()
         reqs = [Request(i, al.starts[i], 0, (j.pickup, j.dropoff)) for i, j in enumerate(al.jobs)]
+        # the planner a run of this fleet selects (RunConfig.planner, default auto)
+        weight = api.RunConfig(robots=spec["robots"], planner=spec.get("planner", "auto")).plan_weight()
+        out["planner"] = "exact" if weight == 1.0 else "bounded"
         try:
-            plans = plan_fleet(lay.grid, reqs)
+            plans = plan_fleet(lay.grid, reqs, weight=weight)
             out["status"] = "ok"
             out["soc"] = sum(tr.end for tr in plans.values())
             out["makespan"] = max(tr.end for tr in plans.values())
@@ -67,7 +70,9 @@ def child(spec: dict) -> dict:
         out["expanded"] = STATS["expanded"]
     else:
         cfg = api.RunConfig(robots=spec["robots"], seed=spec["seed"], method=spec["method"],
-                            category=spec["category"], layout=spec["map"], record_plans=False)
+                            category=spec["category"], layout=spec["map"], record_plans=False,
+                            planner=spec.get("planner", "auto"))
+        out["planner"] = cfg.planner_kind()
         res = api.run(cfg)
         out["status"] = res.status
         out["error"] = res.error
@@ -250,6 +255,8 @@ def main() -> None:
     ap.add_argument("--methods", default="planner,nominal,naive,vah")
     ap.add_argument("--category", default="mixed")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--planner", default="auto", choices=["auto", "exact", "bounded"],
+                    help="RunConfig.planner of every run (auto: bounded from 100 robots)")
     ap.add_argument("--cap", type=float, default=300.0, help="CPU seconds per run before it is stopped")
     ap.add_argument("--out", default=str(HERE / "out" / "scale.csv"))
     ap.add_argument("--plot", default=str(HERE / "out" / "scale.png"))
@@ -271,7 +278,8 @@ def main() -> None:
     if a.profile:
         for mp in maps:
             for n in ns:
-                profile({"map": mp, "robots": n, "method": a.profile, "category": a.category, "seed": a.seed}, a.top, a.cap)
+                profile({"map": mp, "robots": n, "method": a.profile, "category": a.category, "seed": a.seed,
+                         "planner": a.planner}, a.top, a.cap)
         return
     rows: list[dict] = []
     if a.from_csv:
@@ -282,13 +290,14 @@ def main() -> None:
         maps = [str(Path(a.maps_dir) / f"{m}.map") for m in names]
         ns = sorted({r["robots"] for r in rows})
         a.methods = ",".join(dict.fromkeys(r["method"] for r in rows))
-    fields = ["map", "robots", "method", "category", "seed", "status", "cpu_s", "peak_mb", "setup_cpu_s",
+    fields = ["map", "robots", "method", "planner", "category", "seed", "status", "cpu_s", "peak_mb", "setup_cpu_s",
               "validate_cpu_s", "violations", "expanded", "soc", "makespan", "error"]
     for mp in (maps if not a.from_csv else ()):
         for m in a.methods.split(","):
             stop = False
             for n in ns:
-                spec = {"map": mp, "robots": n, "method": m, "category": a.category, "seed": a.seed}
+                spec = {"map": mp, "robots": n, "method": m, "category": a.category, "seed": a.seed,
+                        "planner": a.planner}
                 if stop:  # a smaller fleet already hit the cap: a larger one would too
                     rows.append({**spec, "map": Path(mp).stem, "status": "skipped"})
                     continue
