@@ -296,10 +296,10 @@ def _stick_loop(st, i, length, rng):
             for off in range(length):
                 if horizontal:
                     x0 = x - off
-                    run = tuple(y * w + x0 + d for d in range(length)) if 0 <= x0 and x0 + length <= w else None
+                    run = tuple(y * w + x0 + d for d in range(length)) if x0 >= 0 and x0 + length <= w else None
                 else:
                     y0 = y - off
-                    run = tuple((y0 + d) * w + x for d in range(length)) if 0 <= y0 and y0 + length <= h else None
+                    run = tuple((y0 + d) * w + x for d in range(length)) if y0 >= 0 and y0 + length <= h else None
                 if run is not None and all(ok(r) for r in run):
                     runs.append(run)
     pool = sorted(set(across)) or sorted(set(along))

@@ -141,7 +141,7 @@ def run(
     cfg = api.RunConfig(robots=robots, seed=seed, method=method, category=category, layout=layout,
                         verifier=verifier, operator=operator, llm=llm_cfg, allocator=allocator,
                         true_fraction=true_fraction, claims=claims, claim_every=claim_every,
-                        planner=planner)  # type: ignore[arg-type]  # pydantic checks the literal
+                        planner=planner)
     api.check_config(cfg)
     for target in (trace, replay, write_stations):
         check_target(target)  # a bad output path fails before the run, not after
