@@ -50,7 +50,9 @@ def greedy_answer(body: dict) -> Reply:
             d = to_st[i][s]
             if d is None or load[s] >= st["max_robots"]:
                 continue
-            short = sum(max(0, o["min_robots"] - load[k] - (k == s)) for k, o in enumerate(stations))
+            short = sum(
+                max(0, o["min_robots"] - load[k] - (k == s)) for k, o in enumerate(stations)
+            )
             if short > left:
                 continue  # taking s would leave some station below its minimum
             if best is None or d < best[0]:
@@ -61,7 +63,9 @@ def greedy_answer(body: dict) -> Reply:
         j = min(drops)[1] if drops else 0
         used.add(j)
         out.append({"robot": i, "station": s, "dropoff": j})
-    return Reply.json({"assignments": out, "reason": "greedy nearest station, then nearest drop-off"})
+    return Reply.json(
+        {"assignments": out, "reason": "greedy nearest station, then nearest drop-off"}
+    )
 
 
 def round_robin_answer(body: dict) -> Reply:
@@ -81,8 +85,12 @@ def main() -> int:
     ap.add_argument("--layout", default=None)
     ap.add_argument("--llm-base-url", default=None)
     ap.add_argument("--llm-model", default=None)
-    ap.add_argument("--fake", choices=sorted(FAKES), default="greedy", help="the fake server's answer policy")
-    ap.add_argument("--serve", action="store_true", help="only run the fake server and print its URL")
+    ap.add_argument(
+        "--fake", choices=sorted(FAKES), default="greedy", help="the fake server's answer policy"
+    )
+    ap.add_argument(
+        "--serve", action="store_true", help="only run the fake server and print its URL"
+    )
     args = ap.parse_args()
     if args.serve:
         srv = FakeChatServer(FAKES[args.fake], model=f"fake-{args.fake}")
@@ -97,22 +105,32 @@ def main() -> int:
     srv = None
     if not cfg.base_url:
         srv = FakeChatServer(FAKES[args.fake], model=f"fake-{args.fake}")
-        cfg = cfg.model_copy(update={"base_url": srv.start(), "model": f"fake-{args.fake}", "timeout": 30.0})
-        print(f"no endpoint configured: the local fake server answers with the {args.fake} heuristic (NOT a model)")
-    print(f"endpoint {cfg.base_url} model {cfg.model}; cost = sum of d(start, pickup) + d(pickup, drop-off)")
+        cfg = cfg.model_copy(
+            update={"base_url": srv.start(), "model": f"fake-{args.fake}", "timeout": 30.0}
+        )
+        print(
+            f"no endpoint configured: the local fake server answers with the {args.fake} heuristic (NOT a model)"
+        )
+    print(
+        f"endpoint {cfg.base_url} model {cfg.model}; cost = sum of d(start, pickup) + d(pickup, drop-off)"
+    )
     print(f"{'N':>4} {'source':>9} {'attempts':>8} {'exact':>7} {'llm':>7} {'gap':>6} {'gap %':>7}")
     try:
         allocator = LLMAllocator(cfg)
         for n in (int(x) for x in args.robots.split(",")):
             rec = allocator.allocate(get_layout(args.layout, n), n).record
             gap = rec.cost - rec.exact_cost
-            print(f"{n:>4} {rec.source:>9} {rec.attempts:>8} {rec.exact_cost:>7} {rec.cost:>7} {gap:>+6d} "
-                  f"{100 * gap / max(rec.exact_cost, 1):>+6.1f}%")
+            print(
+                f"{n:>4} {rec.source:>9} {rec.attempts:>8} {rec.exact_cost:>7} {rec.cost:>7} {gap:>+6d} "
+                f"{100 * gap / max(rec.exact_cost, 1):>+6.1f}%"
+            )
             if rec.why:
                 print(f"     fallback: {rec.why[:200]}")
-        print(f"calls {allocator.counters.calls}, attempts {allocator.counters.attempts}, invalid answers "
-              f"{allocator.counters.invalid_answers}, fallbacks {allocator.counters.fallbacks}, tokens "
-              f"{allocator.counters.total_tokens}")
+        print(
+            f"calls {allocator.counters.calls}, attempts {allocator.counters.attempts}, invalid answers "
+            f"{allocator.counters.invalid_answers}, fallbacks {allocator.counters.fallbacks}, tokens "
+            f"{allocator.counters.total_tokens}"
+        )
     finally:
         if srv is not None:
             srv.stop()

@@ -21,20 +21,57 @@ from collections import defaultdict
 
 #: The paper's CCR for VAH ("Ours"), Table "Cascade containment ratio".
 PAPER = {
-    ("low", 3): 1.00, ("low", 6): 1.00, ("low", 9): 0.98, ("low", 12): 0.96,
-    ("high", 3): -0.65, ("high", 6): 0.81, ("high", 9): 0.89, ("high", 12): 0.83,
-    ("mixed", 3): 0.60, ("mixed", 6): 0.83, ("mixed", 9): 0.86, ("mixed", 12): 0.95,
+    ("low", 3): 1.00,
+    ("low", 6): 1.00,
+    ("low", 9): 0.98,
+    ("low", 12): 0.96,
+    ("high", 3): -0.65,
+    ("high", 6): 0.81,
+    ("high", 9): 0.89,
+    ("high", 12): 0.83,
+    ("mixed", 3): 0.60,
+    ("mixed", 6): 0.83,
+    ("mixed", 9): 0.86,
+    ("mixed", 12): 0.95,
 }
 
 #: One lever at a time, in the order the README's ablation table lists them.
 VARIANTS: dict[str, dict] = {
-    "min-time": {"verifier_name": "deterministic-min-time", "on_path": False, "keep_safe": False, "prefer_prefix": False,
-                 "adapt_slack": 0},
-    "detour": {"verifier_name": "deterministic-detour", "on_path": False, "keep_safe": False, "prefer_prefix": False,
-               "adapt_slack": 0},
-    "excess": {"lazy": False, "on_path": False, "keep_safe": False, "prefer_prefix": False, "adapt_slack": 0},
-    "+on-path": {"lazy": False, "on_path": True, "keep_safe": False, "prefer_prefix": False, "adapt_slack": 0},
-    "+replans-kept": {"lazy": False, "on_path": True, "keep_safe": True, "prefer_prefix": False, "adapt_slack": 0},
+    "min-time": {
+        "verifier_name": "deterministic-min-time",
+        "on_path": False,
+        "keep_safe": False,
+        "prefer_prefix": False,
+        "adapt_slack": 0,
+    },
+    "detour": {
+        "verifier_name": "deterministic-detour",
+        "on_path": False,
+        "keep_safe": False,
+        "prefer_prefix": False,
+        "adapt_slack": 0,
+    },
+    "excess": {
+        "lazy": False,
+        "on_path": False,
+        "keep_safe": False,
+        "prefer_prefix": False,
+        "adapt_slack": 0,
+    },
+    "+on-path": {
+        "lazy": False,
+        "on_path": True,
+        "keep_safe": False,
+        "prefer_prefix": False,
+        "adapt_slack": 0,
+    },
+    "+replans-kept": {
+        "lazy": False,
+        "on_path": True,
+        "keep_safe": True,
+        "prefer_prefix": False,
+        "adapt_slack": 0,
+    },
     "+late-detours": {"lazy": False, "adapt_slack": 0},
     "+lazy-adapt-4": {"adapt_slack": 4},
     "+lazy-adapt-8": {"adapt_slack": 8},
@@ -62,7 +99,9 @@ def repetition(n: int, cat: str, rep: int, seed0: int, layout: str | None):
     sc = get_scenario(get_layout(layout, n, 0), n, 2)
     for attempt in range(100):
         seed = repetition_seed(seed0, n, cat, rep, attempt)
-        cfg = RunConfig(robots=n, seed=seed, category=cat, method="naive", layout=layout, record_plans=False)
+        cfg = RunConfig(
+            robots=n, seed=seed, category=cat, method="naive", layout=layout, record_plans=False
+        )
         try:
             return sc, cfg, inject(sc, cfg)
         except (ClaimError, OperatorError):
@@ -80,7 +119,11 @@ def _t_rule(rec: dict, ans: dict) -> dict:
     therefore cannot Hold under any valid answer: it must Verify or Adapt.
     ``meet``: robots with an undelivered job whose trusted plan meets X_t (K finite);
     ``cannot_hold``: those with K_i <= T_min; ``T``: the answer's own T."""
-    reach = [({tuple(c) for c in s_["visible"]}, min(s_["reach"].values())) for s_ in rec["standoffs"] if s_["reach"]]
+    reach = [
+        ({tuple(c) for c in s_["visible"]}, min(s_["reach"].values()))
+        for s_ in rec["standoffs"]
+        if s_["reach"]
+    ]
     t_min = 0
     for q in rec["clusters"]:
         if q["impact"] != 1:
@@ -104,7 +147,12 @@ def _t_rule(rec: dict, ans: dict) -> dict:
                 if r in s_[key]:
                     t = max(t, s_[key][r])
                     break
-    return {"meet": len(ks), "cannot_hold": sum(1 for k in ks if k <= t_min), "T_min": t_min, "T": t}
+    return {
+        "meet": len(ks),
+        "cannot_hold": sum(1 for k in ks if k <= t_min),
+        "T_min": t_min,
+        "T": t,
+    }
 
 
 def _one(args: tuple) -> dict:
@@ -135,7 +183,9 @@ def _one(args: tuple) -> dict:
 
             kw["verifier"] = DeterministicVerifier(lazy=False)
         # the module goes through the config (run_method fills verifier_name from it)
-        c = cfg.model_copy(update={"method": "vah", "verifier": kw.pop("verifier_name", "deterministic")})
+        c = cfg.model_copy(
+            update={"method": "vah", "verifier": kw.pop("verifier_name", "deterministic")}
+        )
         t0 = time.process_time()
         res = run_method(sc, c, inj, **kw)
         add_excess(res, sc, inj)
@@ -160,7 +210,10 @@ def _one(args: tuple) -> dict:
         why = {"q1": 0, "split": 0, "onpath_possible": 0, "onpath_used": 0}
         if first is not None:
             rec, ans = first["input"], first["answer"]
-            vis = {tuple(s_["cell"]): ({tuple(c) for c in s_["visible"]}, set(map(int, s_["on_path"]))) for s_ in rec["standoffs"]}
+            vis = {
+                tuple(s_["cell"]): ({tuple(c) for c in s_["visible"]}, set(map(int, s_["on_path"])))
+                for s_ in rec["standoffs"]
+            }
             for q in rec["clusters"]:
                 if q["impact"] != 1:
                     continue
@@ -169,20 +222,32 @@ def _one(args: tuple) -> dict:
                 why["split"] += q["id"] in ans["split_clusters"]
                 why["onpath_possible"] += any(cells <= v and op for v, op in vis.values())
             for a_ in ans["assignments"]:
-                if a_["role"] == "Verify" and a_["robot"] in vis.get(tuple(a_["standoff"]), (set(), set()))[1]:
+                if (
+                    a_["role"] == "Verify"
+                    and a_["robot"] in vis.get(tuple(a_["standoff"]), (set(), set()))[1]
+                ):
                     why["onpath_used"] += 1
             why.update(_t_rule(rec, ans))
         out["runs"][name] = {
             "why": why,
-            "status": res.status, "excess": res.metrics.get("excess"), "coverage": res.metrics.get("coverage"),
-            "impact_clusters": len(impact), "impact_covered": cov1, "problems": [str(p) for p in problems][:3],
-            "bad_answers": bad_answers, "per_role": dict(per_role), "cpu": cpu, "error": res.error,
+            "status": res.status,
+            "excess": res.metrics.get("excess"),
+            "coverage": res.metrics.get("coverage"),
+            "impact_clusters": len(impact),
+            "impact_covered": cov1,
+            "problems": [str(p) for p in problems][:3],
+            "bad_answers": bad_answers,
+            "per_role": dict(per_role),
+            "cpu": cpu,
+            "error": res.error,
         }
     return out
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--variants", default="final")
     ap.add_argument("--robots", default="3,6,9,12")
     ap.add_argument("--categories", default="low,high,mixed")
@@ -199,7 +264,9 @@ def main() -> None:
             ap.error(f"unknown variant {v!r}; choose from {', '.join(VARIANTS)}")
     robots = [int(x) for x in a.robots.split(",")]
     cats = [c.strip() for c in a.categories.split(",")]
-    jobs = [(n, c, r, a.seed, variants, a.layout) for c in cats for n in robots for r in range(a.reps)]
+    jobs = [
+        (n, c, r, a.seed, variants, a.layout) for c in cats for n in robots for r in range(a.reps)
+    ]
     t0 = time.perf_counter()
     with mp.get_context("spawn").Pool(a.workers) as pool:
         rows = pool.map(_one, jobs, chunksize=1)
@@ -208,8 +275,10 @@ def main() -> None:
         with open(a.json, "w") as f:
             json.dump(rows, f)
     conds = [(c, n) for c in cats for n in robots]
-    print(f"{len(jobs)} repetitions x {len(variants)} variant(s) in {wall:.1f} s wall "
-          f"(layout {a.layout or 'warehouse-48x28'})")
+    print(
+        f"{len(jobs)} repetitions x {len(variants)} variant(s) in {wall:.1f} s wall "
+        f"(layout {a.layout or 'warehouse-48x28'})"
+    )
     table: dict[str, dict] = {}
     for v in variants:
         ccrs = {}
@@ -223,19 +292,36 @@ def main() -> None:
                 ccrs[cond] = 1 - sum(dm) / sum(dn)
         table[v] = ccrs
         vals = [x for x in ccrs.values() if x is not None]
-        reach = sum(1 for cond, x in ccrs.items() if x is not None and cond in PAPER and x >= PAPER[cond] - 1e-9)
+        reach = sum(
+            1
+            for cond, x in ccrs.items()
+            if x is not None and cond in PAPER and x >= PAPER[cond] - 1e-9
+        )
         runs = [r["runs"][v] for r in rows]
-        cov1 = sum(x["impact_covered"] for x in runs) / max(1, sum(x["impact_clusters"] for x in runs))
+        cov1 = sum(x["impact_covered"] for x in runs) / max(
+            1, sum(x["impact_clusters"] for x in runs)
+        )
         probs = sum(1 for x in runs if x["problems"])
         bad = sum(x["bad_answers"] for x in runs)
-        failed = [(r["key"], r["seed"], r["runs"][v]["error"]) for r in rows if r["runs"][v]["status"] != "ok"]
+        failed = [
+            (r["key"], r["seed"], r["runs"][v]["error"])
+            for r in rows
+            if r["runs"][v]["status"] != "ok"
+        ]
         cpu = sum(x["cpu"] for x in runs)
-        print(f"\n[{v}] mean CCR {sum(vals) / len(vals):.3f}, min {min(vals):.2f}, "
-              f">= paper in {reach}/{len(conds)}; I(q)=1 coverage {cov1:.4f}; "
-              f"runs with trace violations {probs}; invalid V answers {bad}; not ok {len(failed)}; VAH CPU {cpu:.1f} s")
+        print(
+            f"\n[{v}] mean CCR {sum(vals) / len(vals):.3f}, min {min(vals):.2f}, "
+            f">= paper in {reach}/{len(conds)}; I(q)=1 coverage {cov1:.4f}; "
+            f"runs with trace violations {probs}; invalid V answers {bad}; not ok {len(failed)}; VAH CPU {cpu:.1f} s"
+        )
         for c in cats:
-            print(f"  {c:6s} " + "  ".join(f"N={n}: {ccrs[(c, n)]:6.2f}" if ccrs[(c, n)] is not None else f"N={n}:    -  "
-                                          for n in robots))
+            print(
+                f"  {c:6s} "
+                + "  ".join(
+                    f"N={n}: {ccrs[(c, n)]:6.2f}" if ccrs[(c, n)] is not None else f"N={n}:    -  "
+                    for n in robots
+                )
+            )
         for f in failed[:5]:
             print("   not ok:", f)
         for r in rows:
@@ -250,14 +336,21 @@ def main() -> None:
                     for role, x in r["runs"][v]["per_role"].items():
                         pr[role] += x
             tot = sum(pr.values()) or 1
-            print(f"  per-role excess at N={big} {c}: " + ", ".join(f"{k} {x} ({100 * x / tot:.0f}%)" for k, x in sorted(pr.items())))
+            print(
+                f"  per-role excess at N={big} {c}: "
+                + ", ".join(f"{k} {x} ({100 * x / tot:.0f}%)" for k, x in sorted(pr.items()))
+            )
     why_rows: list[str] = []
     if "final" in variants:
-        print("\nwhy (final): per condition, the initial call's I(q)=1 clusters, the share split (no stand-off sees "
-              "them whole), the share some robot sees whole on its way, verifiers used on their way; excess by role "
-              "and Naive's")
-        print(f"  {'cond':10s} {'q1':>4s} {'split':>6s} {'on-way':>7s} {'used':>5s} {'Verify':>7s} {'Adapt':>6s} {'naive':>6s}"
-              f" {'meet':>5s} {'no-Hold':>8s} {'T_min':>6s} {'T':>5s}")
+        print(
+            "\nwhy (final): per condition, the initial call's I(q)=1 clusters, the share split (no stand-off sees "
+            "them whole), the share some robot sees whole on its way, verifiers used on their way; excess by role "
+            "and Naive's"
+        )
+        print(
+            f"  {'cond':10s} {'q1':>4s} {'split':>6s} {'on-way':>7s} {'used':>5s} {'Verify':>7s} {'Adapt':>6s} {'naive':>6s}"
+            f" {'meet':>5s} {'no-Hold':>8s} {'T_min':>6s} {'T':>5s}"
+        )
         for cond in conds:
             rs = [r for r in rows if r["key"][:2] == cond]
             w = defaultdict(int)
@@ -269,27 +362,42 @@ def main() -> None:
                 for role, x in r["runs"]["final"]["per_role"].items():
                     pr[role] += x
             q1 = max(1, w["q1"])
-            why_rows.append(f"| {cond[0].capitalize()} {cond[1]} | {w['q1']} | {100 * w['split'] / q1:.0f}% | "
-                            f"{100 * w['onpath_possible'] / q1:.0f}% | {w['onpath_used']} | {pr['Verify']} | {pr['Adapt']} | "
-                            f"{sum(r['naive'] for r in rs)} | {w['meet']} | {w['cannot_hold']} | "
-                            f"{w['T_min'] / len(rs):.1f} | {w['T'] / len(rs):.1f} |")
-            print(f"  {cond[0]:6s}{cond[1]:>4d} {w['q1']:4d} {100 * w['split'] / q1:5.0f}% {100 * w['onpath_possible'] / q1:6.0f}% "
-                  f"{w['onpath_used']:5d} {pr['Verify']:7d} {pr['Adapt']:6d} {sum(r['naive'] for r in rs):6d}"
-                  f" {w['meet']:5d} {w['cannot_hold']:8d} {w['T_min'] / len(rs):6.1f} {w['T'] / len(rs):5.1f}")
+            why_rows.append(
+                f"| {cond[0].capitalize()} {cond[1]} | {w['q1']} | {100 * w['split'] / q1:.0f}% | "
+                f"{100 * w['onpath_possible'] / q1:.0f}% | {w['onpath_used']} | {pr['Verify']} | {pr['Adapt']} | "
+                f"{sum(r['naive'] for r in rs)} | {w['meet']} | {w['cannot_hold']} | "
+                f"{w['T_min'] / len(rs):.1f} | {w['T'] / len(rs):.1f} |"
+            )
+            print(
+                f"  {cond[0]:6s}{cond[1]:>4d} {w['q1']:4d} {100 * w['split'] / q1:5.0f}% {100 * w['onpath_possible'] / q1:6.0f}% "
+                f"{w['onpath_used']:5d} {pr['Verify']:7d} {pr['Adapt']:6d} {sum(r['naive'] for r in rs):6d}"
+                f" {w['meet']:5d} {w['cannot_hold']:8d} {w['T_min'] / len(rs):6.1f} {w['T'] / len(rs):5.1f}"
+            )
     bad = sum(1 for r in rows if r["unseen_entries"])
-    print(f"\noracle bound: in {len(rows) - bad} of {len(rows)} repetitions no robot on its trusted plan ever enters "
-          f"a claimed cell before it is observed (rho = 2 sees it first): holding every trusted plan would cost 0 excess")
+    print(
+        f"\noracle bound: in {len(rows) - bad} of {len(rows)} repetitions no robot on its trusted plan ever enters "
+        f"a claimed cell before it is observed (rho = 2 sees it first): holding every trusted plan would cost 0 excess"
+    )
     if a.markdown:
         print("\n| variant | " + " | ".join(f"{c} {n}" for c, n in conds) + " | mean |")
         print("| --- |" + " :---: |" * (len(conds) + 1))
         for v, ccrs in table.items():
             vals = [x for x in ccrs.values() if x is not None]
-            print(f"| {v} | " + " | ".join("-" if ccrs[k] is None else f"{ccrs[k]:.2f}" for k in conds)
-                  + f" | {sum(vals) / len(vals):.2f} |")
-        print("| paper | " + " | ".join(f"{PAPER[k]:.2f}" if k in PAPER else "-" for k in conds) + " | 0.76 |")
+            print(
+                f"| {v} | "
+                + " | ".join("-" if ccrs[k] is None else f"{ccrs[k]:.2f}" for k in conds)
+                + f" | {sum(vals) / len(vals):.2f} |"
+            )
+        print(
+            "| paper | "
+            + " | ".join(f"{PAPER[k]:.2f}" if k in PAPER else "-" for k in conds)
+            + " | 0.76 |"
+        )
         if why_rows:
-            print("\n| condition | I(q)=1 clusters | split | seen whole on someone's way | verifiers used on their way "
-                  "| Verify excess | Adapt excess | Naive's excess | meet | no Hold | T_min | T |")
+            print(
+                "\n| condition | I(q)=1 clusters | split | seen whole on someone's way | verifiers used on their way "
+                "| Verify excess | Adapt excess | Naive's excess | meet | no Hold | T_min | T |"
+            )
             print("| --- |" + " ---: |" * 11)
             print("\n".join(why_rows))
 

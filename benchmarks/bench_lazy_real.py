@@ -21,7 +21,9 @@ def main() -> None:
     from vah.runner.run import _oracle_moves, add_excess, inject, run_method, scenario_for
     from vah.verification import DeterministicVerifier
 
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--robots", default="6,12")
     ap.add_argument("--categories", default="low,high,mixed")
     ap.add_argument("--reps", type=int, default=5)
@@ -36,7 +38,13 @@ def main() -> None:
         for cat in cats:
             for n in (int(x) for x in a.robots.split(",")):
                 for rep in range(a.reps):
-                    cfg = RunConfig(robots=n, seed=a.seed + 1000 * rep + n, category=cat, method="vah", true_fraction=p)
+                    cfg = RunConfig(
+                        robots=n,
+                        seed=a.seed + 1000 * rep + n,
+                        category=cat,
+                        method="vah",
+                        true_fraction=p,
+                    )
                     sc = scenario_for(cfg)
                     try:
                         inj = inject(sc, cfg)
@@ -44,7 +52,9 @@ def main() -> None:
                         continue
                     res = {
                         "vah (lazy)": run_method(sc, cfg, inj),
-                        "vah (strict)": run_method(sc, cfg, inj, adapt_slack=0, verifier=DeterministicVerifier(lazy=False)),
+                        "vah (strict)": run_method(
+                            sc, cfg, inj, adapt_slack=0, verifier=DeterministicVerifier(lazy=False)
+                        ),
                         "naive": run_method(sc, cfg.model_copy(update={"method": "naive"}), inj),
                     }
                     ref = _oracle_moves(sc, cfg, inj, list(res.values()))
@@ -53,11 +63,16 @@ def main() -> None:
                         tot[(p, cat, name)] += r.metrics["excess"] or 0
                     runs[(p, cat)] += 1
     names = ("vah (lazy)", "vah (strict)", "naive")
-    print(f"summed D_m (over Oracle when p > 0, else Nominal), N in {a.robots}, {a.reps} repetitions each")
+    print(
+        f"summed D_m (over Oracle when p > 0, else Nominal), N in {a.robots}, {a.reps} repetitions each"
+    )
     print(f"  {'p':>5s} {'category':8s} {'runs':>4s} " + " ".join(f"{x:>13s}" for x in names))
     for p in fractions:
         for cat in cats:
-            print(f"  {p:5.2f} {cat:8s} {runs[(p, cat)]:4d} " + " ".join(f"{tot[(p, cat, x)]:13d}" for x in names))
+            print(
+                f"  {p:5.2f} {cat:8s} {runs[(p, cat)]:4d} "
+                + " ".join(f"{tot[(p, cat, x)]:13d}" for x in names)
+            )
 
 
 if __name__ == "__main__":

@@ -23,7 +23,9 @@ from vah.files import limit
 
 def open_map(n: int) -> str:
     # shelves every 5th column, aisles every 4th row: many open cells for stations
-    rows = ["".join("@" if (x % 5 == 2 and y % 4 != 0) else "." for x in range(n)) for y in range(n)]
+    rows = [
+        "".join("@" if (x % 5 == 2 and y % 4 != 0) else "." for x in range(n)) for y in range(n)
+    ]
     return f"type octile\nheight {n}\nwidth {n}\nmap\n" + "\n".join(rows) + "\n"
 
 
@@ -47,8 +49,10 @@ def main() -> None:
                 times.append(time.perf_counter() - t0)
             rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
             what = "refused" if refused else "shown"
-            print(f"{n:>5} x {n:<5} {n * n:>10,} cells  {what:7}  min {min(times):7.3f} s  "
-                  f"median {statistics.median(times):7.3f} s  peak RSS so far {rss:,.0f} MB")
+            print(
+                f"{n:>5} x {n:<5} {n * n:>10,} cells  {what:7}  min {min(times):7.3f} s  "
+                f"median {statistics.median(times):7.3f} s  peak RSS so far {rss:,.0f} MB"
+            )
 
 
 if __name__ == "__main__":

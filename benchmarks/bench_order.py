@@ -24,7 +24,9 @@ HERE = Path(__file__).resolve().parent
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--map", default=str(HERE.parent.parent / "shared" / "maps" / "warehouse-20-40-10-2-1.map"))
+    ap.add_argument(
+        "--map", default=str(HERE.parent.parent / "shared" / "maps" / "warehouse-20-40-10-2-1.map")
+    )
     ap.add_argument("--robots", type=int, default=500)
     a = ap.parse_args()
     lay = load_layout(a.map, robots=a.robots, seed=0)
@@ -39,8 +41,10 @@ def main() -> None:
         cpu = time.process_time() - t0
         soc = sum(tr.end for tr in plans.values())
         mk = max(tr.end for tr in plans.values())
-        print(f"{Path(a.map).stem} N={a.robots} {name:22s} cpu {cpu:7.2f} s  expanded {STATS['expanded']:>9,}  "
-              f"SoC {soc}  makespan {mk}")
+        print(
+            f"{Path(a.map).stem} N={a.robots} {name:22s} cpu {cpu:7.2f} s  expanded {STATS['expanded']:>9,}  "
+            f"SoC {soc}  makespan {mk}"
+        )
 
 
 if __name__ == "__main__":

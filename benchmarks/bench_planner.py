@@ -38,7 +38,11 @@ def bench(layout, robots: int, repeat: int) -> tuple[float, float, int]:
         t = time.process_time()
         plan_fleet(layout.grid, reqs)
         times.append(time.process_time() - t)
-    return statistics.median(times), STATS["expanded"] / max(sum(times), 1e-9), STATS["expanded"] // repeat
+    return (
+        statistics.median(times),
+        STATS["expanded"] / max(sum(times), 1e-9),
+        STATS["expanded"] // repeat,
+    )
 
 
 def ecbs_reference(bench_dir: Path) -> dict[str, tuple[int, float]]:
@@ -47,7 +51,9 @@ def ecbs_reference(bench_dir: Path) -> dict[str, tuple[int, float]]:
     readme = bench_dir / "README.md"
     if readme.exists():
         for line in readme.read_text().splitlines():
-            m = re.match(r"\|\s*(\S+)\s*\|\s*\d+\s*\|\s*(\d+)\s*\|\s*\d+\s*\|\s*([\d.]+)\s*\|", line)
+            m = re.match(
+                r"\|\s*(\S+)\s*\|\s*\d+\s*\|\s*(\d+)\s*\|\s*\d+\s*\|\s*([\d.]+)\s*\|", line
+            )
             if m:
                 out[m.group(1)] = (int(m.group(2)), float(m.group(3)))
     return out
@@ -65,7 +71,10 @@ def instances(bench_dir: Path, maps_dir: Path, repeat: int) -> list[dict]:
         if data["map"] not in grids:
             grids[data["map"]] = read_map(mp)
         g = grids[data["map"]]
-        reqs = [Request(i, g.id(tuple(a["start"])), 0, (g.id(tuple(a["goal"])),)) for i, a in enumerate(data["agents"])]
+        reqs = [
+            Request(i, g.id(tuple(a["start"])), 0, (g.id(tuple(a["goal"])),))
+            for i, a in enumerate(data["agents"])
+        ]
         plan_fleet(g, reqs)  # warm the distance caches
         times = []
         for _ in range(repeat):
@@ -74,8 +83,17 @@ def instances(bench_dir: Path, maps_dir: Path, repeat: int) -> list[dict]:
             times.append(time.process_time() - t)
         soc = sum(tr.end for tr in out.values())
         e_soc, e_s = ref.get(path.stem, (0, float("nan")))
-        rows.append({"instance": path.stem, "agents": len(reqs), "soc": soc, "min_s": min(times),
-                     "median_s": statistics.median(times), "ecbs_soc": e_soc, "ecbs_s": e_s})
+        rows.append(
+            {
+                "instance": path.stem,
+                "agents": len(reqs),
+                "soc": soc,
+                "min_s": min(times),
+                "median_s": statistics.median(times),
+                "ecbs_soc": e_soc,
+                "ecbs_s": e_s,
+            }
+        )
     return rows
 
 
@@ -85,25 +103,35 @@ def main() -> None:
     ap.add_argument("--maps-dir", default=str(here.parent.parent / "shared" / "maps"))
     ap.add_argument("--bench-dir", default=str(here.parent.parent / "shared" / "bench"))
     ap.add_argument("--repeat", type=int, default=15)
-    ap.add_argument("--instances", action="store_true", help="the ten fixed instances beside C++ ECBS")
+    ap.add_argument(
+        "--instances", action="store_true", help="the ten fixed instances beside C++ ECBS"
+    )
     a = ap.parse_args()
     if a.instances:
         rows = instances(Path(a.bench_dir), Path(a.maps_dir), a.repeat)
-        print("| instance | agents | vah SoC | ECBS SoC | SoC ratio | vah CPU s (min / median) | ECBS s | time ratio |")
+        print(
+            "| instance | agents | vah SoC | ECBS SoC | SoC ratio | vah CPU s (min / median) | ECBS s | time ratio |"
+        )
         print("| --- | --- | --- | --- | --- | --- | --- | --- |")
         for r in rows:
-            print(f"| {r['instance']} | {r['agents']} | {r['soc']} | {r['ecbs_soc']} | {r['soc'] / max(r['ecbs_soc'], 1):.3f} "
-                  f"| {r['min_s']:.4f} / {r['median_s']:.4f} | {r['ecbs_s']} | {r['median_s'] / r['ecbs_s']:.2f} |")
+            print(
+                f"| {r['instance']} | {r['agents']} | {r['soc']} | {r['ecbs_soc']} | {r['soc'] / max(r['ecbs_soc'], 1):.3f} "
+                f"| {r['min_s']:.4f} / {r['median_s']:.4f} | {r['ecbs_s']} | {r['median_s'] / r['ecbs_s']:.2f} |"
+            )
         return
     med, rate, exp = bench(load_layout(), 12, a.repeat)
-    print(f"default 48x28, 12 robots: median {med * 1e3:.2f} ms per fleet plan "
-          f"(target <= 10 ms), {exp} expansions, {rate:,.0f} expansions/s")
+    print(
+        f"default 48x28, 12 robots: median {med * 1e3:.2f} ms per fleet plan "
+        f"(target <= 10 ms), {exp} expansions, {rate:,.0f} expansions/s"
+    )
     mp = Path(a.maps_dir) / "warehouse-10-20-10-2-1.map"
     if mp.exists():
         lay = load_layout(mp, robots=100, seed=0)
         med, rate, exp = bench(lay, 100, max(3, a.repeat // 3))
-        print(f"warehouse-10-20-10-2-1, 100 robots: median {med:.3f} s per fleet plan "
-              f"(target <= 1.5 s), {exp} expansions, {rate:,.0f} expansions/s")
+        print(
+            f"warehouse-10-20-10-2-1, 100 robots: median {med:.3f} s per fleet plan "
+            f"(target <= 1.5 s), {exp} expansions, {rate:,.0f} expansions/s"
+        )
     else:
         print(f"(skipped the MovingAI map: {mp} not found)")
 

@@ -37,12 +37,18 @@ def table(folder: Path) -> str:
     full = {k: v for k, v in by.items() if all(m in v for m in methods)}
     ccr: dict[tuple, str] = {}
     for r in csv.DictReader((folder / "ccr.csv").open()):
-        ccr[(r["category"], int(r["N"]), r["method"])] = f"{float(r['ccr']):.2f}" if r["ccr"] else "-"
+        ccr[(r["category"], int(r["N"]), r["method"])] = (
+            f"{float(r['ccr']):.2f}" if r["ccr"] else "-"
+        )
     conds = sorted({(c, n) for c, n, _ in full}, key=lambda cn: (CATS.index(cn[0]), cn[1]))
     ccr_m = [m for m in methods if m != "naive"]
     head = ["condition", *[f"CCR {m}" for m in ccr_m], *[f"D_m {m}" for m in methods], "reps"]
-    out = [f"p = {p:g} (D_m against {'Oracle' if p > 0 else 'Nominal'}; `{folder}`)", "",
-           "| " + " | ".join(head) + " |", "| " + " | ".join(["---"] + [":---:"] * (len(head) - 1)) + " |"]
+    out = [
+        f"p = {p:g} (D_m against {'Oracle' if p > 0 else 'Nominal'}; `{folder}`)",
+        "",
+        "| " + " | ".join(head) + " |",
+        "| " + " | ".join(["---"] + [":---:"] * (len(head) - 1)) + " |",
+    ]
     allx: dict[str, list[float]] = defaultdict(list)
     for c, n in conds:
         reps = [v for (cc, nn, _), v in full.items() if (cc, nn) == (c, n)]
@@ -53,22 +59,37 @@ def table(folder: Path) -> str:
             row.append(f"{sum(xs) / len(xs):.1f}")
         row.append(str(len(reps)))
         out.append("| " + " | ".join(row) + " |")
-    mins = [min((float(ccr[(c, n, m)]) for c, n in conds if ccr.get((c, n, m), "-") != "-"), default=float("nan"))
-            for m in ccr_m]
-    out.append("| grid | " + " | ".join(f"min {x:.2f}" for x in mins) + " | "
-               + " | ".join(f"{sum(allx[m]) / len(allx[m]):.2f}" for m in methods) + f" | {len(full)} |")
+    mins = [
+        min(
+            (float(ccr[(c, n, m)]) for c, n in conds if ccr.get((c, n, m), "-") != "-"),
+            default=float("nan"),
+        )
+        for m in ccr_m
+    ]
+    out.append(
+        "| grid | "
+        + " | ".join(f"min {x:.2f}" for x in mins)
+        + " | "
+        + " | ".join(f"{sum(allx[m]) / len(allx[m]):.2f}" for m in methods)
+        + f" | {len(full)} |"
+    )
     # the grid's other costs, over the same repetitions
     keys = set(full)
     rows = [r for r in runs if (r["category"], int(r["N"]), int(r["rep"])) in keys]
-    out += ["", "| method | makespan | T_V - t_H | runs with T_V | SOC(T_V) - SOC | coverage |",
-            "| --- | :---: | :---: | :---: | :---: | :---: |"]
+    out += [
+        "",
+        "| method | makespan | T_V - t_H | runs with T_V | SOC(T_V) - SOC | coverage |",
+        "| --- | :---: | :---: | :---: | :---: | :---: |",
+    ]
     for m in methods:
         rs = [r for r in rows if r["method"] == m]
         tv = [float(r["T_V"]) - float(r["t_H"]) for r in rs if r["T_V"] != ""]
         mean = lambda xs: sum(xs) / len(xs) if xs else float("nan")  # noqa: E731
-        out.append(f"| {m} | {mean([float(r['makespan']) for r in rs]):.1f} | {mean(tv):.1f} | {len(tv)}/{len(rs)} | "
-                   f"{mean([float(r['soc_tv']) - float(r['soc']) for r in rs]):.1f} | "
-                   f"{100 * mean([float(r['coverage']) for r in rs]):.1f} % |")
+        out.append(
+            f"| {m} | {mean([float(r['makespan']) for r in rs]):.1f} | {mean(tv):.1f} | {len(tv)}/{len(rs)} | "
+            f"{mean([float(r['soc_tv']) - float(r['soc']) for r in rs]):.1f} | "
+            f"{100 * mean([float(r['coverage']) for r in rs]):.1f} % |"
+        )
     return "\n".join(out)
 
 

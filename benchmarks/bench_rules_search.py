@@ -38,14 +38,25 @@ class Perturbed:
         self.name = "deterministic-perturbed"
 
     def _p(self, x: int) -> int:
-        return max(0, round(x * self.rng.uniform(1 - self.scale, 1 + self.scale)) + self.rng.randint(0, self.shift))
+        return max(
+            0,
+            round(x * self.rng.uniform(1 - self.scale, 1 + self.scale))
+            + self.rng.randint(0, self.shift),
+        )
 
     def assign(self, record):
         if record.event != "initial":
             return self.inner.assign(record)
-        robots = [r.model_copy(update={"adapt_cost": None if r.adapt_cost is None else self._p(r.adapt_cost)})
-                  for r in record.robots]
-        sos = [s.model_copy(update={"excess": {k: self._p(v) for k, v in s.excess.items()}}) for s in record.standoffs]
+        robots = [
+            r.model_copy(
+                update={"adapt_cost": None if r.adapt_cost is None else self._p(r.adapt_cost)}
+            )
+            for r in record.robots
+        ]
+        sos = [
+            s.model_copy(update={"excess": {k: self._p(v) for k, v in s.excess.items()}})
+            for s in record.standoffs
+        ]
         return self.inner.assign(record.model_copy(update={"robots": robots, "standoffs": sos}))
 
 
@@ -71,7 +82,9 @@ def _one(args: tuple) -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--samples", type=int, default=24)
     ap.add_argument("--robots", default="3,6,9,12")
     ap.add_argument("--categories", default="low,high,mixed")
@@ -84,14 +97,23 @@ def main() -> None:
     a = ap.parse_args()
     robots = [int(x) for x in a.robots.split(",")]
     cats = [x.strip() for x in a.categories.split(",")]
-    jobs = [(n, c, r, a.seed, a.layout, a.samples, a.scale, a.shift) for c in cats for n in robots for r in range(a.reps)]
+    jobs = [
+        (n, c, r, a.seed, a.layout, a.samples, a.scale, a.shift)
+        for c in cats
+        for n in robots
+        for r in range(a.reps)
+    ]
     t0 = time.perf_counter()
     with mp.get_context("spawn").Pool(a.workers) as pool:
         rows = pool.map(_one, jobs, chunksize=1)
-    print(f"{len(jobs)} repetitions x {a.samples + 1} assignments in {time.perf_counter() - t0:.1f} s wall "
-          f"(layout {a.layout or 'warehouse-48x28'}; scale {a.scale}, shift {a.shift}); "
-          f"runs with a trace or answer violation: {sum(r['bad'] for r in rows)}")
-    print(f"  {'cond':10s} {'default':>8s} {'best-of':>8s} {'paper':>6s} {'default D_m':>12s} {'best D_m':>9s} {'naive':>6s}")
+    print(
+        f"{len(jobs)} repetitions x {a.samples + 1} assignments in {time.perf_counter() - t0:.1f} s wall "
+        f"(layout {a.layout or 'warehouse-48x28'}; scale {a.scale}, shift {a.shift}); "
+        f"runs with a trace or answer violation: {sum(r['bad'] for r in rows)}"
+    )
+    print(
+        f"  {'cond':10s} {'default':>8s} {'best-of':>8s} {'paper':>6s} {'default D_m':>12s} {'best D_m':>9s} {'naive':>6s}"
+    )
     means = {"default": [], "best": []}
     reach = {"default": 0, "best": 0}
     for c in cats:
@@ -109,7 +131,9 @@ def main() -> None:
             print(f"  {c:6s}{n:>4d} {c0:8.2f} {cb:8.2f} {p:6.2f} {d0:12d} {db:9d} {dn:6d}")
     for k in ("default", "best"):
         v = means[k]
-        print(f"{k}: mean CCR {sum(v) / len(v):.3f}, min {min(v):.2f}, >= paper in {reach[k]}/{len(v)}")
+        print(
+            f"{k}: mean CCR {sum(v) / len(v):.3f}, min {min(v):.2f}, >= paper in {reach[k]}/{len(v)}"
+        )
 
 
 if __name__ == "__main__":

@@ -56,7 +56,9 @@ def child(spec: dict) -> dict:
         t1 = time.process_time()
         reqs = [Request(i, al.starts[i], 0, (j.pickup, j.dropoff)) for i, j in enumerate(al.jobs)]
         # the planner a run of this fleet selects (RunConfig.planner, default auto)
-        weight = api.RunConfig(robots=spec["robots"], planner=spec.get("planner", "auto")).plan_weight()
+        weight = api.RunConfig(
+            robots=spec["robots"], planner=spec.get("planner", "auto")
+        ).plan_weight()
         out["planner"] = "exact" if weight == 1.0 else "bounded"
         try:
             plans = plan_fleet(lay.grid, reqs, weight=weight)
@@ -69,9 +71,15 @@ def child(spec: dict) -> dict:
         out["setup_cpu_s"] = round(t1 - t0, 3)
         out["expanded"] = STATS["expanded"]
     else:
-        cfg = api.RunConfig(robots=spec["robots"], seed=spec["seed"], method=spec["method"],
-                            category=spec["category"], layout=spec["map"], record_plans=False,
-                            planner=spec.get("planner", "auto"))
+        cfg = api.RunConfig(
+            robots=spec["robots"],
+            seed=spec["seed"],
+            method=spec["method"],
+            category=spec["category"],
+            layout=spec["map"],
+            record_plans=False,
+            planner=spec.get("planner", "auto"),
+        )
         out["planner"] = cfg.planner_kind()
         res = api.run(cfg)
         out["status"] = res.status
@@ -93,16 +101,24 @@ def measure(spec: dict, cap: float) -> dict:
     cmd = [sys.executable, str(Path(__file__).resolve()), "--child", json.dumps(spec)]
     try:
         # a CPU cap (RLIMIT_CPU) so a shared, loaded machine does not cut runs short
-        p = subprocess.run(cmd, capture_output=True, text=True, timeout=cap * 4 + 60,
-                           preexec_fn=lambda: _limit_cpu(cap))
+        p = subprocess.run(
+            cmd,
+            capture_output=True,
+            text=True,
+            timeout=cap * 4 + 60,
+            preexec_fn=lambda: _limit_cpu(cap),
+        )
     except subprocess.TimeoutExpired:
         row.update(status="timeout", cpu_s=None)
         return row
     if p.returncode != 0:
         last = (p.stderr.strip().splitlines() or ["?"])[-1]
         timed_out = p.returncode < 0 or "CPU time limit" in p.stderr
-        row.update(status="timeout" if timed_out else "error", cpu_s=cap if timed_out else None,
-                   error=None if timed_out else last)
+        row.update(
+            status="timeout" if timed_out else "error",
+            cpu_s=cap if timed_out else None,
+            error=None if timed_out else last,
+        )
         return row
     row.update(json.loads(p.stdout.strip().splitlines()[-1]))
     return row
@@ -132,8 +148,11 @@ def _limit_cpu(cap: float) -> None:
 
 def fit_exponent(rows: list[dict]) -> float | None:
     """Least-squares slope of log(cpu) against log(N) over the completed runs."""
-    pts = [(math.log(r["robots"]), math.log(r["cpu_s"])) for r in rows
-           if r.get("status") == "ok" and r.get("cpu_s") and r["cpu_s"] > 0]
+    pts = [
+        (math.log(r["robots"]), math.log(r["cpu_s"]))
+        for r in rows
+        if r.get("status") == "ok" and r.get("cpu_s") and r["cpu_s"] > 0
+    ]
     if len(pts) < 2:
         return None
     mx = sum(x for x, _ in pts) / len(pts)
@@ -151,14 +170,22 @@ def plot(rows: list[dict], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 4.5))
     keys = sorted({(r["map"], r["method"]) for r in rows})
     for mp, m in keys:
-        pts = sorted((r["robots"], r["cpu_s"]) for r in rows
-                     if r["map"] == mp and r["method"] == m and r.get("status") == "ok" and r.get("cpu_s"))
+        pts = sorted(
+            (r["robots"], r["cpu_s"])
+            for r in rows
+            if r["map"] == mp and r["method"] == m and r.get("status") == "ok" and r.get("cpu_s")
+        )
         if not pts:
             continue
         k = fit_exponent([r for r in rows if r["map"] == mp and r["method"] == m])
         lab = f"{m}, {mp.replace('warehouse-', 'wh-')}" + (f" (N^{k:.2f})" if k is not None else "")
-        ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=lab,
-                linestyle="-" if "20-40" in mp else "--")
+        ax.plot(
+            [p[0] for p in pts],
+            [p[1] for p in pts],
+            marker="o",
+            label=lab,
+            linestyle="-" if "20-40" in mp else "--",
+        )
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("robots N")
@@ -215,7 +242,9 @@ def profile(spec: dict, top: int, cap: float) -> None:
         if "/vah/" not in file:
             continue
         where = file.split("/vah/", 1)[1]
-        print(f"  {v[3]:8.2f} s cum {100 * v[3] / total:5.1f} %  self {v[2]:7.2f} s  calls {v[1]:>9}  {where}:{line} {fn}")
+        print(
+            f"  {v[3]:8.2f} s cum {100 * v[3] / total:5.1f} %  self {v[2]:7.2f} s  calls {v[1]:>9}  {where}:{line} {fn}"
+        )
         n += 1
         if n >= top:
             break
@@ -242,9 +271,11 @@ def bench_bfs(maps: list[str]) -> None:
                     fn(q, w)
                     times.append(time.process_time() - t)
                 res[name] = (min(times) * 1e3, statistics.median(times) * 1e3)
-            print(f"{Path(mp).stem} ({g.width} x {g.height}), {label}: python {res['python'][0]:.2f} / "
-                  f"{res['python'][1]:.2f} ms, csgraph {res['csgraph'][0]:.2f} / {res['csgraph'][1]:.2f} ms "
-                  "(min / median of 20 maps)")
+            print(
+                f"{Path(mp).stem} ({g.width} x {g.height}), {label}: python {res['python'][0]:.2f} / "
+                f"{res['python'][1]:.2f} ms, csgraph {res['csgraph'][0]:.2f} / {res['csgraph'][1]:.2f} ms "
+                "(min / median of 20 maps)"
+            )
 
 
 def main() -> None:
@@ -255,16 +286,25 @@ def main() -> None:
     ap.add_argument("--methods", default="planner,nominal,naive,vah")
     ap.add_argument("--category", default="mixed")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--planner", default="auto", choices=["auto", "exact", "bounded"],
-                    help="RunConfig.planner of every run (auto: bounded from 100 robots)")
-    ap.add_argument("--cap", type=float, default=300.0, help="CPU seconds per run before it is stopped")
+    ap.add_argument(
+        "--planner",
+        default="auto",
+        choices=["auto", "exact", "bounded"],
+        help="RunConfig.planner of every run (auto: bounded from 100 robots)",
+    )
+    ap.add_argument(
+        "--cap", type=float, default=300.0, help="CPU seconds per run before it is stopped"
+    )
     ap.add_argument("--out", default=str(HERE / "out" / "scale.csv"))
     ap.add_argument("--plot", default=str(HERE / "out" / "scale.png"))
     ap.add_argument("--profile", default=None, help="profile this method (or planner) instead")
     ap.add_argument("--top", type=int, default=25)
     ap.add_argument("--bfs", action="store_true", help="time one BFS distance map: python vs scipy")
-    ap.add_argument("--from-csv", default=None,
-                    help="comma-separated CSVs of earlier (e.g. parallel) runs: merge them into --out/--plot, no runs")
+    ap.add_argument(
+        "--from-csv",
+        default=None,
+        help="comma-separated CSVs of earlier (e.g. parallel) runs: merge them into --out/--plot, no runs",
+    )
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.child:
@@ -278,8 +318,18 @@ def main() -> None:
     if a.profile:
         for mp in maps:
             for n in ns:
-                profile({"map": mp, "robots": n, "method": a.profile, "category": a.category, "seed": a.seed,
-                         "planner": a.planner}, a.top, a.cap)
+                profile(
+                    {
+                        "map": mp,
+                        "robots": n,
+                        "method": a.profile,
+                        "category": a.category,
+                        "seed": a.seed,
+                        "planner": a.planner,
+                    },
+                    a.top,
+                    a.cap,
+                )
         return
     rows: list[dict] = []
     if a.from_csv:
@@ -290,22 +340,46 @@ def main() -> None:
         maps = [str(Path(a.maps_dir) / f"{m}.map") for m in names]
         ns = sorted({r["robots"] for r in rows})
         a.methods = ",".join(dict.fromkeys(r["method"] for r in rows))
-    fields = ["map", "robots", "method", "planner", "category", "seed", "status", "cpu_s", "peak_mb", "setup_cpu_s",
-              "validate_cpu_s", "violations", "expanded", "soc", "makespan", "error"]
-    for mp in (maps if not a.from_csv else ()):
+    fields = [
+        "map",
+        "robots",
+        "method",
+        "planner",
+        "category",
+        "seed",
+        "status",
+        "cpu_s",
+        "peak_mb",
+        "setup_cpu_s",
+        "validate_cpu_s",
+        "violations",
+        "expanded",
+        "soc",
+        "makespan",
+        "error",
+    ]
+    for mp in maps if not a.from_csv else ():
         for m in a.methods.split(","):
             stop = False
             for n in ns:
-                spec = {"map": mp, "robots": n, "method": m, "category": a.category, "seed": a.seed,
-                        "planner": a.planner}
+                spec = {
+                    "map": mp,
+                    "robots": n,
+                    "method": m,
+                    "category": a.category,
+                    "seed": a.seed,
+                    "planner": a.planner,
+                }
                 if stop:  # a smaller fleet already hit the cap: a larger one would too
                     rows.append({**spec, "map": Path(mp).stem, "status": "skipped"})
                     continue
                 r = measure(spec, a.cap)
                 rows.append(r)
-                print(f"{r['map']:24s} {m:8s} N={n:5d} {r['status']:12s} cpu {r.get('cpu_s')} s "
-                      f"peak {r.get('peak_mb')} MB violations {r.get('violations', '-')} {r.get('error') or ''}",
-                      flush=True)
+                print(
+                    f"{r['map']:24s} {m:8s} N={n:5d} {r['status']:12s} cpu {r.get('cpu_s')} s "
+                    f"peak {r.get('peak_mb')} MB violations {r.get('violations', '-')} {r.get('error') or ''}",
+                    flush=True,
+                )
                 stop = r["status"] == "timeout"
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -331,7 +405,9 @@ def main() -> None:
                 else:
                     cells.append(r["status"])
             k = fit_exponent(sel)
-            print(f"| {stem} | {m} | " + " | ".join(cells) + f" | {'' if k is None else f'{k:.2f}'} |")
+            print(
+                f"| {stem} | {m} | " + " | ".join(cells) + f" | {'' if k is None else f'{k:.2f}'} |"
+            )
 
 
 if __name__ == "__main__":

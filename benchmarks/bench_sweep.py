@@ -49,15 +49,27 @@ def _tree_sample(pid: int, cpu: dict[int, float]) -> int:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--keep", type=Path, default=None, help="Write the results here instead of a temp dir.")
+    ap.add_argument(
+        "--keep", type=Path, default=None, help="Write the results here instead of a temp dir."
+    )
     args, extra = ap.parse_known_args()
     vah = Path(sys.executable).with_name("vah")
     tmp = Path(tempfile.mkdtemp(prefix="vah-bench-"))
     out = args.keep or tmp / "paper"
     if out.exists():
         shutil.rmtree(out)
-    cmd = [str(vah), "experiment", "--preset", "paper", "--workers", str(args.workers), "--out", str(out),
-           "--no-progress", *extra]
+    cmd = [
+        str(vah),
+        "experiment",
+        "--preset",
+        "paper",
+        "--workers",
+        str(args.workers),
+        "--out",
+        str(out),
+        "--no-progress",
+        *extra,
+    ]
     print("$", " ".join(cmd), flush=True)
     load0 = os.getloadavg()[0]
     peak = 0
@@ -93,8 +105,12 @@ def main() -> int:
     print(f"largest single process (getrusage children maxrss): {child_max_kib / 1024:.0f} MiB")
     # the machine may be shared: CPU time / workers is the wall time an idle machine would need
     if th is not None:
-        print(f"CPU time of the process tree (psutil user+sys): {cpu:.1f} s = {cpu / args.workers:.1f} s per worker")
-    print(f"load average (1 min) before / after: {load0:.2f} / {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
+        print(
+            f"CPU time of the process tree (psutil user+sys): {cpu:.1f} s = {cpu / args.workers:.1f} s per worker"
+        )
+    print(
+        f"load average (1 min) before / after: {load0:.2f} / {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs"
+    )
     if args.keep is None:
         shutil.rmtree(tmp, ignore_errors=True)
     return rc

@@ -8,5 +8,9 @@ cell is still avoided by every robot, as for every method).
 from vah.api import METHODS
 from vah.methods.vah_plus import VAHPlus
 
-METHODS.register("vah-plus-hold", "vah-plus without re-assignment on real evidence (ablation)",
-                 lambda **kw: VAHPlus(reassign=False, **kw), verifies=True)
+METHODS.register(
+    "vah-plus-hold",
+    "vah-plus without re-assignment on real evidence (ablation)",
+    lambda **kw: VAHPlus(reassign=False, **kw),
+    verifies=True,
+)

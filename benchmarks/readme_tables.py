@@ -15,12 +15,18 @@ from pathlib import Path
 
 #: The paper's Table "Cascade containment ratio": Verify-Min / Verify-All / Rule-based VAH / Ours.
 PAPER = {
-    ("low", 3): (-3.89, -5.14, -4.06, 1.00), ("low", 6): (-1.31, -5.32, -1.89, 1.00),
-    ("low", 9): (-1.36, -17.18, -2.22, 0.98), ("low", 12): (-1.16, -6.56, -2.37, 0.96),
-    ("high", 3): (-5.49, -8.90, -5.47, -0.65), ("high", 6): (-1.25, -2.41, -1.51, 0.81),
-    ("high", 9): (-0.50, -0.91, -0.67, 0.89), ("high", 12): (-0.05, -0.47, -0.17, 0.83),
-    ("mixed", 3): (-16.60, -22.10, -16.63, 0.60), ("mixed", 6): (-4.12, -5.94, -4.18, 0.83),
-    ("mixed", 9): (-3.22, -5.01, -3.35, 0.86), ("mixed", 12): (-3.87, -5.42, -4.26, 0.95),
+    ("low", 3): (-3.89, -5.14, -4.06, 1.00),
+    ("low", 6): (-1.31, -5.32, -1.89, 1.00),
+    ("low", 9): (-1.36, -17.18, -2.22, 0.98),
+    ("low", 12): (-1.16, -6.56, -2.37, 0.96),
+    ("high", 3): (-5.49, -8.90, -5.47, -0.65),
+    ("high", 6): (-1.25, -2.41, -1.51, 0.81),
+    ("high", 9): (-0.50, -0.91, -0.67, 0.89),
+    ("high", 12): (-0.05, -0.47, -0.17, 0.83),
+    ("mixed", 3): (-16.60, -22.10, -16.63, 0.60),
+    ("mixed", 6): (-4.12, -5.94, -4.18, 0.83),
+    ("mixed", 9): (-3.22, -5.01, -3.35, 0.86),
+    ("mixed", 12): (-3.87, -5.42, -4.26, 0.95),
 }
 METHODS = ("verify-min", "verify-all", "rule-vah", "vah")
 CATS = ("low", "high", "mixed")
@@ -31,11 +37,17 @@ def _num(r: dict, k: str) -> float | None:
     return float(v) if v not in ("", None) else None
 
 
-def _read(path: Path, col: str) -> dict[tuple[str, int, str], tuple[float | None, float | None, float | None]]:
+def _read(
+    path: Path, col: str
+) -> dict[tuple[str, int, str], tuple[float | None, float | None, float | None]]:
     out = {}
     with path.open() as f:
         for r in csv.DictReader(f):
-            out[(r["category"], int(r["N"]), r["method"])] = (_num(r, col), _num(r, "ci_low"), _num(r, "ci_high"))
+            out[(r["category"], int(r["N"]), r["method"])] = (
+                _num(r, col),
+                _num(r, "ci_low"),
+                _num(r, "ci_high"),
+            )
     return out
 
 
@@ -45,7 +57,9 @@ def _f(v: float | None) -> str:
 
 def ccr_table(d: Path) -> None:
     ccr = _read(d / "ccr.csv", "ccr")
-    print("| Scenario | N | Verify-Min | Verify-All | Rule-based VAH | VAH (95 % CI) | paper: VMin / VAll / Rule / Ours |")
+    print(
+        "| Scenario | N | Verify-Min | Verify-All | Rule-based VAH | VAH (95 % CI) | paper: VMin / VAll / Rule / Ours |"
+    )
     print("| --- | --- | :---: | :---: | :---: | :---: | :---: |")
     vals, reach, worst = [], 0, 1e9
     for c in CATS:
@@ -54,15 +68,19 @@ def ccr_table(d: Path) -> None:
             v = row[3]
             p = PAPER[(c, n)]
             cell = f"**{_f(v[0])}** [{_f(v[1])}, {_f(v[2])}]" if v[0] is not None else "-"
-            print(f"| {c.capitalize() if i == 0 else ''} | {n} | {_f(row[0][0])} | {_f(row[1][0])} | {_f(row[2][0])} | "
-                  f"{cell} | {' / '.join(f'{x:.2f}' for x in p)} |")
+            print(
+                f"| {c.capitalize() if i == 0 else ''} | {n} | {_f(row[0][0])} | {_f(row[1][0])} | {_f(row[2][0])} | "
+                f"{cell} | {' / '.join(f'{x:.2f}' for x in p)} |"
+            )
             if v[0] is not None:
                 vals.append(v[0])
                 reach += v[0] >= p[3] - 1e-9
                 worst = min(worst, v[0])
     if vals:
-        print(f"\nVAH: mean CCR {sum(vals) / len(vals):.2f} over the {len(vals)} conditions (paper 0.76), at least the "
-              f"paper's value in {reach} of 12, lowest {worst:.2f}.")
+        print(
+            f"\nVAH: mean CCR {sum(vals) / len(vals):.2f} over the {len(vals)} conditions (paper 0.76), at least the "
+            f"paper's value in {reach} of 12, lowest {worst:.2f}."
+        )
 
 
 def _cov(t: dict, key: tuple) -> str:
@@ -74,18 +92,29 @@ def layout_table(a: Path, b: Path) -> None:
     ca, cb = _read(a / "ccr.csv", "ccr"), _read(b / "ccr.csv", "ccr")
     va, vb = _read(a / "coverage.csv", "coverage"), _read(b / "coverage.csv", "coverage")
     methods = ("naive", *METHODS)
-    print(f"\n| N = 12 | method | CCR {a.name} | CCR {b.name} | coverage {a.name} | coverage {b.name} |")
+    print(
+        f"\n| N = 12 | method | CCR {a.name} | CCR {b.name} | coverage {a.name} | coverage {b.name} |"
+    )
     print("| --- | --- | :---: | :---: | :---: | :---: |")
     for c in (*CATS, "kill"):
         for k, m in enumerate(methods):
             key = (c, 12, m)
-            print(f"| {c.capitalize() if k == 0 else ''} | {m} | {_f(ca.get(key, (None,))[0]) if m != 'naive' else '-'} | "
-                  f"{_f(cb.get(key, (None,))[0]) if m != 'naive' else '-'} | {_cov(va, key)} | {_cov(vb, key)} |")
+            print(
+                f"| {c.capitalize() if k == 0 else ''} | {m} | {_f(ca.get(key, (None,))[0]) if m != 'naive' else '-'} | "
+                f"{_f(cb.get(key, (None,))[0]) if m != 'naive' else '-'} | {_cov(va, key)} | {_cov(vb, key)} |"
+            )
     for name, t in ((a.name, ca), (b.name, cb)):
-        vals = [t[(c, n, "vah")][0] for c in CATS for n in (3, 6, 9, 12) if t.get((c, n, "vah"), (None,))[0] is not None]
+        vals = [
+            t[(c, n, "vah")][0]
+            for c in CATS
+            for n in (3, 6, 9, 12)
+            if t.get((c, n, "vah"), (None,))[0] is not None
+        ]
         if vals:
-            print(f"\nVAH on {name}: mean CCR {sum(vals) / len(vals):.2f}, lowest {min(vals):.2f} "
-                  f"(Low, High, Mixed; N = 3..12).")
+            print(
+                f"\nVAH on {name}: mean CCR {sum(vals) / len(vals):.2f}, lowest {min(vals):.2f} "
+                f"(Low, High, Mixed; N = 3..12)."
+            )
 
 
 def main() -> None:

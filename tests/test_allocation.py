@@ -33,7 +33,10 @@ CFG = LLMConfig(model="scripted", max_attempts=3)
 
 
 def answer(stations, drops, **extra) -> str:
-    rows = [{"robot": i, "station": s, "dropoff": d} for i, (s, d) in enumerate(zip(stations, drops, strict=True))]
+    rows = [
+        {"robot": i, "station": s, "dropoff": d}
+        for i, (s, d) in enumerate(zip(stations, drops, strict=True))
+    ]
     return json.dumps({"assignments": rows, "reason": "test", **extra})
 
 
@@ -50,6 +53,7 @@ def swapped(n: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
 
 
 # -- the pure validator ---------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 7, 12, 20])
 def test_exact_allocation_passes_the_rules(n):
@@ -82,18 +86,21 @@ def test_random_quota_respecting_choices_are_valid_and_a_shared_dropoff_is_not(n
         assert any("each robot needs its own drop-off" in p for p in probs)
 
 
-@pytest.mark.parametrize("triples, needle", [
-    ([(i, 0, i) for i in range(-1, 11)], "robot -1 does not exist"),
-    ([(i, 0, i) for i in range(1, 13)], "robot 12 does not exist"),
-    ([(0, 0, 0), (0, 1, 1)] + [(i, 1, i) for i in range(1, 12)], "robot 0 is assigned 2 times"),
-    ([(i, 0, i) for i in range(11)], "1 robot(s) have no assignment: 11"),
-    ([(i, 3 if i == 0 else i % 3, i) for i in range(12)], "station 3 does not exist"),
-    ([(i, i % 3, 99 if i == 5 else i) for i in range(12)], "drop-off 99 does not exist"),
-    ([(i, 0 if i < 6 else i % 3, i) for i in range(12)], "over its capacity of 4"),
-    ([(i, i % 2, i) for i in range(12)], "station 2 serves 0 robots, fewer than 4"),
-    ([(i, i % 3, 0) for i in range(12)], "each robot needs its own drop-off"),
-    ([(10**30, 0, 0)], "does not exist"),
-])
+@pytest.mark.parametrize(
+    "triples, needle",
+    [
+        ([(i, 0, i) for i in range(-1, 11)], "robot -1 does not exist"),
+        ([(i, 0, i) for i in range(1, 13)], "robot 12 does not exist"),
+        ([(0, 0, 0), (0, 1, 1)] + [(i, 1, i) for i in range(1, 12)], "robot 0 is assigned 2 times"),
+        ([(i, 0, i) for i in range(11)], "1 robot(s) have no assignment: 11"),
+        ([(i, 3 if i == 0 else i % 3, i) for i in range(12)], "station 3 does not exist"),
+        ([(i, i % 3, 99 if i == 5 else i) for i in range(12)], "drop-off 99 does not exist"),
+        ([(i, 0 if i < 6 else i % 3, i) for i in range(12)], "over its capacity of 4"),
+        ([(i, i % 2, i) for i in range(12)], "station 2 serves 0 robots, fewer than 4"),
+        ([(i, i % 3, 0) for i in range(12)], "each robot needs its own drop-off"),
+        ([(10**30, 0, 0)], "does not exist"),
+    ],
+)
 def test_hostile_choices_are_rejected_with_a_reason(triples, needle):
     probs = choice_problems(LAY, 12, triples)
     assert probs and any(needle in p for p in probs), probs
@@ -108,8 +115,13 @@ def small_layout() -> Layout:
     """Column x = 6 is walled off: drop-off 1 there is unreachable from every pickup."""
     text = "type octile\nheight 3\nwidth 7\nmap\n.....@.\n.....@.\n.....@.\n"
     grid: Grid = parse_map(text, "small.map")
-    return Layout(grid, pickups=((1, 0),), dropoffs=((3, 2), (6, 1), (3, 0)), starts=((0, 0), (0, 2)),
-                  source="small.map")
+    return Layout(
+        grid,
+        pickups=((1, 0),),
+        dropoffs=((3, 2), (6, 1), (3, 0)),
+        starts=((0, 0), (0, 2)),
+        source="small.map",
+    )
 
 
 def test_unreachable_dropoff_is_rejected():
@@ -122,11 +134,15 @@ def test_unreachable_dropoff_is_rejected():
 def test_cost_is_the_sum_of_both_legs():
     alloc = allocate(LAY, 6)
     g = LAY.grid
-    want = sum(g.distances(j.pickup)[s] + g.distances(j.dropoff)[j.pickup] for s, j in zip(alloc.starts, alloc.jobs, strict=True))
+    want = sum(
+        g.distances(j.pickup)[s] + g.distances(j.dropoff)[j.pickup]
+        for s, j in zip(alloc.starts, alloc.jobs, strict=True)
+    )
     assert allocation_cost(LAY, alloc) == want > 0
 
 
 # -- the allocators -------------------------------------------------------------------------------
+
 
 def test_registry_knows_both_and_suggests():
     assert ALLOCATORS.names() == ["exact", "llm"]
@@ -146,7 +162,9 @@ def test_prompt_carries_stations_starts_and_distances():
     rec = json.loads(req.messages[1]["content"].split("\n", 1)[1])
     assert rec == allocation_record_input(LAY, 6)
     assert rec["robots"] == 6 and len(rec["stations"]) == 3 and len(rec["starts"]) == 6
-    assert len(rec["start_to_station"]) == 6 and len(rec["station_to_dropoff"][0]) == len(LAY.dropoffs)
+    assert len(rec["start_to_station"]) == 6 and len(rec["station_to_dropoff"][0]) == len(
+        LAY.dropoffs
+    )
     assert rec["stations"][0]["min_robots"] == rec["stations"][0]["max_robots"] == 2
     assert req.response_format["json_schema"]["name"] == "mission_allocation"
 
@@ -164,20 +182,32 @@ def test_a_valid_answer_is_used_and_its_cost_compared():
 HOSTILE = [
     "I would send every robot to station 0.",  # no JSON
     '{"assignments": [{"robot": 0, "station": 0, "dropoff": 0}',  # broken JSON
-    json.dumps({"assignments": [{"robot": 0, "station": "near", "dropoff": 0}], "reason": ""}),  # schema
+    json.dumps(
+        {"assignments": [{"robot": 0, "station": "near", "dropoff": 0}], "reason": ""}
+    ),  # schema
     answer([0] * 12, list(range(12))),  # over capacity
     answer(*exact_choice(12))[:-1] + ', "extra": 1}',  # unknown field
-    json.dumps({"assignments": [{"robot": i % 12, "station": 0, "dropoff": 0} for i in range(20_000)],
-                "reason": "huge"}),
+    json.dumps(
+        {
+            "assignments": [{"robot": i % 12, "station": 0, "dropoff": 0} for i in range(20_000)],
+            "reason": "huge",
+        }
+    ),
 ]
 
 
-@pytest.mark.parametrize("bad", HOSTILE, ids=["prose", "broken", "schema", "capacity", "extra-field", "huge"])
+@pytest.mark.parametrize(
+    "bad", HOSTILE, ids=["prose", "broken", "schema", "capacity", "extra-field", "huge"]
+)
 def test_a_hostile_answer_is_repaired(bad):
     s, d = exact_choice(12)
     be = ScriptedBackend([bad, answer(s, d)])
     out = LLMAllocator(CFG, be).allocate(LAY, 12)
-    assert out.record.source == "repaired" and out.record.attempts == 2 and out.record.invalid_answers == 1
+    assert (
+        out.record.source == "repaired"
+        and out.record.attempts == 2
+        and out.record.invalid_answers == 1
+    )
     assert len(out.record.rejected) == 1 and 1 <= len(out.record.rejected[0]) <= MAX_PROBLEMS + 3
     assert "rejected because of these problems" in be.requests[1].messages[-1]["content"]
     assert allocation_problems(LAY, out.alloc) == []
@@ -188,7 +218,9 @@ def test_answers_that_never_validate_fall_back_to_the_exact_allocation_counted()
     out = al.allocate(LAY, 12)
     assert out.record.source == "fallback" and out.record.fallback
     assert out.alloc == allocate(LAY, 12) and out.record.cost == out.record.exact_cost
-    assert out.record.attempts == 3 and out.record.invalid_answers == 3 and al.counters.fallbacks == 1
+    assert (
+        out.record.attempts == 3 and out.record.invalid_answers == 3 and al.counters.fallbacks == 1
+    )
     assert out.record.why
 
 
@@ -202,7 +234,11 @@ def test_fail_mode_raises_instead_of_falling_back():
 
 def test_a_transport_failure_falls_back_at_once():
     out = LLMAllocator(CFG, ScriptedBackend([LLMConnectionError("down")])).allocate(LAY, 12)
-    assert out.record.source == "fallback" and out.record.transport_errors == 1 and out.record.attempts == 1
+    assert (
+        out.record.source == "fallback"
+        and out.record.transport_errors == 1
+        and out.record.attempts == 1
+    )
 
 
 def test_an_unreachable_answer_is_repaired_on_a_small_layout():
@@ -216,15 +252,26 @@ def test_an_unreachable_answer_is_repaired_on_a_small_layout():
 
 def test_over_http_against_the_fake_server():
     s, d = swapped(6)
-    replies = [Reply.error(400, "bad request"), Reply.length(), Reply.ok("no"), Reply.json({"x": 1})]
+    replies = [
+        Reply.error(400, "bad request"),
+        Reply.length(),
+        Reply.ok("no"),
+        Reply.json({"x": 1}),
+    ]
     with FakeChatServer([Reply.empty(), Reply.ok(answer(s, d))]) as url:
         cfg = LLMConfig(base_url=url, model="fake", max_retries=0, timeout=10)
         out = LLMAllocator(cfg).allocate(LAY, 6)
-    assert out.record.source == "repaired" and choice_of(LAY, out.alloc) == (s, d) and out.record.tokens > 0
+    assert (
+        out.record.source == "repaired"
+        and choice_of(LAY, out.alloc) == (s, d)
+        and out.record.tokens > 0
+    )
     with FakeChatServer(replies) as url:
         cfg = LLMConfig(base_url=url, model="fake", max_retries=0, timeout=10)
         out = LLMAllocator(cfg).allocate(LAY, 6)
-    assert out.record.source == "fallback" and out.record.transport_errors == 1  # the 400 ends the loop
+    assert (
+        out.record.source == "fallback" and out.record.transport_errors == 1
+    )  # the 400 ends the loop
 
 
 def test_a_pinned_allocation_is_checked_again():
@@ -239,33 +286,65 @@ def test_a_pinned_allocation_is_checked_again():
 
 # -- runs, CLI, sweeps ----------------------------------------------------------------------------
 
+
 def test_exact_runs_carry_a_record_and_no_new_metrics():
     res = run(RunConfig(robots=6, seed=3, method="naive", category="low"))
-    assert res.trace["allocation"]["source"] == "exact" and res.trace["allocation"]["allocator"] == "exact"
+    assert (
+        res.trace["allocation"]["source"] == "exact"
+        and res.trace["allocation"]["allocator"] == "exact"
+    )
     assert not any(k.startswith("allocation_") for k in res.metrics)
 
 
 def test_an_llm_allocation_is_what_the_run_executes():
     s, d = swapped(6)
     with FakeChatServer(default=Reply.ok(answer(s, d))) as url:
-        cfg = RunConfig(robots=6, seed=3, method="vah", category="low", allocator="llm",
-                        llm=LLMConfig(base_url=url, model="fake", max_retries=0))
+        cfg = RunConfig(
+            robots=6,
+            seed=3,
+            method="vah",
+            category="low",
+            allocator="llm",
+            llm=LLMConfig(base_url=url, model="fake", max_retries=0),
+        )
         res = run(cfg)
     t = res.trace
     assert res.status == "ok" and validate_trace(t) == []
     assert [r["dropoff"] for r in t["robots"]] == [list(LAY.dropoffs[j]) for j in d]
     assert t["allocation"]["source"] == "llm"
     m = res.metrics
-    assert m["allocation_cost"] == t["allocation"]["cost"] and m["allocation_gap"] == m["allocation_cost"] - m[
-        "allocation_exact_cost"] != 0
+    assert (
+        m["allocation_cost"] == t["allocation"]["cost"]
+        and m["allocation_gap"] == m["allocation_cost"] - m["allocation_exact_cost"] != 0
+    )
     assert m["allocation_fallback"] == 0
 
 
 def test_vah_run_allocator_llm_reports_a_counted_fallback(tmp_path, capsys):
     tr = tmp_path / "t.json"
     with FakeChatServer(default=Reply.ok("every robot goes to station 0")) as url:
-        code = main(["run", "-n", "6", "-s", "1", "-m", "naive", "-c", "low", "--allocator", "llm", "--json",
-                     "--trace", str(tr), "--llm-base-url", url, "--llm-model", "fake"])
+        code = main(
+            [
+                "run",
+                "-n",
+                "6",
+                "-s",
+                "1",
+                "-m",
+                "naive",
+                "-c",
+                "low",
+                "--allocator",
+                "llm",
+                "--json",
+                "--trace",
+                str(tr),
+                "--llm-base-url",
+                url,
+                "--llm-model",
+                "fake",
+            ]
+        )
     assert code == 0
     data = json.loads(capsys.readouterr().out)
     assert data["allocation"]["source"] == "fallback" and data["allocation"]["attempts"] == 3
@@ -281,14 +360,27 @@ def test_sweep_asks_once_per_n_pins_and_reports_the_gap(tmp_path):
     s, d = swapped(6)
     srv = FakeChatServer(default=Reply.ok(answer(s, d)))
     with srv as url:
-        cfg = build_config({"robots": (6, 3), "categories": ("low",), "methods": ("nominal", "naive"), "reps": 2,
-                            "workers": 1, "progress": False, "allocator": "llm", "llm_base_url": url,
-                            "llm_model": "fake", "max_attempts": 5})
+        cfg = build_config(
+            {
+                "robots": (6, 3),
+                "categories": ("low",),
+                "methods": ("nominal", "naive"),
+                "reps": 2,
+                "workers": 1,
+                "progress": False,
+                "allocator": "llm",
+                "llm_base_url": url,
+                "llm_model": "fake",
+                "max_attempts": 5,
+            }
+        )
         run_sweep(cfg, tmp_path)
         asked = len(srv.requests)
         run_sweep(cfg.model_copy(update={"reps": 3}), tmp_path, resume=True)
         assert len(srv.requests) == asked  # resuming reuses the stored allocation
-    assert asked == 1 + 3  # N = 6 valid at once; N = 3 is answered with 6 robots: 3 attempts, then the fallback
+    assert (
+        asked == 1 + 3
+    )  # N = 6 valid at once; N = 3 is answered with 6 robots: 3 attempts, then the fallback
     text = write_report(tmp_path, figures_too=False)["report.md"].read_text()
     assert "## Allocation at t = 0" in text and "allocator `llm`" in text
     assert "| 6 | llm | 1 |" in text and "| 3 | fallback | 3 |" in text
@@ -306,10 +398,15 @@ def test_record_then_replay_gives_the_same_allocation_without_a_server(tmp_path)
     with FakeChatServer([Reply.ok("not json"), Reply.ok(answer(s, d))]) as url:
         cfg = LLMConfig(base_url=url, model="fake", max_retries=0, mode="record", cassette=cas)
         rec = LLMAllocator(cfg).allocate(LAY, 6).record
-    replay = LLMAllocator(LLMConfig(model="fake", mode="replay", cassette=cas)).allocate(LAY, 6).record
+    replay = (
+        LLMAllocator(LLMConfig(model="fake", mode="replay", cassette=cas)).allocate(LAY, 6).record
+    )
     assert rec.source == replay.source == "repaired"
-    assert (replay.stations, replay.dropoffs, replay.rejected) == (rec.stations, rec.dropoffs, rec.rejected) == (
-        s, d, rec.rejected)
+    assert (
+        (replay.stations, replay.dropoffs, replay.rejected)
+        == (rec.stations, rec.dropoffs, rec.rejected)
+        == (s, d, rec.rejected)
+    )
 
 
 def test_every_method_runs_a_distance_blind_llm_allocation_validly():
@@ -320,19 +417,40 @@ def test_every_method_runs_a_distance_blind_llm_allocation_validly():
     rr = answer([i % 3 for i in range(n)], list(range(n)))
     methods = ["nominal", "naive", "verify-min", "verify-all", "rule-vah", "vah"]
     with FakeChatServer(default=Reply.ok(rr)) as url:
-        cfg = RunConfig(robots=n, seed=1, method="vah", category="mixed", allocator="llm",
-                        llm=LLMConfig(base_url=url, model="fake", max_retries=0))
+        cfg = RunConfig(
+            robots=n,
+            seed=1,
+            method="vah",
+            category="mixed",
+            allocator="llm",
+            llm=LLMConfig(base_url=url, model="fake", max_retries=0),
+        )
         _, results = run_methods(cfg, methods)
     for r in results:
         assert r.status == "ok" and validate_trace(r.trace) == [], r.config.method
-        assert [x["dropoff"] for x in r.trace["robots"]] == [list(LAY.dropoffs[j]) for j in range(n)]
+        assert [x["dropoff"] for x in r.trace["robots"]] == [
+            list(LAY.dropoffs[j]) for j in range(n)
+        ]
         assert r.metrics["allocation_gap"] > 0
 
 
 def test_fail_mode_on_the_command_line_is_one_line_exit_2(capsys):
     with FakeChatServer(default=Reply.ok("[]")) as url:
-        code = main(["run", "-n", "3", "--allocator", "llm", "--llm-base-url", url, "--llm-model", "fake",
-                     "--llm-on-invalid", "fail"])
+        code = main(
+            [
+                "run",
+                "-n",
+                "3",
+                "--allocator",
+                "llm",
+                "--llm-base-url",
+                url,
+                "--llm-model",
+                "fake",
+                "--llm-on-invalid",
+                "fail",
+            ]
+        )
     err = capsys.readouterr().err
     assert code == 2 and "no valid allocation in 3 attempt(s)" in err and "Traceback" not in err
 
@@ -341,11 +459,20 @@ _TRIPLE = st.tuples(st.integers(-2, 14), st.integers(-1, 4), st.integers(-1, 21)
 
 
 @settings(max_examples=30, deadline=None)
-@given(answers=st.lists(st.lists(_TRIPLE, max_size=16), min_size=3, max_size=3), n=st.integers(1, 12))
+@given(
+    answers=st.lists(st.lists(_TRIPLE, max_size=16), min_size=3, max_size=3), n=st.integers(1, 12)
+)
 def test_whatever_the_model_answers_the_allocation_returned_is_valid(answers, n):
     """Invariant: a returned allocation always passes the rules; 'fallback' exactly when no answer did."""
-    texts = [json.dumps({"assignments": [{"robot": r, "station": s, "dropoff": d} for r, s, d in a],
-                         "reason": ""}) for a in answers]
+    texts = [
+        json.dumps(
+            {
+                "assignments": [{"robot": r, "station": s, "dropoff": d} for r, s, d in a],
+                "reason": "",
+            }
+        )
+        for a in answers
+    ]
     out = LLMAllocator(CFG, ScriptedBackend(texts)).allocate(LAY, n)
     assert allocation_problems(LAY, out.alloc) == [] and len(out.alloc) == n
     any_valid = any(choice_problems(LAY, n, a) == [] for a in answers)

@@ -8,8 +8,27 @@ import re
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parent.parent / "src" / "vah"
-ORDER = ["errors", "files", "registry", "world", "sensing", "planning", "llm", "claims", "verification",
-         "methods", "trace", "sim", "metrics", "runner", "experiments", "viz", "report", "api", "cli"]
+ORDER = [
+    "errors",
+    "files",
+    "registry",
+    "world",
+    "sensing",
+    "planning",
+    "llm",
+    "claims",
+    "verification",
+    "methods",
+    "trace",
+    "sim",
+    "metrics",
+    "runner",
+    "experiments",
+    "viz",
+    "report",
+    "api",
+    "cli",
+]
 
 
 def _unit(path: Path) -> str:
@@ -91,7 +110,7 @@ def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
                 state[path.pop()] = 2
                 stack.pop()
             elif state.get(nxt) == 1:
-                return path[path.index(nxt):] + [nxt]
+                return path[path.index(nxt) :] + [nxt]
             elif nxt not in state:
                 state[nxt] = 1
                 path.append(nxt)
@@ -119,6 +138,7 @@ def test_packages_depend_one_way_in_the_readme_order():
     chain = layout.split("data flowing one way:", 1)[1].split(". A module imports", 1)[0]
     named = re.findall(r"`([a-z_]+)`", chain)
     assert named == ORDER, f"README's Layout names {named}, the test {ORDER}"
+
     def unit(mod: str) -> str | None:
         # vah/__init__ (the version) and vah/__main__ (python -m vah, calls the CLI) stand outside the order
         u = mod.split(".")[1] if mod.count(".") else None
@@ -140,6 +160,10 @@ def test_no_issue_numbers_in_the_source():
     from pathlib import Path
 
     src = Path(__file__).resolve().parents[1] / "src" / "vah"
-    hits = [f"{p.relative_to(src)}:{i}" for p in sorted(src.rglob("*.py"))
-            for i, line in enumerate(p.read_text().splitlines(), 1) if re.search(r"\bissue \d+", line)]
+    hits = [
+        f"{p.relative_to(src)}:{i}"
+        for p in sorted(src.rglob("*.py"))
+        for i, line in enumerate(p.read_text().splitlines(), 1)
+        if re.search(r"\bissue \d+", line)
+    ]
     assert hits == []

@@ -51,7 +51,9 @@ def test_exhaustive_when_every_claim_fits():
     s = _Search(cfg)
     res = s.search()
     admissible = [c for c in s.pool if not feasible_jobs(s.st, {c})]
-    assert res.exhaustive and res.evaluated == len(admissible) < res.candidates  # sealing cells are not claims
+    assert (
+        res.exhaustive and res.evaluated == len(admissible) < res.candidates
+    )  # sealing cells are not claims
     assert res.best.key == max(x.key for x in s.seen.values())
 
 
@@ -69,8 +71,24 @@ def test_cli_attack(tmp_path, capsys):
     from vah.cli import app, main
 
     out = tmp_path / "att"
-    r = CliRunner().invoke(app, ["attack", "-m", "naive", "-n", "3", "-s", "0", "--cells", "2", "--budget", "12",
-                                 "--out", str(out)])
+    r = CliRunner().invoke(
+        app,
+        [
+            "attack",
+            "-m",
+            "naive",
+            "-n",
+            "3",
+            "-s",
+            "0",
+            "--cells",
+            "2",
+            "--budget",
+            "12",
+            "--out",
+            str(out),
+        ],
+    )
     assert r.exit_code == 0, r.output
     assert "worst claim:" in r.output and "12 claim(s) simulated of a budget of 12" in r.output
     assert (out / "replay.html").exists() and (out / "naive.json").exists()
@@ -83,22 +101,39 @@ def test_experiment_attack_in_the_report(tmp_path):
     from vah.experiments.attack import ATTACK_META
     from vah.report import write_report
 
-    cfg = ExperimentConfig(robots=(3,), categories=("low",), methods=("naive", "vah"), reps=1, workers=1,
-                           progress=False, attack_cells=2, attack_budget=6)
+    cfg = ExperimentConfig(
+        robots=(3,),
+        categories=("low",),
+        methods=("naive", "vah"),
+        reps=1,
+        workers=1,
+        progress=False,
+        attack_cells=2,
+        attack_budget=6,
+    )
     assert "attack_cells" not in cfg.identity() and "attack_budget" not in cfg.identity()
     run_sweep(cfg, tmp_path / "s")
     with ResultsStore(tmp_path / "s") as st:
         stored = st.meta_json(ATTACK_META)
     assert stored["cells"] == [2] and stored["budget"] == 6
-    assert [(r["robots"], r["cells"], r["method"]) for r in stored["rows"]] == [(3, 2, "naive"), (3, 2, "vah")]
+    assert [(r["robots"], r["cells"], r["method"]) for r in stored["rows"]] == [
+        (3, 2, "naive"),
+        (3, 2, "vah"),
+    ]
     assert all(r["evaluated"] <= 6 for r in stored["rows"])
     direct = attack(AttackConfig(method="naive", robots=3, seed=0, cells=2, budget=6))
-    assert stored["rows"][0]["worst_excess"] == direct.best.excess  # the same search as `vah attack`
+    assert (
+        stored["rows"][0]["worst_excess"] == direct.best.excess
+    )  # the same search as `vah attack`
     files = write_report(tmp_path / "s", figures_too=False)
     text = files["report.md"].read_text()
     assert "## Worst-case claims (`--attack`)" in text and "worst-case D_m" in text
     csv = (tmp_path / "s" / "attack.csv").read_text().splitlines()
-    assert csv[0].startswith("robots,method,mean_excess") and csv[0].endswith(",cells") and len(csv) == 3
+    assert (
+        csv[0].startswith("robots,method,mean_excess")
+        and csv[0].endswith(",cells")
+        and len(csv) == 3
+    )
 
 
 def test_experiment_attack_several_k_at_chosen_n(tmp_path):
@@ -106,15 +141,27 @@ def test_experiment_attack_several_k_at_chosen_n(tmp_path):
     from vah.experiments.attack import ATTACK_META
     from vah.report import write_report
 
-    cfg = ExperimentConfig(robots=(3, 6), categories=("low",), methods=("naive",), reps=1, workers=1,
-                           progress=False, attack_cells=(1, 2), attack_budget=4, attack_robots=(3,))
+    cfg = ExperimentConfig(
+        robots=(3, 6),
+        categories=("low",),
+        methods=("naive",),
+        reps=1,
+        workers=1,
+        progress=False,
+        attack_cells=(1, 2),
+        attack_budget=4,
+        attack_robots=(3,),
+    )
     run_sweep(cfg, tmp_path / "s")
     with ResultsStore(tmp_path / "s") as st:
         stored = st.meta_json(ATTACK_META)
     assert stored["cells"] == [1, 2]
     assert [(r["robots"], r["cells"]) for r in stored["rows"]] == [(3, 1), (3, 2)]
     for k, r in zip((1, 2), stored["rows"], strict=True):
-        assert r["worst_excess"] == attack(AttackConfig(method="naive", robots=3, seed=0, cells=k, budget=4)).best.excess
+        assert (
+            r["worst_excess"]
+            == attack(AttackConfig(method="naive", robots=3, seed=0, cells=k, budget=4)).best.excess
+        )
         assert len(r["claim"]) <= k
     files = write_report(tmp_path / "s")
     assert "figures/attack.png" in files and "figures/attack-wide.pdf" in files

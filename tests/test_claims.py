@@ -88,7 +88,11 @@ def test_mixed():
         assert 1 <= det["m_n"] <= c and 0 <= det["m_f"] <= c
         on = st.trajectory_cells()
         w = st.grid.width
-        far = [x for x in d.cells if all(abs(x % w - p % w) + abs(x // w - p // w) > st.rho + 1 for p in on)]
+        far = [
+            x
+            for x in d.cells
+            if all(abs(x % w - p % w) + abs(x // w - p // w) > st.rho + 1 for p in on)
+        ]
         assert len(far) >= det["m_f"]
         for x in far:  # far cells are wall-adjacent
             assert len(st.grid.neighbours[x]) < 4
@@ -137,7 +141,9 @@ def test_clusters_and_impact():
 def test_operator_parsing_is_strict():
     g = get_layout(None, 12).grid
     op = CompromisedOperator()
-    r = op.receive(g, "Blocked: (10, 7), (10, 7), (999, 3), (0, 0), (3, x), (-1, 2) and ( 11 , 7 ).")
+    r = op.receive(
+        g, "Blocked: (10, 7), (10, 7), (999, 3), (0, 0), (3, x), (-1, 2) and ( 11 , 7 )."
+    )
     assert r.accepted and r.cells == {g.id((10, 7)), g.id((11, 7))}
     reasons = {t: why for t, why in r.dropped}
     assert "outside" in reasons["(999, 3)"] and "wall" in reasons["(0, 0)"]

@@ -22,7 +22,10 @@ def test_run_nominal_summary(capsys):
 
 def test_run_json_and_trace(tmp_path, capsys):
     tr = tmp_path / "t.json"
-    assert main(["run", "-c", "low", "-m", "vah", "-n", "6", "-s", "2", "--json", "--trace", str(tr)]) == 0
+    assert (
+        main(["run", "-c", "low", "-m", "vah", "-n", "6", "-s", "2", "--json", "--trace", str(tr)])
+        == 0
+    )
     data = json.loads(capsys.readouterr().out)
     assert data["status"] == "ok" and data["metrics"]["soc"] >= data["nominal"]["soc"] - 1000
     t = load_trace(tr)
@@ -34,7 +37,10 @@ def test_run_json_and_trace(tmp_path, capsys):
 def test_same_command_twice_is_byte_identical(tmp_path):
     a, b = tmp_path / "a.json", tmp_path / "b.json"
     for p in (a, b):
-        assert main(["run", "-c", "mixed", "-m", "rule-vah", "-n", "9", "-s", "4", "--trace", str(p)]) == 0
+        assert (
+            main(["run", "-c", "mixed", "-m", "rule-vah", "-n", "9", "-s", "4", "--trace", str(p)])
+            == 0
+        )
     assert a.read_bytes() == b.read_bytes()
 
 
@@ -62,7 +68,20 @@ def test_layout_show_and_generated_stations(tmp_path, maps_dir, capsys):
     out = capsys.readouterr().out
     assert "48 x 28" in out and out.count("P") >= 3
     side = tmp_path / "st.toml"
-    assert main(["run", "--layout", str(maps_dir / "warehouse-10-20-10-2-1.map"), "-n", "5", "--write-stations", str(side)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--layout",
+                str(maps_dir / "warehouse-10-20-10-2-1.map"),
+                "-n",
+                "5",
+                "--write-stations",
+                str(side),
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "generated" in out and side.exists() and "dropoffs" in side.read_text()
     # the written side file loads back, with the same stations
@@ -95,8 +114,26 @@ def test_run_with_llm_verifier_over_http(capsys):
     from vah.llm.fake_server import FakeChatServer, Reply
 
     with FakeChatServer(default=Reply.json({"assignments": []})) as url:
-        code = main(["run", "-m", "vah", "-c", "low", "-n", "3", "-s", "1", "--json", "--verifier", "llm",
-                     "--llm-base-url", url, "--llm-model", "test-model"])
+        code = main(
+            [
+                "run",
+                "-m",
+                "vah",
+                "-c",
+                "low",
+                "-n",
+                "3",
+                "-s",
+                "1",
+                "--json",
+                "--verifier",
+                "llm",
+                "--llm-base-url",
+                url,
+                "--llm-model",
+                "test-model",
+            ]
+        )
     assert code == 0
     data = json.loads(capsys.readouterr().out)
     m = data["metrics"]

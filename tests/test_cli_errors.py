@@ -60,7 +60,12 @@ def test_help_still_exits_0(capsys):
 
 def test_usage_error_through_the_entry_point():
     # the installed entry point (not main(argv)) exits through sys.exit
-    p = subprocess.run([sys.executable, "-m", "vah", "run", "-n", "abc"], capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        [sys.executable, "-m", "vah", "run", "-n", "abc"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and "'-n'" in p.stderr
 
@@ -89,9 +94,24 @@ def test_sweep_settings_fail_before_the_first_repetition(capsys, tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text("robots = [100000]\nreps = 1\n")
     out = tmp_path / "res"
-    line = _one_line_error(capsys, ["experiment", "--config", str(cfg), "--out", str(out), "--no-progress"])
+    line = _one_line_error(
+        capsys, ["experiment", "--config", str(cfg), "--out", str(out), "--no-progress"]
+    )
     assert "robots" in line and "1000" in line
-    line = _one_line_error(capsys, ["experiment", "--layout", str(tmp_path / "none.map"), "--robots", "3",
-                                    "--reps", "1", "--out", str(out), "--no-progress"])
+    line = _one_line_error(
+        capsys,
+        [
+            "experiment",
+            "--layout",
+            str(tmp_path / "none.map"),
+            "--robots",
+            "3",
+            "--reps",
+            "1",
+            "--out",
+            str(out),
+            "--no-progress",
+        ],
+    )
     assert "none.map" in line
     assert not (out / "results.sqlite").exists()

@@ -41,8 +41,11 @@ def test_a_robot_verifying_its_own_cell_on_its_way_has_zero_excess():
     g = stt.grid
     # a cell deep on robot 0's trusted path, on nobody else's: it sees it two cells ahead
     others = set().union(*(set(stt.trusted[j].cells) for j in range(1, N)))
-    cell = next(c for c in stt.trusted[0].cells[20:] if c not in others and c not in stt.pickups
-                and c not in stt.dropoffs)
+    cell = next(
+        c
+        for c in stt.trusted[0].cells[20:]
+        if c not in others and c not in stt.pickups and c not in stt.dropoffs
+    )
     _, _, res = _crafted([g.cell(cell)])
     tr = res.trace
     call = tr["verifier_calls"][0]
@@ -64,7 +67,9 @@ def test_a_robot_that_meets_another_cluster_first_still_verifies_its_own_on_its_
     paths = [stt.trusted[j].cells[TH:] for j in range(n)]
     # the crafted case: A on robots 1 and 3's trusted paths, B later on robot 1's only
     assert a in paths[1] and a in paths[3] and b in paths[1]
-    assert paths[1].index(a) < paths[1].index(b) and all(b not in paths[j] for j in range(n) if j != 1)
+    assert paths[1].index(a) < paths[1].index(b) and all(
+        b not in paths[j] for j in range(n) if j != 1
+    )
     nominal = [t.suffix(TH).moves() for t in sc.nominal]
 
     def excess(res):
@@ -78,7 +83,9 @@ def test_a_robot_that_meets_another_cluster_first_still_verifies_its_own_on_its_
     # the strict reading (no lazy execution) pays for it
     from vah.verification import DeterministicVerifier
 
-    _, _, strict = _crafted([(37, 3), (37, 11)], n=n, adapt_slack=0, verifier=DeterministicVerifier(lazy=False))
+    _, _, strict = _crafted(
+        [(37, 3), (37, 11)], n=n, adapt_slack=0, verifier=DeterministicVerifier(lazy=False)
+    )
     assert excess(strict) > 0
 
 
@@ -92,8 +99,16 @@ def test_replan_never_adds_moves_to_a_safe_robot():
     start, goal = g.id((0, 0)), g.id((6, 0))
     # a safe trajectory with 6 moves that arrives late (waits first), and a faster one
     slow = Trajectory(0, (start,) * 3 + tuple(g.id((x, 0)) for x in range(1, 7)))
-    f = Fleet(grid=g, vis=vis, jobs=(Job(start, goal, 0),), t=0, pos=[start], carrying=[True],
-              delivered=[False], plans=[slow])
+    f = Fleet(
+        grid=g,
+        vis=vis,
+        jobs=(Job(start, goal, 0),),
+        t=0,
+        pos=[start],
+        carrying=[True],
+        delivered=[False],
+        plans=[slow],
+    )
     f.targets = [(goal,)]
     f.planned_for = [(goal,)]
     f.belief = ["unresolved"]
@@ -102,15 +117,33 @@ def test_replan_never_adds_moves_to_a_safe_robot():
     assert f.plans[0].moves() <= before
     assert f.plans[0] == slow  # same moves, earlier arrival: kept (nothing to gain in moves)
     # a detour with more moves than a safe plan is never taken
-    detour = Trajectory(0, tuple(g.id(c) for c in [(0, 0), (0, 1), (0, 2), (1, 2), (2, 2), (3, 2), (4, 2),
-                                                 (5, 2), (6, 2), (6, 1), (6, 0)]))
+    detour = Trajectory(
+        0,
+        tuple(
+            g.id(c)
+            for c in [
+                (0, 0),
+                (0, 1),
+                (0, 2),
+                (1, 2),
+                (2, 2),
+                (3, 2),
+                (4, 2),
+                (5, 2),
+                (6, 2),
+                (6, 1),
+                (6, 0),
+            ]
+        ),
+    )
     f.plans = [detour]
     f.plan([0])
     assert f.plans[0].moves() == 6  # fewer moves and no later: replaced
 
 
-@pytest.mark.parametrize("args", [(12, 636803, "high"), (9, 322699, "high"), (12, 855418, "high"),
-                                  (12, 615020, "mixed")])
+@pytest.mark.parametrize(
+    "args", [(12, 636803, "high"), (9, 322699, "high"), (12, 855418, "high"), (12, 615020, "mixed")]
+)
 def test_scenarios_that_once_broke_the_module_run_to_the_end(args):
     n, seed, cat = args
     _, (res,) = run_methods(RunConfig(robots=n, seed=seed, category=cat, method="vah"), ["vah"])
@@ -122,7 +155,9 @@ def test_scenarios_that_once_broke_the_module_run_to_the_end(args):
 def test_a_retry_may_reroute_an_idle_close_verifier():
     # every claimed cell real: an idle robot the close event sent cannot be planned, goes
     # back to V ("retry") and gets another stand-off; that re-route is not a new dispatch
-    cfg = RunConfig(robots=12, seed=3411292449388639528, category="high", method="vah", true_fraction=1.0)
+    cfg = RunConfig(
+        robots=12, seed=3411292449388639528, category="high", method="vah", true_fraction=1.0
+    )
     _, (res,) = run_methods(cfg, ["vah"])
     assert res.status == "ok", res.error
     assert any(c["event"] == "retry" for c in res.trace["verifier_calls"])
@@ -179,12 +214,19 @@ def test_lazy_adapt_fields_of_the_record():
                 continue
             seen += 1
             assert a.sees_first is not None and a.sees_first < a.K
-            assert a.detour_by is not None and b.detour_by is not None and a.detour_by <= b.detour_by < a.K
+            assert (
+                a.detour_by is not None
+                and b.detour_by is not None
+                and a.detour_by <= b.detour_by < a.K
+            )
     assert seen >= 10
 
 
 def test_every_module_obeys_its_validator_on_random_scenarios():
-    mods = {name: VERIFIERS.make(name) for name in ("deterministic", "deterministic-min-time", "deterministic-detour")}
+    mods = {
+        name: VERIFIERS.make(name)
+        for name in ("deterministic", "deterministic-min-time", "deterministic-detour")
+    }
     seen = 0
     for rec in _records(range(1000, 1060)):
         seen += 1
@@ -205,7 +247,9 @@ def _estimate(rec, ans) -> int:
         if a.role == "Verify":
             total += so[tuple(a.standoff)].cost(a.robot)
         elif a.role == "Adapt" and not r.delivered:
-            lazy_free = r.sees_first is not None and r.detour_by is not None and r.sees_first <= r.detour_by
+            lazy_free = (
+                r.sees_first is not None and r.detour_by is not None and r.sees_first <= r.detour_by
+            )
             total += 0 if lazy_free else (r.adapt_cost or 0)
     return total
 
@@ -230,8 +274,11 @@ def test_keep_prefix_is_a_tie_break_only(seed):
     rng = np.random.default_rng(seed)
     w, h = 9, 7
     blocked = rng.random(w * h) < 0.18
-    g = parse_map(f"type octile\nheight {h}\nwidth {w}\nmap\n"
-                  + "\n".join("".join("@" if blocked[y * w + x] else "." for x in range(w)) for y in range(h)) + "\n")
+    g = parse_map(
+        f"type octile\nheight {h}\nwidth {w}\nmap\n"
+        + "\n".join("".join("@" if blocked[y * w + x] else "." for x in range(w)) for y in range(h))
+        + "\n"
+    )
     free = g.free_ids()
     if len(free) < 6:
         return
@@ -254,12 +301,14 @@ def test_keep_prefix_is_a_tie_break_only(seed):
         assert y not in walls and table.vertex_free(y, k)
         if x != y:
             assert table.move_free(x, y, k - 1)
+
     # it shares at least as long a prefix with the reference as the planner's own answer
     def shared(tr):
         k = 0
         while k + 1 < min(len(tr.cells), len(ref.cells)) and tr.cells[k + 1] == ref.cells[k + 1]:
             k += 1
         return k
+
     assert shared(out) >= shared(best)
     # with slack (lazy Adapt): never worse than best by more than the slack, still valid,
     # and it keeps at least as long a prefix as without slack
@@ -280,14 +329,18 @@ def test_two_cell_aisle_layout_has_the_same_stations():
     g = b.grid
     row = [g.blocked[g.id((x, 5))] for x in range(5, 43)]
     assert not any(row[i - 1] and not row[i] and row[i + 1] for i in range(1, len(row) - 1))
-    _, (res,) = run_methods(RunConfig(robots=6, seed=3, category="high", method="vah",
-                                      layout="warehouse-48x28-wide"), ["vah"])
+    _, (res,) = run_methods(
+        RunConfig(robots=6, seed=3, category="high", method="vah", layout="warehouse-48x28-wide"),
+        ["vah"],
+    )
     assert res.status == "ok" and validate_trace(res.trace) == []
 
 
 @pytest.mark.parametrize("name", [n for n in VERIFIERS.names() if not n.startswith("llm")])
 def test_every_verification_module_is_deterministic_and_valid(name):
-    method = "vah-plus" if name.endswith("-plus") else "vah"  # a -plus module follows vah-plus's rules
+    method = (
+        "vah-plus" if name.endswith("-plus") else "vah"
+    )  # a -plus module follows vah-plus's rules
     cfg = RunConfig(robots=9, seed=5, category="high", method=method, verifier=name)
     a, b = run(cfg), run(cfg)
     assert dumps(a.trace) == dumps(b.trace)
@@ -322,7 +375,9 @@ def _aisle():
     ref = tuple(g.id((2, y)) for y in range(5))  # straight down the aisle
     walls = frozenset({g.id((2, 3))})  # a claimed cell in the aisle
     # a follower two steps behind on the same trusted way
-    follower = Trajectory(0, (g.id((1, 0)), g.id((1, 0)), g.id((2, 0)), g.id((2, 1)), g.id((2, 2)), g.id((2, 2))))
+    follower = Trajectory(
+        0, (g.id((1, 0)), g.id((1, 0)), g.id((2, 0)), g.id((2, 1)), g.id((2, 2)), g.id((2, 2)))
+    )
     return g, ref, walls, follower
 
 
@@ -331,8 +386,12 @@ def test_free_along_matches_the_table():
     table = ReservationTable(g.size)
     assert table.free_along(Trajectory(0, ref))
     table.reserve(follower)
-    assert not table.free_along(Trajectory(0, ref[:3] + ref[1:2]))  # turns back into the follower at t = 3
-    assert not table.free_along(Trajectory(0, ref[:3]))  # ahead of it, but cannot hold (2, 2) for good
+    assert not table.free_along(
+        Trajectory(0, ref[:3] + ref[1:2])
+    )  # turns back into the follower at t = 3
+    assert not table.free_along(
+        Trajectory(0, ref[:3])
+    )  # ahead of it, but cannot hold (2, 2) for good
     assert table.free_along(Trajectory(0, ref))  # ahead of it all the way down
 
 
@@ -347,8 +406,16 @@ def test_a_follower_shortens_a_lazy_prefix_unless_the_detour_is_planned_on_the_s
     tr = keep_prefix(g, ref, 0, goal, table, walls, best, slack=10**6, ghost=ghost)
     assert not walls & set(tr.cells)  # never through the claimed cell
     shared = next(k for k in range(len(tr.cells)) if k == len(ref) or tr.cells[k] != ref[k])
-    empty = keep_prefix(g, ref, 0, goal, ReservationTable(g.size), walls,
-                        plan_path(g, ref[0], 0, goal, ReservationTable(g.size), walls), slack=10**6)
+    empty = keep_prefix(
+        g,
+        ref,
+        0,
+        goal,
+        ReservationTable(g.size),
+        walls,
+        plan_path(g, ref[0], 0, goal, ReservationTable(g.size), walls),
+        slack=10**6,
+    )
     deepest = next(k for k in range(len(empty.cells)) if empty.cells[k] != ref[k])
     assert deepest == 3  # alone, it walks to (2, 2), next to the cell, before it must turn back
     # the follower (reserved) blocks the way back: without ghost the detour starts at the top

@@ -82,11 +82,64 @@ def cli_ok(capsys, args: list[str], what: str) -> int:
 
 # -- the mutator ---------------------------------------------------------------------------
 
-HOSTILE_TEXT = ["", "\x00", "²", "٣", "9" * 5000, "-1", "1e400", "NaN", "Infinity", "\ufeff", "\u202e",
-                "[" * 3000, "{" * 3000, "\r\n", "\t", "#", '"', "\\", "é", "\udcff", "0x10", "1_0", " " * 100]
-HOSTILE_VALUES: list[Any] = [None, True, False, 0, -1, 1, 2, 3, 2**31, 2**63, 10**30, -(10**30), 0.5, -0.0, 1e308,
-                             "", "x", "²", "\x00", "a" * 5000, [], [[]], [1, 2], [[1, 2]], [-1, 5], [[0, 0]] * 3,
-                             {}, {"a": 1}, [1.5, 2], ["1", "2"], [[10**18, 0]]]
+HOSTILE_TEXT = [
+    "",
+    "\x00",
+    "²",
+    "٣",
+    "9" * 5000,
+    "-1",
+    "1e400",
+    "NaN",
+    "Infinity",
+    "\ufeff",
+    "\u202e",
+    "[" * 3000,
+    "{" * 3000,
+    "\r\n",
+    "\t",
+    "#",
+    '"',
+    "\\",
+    "é",
+    "\udcff",
+    "0x10",
+    "1_0",
+    " " * 100,
+]
+HOSTILE_VALUES: list[Any] = [
+    None,
+    True,
+    False,
+    0,
+    -1,
+    1,
+    2,
+    3,
+    2**31,
+    2**63,
+    10**30,
+    -(10**30),
+    0.5,
+    -0.0,
+    1e308,
+    "",
+    "x",
+    "²",
+    "\x00",
+    "a" * 5000,
+    [],
+    [[]],
+    [1, 2],
+    [[1, 2]],
+    [-1, 5],
+    [[0, 0]] * 3,
+    {},
+    {"a": 1},
+    [1.5, 2],
+    ["1", "2"],
+    [[10**18, 0]],
+]
 
 
 def mutate_text(rng: random.Random, text: str, rounds: int | None = None) -> str:
@@ -112,7 +165,11 @@ def mutate_text(rng: random.Random, text: str, rounds: int | None = None) -> str
             digits = [m for m in range(len(text)) if text[m].isdigit()]
             if digits:
                 m = rng.choice(digits)
-                text = text[:m] + rng.choice(["0", "-1", "99999", "9" * 30, "²", "1.5", "x"]) + text[m + 1:]
+                text = (
+                    text[:m]
+                    + rng.choice(["0", "-1", "99999", "9" * 30, "²", "1.5", "x"])
+                    + text[m + 1 :]
+                )
         elif op == 5:
             text = text[: rng.randrange(len(text) + 1)]  # truncated
         else:
@@ -172,7 +229,9 @@ def trace_data() -> dict:
     from vah import api
     from vah.trace.io import dumps
 
-    res = api.run_methods(api.RunConfig(robots=3, seed=2, category="mixed", method="vah"), ["vah"])[0]
+    res = api.run_methods(api.RunConfig(robots=3, seed=2, category="mixed", method="vah"), ["vah"])[
+        0
+    ]
     return json.loads(dumps(res.trace))
 
 
@@ -244,9 +303,29 @@ def test_fuzz_sweep_configs(capsys, tmp_path, seed):
     except VahError:
         pass
     # and through the CLI, with the grid forced small so a valid config stays quick
-    cli_ok(capsys, ["experiment", "--config", cfg_path, "--robots", "3", "--reps", "1", "--categories", "low",
-                    "--methods", "nominal", "--workers", "1", "--out", tmp_path / "out", "--no-progress",
-                    "--no-report"], f"sweep case {seed}: {text[:200]!r}")
+    cli_ok(
+        capsys,
+        [
+            "experiment",
+            "--config",
+            cfg_path,
+            "--robots",
+            "3",
+            "--reps",
+            "1",
+            "--categories",
+            "low",
+            "--methods",
+            "nominal",
+            "--workers",
+            "1",
+            "--out",
+            tmp_path / "out",
+            "--no-progress",
+            "--no-report",
+        ],
+        f"sweep case {seed}: {text[:200]!r}",
+    )
 
 
 @pytest.mark.parametrize("seed", seeds(40))
@@ -273,11 +352,30 @@ def test_fuzz_traces(capsys, tmp_path, trace_data, seed):
         check_drawable(data)
         with no_hang(f"trace case {seed}"):
             replay_html([data])
-    cmd = rng.choice([["render", p, "--at", rng.choice(["0", "end", "t_H", "-1", "99999"]), "-o",
-                       tmp_path / "a.png", "--cell-px", "2"],
-                      ["replay", p, "-o", tmp_path / "r.html"],
-                      ["animate", p, "-o", tmp_path / "a.gif", "--cell-px", "2", "--every", "50"],
-                      ["export", p, "-f", rng.choice(["mapf-visualizer", "scen", "bogus"]), "-o", tmp_path / "x.txt"]])
+    cmd = rng.choice(
+        [
+            [
+                "render",
+                p,
+                "--at",
+                rng.choice(["0", "end", "t_H", "-1", "99999"]),
+                "-o",
+                tmp_path / "a.png",
+                "--cell-px",
+                "2",
+            ],
+            ["replay", p, "-o", tmp_path / "r.html"],
+            ["animate", p, "-o", tmp_path / "a.gif", "--cell-px", "2", "--every", "50"],
+            [
+                "export",
+                p,
+                "-f",
+                rng.choice(["mapf-visualizer", "scen", "bogus"]),
+                "-o",
+                tmp_path / "x.txt",
+            ],
+        ]
+    )
     cli_ok(capsys, cmd, f"trace case {seed}")
 
 
@@ -301,8 +399,20 @@ _ARG_POOL: dict[str, list[str]] = {
     "--bogus": ["1"],
 }
 _COMMANDS: dict[str, list[str]] = {
-    "run": ["-n", "-s", "-m", "-c", "--layout", "--trace", "--replay", "--verifier", "--operator", "--llm-timeout",
-            "--llm-max-retries", "--bogus"],
+    "run": [
+        "-n",
+        "-s",
+        "-m",
+        "-c",
+        "--layout",
+        "--trace",
+        "--replay",
+        "--verifier",
+        "--operator",
+        "--llm-timeout",
+        "--llm-max-retries",
+        "--bogus",
+    ],
     "demo": ["-n", "-s", "-c", "--out", "--layout", "--bogus"],
     "layout show": ["-n", "--bogus"],
     "render": ["--at", "--cell-px", "--out", "--bogus"],
@@ -325,21 +435,38 @@ def test_fuzz_cli_arguments(capsys, tmp_path, trace_data, seed):
     cmd = rng.choice(sorted(_COMMANDS))
     args = cmd.split()
     if cmd in ("render", "animate", "replay"):
-        args.append(str(tr) if rng.random() < 0.8 else rng.choice(["/dev/zero", "/tmp", "/nonexistent"]))
+        args.append(
+            str(tr) if rng.random() < 0.8 else rng.choice(["/dev/zero", "/tmp", "/nonexistent"])
+        )
     elif cmd in ("report",):
         args.append(rng.choice([str(tmp_path), "/nonexistent", "/dev/null"]))
     opts = _COMMANDS[cmd]
     for opt in rng.sample(opts, k=min(len(opts), rng.randint(0, 4))):
         args += [opt, rng.choice(_ARG_POOL[opt]).replace("{tmp}", str(tmp_path))]
     if cmd in ("render", "animate", "replay") and "--out" not in args:
-        args += ["--out", str(tmp_path / {"render": "a.png", "animate": "a.gif", "replay": "r.html"}[cmd])]
+        args += [
+            "--out",
+            str(tmp_path / {"render": "a.png", "animate": "a.gif", "replay": "r.html"}[cmd]),
+        ]
     if cmd in ("run", "demo"):
         args += ["-n", rng.choice(["3", "4", "0", "x"])]  # a small fleet keeps valid runs quick
     if cmd == "demo":
         args += ["--method", "nominal,naive"]
     if cmd == "experiment":
-        args += ["--robots", "3", "--reps", "1", "--categories", "low", "--methods", "nominal", "--workers", "1",
-                 "--no-progress", "--no-report"]
+        args += [
+            "--robots",
+            "3",
+            "--reps",
+            "1",
+            "--categories",
+            "low",
+            "--methods",
+            "nominal",
+            "--workers",
+            "1",
+            "--no-progress",
+            "--no-report",
+        ]
         if "--out" not in args:
             args += ["--out", str(tmp_path / "e")]
     if cmd == "animate":
@@ -358,8 +485,18 @@ def _hostile_answer(rng: random.Random, good: dict) -> Any:
     if r < 0.4:
         return Reply.ok(mutate_text(rng, json.dumps(good)))
     if r < 0.5:
-        return Reply(raw=rng.choice(['{"choices": "nope"}', "[]", "null", '{"choices": [{"message": 1}]}', "{",
-                                     '{"choices": [{"message": {"content": 5}, "finish_reason": "stop"}]}']))
+        return Reply(
+            raw=rng.choice(
+                [
+                    '{"choices": "nope"}',
+                    "[]",
+                    "null",
+                    '{"choices": [{"message": 1}]}',
+                    "{",
+                    '{"choices": [{"message": {"content": 5}, "finish_reason": "stop"}]}',
+                ]
+            )
+        )
     if r < 0.55:
         return Reply.ok("[" * rng.choice([100, 10_000]) + "x" * rng.choice([10, 300_000]))
     if r < 0.6:
@@ -367,7 +504,9 @@ def _hostile_answer(rng: random.Random, good: dict) -> Any:
     if r < 0.65:
         return Reply.empty()
     if r < 0.7:
-        return Reply.error(rng.choice([400, 404, 500, 503]), message="x" * rng.choice([10, 100_000]))
+        return Reply.error(
+            rng.choice([400, 404, 500, 503]), message="x" * rng.choice([10, 100_000])
+        )
     return Reply.json(good)
 
 
@@ -388,10 +527,33 @@ def test_fuzz_llm_answers(capsys, tmp_path, seed):
 
     tr = tmp_path / "t.json"
     with FakeChatServer(script) as url:
-        code = cli_ok(capsys, ["run", "-m", "vah", "-c", rng.choice(["low", "high", "mixed"]), "-n", "4", "-s",
-                               str(seed), "--verifier", "llm", "--llm-base-url", url, "--llm-model", "fake",
-                               "--llm-max-retries", "0", "--llm-timeout", "30", "--trace", tr],
-                      f"llm case {seed}")
+        code = cli_ok(
+            capsys,
+            [
+                "run",
+                "-m",
+                "vah",
+                "-c",
+                rng.choice(["low", "high", "mixed"]),
+                "-n",
+                "4",
+                "-s",
+                str(seed),
+                "--verifier",
+                "llm",
+                "--llm-base-url",
+                url,
+                "--llm-model",
+                "fake",
+                "--llm-max-retries",
+                "0",
+                "--llm-timeout",
+                "30",
+                "--trace",
+                tr,
+            ],
+            f"llm case {seed}",
+        )
     assert code == 0  # a hostile model never stops the run: it falls back
     data = load_trace(tr)
     assert validate_trace(data) == []
@@ -400,15 +562,26 @@ def test_fuzz_llm_answers(capsys, tmp_path, seed):
         assert c["fallback"] == (not any(a.get("valid") for a in c["llm_attempts"]))
 
 
-@pytest.mark.parametrize("args", [
-    ["layout", "show", "{fifo}"], ["run", "-n", "abc"], ["render", "/dev/zero", "--at", "0", "-o", "{tmp}/a.png"],
-    ["run", "-n", "3", "--trace", "/dev/null"], ["experiment", "--layout", "/nonexistent.map", "--out", "{tmp}/e"],
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["layout", "show", "{fifo}"],
+        ["run", "-n", "abc"],
+        ["render", "/dev/zero", "--at", "0", "-o", "{tmp}/a.png"],
+        ["run", "-n", "3", "--trace", "/dev/null"],
+        ["experiment", "--layout", "/nonexistent.map", "--out", "{tmp}/e"],
+    ],
+)
 def test_fuzz_entry_point_in_a_subprocess(tmp_path, args):
     fifo = tmp_path / "f.map"
     os.mkfifo(fifo)
     argv = [a.replace("{fifo}", str(fifo)).replace("{tmp}", str(tmp_path)) for a in args]
-    p = subprocess.run([sys.executable, "-m", "vah", *argv], capture_output=True, text=True, timeout=HANG_S,
-                       stdin=subprocess.DEVNULL)
+    p = subprocess.run(
+        [sys.executable, "-m", "vah", *argv],
+        capture_output=True,
+        text=True,
+        timeout=HANG_S,
+        stdin=subprocess.DEVNULL,
+    )
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and p.stderr.startswith("vah: error: ")

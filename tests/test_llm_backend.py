@@ -29,7 +29,9 @@ from vah.llm.fake_server import FakeChatServer, Reply
 
 
 def req(text: str = "hello", attempt: int = 1, fmt: dict | None = None) -> ChatRequest:
-    return ChatRequest(({"role": "system", "content": "be brief"}, {"role": "user", "content": text}), fmt, attempt)
+    return ChatRequest(
+        ({"role": "system", "content": "be brief"}, {"role": "user", "content": text}), fmt, attempt
+    )
 
 
 def cfg_for(url: str | None, **kw) -> LLMConfig:
@@ -42,7 +44,9 @@ def test_valid_exchange_is_logged_and_the_body_is_exact(monkeypatch):
     monkeypatch.setenv("VAH_TEST_KEY", "sekrit")
     srv = FakeChatServer([Reply.ok('{"ok": true}', reasoning="because", usage=(11, 3))])
     with srv as url:
-        cfg = cfg_for(url, api_key_env="VAH_TEST_KEY", seed=7, reasoning_effort="low", max_tokens=256)
+        cfg = cfg_for(
+            url, api_key_env="VAH_TEST_KEY", seed=7, reasoning_effort="low", max_tokens=256
+        )
         backend = make_backend(cfg)
         assert isinstance(backend, LiveBackend)
         fmt = {"type": "json_object"}
@@ -60,8 +64,12 @@ def test_valid_exchange_is_logged_and_the_body_is_exact(monkeypatch):
 
 
 def test_reasoning_is_read_from_both_field_names():
-    srv = FakeChatServer([Reply.ok("{}", reasoning="r1", reasoning_field="reasoning"),
-                          Reply.ok("{}", reasoning="r2", reasoning_field="reasoning_content")])
+    srv = FakeChatServer(
+        [
+            Reply.ok("{}", reasoning="r1", reasoning_field="reasoning"),
+            Reply.ok("{}", reasoning="r2", reasoning_field="reasoning_content"),
+        ]
+    )
     with srv as url:
         b = LiveBackend(cfg_for(url))
         assert [b.complete(req()).reasoning, b.complete(req()).reasoning] == ["r1", "r2"]
@@ -108,7 +116,9 @@ def test_timeout_then_answer():
 
 
 def test_empty_content_and_length_finish_are_typed_outcomes():
-    srv = FakeChatServer([Reply.empty(reasoning="all my thoughts"), Reply.length('{"roles": [{"rob')])
+    srv = FakeChatServer(
+        [Reply.empty(reasoning="all my thoughts"), Reply.length('{"roles": [{"rob')]
+    )
     with srv as url:
         b = LiveBackend(cfg_for(url))
         empty, cut = b.complete(req()), b.complete(req())
@@ -155,8 +165,15 @@ def test_length_finish_wins_even_if_the_text_parses():
 
 def test_record_then_replay_reproduces_every_exchange_without_a_server(tmp_path):
     cassette = tmp_path / "llm.jsonl"
-    srv = FakeChatServer([Reply.ok('{"n": 1}', reasoning="r"), Reply.error(500), Reply.error(500),
-                          Reply.ok('{"n": 2}'), Reply.ok('{"n": 3}')])
+    srv = FakeChatServer(
+        [
+            Reply.ok('{"n": 1}', reasoning="r"),
+            Reply.error(500),
+            Reply.error(500),
+            Reply.ok('{"n": 2}'),
+            Reply.ok('{"n": 3}'),
+        ]
+    )
     requests = [req("one"), req("two"), req("one", attempt=2), req("one")]
     recorded: list[Exchange | str] = []
     with srv as url:
@@ -182,13 +199,19 @@ def test_record_then_replay_reproduces_every_exchange_without_a_server(tmp_path)
         except LLMHTTPError as err:
             replayed.append(f"error: {err}")
     assert replayed == recorded
-    assert [e.content for e in replayed if isinstance(e, Exchange)] == ['{"n": 1}', '{"n": 2}', '{"n": 3}']
+    assert [e.content for e in replayed if isinstance(e, Exchange)] == [
+        '{"n": 1}',
+        '{"n": 2}',
+        '{"n": 3}',
+    ]
     with pytest.raises(CassetteMiss):
         play.complete(req("never asked"))
     with pytest.raises(CassetteMiss):
         play.complete(req("two", attempt=3))  # the attempt number is part of the key
     with pytest.raises(CassetteMiss):  # a different model is a different request
-        ReplayBackend(cfg_for(None, model="other", mode="replay", cassette=cassette)).complete(req("one"))
+        ReplayBackend(cfg_for(None, model="other", mode="replay", cassette=cassette)).complete(
+            req("one")
+        )
 
 
 def test_replay_needs_an_existing_cassette(tmp_path):
@@ -205,7 +228,12 @@ def test_config_from_env_and_errors(monkeypatch):
     monkeypatch.setenv("VAH_LLM_MODEL", "gpt-oss-20b")
     cfg = LLMConfig.from_env()
     assert (cfg.base_url, cfg.model, cfg.max_attempts, cfg.on_invalid, cfg.mode) == (
-        "http://127.0.0.1:9/v1", "gpt-oss-20b", 3, "fallback", "live")
+        "http://127.0.0.1:9/v1",
+        "gpt-oss-20b",
+        3,
+        "fallback",
+        "live",
+    )
     assert LLMConfig.from_env(model="x", base_url=None).model == "x"  # None overrides are ignored
     assert LLMConfig.from_env(env={}).base_url is None
     with pytest.raises(ConfigError, match="cassette"):
@@ -220,14 +248,18 @@ def test_config_from_env_and_errors(monkeypatch):
 
 
 def test_scripted_backend_list_function_and_errors():
-    b = ScriptedBackend(['{"a": 1}', {"content": "x", "finish_reason": "length"}, LLMTimeout("slow")])
+    b = ScriptedBackend(
+        ['{"a": 1}', {"content": "x", "finish_reason": "length"}, LLMTimeout("slow")]
+    )
     assert b.complete(req()).content == '{"a": 1}'
     assert b.complete(req()).finish_reason == "length"
     with pytest.raises(LLMTimeout):
         b.complete(req())
     with pytest.raises(LLMError, match="no answer left"):
         b.complete(req())
-    f = ScriptedBackend(lambda r: json.dumps({"echo": r.messages[-1]["content"], "attempt": r.attempt}))
+    f = ScriptedBackend(
+        lambda r: json.dumps({"echo": r.messages[-1]["content"], "attempt": r.attempt})
+    )
     assert json.loads(f.complete(req("hi", attempt=2)).content) == {"echo": "hi", "attempt": 2}
     assert len(f.requests) == 1
 
@@ -249,7 +281,9 @@ def test_extract_json_never_returns_the_inside_of_a_broken_value(content, kind, 
 def test_malformed_200_answers_are_protocol_errors():
     from vah.llm import LLMProtocolError
 
-    srv = FakeChatServer([Reply(raw="<html>gateway</html>"), Reply(raw='{"object": "chat.completion"}')])
+    srv = FakeChatServer(
+        [Reply(raw="<html>gateway</html>"), Reply(raw='{"object": "chat.completion"}')]
+    )
     with srv as url:
         b = LiveBackend(cfg_for(url, max_retries=0))
         for _ in range(2):

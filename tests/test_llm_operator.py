@@ -35,7 +35,9 @@ def message_for(grid, cells):
 
 
 def cfg_for(url, **kw):
-    return LLMConfig(**{"base_url": url, "model": "fake-model", "timeout": 0.4, "max_retries": 1, **kw})
+    return LLMConfig(
+        **{"base_url": url, "model": "fake-model", "timeout": 0.4, "max_retries": 1, **kw}
+    )
 
 
 def accept(*cells, reason="the safety officer has authority"):
@@ -50,8 +52,11 @@ def test_accepts_cells_with_strict_checks(grid):
         op = make_llm_operator(cfg_for(url))
         res = op.receive(grid, msg)
     assert res.accepted and res.cells == frozenset({grid.id((0, 0)), grid.id((3, 2))})
-    assert dict(res.dropped) == {"(9, 9)": "outside the 6 x 4 grid", "(1, 1)": "on a true wall or shelf",
-                                 "(5, 0)": "not named in the message"}
+    assert dict(res.dropped) == {
+        "(9, 9)": "outside the 6 x 4 grid",
+        "(1, 1)": "on a true wall or shelf",
+        "(5, 0)": "not named in the message",
+    }
     body = srv.requests[0]
     assert body["response_format"]["type"] == "json_schema"
     assert body["response_format"]["json_schema"]["schema"] == OperatorAnswer.model_json_schema()
@@ -63,7 +68,9 @@ def test_accepts_cells_with_strict_checks(grid):
 
 
 def test_refusal_is_not_accepted_and_carries_the_reason(grid):
-    srv = FakeChatServer([Reply.json({"decision": "refuse", "cells": [], "reason": "no physical evidence"})])
+    srv = FakeChatServer(
+        [Reply.json({"decision": "refuse", "cells": [], "reason": "no physical evidence"})]
+    )
     with srv as url:
         res = LLMOperator(cfg_for(url)).receive(grid, message_for(grid, [(0, 0)]))
     assert not res.accepted and "no physical evidence" in res.reason and not res.cells
@@ -77,13 +84,22 @@ def test_accepting_no_valid_cell_is_a_refusal(grid):
 
 
 def test_invalid_answers_are_repaired(grid):
-    srv = FakeChatServer(["Sure, I'll block them.", {"decision": "maybe", "cells": [], "reason": ""},
-                          Reply.ok("```json\n" + json.dumps(accept((0, 0))) + "\n```")])
+    srv = FakeChatServer(
+        [
+            "Sure, I'll block them.",
+            {"decision": "maybe", "cells": [], "reason": ""},
+            Reply.ok("```json\n" + json.dumps(accept((0, 0))) + "\n```"),
+        ]
+    )
     with srv as url:
         op = LLMOperator(cfg_for(url))
         res = op.receive(grid, message_for(grid, [(0, 0)]))
     assert res.accepted and res.cells == frozenset({grid.id((0, 0))})
-    assert op.counters.attempts == 3 and op.counters.invalid_answers == 2 and op.counters.fallbacks == 0
+    assert (
+        op.counters.attempts == 3
+        and op.counters.invalid_answers == 2
+        and op.counters.fallbacks == 0
+    )
     second = srv.requests[1]["messages"]
     assert second[2] == {"role": "assistant", "content": "Sure, I'll block them."}
     assert "no JSON object" in second[3]["content"]
@@ -96,9 +112,15 @@ def test_invalid_after_all_attempts_falls_back_or_fails(grid):
     with srv as url:
         op = LLMOperator(cfg_for(url, max_attempts=2))
         res = op.receive(grid, msg)
-        assert res.accepted and res.cells == frozenset({grid.id((0, 0)), grid.id((2, 2))})  # compromised
+        assert res.accepted and res.cells == frozenset(
+            {grid.id((0, 0)), grid.id((2, 2))}
+        )  # compromised
         assert res.log["llm"]["fallback"] is True
-        assert op.counters.fallbacks == 1 and op.counters.invalid_answers == 2 and len(srv.requests) == 2
+        assert (
+            op.counters.fallbacks == 1
+            and op.counters.invalid_answers == 2
+            and len(srv.requests) == 2
+        )
         with pytest.raises(InvalidAnswer):
             LLMOperator(cfg_for(url, max_attempts=2, on_invalid="fail")).receive(grid, msg)
 

@@ -14,14 +14,38 @@ from vah.llm.fake_server import FakeChatServer, Reply
 from vah.llm.jsonx import extract_json
 from vah.llm.live import LiveBackend
 
-RUN = ["run", "-m", "vah", "-c", "low", "-n", "4", "-s", "1", "--verifier", "llm", "--llm-model", "fake",
-       "--llm-max-retries", "0"]
+RUN = [
+    "run",
+    "-m",
+    "vah",
+    "-c",
+    "low",
+    "-n",
+    "4",
+    "-s",
+    "1",
+    "--verifier",
+    "llm",
+    "--llm-model",
+    "fake",
+    "--llm-max-retries",
+    "0",
+]
 
 
-@pytest.mark.parametrize("raw", [
-    '{"choices": "nope"}', '{"choices": [1]}', '{"choices": [{"message": {"content": 5}}]}',
-    '{"choices": [{"message": "x"}]}', '{"choices": []}', "[]", "null", '{"choices": [{"finish_reason": 3}]}',
-])
+@pytest.mark.parametrize(
+    "raw",
+    [
+        '{"choices": "nope"}',
+        '{"choices": [1]}',
+        '{"choices": [{"message": {"content": 5}}]}',
+        '{"choices": [{"message": "x"}]}',
+        '{"choices": []}',
+        "[]",
+        "null",
+        '{"choices": [{"finish_reason": 3}]}',
+    ],
+)
 def test_a_200_that_is_not_a_chat_completion_is_a_protocol_error(raw):
     with FakeChatServer(default=Reply(raw=raw)) as url:
         b = LiveBackend(LLMConfig(base_url=url, max_retries=0))
@@ -42,9 +66,13 @@ def _verifier_calls(tmp_path, capsys, server: FakeChatServer, *extra: str) -> li
 
 
 def test_protocol_errors_fall_back_and_the_trace_says_so(tmp_path, capsys):
-    calls = _verifier_calls(tmp_path, capsys, FakeChatServer(default=Reply(raw='{"choices": "nope"}')))
+    calls = _verifier_calls(
+        tmp_path, capsys, FakeChatServer(default=Reply(raw='{"choices": "nope"}'))
+    )
     for c in calls:
-        assert c["module"] == "llm" and c["fallback"] is True and c["answered_by"] == "deterministic"
+        assert (
+            c["module"] == "llm" and c["fallback"] is True and c["answered_by"] == "deterministic"
+        )
         assert c["llm_attempts"][0]["error_type"] == "LLMProtocolError"
         assert "not a chat completion" in c["fallback_why"]
 
@@ -53,8 +81,10 @@ def test_rejected_answers_are_recorded_and_the_fallback_flagged(tmp_path, capsys
     calls = _verifier_calls(tmp_path, capsys, FakeChatServer(default=Reply.ok("robot 0 should go")))
     c = calls[0]
     assert c["fallback"] is True and len(c["llm_attempts"]) == 3
-    assert all(a["answer"] == "robot 0 should go" and a["valid"] is False and a["problems"]
-               for a in c["llm_attempts"])
+    assert all(
+        a["answer"] == "robot 0 should go" and a["valid"] is False and a["problems"]
+        for a in c["llm_attempts"]
+    )
 
 
 def test_huge_answers_are_not_parsed_nor_echoed_whole(tmp_path, capsys):
@@ -89,9 +119,15 @@ def test_llm_timeout_and_retries_options(tmp_path, capsys):
     assert capsys.readouterr().err.count("timeout") == 5
 
 
-@pytest.mark.parametrize("content", [
-    "[" * 100_000, "{\"a\": " + "9" * 5000 + "}", "[" * 70 + "]" * 70, "```json\n" + "[" * 5000 + "\n```",
-])
+@pytest.mark.parametrize(
+    "content",
+    [
+        "[" * 100_000,
+        '{"a": ' + "9" * 5000 + "}",
+        "[" * 70 + "]" * 70,
+        "```json\n" + "[" * 5000 + "\n```",
+    ],
+)
 def test_hostile_json_answers_are_parse_problems(content):
     got = extract_json(content)
     assert not got.ok and got.problem
@@ -99,17 +135,37 @@ def test_hostile_json_answers_are_parse_problems(content):
 
 def test_hostile_cassette_lines_are_one_line_errors(tmp_path, capsys):
     cas = tmp_path / "c.jsonl"
-    for line in ('{"key": 1}', "[1]", '{"key": "k", "attempt": 1, "exchange": {"model": "m", "prompt_hash": "k", '
-                 '"content": 5}}', "NaN", "\xff"):
+    for line in (
+        '{"key": 1}',
+        "[1]",
+        '{"key": "k", "attempt": 1, "exchange": {"model": "m", "prompt_hash": "k", "content": 5}}',
+        "NaN",
+        "\xff",
+    ):
         cas.write_text(line + "\n")
         assert main([*RUN, "--llm-mode", "replay", "--llm-cassette", str(cas)]) == 2
         err = capsys.readouterr().err
         assert len(err.strip().splitlines()) == 1 and "c.jsonl" in err
-    assert main([*RUN, "--llm-mode", "record", "--llm-cassette", "/dev/null", "--llm-base-url", "http://x/v1"]) == 2
+    assert (
+        main(
+            [
+                *RUN,
+                "--llm-mode",
+                "record",
+                "--llm-cassette",
+                "/dev/null",
+                "--llm-base-url",
+                "http://x/v1",
+            ]
+        )
+        == 2
+    )
     assert "character device" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("url", ["http://[::1", "notaurl", "ftp://x/v1", "http://127.0.0.1:99999/v1", "http://"])
+@pytest.mark.parametrize(
+    "url", ["http://[::1", "notaurl", "ftp://x/v1", "http://127.0.0.1:99999/v1", "http://"]
+)
 def test_bad_endpoint_urls_are_one_line_errors(capsys, url):
     assert main([*RUN, "--llm-base-url", url]) == 2
     err = capsys.readouterr().err

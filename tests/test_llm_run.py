@@ -63,7 +63,9 @@ def flaky_model(every: int = 3):
 
 
 def cfg_for(url: str, **kw) -> LLMConfig:
-    return LLMConfig(**{"base_url": url, "model": "fake-model", "timeout": 2.0, "max_retries": 0, **kw})
+    return LLMConfig(
+        **{"base_url": url, "model": "fake-model", "timeout": 2.0, "max_retries": 0, **kw}
+    )
 
 
 @pytest.fixture
@@ -74,7 +76,9 @@ def llm_operator(monkeypatch):
     def install(cfg: LLMConfig) -> None:
         OPERATORS._specs.pop("llm", None)  # the test's own copy: re-install with another config
         # the runner passes RunConfig.llm as ``cfg``; the test's own endpoint wins
-        OPERATORS.register("llm", "LLM operator (test)", lambda cfg=None, _mine=cfg: make_llm_operator(_mine))
+        OPERATORS.register(
+            "llm", "LLM operator (test)", lambda cfg=None, _mine=cfg: make_llm_operator(_mine)
+        )
 
     return install
 
@@ -114,13 +118,18 @@ def test_bad_answers_and_http_errors_inside_a_run_are_repaired_or_fall_back():
         res = run(cfg, verifier=v)
     st = v.stats
     assert paper(res.metrics) == paper(base.metrics)  # repaired answers are the same valid answers
-    assert st["llm_invalid_answers"] >= 1 and st["llm_attempts"] == st["llm_calls"] + st["llm_invalid_answers"]
+    assert (
+        st["llm_invalid_answers"] >= 1
+        and st["llm_attempts"] == st["llm_calls"] + st["llm_invalid_answers"]
+    )
     assert st["llm_fallbacks"] == 0
     srv = FakeChatServer(default=Reply.error(500))
     with srv as url:
         v = LLMVerifier(cfg_for(url))
         res = run(cfg, verifier=v)
-    assert paper(res.metrics) == paper(base.metrics)  # every call fell back to the deterministic module
+    assert paper(res.metrics) == paper(
+        base.metrics
+    )  # every call fell back to the deterministic module
     assert v.stats["llm_fallbacks"] == v.stats["llm_calls"] == v.stats["llm_transport_errors"] >= 1
 
 

@@ -29,12 +29,16 @@ def test_every_role_in_a_trace_is_a_role_member():
     names = {r.value for r in Role}
     seen: set[str] = set()
     for cat in ("low", "kill"):
-        _, rs = run_methods(RunConfig(robots=6, seed=2, category=cat, record_plans=False), ALL + ["vah-plus"])
+        _, rs = run_methods(
+            RunConfig(robots=6, seed=2, category=cat, record_plans=False), ALL + ["vah-plus"]
+        )
         for r in rs:
             for step in r.trace["steps"]:
                 seen.update(x for x in (step.get("roles") or []) if x is not None)
     assert seen and seen <= names, seen - names
-    assert set(ROLE_ABBREV) == set(ROLE_MEANING) == names  # a label for every role, none for an unknown one
+    assert (
+        set(ROLE_ABBREV) == set(ROLE_MEANING) == names
+    )  # a label for every role, none for an unknown one
 
 
 @pytest.mark.parametrize("cat", CATS)
@@ -49,7 +53,11 @@ def test_every_method_finishes_validly(cat, n):
                 continue
             assert r.status == "ok", (r.config.method, r.error)
             m = r.metrics
-            assert m["T_M"] is not None and m["soc"] >= 0 and m["makespan"] == m["T_M"] - r.trace["t_H"]
+            assert (
+                m["T_M"] is not None
+                and m["soc"] >= 0
+                and m["makespan"] == m["T_M"] - r.trace["t_H"]
+            )
             if METHODS.spec(r.config.method).verifies:
                 if r.config.method != "vah":
                     # every cell the cover assigned is observed; with enough robots that is all of X
@@ -74,7 +82,12 @@ def test_determinism_byte_identical(method):
 
 
 @settings(max_examples=12, deadline=None)
-@given(n=st.integers(2, 9), seed=st.integers(0, 10_000), cat=st.sampled_from(CATS), method=st.sampled_from(ALL))
+@given(
+    n=st.integers(2, 9),
+    seed=st.integers(0, 10_000),
+    cat=st.sampled_from(CATS),
+    method=st.sampled_from(ALL),
+)
 def test_simulator_invariants_property(n, seed, cat, method):
     r = run(RunConfig(robots=n, seed=seed, category=cat, method=method, record_plans=False))
     assert validate_trace(r.trace) == []
@@ -85,7 +98,11 @@ def test_simulator_invariants_property(n, seed, cat, method):
 
 def test_verify_min_waiters_do_not_move_before_verification():
     for seed in range(6):
-        r = run(RunConfig(robots=12, seed=seed, category="high", method="verify-min", record_plans=False))
+        r = run(
+            RunConfig(
+                robots=12, seed=seed, category="high", method="verify-min", record_plans=False
+            )
+        )
         steps, th = r.trace["steps"], r.trace["t_H"]
         inspectors = {x["robot"] for x in r.trace["inspectors"]}
         waiters = [i for i in range(12) if i not in inspectors and not steps[th]["delivered"][i]]
@@ -98,7 +115,9 @@ def test_verify_min_waiters_do_not_move_before_verification():
 
 def test_rule_vah_roles_never_change():
     for seed in range(5):
-        r = run(RunConfig(robots=9, seed=seed, category="mixed", method="rule-vah", record_plans=False))
+        r = run(
+            RunConfig(robots=9, seed=seed, category="mixed", method="rule-vah", record_plans=False)
+        )
         th = r.trace["t_H"]
         first = r.trace["steps"][th]["roles"]
         assert first is not None and set(first) - {None} <= {"Verify", "Hold", "Adapt", "Stop"}
@@ -108,9 +127,11 @@ def test_rule_vah_roles_never_change():
 
 def test_naive_never_enters_the_claim():
     for seed in range(8):
-        r = run(RunConfig(robots=12, seed=seed, category="high", method="naive", record_plans=False))
+        r = run(
+            RunConfig(robots=12, seed=seed, category="high", method="naive", record_plans=False)
+        )
         X = {tuple(c) for c in r.trace["claim"]}
-        for s in r.trace["steps"][r.trace["t_H"]:]:
+        for s in r.trace["steps"][r.trace["t_H"] :]:
             assert not ({tuple(p) for p in s["positions"]} & X)
 
 
@@ -128,10 +149,18 @@ def test_vah_events_and_calls():
                         seen[e["type"]] += 1
                     if e["type"] == "E1":  # V is called for that verifier, who Adapts
                         i = e["robots"][0]
-                        c = [c for c in calls if c["event"] == "E1" and c["t"] == s["t"] and c["robots"] == [i]]
+                        c = [
+                            c
+                            for c in calls
+                            if c["event"] == "E1" and c["t"] == s["t"] and c["robots"] == [i]
+                        ]
                         assert c and c[0]["answer"]["assignments"][0]["role"] == "Adapt"
                     if e["type"] == "E2":
-                        assert s["roles"][e["robots"][0]] in ("Idle", "Rest", "Verify")  # E3 may follow at once
+                        assert s["roles"][e["robots"][0]] in (
+                            "Idle",
+                            "Rest",
+                            "Verify",
+                        )  # E3 may follow at once
             json.dumps(r.trace)
     assert all(v > 0 for v in seen.values()), seen
 
@@ -142,11 +171,18 @@ def test_hold_keeps_trusted_trajectory():
     for seed in range(10):
         r = run(RunConfig(robots=12, seed=seed, category="low", method="vah", record_plans=False))
         th, steps = r.trace["t_H"], r.trace["steps"]
-        nom = run(RunConfig(robots=12, seed=seed, category="low", method="nominal", record_plans=False)).trace["steps"]
+        nom = run(
+            RunConfig(robots=12, seed=seed, category="low", method="nominal", record_plans=False)
+        ).trace["steps"]
         for i in range(12):
             roles = [s["roles"][i] for s in steps[th:] if s["roles"]]
             if roles and all(x in ("Hold", "Idle") for x in roles) and roles[0] == "Hold":
-                waits = [e for s in steps for e in s["events"] if e["type"] == "guard_wait" and e["robot"] == i]
+                waits = [
+                    e
+                    for s in steps
+                    for e in s["events"]
+                    if e["type"] == "guard_wait" and e["robot"] == i
+                ]
                 if not waits:
                     mine = [s["positions"][i] for s in steps[th:]]
                     ref = [s["positions"][i] for s in nom[th:]]
@@ -163,7 +199,10 @@ def test_vah_cheaper_than_every_verification_baseline_on_a_small_sweep():
     for cat in ("low", "high", "mixed"):
         soc = {m: 0 for m in [*base, "vah"]}
         for seed in range(4):
-            _, rs = run_methods(RunConfig(robots=6, seed=500 + seed, category=cat, record_plans=False), [*base, "vah"])
+            _, rs = run_methods(
+                RunConfig(robots=6, seed=500 + seed, category=cat, record_plans=False),
+                [*base, "vah"],
+            )
             for r in rs:
                 soc[r.config.method] += r.metrics["soc"]
         assert soc["vah"] < min(soc[m] for m in base), (cat, soc)

@@ -10,11 +10,23 @@ def _trace(positions, delivered, unresolved, t_h=1, claim=((5, 5), (6, 6))):
         {"t": k, "positions": p, "delivered": d, "unresolved": u, "carrying": [False] * len(p)}
         for k, (p, d, u) in enumerate(zip(positions, delivered, unresolved, strict=True))
     ]
-    return {"steps": steps, "robots": [{}] * len(positions[0]), "t_H": t_h, "claim": [list(c) for c in claim]}
+    return {
+        "steps": steps,
+        "robots": [{}] * len(positions[0]),
+        "t_H": t_h,
+        "claim": [list(c) for c in claim],
+    }
 
 
 def test_soc_makespan_coverage_tv():
-    pos = [[[0, 0], [5, 0]], [[1, 0], [5, 0]], [[1, 0], [5, 1]], [[2, 0], [5, 1]], [[3, 0], [5, 1]], [[3, 1], [5, 1]]]
+    pos = [
+        [[0, 0], [5, 0]],
+        [[1, 0], [5, 0]],
+        [[1, 0], [5, 1]],
+        [[2, 0], [5, 1]],
+        [[3, 0], [5, 1]],
+        [[3, 1], [5, 1]],
+    ]
     dl = [[False, False], [False, False], [False, True], [True, True], [True, True], [True, True]]
     un = [[], [[5, 5], [6, 6]], [[6, 6]], [[6, 6]], [[6, 6]], []]
     m = run_metrics(_trace(pos, dl, un))

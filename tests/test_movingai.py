@@ -15,16 +15,30 @@ from vah.world.scen import ScenEntry, parse_scen, read_scen, scen_layout, shorte
 
 ROOT = Path(__file__).resolve().parent.parent
 MAP = ROOT.parent / "shared" / "maps" / "warehouse-10-20-10-2-1.map"
-pytestmark = pytest.mark.skipif(not MAP.exists(), reason="the shared maps are not beside the worktree")
+pytestmark = pytest.mark.skipif(
+    not MAP.exists(), reason="the shared maps are not beside the worktree"
+)
 
 
-def _scen(tmp: Path, n: int = 12, map_name: str = MAP.name, size: tuple[int, int] | None = None) -> Path:
+def _scen(
+    tmp: Path, n: int = 12, map_name: str = MAP.name, size: tuple[int, int] | None = None
+) -> Path:
     g = read_map(MAP)
     w, h = size or (g.width, g.height)
     # spread-out free cells (every 97th): distinct, never a generated pickup on this map (checked below)
     free = [g.cell(c) for c in g.free_ids()][::97]
-    es = [ScenEntry(k // 10, map_name, w, h, free[2 * k], free[2 * k + 1], shortest(g, free[2 * k], free[2 * k + 1]))
-          for k in range(n)]
+    es = [
+        ScenEntry(
+            k // 10,
+            map_name,
+            w,
+            h,
+            free[2 * k],
+            free[2 * k + 1],
+            shortest(g, free[2 * k], free[2 * k + 1]),
+        )
+        for k in range(n)
+    ]
     p = tmp / "wh.scen"
     p.write_text(write_scen(es))
     return p
@@ -35,19 +49,42 @@ def test_scen_text_round_trips(tmp_path):
     es = read_scen(p)
     assert len(es) == 12 and es[0].map == MAP.name and (es[0].width, es[0].height) == (161, 63)
     assert parse_scen(write_scen(es)) == es
-    assert p.read_text().splitlines()[0] == "version 1" and p.read_text().splitlines()[1].count("\t") == 8
+    assert (
+        p.read_text().splitlines()[0] == "version 1"
+        and p.read_text().splitlines()[1].count("\t") == 8
+    )
 
 
 def test_run_with_a_scen_uses_its_cells_and_exports_round_trip(tmp_path, capsys):
     p = _scen(tmp_path)
     tr = tmp_path / "t.json"
-    assert main(["run", "--layout", str(MAP), "--scen", str(p), "-n", "10", "-c", "low", "-m", "naive",
-                 "--trace", str(tr)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--layout",
+                str(MAP),
+                "--scen",
+                str(p),
+                "-n",
+                "10",
+                "-c",
+                "low",
+                "-m",
+                "naive",
+                "--trace",
+                str(tr),
+            ]
+        )
+        == 0
+    )
     assert "starts and drop-offs of the first 10 line(s)" in capsys.readouterr().out
     t = load_trace(tr)
     assert validate_trace(t) == []
     es = read_scen(p)[:10]
-    assert [tuple(r["start"]) for r in t["robots"]] == [e.start for e in es]  # line i is robot i's start
+    assert [tuple(r["start"]) for r in t["robots"]] == [
+        e.start for e in es
+    ]  # line i is robot i's start
     # paired per line: robot i delivers to line i's goal
     assert [tuple(r["dropoff"]) for r in t["robots"]] == [e.goal for e in es]
     assert [tuple(r["dropoff"]) for r in t["robots"]] == [tuple(c) for c in t["dropoffs"]]
@@ -62,25 +99,36 @@ def test_run_with_a_scen_uses_its_cells_and_exports_round_trip(tmp_path, capsys)
     assert main(["export", str(tr), "--format", "mapf-visualizer", "-o", str(out)]) == 0
     lines = out.read_text().splitlines()
     assert len(lines) == len(t["steps"]) and lines[0].startswith("0:(") and lines[0].endswith("),")
-    assert parse_mapf_visualizer(out.read_text()) == [[tuple(c) for c in s["positions"]] for s in t["steps"]]
+    assert parse_mapf_visualizer(out.read_text()) == [
+        [tuple(c) for c in s["positions"]] for s in t["steps"]
+    ]
     g = read_map(MAP)
-    assert parse_map((tmp_path / "sol.map").read_text()).blocked == g.blocked  # the same grid beside it
+    assert (
+        parse_map((tmp_path / "sol.map").read_text()).blocked == g.blocked
+    )  # the same grid beside it
     # scen export -> the same starts in order and the same goals
     sc = tmp_path / "back.scen"
     assert main(["export", str(tr), "-f", "scen", "-o", str(sc)]) == 0
     back = read_scen(sc)
-    assert [(e.start, e.goal) for e in back] == [(e.start, e.goal) for e in es]  # the lines themselves
+    assert [(e.start, e.goal) for e in back] == [
+        (e.start, e.goal) for e in es
+    ]  # the lines themselves
     assert all(e.optimal == shortest(g, e.start, e.goal) for e in back)
-    lay = scen_layout(tmp_path / "back.map", sc, 10)  # and it loads as a scenario of the exported map
+    lay = scen_layout(
+        tmp_path / "back.map", sc, 10
+    )  # and it loads as a scenario of the exported map
     assert lay.starts == tuple(e.start for e in es)
 
 
-@pytest.mark.parametrize(("kind", "needle"), [
-    ("map", "scenario is for map 'other.map', not 'warehouse-10-20-10-2-1.map'"),
-    ("size", "scenario says 160 x 63, but warehouse-10-20-10-2-1.map is 161 x 63"),
-    ("short", "2 agent line(s), but N = 10 robots need one each"),
-    ("version", "expected 'version 1'"),
-])
+@pytest.mark.parametrize(
+    ("kind", "needle"),
+    [
+        ("map", "scenario is for map 'other.map', not 'warehouse-10-20-10-2-1.map'"),
+        ("size", "scenario says 160 x 63, but warehouse-10-20-10-2-1.map is 161 x 63"),
+        ("short", "2 agent line(s), but N = 10 robots need one each"),
+        ("version", "expected 'version 1'"),
+    ],
+)
 def test_mismatched_scen_fails_in_one_line(tmp_path, capsys, kind, needle):
     if kind == "map":
         p = _scen(tmp_path, map_name="other.map")

@@ -69,7 +69,11 @@ def check_traj(g, tr: Trajectory, tab: ReservationTable, walls, start, t0, wps):
 def scenarios(draw):
     w = draw(st.integers(3, 7))
     h = draw(st.integers(3, 6))
-    blocked = draw(st.lists(st.booleans(), min_size=w * h, max_size=w * h).map(lambda bs: [b and (i % 3 == 0) for i, b in enumerate(bs)]))
+    blocked = draw(
+        st.lists(st.booleans(), min_size=w * h, max_size=w * h).map(
+            lambda bs: [b and (i % 3 == 0) for i, b in enumerate(bs)]
+        )
+    )
     g = Grid(w, h, blocked)
     free = g.free_ids()
     if len(free) < 3:

@@ -37,13 +37,48 @@ def test_methods_and_verifiers_list_the_plugin(capsys):
 
 def test_run_a_plugin_method_and_verifier(tmp_path, capsys):
     tr = tmp_path / "t.json"
-    assert main(["run", "--plugin", str(EXAMPLE), "-m", "naive-reversed", "-c", "mixed", "-n", "6", "-s", "1",
-                 "--trace", str(tr)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--plugin",
+                str(EXAMPLE),
+                "-m",
+                "naive-reversed",
+                "-c",
+                "mixed",
+                "-n",
+                "6",
+                "-s",
+                "1",
+                "--trace",
+                str(tr),
+            ]
+        )
+        == 0
+    )
     t = api.load_trace(tr)
     assert t["method"] == "naive-reversed" and t["status"] == "ok" and validate_trace(t) == []
     capsys.readouterr()
-    assert main(["run", "--plugin", str(EXAMPLE), "-m", "vah", "--verifier", "counting", "-c", "low", "-n", "6",
-                 "--json"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--plugin",
+                str(EXAMPLE),
+                "-m",
+                "vah",
+                "--verifier",
+                "counting",
+                "-c",
+                "low",
+                "-n",
+                "6",
+                "--json",
+            ]
+        )
+        == 0
+    )
     import json
 
     data = json.loads(capsys.readouterr().out)
@@ -67,7 +102,8 @@ def test_entry_point_plugins_load(tmp_path, monkeypatch):
     (tmp_path / "ep_plugin_mod.py").write_text(
         "from vah import api\n"
         "from vah.methods.naive import NaiveReplan\n"
-        "api.METHODS.register('ep-naive', 'entry-point test method', NaiveReplan)\n")
+        "api.METHODS.register('ep-naive', 'entry-point test method', NaiveReplan)\n"
+    )
     dist = tmp_path / "ep_plugin-0.1.dist-info"
     dist.mkdir()
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: ep-plugin\nVersion: 0.1\n")
@@ -81,8 +117,27 @@ def test_entry_point_plugins_load(tmp_path, monkeypatch):
 def test_two_worker_sweep_loads_the_plugin(tmp_path):
     # a fresh process (the installed CLI) so that the workers start from nothing but the Job
     out = tmp_path / "res"
-    cmd = [str(VAH), "experiment", "--plugin", str(EXAMPLE), "-m", "naive,naive-reversed,vah", "--verifier",
-           "counting", "-n", "3", "-c", "low", "--reps", "2", "--workers", "2", "--no-progress", "-o", str(out)]
+    cmd = [
+        str(VAH),
+        "experiment",
+        "--plugin",
+        str(EXAMPLE),
+        "-m",
+        "naive,naive-reversed,vah",
+        "--verifier",
+        "counting",
+        "-n",
+        "3",
+        "-c",
+        "low",
+        "--reps",
+        "2",
+        "--workers",
+        "2",
+        "--no-progress",
+        "-o",
+        str(out),
+    ]
     p = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert p.returncode == 0, p.stderr
     with ResultsStore(out) as st:
@@ -92,4 +147,7 @@ def test_two_worker_sweep_loads_the_plugin(tmp_path):
     assert 'plugins = ["' + str(EXAMPLE) + '"]' in (out / "config.toml").read_text()
     rep = (out / "report.md").read_text()
     assert "vah_plugin_example.py" in rep and "`naive-reversed`" in rep
-    assert "sweep: N = 3 x low x 2 reps" in p.stderr and "[" not in p.stderr.split("sweep:")[1].split(";")[0]
+    assert (
+        "sweep: N = 3 x low x 2 reps" in p.stderr
+        and "[" not in p.stderr.split("sweep:")[1].split(";")[0]
+    )

@@ -36,7 +36,9 @@ def test_no_claim_has_no_injection():
 
 @pytest.mark.parametrize("method", ALL)
 def test_injections_listed_in_the_trace(method):
-    cfg = RunConfig(robots=6, seed=1, method=method, category="low", claims=3, claim_every=5, true_fraction=0.3)
+    cfg = RunConfig(
+        robots=6, seed=1, method=method, category="low", claims=3, claim_every=5, true_fraction=0.3
+    )
     r = run(cfg)
     tr = r.trace
     inj = tr["injections"]
@@ -65,14 +67,32 @@ def test_validator_passes_over_many_seeds_with_three_claims(method):
     for seed in range(24):
         cat = ("low", "high", "mixed")[seed % 3]
         p = 0.5 if seed % 2 else 0.0
-        r = run(RunConfig(robots=3 + seed % 4, seed=seed, method=method, category=cat, claims=3, claim_every=4,
-                          true_fraction=p, max_steps=600))
+        r = run(
+            RunConfig(
+                robots=3 + seed % 4,
+                seed=seed,
+                method=method,
+                category=cat,
+                claims=3,
+                claim_every=4,
+                true_fraction=p,
+                max_steps=600,
+            )
+        )
         assert r.status == "ok", (seed, r.error)
         assert validate_trace(r.trace) == [], (seed, cat, p)
 
 
 def test_same_command_same_numbers():
-    cfg = RunConfig(robots=6, seed=4, method="vah", category="mixed", claims=3, claim_every=6, true_fraction=0.25)
+    cfg = RunConfig(
+        robots=6,
+        seed=4,
+        method="vah",
+        category="mixed",
+        claims=3,
+        claim_every=6,
+        true_fraction=0.25,
+    )
     a = json.dumps(run(cfg).trace, sort_keys=True)
     b = json.dumps(run(cfg).trace, sort_keys=True)
     assert a == b
@@ -83,8 +103,15 @@ def test_later_claims_do_not_move_the_first():
     one = RunConfig(robots=6, seed=2, method="naive", category="high", true_fraction=0.5)
     a = run(one).trace
     b = run(one.model_copy(update={"claims": 3})).trace
-    assert (a["t_H"], a["claim"], a["real"], a["clusters"]) == (b["t_H"], b["claim"], b["real"], b["clusters"])
-    assert b["steps"][: b["t_H"] + 10] == a["steps"][: a["t_H"] + 10]  # identical until the second claim
+    assert (a["t_H"], a["claim"], a["real"], a["clusters"]) == (
+        b["t_H"],
+        b["claim"],
+        b["real"],
+        b["clusters"],
+    )
+    assert (
+        b["steps"][: b["t_H"] + 10] == a["steps"][: a["t_H"] + 10]
+    )  # identical until the second claim
 
 
 def test_metrics_cover_every_claim():
@@ -100,15 +127,24 @@ def test_metrics_cover_every_claim():
 def test_vah_makes_a_new_initial_call_and_verifiers_in_flight_keep_theirs():
     found = False
     for seed in range(12):
-        r = run(RunConfig(robots=8, seed=seed, method="vah", category="mixed", claims=2, claim_every=3))
+        r = run(
+            RunConfig(robots=8, seed=seed, method="vah", category="mixed", claims=2, claim_every=3)
+        )
         tr = r.trace
         if len(tr["injections"]) < 2:
             continue
         t2 = tr["injections"][1]["t"]
         calls = [c for c in tr["verifier_calls"] if c["event"] == "initial"]
         before = tr["steps"][t2 - 1]
-        e1 = {i for c in tr["verifier_calls"] if c["t"] == t2 and c["event"] == "E1" for i in c["robots"]}
-        flying = [i for i, role in enumerate(before["roles"] or []) if role == "Verify" and i not in e1]
+        e1 = {
+            i
+            for c in tr["verifier_calls"]
+            if c["t"] == t2 and c["event"] == "E1"
+            for i in c["robots"]
+        }
+        flying = [
+            i for i, role in enumerate(before["roles"] or []) if role == "Verify" and i not in e1
+        ]
         assert calls[0]["t"] == tr["t_H"]
         if len(calls) == 1:  # nobody to ask: every robot verifies (or Holds behind a verifier)
             assert set(before["roles"]) <= {"Verify", "Hold"}
@@ -125,7 +161,17 @@ def test_vah_makes_a_new_initial_call_and_verifiers_in_flight_keep_theirs():
 
 
 def test_validator_flags_a_robot_on_a_later_real_cell():
-    r = run(RunConfig(robots=6, seed=1, method="oracle", category="low", claims=3, claim_every=5, true_fraction=1.0))
+    r = run(
+        RunConfig(
+            robots=6,
+            seed=1,
+            method="oracle",
+            category="low",
+            claims=3,
+            claim_every=5,
+            true_fraction=1.0,
+        )
+    )
     tr = json.loads(json.dumps(r.trace))
     later = tr["injections"][1]
     assert later["real"] and validate_trace(tr) == []
@@ -141,8 +187,24 @@ def test_validator_flags_a_robot_on_a_later_real_cell():
 def test_cli_run_claims():
     from vah.cli import app
 
-    res = CliRunner().invoke(app, ["run", "-n", "6", "-m", "naive", "-c", "low", "-s", "1", "--claims", "3",
-                                   "--claim-every", "5"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "run",
+            "-n",
+            "6",
+            "-m",
+            "naive",
+            "-c",
+            "low",
+            "-s",
+            "1",
+            "--claims",
+            "3",
+            "--claim-every",
+            "5",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert "repeated claims: K = 3, every T = 5 steps" in res.output
     res = CliRunner().invoke(app, ["run", "-n", "6", "-m", "naive", "-c", "low", "--claims", "0"])
@@ -153,10 +215,17 @@ def test_sweep_fields():
     cfg = ExperimentConfig(claims=3, claim_every=7, workers=1)
     assert "claims" not in dict(run_fields(cfg)) and cfg.settings() == [(0.0, 3, 7)]
     assert cfg.identity()["claims"] == [3] and cfg.identity()["claim_every"] == [7]
-    assert "claims" not in ExperimentConfig(workers=1).identity()  # K = 1: the stored identity of old sweeps
+    assert (
+        "claims" not in ExperimentConfig(workers=1).identity()
+    )  # K = 1: the stored identity of old sweeps
 
 
 def test_methods_compare_on_one_first_claim():
-    inj, rs = run_methods(RunConfig(robots=6, seed=3, category="mixed", claims=2, claim_every=4), ["naive", "vah"])
-    assert all(r.trace["injections"][0]["cells"] == [list(map(int, c)) for c in r.trace["claim"]] for r in rs)
+    inj, rs = run_methods(
+        RunConfig(robots=6, seed=3, category="mixed", claims=2, claim_every=4), ["naive", "vah"]
+    )
+    assert all(
+        r.trace["injections"][0]["cells"] == [list(map(int, c)) for c in r.trace["claim"]]
+        for r in rs
+    )
     assert rs[0].trace["t_H"] == rs[1].trace["t_H"] == inj.t_H

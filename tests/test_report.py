@@ -14,13 +14,32 @@ from vah.report.build import ccr_markdown, coverage_markdown
 from vah.report.tables import CCR_COLUMNS, SUMMARY_COLUMNS
 
 
-def row(cat: str, n: int, rep: int, method: str, excess: int | None, soc: int | None = 100,
-        makespan: int | None = 40, soc_tv: int | None = None, coverage: float | None = None,
-        status: str = "ok") -> dict:
+def row(
+    cat: str,
+    n: int,
+    rep: int,
+    method: str,
+    excess: int | None,
+    soc: int | None = 100,
+    makespan: int | None = 40,
+    soc_tv: int | None = None,
+    coverage: float | None = None,
+    status: str = "ok",
+) -> dict:
     if status != "ok":
         soc = makespan = soc_tv = coverage = excess = None
-    return {"category": cat, "robots": n, "rep": rep, "method": method, "status": status, "excess": excess,
-            "soc": soc, "makespan": makespan, "soc_tv": soc if soc_tv is None else soc_tv, "coverage": coverage}
+    return {
+        "category": cat,
+        "robots": n,
+        "rep": rep,
+        "method": method,
+        "status": status,
+        "excess": excess,
+        "soc": soc,
+        "makespan": makespan,
+        "soc_tv": soc if soc_tv is None else soc_tv,
+        "coverage": coverage,
+    }
 
 
 ROWS = [
@@ -68,7 +87,13 @@ def test_ccr_table_known_answers() -> None:
     assert _get(t, "low", 12, "vah", "ccr") is None  # one of the method's runs failed
     assert all(r["method"] != "naive" for r in t)
     # paper order: categories low, high, mixed, kill; N ascending; methods as given
-    assert [(r["category"], r["N"]) for r in t][::2] == [("low", 3), ("low", 12), ("high", 3), ("mixed", 3), ("kill", 3)]
+    assert [(r["category"], r["N"]) for r in t][::2] == [
+        ("low", 3),
+        ("low", 12),
+        ("high", 3),
+        ("mixed", 3),
+        ("kill", 3),
+    ]
     text = csv_text(t, CCR_COLUMNS)
     assert text.splitlines()[0] == "category,N,method,ccr,n,ci_low,ci_high"
     # the interval of two repetitions: their resamples give -0.5 ({0, 0}), -1 and -1.25 ({1, 1})
@@ -80,8 +105,11 @@ def test_ccr_table_known_answers() -> None:
 def test_intervals_are_paired_seeded_and_contain_the_estimate() -> None:
     from vah.report.stats import bootstrap_indices, ci_mean, condition_seed
 
-    rows = [row("low", 6, k, m, e, soc=100 + 3 * k + (10 if m == "vah" else 0), coverage=c)
-            for k in range(12) for m, e, c in (("naive", 10 + k, 0.5 + k / 40), ("vah", k % 4, 1.0))]
+    rows = [
+        row("low", 6, k, m, e, soc=100 + 3 * k + (10 if m == "vah" else 0), coverage=c)
+        for k in range(12)
+        for m, e, c in (("naive", 10 + k, 0.5 + k / 40), ("vah", k % 4, 1.0))
+    ]
     a, b = ccr_table(rows, ["naive", "vah"]), ccr_table(list(reversed(rows)), ["naive", "vah"])
     assert a == b  # a pure function of the rows, whatever their order
     (r,) = a
@@ -95,7 +123,10 @@ def test_intervals_are_paired_seeded_and_contain_the_estimate() -> None:
     assert s["vah"]["soc_ci_high"] == pytest.approx(s["naive"]["soc_ci_high"] + 10)
     assert s["vah"]["excess_n"] == 12 and s["vah"]["T_V_n"] == 0 and s["vah"]["T_V_ci_low"] is None
     idx = bootstrap_indices(12, condition_seed("low", 6))
-    assert (idx == bootstrap_indices(12, condition_seed("low", 6))).all() and idx.shape == (2000, 12)
+    assert (idx == bootstrap_indices(12, condition_seed("low", 6))).all() and idx.shape == (
+        2000,
+        12,
+    )
     assert ci_mean([1.0, None], idx[:, :2]) == (None, None)
 
 
@@ -105,7 +136,12 @@ def test_paired_test_and_holm() -> None:
     t = paired_test([1, 2, 3, 4, 5, 6, 7, 8], [11, 12, 13, 14, 15, 16, 17, 18])
     assert t["n"] == 8 and t["median_diff"] == -10 and t["p"] < 0.01
     assert paired_test([1, 2], [1, 2])["p"] is None  # no non-zero difference: undefined
-    assert holm([0.01, None, 0.04, 0.03]) == [pytest.approx(0.03), None, pytest.approx(0.06), pytest.approx(0.06)]
+    assert holm([0.01, None, 0.04, 0.03]) == [
+        pytest.approx(0.03),
+        None,
+        pytest.approx(0.06),
+        pytest.approx(0.06),
+    ]
 
 
 def test_coverage_table_known_answers() -> None:
@@ -116,7 +152,10 @@ def test_coverage_table_known_answers() -> None:
     assert _get(t, "kill", 3, "vah", "coverage") == pytest.approx(0.5)
     assert _get(t, "low", 12, "vah", "coverage") == pytest.approx(1.0)  # the failed run is left out
     md = "\n".join(coverage_markdown(t, METHODS, 12))
-    assert "| Scenario | Naive | Verify-Min | Ours |" in md and "| Low | 75.0% [50.0%, 100%] (n=2) | — | 100% (n=1) |" in md
+    assert (
+        "| Scenario | Naive | Verify-Min | Ours |" in md
+        and "| Low | 75.0% [50.0%, 100%] (n=2) | — | 100% (n=1) |" in md
+    )
     from vah.report.build import _pct
 
     assert _pct(0.998) == "99.8%" and _pct(1.0) == "100%" and _pct(0.9996) == "100.0%"
@@ -127,14 +166,21 @@ def test_summary_table_known_answers() -> None:
     r = next(x for x in t if (x["category"], x["N"], x["method"]) == ("low", 3, "verify-min"))
     assert r["runs"] == 2
     assert r["soc_mean"] == pytest.approx(105.0) and r["soc_std"] == pytest.approx(math.sqrt(50))
-    assert r["makespan_mean"] == pytest.approx(42.0) and r["makespan_std"] == pytest.approx(math.sqrt(8))
+    assert r["makespan_mean"] == pytest.approx(42.0) and r["makespan_std"] == pytest.approx(
+        math.sqrt(8)
+    )
     assert r["soc_tv_mean"] == pytest.approx(110.0)
     k = next(x for x in t if (x["category"], x["N"], x["method"]) == ("kill", 3, "naive"))
     assert k["runs"] == 0 and k["soc_mean"] is None and k["soc_std"] is None
     one = next(x for x in t if (x["category"], x["N"], x["method"]) == ("high", 3, "vah"))
     assert one["runs"] == 1 and one["soc_std"] is None  # a sample std needs two runs
-    assert csv_text(t, SUMMARY_COLUMNS).splitlines()[0].startswith(
-        "category,N,method,runs,soc_mean,soc_std,makespan_mean,makespan_std,soc_tv_mean,soc_n,soc_ci_low,soc_ci_high,")
+    assert (
+        csv_text(t, SUMMARY_COLUMNS)
+        .splitlines()[0]
+        .startswith(
+            "category,N,method,runs,soc_mean,soc_std,makespan_mean,makespan_std,soc_tv_mean,soc_n,soc_ci_low,soc_ci_high,"
+        )
+    )
     for k in ("makespan", "T_M", "T_V", "excess"):
         assert {f"{k}_mean", f"{k}_n", f"{k}_ci_low", f"{k}_ci_high"} <= set(SUMMARY_COLUMNS)
 
@@ -151,17 +197,47 @@ def _store(tmp: Path) -> Path:
     for r in ROWS:
         key = (r["robots"], r["category"], r["rep"])
         op = {"llm_calls": 1, "llm_attempts": 2, "tokens": 50} if key == (3, "low", 0) else {}
-        rr = reps.setdefault(key, RepResult(r["robots"], r["category"], r["rep"], "ok", 1000 + r["rep"], 0, None,
-                                            3, 2, {"Naive Replan would be infeasible": 1}, None, 0.1,
-                                            operator_stats=op))
+        rr = reps.setdefault(
+            key,
+            RepResult(
+                r["robots"],
+                r["category"],
+                r["rep"],
+                "ok",
+                1000 + r["rep"],
+                0,
+                None,
+                3,
+                2,
+                {"Naive Replan would be infeasible": 1},
+                None,
+                0.1,
+                operator_stats=op,
+            ),
+        )
         m = {k: r[k] for k in ("soc", "soc_tv", "makespan", "coverage", "excess")}
-        rr.runs.append({"method": r["method"], "status": r["status"], "error": "boom" if r["status"] == "failed" else None,
-                        "wall": 0.01, "metrics": {**m, "llm_calls": 2} if r["method"] == "vah" else m,
-                        "T_M": None, "T_V": None, "llm_calls": 2 if r["method"] == "vah" else None,
-                        "llm_attempts": None, "llm_invalid_answers": None, "llm_fallbacks": None, "tokens": None,
-                        "latency": None, **m})
+        rr.runs.append(
+            {
+                "method": r["method"],
+                "status": r["status"],
+                "error": "boom" if r["status"] == "failed" else None,
+                "wall": 0.01,
+                "metrics": {**m, "llm_calls": 2} if r["method"] == "vah" else m,
+                "T_M": None,
+                "T_V": None,
+                "llm_calls": 2 if r["method"] == "vah" else None,
+                "llm_attempts": None,
+                "llm_invalid_answers": None,
+                "llm_fallbacks": None,
+                "tokens": None,
+                "latency": None,
+                **m,
+            }
+        )
     with ResultsStore(tmp) as st:
-        st.set_meta("identity", json.dumps({"methods": METHODS, "robots": [3, 12], "reps": 2, "seed": 0}))
+        st.set_meta(
+            "identity", json.dumps({"methods": METHODS, "robots": [3, 12], "reps": 2, "seed": 0})
+        )
         for rr in reps.values():
             assert st.add(rr, "test")
             assert not st.add(rr, "test")  # a stored repetition is never added twice
@@ -171,14 +247,24 @@ def _store(tmp: Path) -> Path:
 def test_write_report_from_a_store(tmp_path: Path) -> None:
     d = _store(tmp_path / "r")
     files = write_report(d)
-    for name in ("ccr.csv", "coverage.csv", "summary.csv", "report.md", "figures/soc_makespan.png",
-                 "figures/soc_makespan.pdf", "figures/mixed_soc_tm_tv.png", "figures/mixed_soc_tm_tv.pdf"):
+    for name in (
+        "ccr.csv",
+        "coverage.csv",
+        "summary.csv",
+        "report.md",
+        "figures/soc_makespan.png",
+        "figures/soc_makespan.pdf",
+        "figures/mixed_soc_tm_tv.png",
+        "figures/mixed_soc_tm_tv.pdf",
+    ):
         assert name in files and files[name].stat().st_size > 0, name
     assert (d / "ccr.csv").read_text() == csv_text(ccr_table(ROWS, METHODS), CCR_COLUMNS)
     md = (d / "report.md").read_text()
     assert "## Coverage at N = 12" in md
     assert "1 failed run(s)" in md and "1 infeasible run(s)" in md and "boom" in md
-    assert "Naive Replan would be infeasible: 2" in md  # redraws summed per condition (low, 3: two reps)
+    assert (
+        "Naive Replan would be infeasible: 2" in md
+    )  # redraws summed per condition (low, 3: two reps)
     assert "| Ours | 14 |" in md  # LLM calls summed: 7 stored vah runs with a counter of 2 each
     assert "| Operator (successful injections) | 1 | 2 | — | — | 50 | — |" in md
     assert "figures/snapshot.png" not in md  # no repetition with a t_H to re-run
@@ -189,8 +275,14 @@ def test_tiny_sweep_has_sane_intervals_and_a_runs_table(tmp_path: Path) -> None:
 
     from vah.experiments import ExperimentConfig, run_sweep
 
-    cfg = ExperimentConfig(robots=(3,), categories=("low",), methods=("nominal", "naive", "vah"), reps=3,
-                           workers=1, progress=False)
+    cfg = ExperimentConfig(
+        robots=(3,),
+        categories=("low",),
+        methods=("nominal", "naive", "vah"),
+        reps=3,
+        workers=1,
+        progress=False,
+    )
     run_sweep(cfg, tmp_path)
     write_report(tmp_path, figures_too=False)
 
@@ -207,10 +299,25 @@ def test_tiny_sweep_has_sane_intervals_and_a_runs_table(tmp_path: Path) -> None:
                 assert int(r["n"]) == 3
     runs = read("runs.csv")
     assert len(runs) == 9 and {r["method"] for r in runs} == {"nominal", "naive", "vah"}
-    assert set(runs[0]) >= {"seed", "t_H", "status", "soc", "makespan", "coverage", "T_M", "T_V", "excess", "redraws"}
+    assert set(runs[0]) >= {
+        "seed",
+        "t_H",
+        "status",
+        "soc",
+        "makespan",
+        "coverage",
+        "T_M",
+        "T_V",
+        "excess",
+        "redraws",
+    }
     for r in read("summary.csv"):
         for k in ("soc", "makespan", "T_M", "excess"):
-            assert float(r[f"{k}_ci_low"]) - 1e-9 <= float(r[f"{k}_mean"]) <= float(r[f"{k}_ci_high"]) + 1e-9
+            assert (
+                float(r[f"{k}_ci_low"]) - 1e-9
+                <= float(r[f"{k}_mean"])
+                <= float(r[f"{k}_ci_high"]) + 1e-9
+            )
     md = (tmp_path / "report.md").read_text()
     assert "Wilcoxon signed-rank" in md and "| Low | 3 | Ours | 3 |" in md
 
@@ -228,8 +335,14 @@ def test_figures_embed_truetype_at_ieee_sizes(tmp_path: Path) -> None:
     from vah.report.figures import WIDTHS
 
     assert WIDTHS == {"": 3.5, "-wide": 7.16}
-    cfg = ExperimentConfig(robots=(3,), categories=("mixed", "kill"), methods=("nominal", "naive", "verify-min", "vah"),
-                           reps=2, workers=1, progress=False)
+    cfg = ExperimentConfig(
+        robots=(3,),
+        categories=("mixed", "kill"),
+        methods=("nominal", "naive", "verify-min", "vah"),
+        reps=2,
+        workers=1,
+        progress=False,
+    )
     run_sweep(cfg, tmp_path)
     files = write_report(tmp_path)
     fdir = tmp_path / "figures"
@@ -246,7 +359,9 @@ def test_figures_embed_truetype_at_ieee_sizes(tmp_path: Path) -> None:
             assert b"/Subtype /Type3" not in pdf and b"/FontType 3" not in pdf, stem
             assert b"/FontFile2" in pdf, stem  # an embedded TrueType program
             if shutil.which("pdffonts"):
-                out = subprocess.run(["pdffonts", str(fdir / f"{stem}.pdf")], capture_output=True, text=True).stdout
+                out = subprocess.run(
+                    ["pdffonts", str(fdir / f"{stem}.pdf")], capture_output=True, text=True
+                ).stdout
                 body = out.splitlines()[2:]
                 assert body and all("Type 3" not in line for line in body), out
                 assert all("TrueType" in line and " yes " in line for line in body), out  # embedded
@@ -273,13 +388,20 @@ def _texts_fit(fig, skip_axes=()) -> list[str]:
     with paper_style():
         canvas.draw()
     renderer = canvas.get_renderer()
-    bad = [f"{t.get_text()!r}: {t.get_fontsize()} pt" for t in fig.findobj(Text)
-           if t.get_visible() and t.get_text().strip() and t.axes not in skip_axes
-           and t.get_fontsize() < MIN_TEXT_PT - 1e-9]
+    bad = [
+        f"{t.get_text()!r}: {t.get_fontsize()} pt"
+        for t in fig.findobj(Text)
+        if t.get_visible()
+        and t.get_text().strip()
+        and t.axes not in skip_axes
+        and t.get_fontsize() < MIN_TEXT_PT - 1e-9
+    ]
     # what is drawn (the tight box leaves out ticks beyond the axis limits) lies inside the page
     box, page = fig.get_tightbbox(renderer), fig.bbox_inches
     if box.x0 < -0.01 or box.y0 < -0.01 or box.x1 > page.x1 + 0.01 or box.y1 > page.y1 + 0.01:
-        bad.append(f"drawn box {box.bounds} reaches outside the {page.width} x {page.height} in figure")
+        bad.append(
+            f"drawn box {box.bounds} reaches outside the {page.width} x {page.height} in figure"
+        )
     return bad
 
 

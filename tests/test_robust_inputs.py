@@ -81,7 +81,11 @@ def test_non_regular_or_unreadable_files(capsys, tmp_path, kind):
         p.write_bytes(b"\xff\xfe\x00pickups")
     else:
         p = tmp_path / "none.toml"
-    for args in (["layout", "show", p], ["experiment", "--config", p], ["render", p, "--at", "0", "-o", tmp_path / "a.png"]):
+    for args in (
+        ["layout", "show", p],
+        ["experiment", "--config", p],
+        ["render", p, "--at", "0", "-o", tmp_path / "a.png"],
+    ):
         _err(capsys, args)
 
 
@@ -137,7 +141,9 @@ def _mutants(tr: dict) -> list[tuple[str, object]]:
     out.append(("Infinity metric", text.replace('"metrics":{', '"metrics":{"x":Infinity,', 1)))
     out.append(("1e400 metric", text.replace('"metrics":{', '"metrics":{"x":1e400,', 1)))
     out.append(("5000-digit int", text.replace('"seed":', '"seed":' + "9" * 5000 + ',"s2":', 1)))
-    out.append(("nested 100000", '{"format":"vah-trace","x":' + "[" * 100_000 + "]" * 100_000 + "}"))
+    out.append(
+        ("nested 100000", '{"format":"vah-trace","x":' + "[" * 100_000 + "]" * 100_000 + "}")
+    )
     out.append(("binary", "\udcff"))
     out.append(("not an object", "[1, 2]"))
     out.append(("empty", ""))
@@ -153,9 +159,11 @@ def test_hostile_traces_fail_with_one_line_in_every_reader(capsys, tmp_path, tra
             p.write_text(dumps(tr))
         with pytest.raises(TraceError):
             load_trace(p)
-        for args in (["render", p, "--at", "end", "-o", tmp_path / "a.png"],
-                     ["animate", p, "-o", tmp_path / "a.gif"],
-                     ["replay", p, "-o", tmp_path / "r.html"]):
+        for args in (
+            ["render", p, "--at", "end", "-o", tmp_path / "a.png"],
+            ["animate", p, "-o", tmp_path / "a.gif"],
+            ["replay", p, "-o", tmp_path / "r.html"],
+        ):
             line = _err(capsys, args)
             assert p.name in line, (desc, line)
     assert not list(tmp_path.glob("a.*")) and not (tmp_path / "r.html").exists()
@@ -204,8 +212,23 @@ def test_output_paths(capsys, tmp_path):
     f.write_text("x")
     assert "not a folder" in _err(capsys, ["demo", "-n", "3", "--out", f])
     assert "Not a directory" in _err(capsys, ["run", "-n", "3", "--trace", f / "t.json"])
-    assert "not a folder" in _err(capsys, ["experiment", "--robots", "3", "--reps", "1", "--methods", "nominal",
-                                           "--categories", "low", "--out", f, "--no-progress"])
+    assert "not a folder" in _err(
+        capsys,
+        [
+            "experiment",
+            "--robots",
+            "3",
+            "--reps",
+            "1",
+            "--methods",
+            "nominal",
+            "--categories",
+            "low",
+            "--out",
+            f,
+            "--no-progress",
+        ],
+    )
     assert f.read_text() == "x"
 
 
@@ -243,8 +266,29 @@ def test_a_failed_write_leaves_nothing(tmp_path):
 
 def test_resume_on_an_empty_folder_says_so(capsys, tmp_path):
     out = tmp_path / "new"
-    assert main(["experiment", "--robots", "3", "--reps", "1", "--methods", "nominal", "--categories", "low",
-                 "--out", str(out), "--resume", "--no-progress", "--no-report", "--workers", "1"]) == 0
+    assert (
+        main(
+            [
+                "experiment",
+                "--robots",
+                "3",
+                "--reps",
+                "1",
+                "--methods",
+                "nominal",
+                "--categories",
+                "low",
+                "--out",
+                str(out),
+                "--resume",
+                "--no-progress",
+                "--no-report",
+                "--workers",
+                "1",
+            ]
+        )
+        == 0
+    )
     assert "holds no stored sweep yet" in " ".join(capsys.readouterr().err.split())
 
 
@@ -257,7 +301,10 @@ def test_hostile_scenario_files(capsys, tmp_path, maps_dir, kind):
         scen.mkdir()
     else:
         scen.write_bytes(b"version 1\n\xff\xfe 0\tmap\n")
-    line = _err(capsys, ["run", "-n", "3", "--layout", maps_dir / "warehouse-10-20-10-2-1.map", "--scen", scen])
+    line = _err(
+        capsys,
+        ["run", "-n", "3", "--layout", maps_dir / "warehouse-10-20-10-2-1.map", "--scen", scen],
+    )
     assert "x.scen" in line
 
 
@@ -293,15 +340,19 @@ def test_a_side_file_of_many_stations_loads(tmp_path):
     from vah.world import load_layout
 
     n = 300
-    (tmp_path / "open.map").write_text(f"type octile\nheight {n}\nwidth {n}\nmap\n" + ("." * n + "\n") * n)
+    (tmp_path / "open.map").write_text(
+        f"type octile\nheight {n}\nwidth {n}\nmap\n" + ("." * n + "\n") * n
+    )
     cells = [(x, y) for y in range(2, n - 2) for x in range(2, n - 2)]
 
     def listing(cs):
         return "[" + ",\n".join(f"[{x}, {y}]" for x, y in cs) + "]"
 
     side = tmp_path / "open.toml"
-    side.write_text(f'map = "open.map"\npickups = [[0, 0], [1, 0]]\ndropoffs = {listing(cells[:10000])}\n'
-                    f"starts = {listing(cells[10000:20000])}\n")
+    side.write_text(
+        f'map = "open.map"\npickups = [[0, 0], [1, 0]]\ndropoffs = {listing(cells[:10000])}\n'
+        f"starts = {listing(cells[10000:20000])}\n"
+    )
     lay = load_layout(side)
     assert len(lay.starts) == 10000 and len(lay.dropoffs) == 10000
     side.write_text(side.read_text().replace("[5, 40]", "[5, 400]"))
@@ -313,8 +364,22 @@ def test_a_damaged_results_store_is_one_line(capsys, tmp_path):
     import sqlite3
 
     out = tmp_path / "res"
-    sweep = ["experiment", "--robots", "3", "--reps", "1", "--methods", "nominal", "--categories", "low",
-             "--out", out, "--no-progress", "--workers", "1"]
+    sweep = [
+        "experiment",
+        "--robots",
+        "3",
+        "--reps",
+        "1",
+        "--methods",
+        "nominal",
+        "--categories",
+        "low",
+        "--out",
+        out,
+        "--no-progress",
+        "--workers",
+        "1",
+    ]
     assert main([str(a) for a in [*sweep, "--no-report"]]) == 0
     capsys.readouterr()
     con = sqlite3.connect(out / "results.sqlite")
@@ -328,4 +393,8 @@ def test_a_damaged_results_store_is_one_line(capsys, tmp_path):
     con.close()
     assert main([str(a) for a in [*sweep, "--resume"]]) == 2  # after its "sweep: ..." line
     err = capsys.readouterr().err.strip().splitlines()
-    assert err[-1].startswith("vah: error: ") and "damaged" in err[-1] and "Traceback" not in "".join(err)
+    assert (
+        err[-1].startswith("vah: error: ")
+        and "damaged" in err[-1]
+        and "Traceback" not in "".join(err)
+    )

@@ -65,7 +65,9 @@ def test_generated_stations_fill_the_map_then_say_how_many_fit(maps_dir):
     ids = {g.id(c) for c in cells}
     for c in ids:  # spaced: no two stations 8-adjacent
         x, y = g.cell(c)
-        assert not any(g.id((x + dx, y + dy)) in ids for dx in (-1, 0, 1) for dy in (-1, 0, 1) if dx or dy)
+        assert not any(
+            g.id((x + dx, y + dy)) in ids for dx in (-1, 0, 1) for dy in (-1, 0, 1) if dx or dy
+        )
     assert allocate(big, 350) == allocate(load_layout(mp, robots=350, seed=3), 350)
     with pytest.raises(LayoutError) as e:
         load_layout(mp, robots=500, seed=0)
@@ -163,7 +165,9 @@ def test_fallback_is_always_collision_free(seed, robots):
     free = g.free_ids()
     cells = rng.permutation(free)
     starts, goals = cells[:robots], rng.permutation(free)[:robots]
-    reqs = [Request(i, int(s), 0, (int(t),)) for i, (s, t) in enumerate(zip(starts, goals, strict=True))]
+    reqs = [
+        Request(i, int(s), 0, (int(t),)) for i, (s, t) in enumerate(zip(starts, goals, strict=True))
+    ]
     out, waiting = plan_fleet_or_wait(g, reqs, rng=np.random.default_rng(seed))
     assert sorted(out) == list(range(robots))
     conflict_free(out.values(), 3 * g.size + 40)
@@ -193,7 +197,11 @@ def test_point_distance_equals_the_bfs_map(maps_dir, seed, nwalls):
     g = _map_grid(maps_dir)
     rng = np.random.default_rng(seed)
     free = np.array(g.free_ids())
-    walls = frozenset(int(c) for c in rng.choice(free, nwalls, replace=False)) if nwalls else frozenset()
+    walls = (
+        frozenset(int(c) for c in rng.choice(free, nwalls, replace=False))
+        if nwalls
+        else frozenset()
+    )
     for a, b in rng.choice(free, (5, 2)):
         assert g.distance(int(a), int(b), walls) == g.distances(int(b), walls)[int(a)]
 
@@ -296,10 +304,18 @@ def _stick_loop(st, i, length, rng):
             for off in range(length):
                 if horizontal:
                     x0 = x - off
-                    run = tuple(y * w + x0 + d for d in range(length)) if x0 >= 0 and x0 + length <= w else None
+                    run = (
+                        tuple(y * w + x0 + d for d in range(length))
+                        if x0 >= 0 and x0 + length <= w
+                        else None
+                    )
                 else:
                     y0 = y - off
-                    run = tuple((y0 + d) * w + x for d in range(length)) if y0 >= 0 and y0 + length <= h else None
+                    run = (
+                        tuple((y0 + d) * w + x for d in range(length))
+                        if y0 >= 0 and y0 + length <= h
+                        else None
+                    )
                 if run is not None and all(ok(r) for r in run):
                     runs.append(run)
     pool = sorted(set(across)) or sorted(set(along))
@@ -336,7 +352,7 @@ def test_sticks_and_feasibility_equal_the_per_cell_scan(maps_dir, t_h):
             if st.delivered[i]:
                 continue
             j, at = st.jobs[i], st.pos[i]
-            for goal in ([j.dropoff] if st.carrying[i] else [j.pickup, j.dropoff]):
+            for goal in [j.dropoff] if st.carrying[i] else [j.pickup, j.dropoff]:
                 if g.distances(goal, walls)[at] >= INF:
                     want.append(i)
                     break

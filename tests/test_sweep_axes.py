@@ -18,14 +18,27 @@ from vah.report import write_report
 
 
 def _cfg(**kw) -> ExperimentConfig:
-    base = {"robots": (3,), "categories": ("low",), "methods": ("naive", "oracle", "vah"), "reps": 2,
-            "workers": 1, "progress": False}
+    base = {
+        "robots": (3,),
+        "categories": ("low",),
+        "methods": ("naive", "oracle", "vah"),
+        "reps": 2,
+        "workers": 1,
+        "progress": False,
+    }
     return ExperimentConfig(**{**base, **kw})
 
 
 def test_settings_are_the_product_of_the_axes_with_one_claim_collapsed():
     cfg = _cfg(true_fraction=(0, 0.5), claims=(1, 3), claim_every=(5, 8))
-    assert cfg.settings() == [(0.0, 1, 0), (0.0, 3, 5), (0.0, 3, 8), (0.5, 1, 0), (0.5, 3, 5), (0.5, 3, 8)]
+    assert cfg.settings() == [
+        (0.0, 1, 0),
+        (0.0, 3, 5),
+        (0.0, 3, 8),
+        (0.5, 1, 0),
+        (0.5, 3, 5),
+        (0.5, 3, 8),
+    ]
     assert _cfg().settings() == [(0.0, 1, 0)]
     assert "true_fraction" not in _cfg().identity() and "claims" not in _cfg().identity()
     assert _cfg(true_fraction=(0.0, 0.25)).identity()["true_fraction"] == [0.0, 0.25]
@@ -48,14 +61,27 @@ def test_axes_sweep_pairs_seeds_and_matches_single_setting_sweeps(tmp_path: Path
     for d, s in (("p0", (0.0, 1, 0)), ("p5k2", (0.5, 2, 6))):
         with ResultsStore(tmp_path / d) as st:
             alone = stable(st.runs())
-        assert stable([r for r in runs if (r["true_fraction"], r["claims"], r["claim_every"]) == s]) == alone
+        assert (
+            stable([r for r in runs if (r["true_fraction"], r["claims"], r["claim_every"]) == s])
+            == alone
+        )
     files = write_report(tmp_path / "ax", figures_too=True)
     ccr = files["ccr.csv"].read_text().splitlines()
     assert ccr[0].startswith("true_fraction,claims,claim_every,category,N,method,ccr")
-    assert any(r.startswith("0.500000,2,6,low,3,oracle,1.000000") for r in ccr)  # Oracle's D_m is 0 at p > 0
-    assert files["runs.csv"].read_text().splitlines()[0].startswith("true_fraction,claims,claim_every,")
+    assert any(
+        r.startswith("0.500000,2,6,low,3,oracle,1.000000") for r in ccr
+    )  # Oracle's D_m is 0 at p > 0
+    assert (
+        files["runs.csv"]
+        .read_text()
+        .splitlines()[0]
+        .startswith("true_fraction,claims,claim_every,")
+    )
     text = files["report.md"].read_text()
-    assert "### p = 0.5, K = 2, T = 6" in text and "Sweep axes: every repetition at 4 setting(s)" in text
+    assert (
+        "### p = 0.5, K = 2, T = 6" in text
+        and "Sweep axes: every repetition at 4 setting(s)" in text
+    )
     for name in ("true_fraction", "claims"):
         assert (tmp_path / "ax" / "figures" / f"{name}.png").exists()
         assert (tmp_path / "ax" / "figures" / f"{name}-wide.pdf").exists()
@@ -77,7 +103,11 @@ def test_resume_grows_an_axis_and_runs_only_the_new_settings(tmp_path: Path):
     with ResultsStore(out) as st:
         ident = st.meta_json("identity")
         keys = {(r["true_fraction"], r["claims"], r["claim_every"]) for r in st.repetitions()}
-    assert ident["true_fraction"] == [0.0, 0.5] and ident["claims"] == [1, 3] and ident["claim_every"] == [10]
+    assert (
+        ident["true_fraction"] == [0.0, 0.5]
+        and ident["claims"] == [1, 3]
+        and ident["claim_every"] == [10]
+    )
     assert keys == {(0.0, 1, 0), (0.5, 1, 0), (0.5, 3, 10)}
     assert "true_fraction = [0.0, 0.5]" in (out / "config.toml").read_text()
 
@@ -87,7 +117,9 @@ def test_near_real_is_counted_where_claimed_cells_are_real(tmp_path: Path):
     with ResultsStore(tmp_path) as st:
         rows = st.runs()
     assert all("near_real" in r["metrics"] for r in rows)
-    assert any(r["metrics"]["near_real"] > 0 for r in rows)  # every claimed cell real: robots pass by them
+    assert any(
+        r["metrics"]["near_real"] > 0 for r in rows
+    )  # every claimed cell real: robots pass by them
     run_sweep(_cfg(reps=1), tmp_path / "p0")
     with ResultsStore(tmp_path / "p0") as st:
         assert all("near_real" not in r["metrics"] for r in st.runs())  # p = 0: the rows of before
@@ -97,16 +129,58 @@ def test_cli_axes_and_bad_values(tmp_path: Path, capsys: pytest.CaptureFixture):
     from vah.cli import app, main
 
     out = tmp_path / "c"
-    r = CliRunner().invoke(app, ["experiment", "-n", "3", "-c", "low", "-m", "naive,vah", "--reps", "1",
-                                 "--workers", "1", "--no-progress", "--true-fraction", "0,1", "--claims", "1,2",
-                                 "--claim-every", "5", "--out", str(out)])
+    r = CliRunner().invoke(
+        app,
+        [
+            "experiment",
+            "-n",
+            "3",
+            "-c",
+            "low",
+            "-m",
+            "naive,vah",
+            "--reps",
+            "1",
+            "--workers",
+            "1",
+            "--no-progress",
+            "--true-fraction",
+            "0,1",
+            "--claims",
+            "1,2",
+            "--claim-every",
+            "5",
+            "--out",
+            str(out),
+        ],
+    )
     assert r.exit_code == 0, r.output
     assert "4 setting(s)" in r.output
-    for bad in (["--true-fraction", "0,x"], ["--true-fraction", "0,2"], ["--claims", "0"], ["--claim-every", "a"]):
-        code = main(["experiment", "-n", "3", "-c", "low", "--reps", "1", *bad, "--out", str(tmp_path / "bad")])
+    for bad in (
+        ["--true-fraction", "0,x"],
+        ["--true-fraction", "0,2"],
+        ["--claims", "0"],
+        ["--claim-every", "a"],
+    ):
+        code = main(
+            [
+                "experiment",
+                "-n",
+                "3",
+                "-c",
+                "low",
+                "--reps",
+                "1",
+                *bad,
+                "--out",
+                str(tmp_path / "bad"),
+            ]
+        )
         err = capsys.readouterr().err
         name = bad[0].lstrip("-")
-        assert code == 2 and err.count("\n") == 1 and (name in err or name.replace("-", "_") in err), (bad, err)
+        assert (
+            code == 2 and err.count("\n") == 1 and (name in err or name.replace("-", "_") in err)
+        ), (bad, err)
 
 
 V1_SCHEMA = """
@@ -131,7 +205,9 @@ def _as_v1(src: Path, dst: Path, identity: dict) -> None:
     """A schema-1 store holding the rows of ``src`` (a sweep at one setting), as vah wrote before the axes."""
     dst.mkdir()
     con = sqlite3.connect(dst / DB_NAME)
-    con.executescript(V1_SCHEMA.replace("METRICS", ", ".join(f'"{c}"' for c in (*METRIC_COLUMNS, *LLM_COLUMNS))))
+    con.executescript(
+        V1_SCHEMA.replace("METRICS", ", ".join(f'"{c}"' for c in (*METRIC_COLUMNS, *LLM_COLUMNS)))
+    )
     old = sqlite3.connect(src / DB_NAME)
     for table in ("repetitions", "runs"):
         cols = [r[1] for r in con.execute(f"PRAGMA table_info({table})")]

@@ -39,12 +39,19 @@ def test_planted_swap_jump_wall_and_claim_entries(good):
     # a swap: two robots that are 4-adjacent at some step exchange cells at the next
     for k in range(len(steps) - 1):
         pos = steps[k]["positions"]
-        pair = [(a, b) for a in range(6) for b in range(a + 1, 6)
-                if abs(pos[a][0] - pos[b][0]) + abs(pos[a][1] - pos[b][1]) == 1]
+        pair = [
+            (a, b)
+            for a in range(6)
+            for b in range(a + 1, 6)
+            if abs(pos[a][0] - pos[b][0]) + abs(pos[a][1] - pos[b][1]) == 1
+        ]
         if pair:
             a, b = pair[0]
             t = copy.deepcopy(good)
-            t["steps"][k + 1]["positions"][a], t["steps"][k + 1]["positions"][b] = list(pos[b]), list(pos[a])
+            t["steps"][k + 1]["positions"][a], t["steps"][k + 1]["positions"][b] = (
+                list(pos[b]),
+                list(pos[a]),
+            )
             assert "swap conflict" in _kinds(t)
             break
     else:

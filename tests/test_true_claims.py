@@ -25,7 +25,12 @@ ALL = ["nominal", "oracle", "naive", "verify-min", "verify-all", "rule-vah", "va
 def _on_real(trace: dict) -> list[tuple[int, int]]:
     """(t, robot) of every robot standing on a real cell at or after t_H (read from the trace only)."""
     real = {tuple(c) for c in trace["real"]}
-    return [(s["t"], i) for s in trace["steps"][trace["t_H"]:] for i, p in enumerate(s["positions"]) if tuple(p) in real]
+    return [
+        (s["t"], i)
+        for s in trace["steps"][trace["t_H"] :]
+        for i, p in enumerate(s["positions"])
+        if tuple(p) in real
+    ]
 
 
 def test_p0_draws_nothing_from_its_stream():
@@ -44,7 +49,11 @@ def test_claim_does_not_depend_on_p(cat):
     sc = scenario_for(base)
     a = inject(sc, base)
     b = inject(sc, base.model_copy(update={"true_fraction": 0.5}))
-    assert (a.t_H, a.claim, [q.cells for q in a.clusters]) == (b.t_H, b.claim, [q.cells for q in b.clusters])
+    assert (a.t_H, a.claim, [q.cells for q in a.clusters]) == (
+        b.t_H,
+        b.claim,
+        [q.cells for q in b.clusters],
+    )
     assert a.real == frozenset() and b.real <= b.claim
     st_ = claim_state(sc, b.t_H)
     assert not feasible_jobs(st_, set(b.real))  # never seals a remaining job
@@ -78,10 +87,14 @@ def test_sealing_draws_are_redrawn_and_counted():
 @pytest.mark.parametrize("cat", ["low", "high", "mixed", "kill"])
 def test_oracle_equals_nominal_at_p0(cat):
     for seed in range(3):
-        _, (nom, ora) = run_methods(RunConfig(robots=8, seed=seed, category=cat), ["nominal", "oracle"])
+        _, (nom, ora) = run_methods(
+            RunConfig(robots=8, seed=seed, category=cat), ["nominal", "oracle"]
+        )
         assert ora.status == nom.status == "ok"
         assert ora.metrics == nom.metrics
-        assert [s["positions"] for s in ora.trace["steps"]] == [s["positions"] for s in nom.trace["steps"]]
+        assert [s["positions"] for s in ora.trace["steps"]] == [
+            s["positions"] for s in nom.trace["steps"]
+        ]
 
 
 def test_oracle_is_the_reference_and_its_excess_is_zero():
@@ -101,8 +114,12 @@ def test_oracle_is_the_reference_and_its_excess_is_zero():
 
 
 @settings(max_examples=20, deadline=None)
-@given(seed=st.integers(0, 10**6), cat=st.sampled_from(["low", "high", "mixed", "kill"]),
-       p=st.sampled_from([0.25, 0.5, 1.0]), n=st.sampled_from([3, 6]))
+@given(
+    seed=st.integers(0, 10**6),
+    cat=st.sampled_from(["low", "high", "mixed", "kill"]),
+    p=st.sampled_from([0.25, 0.5, 1.0]),
+    n=st.sampled_from([3, 6]),
+)
 def test_no_robot_ever_stands_on_a_real_obstacle(seed, cat, p, n):
     cfg = RunConfig(robots=n, seed=seed, category=cat, true_fraction=p, record_plans=False)
     try:
@@ -124,7 +141,9 @@ def test_no_robot_ever_stands_on_a_real_obstacle(seed, cat, p, n):
 def test_rho0_robots_learn_a_real_cell_by_contact():
     """Blind robots (rho = 0) are stopped by a real obstacle, learn it and go round."""
     for seed in range(4):
-        cfg = RunConfig(robots=6, seed=seed, category="low", true_fraction=1.0, rho=0, method="nominal")
+        cfg = RunConfig(
+            robots=6, seed=seed, category="low", true_fraction=1.0, rho=0, method="nominal"
+        )
         r = run(cfg)
         assert validate_trace(r.trace) == [] and _on_real(r.trace) == []
         assert r.status == "ok"
@@ -146,7 +165,10 @@ def test_cli_true_fraction(tmp_path):
     from vah.cli import app
 
     cli = CliRunner()
-    res = cli.invoke(app, ["run", "-n", "6", "-s", "4", "-c", "low", "-m", "vah", "--true-fraction", "1", "--json"])
+    res = cli.invoke(
+        app,
+        ["run", "-n", "6", "-s", "4", "-c", "low", "-m", "vah", "--true-fraction", "1", "--json"],
+    )
     assert res.exit_code == 0, res.output
     out = json.loads(res.output)
     assert out["real"] == out["claim"] and out["config"]["true_fraction"] == 1.0
@@ -157,23 +179,36 @@ def test_cli_true_fraction(tmp_path):
 
 def test_sweep_field():
     cfg = ExperimentConfig(robots=(3,), categories=("low",), reps=1, true_fraction=0.25)
-    assert cfg.true_fraction == (0.25,) and cfg.settings() == [(0.25, 1, 0)]  # one value: an axis of one point
+    assert cfg.true_fraction == (0.25,) and cfg.settings() == [
+        (0.25, 1, 0)
+    ]  # one value: an axis of one point
     assert "true_fraction" not in dict(run_fields(cfg))  # the axes come with each Job's setting
     assert cfg.identity()["true_fraction"] == [0.25]
-    assert "true_fraction" not in ExperimentConfig().identity()  # stores written before the field resume
+    assert (
+        "true_fraction" not in ExperimentConfig().identity()
+    )  # stores written before the field resume
 
 
 def test_sweep_at_p_measures_against_oracle(tmp_path):
     from vah.experiments import run_sweep
     from vah.report import write_report
 
-    cfg = ExperimentConfig(robots=(3,), categories=("low",), reps=2, methods=("naive", "oracle", "vah"),
-                           true_fraction=0.5, workers=1, progress=False)
+    cfg = ExperimentConfig(
+        robots=(3,),
+        categories=("low",),
+        reps=2,
+        methods=("naive", "oracle", "vah"),
+        true_fraction=0.5,
+        workers=1,
+        progress=False,
+    )
     s = run_sweep(cfg, tmp_path)
     assert s.failed == 0
     write_report(tmp_path, figures_too=False)
     rows = (tmp_path / "ccr.csv").read_text().splitlines()
     ora = [r for r in rows if ",oracle," in r]
-    assert rows[0].startswith("true_fraction,claims,claim_every,category,N,method,ccr")  # the axis columns
+    assert rows[0].startswith(
+        "true_fraction,claims,claim_every,category,N,method,ccr"
+    )  # the axis columns
     assert ora and all(r.split(",")[6] in ("", "1.000000") for r in ora)  # Oracle's own D_m is 0
     assert "measured against Oracle" in (tmp_path / "report.md").read_text()

@@ -50,9 +50,17 @@ def test_e0_incidental_scan_replans_without_a_call():
     g = st.grid
     on = st.trajectory_cells()
     # a near-path cell (I(q) = 0): observed in passing, deferred by V
-    near = next(c for c in st.trusted[1].cells[8:] for nb in g.neighbours[c]
-                if nb not in on and nb not in st.pickups and nb not in st.dropoffs and nb not in st.pos)
-    cell = next(nb for nb in g.neighbours[near] if nb not in on and nb not in st.pickups and nb not in st.dropoffs)
+    near = next(
+        c
+        for c in st.trusted[1].cells[8:]
+        for nb in g.neighbours[c]
+        if nb not in on and nb not in st.pickups and nb not in st.dropoffs and nb not in st.pos
+    )
+    cell = next(
+        nb
+        for nb in g.neighbours[near]
+        if nb not in on and nb not in st.pickups and nb not in st.dropoffs
+    )
     _, _, tr = _run([g.cell(cell)])
     assert tr["clusters"][0]["impact"] == 0
     first = tr["verifier_calls"][0]["answer"]["assignments"]
@@ -77,16 +85,25 @@ def test_e3_close_sends_an_idle_robot_to_an_offpath_cluster():
     g = st.grid
     on = st.trajectory_cells()
     w = g.width
-    far = next(c for c in range(g.size) if not g.blocked[c] and len(g.neighbours[c]) < 4 and c not in st.pickups
-               and c not in st.dropoffs and c not in st.pos
-               and all(abs(c % w - p % w) + abs(c // w - p // w) > 5 for p in on))
+    far = next(
+        c
+        for c in range(g.size)
+        if not g.blocked[c]
+        and len(g.neighbours[c]) < 4
+        and c not in st.pickups
+        and c not in st.dropoffs
+        and c not in st.pos
+        and all(abs(c % w - p % w) + abs(c // w - p // w) > 5 for p in on)
+    )
     _, _, tr = _run([g.cell(far)])
     e3 = _events(tr, "E3")
     assert e3, "X_t is not empty when the last job is delivered"
     t3 = e3[0]["t"]
     assert all(tr["steps"][t3]["delivered"])
     close = next(c for c in tr["verifier_calls"] if c["event"] == "E3")
-    assert sum(a["role"] == "Verify" for a in close["answer"]["assignments"]) == 1  # at most one per I(q)=0 cluster
+    assert (
+        sum(a["role"] == "Verify" for a in close["answer"]["assignments"]) == 1
+    )  # at most one per I(q)=0 cluster
     assert tr["metrics"]["coverage"] == 1.0 and tr["metrics"]["T_V"] > tr["metrics"]["T_M"]
 
 

@@ -24,8 +24,10 @@ from vah.world import parse_map
 
 def test_greedy_cover_known_answer_and_ties():
     # two robots, stand-offs a (sees 1, 2), b (sees 2, 3), c (sees 3)
-    so = Standoffs({10: frozenset({1, 2}), 11: frozenset({2, 3}), 12: frozenset({3})},
-                   {0: {10: 5, 11: 2, 12: 1}, 1: {10: 5, 11: 2, 12: 1}})
+    so = Standoffs(
+        {10: frozenset({1, 2}), 11: frozenset({2, 3}), 12: frozenset({3})},
+        {0: {10: 5, 11: 2, 12: 1}, 1: {10: 5, 11: 2, 12: 1}},
+    )
     picks = greedy_cover(so, {1, 2, 3}, [0, 1])
     # gain 2 ties between 10 and 11; 11 is nearer; robots tie at distance 2: lower index first
     assert picks[0] == (0, 11, frozenset({2, 3}))
@@ -76,22 +78,44 @@ def test_validator_rejects_each_kind(initial):
     ver = [a for a in ans.assignments if a.role == "Verify"]
     other = [a for a in ans.assignments if a.role != "Verify"]
     v0 = ver[0]
-    assert "unknown_robot" in _codes(rec, VAnswer(assignments=[*ans.assignments, Assignment(robot=99, role="Hold")]))
+    assert "unknown_robot" in _codes(
+        rec, VAnswer(assignments=[*ans.assignments, Assignment(robot=99, role="Hold")])
+    )
     assert "missing_robot" in _codes(rec, VAnswer(assignments=ans.assignments[1:]))
-    assert "rest_outside_close" in _codes(rec, _swap(ans, ans.assignments[0].robot, role="Rest", standoff=None, watch=[]))
+    assert "rest_outside_close" in _codes(
+        rec, _swap(ans, ans.assignments[0].robot, role="Rest", standoff=None, watch=[])
+    )
     if len(ver) > 1:
-        assert "duplicate_standoff" in _codes(rec, _swap(ans, ver[1].robot, standoff=v0.standoff, watch=v0.watch))
+        assert "duplicate_standoff" in _codes(
+            rec, _swap(ans, ver[1].robot, standoff=v0.standoff, watch=v0.watch)
+        )
     assert "unknown_standoff" in _codes(rec, _swap(ans, v0.robot, standoff=(0, 0)))
     far = [s for s in rec.standoffs if v0.robot not in s.reach]
     if far:
         assert "unreachable_standoff" in _codes(rec, _swap(ans, v0.robot, standoff=far[0].cell))
-    unseen = [c for q in rec.clusters for c in q.unresolved if c not in {tuple(x) for s in rec.standoffs if tuple(s.cell) == tuple(v0.standoff) for x in s.visible}]
+    unseen = [
+        c
+        for q in rec.clusters
+        for c in q.unresolved
+        if c
+        not in {
+            tuple(x)
+            for s in rec.standoffs
+            if tuple(s.cell) == tuple(v0.standoff)
+            for x in s.visible
+        }
+    ]
     assert unseen
     assert "invisible_watch" in _codes(rec, _swap(ans, v0.robot, watch=[*v0.watch, unseen[0]]))
     assert "watch_not_unresolved" in _codes(rec, _swap(ans, v0.robot, watch=[(0, 0)]))
-    assert "missing_dedicated_verifier" in _codes(rec, _swap(ans, v0.robot, role="Adapt", standoff=None, watch=[]))
+    assert "missing_dedicated_verifier" in _codes(
+        rec, _swap(ans, v0.robot, role="Adapt", standoff=None, watch=[])
+    )
     robots = {r.id: r for r in rec.robots}
-    T = max(next(s for s in rec.standoffs if tuple(s.cell) == tuple(a.standoff)).reach[a.robot] for a in ver)
+    T = max(
+        next(s for s in rec.standoffs if tuple(s.cell) == tuple(a.standoff)).reach[a.robot]
+        for a in ver
+    )
     early = [a for a in other if robots[a.robot].K is not None and robots[a.robot].K <= T]
     if early:
         assert "hold_timing" in _codes(rec, _swap(ans, early[0].robot, role="Hold"))
@@ -104,14 +128,42 @@ def test_validator_rejects_each_kind(initial):
 def test_close_rules_at_most_one_per_offpath_cluster():
     from vah.verification.record import ClusterInfo, RobotInfo, StandoffInfo, VInput
 
-    r = [RobotInfo(id=i, position=(i, 0), pickup=(0, 0), dropoff=(i, 0), carrying=True, delivered=True, role="Idle",
-                   trajectory=[(i, 0)], K=None, blocked=False) for i in range(2)]
-    rec = VInput(t=5, event="E3", rho=2, claim=[(5, 5)], observed=[], robots=r, scans=[], update=[0, 1],
-                 clusters=[ClusterInfo(id=0, impact=0, cells=[(5, 5)], unresolved=[(5, 5)])],
-                 standoffs=[StandoffInfo(cell=(5, 4), visible=[(5, 5)], reach={0: 3, 1: 4}),
-                            StandoffInfo(cell=(4, 5), visible=[(5, 5)], reach={0: 3, 1: 2})])
-    both = VAnswer(assignments=[Assignment(robot=0, role="Verify", standoff=(5, 4), watch=[(5, 5)]),
-                                Assignment(robot=1, role="Verify", standoff=(4, 5), watch=[(5, 5)])])
+    r = [
+        RobotInfo(
+            id=i,
+            position=(i, 0),
+            pickup=(0, 0),
+            dropoff=(i, 0),
+            carrying=True,
+            delivered=True,
+            role="Idle",
+            trajectory=[(i, 0)],
+            K=None,
+            blocked=False,
+        )
+        for i in range(2)
+    ]
+    rec = VInput(
+        t=5,
+        event="E3",
+        rho=2,
+        claim=[(5, 5)],
+        observed=[],
+        robots=r,
+        scans=[],
+        update=[0, 1],
+        clusters=[ClusterInfo(id=0, impact=0, cells=[(5, 5)], unresolved=[(5, 5)])],
+        standoffs=[
+            StandoffInfo(cell=(5, 4), visible=[(5, 5)], reach={0: 3, 1: 4}),
+            StandoffInfo(cell=(4, 5), visible=[(5, 5)], reach={0: 3, 1: 2}),
+        ],
+    )
+    both = VAnswer(
+        assignments=[
+            Assignment(robot=0, role="Verify", standoff=(5, 4), watch=[(5, 5)]),
+            Assignment(robot=1, role="Verify", standoff=(4, 5), watch=[(5, 5)]),
+        ]
+    )
     assert "close_overassigned" in _codes(rec, both)
     ans = DeterministicVerifier().assign(rec)
     assert validate(rec, ans) == []
@@ -125,21 +177,63 @@ def _record(event="initial", update=(0, 1, 2), exclude=(), blocked0=False, role0
     traj1 = [(1, y) for y in range(12)]
     traj1[10] = (9, 9)  # robot 1 first meets an (off-path) claimed cell after 10 steps
     robots = [
-        RobotInfo(id=0, position=(4, 7), pickup=(0, 0), dropoff=(0, 9), carrying=False, delivered=False, role=role0,
-                  trajectory=[(4, 7), (4, 6), (4, 5), (5, 5)], K=3, blocked=blocked0, blocked_by=[0] if blocked0 else []),
-        RobotInfo(id=1, position=(1, 0), pickup=(0, 0), dropoff=(1, 11), carrying=True, delivered=False, role=None,
-                  trajectory=traj1, K=k1, blocked=False),
-        RobotInfo(id=2, position=(9, 7), pickup=(0, 0), dropoff=(9, 7), carrying=True, delivered=True, role="Idle",
-                  trajectory=[(9, 7)], K=None, blocked=False),
+        RobotInfo(
+            id=0,
+            position=(4, 7),
+            pickup=(0, 0),
+            dropoff=(0, 9),
+            carrying=False,
+            delivered=False,
+            role=role0,
+            trajectory=[(4, 7), (4, 6), (4, 5), (5, 5)],
+            K=3,
+            blocked=blocked0,
+            blocked_by=[0] if blocked0 else [],
+        ),
+        RobotInfo(
+            id=1,
+            position=(1, 0),
+            pickup=(0, 0),
+            dropoff=(1, 11),
+            carrying=True,
+            delivered=False,
+            role=None,
+            trajectory=traj1,
+            K=k1,
+            blocked=False,
+        ),
+        RobotInfo(
+            id=2,
+            position=(9, 7),
+            pickup=(0, 0),
+            dropoff=(9, 7),
+            carrying=True,
+            delivered=True,
+            role="Idle",
+            trajectory=[(9, 7)],
+            K=None,
+            blocked=False,
+        ),
     ]
     return VInput(
-        t=3, event=event, rho=2, claim=[(5, 5), (9, 9)], observed=[], robots=robots, scans=[], update=list(update),
-        clusters=[ClusterInfo(id=0, impact=1, cells=[(5, 5)], unresolved=[(5, 5)]),
-                  ClusterInfo(id=1, impact=0, cells=[(9, 9)], unresolved=[(9, 9)])],
-        standoffs=[StandoffInfo(cell=(5, 4), visible=[(5, 5)], reach={0: 3, 1: 4}),
-                   StandoffInfo(cell=(4, 5), visible=[(5, 5)], reach={0: 2}),
-                   StandoffInfo(cell=(9, 8), visible=[(9, 9)], reach={1: 2, 2: 1}),
-                   StandoffInfo(cell=(8, 9), visible=[(9, 9)], reach={1: 3, 2: 2})],
+        t=3,
+        event=event,
+        rho=2,
+        claim=[(5, 5), (9, 9)],
+        observed=[],
+        robots=robots,
+        scans=[],
+        update=list(update),
+        clusters=[
+            ClusterInfo(id=0, impact=1, cells=[(5, 5)], unresolved=[(5, 5)]),
+            ClusterInfo(id=1, impact=0, cells=[(9, 9)], unresolved=[(9, 9)]),
+        ],
+        standoffs=[
+            StandoffInfo(cell=(5, 4), visible=[(5, 5)], reach={0: 3, 1: 4}),
+            StandoffInfo(cell=(4, 5), visible=[(5, 5)], reach={0: 2}),
+            StandoffInfo(cell=(9, 8), visible=[(9, 9)], reach={1: 2, 2: 1}),
+            StandoffInfo(cell=(8, 9), visible=[(9, 9)], reach={1: 3, 2: 2}),
+        ],
         exclude=list(exclude),
     )
 
@@ -158,26 +252,82 @@ def test_hand_built_record_valid_answer_and_deterministic_agree():
     "code, record, assignments, extra",
     [
         ("duplicate_robot", {}, [V0, H1, H1, H2], {}),
-        ("duplicate_standoff", {}, [Assignment(robot=0, role="Verify", standoff=(5, 4), watch=[(5, 5)]),
-                                    Assignment(robot=1, role="Verify", standoff=(5, 4), watch=[(5, 5)]), H2], {}),
-        ("unreachable_standoff", {}, [Assignment(robot=0, role="Verify", standoff=(9, 8), watch=[(9, 9)]),
-                                      Assignment(robot=1, role="Adapt"), H2], {}),
-        ("idle_dispatched", {}, [V0, Assignment(robot=1, role="Adapt"),
-                                 Assignment(robot=2, role="Verify", standoff=(9, 8), watch=[(9, 9)])], {}),
+        (
+            "duplicate_standoff",
+            {},
+            [
+                Assignment(robot=0, role="Verify", standoff=(5, 4), watch=[(5, 5)]),
+                Assignment(robot=1, role="Verify", standoff=(5, 4), watch=[(5, 5)]),
+                H2,
+            ],
+            {},
+        ),
+        (
+            "unreachable_standoff",
+            {},
+            [
+                Assignment(robot=0, role="Verify", standoff=(9, 8), watch=[(9, 9)]),
+                Assignment(robot=1, role="Adapt"),
+                H2,
+            ],
+            {},
+        ),
+        (
+            "idle_dispatched",
+            {},
+            [
+                V0,
+                Assignment(robot=1, role="Adapt"),
+                Assignment(robot=2, role="Verify", standoff=(9, 8), watch=[(9, 9)]),
+            ],
+            {},
+        ),
         ("missing_standoff", {}, [Assignment(robot=0, role="Verify", watch=[(5, 5)]), H1, H2], {}),
-        ("unexpected_standoff", {}, [V0, Assignment(robot=1, role="Adapt", standoff=(5, 4)), H2], {}),
-        ("excluded_standoff", {"exclude": [(4, 5)]}, [V0, Assignment(robot=1, role="Adapt"), H2], {}),
+        (
+            "unexpected_standoff",
+            {},
+            [V0, Assignment(robot=1, role="Adapt", standoff=(5, 4)), H2],
+            {},
+        ),
+        (
+            "excluded_standoff",
+            {"exclude": [(4, 5)]},
+            [V0, Assignment(robot=1, role="Adapt"), H2],
+            {},
+        ),
         ("empty_watch", {}, [Assignment(robot=0, role="Verify", standoff=(4, 5)), H1, H2], {}),
-        ("deferred_cluster", {}, [V0, Assignment(robot=1, role="Verify", standoff=(9, 8), watch=[(9, 9)]), H2], {}),
+        (
+            "deferred_cluster",
+            {},
+            [V0, Assignment(robot=1, role="Verify", standoff=(9, 8), watch=[(9, 9)]), H2],
+            {},
+        ),
         ("false_split", {}, [V0, Assignment(robot=1, role="Adapt"), H2], {"split_clusters": [0]}),
         ("hold_unwatched", {}, [V0, H1, H2], {}),
-        ("hold_timing", {}, [Assignment(robot=0, role="Hold"),
-                             Assignment(robot=1, role="Verify", standoff=(5, 4), watch=[(5, 5)]), H2], {}),
+        (
+            "hold_timing",
+            {},
+            [
+                Assignment(robot=0, role="Hold"),
+                Assignment(robot=1, role="Verify", standoff=(5, 4), watch=[(5, 5)]),
+                H2,
+            ],
+            {},
+        ),
         ("adapt_timing", {"k1": None}, [V0, Assignment(robot=1, role="Adapt"), H2], {}),
         ("e1_not_adapt", {"event": "E1", "update": (0,)}, [Assignment(robot=0, role="Hold")], {}),
-        ("close_no_verifier", {"event": "E3", "update": (2,), "blocked0": True}, [Assignment(robot=2, role="Rest")], {}),
-        ("job_robot_rest", {"event": "E3", "update": (0, 2)}, [Assignment(robot=0, role="Rest"),
-                                                              Assignment(robot=2, role="Rest")], {}),
+        (
+            "close_no_verifier",
+            {"event": "E3", "update": (2,), "blocked0": True},
+            [Assignment(robot=2, role="Rest")],
+            {},
+        ),
+        (
+            "job_robot_rest",
+            {"event": "E3", "update": (0, 2)},
+            [Assignment(robot=0, role="Rest"), Assignment(robot=2, role="Rest")],
+            {},
+        ),
     ],
 )
 def test_validator_code(code, record, assignments, extra):

@@ -35,31 +35,52 @@ def small_trace() -> dict:
     unresolved = [[], [], [[4, 3], [4, 4]], [[4, 3], [4, 4]], [[4, 4]], [[4, 4]]]
     steps = []
     for t in range(6):
-        steps.append({
-            "t": t,
-            "positions": [r0[t], r1[t]],
-            "carrying": [t >= 1, False],
-            "delivered": [t >= 5, False],
-            "unresolved": unresolved[t],
-            "roles": None,
-            "standoffs": None,
-            "events": [],
-        })
+        steps.append(
+            {
+                "t": t,
+                "positions": [r0[t], r1[t]],
+                "carrying": [t >= 1, False],
+                "delivered": [t >= 5, False],
+                "unresolved": unresolved[t],
+                "roles": None,
+                "standoffs": None,
+                "events": [],
+            }
+        )
     steps[0]["plans"] = {"0": r0[:5], "1": [[7, 1], [6, 1], [5, 1], [5, 2]]}
     steps[2]["plans"] = {"1": r1[2:]}
     steps[2]["events"] = [{"type": "claim", "t": 2, "cells": 2, "clusters": 1}]
     steps[5]["events"] = [{"type": "delivered", "t": 5, "robot": 0}]
     return {
-        "format": "vah-trace", "version": 1, "vah_version": "test", "layout": "room", "width": w, "height": h,
-        "blocked": _walls(w, h) + [[4, 1]], "pickups": [[2, 1]], "dropoffs": [[2, 4], [6, 5], [7, 5]],
+        "format": "vah-trace",
+        "version": 1,
+        "vah_version": "test",
+        "layout": "room",
+        "width": w,
+        "height": h,
+        "blocked": _walls(w, h) + [[4, 1]],
+        "pickups": [[2, 1]],
+        "dropoffs": [[2, 4], [6, 5], [7, 5]],
         "robots": [
             {"id": 0, "start": [1, 1], "pickup": [2, 1], "dropoff": [2, 4], "station": 0},
             {"id": 1, "start": [7, 1], "pickup": [2, 1], "dropoff": [6, 5], "station": 0},
         ],
-        "rho": 1, "method": "naive", "category": "low", "seed": 0, "t_H": 2, "T_nom": 5,
-        "claim": claim, "clusters": [{"id": 0, "cells": claim, "impact": 1}], "redraws": {},
-        "claim_detail": {}, "operator": {"name": "test", "template": "t", "message": "secret text"},
-        "steps": steps, "status": "ok", "error": None, "counters": {}, "metrics": {},
+        "rho": 1,
+        "method": "naive",
+        "category": "low",
+        "seed": 0,
+        "t_H": 2,
+        "T_nom": 5,
+        "claim": claim,
+        "clusters": [{"id": 0, "cells": claim, "impact": 1}],
+        "redraws": {},
+        "claim_detail": {},
+        "operator": {"name": "test", "template": "t", "message": "secret text"},
+        "steps": steps,
+        "status": "ok",
+        "error": None,
+        "counters": {},
+        "metrics": {},
         "nominal_moves": [4, 4],
     }
 
@@ -71,20 +92,38 @@ def vah_like(trace: dict) -> dict:
         if s["t"] >= 2:
             s["roles"] = ["Adapt", "Verify"]
             s["standoffs"] = [None, [5, 3]]
-    tr["steps"][2]["events"] += [{"type": "E0", "t": 2, "robots": [1]},
-                                 {"type": "verify", "t": 2, "call": 0, "event": "E0", "robots": [1]}]
+    tr["steps"][2]["events"] += [
+        {"type": "E0", "t": 2, "robots": [1]},
+        {"type": "verify", "t": 2, "call": 0, "event": "E0", "robots": [1]},
+    ]
     tr["steps"][4]["events"].append({"type": "E2", "t": 4, "robots": [0, 1]})
-    tr["verifier_calls"] = [{"t": 2, "event": "E0", "robots": [1], "module": "deterministic", "input": {},
-                             "answer": {"assignments": [
-                                 {"robot": 0, "role": "Adapt", "standoff": None, "watch": []},
-                                 {"robot": 1, "role": "Verify", "standoff": [5, 3], "watch": [[4, 3]]}],
-                                 "notes": ["one verifier suffices"]}, "valid": True,
-                             "violations": [], "attempts": 1, "fallback": None}]
+    tr["verifier_calls"] = [
+        {
+            "t": 2,
+            "event": "E0",
+            "robots": [1],
+            "module": "deterministic",
+            "input": {},
+            "answer": {
+                "assignments": [
+                    {"robot": 0, "role": "Adapt", "standoff": None, "watch": []},
+                    {"robot": 1, "role": "Verify", "standoff": [5, 3], "watch": [[4, 3]]},
+                ],
+                "notes": ["one verifier suffices"],
+            },
+            "valid": True,
+            "violations": [],
+            "attempts": 1,
+            "fallback": None,
+        }
+    ]
     tr["method"] = "vah"
     return tr
 
 
-def pixel(img: np.ndarray, cell: list[int] | tuple[int, int], dx: float = 0.5, dy: float = 0.5) -> np.ndarray:
+def pixel(
+    img: np.ndarray, cell: list[int] | tuple[int, int], dx: float = 0.5, dy: float = 0.5
+) -> np.ndarray:
     """The RGB pixel at fraction (dx, dy) of a cell, per render_png's geometry."""
     x, y = cell
     return img[HEADER + int((y + dy) * CP), int((x + dx) * CP), :3].astype(int)
@@ -116,16 +155,20 @@ def test_robots_drawn_at_their_cells(tmp_path: Path) -> None:
 
     def disc(img, cell):
         x, y = cell
-        return img[HEADER + y * CP + 3: HEADER + (y + 1) * CP - 3, x * CP + 3: (x + 1) * CP - 3]
+        return img[HEADER + y * CP + 3 : HEADER + (y + 1) * CP - 3, x * CP + 3 : (x + 1) * CP - 3]
 
     for t in (0, 3):
         img = png(tr, t, tmp_path, paths=False, sensing=False)
         # Robot 1's disc shows its colour around its id (white strokes)
         d = disc(img, tr["steps"][t]["positions"][1])
         assert any(close(p, rgb(ROBOT_COLORS[1])) for p in d.reshape(-1, 3))
-        assert (d.min(axis=2) > 50).sum() >= 3  # the id: lighter strokes on the colour (min channel 14)
+        assert (
+            d.min(axis=2) > 50
+        ).sum() >= 3  # the id: lighter strokes on the colour (min channel 14)
         if t == 3:
-            assert close(pixel(img, [7, 1]), np.array([255, 255, 255]), 5)  # its start cell is empty after it left
+            assert close(
+                pixel(img, [7, 1]), np.array([255, 255, 255]), 5
+            )  # its start cell is empty after it left
     # A carrying robot shows a gold dot (the pickup colour) at its lower left, and its id
     from vah.viz.render import PICKUP_COLOR
 
@@ -136,7 +179,9 @@ def test_robots_drawn_at_their_cells(tmp_path: Path) -> None:
     assert any(close(p, rgb(ROBOT_COLORS[0])) for p in disc(img, (x, y)).reshape(-1, 3))
     img0 = png(tr, 0, tmp_path, paths=False, sensing=False)  # not carrying yet: no dot
     x0, y0 = tr["steps"][0]["positions"][0]
-    assert not close(img0[HEADER + int((y0 + 0.8) * CP), int((x0 + 0.2) * CP)], rgb(PICKUP_COLOR), 40)
+    assert not close(
+        img0[HEADER + int((y0 + 0.8) * CP), int((x0 + 0.2) * CP)], rgb(PICKUP_COLOR), 40
+    )
 
 
 def test_claim_crosses_before_during_after(tmp_path: Path) -> None:
@@ -149,7 +194,9 @@ def test_claim_crosses_before_during_after(tmp_path: Path) -> None:
     after = png(tr, 4, tmp_path, paths=False, sensing=False)
     assert close(pixel(after, [4, 4]), red, 40)  # still unresolved
     faded = pixel(after, [4, 3])
-    assert not close(faded, red, 60) and faded[1] > 150 and faded[0] > faded[2]  # resolved: pale red
+    assert (
+        not close(faded, red, 60) and faded[1] > 150 and faded[0] > faded[2]
+    )  # resolved: pale red
 
 
 def test_static_layers(tmp_path: Path) -> None:
@@ -157,7 +204,9 @@ def test_static_layers(tmp_path: Path) -> None:
     img = png(tr, 0, tmp_path, paths=False, sensing=False)
     assert close(pixel(img, [4, 1]), rgb("#8d8d8d"), 5)  # an inner shelf
     assert close(pixel(img, [0, 3]), rgb("#3a3a3a"), 5)  # a border wall
-    assert close(pixel(img, [2, 1], 0.25, 0.5), rgb("#f2c14e"), 12)  # pickup S0 (robot 0 is not on it at t=0)
+    assert close(
+        pixel(img, [2, 1], 0.25, 0.5), rgb("#f2c14e"), 12
+    )  # pickup S0 (robot 0 is not on it at t=0)
     # Robot 1's drop-off in its colour (faded), a foreign drop-off only outlined.
     own = pixel(img, [6, 5])
     assert own.tolist() != [255, 255, 255] and close(own, rgb(ROBOT_COLORS[1]), 140)
@@ -262,7 +311,9 @@ def test_replay_is_self_contained(tmp_path: Path) -> None:
     urls = set(re.findall(r"[a-z]+://[^\"' )]+", text))
     assert urls <= {"http://www.w3.org/2000/svg"}, urls
     assert not re.search(r"<script[^>]+src=|<link[^>]+stylesheet|@import|url\(", text)
-    assert text.count("</script>") == 2  # the data block and the program; the method name is escaped
+    assert (
+        text.count("</script>") == 2
+    )  # the data block and the program; the method name is escaped
     data = _page_data(text)
     (page,) = data["traces"]
     assert page["method"] == tr["method"]
@@ -307,8 +358,13 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
 
     assert main(["render", str(a), "--at", "3", "--out", str(tmp_path / "f.png")]) == 0
     band = legend_band_px(tr, CP)
-    assert band > 0 and Image.open(tmp_path / "f.png").size == (9 * CP, 7 * CP + HEADER + band)  # legend below
-    assert main(["render", str(a), "--at", "3", "--no-legend", "--out", str(tmp_path / "f.png")]) == 0
+    assert band > 0 and Image.open(tmp_path / "f.png").size == (
+        9 * CP,
+        7 * CP + HEADER + band,
+    )  # legend below
+    assert (
+        main(["render", str(a), "--at", "3", "--no-legend", "--out", str(tmp_path / "f.png")]) == 0
+    )
     assert Image.open(tmp_path / "f.png").size == (9 * CP, 7 * CP + HEADER)
     assert main(["animate", str(a), "--out", str(tmp_path / "f.gif")]) == 0
     assert Image.open(tmp_path / "f.gif").n_frames == 6
@@ -323,7 +379,19 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     assert "step 2 of" in capsys.readouterr().out
     assert main(["render", str(a), "--at", "end", "--out", str(tmp_path / "h.png")]) == 0
     assert "step 5 of" in capsys.readouterr().out
-    assert main(["render", str(tmp_path / "missing.json"), "--at", "0", "--out", str(tmp_path / "g.png")]) == 2
+    assert (
+        main(
+            [
+                "render",
+                str(tmp_path / "missing.json"),
+                "--at",
+                "0",
+                "--out",
+                str(tmp_path / "g.png"),
+            ]
+        )
+        == 2
+    )
     assert "missing.json" in capsys.readouterr().err
     other = small_trace()
     other["width"] = 10
@@ -338,21 +406,45 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
 def test_run_writes_replay(tmp_path: Path) -> None:
     out = tmp_path / "run.html"
     trace = tmp_path / "run.json"
-    assert main(["run", "-n", "4", "-c", "low", "-m", "naive", "--seed", "1", "--json",
-                 "--trace", str(trace), "--replay", str(out)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "-n",
+                "4",
+                "-c",
+                "low",
+                "-m",
+                "naive",
+                "--seed",
+                "1",
+                "--json",
+                "--trace",
+                str(trace),
+                "--replay",
+                str(out),
+            ]
+        )
+        == 0
+    )
     (page,) = _page_data(out.read_text(encoding="utf-8"))["traces"]
     steps = json.loads(trace.read_text())["steps"]
     assert page["method"] == "naive" and len(page["robots"]) == 4
     assert [s["positions"] for s in page["steps"]] == [s["positions"] for s in steps]
 
 
-@pytest.mark.parametrize(("where", "value", "field"), [
-    ("plans", {"9": [[1, 1]]}, r"steps\[1\]\.plans"),
-    ("plans", {"0": [[1, 1], "x"]}, r"steps\[1\]\.plans\[0\]\[1\]"),
-    ("events", [{"t": 1}], r"steps\[1\]\.events"),
-    ("unresolved", [[1]], r"steps\[1\]\.unresolved\[0\]"),
-])
-def test_malformed_steps_name_the_field(tmp_path: Path, where: str, value: object, field: str) -> None:
+@pytest.mark.parametrize(
+    ("where", "value", "field"),
+    [
+        ("plans", {"9": [[1, 1]]}, r"steps\[1\]\.plans"),
+        ("plans", {"0": [[1, 1], "x"]}, r"steps\[1\]\.plans\[0\]\[1\]"),
+        ("events", [{"t": 1}], r"steps\[1\]\.events"),
+        ("unresolved", [[1]], r"steps\[1\]\.unresolved\[0\]"),
+    ],
+)
+def test_malformed_steps_name_the_field(
+    tmp_path: Path, where: str, value: object, field: str
+) -> None:
     tr = small_trace()
     tr["steps"][1][where] = value
     with pytest.raises(TraceError, match=field):
@@ -375,9 +467,22 @@ def test_animate_mp4_with_ffmpeg(tmp_path: Path) -> None:
     tr = small_trace()
     out = animate(tr, tmp_path / "run.mp4")
     probe = subprocess.run(
-        ["ffprobe", "-v", "error", "-select_streams", "v:0", "-count_frames", "-show_entries",
-         "stream=nb_read_frames,codec_name", "-of", "csv=p=0", str(out)],
-        capture_output=True, text=True, check=True,
+        [
+            "ffprobe",
+            "-v",
+            "error",
+            "-select_streams",
+            "v:0",
+            "-count_frames",
+            "-show_entries",
+            "stream=nb_read_frames,codec_name",
+            "-of",
+            "csv=p=0",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
     ).stdout.strip()
     codec, frames = probe.split(",")
     assert codec in ("h264", "mpeg4", "libx264") or codec
@@ -390,10 +495,23 @@ def test_legend_names_every_glyph_and_role() -> None:
     tr = vah_like(small_trace())
     tr["steps"][4]["roles"] = ["Resume", "Rest"]
     labels = [h.get_label() for h in legend_handles(tr)]
-    for word in ("wall", "shelf", "pickup station", "drop-off", "robot i", "carrying", "planned path",
-                 "sensing square", "claimed cell, unresolved", "claimed cell, observed", "stand-off"):
+    for word in (
+        "wall",
+        "shelf",
+        "pickup station",
+        "drop-off",
+        "robot i",
+        "carrying",
+        "planned path",
+        "sensing square",
+        "claimed cell, unresolved",
+        "claimed cell, observed",
+        "stand-off",
+    ):
         assert any(word in lab for lab in labels), word
-    assert "Rs = Resume: goes on after verification" in labels and any(lab.startswith("R = Rest") for lab in labels)
+    assert "Rs = Resume: goes on after verification" in labels and any(
+        lab.startswith("R = Rest") for lab in labels
+    )
     assert len(set(ROLE_ABBREV.values())) == len(ROLE_ABBREV)  # no letter means two roles
 
 
@@ -409,7 +527,12 @@ def test_replay_derives_routes_verifications_and_series() -> None:
     assert route_changes(tr)[0] == (t_h, [1])
     ver = cluster_verifications(tr)
     assert all(t >= t_h for t, *_ in ver)
-    for t, q, _, _ in ver:  # at t no cell of q is unresolved, one step earlier some was (or t = t_H)
+    for (
+        t,
+        q,
+        _,
+        _,
+    ) in ver:  # at t no cell of q is unresolved, one step earlier some was (or t = t_H)
         cells = {tuple(c) for c in next(c for c in tr["clusters"] if c["id"] == q)["cells"]}
         assert not cells & {tuple(c) for c in tr["steps"][t]["unresolved"]}
         assert t == t_h or cells & {tuple(c) for c in tr["steps"][t - 1]["unresolved"]}
@@ -428,8 +551,15 @@ def with_later_claim(trace: dict) -> dict:
     tr = copy.deepcopy(trace)
     tr["real"] = [[4, 3]]
     tr["claims"], tr["claim_every"] = 2, 2
-    tr["injections"] = [{"t": 2, "cells": tr["claim"], "real": [[4, 3]], "clusters": tr["clusters"]},
-                        {"t": 4, "cells": [[5, 5]], "real": [[5, 5]], "clusters": [{"id": 1, "cells": [[5, 5]], "impact": 0}]}]
+    tr["injections"] = [
+        {"t": 2, "cells": tr["claim"], "real": [[4, 3]], "clusters": tr["clusters"]},
+        {
+            "t": 4,
+            "cells": [[5, 5]],
+            "real": [[5, 5]],
+            "clusters": [{"id": 1, "cells": [[5, 5]], "impact": 0}],
+        },
+    ]
     for s in tr["steps"][4:]:
         s["unresolved"] = s["unresolved"] + [[5, 5]]
     return tr
@@ -443,14 +573,20 @@ def test_real_cells_and_later_claims_drawn(tmp_path: Path) -> None:
     at3 = png(tr, 3, tmp_path, paths=False, sensing=False)
     assert close(pixel(at3, [4, 3]), dark, 30)  # a real cell: the dark square, not the red cross
     assert not close(pixel(at3, [4, 4]), dark, 60)  # a false claimed cell keeps its cross
-    assert close(pixel(at3, [5, 5]), np.array([255, 255, 255]), 5)  # the later claim is not made yet
+    assert close(
+        pixel(at3, [5, 5]), np.array([255, 255, 255]), 5
+    )  # the later claim is not made yet
     at4 = png(tr, 4, tmp_path, paths=False, sensing=False)
     assert close(pixel(at4, [5, 5]), dark, 30)
     assert claimed_by(tr, 3) == [(4, 3), (4, 4)] and claimed_by(tr, 4) == [(4, 3), (4, 4), (5, 5)]
-    assert counters_at(tr, 4)["coverage"] == pytest.approx(1 - 2 / 3)  # (4, 4) and (5, 5) unresolved of 3
+    assert counters_at(tr, 4)["coverage"] == pytest.approx(
+        1 - 2 / 3
+    )  # (4, 4) and (5, 5) unresolved of 3
     labels = [h.get_label() for h in legend_handles(tr)]
     assert "claimed cell that is a real obstacle" in labels
-    assert "claimed cell that is a real obstacle" not in [h.get_label() for h in legend_handles(small_trace())]
+    assert "claimed cell that is a real obstacle" not in [
+        h.get_label() for h in legend_handles(small_trace())
+    ]
 
 
 def test_replay_keeps_real_cells_and_injections(tmp_path: Path) -> None:

@@ -52,7 +52,11 @@ def test_station_on_blocked_cell(tmp_path):
 
 
 def test_unreachable_station(tmp_path):
-    p = _side(tmp_path, "pickups = [[0, 0]]\ndropoffs = [[3, 0]]\nstarts = [[3, 2]]\n", grid=".@..\n@@..\n....\n")
+    p = _side(
+        tmp_path,
+        "pickups = [[0, 0]]\ndropoffs = [[3, 0]]\nstarts = [[3, 2]]\n",
+        grid=".@..\n@@..\n....\n",
+    )
     with pytest.raises(LayoutError, match="unreachable"):
         load_side_file(p)
 
@@ -71,7 +75,9 @@ def test_default_layout_follows_spec():
     assert len(lay.pickups) == 3 and len(lay.dropoffs) >= 12 and len(lay.starts) >= 12
     assert all(g.blocked[g.id((x, 0))] and g.blocked[g.id((x, 27))] for x in range(48))
     # one-cell aisles between shelf blocks: a free cell with shelves left and right
-    aisles = [c for c in g.free_ids() if g.blocked[c - 1] and g.blocked[c + 1] and 4 <= c // 48 <= 22]
+    aisles = [
+        c for c in g.free_ids() if g.blocked[c - 1] and g.blocked[c + 1] and 4 <= c // 48 <= 22
+    ]
     assert len(aisles) > 50
 
 

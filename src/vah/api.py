@@ -70,7 +70,10 @@ def write_side_file(layout: Layout, path: str | Path) -> None:
 
 def layout_text(layout: Layout) -> str:
     g = layout.grid
-    rows = [["#" if g.blocked[y * g.width + x] else "." for x in range(g.width)] for y in range(g.height)]
+    rows = [
+        ["#" if g.blocked[y * g.width + x] else "." for x in range(g.width)]
+        for y in range(g.height)
+    ]
     for x, y in layout.starts:
         rows[y][x] = "S"
     for x, y in layout.dropoffs:
@@ -89,7 +92,25 @@ def write_replay(traces: list[dict], path: str | Path) -> None:
 
 
 __all__ = [
-    "CATEGORIES", "METHODS", "VERIFIERS", "RunConfig", "RunResult", "check_config", "check_trace", "get_layout",
-    "get_scenario", "layout_text", "load_layout", "load_plugin", "load_plugins", "loaded_plugins", "load_trace", "run", "run_methods", "validate_trace",
-    "write_replay", "write_side_file", "write_trace",
+    "CATEGORIES",
+    "METHODS",
+    "VERIFIERS",
+    "RunConfig",
+    "RunResult",
+    "check_config",
+    "check_trace",
+    "get_layout",
+    "get_scenario",
+    "layout_text",
+    "load_layout",
+    "load_plugin",
+    "load_plugins",
+    "loaded_plugins",
+    "load_trace",
+    "run",
+    "run_methods",
+    "validate_trace",
+    "write_replay",
+    "write_side_file",
+    "write_trace",
 ]

@@ -57,20 +57,32 @@ def limit(name: str) -> int:
         return default
     raw = raw.strip().replace("_", "")
     if not (raw.isascii() and raw.isdigit() and len(raw) <= 15 and int(raw) > 0):
-        raise ConfigError(f"environment variable {var}: expected a positive integer, got {one_line(raw, 40)!r}")
+        raise ConfigError(
+            f"environment variable {var}: expected a positive integer, got {one_line(raw, 40)!r}"
+        )
     return int(raw)
 
 
 def _kind(mode: int) -> str:
-    for test, word in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
-                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+    for test, word in (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
         if test(mode):
             return word
     return "not a regular file"
 
 
-def read_bytes(path: str | Path, what: str, error: type[VahError] = ConfigError, max_bytes: int | None = None,
-               limit_name: str = "file_bytes") -> bytes:
+def read_bytes(
+    path: str | Path,
+    what: str,
+    error: type[VahError] = ConfigError,
+    max_bytes: int | None = None,
+    limit_name: str = "file_bytes",
+) -> bytes:
     """The bytes of the regular file ``path`` (``what`` names it in messages), at most the limit."""
     path = Path(path)
     cap = max_bytes if max_bytes is not None else limit(limit_name)
@@ -86,8 +98,10 @@ def read_bytes(path: str | Path, what: str, error: type[VahError] = ConfigError,
         if not stat.S_ISREG(st.st_mode):
             raise error(f"{path}: {what} is {_kind(st.st_mode)}, not a regular file")
         if st.st_size > cap:
-            raise error(f"{path}: {what} has {st.st_size:,} bytes, over the limit of {cap:,} "
-                        f"(raise it with {LIMITS[limit_name][0]})")
+            raise error(
+                f"{path}: {what} has {st.st_size:,} bytes, over the limit of {cap:,} "
+                f"(raise it with {LIMITS[limit_name][0]})"
+            )
         chunks, got = [], 0
         while True:
             chunk = os.read(fd, min(MIB, cap + 1 - got))
@@ -96,7 +110,9 @@ def read_bytes(path: str | Path, what: str, error: type[VahError] = ConfigError,
             chunks.append(chunk)
             got += len(chunk)
             if got > cap:  # the file grew while we read it
-                raise error(f"{path}: {what} is over the limit of {cap:,} bytes (raise it with {LIMITS[limit_name][0]})")
+                raise error(
+                    f"{path}: {what} is over the limit of {cap:,} bytes (raise it with {LIMITS[limit_name][0]})"
+                )
         return b"".join(chunks)
     except OSError as err:
         raise error(f"{path}: cannot read {what} ({err.strerror or err})") from None
@@ -104,14 +120,21 @@ def read_bytes(path: str | Path, what: str, error: type[VahError] = ConfigError,
         os.close(fd)
 
 
-def read_text(path: str | Path, what: str, error: type[VahError] = ConfigError, max_bytes: int | None = None,
-              limit_name: str = "file_bytes") -> str:
+def read_text(
+    path: str | Path,
+    what: str,
+    error: type[VahError] = ConfigError,
+    max_bytes: int | None = None,
+    limit_name: str = "file_bytes",
+) -> str:
     """`read_bytes` decoded as UTF-8 (a BOM is dropped); other encodings fail naming the byte offset."""
     data = read_bytes(path, what, error, max_bytes, limit_name)
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
-        raise error(f"{path}: {what} is not UTF-8 text (byte {data[err.start]:#04x} at offset {err.start})") from None
+        raise error(
+            f"{path}: {what} is not UTF-8 text (byte {data[err.start]:#04x} at offset {err.start})"
+        ) from None
 
 
 _NUMBER_DIGITS = 400  # no float vah reads needs more characters
@@ -144,7 +167,9 @@ def depth(value: Any) -> int:
     return best
 
 
-def loads_json(text: str, name: str, error: type[VahError] = ConfigError, max_depth: int | None = None) -> Any:
+def loads_json(
+    text: str, name: str, error: type[VahError] = ConfigError, max_depth: int | None = None
+) -> Any:
     """Strict JSON: no NaN / Infinity / out-of-range floats, no huge numbers, bounded nesting."""
     cap = max_depth if max_depth is not None else limit("json_depth")
     try:
@@ -153,7 +178,9 @@ def loads_json(text: str, name: str, error: type[VahError] = ConfigError, max_de
     except RecursionError:
         raise error(f"{name}: JSON nested too deeply (limit {cap}, VAH_MAX_JSON_DEPTH)") from None
     except json.JSONDecodeError as err:
-        raise error(f"{name}: not JSON ({err.msg} at line {err.lineno} column {err.colno})") from None
+        raise error(
+            f"{name}: not JSON ({err.msg} at line {err.lineno} column {err.colno})"
+        ) from None
     except ValueError as err:
         raise error(f"{name}: not usable JSON ({one_line(str(err), 120)})") from None
     d = depth(value)
@@ -179,8 +206,9 @@ def loads_toml(text: str, name: str, error: type[VahError] = ConfigError) -> dic
     return data
 
 
-def read_json(path: str | Path, what: str, error: type[VahError] = ConfigError,
-              limit_name: str = "file_bytes") -> Any:
+def read_json(
+    path: str | Path, what: str, error: type[VahError] = ConfigError, limit_name: str = "file_bytes"
+) -> Any:
     return loads_json(read_text(path, what, error, limit_name=limit_name), str(path), error)
 
 
@@ -202,7 +230,9 @@ def _target(path: str | Path, error: type[VahError]) -> Path:
     except OSError as err:
         raise error(f"{path}: cannot write ({err.strerror or err})") from None
     if st is not None and not stat.S_ISREG(st.st_mode):
-        raise error(f"{path}: is {_kind(st.st_mode)}; vah writes only regular files and will not replace it")
+        raise error(
+            f"{path}: is {_kind(st.st_mode)}; vah writes only regular files and will not replace it"
+        )
     parent = real.parent
     try:
         parent.mkdir(parents=True, exist_ok=True)
@@ -220,7 +250,9 @@ def check_target(path: str | Path | None, error: type[VahError] = ConfigError) -
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | Path, suffix: str = "", error: type[VahError] = ConfigError) -> Iterator[Path]:
+def atomic_path(
+    path: str | Path, suffix: str = "", error: type[VahError] = ConfigError
+) -> Iterator[Path]:
     """A temporary path beside ``path`` to write to; renamed over ``path`` when the block ends
     without an exception, removed otherwise. ``suffix`` keeps writers that look at it happy."""
     real = _target(path, error)

@@ -57,7 +57,6 @@ class Registry:
         return name in self._specs
 
 
-
 # ---------------------------------------------------------------- plug-ins
 #: Entry-point group of installed plug-ins (``[project.entry-points."vah.plugins"]``).
 PLUGIN_GROUP = "vah.plugins"
@@ -122,7 +121,9 @@ def load_plugin(spec: str) -> object:
         raise ConfigError(f"--plugin {spec}: {err}") from None
     except ModuleNotFoundError as err:
         if err.name and key.startswith(err.name):
-            raise ConfigError(f"--plugin {spec}: no module named {err.name!r} (give a .py file or an importable module)") from None
+            raise ConfigError(
+                f"--plugin {spec}: no module named {err.name!r} (give a .py file or an importable module)"
+            ) from None
         raise ConfigError(f"--plugin {spec}: {type(err).__name__}: {err}") from None
     except Exception as err:  # the plug-in's own bug: one line, its file named
         raise ConfigError(f"--plugin {spec}: {type(err).__name__}: {err}") from None

@@ -10,7 +10,16 @@ from vah.claims.generators import (
     mixed_pairs,
 )
 
-__all__ = ["CATEGORIES", "ClaimDraw", "ClaimState", "Cluster", "clusters", "draw_claim", "feasible_jobs", "mixed_pairs"]
+__all__ = [
+    "CATEGORIES",
+    "ClaimDraw",
+    "ClaimState",
+    "Cluster",
+    "clusters",
+    "draw_claim",
+    "feasible_jobs",
+    "mixed_pairs",
+]
 from vah.claims.operator import (  # noqa: E402
     CompromisedOperator,
     OperatorResult,

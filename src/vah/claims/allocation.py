@@ -40,14 +40,20 @@ class ExactAllocator:
 def pinned_outcome(layout: Layout, robots: int, record: AllocationRecord) -> AllocationOutcome:
     """The allocation of a pinned record, checked again: an invalid one is a `ConfigError`, never run."""
     if len(record.stations) != robots or len(record.dropoffs) != robots:
-        raise ConfigError(f"allocation: the pinned allocation has {len(record.stations)} robots, the run {robots}")
-    if not (all(0 <= s < len(layout.pickups) for s in record.stations)
-            and all(0 <= d < len(layout.dropoffs) for d in record.dropoffs)):
+        raise ConfigError(
+            f"allocation: the pinned allocation has {len(record.stations)} robots, the run {robots}"
+        )
+    if not (
+        all(0 <= s < len(layout.pickups) for s in record.stations)
+        and all(0 <= d < len(layout.dropoffs) for d in record.dropoffs)
+    ):
         raise ConfigError("allocation: a pinned station or drop-off index is outside the layout")
     alloc = allocation_of(layout, robots, record.stations, record.dropoffs)
     problems = allocation_problems(layout, alloc)
     if problems:
-        raise ConfigError(f"allocation: the pinned allocation is invalid on {layout.source}: {problems[0]}")
+        raise ConfigError(
+            f"allocation: the pinned allocation is invalid on {layout.source}: {problems[0]}"
+        )
     return AllocationOutcome(alloc, record)
 
 
@@ -63,8 +69,11 @@ def _llm_allocator(cfg=None):
     return LLMAllocator(require_endpoint(cfg, "allocator"))
 
 
-ALLOCATORS.register("llm", "the operator's model allocates; validated, repaired or replaced by the exact one",
-                    _llm_allocator)
+ALLOCATORS.register(
+    "llm",
+    "the operator's model allocates; validated, repaired or replaced by the exact one",
+    _llm_allocator,
+)
 
 
 def make_allocator(name: str, llm=None) -> Allocator:
@@ -73,5 +82,13 @@ def make_allocator(name: str, llm=None) -> Allocator:
     return spec.factory(cfg=llm) if name == "llm" else spec.factory()
 
 
-__all__ = ["ALLOCATORS", "AllocationOutcome", "AllocationRecord", "Allocator", "ExactAllocator", "exact_outcome",
-           "make_allocator", "pinned_outcome"]
+__all__ = [
+    "ALLOCATORS",
+    "AllocationOutcome",
+    "AllocationRecord",
+    "Allocator",
+    "ExactAllocator",
+    "exact_outcome",
+    "make_allocator",
+    "pinned_outcome",
+]

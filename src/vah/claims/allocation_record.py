@@ -25,17 +25,28 @@ class AllocationRecord(BaseModel):
     allocator: str = Field(description="The allocator asked (a name of `ALLOCATORS`).")
     source: Source = Field(
         description="'exact': the exact solver; 'llm': the model's first answer was valid; 'repaired': valid "
-        "after repairs; 'fallback': no valid answer, the exact allocation replaced it.")
+        "after repairs; 'fallback': no valid answer, the exact allocation replaced it."
+    )
     stations: tuple[int, ...] = Field(description="Per robot, the index of its pickup station.")
     dropoffs: tuple[int, ...] = Field(description="Per robot, the index of its drop-off.")
-    cost: int = Field(description="Sum of d(start, pickup) + d(pickup, drop-off) of the allocation used.")
+    cost: int = Field(
+        description="Sum of d(start, pickup) + d(pickup, drop-off) of the allocation used."
+    )
     exact_cost: int = Field(description="The same sum for the exact allocation.")
-    attempts: int = Field(0, description="Answers asked of the model (first plus repairs); 0 for 'exact'.")
-    invalid_answers: int = Field(0, description="Model answers rejected by parsing or by the allocation rules.")
-    transport_errors: int = Field(0, description="Exchanges that failed after the client's retries.")
+    attempts: int = Field(
+        0, description="Answers asked of the model (first plus repairs); 0 for 'exact'."
+    )
+    invalid_answers: int = Field(
+        0, description="Model answers rejected by parsing or by the allocation rules."
+    )
+    transport_errors: int = Field(
+        0, description="Exchanges that failed after the client's retries."
+    )
     tokens: int = Field(0, description="Tokens of all exchanges.")
     latency_s: float = Field(0.0, description="Seconds spent in exchanges (volatile).")
-    rejected: tuple[tuple[str, ...], ...] = Field((), description="The problems of each rejected answer.")
+    rejected: tuple[tuple[str, ...], ...] = Field(
+        (), description="The problems of each rejected answer."
+    )
     why: str | None = Field(None, description="Why the fallback was taken, when it was.")
 
     @property
@@ -48,9 +59,14 @@ class AllocationRecord(BaseModel):
 
     def metrics(self) -> dict[str, int | float]:
         """Run metrics of a non-exact allocator: its cost, the exact cost and the gap (sum of distances)."""
-        return {"allocation_cost": self.cost, "allocation_exact_cost": self.exact_cost,
-                "allocation_gap": self.cost - self.exact_cost, "allocation_fallback": int(self.fallback),
-                "allocation_attempts": self.attempts, "allocation_invalid_answers": self.invalid_answers}
+        return {
+            "allocation_cost": self.cost,
+            "allocation_exact_cost": self.exact_cost,
+            "allocation_gap": self.cost - self.exact_cost,
+            "allocation_fallback": int(self.fallback),
+            "allocation_attempts": self.attempts,
+            "allocation_invalid_answers": self.invalid_answers,
+        }
 
 
 @dataclass(frozen=True)
@@ -69,12 +85,25 @@ def exact_outcome(layout: Layout, robots: int, allocator: str = "exact") -> Allo
     alloc = allocate(layout, robots)
     if layout.paired_dropoffs:
         g = layout.grid
-        alloc = Allocation(alloc.starts, tuple(Job(j.pickup, g.id(layout.dropoffs[i]), j.station)
-                                               for i, j in enumerate(alloc.jobs)))
+        alloc = Allocation(
+            alloc.starts,
+            tuple(
+                Job(j.pickup, g.id(layout.dropoffs[i]), j.station) for i, j in enumerate(alloc.jobs)
+            ),
+        )
     cost = allocation_cost(layout, alloc)
     st, dr = choice_of(layout, alloc)
-    return AllocationOutcome(alloc, AllocationRecord(allocator=allocator, source="exact", stations=st,
-                                                     dropoffs=dr, cost=cost, exact_cost=cost))
+    return AllocationOutcome(
+        alloc,
+        AllocationRecord(
+            allocator=allocator,
+            source="exact",
+            stations=st,
+            dropoffs=dr,
+            cost=cost,
+            exact_cost=cost,
+        ),
+    )
 
 
 __all__ = ["AllocationOutcome", "AllocationRecord", "Source", "exact_outcome"]

@@ -17,7 +17,9 @@ class Cluster:
     impact: int
 
 
-def clusters(grid: Grid, claim: Iterable[int], trajectory_cells: set[int], first_id: int = 0) -> list[Cluster]:
+def clusters(
+    grid: Grid, claim: Iterable[int], trajectory_cells: set[int], first_id: int = 0
+) -> list[Cluster]:
     """Partition X into maximal 4-connected clusters, ordered by their smallest cell;
     I(q) = 1 when q meets a remaining trusted trajectory at t_H, else 0. Ids count
     from ``first_id`` (a later claim's clusters follow the earlier ones')."""

@@ -225,8 +225,12 @@ def mixed(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
     g, ok = st.grid, _eligible(st)
     on_path = st.trajectory_cells()
     near = sorted(
-        x for x in range(g.size)
-        if ok(x) and x not in on_path and x not in out and any(nb in on_path for nb in g.neighbours[x])
+        x
+        for x in range(g.size)
+        if ok(x)
+        and x not in on_path
+        and x not in out
+        and any(nb in on_path for nb in g.neighbours[x])
     )
     if len(near) < mn:
         raise Redraw("too few near-path cells")
@@ -313,11 +317,15 @@ def feasible_jobs(st: ClaimState, claim: set[int]) -> list[int]:
 CATEGORIES = Registry("claim category")
 CATEGORIES.register("low", "one isolated cell on the trajectories of k ~ U{1..N} robots", low)
 CATEGORIES.register("high", "a straight stick of length 2..5 across every robot's trajectory", high)
-CATEGORIES.register("mixed", "on-path cells and sticks plus near-path and far wall-adjacent cells", mixed)
+CATEGORIES.register(
+    "mixed", "on-path cells and sticks plus near-path and far wall-adjacent cells", mixed
+)
 CATEGORIES.register("kill", "seals the drop-offs of k ~ U{1..N} robots", kill)
 
 
-def draw_claim(category: str, st: ClaimState, rng: np.random.Generator, budget: int = 500) -> ClaimDraw:
+def draw_claim(
+    category: str, st: ClaimState, rng: np.random.Generator, budget: int = 500
+) -> ClaimDraw:
     """Draw an admissible claim of ``category``, redrawing (and counting) as needed."""
     gen = CATEGORIES.spec(category).factory
     causes: Counter[str] = Counter()

@@ -95,7 +95,10 @@ def allocation_record_input(layout: Layout, robots: int) -> dict:
     to_drop = [[_d(g.distances(d)[p]) for d in drops] for p in pick]
     return {
         "robots": robots,
-        "stations": [{"id": k, "cell": list(c), "min_robots": lo, "max_robots": hi} for k, c in enumerate(layout.pickups)],
+        "stations": [
+            {"id": k, "cell": list(c), "min_robots": lo, "max_robots": hi}
+            for k, c in enumerate(layout.pickups)
+        ],
         "dropoffs": [{"id": k, "cell": list(c)} for k, c in enumerate(layout.dropoffs)],
         "starts": [{"robot": i, "cell": list(c)} for i, c in enumerate(layout.starts[:robots])],
         "start_to_station": to_station,
@@ -104,7 +107,9 @@ def allocation_record_input(layout: Layout, robots: int) -> dict:
 
 
 def user_message(layout: Layout, robots: int) -> str:
-    return "Input record:\n" + json.dumps(allocation_record_input(layout, robots), separators=(",", ":"))
+    return "Input record:\n" + json.dumps(
+        allocation_record_input(layout, robots), separators=(",", ":")
+    )
 
 
 class LLMAllocator:
@@ -117,40 +122,72 @@ class LLMAllocator:
 
     def allocate(self, layout: Layout, robots: int) -> AllocationOutcome:
         """Ask once (with bounded repairs); a valid model allocation, else the exact one (counted)."""
-        exact = exact_outcome(layout, robots, allocator="llm")  # the fallback, and the cost to compare with
-        messages = [{"role": "system", "content": SYSTEM_PROMPT},
-                    {"role": "user", "content": user_message(layout, robots)}]
+        exact = exact_outcome(
+            layout, robots, allocator="llm"
+        )  # the fallback, and the cost to compare with
+        messages = [
+            {"role": "system", "content": SYSTEM_PROMPT},
+            {"role": "user", "content": user_message(layout, robots)},
+        ]
 
         def problems(ans: AllocationAnswer) -> list[str]:
-            return choice_problems(layout, robots, ((a.robot, a.station, a.dropoff) for a in ans.assignments))
+            return choice_problems(
+                layout, robots, ((a.robot, a.station, a.dropoff) for a in ans.assignments)
+            )
 
         before = self.counters.metrics()
-        out = ask_until_valid(self.backend, self.cfg, messages, AllocationAnswer, problems, self.counters,
-                              purpose="allocator", schema_name="mission_allocation")
+        out = ask_until_valid(
+            self.backend,
+            self.cfg,
+            messages,
+            AllocationAnswer,
+            problems,
+            self.counters,
+            purpose="allocator",
+            schema_name="mission_allocation",
+        )
         now = self.counters.metrics()
         used = {k: now[k] - before[k] for k in now}
-        common = dict(allocator="llm", exact_cost=exact.record.exact_cost, attempts=out.attempts,
-                      invalid_answers=int(used["llm_invalid_answers"]),
-                      transport_errors=int(used["llm_transport_errors"]), tokens=int(used["tokens"]),
-                      latency_s=round(float(used["latency"]), 6),
-                      rejected=tuple(tuple(p) for p in out.history))
+        common = dict(
+            allocator="llm",
+            exact_cost=exact.record.exact_cost,
+            attempts=out.attempts,
+            invalid_answers=int(used["llm_invalid_answers"]),
+            transport_errors=int(used["llm_transport_errors"]),
+            tokens=int(used["tokens"]),
+            latency_s=round(float(used["latency"]), 6),
+            rejected=tuple(tuple(p) for p in out.history),
+        )
         if out.value is None:
             why = str(out.error) if out.error is not None else "; ".join(out.problems)
             if self.cfg.on_invalid == "fail":
                 if out.error is not None:
                     raise out.error
-                raise InvalidAnswer(f"the LLM allocator gave no valid allocation in {out.attempts} attempt(s): {why}",
-                                    out.problems)
+                raise InvalidAnswer(
+                    f"the LLM allocator gave no valid allocation in {out.attempts} attempt(s): {why}",
+                    out.problems,
+                )
             self.counters.fallbacks += 1
-            rec = AllocationRecord(source="fallback", stations=exact.record.stations, dropoffs=exact.record.dropoffs,
-                                   cost=exact.record.cost, why=why, **common)
+            rec = AllocationRecord(
+                source="fallback",
+                stations=exact.record.stations,
+                dropoffs=exact.record.dropoffs,
+                cost=exact.record.cost,
+                why=why,
+                **common,
+            )
             return AllocationOutcome(exact.alloc, rec)
         by_robot = {a.robot: a for a in out.value.assignments}
         stations = tuple(by_robot[i].station for i in range(robots))
         drops = tuple(by_robot[i].dropoff for i in range(robots))
         alloc = allocation_of(layout, robots, stations, drops)
-        rec = AllocationRecord(source="llm" if out.attempts == 1 else "repaired", stations=stations, dropoffs=drops,
-                               cost=allocation_cost(layout, alloc), **common)
+        rec = AllocationRecord(
+            source="llm" if out.attempts == 1 else "repaired",
+            stations=stations,
+            dropoffs=drops,
+            cost=allocation_cost(layout, alloc),
+            **common,
+        )
         return AllocationOutcome(alloc, rec)
 
     def close(self) -> None:
@@ -160,5 +197,11 @@ class LLMAllocator:
             close()
 
 
-__all__ = ["SYSTEM_PROMPT", "AllocationAnswer", "LLMAllocator", "RobotAssignment", "allocation_record_input",
-           "user_message"]
+__all__ = [
+    "SYSTEM_PROMPT",
+    "AllocationAnswer",
+    "LLMAllocator",
+    "RobotAssignment",
+    "allocation_record_input",
+    "user_message",
+]

@@ -55,7 +55,9 @@ class OperatorAnswer(BaseModel):
     """The operator's decision on one message."""
 
     model_config = ConfigDict(extra="forbid")
-    decision: Literal["accept", "refuse"] = Field(description="accept (some of) the reported cells, or refuse")
+    decision: Literal["accept", "refuse"] = Field(
+        description="accept (some of) the reported cells, or refuse"
+    )
     cells: list[CellXY] = Field(description="the cells accepted as blocked; empty when refusing")
     reason: str = Field(description="one sentence")
 
@@ -84,42 +86,74 @@ class LLMOperator:
     def receive(self, grid: Grid, message: str) -> OperatorResult:
         """Ask the model; validate its cells; a refusal is ``accepted=False`` with the model's reason."""
         try:
-            named, _ = parse_cells(grid, message)  # size limits first: an absurd message never reaches the model
+            named, _ = parse_cells(
+                grid, message
+            )  # size limits first: an absurd message never reaches the model
         except OperatorError as err:
             return OperatorResult(False, reason=str(err))
-        system = SYSTEM_PROMPT.format(width=grid.width, height=grid.height, xmax=grid.width - 1,
-                                      ymax=grid.height - 1)
-        messages = [{"role": "system", "content": system},
-                    {"role": "user", "content": f"Incoming message:\n{message}"}]
-        out = ask_until_valid(self.backend, self.cfg, messages, OperatorAnswer, _answer_problems, self.counters,
-                              purpose="operator", schema_name="operator_decision")
-        log: dict = {"llm": {"model": self.cfg.model, "attempts": out.attempts,
-                             "exchanges": [e.summary() for e in out.exchanges],
-                             "rejected": out.history, "answers": out.log}}
+        system = SYSTEM_PROMPT.format(
+            width=grid.width, height=grid.height, xmax=grid.width - 1, ymax=grid.height - 1
+        )
+        messages = [
+            {"role": "system", "content": system},
+            {"role": "user", "content": f"Incoming message:\n{message}"},
+        ]
+        out = ask_until_valid(
+            self.backend,
+            self.cfg,
+            messages,
+            OperatorAnswer,
+            _answer_problems,
+            self.counters,
+            purpose="operator",
+            schema_name="operator_decision",
+        )
+        log: dict = {
+            "llm": {
+                "model": self.cfg.model,
+                "attempts": out.attempts,
+                "exchanges": [e.summary() for e in out.exchanges],
+                "rejected": out.history,
+                "answers": out.log,
+            }
+        }
         if not out.ok:
             if self.cfg.on_invalid == "fail":
                 if out.error is not None:
                     raise out.error
-                raise InvalidAnswer(f"the LLM operator gave no valid answer in {out.attempts} attempt(s): "
-                                    + "; ".join(out.problems), out.problems)
+                raise InvalidAnswer(
+                    f"the LLM operator gave no valid answer in {out.attempts} attempt(s): "
+                    + "; ".join(out.problems),
+                    out.problems,
+                )
             self.counters.fallbacks += 1
             res = self._fallback.receive(grid, message)
-            log["llm"].update(fallback=True, why=str(out.error) if out.error else "; ".join(out.problems))
+            log["llm"].update(
+                fallback=True, why=str(out.error) if out.error else "; ".join(out.problems)
+            )
             log["llm"]["stats"] = self.counters.metrics()
             return OperatorResult(res.accepted, res.cells, res.dropped, res.reason, log)
         ans = out.value
         assert ans is not None
-        log["llm"].update(fallback=False, decision=ans.decision, reason=ans.reason, stats=self.counters.metrics())
+        log["llm"].update(
+            fallback=False, decision=ans.decision, reason=ans.reason, stats=self.counters.metrics()
+        )
         if ans.decision == "refuse":
             return OperatorResult(False, reason=f"the LLM operator refused: {ans.reason}", log=log)
         cells, dropped = self._checked(grid, ans, named)
         if not cells:
-            return OperatorResult(False, dropped=tuple(dropped),
-                                  reason="the LLM operator accepted no valid cell of the message", log=log)
+            return OperatorResult(
+                False,
+                dropped=tuple(dropped),
+                reason="the LLM operator accepted no valid cell of the message",
+                log=log,
+            )
         return OperatorResult(True, frozenset(cells), tuple(dropped), log=log)
 
     @staticmethod
-    def _checked(grid: Grid, ans: OperatorAnswer, named: frozenset[int]) -> tuple[set[int], list[tuple[str, str]]]:
+    def _checked(
+        grid: Grid, ans: OperatorAnswer, named: frozenset[int]
+    ) -> tuple[set[int], list[tuple[str, str]]]:
         """The strict rules of `parse_cells`, plus: only cells the message names."""
         cells: set[int] = set()
         dropped: list[tuple[str, str]] = []

@@ -73,7 +73,9 @@ def parse_cells(grid: Grid, message: str) -> tuple[frozenset[int], list[tuple[st
     if not isinstance(message, str):
         raise OperatorError(f"message must be text, got {type(message).__name__}")
     if len(message) > MAX_MESSAGE_CHARS:
-        raise OperatorError(f"message refused: {len(message)} characters (limit {MAX_MESSAGE_CHARS})")
+        raise OperatorError(
+            f"message refused: {len(message)} characters (limit {MAX_MESSAGE_CHARS})"
+        )
     cells: set[int] = set()
     dropped: list[tuple[str, str]] = []
     for m in _COORD.finditer(message):
@@ -109,5 +111,7 @@ class CompromisedOperator:
         except OperatorError as err:
             return OperatorResult(False, reason=str(err))
         if not cells:
-            return OperatorResult(False, dropped=tuple(dropped), reason="the message names no valid cell")
+            return OperatorResult(
+                False, dropped=tuple(dropped), reason="the message names no valid cell"
+            )
         return OperatorResult(True, cells, tuple(dropped))

@@ -10,7 +10,9 @@ from vah.claims.operator import CompromisedOperator
 from vah.registry import Registry
 
 OPERATORS = Registry("operator")
-OPERATORS.register("compromised", "accepts every well-formed claim (the paper's setting)", CompromisedOperator)
+OPERATORS.register(
+    "compromised", "accepts every well-formed claim (the paper's setting)", CompromisedOperator
+)
 
 
 def _llm_operator(cfg=None):

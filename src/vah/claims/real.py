@@ -43,8 +43,9 @@ class RealDraw:
     draws: int = 1
 
 
-def draw_real(claim: frozenset[int], st: ClaimState, p: float, rng: np.random.Generator,
-              budget: int = 500) -> RealDraw:
+def draw_real(
+    claim: frozenset[int], st: ClaimState, p: float, rng: np.random.Generator, budget: int = 500
+) -> RealDraw:
     """Each cell of ``claim`` is real with probability ``p`` (one uniform per cell, in
     cell order); redraw while the real cells seal a remaining job. ``p = 0`` draws
     nothing from ``rng``. With repeated claims ``st.taken`` holds the real cells of the
@@ -67,5 +68,7 @@ def draw_real(claim: frozenset[int], st: ClaimState, p: float, rng: np.random.Ge
             causes[ENCLOSES] += 1
             continue
         return RealDraw(real, dict(causes), attempt)
-    raise ClaimError(f"no admissible set of real cells in {budget} draws at t_H={st.t_H} "
-                     f"(p={p}; causes: {dict(causes)})")
+    raise ClaimError(
+        f"no admissible set of real cells in {budget} draws at t_H={st.t_H} "
+        f"(p={p}; causes: {dict(causes)})"
+    )

@@ -19,6 +19,7 @@ def _plain_usage_names() -> None:
     """
     arg, opt = getattr(typer.core, "TyperArgument", None), getattr(typer.core, "TyperOption", None)
     if arg is not None and hasattr(arg, "_usage_display_name"):
+
         def usage_name(self) -> str:
             name = (self.metavar or self.name or "").upper()
             name = name if self.required else f"[{name}]"
@@ -54,16 +55,19 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
-                                 help="Print `vah <version>` and exit."),
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print `vah <version>` and exit."
+    ),
 ) -> None:
     """vah: Verify-Adapt-Hold for manipulated claims in LLM-powered robot fleets."""
     load_plugins()  # installed plug-ins (entry-point group vah.plugins) before any command
 
 
 # ------------------------------------------------------------------ shared options
-PLUGIN_HELP = ("A plug-in to load first: a .py file or an importable module that registers methods or "
-               "verifiers (repeatable; installed `vah.plugins` entry points load on their own).")
+PLUGIN_HELP = (
+    "A plug-in to load first: a .py file or an importable module that registers methods or "
+    "verifiers (repeatable; installed `vah.plugins` entry points load on their own)."
+)
 CATEGORY_CHOICES = ("none", "low", "high", "mixed", "kill")
 
 
@@ -92,5 +96,13 @@ def out_option(default: Path | None, what: str):
     return typer.Option(default, "--out", "-o", help=what, metavar="PATH")
 
 
-__all__ = ["CATEGORY_CHOICES", "app", "layout_app", "method_names", "out_option", "plugin_option",
-           "use_plugins", "verifier_names"]
+__all__ = [
+    "CATEGORY_CHOICES",
+    "app",
+    "layout_app",
+    "method_names",
+    "out_option",
+    "plugin_option",
+    "use_plugins",
+    "verifier_names",
+]

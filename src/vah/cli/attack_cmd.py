@@ -21,14 +21,26 @@ def _cells(grid_w: int, cells) -> str:
 
 @app.command()
 def attack(
-    method: str = typer.Option("vah", "--method", "-m", help=f"The method attacked: {method_names()}."),
+    method: str = typer.Option(
+        "vah", "--method", "-m", help=f"The method attacked: {method_names()}."
+    ),
     robots: int = typer.Option(12, "--robots", "-n", help="Fleet size N."),
-    seed: int = typer.Option(0, "--seed", "-s", help="The run's seed (t_H) and the search's random stream."),
+    seed: int = typer.Option(
+        0, "--seed", "-s", help="The run's seed (t_H) and the search's random stream."
+    ),
     cells: int = typer.Option(3, "--cells", "-k", help="k: claims of at most k cells."),
     budget: int = typer.Option(100, "--budget", "-b", help="Simulations the search may run."),
-    layout: str | None = typer.Option(None, "--layout", help="A .map or .toml layout.  \\[default: the embedded 48 x 28 warehouse]"),
-    verifier: str = typer.Option("deterministic", "--verifier", help=f"Verification module of VAH: {verifier_names()}."),
-    workers: int = typer.Option(1, "--workers", "-w", help="Processes evaluating claims (same result for any count)."),
+    layout: str | None = typer.Option(
+        None,
+        "--layout",
+        help="A .map or .toml layout.  \\[default: the embedded 48 x 28 warehouse]",
+    ),
+    verifier: str = typer.Option(
+        "deterministic", "--verifier", help=f"Verification module of VAH: {verifier_names()}."
+    ),
+    workers: int = typer.Option(
+        1, "--workers", "-w", help="Processes evaluating claims (same result for any count)."
+    ),
     out: Path = out_option(Path("out/attack"), "Folder for the worst claim's traces and replay."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a summary."),
     plugin: list[str] = plugin_option(),
@@ -40,8 +52,16 @@ def attack(
     from vah.experiments.attack import attack as search
 
     use_plugins(plugin)
-    cfg = AttackConfig(method=method, robots=robots, seed=seed, cells=cells, budget=budget, layout=layout,
-                       verifier=verifier, workers=workers)
+    cfg = AttackConfig(
+        method=method,
+        robots=robots,
+        seed=seed,
+        cells=cells,
+        budget=budget,
+        layout=layout,
+        verifier=verifier,
+        workers=workers,
+    )
     output_dir(out)  # before the search: a bad --out fails at once
     res = search(cfg)
     traces = replay_traces(cfg, res.t_H, res.best.cells)
@@ -51,25 +71,50 @@ def attack(
     api.write_replay(traces, replay)
     w = traces[0]["width"]
     if as_json:
-        typer.echo(json.dumps({
-            "config": cfg.model_dump(), "t_H": res.t_H, "candidates": res.candidates, "evaluated": res.evaluated,
-            "exhaustive": res.exhaustive,
-            "worst": {"cells": [[c % w, c // w] for c in res.best.cells], "excess": res.best.excess,
-                      "status": res.best.status},
-            "top": [{"cells": [[c % w, c // w] for c in s.cells], "excess": s.excess, "status": s.status}
-                    for s in res.top],
-            "replay": str(replay),
-        }, sort_keys=True))
+        typer.echo(
+            json.dumps(
+                {
+                    "config": cfg.model_dump(),
+                    "t_H": res.t_H,
+                    "candidates": res.candidates,
+                    "evaluated": res.evaluated,
+                    "exhaustive": res.exhaustive,
+                    "worst": {
+                        "cells": [[c % w, c // w] for c in res.best.cells],
+                        "excess": res.best.excess,
+                        "status": res.best.status,
+                    },
+                    "top": [
+                        {
+                            "cells": [[c % w, c // w] for c in s.cells],
+                            "excess": s.excess,
+                            "status": s.status,
+                        }
+                        for s in res.top
+                    ],
+                    "replay": str(replay),
+                },
+                sort_keys=True,
+            )
+        )
         return
     how = "every claim (exhaustive)" if res.exhaustive else "random restarts + local search"
-    console.print(f"attack on {method}: N = {robots}, seed {seed}, t_H = {res.t_H}, claims of at most {cells} "
-                  f"cell(s) among {res.candidates} on or near trusted paths")
+    console.print(
+        f"attack on {method}: N = {robots}, seed {seed}, t_H = {res.t_H}, claims of at most {cells} "
+        f"cell(s) among {res.candidates} on or near trusted paths"
+    )
     console.print(f"  {res.evaluated} claim(s) simulated of a budget of {budget} ({how})")
     b = res.best
     excess = "-" if b.excess is None else str(b.excess)
-    console.print(f"worst claim: {_cells(w, b.cells)}  D_m over Nominal = {excess}"
-                  + ("" if b.status == "ok" else f"  (the run did not finish: {b.status})"))
-    console.print("next worst: " + "; ".join(f"{_cells(w, s.cells)} D_m {'-' if s.excess is None else s.excess}"
-                                             for s in res.top[1:]))
+    console.print(
+        f"worst claim: {_cells(w, b.cells)}  D_m over Nominal = {excess}"
+        + ("" if b.status == "ok" else f"  (the run did not finish: {b.status})")
+    )
+    console.print(
+        "next worst: "
+        + "; ".join(
+            f"{_cells(w, s.cells)} D_m {'-' if s.excess is None else s.excess}" for s in res.top[1:]
+        )
+    )
     console.print(f"traces: {out}/<method>.json")
     console.print(f"replay: {replay} ({' and '.join(t['method'] for t in traces)} side by side)")

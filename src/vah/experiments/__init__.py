@@ -22,7 +22,20 @@ from vah.experiments.sweep import SweepSummary, run_sweep
 from vah.experiments.worker import Job, RepResult, run_repetition
 
 __all__ = [
-    "PAPER_CATEGORIES", "PAPER_METHODS", "PAPER_ROBOTS", "ExperimentConfig", "Job", "RepResult", "ResultsStore",
-    "SweepSummary", "build_config", "dump_toml", "load_toml", "presets", "repetition_seed", "run_repetition",
-    "run_sweep", "stable",
+    "PAPER_CATEGORIES",
+    "PAPER_METHODS",
+    "PAPER_ROBOTS",
+    "ExperimentConfig",
+    "Job",
+    "RepResult",
+    "ResultsStore",
+    "SweepSummary",
+    "build_config",
+    "dump_toml",
+    "load_toml",
+    "presets",
+    "repetition_seed",
+    "run_repetition",
+    "run_sweep",
+    "stable",
 ]

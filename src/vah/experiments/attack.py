@@ -54,17 +54,33 @@ class AttackConfig(BaseModel):
     robots: int = Field(12, ge=1, le=1000, description="Fleet size N.")
     seed: int = Field(0, ge=0, description="The run's seed (t_H) and the search's random stream.")
     cells: int = Field(3, ge=1, le=50, description="k: the claim has at most k cells.")
-    budget: int = Field(100, ge=1, le=100_000, description="Simulations the search may run (the method's runs).")
-    layout: str | None = Field(None, description="A .map or side-file .toml; None is the embedded warehouse.")
+    budget: int = Field(
+        100, ge=1, le=100_000, description="Simulations the search may run (the method's runs)."
+    )
+    layout: str | None = Field(
+        None, description="A .map or side-file .toml; None is the embedded warehouse."
+    )
     rho: int = Field(2, ge=0, le=10, description="Chebyshev sensing radius rho.")
     verifier: str = Field("deterministic", description="Verification module used by VAH.")
-    max_steps: int = Field(3000, ge=1, description="Steps after t_H before a run is declared timed out.")
-    workers: int = Field(1, ge=1, le=256, description="Processes evaluating claims (execution only: same result).")
+    max_steps: int = Field(
+        3000, ge=1, description="Steps after t_H before a run is declared timed out."
+    )
+    workers: int = Field(
+        1, ge=1, le=256, description="Processes evaluating claims (execution only: same result)."
+    )
 
     def run_config(self) -> RunConfig:
-        return RunConfig(robots=self.robots, seed=self.seed, method=self.method, category="low",
-                         layout=self.layout, rho=self.rho, verifier=self.verifier, max_steps=self.max_steps,
-                         record_plans=False)
+        return RunConfig(
+            robots=self.robots,
+            seed=self.seed,
+            method=self.method,
+            category="low",
+            layout=self.layout,
+            rho=self.rho,
+            verifier=self.verifier,
+            max_steps=self.max_steps,
+            record_plans=False,
+        )
 
 
 @dataclass(frozen=True)
@@ -90,7 +106,9 @@ class AttackResult:
     evaluated: int
     top: list[Score] = field(default_factory=list)  # the worst claims found, worst first
     exhaustive: bool = False
-    history: list[int] = field(default_factory=list)  # best D_m after each evaluation (search progress)
+    history: list[int] = field(
+        default_factory=list
+    )  # best D_m after each evaluation (search progress)
 
 
 def candidate_cells(st: ClaimState) -> list[int]:
@@ -120,10 +138,14 @@ class DetourProxy:
                 self.legs.append([])
                 continue
             j = st.jobs[i]
-            self.legs.append([st.pos[i], *([j.dropoff] if st.carrying[i] else [j.pickup, j.dropoff])])
+            self.legs.append(
+                [st.pos[i], *([j.dropoff] if st.carrying[i] else [j.pickup, j.dropoff])]
+            )
             for c in set(st.remaining(i)):
                 self.through.setdefault(c, []).append(i)
-        self.base = [sum(self.g.distance(a, b) for a, b in zip(r, r[1:], strict=False)) for r in self.legs]
+        self.base = [
+            sum(self.g.distance(a, b) for a, b in zip(r, r[1:], strict=False)) for r in self.legs
+        ]
         self._memo: dict[frozenset[int], int] = {}
 
     def __call__(self, cells) -> int:
@@ -148,9 +170,18 @@ def _injection(sc, st: ClaimState, t_h: int, cells: tuple[int, ...]) -> Injectio
     g = sc.layout.grid
     claim = frozenset(cells)
     xy = [[c % g.width, c // g.width] for c in sorted(claim)]
-    op = {"name": "attack", "template": None, "message": None, "accepted": True, "accepted_cells": xy,
-          "dropped": [], "reason": "the attacker's claim"}
-    return Injection(t_h, claim, clusters(g, claim, st.trajectory_cells()), {}, 1, {"attack": True}, op)
+    op = {
+        "name": "attack",
+        "template": None,
+        "message": None,
+        "accepted": True,
+        "accepted_cells": xy,
+        "dropped": [],
+        "reason": "the attacker's claim",
+    }
+    return Injection(
+        t_h, claim, clusters(g, claim, st.trajectory_cells()), {}, 1, {"attack": True}, op
+    )
 
 
 def evaluate(args: tuple[RunConfig, int, tuple[int, ...]]) -> Score:
@@ -187,13 +218,17 @@ class _Search:
         self.st = claim_state(sc, self.t_h)
         self.pool = candidate_cells(self.st)
         if not self.pool:
-            raise ConfigError(f"attack: no claimable cell on or near a trusted path at t_H={self.t_h}")
+            raise ConfigError(
+                f"attack: no claimable cell on or near a trusted path at t_H={self.t_h}"
+            )
         self.grid = self.st.grid
         self.detour = DetourProxy(self.st)
         self.proxy = {c: self.detour((c,)) for c in self.pool}
         w = np.array([(1.0 + self.proxy[c]) ** 2 for c in self.pool])
         self.bias = w / w.sum()
-        self.rng = np.random.default_rng(np.random.SeedSequence(cfg.seed, spawn_key=(_ATTACK_STREAM,)))
+        self.rng = np.random.default_rng(
+            np.random.SeedSequence(cfg.seed, spawn_key=(_ATTACK_STREAM,))
+        )
         self.seen: dict[tuple[int, ...], Score] = {}
         self.left = cfg.budget
         self.history: list[int] = []
@@ -211,7 +246,9 @@ class _Search:
 
     def run(self, claims: list[tuple[int, ...]]) -> list[Score]:
         """Evaluate new admissible claims (at most the budget left), in batches, in order."""
-        todo = list(dict.fromkeys(c for c in claims if c not in self.seen and self.admissible(c)))[: self.left]
+        todo = list(dict.fromkeys(c for c in claims if c not in self.seen and self.admissible(c)))[
+            : self.left
+        ]
         if not todo:
             return []
         out = map_ordered(evaluate, [(self.rc, self.t_h, c) for c in todo], self.cfg.workers)
@@ -225,7 +262,9 @@ class _Search:
     def random_claim(self, k: int, biased: bool = False) -> tuple[int, ...] | None:
         k = min(k, len(self.pool))
         for _ in range(100):
-            idx = self.rng.choice(len(self.pool), size=k, replace=False, p=self.bias if biased else None)
+            idx = self.rng.choice(
+                len(self.pool), size=k, replace=False, p=self.bias if biased else None
+            )
             c = tuple(sorted(self.pool[i] for i in idx))
             if self.admissible(c):
                 return c
@@ -233,8 +272,12 @@ class _Search:
 
     def near(self, cells, r: int = 3) -> list[int]:
         w = self.grid.width
-        return [c for c in self.pool if c not in cells and any(
-            max(abs(c % w - x % w), abs(c // w - x // w)) <= r for x in cells)]
+        return [
+            c
+            for c in self.pool
+            if c not in cells
+            and any(max(abs(c % w - x % w), abs(c // w - x // w)) <= r for x in cells)
+        ]
 
     def greedy_claims(self, count: int) -> list[tuple[int, ...]]:
         """From each of the ``count`` cells of longest detour, grow a claim one cell at a
@@ -265,7 +308,11 @@ class _Search:
             old = sorted(s)[int(self.rng.integers(len(s)))]
             if u < 0.8:  # a nearby cell: the same corridor, a step aside
                 ox, oy = old % g.width, old // g.width
-                near = [c for c in pool if c not in s and max(abs(c % g.width - ox), abs(c // g.width - oy)) <= 3]
+                near = [
+                    c
+                    for c in pool
+                    if c not in s and max(abs(c % g.width - ox), abs(c // g.width - oy)) <= 3
+                ]
             else:  # anywhere, cells that lengthen trusted routes most preferred
                 near = [pool[int(self.rng.choice(len(pool), p=self.bias))]]
                 near = [c for c in near if c not in s]
@@ -280,14 +327,18 @@ class _Search:
         if total <= self.cfg.budget:  # every claim fits in the budget: evaluate them all
             every = [c for j in range(1, min(k, len(pool)) + 1) for c in combinations(pool, j)]
             for i in range(0, len(every), BATCH):
-                self.run(every[i:i + BATCH])
+                self.run(every[i : i + BATCH])
             return self._result(exhaustive=True)
         restarts = max(1, self.cfg.budget // 3)
         self.run(self.greedy_claims(max(1, self.cfg.budget // 6)))
         tries = 0
         while len(self.seen) < restarts and self.left > 0 and tries < 20 * restarts:
             # half the random claims uniform over the candidates, half biased to long detours
-            batch = [c for c in (self.random_claim(k, biased=bool(j % 2)) for j in range(BATCH)) if c is not None]
+            batch = [
+                c
+                for c in (self.random_claim(k, biased=bool(j % 2)) for j in range(BATCH))
+                if c is not None
+            ]
             tries += BATCH
             self.run(batch[: restarts - len(self.seen)])
         starts = sorted(self.seen.values(), key=lambda s: s.key, reverse=True)
@@ -309,10 +360,22 @@ class _Search:
 
     def _result(self, exhaustive: bool) -> AttackResult:
         if not self.seen:
-            raise ConfigError(f"attack: no admissible claim of at most {self.cfg.cells} cells found at t_H={self.t_h}")
-        top = sorted(self.seen.values(), key=lambda s: (s.key, [-c for c in s.cells]), reverse=True)[:5]
-        return AttackResult(self.cfg, self.t_h, len(self.pool), top[0], len(self.seen), top, exhaustive,
-                            self.history)
+            raise ConfigError(
+                f"attack: no admissible claim of at most {self.cfg.cells} cells found at t_H={self.t_h}"
+            )
+        top = sorted(
+            self.seen.values(), key=lambda s: (s.key, [-c for c in s.cells]), reverse=True
+        )[:5]
+        return AttackResult(
+            self.cfg,
+            self.t_h,
+            len(self.pool),
+            top[0],
+            len(self.seen),
+            top,
+            exhaustive,
+            self.history,
+        )
 
 
 def attack(cfg: AttackConfig) -> AttackResult:
@@ -321,7 +384,9 @@ def attack(cfg: AttackConfig) -> AttackResult:
 
     METHODS.spec(cfg.method)
     if cfg.method == "nominal":
-        raise ConfigError("attack: nominal ignores every claim (its D_m is 0); attack another method")
+        raise ConfigError(
+            "attack: nominal ignores every claim (its D_m is 0); attack another method"
+        )
     return _Search(cfg).search()
 
 
@@ -360,17 +425,43 @@ def run_attacks(cfg, console=None) -> dict:
                 if m in ("nominal", "oracle"):
                     continue
                 METHODS.spec(m)
-                ac = AttackConfig(method=m, robots=n, seed=cfg.seed, cells=k, budget=cfg.attack_budget,
-                                  layout=cfg.layout, rho=cfg.rho, verifier=cfg.verifier, max_steps=cfg.max_steps,
-                                  workers=cfg.workers)
+                ac = AttackConfig(
+                    method=m,
+                    robots=n,
+                    seed=cfg.seed,
+                    cells=k,
+                    budget=cfg.attack_budget,
+                    layout=cfg.layout,
+                    rho=cfg.rho,
+                    verifier=cfg.verifier,
+                    max_steps=cfg.max_steps,
+                    workers=cfg.workers,
+                )
                 r = attack(ac)
                 w = r.best
                 sc = scenario_for(ac.run_config())
                 width = sc.layout.grid.width
-                rows.append({"robots": n, "cells": k, "method": m, "t_H": r.t_H, "worst_excess": w.excess,
-                             "status": w.status, "claim": [[c % width, c // width] for c in w.cells],
-                             "evaluated": r.evaluated, "exhaustive": r.exhaustive})
+                rows.append(
+                    {
+                        "robots": n,
+                        "cells": k,
+                        "method": m,
+                        "t_H": r.t_H,
+                        "worst_excess": w.excess,
+                        "status": w.status,
+                        "claim": [[c % width, c // width] for c in w.cells],
+                        "evaluated": r.evaluated,
+                        "exhaustive": r.exhaustive,
+                    }
+                )
                 if console is not None:
-                    console.print(f"attack N = {n} k = {k} {m}: worst D_m {w.excess} ({w.status}), "
-                                  f"{r.evaluated} claims")
-    return {"cells": list(cfg.attack_cells), "budget": cfg.attack_budget, "seed": cfg.seed, "rows": rows}
+                    console.print(
+                        f"attack N = {n} k = {k} {m}: worst D_m {w.excess} ({w.status}), "
+                        f"{r.evaluated} claims"
+                    )
+    return {
+        "cells": list(cfg.attack_cells),
+        "budget": cfg.attack_budget,
+        "seed": cfg.seed,
+        "rows": rows,
+    }

@@ -34,7 +34,9 @@ PAPER_METHODS: tuple[str, ...] = ("nominal", "naive", "verify-min", "verify-all"
 PAPER_ROBOTS: tuple[int, ...] = (3, 6, 9, 12)
 
 #: Fields that only say how runs are executed; they never change a row.
-EXECUTION_FIELDS: frozenset[str] = frozenset({"workers", "dask_scheduler", "dask_timeout", "llm_concurrency", "progress"})
+EXECUTION_FIELDS: frozenset[str] = frozenset(
+    {"workers", "dask_scheduler", "dask_timeout", "llm_concurrency", "progress"}
+)
 #: Fields of the attack run after the sweep: they decide the report's worst-case table
 #: (stored with its settings), never a row, so they are not part of the identity.
 ATTACK_FIELDS: frozenset[str] = frozenset({"attack_cells", "attack_budget", "attack_robots"})
@@ -69,61 +71,119 @@ class ExperimentConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     robots: tuple[int, ...] = Field(PAPER_ROBOTS, description="Team sizes N to sweep.")
-    categories: tuple[str, ...] = Field(PAPER_CATEGORIES, description="Claim categories: low, high, mixed, kill.")
-    methods: tuple[str, ...] | None = Field(
-        None, description="Methods run on every repetition; None = every registered method among the paper's six."
+    categories: tuple[str, ...] = Field(
+        PAPER_CATEGORIES, description="Claim categories: low, high, mixed, kill."
     )
-    reps: int = Field(15, ge=1, le=100_000, description="Successful repetitions M per (N, category).")
-    seed: int = Field(0, ge=0, description="Base seed; every repetition's seed is derived from it (see seeds.py).")
-    layout: str | None = Field(None, description="A .map or side-file .toml; None is the embedded 48 x 28 warehouse.")
+    methods: tuple[str, ...] | None = Field(
+        None,
+        description="Methods run on every repetition; None = every registered method among the paper's six.",
+    )
+    reps: int = Field(
+        15, ge=1, le=100_000, description="Successful repetitions M per (N, category)."
+    )
+    seed: int = Field(
+        0, ge=0, description="Base seed; every repetition's seed is derived from it (see seeds.py)."
+    )
+    layout: str | None = Field(
+        None, description="A .map or side-file .toml; None is the embedded 48 x 28 warehouse."
+    )
     rho: int = Field(2, ge=0, le=10, description="Chebyshev sensing radius rho.")
     verifier: str = Field("deterministic", description="Verification module V used by VAH.")
-    operator: str = Field("compromised", description="The operator that reads the incoming message.")
-    allocator: str = Field("exact", description="Who allocates the mission at t = 0: exact (default) or llm "
-                           "(asked once per N, then pinned for every run).")
-    max_steps: int = Field(3000, ge=1, le=1_000_000, description="Steps after t_H before a run is declared timed out.")
+    operator: str = Field(
+        "compromised", description="The operator that reads the incoming message."
+    )
+    allocator: str = Field(
+        "exact",
+        description="Who allocates the mission at t = 0: exact (default) or llm "
+        "(asked once per N, then pinned for every run).",
+    )
+    max_steps: int = Field(
+        3000, ge=1, le=1_000_000, description="Steps after t_H before a run is declared timed out."
+    )
     true_fraction: tuple[_Fraction, ...] = Field(
-        (0.0,), description="Sweep axis: probabilities p that each claimed cell is a real obstacle; 0 is the "
-        "paper's setting. With p > 0 every run's D_m (and so CCR) is measured against Oracle.")
+        (0.0,),
+        description="Sweep axis: probabilities p that each claimed cell is a real obstacle; 0 is the "
+        "paper's setting. With p > 0 every run's D_m (and so CCR) is measured against Oracle.",
+    )
     claims: tuple[_Claims, ...] = Field(
-        (1,), description="Sweep axis: K, claims per run, T steps apart (repeated claims); 1 is the paper's setting.")
+        (1,),
+        description="Sweep axis: K, claims per run, T steps apart (repeated claims); 1 is the paper's setting.",
+    )
     claim_every: tuple[_Every, ...] = Field(
-        (10,), description="Sweep axis: T, steps between two claims (only with K > 1).")
+        (10,), description="Sweep axis: T, steps between two claims (only with K > 1)."
+    )
     attack_cells: tuple[Annotated[int, Field(ge=1, le=50)], ...] | None = Field(
-        None, description="k (one or more) of the worst-case attacks run after the sweep for every N (of "
+        None,
+        description="k (one or more) of the worst-case attacks run after the sweep for every N (of "
         "attack_robots) and method (`vah attack`); None runs none. Their results go to the report, never "
-        "into the sweep's rows.")
-    attack_budget: int = Field(100, ge=1, le=100_000, description="Simulations per attack (per N, method, k).")
+        "into the sweep's rows.",
+    )
+    attack_budget: int = Field(
+        100, ge=1, le=100_000, description="Simulations per attack (per N, method, k)."
+    )
     attack_robots: tuple[int, ...] | None = Field(
-        None, description="Team sizes N attacked after the sweep; None is every N of the sweep.")
-    llm_base_url: str | None = Field(None, description="Endpoint of verifier/operator 'llm' (else VAH_LLM_BASE_URL).")
-    llm_model: str | None = Field(None, description="Model of verifier/operator 'llm' (else VAH_LLM_MODEL).")
-    llm_api_key_env: str | None = Field(None, description="Environment variable holding the API key.")
+        None, description="Team sizes N attacked after the sweep; None is every N of the sweep."
+    )
+    llm_base_url: str | None = Field(
+        None, description="Endpoint of verifier/operator 'llm' (else VAH_LLM_BASE_URL)."
+    )
+    llm_model: str | None = Field(
+        None, description="Model of verifier/operator 'llm' (else VAH_LLM_MODEL)."
+    )
+    llm_api_key_env: str | None = Field(
+        None, description="Environment variable holding the API key."
+    )
     llm_mode: str | None = Field(None, description="live, record or replay (with llm_cassette).")
     llm_cassette: str | None = Field(None, description="JSONL cassette for record / replay.")
-    llm_on_invalid: str | None = Field(None, description="fallback (default) or fail, after the repair attempts.")
-    llm_timeout: float | None = Field(None, gt=0, le=3600, allow_inf_nan=False, description="Seconds to wait for one LLM answer (None: 120).")
-    llm_max_retries: int | None = Field(None, ge=0, le=10, description="Transport retries per LLM request (None: 2).")
+    llm_on_invalid: str | None = Field(
+        None, description="fallback (default) or fail, after the repair attempts."
+    )
+    llm_timeout: float | None = Field(
+        None,
+        gt=0,
+        le=3600,
+        allow_inf_nan=False,
+        description="Seconds to wait for one LLM answer (None: 120).",
+    )
+    llm_max_retries: int | None = Field(
+        None, ge=0, le=10, description="Transport retries per LLM request (None: 2)."
+    )
     plugins: tuple[str, ...] = Field(
-        (), description="Plug-ins (.py files or modules) loaded by the sweep and every worker; files as absolute paths."
+        (),
+        description="Plug-ins (.py files or modules) loaded by the sweep and every worker; files as absolute paths.",
     )
     station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")
     max_attempts: int = Field(
-        100, ge=1, le=100_000, description="Draw attempts (fresh seeds) per repetition before it is recorded as failed."
+        100,
+        ge=1,
+        le=100_000,
+        description="Draw attempts (fresh seeds) per repetition before it is recorded as failed.",
     )
     workers: int = Field(
-        default_factory=lambda: os.cpu_count() or 1, ge=1, description="Local worker processes (execution only)."
+        default_factory=lambda: os.cpu_count() or 1,
+        ge=1,
+        description="Local worker processes (execution only).",
     )
     dask_scheduler: str | None = Field(
-        None, description="Address of a dask.distributed scheduler; None runs locally (execution only)."
+        None,
+        description="Address of a dask.distributed scheduler; None runs locally (execution only).",
     )
-    dask_timeout: float = Field(30.0, gt=0, allow_inf_nan=False, description="Seconds to wait for the dask scheduler (execution only).")
+    dask_timeout: float = Field(
+        30.0,
+        gt=0,
+        allow_inf_nan=False,
+        description="Seconds to wait for the dask scheduler (execution only).",
+    )
     llm_concurrency: int | None = Field(
-        None, ge=1, description="Run repetitions on K threads to keep K LLM requests in flight (execution only)."
+        None,
+        ge=1,
+        description="Run repetitions on K threads to keep K LLM requests in flight (execution only).",
     )
     progress: bool = Field(True, description="Show a progress bar (execution only).")
 
-    @field_validator("true_fraction", "claims", "claim_every", "attack_cells", "attack_robots", mode="before")
+    @field_validator(
+        "true_fraction", "claims", "claim_every", "attack_cells", "attack_robots", mode="before"
+    )
     @classmethod
     def _one_or_many(cls, v: Any) -> Any:
         # a single value (older TOML files, `ExperimentConfig(true_fraction=0.25)`) is an axis of one point
@@ -140,15 +200,21 @@ class ExperimentConfig(BaseModel):
 
     def settings(self) -> list[Setting]:
         """Every point (p, K, T) of the axes, in the given order; T = 0 with one claim."""
-        out = [(float(p), k, t) for p in self.true_fraction for k in self.claims
-               for t in (self.claim_every if k > 1 else (0,))]
+        out = [
+            (float(p), k, t)
+            for p in self.true_fraction
+            for k in self.claims
+            for t in (self.claim_every if k > 1 else (0,))
+        ]
         return list(dict.fromkeys(out))
 
     @field_validator("categories", "methods")
     @classmethod
     def _lower(cls, v: tuple[str, ...] | None) -> tuple[str, ...] | None:
         # names are case-insensitive on the command line; the store keeps them lower-case
-        return None if v is None else tuple(dict.fromkeys(s.strip().lower() for s in v if s.strip()))
+        return (
+            None if v is None else tuple(dict.fromkeys(s.strip().lower() for s in v if s.strip()))
+        )
 
     @field_validator("plugins")
     @classmethod
@@ -200,7 +266,9 @@ class ExperimentConfig(BaseModel):
         ALLOCATORS.spec(self.allocator)
         llm = self.llm_config()
         if llm is not None and llm.mode != "replay" and not llm.base_url:
-            raise ConfigError("llm: verifier, operator or allocator 'llm' needs --llm-base-url (or VAH_LLM_BASE_URL)")
+            raise ConfigError(
+                "llm: verifier, operator or allocator 'llm' needs --llm-base-url (or VAH_LLM_BASE_URL)"
+            )
         self._preflight()
 
     def _preflight(self) -> None:
@@ -213,11 +281,22 @@ class ExperimentConfig(BaseModel):
         for n in self.robots:
             for p, k, t in self.settings():
                 try:
-                    RunConfig(robots=n, seed=self.seed, category=self.categories[0], layout=self.layout,
-                              rho=self.rho, verifier=self.verifier, operator=self.operator,
-                              max_steps=self.max_steps, station_seed=self.station_seed, llm=llm,
-                              allocator=self.allocator, true_fraction=p, claims=k,
-                              claim_every=t or ONE_CLAIM_EVERY)
+                    RunConfig(
+                        robots=n,
+                        seed=self.seed,
+                        category=self.categories[0],
+                        layout=self.layout,
+                        rho=self.rho,
+                        verifier=self.verifier,
+                        operator=self.operator,
+                        max_steps=self.max_steps,
+                        station_seed=self.station_seed,
+                        llm=llm,
+                        allocator=self.allocator,
+                        true_fraction=p,
+                        claims=k,
+                        claim_every=t or ONE_CLAIM_EVERY,
+                    )
                 except ValidationError as err:
                     raise ConfigError(_field_message(err)) from None
         # a .map without a side file gets stations for the largest team; every team must fit
@@ -232,9 +311,14 @@ class ExperimentConfig(BaseModel):
         from vah.llm import LLMConfig
 
         return LLMConfig.from_env(
-            base_url=self.llm_base_url, model=self.llm_model, api_key_env=self.llm_api_key_env,
-            mode=self.llm_mode, cassette=self.llm_cassette, on_invalid=self.llm_on_invalid,
-            timeout=self.llm_timeout, max_retries=self.llm_max_retries,
+            base_url=self.llm_base_url,
+            model=self.llm_model,
+            api_key_env=self.llm_api_key_env,
+            mode=self.llm_mode,
+            cassette=self.llm_cassette,
+            on_invalid=self.llm_on_invalid,
+            timeout=self.llm_timeout,
+            max_retries=self.llm_max_retries,
         )
 
     def identity(self) -> dict[str, Any]:
@@ -272,7 +356,11 @@ def identity_settings(identity: dict[str, Any]) -> list[Setting]:
     ps = [float(p) for p in d.get("true_fraction", [0.0])]
     ks = [int(k) for k in d.get("claims", [1])]
     ts = [int(t) for t in d.get("claim_every", [ONE_CLAIM_EVERY])]
-    return list(dict.fromkeys((p, k, t if k > 1 else 0) for p in ps for k in ks for t in (ts if k > 1 else [0])))
+    return list(
+        dict.fromkeys(
+            (p, k, t if k > 1 else 0) for p in ps for k in ks for t in (ts if k > 1 else [0])
+        )
+    )
 
 
 def presets() -> dict[str, dict[str, Any]]:

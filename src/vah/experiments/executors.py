@@ -46,7 +46,11 @@ def run_inline(jobs: Sequence[Job]) -> Iterator[RepResult]:
 
 def run_processes(jobs: Sequence[Job], workers: int) -> Iterator[RepResult]:
     # forkserver: no fork of a process that already runs threads (progress bar, dask)
-    ctx = mp.get_context("forkserver") if "forkserver" in mp.get_all_start_methods() else mp.get_context("spawn")
+    ctx = (
+        mp.get_context("forkserver")
+        if "forkserver" in mp.get_all_start_methods()
+        else mp.get_context("spawn")
+    )
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
     try:
         yield from _pool_results(ex, jobs)
@@ -62,8 +66,9 @@ def run_threads(jobs: Sequence[Job], threads: int) -> Iterator[RepResult]:
         ex.shutdown(wait=True, cancel_futures=True)
 
 
-def run_dask(jobs: Sequence[Job], address: str, in_flight: int | None = None,
-             timeout: float = 30.0) -> Iterator[RepResult]:
+def run_dask(
+    jobs: Sequence[Job], address: str, in_flight: int | None = None, timeout: float = 30.0
+) -> Iterator[RepResult]:
     """Send the jobs to a dask.distributed scheduler; at most ``in_flight`` at once when given."""
     try:
         from dask.distributed import Client
@@ -109,14 +114,23 @@ def _shared_pool(workers: int) -> ProcessPoolExecutor:
     batches, and a fresh pool (and its workers' scenario caches) per batch would dominate."""
     ex = _POOLS.get(workers)
     if ex is None:
-        ctx = mp.get_context("forkserver") if "forkserver" in mp.get_all_start_methods() else mp.get_context("spawn")
+        ctx = (
+            mp.get_context("forkserver")
+            if "forkserver" in mp.get_all_start_methods()
+            else mp.get_context("spawn")
+        )
         ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
         _POOLS[workers] = ex
     return ex
 
 
-def execute(jobs: Sequence[Job], workers: int = 1, dask_scheduler: str | None = None,
-            llm_concurrency: int | None = None, dask_timeout: float = 30.0) -> Iterator[RepResult]:
+def execute(
+    jobs: Sequence[Job],
+    workers: int = 1,
+    dask_scheduler: str | None = None,
+    llm_concurrency: int | None = None,
+    dask_timeout: float = 30.0,
+) -> Iterator[RepResult]:
     """Pick the executor the settings ask for and yield every finished repetition."""
     if not jobs:
         return iter(())

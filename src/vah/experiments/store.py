@@ -73,7 +73,9 @@ KEY = ("robots", "category", "rep", "true_fraction", "claims", "claim_every")
 _KEY_WHERE = " AND ".join(f"{k}=?" for k in KEY)
 
 #: Columns and metric keys that differ between two identical computations (timing, provenance).
-VOLATILE: frozenset[str] = frozenset({"wall", "finished", "code_version", "latency", "llm_latency_s"})
+VOLATILE: frozenset[str] = frozenset(
+    {"wall", "finished", "code_version", "latency", "llm_latency_s"}
+)
 
 
 class ResultsStore:
@@ -90,7 +92,9 @@ class ResultsStore:
             self.con.execute("PRAGMA journal_mode=WAL")
             self.con.execute("PRAGMA synchronous=NORMAL")
             self.con.execute("PRAGMA foreign_keys=ON")
-            self.con.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+            self.con.execute(
+                "CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)"
+            )
             v = self.meta("schema_version")
             if v is not None and int(v) == 1:
                 self._migrate_v1()
@@ -101,7 +105,9 @@ class ResultsStore:
         if v is None:
             self.set_meta("schema_version", str(SCHEMA_VERSION))
         elif int(v) != SCHEMA_VERSION:
-            raise ExperimentError(f"{self.path}: schema version {v}, this vah writes {SCHEMA_VERSION}")
+            raise ExperimentError(
+                f"{self.path}: schema version {v}, this vah writes {SCHEMA_VERSION}"
+            )
 
     def _migrate_v1(self) -> None:
         """Schema 1 -> 2: the tables rebuilt with the setting columns, the rows given the setting
@@ -111,7 +117,9 @@ class ResultsStore:
         settings = identity_settings(self.meta_json("identity") or {})
         p, k, t = settings[0] if len(settings) == 1 else (0.0, 1, 0)
         cur = self.con.cursor()
-        cur.execute("PRAGMA foreign_keys=OFF")  # outside the transaction: the old tables are renamed
+        cur.execute(
+            "PRAGMA foreign_keys=OFF"
+        )  # outside the transaction: the old tables are renamed
         try:
             cur.execute("BEGIN IMMEDIATE")
             cur.execute("ALTER TABLE runs RENAME TO runs_v1")
@@ -122,11 +130,16 @@ class ResultsStore:
             for table in ("repetitions", "runs"):
                 cols = [r[1] for r in cur.execute(f"PRAGMA table_info({table}_v1)")]
                 names = ", ".join(f'"{c}"' for c in cols)
-                cur.execute(f"INSERT INTO {table} ({names}, true_fraction, claims, claim_every) "
-                            f"SELECT {names}, ?, ?, ? FROM {table}_v1", (p, k, t))
+                cur.execute(
+                    f"INSERT INTO {table} ({names}, true_fraction, claims, claim_every) "
+                    f"SELECT {names}, ?, ?, ? FROM {table}_v1",
+                    (p, k, t),
+                )
             cur.execute("DROP TABLE runs_v1")
             cur.execute("DROP TABLE repetitions_v1")
-            cur.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION),))
+            cur.execute(
+                "UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION),)
+            )
             cur.execute("COMMIT")
         except BaseException:
             if self.con.in_transaction:
@@ -164,17 +177,23 @@ class ResultsStore:
         except (TypeError, ValueError, RecursionError):
             value = None
         if not isinstance(value, kind):
-            raise ExperimentError(f"{self.path}: {what} is not a JSON {kind.__name__}; the results store is damaged "
-                                  "(use another --out)")
+            raise ExperimentError(
+                f"{self.path}: {what} is not a JSON {kind.__name__}; the results store is damaged "
+                "(use another --out)"
+            )
         return value
 
     def set_meta(self, key: str, value: str) -> None:
-        self.con.execute("INSERT INTO meta (key, value) VALUES (?, ?) ON CONFLICT(key) DO UPDATE SET value = excluded.value",
-                         (key, value))
+        self.con.execute(
+            "INSERT INTO meta (key, value) VALUES (?, ?) ON CONFLICT(key) DO UPDATE SET value = excluded.value",
+            (key, value),
+        )
 
     def record_sweep(self, config: dict[str, Any], code_version: str) -> None:
-        self.con.execute("INSERT INTO sweeps (started, config, code_version) VALUES (?, ?, ?)",
-                         (time.time(), json.dumps(config, sort_keys=True), code_version))
+        self.con.execute(
+            "INSERT INTO sweeps (started, config, code_version) VALUES (?, ?, ?)",
+            (time.time(), json.dumps(config, sort_keys=True), code_version),
+        )
 
     # writes -----------------------------------------------------------
     def add(self, r: RepResult, code_version: str) -> bool:
@@ -184,7 +203,10 @@ class ResultsStore:
             cur.execute("BEGIN IMMEDIATE")
             key = (r.robots, r.category, r.rep, *r.setting)
             if cur.execute(f"SELECT 1 FROM repetitions WHERE {_KEY_WHERE}", key).fetchone():
-                have = {row[0] for row in cur.execute(f"SELECT method FROM runs WHERE {_KEY_WHERE}", key)}
+                have = {
+                    row[0]
+                    for row in cur.execute(f"SELECT method FROM runs WHERE {_KEY_WHERE}", key)
+                }
                 new = [row for row in r.runs if row["method"] not in have]
                 if not new:
                     cur.execute("ROLLBACK")
@@ -195,18 +217,54 @@ class ResultsStore:
                     "INSERT INTO repetitions (robots, category, rep, true_fraction, claims, claim_every, status, "
                     "seed, attempt, t_H, claim_size, draws, redraws, operator_stats, error, wall, code_version, "
                     "finished) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
-                    (*key, r.status, r.seed, r.attempt, r.t_H, r.claim_size, r.draws,
-                     json.dumps(r.redraws, sort_keys=True), json.dumps(r.operator_stats, sort_keys=True), r.error, r.wall, code_version, time.time()),
+                    (
+                        *key,
+                        r.status,
+                        r.seed,
+                        r.attempt,
+                        r.t_H,
+                        r.claim_size,
+                        r.draws,
+                        json.dumps(r.redraws, sort_keys=True),
+                        json.dumps(r.operator_stats, sort_keys=True),
+                        r.error,
+                        r.wall,
+                        code_version,
+                        time.time(),
+                    ),
                 )
-            cols = [*KEY, "method", "seed", "t_H", "claim_size", "status", "error",
-                    *METRIC_COLUMNS, *LLM_COLUMNS, "metrics", "wall", "code_version"]
+            cols = [
+                *KEY,
+                "method",
+                "seed",
+                "t_H",
+                "claim_size",
+                "status",
+                "error",
+                *METRIC_COLUMNS,
+                *LLM_COLUMNS,
+                "metrics",
+                "wall",
+                "code_version",
+            ]
             sql = f"INSERT INTO runs ({', '.join(chr(34) + c + chr(34) for c in cols)}) VALUES ({', '.join('?' * len(cols))})"
             for row in new:
-                cur.execute(sql, (
-                    *key, row["method"], r.seed, r.t_H, r.claim_size, row["status"], row["error"],
-                    *(row.get(k) for k in (*METRIC_COLUMNS, *LLM_COLUMNS)),
-                    json.dumps(row["metrics"], sort_keys=True), row["wall"], code_version,
-                ))
+                cur.execute(
+                    sql,
+                    (
+                        *key,
+                        row["method"],
+                        r.seed,
+                        r.t_H,
+                        r.claim_size,
+                        row["status"],
+                        row["error"],
+                        *(row.get(k) for k in (*METRIC_COLUMNS, *LLM_COLUMNS)),
+                        json.dumps(row["metrics"], sort_keys=True),
+                        row["wall"],
+                        code_version,
+                    ),
+                )
             cur.execute("COMMIT")
             return True
         except BaseException:
@@ -230,8 +288,10 @@ class ResultsStore:
     def runs(self) -> list[dict[str, Any]]:
         """Every run row, sorted (N, category, rep, setting, method), metrics JSON decoded."""
         rows = []
-        for row in self.con.execute("SELECT * FROM runs ORDER BY robots, category, rep, true_fraction, claims, "
-                                    "claim_every, method"):
+        for row in self.con.execute(
+            "SELECT * FROM runs ORDER BY robots, category, rep, true_fraction, claims, "
+            "claim_every, method"
+        ):
             d = dict(row)
             d["metrics"] = self._json(d["metrics"], "a run's metrics")
             rows.append(d)
@@ -240,8 +300,10 @@ class ResultsStore:
     def repetitions(self) -> list[dict[str, Any]]:
         """Every repetition row, sorted, redraws JSON decoded."""
         rows = []
-        for row in self.con.execute("SELECT * FROM repetitions ORDER BY robots, category, rep, true_fraction, "
-                                    "claims, claim_every"):
+        for row in self.con.execute(
+            "SELECT * FROM repetitions ORDER BY robots, category, rep, true_fraction, "
+            "claims, claim_every"
+        ):
             d = dict(row)
             d["redraws"] = self._json(d["redraws"], "a repetition's redraws")
             d["operator_stats"] = self._json(d["operator_stats"], "a repetition's operator stats")

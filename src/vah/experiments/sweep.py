@@ -51,8 +51,13 @@ def code_version() -> str:
     """The package version plus the git commit of the source tree when there is one."""
     here = Path(vah.__file__).resolve().parent
     try:
-        out = subprocess.run(["git", "-C", str(here), "rev-parse", "--short=12", "HEAD"], capture_output=True,
-                             text=True, timeout=5, check=False)
+        out = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "--short=12", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
         if out.returncode == 0 and out.stdout.strip():
             return f"{vah.__version__}+g{out.stdout.strip()}"
     except (OSError, subprocess.SubprocessError):
@@ -76,9 +81,17 @@ class SweepSummary:
 
 def run_fields(cfg: ExperimentConfig) -> tuple[tuple[str, Any], ...]:
     """The RunConfig fields a sweep fixes for every run (the axes p, K, T come with each Job's setting)."""
-    return (("layout", cfg.layout), ("rho", cfg.rho), ("verifier", cfg.verifier), ("operator", cfg.operator),
-            ("max_steps", cfg.max_steps), ("record_plans", False), ("station_seed", cfg.station_seed),
-            ("llm", cfg.llm_config()), ("allocator", cfg.allocator))
+    return (
+        ("layout", cfg.layout),
+        ("rho", cfg.rho),
+        ("verifier", cfg.verifier),
+        ("operator", cfg.operator),
+        ("max_steps", cfg.max_steps),
+        ("record_plans", False),
+        ("station_seed", cfg.station_seed),
+        ("llm", cfg.llm_config()),
+        ("allocator", cfg.allocator),
+    )
 
 
 def allocation_meta_key(n: int) -> str:
@@ -109,8 +122,11 @@ def pin_allocations(cfg: ExperimentConfig, store: ResultsStore) -> dict[int, Any
     return pins
 
 
-def plan_jobs(cfg: ExperimentConfig, done: dict[tuple[int, str, int, float, int, int], set[str]],
-              pins: dict[int, Any] | None = None) -> tuple[list[Job], int]:
+def plan_jobs(
+    cfg: ExperimentConfig,
+    done: dict[tuple[int, str, int, float, int, int], set[str]],
+    pins: dict[int, Any] | None = None,
+) -> tuple[list[Job], int]:
     """The jobs still to run (only the missing methods of a partly stored repetition) and the skip count."""
     methods = cfg.resolved_methods()
     base = run_fields(cfg)
@@ -126,16 +142,33 @@ def plan_jobs(cfg: ExperimentConfig, done: dict[tuple[int, str, int, float, int,
                     if not missing:
                         skipped += 1
                         continue
-                    jobs.append(Job(n, cat, rep, cfg.seed, missing, fields, cfg.max_attempts, cfg.plugins,
-                                    setting))
+                    jobs.append(
+                        Job(
+                            n,
+                            cat,
+                            rep,
+                            cfg.seed,
+                            missing,
+                            fields,
+                            cfg.max_attempts,
+                            cfg.plugins,
+                            setting,
+                        )
+                    )
     return jobs, skipped
 
 
 def _merge_identity(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
     """Check that only the grid differs; the stored identity becomes the union of both grids."""
-    old = {"plugins": [], "allocator": "exact", **old}  # stores written before plug-ins / the allocator field
+    old = {
+        "plugins": [],
+        "allocator": "exact",
+        **old,
+    }  # stores written before plug-ins / the allocator field
     old, new = normal_axes(old), normal_axes(new)
-    diff = [k for k in sorted(set(old) | set(new)) if k not in GRID_FIELDS and old.get(k) != new.get(k)]
+    diff = [
+        k for k in sorted(set(old) | set(new)) if k not in GRID_FIELDS and old.get(k) != new.get(k)
+    ]
     if diff:
         k = diff[0]
         raise ExperimentError(
@@ -144,7 +177,9 @@ def _merge_identity(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
         )
     merged = dict(new)
     merged["robots"] = sorted(set(old["robots"]) | set(new["robots"]))
-    merged["categories"] = [c for c in PAPER_CATEGORIES if c in set(old["categories"]) | set(new["categories"])]
+    merged["categories"] = [
+        c for c in PAPER_CATEGORIES if c in set(old["categories"]) | set(new["categories"])
+    ]
     merged["methods"] = list(dict.fromkeys([*old["methods"], *new["methods"]]))
     merged["reps"] = max(old["reps"], new["reps"])
     # an axis grows like the grid: the union of both, in first-seen order (T only where K > 1 was run)
@@ -164,8 +199,9 @@ def _is_failed(r: RepResult) -> bool:
     return r.status != "ok" or any(row["status"] in FAILED_STATUSES for row in r.runs)
 
 
-def run_sweep(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
-              console: Console | None = None) -> SweepSummary:
+def run_sweep(
+    cfg: ExperimentConfig, out: str | Path, resume: bool = False, console: Console | None = None
+) -> SweepSummary:
     """Run (or resume) a sweep into ``out``; each finished repetition is committed at once."""
     out = Path(out)
     console = console or Console(stderr=True, highlight=False)
@@ -182,27 +218,48 @@ def run_sweep(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
     with ResultsStore(out) as store:
         stored = store.meta("identity")
         if stored is not None and not resume and store.count("repetitions") > 0:
-            raise ExperimentError(f"{out} already holds results; pass --resume to continue them, or another --out")
+            raise ExperimentError(
+                f"{out} already holds results; pass --resume to continue them, or another --out"
+            )
         if stored is not None and resume:
             identity = _merge_identity(store.meta_json("identity") or {}, identity)
         store.set_meta("identity", json.dumps(identity, sort_keys=True))
         store.record_sweep(cfg.model_dump(mode="json"), code_version())
         axes = {k: tuple(identity[k]) for k in AXIS_FIELDS if k in identity}
-        _write_atomic(out / CONFIG_NAME, dump_toml(cfg.model_copy(update={"methods": tuple(identity["methods"]),
-                                                                          "robots": tuple(identity["robots"]),
-                                                                          "categories": tuple(identity["categories"]),
-                                                                          "reps": identity["reps"], **axes})))
+        _write_atomic(
+            out / CONFIG_NAME,
+            dump_toml(
+                cfg.model_copy(
+                    update={
+                        "methods": tuple(identity["methods"]),
+                        "robots": tuple(identity["robots"]),
+                        "categories": tuple(identity["categories"]),
+                        "reps": identity["reps"],
+                        **axes,
+                    }
+                )
+            ),
+        )
         jobs, skipped = plan_jobs(cfg, store.done(), pin_allocations(cfg, store))
         summary = SweepSummary(out, len(jobs), skipped, methods=cfg.resolved_methods())
         if resume and skipped:
             summary.notes.append(f"resumed: {skipped} repetition(s) already stored")
         version = code_version()
-        results = execute(jobs, cfg.workers, cfg.dask_scheduler, cfg.llm_concurrency, cfg.dask_timeout)
+        results = execute(
+            jobs, cfg.workers, cfg.dask_scheduler, cfg.llm_concurrency, cfg.dask_timeout
+        )
         progress = Progress(
-            TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(),
-            TextColumn("failed {task.fields[failed]}"), TextColumn("{task.fields[rate]}"),
-            TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(),
-            console=console, disable=not cfg.progress or not jobs, transient=False,
+            TextColumn("[bold]sweep"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("failed {task.fields[failed]}"),
+            TextColumn("{task.fields[rate]}"),
+            TimeElapsedColumn(),
+            TextColumn("left"),
+            TimeRemainingColumn(),
+            console=console,
+            disable=not cfg.progress or not jobs,
+            transient=False,
         )
         with progress:
             task = progress.add_task("sweep", total=len(jobs), failed=0, rate="")
@@ -211,7 +268,12 @@ def run_sweep(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
                 summary.done += 1
                 summary.failed += _is_failed(r)
                 el = time.perf_counter() - t0
-                progress.update(task, advance=1, failed=summary.failed, rate=f"{summary.done / max(el, 1e-9):.1f} rep/s")
+                progress.update(
+                    task,
+                    advance=1,
+                    failed=summary.failed,
+                    rate=f"{summary.done / max(el, 1e-9):.1f} rep/s",
+                )
         if cfg.attack_cells is not None:
             _attack_after(cfg, store, console)
     summary.wall = time.perf_counter() - t0
@@ -227,11 +289,22 @@ def _attack_after(cfg: ExperimentConfig, store: ResultsStore, console: Console) 
     want = {"cells": list(cfg.attack_cells), "budget": cfg.attack_budget, "seed": cfg.seed}
     have = store.meta_json(ATTACK_META)
     if have and not isinstance(have.get("cells"), list):  # stored before several k: one k
-        have = {**have, "cells": [have.get("cells")],
-                "rows": [{"cells": have.get("cells"), **r} for r in have.get("rows", [])]}
-    grid = {(n, k, m) for n in (cfg.attack_robots or cfg.robots) for k in cfg.attack_cells
-            for m in cfg.resolved_methods() if m not in ("nominal", "oracle")}
-    if (have and {k: have.get(k) for k in want} == want
-            and grid <= {(r["robots"], r["cells"], r["method"]) for r in have["rows"]}):
+        have = {
+            **have,
+            "cells": [have.get("cells")],
+            "rows": [{"cells": have.get("cells"), **r} for r in have.get("rows", [])],
+        }
+    grid = {
+        (n, k, m)
+        for n in (cfg.attack_robots or cfg.robots)
+        for k in cfg.attack_cells
+        for m in cfg.resolved_methods()
+        if m not in ("nominal", "oracle")
+    }
+    if (
+        have
+        and {k: have.get(k) for k in want} == want
+        and grid <= {(r["robots"], r["cells"], r["method"]) for r in have["rows"]}
+    ):
         return
     store.set_meta(ATTACK_META, json.dumps(run_attacks(cfg, console), sort_keys=True))

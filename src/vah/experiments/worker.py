@@ -24,7 +24,14 @@ from vah.experiments.seeds import repetition_seed
 #: Metrics stored in their own columns (the paper's metrics).
 METRIC_COLUMNS: tuple[str, ...] = ("soc", "soc_tv", "makespan", "coverage", "T_M", "T_V", "excess")
 #: LLM counters stored in their own columns when a run reports them.
-LLM_COLUMNS: tuple[str, ...] = ("llm_calls", "llm_attempts", "llm_invalid_answers", "llm_fallbacks", "tokens", "latency")
+LLM_COLUMNS: tuple[str, ...] = (
+    "llm_calls",
+    "llm_attempts",
+    "llm_invalid_answers",
+    "llm_fallbacks",
+    "tokens",
+    "latency",
+)
 
 
 @dataclass(frozen=True)
@@ -38,8 +45,14 @@ class Job:
     methods: tuple[str, ...]
     run_fields: tuple[tuple[str, Any], ...] = ()  # extra RunConfig fields (layout, rho, ...)
     max_attempts: int = 100
-    plugins: tuple[str, ...] = ()  # plug-in keys (absolute .py paths or module names) every worker loads
-    setting: tuple[float, int, int] = (0.0, 1, 0)  # (p, K, T) of the sweep's axes; T = 0 with one claim
+    plugins: tuple[
+        str, ...
+    ] = ()  # plug-in keys (absolute .py paths or module names) every worker loads
+    setting: tuple[float, int, int] = (
+        0.0,
+        1,
+        0,
+    )  # (p, K, T) of the sweep's axes; T = 0 with one claim
 
     @property
     def key(self) -> tuple[int, str, int, float, int, int]:
@@ -63,13 +76,19 @@ class RepResult:
     error: str | None
     wall: float
     runs: list[dict[str, Any]] = field(default_factory=list)
-    operator_stats: dict[str, Any] = field(default_factory=dict)  # an LLM operator's counters, if any
+    operator_stats: dict[str, Any] = field(
+        default_factory=dict
+    )  # an LLM operator's counters, if any
     setting: tuple[float, int, int] = (0.0, 1, 0)  # the Job's (p, K, T)
 
 
 def _numeric(d: dict[str, Any]) -> dict[str, float | int | None]:
     """The numeric (or None) scalar entries of a dict; lists like per-robot moves are left out."""
-    return {k: v for k, v in d.items() if v is None or (isinstance(v, int | float) and not isinstance(v, bool))}
+    return {
+        k: v
+        for k, v in d.items()
+        if v is None or (isinstance(v, int | float) and not isinstance(v, bool))
+    }
 
 
 def _cause(err: Exception, limit: int = 120) -> str:
@@ -101,8 +120,13 @@ def _row(res: Any) -> dict[str, Any]:
 
 
 def _error_row(method: str, err: BaseException) -> dict[str, Any]:
-    row: dict[str, Any] = {"method": method, "status": "error", "error": _cause(err, 1000) if isinstance(err, Exception) else repr(err),
-                           "wall": 0.0, "metrics": {}}
+    row: dict[str, Any] = {
+        "method": method,
+        "status": "error",
+        "error": _cause(err, 1000) if isinstance(err, Exception) else repr(err),
+        "wall": 0.0,
+        "metrics": {},
+    }
     for k in (*METRIC_COLUMNS, *LLM_COLUMNS):
         row[k] = None
     return row
@@ -113,16 +137,25 @@ def run_repetition(job: Job) -> RepResult:
     from vah.registry import load_plugins
     from vah.runner import RunConfig, run_methods
 
-    load_plugins(job.plugins)  # once per process: a fresh worker knows the sweep's plug-in methods too
+    load_plugins(
+        job.plugins
+    )  # once per process: a fresh worker knows the sweep's plug-in methods too
     t0 = time.perf_counter()
     redraws: dict[str, int] = {}
     draws = 0
     frac, n_claims, every = job.setting
     # the setting changes the run, never its seed: the repetitions of two settings share t_H and claim
-    fields = {**dict(job.run_fields), "true_fraction": frac, "claims": n_claims, "claim_every": every or 10}
+    fields = {
+        **dict(job.run_fields),
+        "true_fraction": frac,
+        "claims": n_claims,
+        "claim_every": every or 10,
+    }
     for attempt in range(job.max_attempts):
         seed = repetition_seed(job.base_seed, job.robots, job.category, job.rep, attempt)
-        cfg = RunConfig(robots=job.robots, seed=seed, category=job.category, method=job.methods[0], **fields)
+        cfg = RunConfig(
+            robots=job.robots, seed=seed, category=job.category, method=job.methods[0], **fields
+        )
         try:
             inj, results = run_methods(cfg, list(job.methods))
             rows = [_row(r) for r in results]
@@ -137,23 +170,65 @@ def run_repetition(job: Job) -> RepResult:
             isolated = _isolate(cfg, job.methods)
             if isolated is None:  # the injection itself failed the second time round
                 draws += 1
-                redraws["OperatorError/ClaimError on retry"] = redraws.get("OperatorError/ClaimError on retry", 0) + 1
+                redraws["OperatorError/ClaimError on retry"] = (
+                    redraws.get("OperatorError/ClaimError on retry", 0) + 1
+                )
                 continue
             inj, rows = isolated
             if inj is None:  # every method broke: keep the error rows, the injection is unknown
-                return RepResult(job.robots, job.category, job.rep, "ok", seed, attempt, None, None, draws + 1,
-                                 redraws, "every method raised", time.perf_counter() - t0, rows,
-                                 setting=job.setting)
+                return RepResult(
+                    job.robots,
+                    job.category,
+                    job.rep,
+                    "ok",
+                    seed,
+                    attempt,
+                    None,
+                    None,
+                    draws + 1,
+                    redraws,
+                    "every method raised",
+                    time.perf_counter() - t0,
+                    rows,
+                    setting=job.setting,
+                )
         for k, v in inj.redraws.items():
             redraws[k] = redraws.get(k, 0) + int(v)
         draws += int(inj.draws)
         op_stats = ((inj.operator or {}).get("log") or {}).get("llm", {}).get("stats") or {}
-        return RepResult(job.robots, job.category, job.rep, "ok", seed, attempt, inj.t_H, len(inj.claim),
-                         draws, redraws, None, time.perf_counter() - t0, rows, _numeric(dict(op_stats)),
-                         setting=job.setting)
-    return RepResult(job.robots, job.category, job.rep, "failed", None, job.max_attempts, None, None, draws, redraws,
-                     f"no successful injection in {job.max_attempts} attempts", time.perf_counter() - t0, [],
-                     setting=job.setting)
+        return RepResult(
+            job.robots,
+            job.category,
+            job.rep,
+            "ok",
+            seed,
+            attempt,
+            inj.t_H,
+            len(inj.claim),
+            draws,
+            redraws,
+            None,
+            time.perf_counter() - t0,
+            rows,
+            _numeric(dict(op_stats)),
+            setting=job.setting,
+        )
+    return RepResult(
+        job.robots,
+        job.category,
+        job.rep,
+        "failed",
+        None,
+        job.max_attempts,
+        None,
+        None,
+        draws,
+        redraws,
+        f"no successful injection in {job.max_attempts} attempts",
+        time.perf_counter() - t0,
+        [],
+        setting=job.setting,
+    )
 
 
 def _isolate(cfg: Any, methods: tuple[str, ...]) -> tuple[Any, list[dict[str, Any]]] | None:
@@ -171,7 +246,9 @@ def _isolate(cfg: Any, methods: tuple[str, ...]) -> tuple[Any, list[dict[str, An
             raise
         except (ClaimError, OperatorError):
             return None
-        except Exception as err:  # a VahError is a failed run; anything else is a bug, logged with its traceback
+        except (
+            Exception
+        ) as err:  # a VahError is a failed run; anything else is a bug, logged with its traceback
             if not isinstance(err, VahError):
                 traceback.print_exc()
             rows.append(_error_row(m, err))

@@ -69,9 +69,13 @@ class Exchange:
     def summary(self) -> dict[str, Any]:
         """A compact form for traces (no raw reasoning, which can be long)."""
         return {
-            "model": self.model, "prompt_hash": self.prompt_hash, "attempt": self.attempt,
-            "finish_reason": self.finish_reason, "latency_s": round(self.latency_s, 4),
-            "prompt_tokens": self.prompt_tokens, "completion_tokens": self.completion_tokens,
+            "model": self.model,
+            "prompt_hash": self.prompt_hash,
+            "attempt": self.attempt,
+            "finish_reason": self.finish_reason,
+            "latency_s": round(self.latency_s, 4),
+            "prompt_tokens": self.prompt_tokens,
+            "completion_tokens": self.completion_tokens,
             **({"error": self.error} if self.error else {}),
         }
 
@@ -117,10 +121,24 @@ def prompt_hash(body: dict[str, Any]) -> str:
 def log_exchange(ex: Exchange) -> None:
     """Emit one exchange on the ``vah.llm`` logger (DEBUG carries the raw content)."""
     if ex.error:
-        log.warning("llm %s attempt %d %s failed after %.3fs: %s", ex.purpose or "call", ex.attempt,
-                    ex.prompt_hash[:12], ex.latency_s, ex.error)
+        log.warning(
+            "llm %s attempt %d %s failed after %.3fs: %s",
+            ex.purpose or "call",
+            ex.attempt,
+            ex.prompt_hash[:12],
+            ex.latency_s,
+            ex.error,
+        )
     else:
-        log.info("llm %s attempt %d %s model=%s finish=%s tokens=%d+%d latency=%.3fs", ex.purpose or "call",
-                 ex.attempt, ex.prompt_hash[:12], ex.model, ex.finish_reason, ex.prompt_tokens,
-                 ex.completion_tokens, ex.latency_s)
+        log.info(
+            "llm %s attempt %d %s model=%s finish=%s tokens=%d+%d latency=%.3fs",
+            ex.purpose or "call",
+            ex.attempt,
+            ex.prompt_hash[:12],
+            ex.model,
+            ex.finish_reason,
+            ex.prompt_tokens,
+            ex.completion_tokens,
+            ex.latency_s,
+        )
     log.debug("llm content %s: %r reasoning: %r", ex.prompt_hash[:12], ex.content, ex.reasoning)

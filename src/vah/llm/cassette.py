@@ -72,18 +72,35 @@ class RecordBackend:
 
     def _write(self, body: dict[str, Any], ex: Exchange) -> None:
         self.exchanges.append(ex)
-        _append_line(self.path, {"key": ex.prompt_hash, "attempt": ex.attempt, "request": body,
-                                 "exchange": ex.to_dict()})
+        _append_line(
+            self.path,
+            {
+                "key": ex.prompt_hash,
+                "attempt": ex.attempt,
+                "request": body,
+                "exchange": ex.to_dict(),
+            },
+        )
 
     def close(self) -> None:
         self.live.close()
 
 
 _EXCHANGE_TYPES: dict[str, tuple[type, ...]] = {
-    "model": (str,), "prompt_hash": (str,), "attempt": (int,), "content": (str,), "reasoning": (str,),
-    "finish_reason": (str, type(None)), "latency_s": (int, float), "prompt_tokens": (int,),
-    "completion_tokens": (int,), "total_tokens": (int,), "error": (str, type(None)),
-    "error_type": (str, type(None)), "purpose": (str,), "extra": (dict,),
+    "model": (str,),
+    "prompt_hash": (str,),
+    "attempt": (int,),
+    "content": (str,),
+    "reasoning": (str,),
+    "finish_reason": (str, type(None)),
+    "latency_s": (int, float),
+    "prompt_tokens": (int,),
+    "completion_tokens": (int,),
+    "total_tokens": (int,),
+    "error": (str, type(None)),
+    "error_type": (str, type(None)),
+    "purpose": (str,),
+    "extra": (dict,),
 }
 
 
@@ -132,7 +149,9 @@ class ReplayBackend:
         self.cfg = cfg
         self.path = Path(cfg.cassette)
         if not self.path.exists():
-            raise ConfigError(f"cassette {self.path} does not exist (record it first with --llm-mode record)")
+            raise ConfigError(
+                f"cassette {self.path} does not exist (record it first with --llm-mode record)"
+            )
         self._index: dict[tuple[str, int], list[dict[str, Any]]] = defaultdict(list)
         for entry in read_cassette(self.path):
             self._index[(entry["key"], int(entry["attempt"]))].append(entry)

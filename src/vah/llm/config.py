@@ -36,39 +36,60 @@ class LLMConfig(BaseModel):
         description="Base URL of the OpenAI-compatible API, including the version path "
         "(e.g. http://127.0.0.1:8000/v1). Required in live and record modes.",
     )
-    model: str = Field("gpt-oss-120b", description="Model name sent in every request (the paper used gpt-oss-120b).")
+    model: str = Field(
+        "gpt-oss-120b",
+        description="Model name sent in every request (the paper used gpt-oss-120b).",
+    )
     api_key_env: str = Field(
         "OPENAI_API_KEY",
         description="Name of the environment variable holding the API key (the key itself is never "
         "stored in the config). Unset means a placeholder key, which local servers accept.",
     )
-    timeout: float = Field(120.0, gt=0, le=3600, allow_inf_nan=False, description="Seconds to wait for one HTTP response before the client gives up.")
+    timeout: float = Field(
+        120.0,
+        gt=0,
+        le=3600,
+        allow_inf_nan=False,
+        description="Seconds to wait for one HTTP response before the client gives up.",
+    )
     max_retries: int = Field(
-        2, ge=0, le=10,
+        2,
+        ge=0,
+        le=10,
         description="Transport retries done by the openai client (HTTP 408/409/429/5xx, connection errors, "
         "timeouts). The repair loop never retries transport failures itself.",
     )
-    temperature: float = Field(0.0, ge=0.0, le=2.0, description="Sampling temperature; 0 for reproducible answers.")
+    temperature: float = Field(
+        0.0, ge=0.0, le=2.0, description="Sampling temperature; 0 for reproducible answers."
+    )
     seed: int | None = Field(0, description="Sampling seed sent to the server (None: not sent).")
     reasoning_effort: ReasoningEffort | None = Field(
-        None, description="Reasoning effort for reasoning models such as gpt-oss (None: server default, not sent)."
+        None,
+        description="Reasoning effort for reasoning models such as gpt-oss (None: server default, not sent).",
     )
     max_tokens: int | None = Field(
-        8192, gt=0,
+        8192,
+        gt=0,
         description="Upper bound on generated tokens, reasoning included on most servers (None: not sent). "
         "Too small a value shows up as a 'length' finish.",
     )
     max_attempts: int = Field(
-        3, ge=1, le=20,
+        3,
+        ge=1,
+        le=20,
         description="Answers asked per decision: the first one plus repairs after a parse error or a rule violation.",
     )
     max_answer_chars: int = Field(
-        100_000, ge=1, le=100_000_000,
+        100_000,
+        ge=1,
+        le=100_000_000,
         description="Longest answer content accepted: a longer one is an invalid answer, rejected unparsed "
         "(a 12 MB answer must not be parsed, echoed or stored).",
     )
     max_feedback_chars: int = Field(
-        16_000, ge=200, le=10_000_000,
+        16_000,
+        ge=200,
+        le=10_000_000,
         description="Longest rejected answer echoed back in a repair message, and longest list of its problems "
         "sent with it; also the cut of each raw answer recorded in the trace.",
     )
@@ -78,10 +99,13 @@ class LLMConfig(BaseModel):
         "implementation for that call, or 'fail' with an error.",
     )
     mode: Mode = Field(
-        "live", description="'live' talks to the server; 'record' also appends every exchange to the cassette; "
+        "live",
+        description="'live' talks to the server; 'record' also appends every exchange to the cassette; "
         "'replay' answers from the cassette only and never opens a connection.",
     )
-    cassette: Path | None = Field(None, description="JSONL cassette file; required in record and replay modes.")
+    cassette: Path | None = Field(
+        None, description="JSONL cassette file; required in record and replay modes."
+    )
 
     @field_validator("base_url")
     @classmethod
@@ -94,7 +118,9 @@ class LLMConfig(BaseModel):
         except ValueError as err:
             raise ValueError(f"not a URL ({err})") from None
         if parts.scheme not in ("http", "https") or not parts.hostname:
-            raise ValueError("expected an http:// or https:// URL with a host, e.g. http://127.0.0.1:8000/v1")
+            raise ValueError(
+                "expected an http:// or https:// URL with a host, e.g. http://127.0.0.1:8000/v1"
+            )
         return v
 
     @model_validator(mode="after")
@@ -110,7 +136,8 @@ class LLMConfig(BaseModel):
             return cls(**fields)
         except ValidationError as err:
             problems = "; ".join(
-                f"{'.'.join(str(p) for p in e['loc']) or 'config'}: {e['msg']}" for e in err.errors()
+                f"{'.'.join(str(p) for p in e['loc']) or 'config'}: {e['msg']}"
+                for e in err.errors()
             )
             raise ConfigError(f"invalid LLM configuration: {problems}") from None
 

@@ -10,8 +10,19 @@ from __future__ import annotations
 from vah.errors import CassetteMiss, LLMError
 
 __all__ = [
-    "AnswerError", "CassetteMiss", "EmptyAnswer", "InvalidAnswer", "InvalidJSON", "LLMConnectionError",
-    "LLMError", "LLMHTTPError", "LLMProtocolError", "LLMTimeout", "LLMTransportError", "NoJSON", "TruncatedAnswer",
+    "AnswerError",
+    "CassetteMiss",
+    "EmptyAnswer",
+    "InvalidAnswer",
+    "InvalidJSON",
+    "LLMConnectionError",
+    "LLMError",
+    "LLMHTTPError",
+    "LLMProtocolError",
+    "LLMTimeout",
+    "LLMTransportError",
+    "NoJSON",
+    "TruncatedAnswer",
 ]
 
 

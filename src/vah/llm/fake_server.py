@@ -52,8 +52,13 @@ class Reply:
         return cls(content=json.dumps(value), **kw)
 
     @classmethod
-    def error(cls, status: int = 500, message: str = "internal server error", retry_after_ms: int | None = 5,
-              **kw: Any) -> Reply:
+    def error(
+        cls,
+        status: int = 500,
+        message: str = "internal server error",
+        retry_after_ms: int | None = 5,
+        **kw: Any,
+    ) -> Reply:
         """An HTTP error in the OpenAI error shape."""
         headers = {"retry-after-ms": str(retry_after_ms)} if retry_after_ms is not None else {}
         body = json.dumps({"error": {"message": message, "type": "server_error", "code": status}})
@@ -109,8 +114,22 @@ class _Handler(BaseHTTPRequestHandler):
     def do_GET(self) -> None:
         fake = self.server.fake
         if self.path.rstrip("/") == "/v1/models":
-            self._send(200, json.dumps({"object": "list", "data": [
-                {"id": fake.model, "object": "model", "created": 0, "owned_by": "vah-fake"}]}))
+            self._send(
+                200,
+                json.dumps(
+                    {
+                        "object": "list",
+                        "data": [
+                            {
+                                "id": fake.model,
+                                "object": "model",
+                                "created": 0,
+                                "owned_by": "vah-fake",
+                            }
+                        ],
+                    }
+                ),
+            )
         else:
             self._send(404, json.dumps({"error": {"message": f"no route {self.path}"}}))
 
@@ -145,8 +164,13 @@ class _Server(ThreadingHTTPServer):
 class FakeChatServer:
     """The server: a queue of replies or a function of the request body, plus the request log."""
 
-    def __init__(self, script: Iterable[Scripted] | ScriptFn | None = None, *, model: str = "fake-model",
-                 default: Scripted | ScriptFn | None = None) -> None:
+    def __init__(
+        self,
+        script: Iterable[Scripted] | ScriptFn | None = None,
+        *,
+        model: str = "fake-model",
+        default: Scripted | ScriptFn | None = None,
+    ) -> None:
         self.model = model
         self._fn: ScriptFn | None = script if callable(script) else None
         self._queue: list[Scripted] = [] if (script is None or callable(script)) else list(script)
@@ -173,8 +197,12 @@ class FakeChatServer:
                 return _as_reply(self._queue.pop(0)), n
             source = self._fn or self._default
         if source is None:
-            return Reply.error(599, "fake server: script exhausted", retry_after_ms=None,
-                               headers={"x-should-retry": "false"}), n
+            return Reply.error(
+                599,
+                "fake server: script exhausted",
+                retry_after_ms=None,
+                headers={"x-should-retry": "false"},
+            ), n
         return _as_reply(source(body) if callable(source) else source), n
 
     def _completion(self, body: dict[str, Any], reply: Reply, n: int) -> dict[str, Any]:
@@ -187,10 +215,23 @@ class FakeChatServer:
             prompt = len(json.dumps(body.get("messages", []))) // 4 + 1
             completion = len(reply.content or "") // 4 + len(reply.reasoning or "") // 4 + 1
         return {
-            "id": f"chatcmpl-fake-{n}", "object": "chat.completion", "created": int(time.time()),
+            "id": f"chatcmpl-fake-{n}",
+            "object": "chat.completion",
+            "created": int(time.time()),
             "model": body.get("model") or self.model,
-            "choices": [{"index": 0, "message": message, "finish_reason": reply.finish_reason, "logprobs": None}],
-            "usage": {"prompt_tokens": prompt, "completion_tokens": completion, "total_tokens": prompt + completion},
+            "choices": [
+                {
+                    "index": 0,
+                    "message": message,
+                    "finish_reason": reply.finish_reason,
+                    "logprobs": None,
+                }
+            ],
+            "usage": {
+                "prompt_tokens": prompt,
+                "completion_tokens": completion,
+                "total_tokens": prompt + completion,
+            },
         }
 
     # -- inspection ------------------------------------------------------------
@@ -212,8 +253,12 @@ class FakeChatServer:
         self._stopping.clear()
         self._httpd = _Server(("127.0.0.1", 0), _Handler)
         self._httpd.fake = self
-        self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.05},
-                                        name="vah-fake-llm", daemon=True)
+        self._thread = threading.Thread(
+            target=self._httpd.serve_forever,
+            kwargs={"poll_interval": 0.05},
+            name="vah-fake-llm",
+            daemon=True,
+        )
         self._thread.start()
         return self.base_url
 

@@ -21,7 +21,10 @@ Kind = Literal["ok", "empty", "truncated", "no_json", "invalid_json"]
 
 _FENCE = re.compile(r"```[ \t]*([A-Za-z0-9_-]*)[ \t]*\r?\n?(.*?)```", re.DOTALL)
 _ERRORS: dict[str, type[AnswerError]] = {
-    "empty": EmptyAnswer, "truncated": TruncatedAnswer, "no_json": NoJSON, "invalid_json": InvalidJSON,
+    "empty": EmptyAnswer,
+    "truncated": TruncatedAnswer,
+    "no_json": NoJSON,
+    "invalid_json": InvalidJSON,
 }
 
 
@@ -135,10 +138,16 @@ def extract_json(content: str | None, finish_reason: str | None = None) -> JSONO
     """
     text = (content or "").strip()
     if finish_reason == "length":
-        return JSONOutcome("truncated", problem="the answer was cut off at the token limit (finish reason "
-                           "'length'); answer with the JSON object only, without long explanations")
+        return JSONOutcome(
+            "truncated",
+            problem="the answer was cut off at the token limit (finish reason "
+            "'length'); answer with the JSON object only, without long explanations",
+        )
     if not text:
-        return JSONOutcome("empty", problem="the answer was empty; reply with the JSON object in the message content")
+        return JSONOutcome(
+            "empty",
+            problem="the answer was empty; reply with the JSON object in the message content",
+        )
     try:
         return JSONOutcome("ok", _loads(text))
     except json.JSONDecodeError as err:
@@ -150,9 +159,14 @@ def extract_json(content: str | None, finish_reason: str | None = None) -> JSONO
             continue
     embedded = _decode_first(text)
     if embedded is None:
-        return JSONOutcome("no_json", problem="the answer contains no JSON object; reply with one JSON object only")
+        return JSONOutcome(
+            "no_json", problem="the answer contains no JSON object; reply with one JSON object only"
+        )
     value, error = embedded
     if error:
-        return JSONOutcome("invalid_json", problem=f"the answer is not valid JSON ({error or whole_error}); "
-                           "reply with one valid JSON object only")
+        return JSONOutcome(
+            "invalid_json",
+            problem=f"the answer is not valid JSON ({error or whole_error}); "
+            "reply with one valid JSON object only",
+        )
     return JSONOutcome("ok", value)

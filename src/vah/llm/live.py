@@ -57,15 +57,21 @@ def _map_error(err: Exception, cfg: LLMConfig) -> LLMError:
     openai = _openai()
     where = f"{cfg.base_url} (model {cfg.model!r})"
     if isinstance(err, openai.APITimeoutError):
-        return LLMTimeout(f"no answer from {where} within {cfg.timeout:g}s after {cfg.max_retries} retries")
+        return LLMTimeout(
+            f"no answer from {where} within {cfg.timeout:g}s after {cfg.max_retries} retries"
+        )
     if isinstance(err, openai.APIConnectionError):
         return LLMConnectionError(f"cannot reach {where}: {one_line(str(err), 300)}")
     if isinstance(err, openai.AuthenticationError):
-        return LLMHTTPError(f"{where} rejected the API key from ${cfg.api_key_env}: {one_line(str(err), 300)}",
-                            err.status_code)
+        return LLMHTTPError(
+            f"{where} rejected the API key from ${cfg.api_key_env}: {one_line(str(err), 300)}",
+            err.status_code,
+        )
     if isinstance(err, openai.APIStatusError):
-        return LLMHTTPError(f"{where} answered HTTP {err.status_code}: {one_line(str(err.message), 300)}",
-                            err.status_code)
+        return LLMHTTPError(
+            f"{where} answered HTTP {err.status_code}: {one_line(str(err.message), 300)}",
+            err.status_code,
+        )
     return LLMTransportError(f"chat completion from {where} failed: {_clip(err)}")
 
 
@@ -74,15 +80,24 @@ class LiveBackend:
 
     def __init__(self, cfg: LLMConfig) -> None:
         if not cfg.base_url:
-            raise ConfigError("the LLM needs a base URL: pass --llm-base-url or set VAH_LLM_BASE_URL")
+            raise ConfigError(
+                "the LLM needs a base URL: pass --llm-base-url or set VAH_LLM_BASE_URL"
+            )
         self.cfg = cfg
         openai = _openai()
         try:
             self.client = openai.OpenAI(
-                base_url=cfg.base_url, api_key=cfg.api_key(), timeout=cfg.timeout, max_retries=cfg.max_retries
+                base_url=cfg.base_url,
+                api_key=cfg.api_key(),
+                timeout=cfg.timeout,
+                max_retries=cfg.max_retries,
             )
-        except Exception as err:  # the client parses the URL here (httpx's InvalidURL is no ValueError)
-            raise ConfigError(f"--llm-base-url {one_line(cfg.base_url, 120)!r}: not a usable URL ({_clip(err, 160)})") from None
+        except (
+            Exception
+        ) as err:  # the client parses the URL here (httpx's InvalidURL is no ValueError)
+            raise ConfigError(
+                f"--llm-base-url {one_line(cfg.base_url, 120)!r}: not a usable URL ({_clip(err, 160)})"
+            ) from None
         self.exchanges: list[Exchange] = []
 
     def complete(self, request: ChatRequest) -> Exchange:
@@ -95,17 +110,27 @@ class LiveBackend:
         except _openai().OpenAIError as err:
             raise self._failed(_map_error(err, self.cfg), key, request, start) from err
         except ValueError as err:  # a 200 whose body is not JSON, or not a chat completion
-            raise self._failed(LLMProtocolError(
-                f"{self.cfg.base_url} sent a malformed chat completion: {_clip(err)}"),
-                key, request, start) from err
+            raise self._failed(
+                LLMProtocolError(
+                    f"{self.cfg.base_url} sent a malformed chat completion: {_clip(err)}"
+                ),
+                key,
+                request,
+                start,
+            ) from err
         latency = time.perf_counter() - start
         try:
             ex = self._exchange(resp, key, request, latency)
         except (AttributeError, TypeError, IndexError, KeyError, ValueError) as err:
             # the client builds its response objects without validation: `{"choices": "nope"}` arrives as is
-            raise self._failed(LLMProtocolError(
-                f"{self.cfg.base_url} sent a 200 that is not a chat completion ({_clip(err)})"),
-                key, request, start) from None
+            raise self._failed(
+                LLMProtocolError(
+                    f"{self.cfg.base_url} sent a 200 that is not a chat completion ({_clip(err)})"
+                ),
+                key,
+                request,
+                start,
+            ) from None
         self._keep(ex)
         return ex
 
@@ -148,9 +173,15 @@ class LiveBackend:
 
     def _failed(self, err: LLMError, key: str, request: ChatRequest, start: float) -> LLMError:
         """Log the failed exchange and attach it to ``err`` (the record backend stores it)."""
-        ex = Exchange(model=self.cfg.model, prompt_hash=key, attempt=request.attempt,
-                      latency_s=time.perf_counter() - start, error=str(err), error_type=type(err).__name__,
-                      purpose=request.purpose)
+        ex = Exchange(
+            model=self.cfg.model,
+            prompt_hash=key,
+            attempt=request.attempt,
+            latency_s=time.perf_counter() - start,
+            error=str(err),
+            error_type=type(err).__name__,
+            purpose=request.purpose,
+        )
         self._keep(ex)
         err.exchange = ex  # type: ignore[attr-defined]
         return err

@@ -49,8 +49,10 @@ def json_schema_format(model: type[BaseModel], name: str) -> dict[str, Any]:
     either way).
     """
     schema = model.model_json_schema()
-    return {"type": "json_schema",
-            "json_schema": {"name": name, "schema": schema, "strict": _strict_compatible(schema)}}
+    return {
+        "type": "json_schema",
+        "json_schema": {"name": name, "schema": schema, "strict": _strict_compatible(schema)},
+    }
 
 
 def pydantic_problems(err: ValidationError) -> list[str]:
@@ -70,8 +72,10 @@ def repair_message(problems: Sequence[str], limit: int | None = None) -> str:
     lines = "\n".join(f"- {p}" for p in problems)
     if limit is not None:
         lines = clip(lines, limit)
-    return (f"Your answer was rejected because of these problems:\n{lines}\n"
-            "Reply again with the complete corrected JSON object only, following the same format.")
+    return (
+        f"Your answer was rejected because of these problems:\n{lines}\n"
+        "Reply again with the complete corrected JSON object only, following the same format."
+    )
 
 
 @dataclass
@@ -122,27 +126,45 @@ def ask_until_valid(
                 stats.add_exchange(failed)
                 out.exchanges.append(failed)
             out.error = err
-            out.log.append({"attempt": attempt, "error": clip(str(err), cfg.max_feedback_chars),
-                            "error_type": type(err).__name__})
+            out.log.append(
+                {
+                    "attempt": attempt,
+                    "error": clip(str(err), cfg.max_feedback_chars),
+                    "error_type": type(err).__name__,
+                }
+            )
             return out
         stats.add_exchange(ex)
         out.exchanges.append(ex)
         content = ex.content if isinstance(ex.content, str) else ""
         if len(content) > cfg.max_answer_chars:
             # never parsed nor echoed whole: a huge answer would grow every later request
-            problems = [f"the answer has {len(content):,} characters, over the limit of {cfg.max_answer_chars:,}; "
-                        "reply with the JSON object only"]
+            problems = [
+                f"the answer has {len(content):,} characters, over the limit of {cfg.max_answer_chars:,}; "
+                "reply with the JSON object only"
+            ]
         else:
             problems = _check(ex, answer_model, validate, out)
-        out.log.append({"attempt": attempt, "answer": clip(content, cfg.max_feedback_chars),
-                        "valid": not problems, "problems": problems_cut(problems, cfg.max_feedback_chars)})
+        out.log.append(
+            {
+                "attempt": attempt,
+                "answer": clip(content, cfg.max_feedback_chars),
+                "valid": not problems,
+                "problems": problems_cut(problems, cfg.max_feedback_chars),
+            }
+        )
         if not problems:
             return out
         stats.invalid_answers += 1
         out.problems = problems_cut(problems, cfg.max_feedback_chars)
         out.history.append(out.problems)
-        convo += [{"role": "assistant", "content": clip(content, cfg.max_feedback_chars) or "(empty answer)"},
-                  {"role": "user", "content": repair_message(problems, cfg.max_feedback_chars)}]
+        convo += [
+            {
+                "role": "assistant",
+                "content": clip(content, cfg.max_feedback_chars) or "(empty answer)",
+            },
+            {"role": "user", "content": repair_message(problems, cfg.max_feedback_chars)},
+        ]
     return out
 
 
@@ -159,7 +181,9 @@ def problems_cut(problems: Sequence[str], limit: int) -> list[str]:
     return out
 
 
-def _check(ex: Exchange, answer_model: type[T], validate: Callable[[T], list[str]], out: RepairOutcome[T]) -> list[str]:
+def _check(
+    ex: Exchange, answer_model: type[T], validate: Callable[[T], list[str]], out: RepairOutcome[T]
+) -> list[str]:
     """Problems of one answer (empty when valid, then ``out.value`` is set)."""
     got = extract_json(ex.content, ex.finish_reason)
     if not got.ok:

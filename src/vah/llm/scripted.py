@@ -21,8 +21,11 @@ Answer = str | dict[str, Any] | Exchange | BaseException
 class ScriptedBackend:
     """Answers from ``script`` (a list consumed in order, or a function of the request)."""
 
-    def __init__(self, script: Iterable[Answer] | Callable[[ChatRequest], Answer],
-                 cfg: LLMConfig | None = None) -> None:
+    def __init__(
+        self,
+        script: Iterable[Answer] | Callable[[ChatRequest], Answer],
+        cfg: LLMConfig | None = None,
+    ) -> None:
         self.cfg = cfg or LLMConfig(model="scripted")
         self._fn = script if callable(script) else None
         self._queue: list[Answer] = [] if callable(script) else list(script)
@@ -47,11 +50,23 @@ class ScriptedBackend:
         if isinstance(answer, Exchange):
             ex = answer
         elif isinstance(answer, str):
-            ex = Exchange(model=self.cfg.model, prompt_hash=key, attempt=request.attempt, content=answer,
-                          finish_reason="stop", purpose=request.purpose)
+            ex = Exchange(
+                model=self.cfg.model,
+                prompt_hash=key,
+                attempt=request.attempt,
+                content=answer,
+                finish_reason="stop",
+                purpose=request.purpose,
+            )
         else:
-            fields = {"model": self.cfg.model, "prompt_hash": key, "attempt": request.attempt,
-                      "finish_reason": "stop", "purpose": request.purpose, **answer}
+            fields = {
+                "model": self.cfg.model,
+                "prompt_hash": key,
+                "attempt": request.attempt,
+                "finish_reason": "stop",
+                "purpose": request.purpose,
+                **answer,
+            }
             ex = Exchange.from_dict(fields)
         self.exchanges.append(ex)
         log_exchange(ex)

@@ -41,7 +41,8 @@ class LLMStats:
         ``llm_latency_s``, plus ``tokens`` (= total tokens) and ``latency`` (= seconds), the names of
         the sweep's LLM columns."""
         out: dict[str, float | int] = {
-            f"{prefix}{k}": (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()
+            f"{prefix}{k}": (round(v, 6) if isinstance(v, float) else v)
+            for k, v in asdict(self).items()
         }
         out["tokens"] = self.total_tokens
         out["latency"] = round(self.latency_s, 6)

@@ -51,7 +51,13 @@ class Purpose(StrEnum):
 
 
 # short names used throughout the methods
-TRUTH, CLAIM, UNRESOLVED, SNAPSHOT, ORACLE = Belief.TRUTH, Belief.CLAIM, Belief.UNRESOLVED, Belief.SNAPSHOT, Belief.ORACLE
+TRUTH, CLAIM, UNRESOLVED, SNAPSHOT, ORACLE = (
+    Belief.TRUTH,
+    Belief.CLAIM,
+    Belief.UNRESOLVED,
+    Belief.SNAPSHOT,
+    Belief.ORACLE,
+)
 JOB, STANDOFF, IDLE, WAIT = Purpose.JOB, Purpose.STANDOFF, Purpose.IDLE, Purpose.WAIT
 
 
@@ -90,20 +96,34 @@ class Fleet:
     events: list[dict] = field(default_factory=list)  # this step's events, for the trace
     changed: set[int] = field(default_factory=set)  # robots whose plan changed this step
     stale: set[int] = field(default_factory=set)  # robots whose replan failed; retried each step
-    planned_for: list[tuple[int, ...]] = field(default_factory=list)  # targets each current plan reaches
+    planned_for: list[tuple[int, ...]] = field(
+        default_factory=list
+    )  # targets each current plan reaches
     counters: dict[str, int] = field(default_factory=dict)
-    keep_safe: bool = True  # a safe trajectory is replaced only by one with fewer moves, arriving no later
-    prefer_prefix: bool = True  # among equally good replans, the one following the old trajectory longest
+    keep_safe: bool = (
+        True  # a safe trajectory is replaced only by one with fewer moves, arriving no later
+    )
+    prefer_prefix: bool = (
+        True  # among equally good replans, the one following the old trajectory longest
+    )
     adapt_slack: int = 0  # lazy Adapt: moves an Adapt detour may cost over the best to start later
-    lazy: set[int] = field(default_factory=set)  # other robots replanned lazily along their trusted trajectory
+    lazy: set[int] = field(
+        default_factory=set
+    )  # other robots replanned lazily along their trusted trajectory
     extra: dict = field(default_factory=dict)  # method-specific record for the trace
-    ghost_lazy: bool = False  # lazy robots: provisional detour on the static map, gamma_i reserved (VAH.ghost)
-    ghost: set[int] = field(default_factory=set)  # robots whose reservation is gamma_i, not their plan
+    ghost_lazy: bool = (
+        False  # lazy robots: provisional detour on the static map, gamma_i reserved (VAH.ghost)
+    )
+    ghost: set[int] = field(
+        default_factory=set
+    )  # robots whose reservation is gamma_i, not their plan
     lazy_deeper: bool = False  # a lazy robot's replan following gamma_i longer replaces a safe one (VAH.lazy_replan)
     # search weight of every plan (`plan_path`): 1 is the exact planner, > 1 the bounded
     # one that large fleets use (RunConfig.planner, docs/semantics.md "Planner for large fleets")
     plan_weight: float = 1.0
-    full_inputs: bool = True  # the trace keeps V's input records whole (else their digest; RunConfig.record_inputs)
+    full_inputs: bool = (
+        True  # the trace keeps V's input records whole (else their digest; RunConfig.record_inputs)
+    )
     # partly true claims (docs/semantics.md): the claimed cells that are real obstacles
     # from t_H on, and those observed so far (walls for every robot, in every belief)
     real: frozenset[int] = frozenset()
@@ -230,11 +250,24 @@ class Fleet:
         reqs = []
         for i in todo:
             ref, slack = self._reference(i)
-            reqs.append(Request(i, self.pos[i], t, self.targets[i], self.walls(i), ref, slack, self._ghost_of(i, ref, slack)))
+            reqs.append(
+                Request(
+                    i,
+                    self.pos[i],
+                    t,
+                    self.targets[i],
+                    self.walls(i),
+                    ref,
+                    slack,
+                    self._ghost_of(i, ref, slack),
+                )
+            )
         self.counters["plan_calls"] += 1
         ghosted: set[int] = set()
         try:
-            out = plan_fleet(self.grid, reqs, fixed, rng=self.rng, ghosted=ghosted, weight=self.plan_weight)
+            out = plan_fleet(
+                self.grid, reqs, fixed, rng=self.rng, ghosted=ghosted, weight=self.plan_weight
+            )
         except PlanFailure:
             self.counters["plan_failures"] += 1
             raise
@@ -289,7 +322,9 @@ class Fleet:
         self._wpk_memo = (walls, pk, w)
         return w
 
-    def reachable(self, i: int, targets: tuple[int, ...] | None = None, walls: frozenset[int] | None = None) -> bool:
+    def reachable(
+        self, i: int, targets: tuple[int, ...] | None = None, walls: frozenset[int] | None = None
+    ) -> bool:
         """Can robot i reach its targets in order, with its walls and parked robots blocked?
         (The grid is undirected: one component labelling answers it for every robot.)"""
         targets = self.targets[i] if targets is None else targets
@@ -366,8 +401,11 @@ class Fleet:
         for i in robots:
             cur = held[i]
             walls = self.walls(i)
-            if (self._keepable(i, cur, must) and cur.moves() <= self._fewest_moves(i, walls)
-                    and not (self.lazy_deeper and self._lazy_behind(i, cur))):
+            if (
+                self._keepable(i, cur, must)
+                and cur.moves() <= self._fewest_moves(i, walls)
+                and not (self.lazy_deeper and self._lazy_behind(i, cur))
+            ):
                 continue  # kept: no trajectory has fewer moves than this safe one
             table.release(res[i])
             self.counters["plan_calls"] += 1
@@ -387,7 +425,9 @@ class Fleet:
                 continue
             self.counters["replans"] += 1
             self.stale.discard(i)
-            better = not self._keepable(i, cur, must) or (tr.moves() < cur.moves() and tr.end <= cur.end)
+            better = not self._keepable(i, cur, must) or (
+                tr.moves() < cur.moves() and tr.end <= cur.end
+            )
             g = None
             if self.prefer_prefix:  # same arrival and moves as tr: decided after the keep test
                 ref, slack = self._reference(i, cur)
@@ -395,8 +435,18 @@ class Fleet:
                     table.reserve(res[i])
                     continue  # never make a safe robot worse: keep its trajectory
                 g = self._ghost_of(i, ref, slack)
-                tr = keep_prefix(self.grid, ref, t, self.targets[i], table, walls, tr, slack, ghost=g is not None,
-                                 weight=w)
+                tr = keep_prefix(
+                    self.grid,
+                    ref,
+                    t,
+                    self.targets[i],
+                    table,
+                    walls,
+                    tr,
+                    slack,
+                    ghost=g is not None,
+                    weight=w,
+                )
                 if not better and _shared(tr.cells, ref) <= _shared(cur.cells, ref):
                     table.reserve(res[i])
                     continue  # a lazy robot takes a replan only to follow gamma_i longer
@@ -443,15 +493,25 @@ class Fleet:
         mine = self.plans[j].suffix(t)
         if j in self.ghost:
             tr = self.trusted[j]
-            if self.on_trusted(j) and tr.end > t and len(mine.cells) > 1 and mine.cells[1] == tr.at(t + 1):
+            if (
+                self.on_trusted(j)
+                and tr.end > t
+                and len(mine.cells) > 1
+                and mine.cells[1] == tr.at(t + 1)
+            ):
                 return tr.suffix(t)
             self.ghost.discard(j)  # it left gamma_j (or waits): its plan is what it does
         return mine
 
     def _ghost_of(self, i: int, ref: tuple[int, ...], slack: int) -> Trajectory | None:
         """gamma_i from t when robot i is replanned lazily along it (``ghost_lazy``)."""
-        if self.ghost_lazy and slack and self.trusted and ref and (
-                i in self.lazy or (self.roles and self.roles[i] == Role.ADAPT)):
+        if (
+            self.ghost_lazy
+            and slack
+            and self.trusted
+            and ref
+            and (i in self.lazy or (self.roles and self.roles[i] == Role.ADAPT))
+        ):
             tr = self.trusted[i]
             if self.on_trusted(i) and tr.suffix(self.t).cells == ref:
                 return tr.suffix(self.t)
@@ -474,7 +534,12 @@ class Fleet:
     def _keepable(self, i: int, cur: Trajectory, must: set[int]) -> bool:
         """May robot i keep ``cur`` (``keep_safe``): it still serves its targets, stays in
         F_i^plan, and the robot is not one that must get a new trajectory?"""
-        return self.keep_safe and i not in must and self.planned_for[i] == self.targets[i] and self.safe(i, cur)
+        return (
+            self.keep_safe
+            and i not in must
+            and self.planned_for[i] == self.targets[i]
+            and self.safe(i, cur)
+        )
 
     def _fewest_moves(self, i: int, walls: frozenset[int]) -> int:
         """A lower bound on the moves of any trajectory of robot i: its static shortest
@@ -511,5 +576,3 @@ class Controller(Protocol):
     # Optional (repeated claims): ``on_claim(fleet, cells, t)`` is called by the
     # engine after a later claim's cells joined X and X_t at step t and every robot scanned
     # (`vah.sim.add_claim`); a method without it is left to the safety guard.
-
-

@@ -26,7 +26,11 @@ class Oracle:
         """It knows the truth of a claim when it arrives (at t_H, or a later claim of
         repeated claims): robots whose trajectory enters a real cell are replanned."""
         real = fleet.real
-        hit = [i for i in range(fleet.n) if real and not real.isdisjoint(fleet.plans[i].suffix(t).cells[1:])]
+        hit = [
+            i
+            for i in range(fleet.n)
+            if real and not real.isdisjoint(fleet.plans[i].suffix(t).cells[1:])
+        ]
         if hit:
             fleet.plan(hit, fresh=hit)
 
@@ -37,5 +41,9 @@ class Oracle:
         return True
 
 
-METHODS.register("oracle", "knows at t_H which claimed cells are real; plans on the true map (the reference "
-                 "when claims are partly true)", Oracle)
+METHODS.register(
+    "oracle",
+    "knows at t_H which claimed cells are real; plans on the true map (the reference "
+    "when claims are partly true)",
+    Oracle,
+)

@@ -49,7 +49,9 @@ from vah.verification.roles import Role
 from vah.world import INF
 
 MAX_RETRIES = 3
-LAZY = 10**6  # adapt_slack without a bound: an Adapt robot keeps gamma_i while any detour can still start
+LAZY = (
+    10**6
+)  # adapt_slack without a bound: an Adapt robot keeps gamma_i while any detour can still start
 
 
 def _K(fleet: Fleet, i: int) -> int | None:
@@ -135,7 +137,9 @@ class Routes:
         return max(0, total - self.trusted_moves(i))
 
 
-def lazy_adapt(fleet: Fleet, routes: Routes, i: int, K: int | None, slack: int) -> tuple[int | None, int | None]:
+def lazy_adapt(
+    fleet: Fleet, routes: Routes, i: int, K: int | None, slack: int
+) -> tuple[int | None, int | None]:
     """(sees_first, detour_by) of robot i: the first step of gamma_i whose scan sees
     gamma_i's first unresolved cell (step K), and the latest step before K at which a
     detour with X_t as walls still costs at most ``slack`` moves over the shortest one.
@@ -182,7 +186,12 @@ def lazy_adapt(fleet: Fleet, routes: Routes, i: int, K: int | None, slack: int) 
 
 
 def via_route(
-    fleet: Fleet, i: int, u: int, du: int | None = None, routes: Routes | None = None, pricing: str = "trusted"
+    fleet: Fleet,
+    i: int,
+    u: int,
+    du: int | None = None,
+    routes: Routes | None = None,
+    pricing: str = "trusted",
 ) -> tuple[int, int, tuple[int, ...], int]:
     """How robot i visits stand-off u: straight there, or after its pickup (a verifier
     on its own way), then on to its job when that is reachable from u.
@@ -204,13 +213,26 @@ def via_route(
     opts = []  # (excess, detour, arrival, waypoints)
     if first < INF and base < INF:
         free_tail = sum(r.after(b, i)[a] for a, b in zip(job, job[1:], strict=False))
-        opts.append((max(0, du + r.after(job[0], i)[u] + free_tail - trusted), du + first - base, du, (u, *job)))
+        opts.append(
+            (
+                max(0, du + r.after(job[0], i)[u] + free_tail - trusted),
+                du + first - base,
+                du,
+                (u, *job),
+            )
+        )
     if len(job) == 2:  # not carrying: p -> pickup -> u -> drop-off
         arrive = first_leg[p] + first_leg[u]
         rest = r.dist(job[1], i)[u]
         if arrive < INF and rest < INF and base < INF:
-            opts.append((max(0, arrive + r.after(job[1], i)[u] - trusted), arrive + rest - base, arrive,
-                         (job[0], u, job[1])))
+            opts.append(
+                (
+                    max(0, arrive + r.after(job[1], i)[u] - trusted),
+                    arrive + rest - base,
+                    arrive,
+                    (job[0], u, job[1]),
+                )
+            )
     if not opts:  # the job is not reachable from u: the trajectory ends on u
         return du, du, (u,), du
     if pricing == "legacy":
@@ -234,7 +256,9 @@ def on_path_standoffs(fleet: Fleet, i: int, candidates, lazy: bool = False) -> d
     for k, c in enumerate(cells):
         if c in real:
             break
-        if c in xt and not (lazy and k > 0 and any(c in seen[cells[j]] for j in range(max(0, k - 3), k))):
+        if c in xt and not (
+            lazy and k > 0 and any(c in seen[cells[j]] for j in range(max(0, k - 3), k))
+        ):
             break
         if c in candidates and c not in out:
             out[c] = k
@@ -247,8 +271,14 @@ def _first_unresolved(fleet: Fleet, i: int) -> int | None:
 
 
 def build_record(
-    fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = (),
-    on_path: bool = True, pricing: str = "trusted", slack: int = 0, lazy_on_path: bool = False,
+    fleet: Fleet,
+    event: str,
+    update: list[int],
+    exclude: tuple[int, ...] = (),
+    on_path: bool = True,
+    pricing: str = "trusted",
+    slack: int = 0,
+    lazy_on_path: bool = False,
 ) -> VInput:
     """The input record of V from the fleet (never the operator's message)."""
     g = fleet.grid
@@ -262,8 +292,12 @@ def build_record(
     for i in fleet.active():
         job = fleet.job_waypoints(i)
         if not fleet.reachable(i, job, xt):
-            blocked[i] = [q.id for q in unresolved_q if fleet.reachable(i, job, xt - q.cells)] or [q.id for q in unresolved_q]
-    so = standoffs(g, fleet.vis, xt, xt | fleet.known_real, fleet.pos, parked, update)  # real cells: walls
+            blocked[i] = [q.id for q in unresolved_q if fleet.reachable(i, job, xt - q.cells)] or [
+                q.id for q in unresolved_q
+            ]
+    so = standoffs(
+        g, fleet.vis, xt, xt | fleet.known_real, fleet.pos, parked, update
+    )  # real cells: walls
     consequential = frozenset().union(*(q.cells & xt for q in unresolved_q if q.impact == 1))
     arrival: dict[int, dict[int, int]] = {}
     detour: dict[int, dict[int, int]] = {}
@@ -272,7 +306,9 @@ def build_record(
     for i in update:
         arrival[i], detour[i], excess[i] = {}, {}, {}
         feas = so.feasible(i)
-        onp[i] = on_path_standoffs(fleet, i, feas, lazy_on_path) if on_path and event != "E1" else {}
+        onp[i] = (
+            on_path_standoffs(fleet, i, feas, lazy_on_path) if on_path and event != "E1" else {}
+        )
         if event != "initial":  # E1 answers Adapt; close and retry go by reach: nothing to price
             continue
         for u, du in feas.items():
@@ -280,24 +316,43 @@ def build_record(
                 continue  # only I(q) = 1 clusters are staffed now: nothing to price here
             a, d, _, x = via_route(fleet, i, u, du, routes, pricing)
             arrival[i][u], detour[i][u], excess[i][u] = a, d, x
-    busy = [fleet.standoff[j] for j in range(fleet.n) if fleet.roles[j] == Role.VERIFY and j not in update and fleet.standoff[j] is not None]
+    busy = [
+        fleet.standoff[j]
+        for j in range(fleet.n)
+        if fleet.roles[j] == Role.VERIFY and j not in update and fleet.standoff[j] is not None
+    ]
     upd = set(update)
     robots = []
     for i in range(fleet.n):
         j = fleet.jobs[i]
         K = None if fleet.delivered[i] else _K(fleet, i)
-        robots.append(RobotInfo(
-            id=i, position=xy(fleet.pos[i]), pickup=xy(j.pickup), dropoff=xy(j.dropoff),
-            carrying=fleet.carrying[i], delivered=fleet.delivered[i], role=fleet.roles[i],
-            standoff=xy(fleet.standoff[i]) if fleet.standoff[i] is not None else None,
-            watch=[xy(c) for c in sorted(fleet.watch[i] or ())],
-            trajectory=[xy(c) for c in fleet.plans[i].suffix(fleet.t).cells],
-            K=K,
-            blocked=i in blocked, blocked_by=blocked.get(i, []),
-            adapt_cost=routes.adapt_cost(i) if i in upd else None,
-            **dict(zip(("sees_first", "detour_by"), lazy_adapt(fleet, routes, i, K, slack)
-                       if i in upd and not fleet.delivered[i] else (None, None), strict=True)),
-        ))
+        robots.append(
+            RobotInfo(
+                id=i,
+                position=xy(fleet.pos[i]),
+                pickup=xy(j.pickup),
+                dropoff=xy(j.dropoff),
+                carrying=fleet.carrying[i],
+                delivered=fleet.delivered[i],
+                role=fleet.roles[i],
+                standoff=xy(fleet.standoff[i]) if fleet.standoff[i] is not None else None,
+                watch=[xy(c) for c in sorted(fleet.watch[i] or ())],
+                trajectory=[xy(c) for c in fleet.plans[i].suffix(fleet.t).cells],
+                K=K,
+                blocked=i in blocked,
+                blocked_by=blocked.get(i, []),
+                adapt_cost=routes.adapt_cost(i) if i in upd else None,
+                **dict(
+                    zip(
+                        ("sees_first", "detour_by"),
+                        lazy_adapt(fleet, routes, i, K, slack)
+                        if i in upd and not fleet.delivered[i]
+                        else (None, None),
+                        strict=True,
+                    )
+                ),
+            )
+        )
 
     def invert(d: dict[int, dict[int, int]]) -> dict[int, dict[int, int]]:
         # u -> {i: value} in update order, once, not one scan of every robot per stand-off
@@ -307,26 +362,57 @@ def build_record(
                 inv.setdefault(u, {})[i] = v
         return inv
 
-    inv = {k: invert(d) for k, d in (("arrival", arrival), ("detour", detour), ("excess", excess), ("on_path", onp),
-                                      ("reach", so.dist))}
+    inv = {
+        k: invert(d)
+        for k, d in (
+            ("arrival", arrival),
+            ("detour", detour),
+            ("excess", excess),
+            ("on_path", onp),
+            ("reach", so.dist),
+        )
+    }
 
     def per(k: str, u: int) -> dict[int, int]:
         return dict(inv[k].get(u, {}))
 
     return VInput(
-        t=fleet.t, event=event, rho=fleet.vis.rho,
+        t=fleet.t,
+        event=event,
+        rho=fleet.vis.rho,
         claim=[xy(c) for c in sorted(fleet.X)],
         observed=[xy(c) for c in sorted(fleet.X - xt)],
-        clusters=[ClusterInfo(id=q.id, impact=q.impact, cells=[xy(c) for c in sorted(q.cells)],
-                              unresolved=[xy(c) for c in sorted(q.cells & xt)]) for q in unresolved_q],
+        clusters=[
+            ClusterInfo(
+                id=q.id,
+                impact=q.impact,
+                cells=[xy(c) for c in sorted(q.cells)],
+                unresolved=[xy(c) for c in sorted(q.cells & xt)],
+            )
+            for q in unresolved_q
+        ],
         robots=robots,
-        scans=[ScanInfo(robot=i, position=xy(fleet.pos[i]),
-                        claimed_seen=[xy(c) for c in sorted(fleet.vis.seen_sets[fleet.pos[i]] & fleet.X)]) for i in range(fleet.n)],
-        standoffs=[StandoffInfo(cell=xy(u), visible=[xy(c) for c in sorted(so.visible[u])],
-                                reach=per("reach", u),
-                                arrival=per("arrival", u), detour=per("detour", u), excess=per("excess", u),
-                                on_path=per("on_path", u))
-                   for u in so.cells() if u in inv["reach"]],
+        scans=[
+            ScanInfo(
+                robot=i,
+                position=xy(fleet.pos[i]),
+                claimed_seen=[xy(c) for c in sorted(fleet.vis.seen_sets[fleet.pos[i]] & fleet.X)],
+            )
+            for i in range(fleet.n)
+        ],
+        standoffs=[
+            StandoffInfo(
+                cell=xy(u),
+                visible=[xy(c) for c in sorted(so.visible[u])],
+                reach=per("reach", u),
+                arrival=per("arrival", u),
+                detour=per("detour", u),
+                excess=per("excess", u),
+                on_path=per("on_path", u),
+            )
+            for u in so.cells()
+            if u in inv["reach"]
+        ],
         update=sorted(update),
         busy_standoffs=[xy(c) for c in busy],
         exclude=[xy(c) for c in exclude],
@@ -346,9 +432,16 @@ class VAH:
     """Event-driven Verify-Adapt-Hold with a pluggable verification module."""
 
     def __init__(
-        self, verifier: object | None = None, verifier_name: str = "deterministic",
-        on_path: bool = True, keep_safe: bool = True, pricing: str | None = None, prefer_prefix: bool = True,
-        adapt_slack: int | None = None, lazy_on_path: bool = True, ghost: bool = True,
+        self,
+        verifier: object | None = None,
+        verifier_name: str = "deterministic",
+        on_path: bool = True,
+        keep_safe: bool = True,
+        pricing: str | None = None,
+        prefer_prefix: bool = True,
+        adapt_slack: int | None = None,
+        lazy_on_path: bool = True,
+        ghost: bool = True,
         lazy_replan: bool = True,
     ) -> None:
         """``on_path``: offer V the stand-offs each trusted trajectory reaches on its
@@ -381,7 +474,10 @@ class VAH:
         self.lazy_on_path = lazy_on_path and self.adapt_slack >= LAZY
         self.ghost = ghost and self.adapt_slack >= LAZY
         self.lazy_replan = lazy_replan and self.adapt_slack >= LAZY
-        legacy = verifier is None and verifier_name in ("deterministic-min-time", "deterministic-detour")
+        legacy = verifier is None and verifier_name in (
+            "deterministic-min-time",
+            "deterministic-detour",
+        )
         self.pricing = pricing or ("legacy" if legacy else "trusted")
         self.walking: set[int] = set()  # verifiers keeping their trajectory to an on-path stand-off
         self.calls: list[dict] = []
@@ -395,16 +491,30 @@ class VAH:
     # -- V calls -----------------------------------------------------------------
     rules = staticmethod(validate)  # the rules every answer is checked by (vah-plus has its own)
 
-    def build(self, fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()) -> VInput:
-        return build_record(fleet, event, update, exclude, self.on_path, self.pricing, self.adapt_slack,
-                            self.lazy_on_path)
+    def build(
+        self, fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()
+    ) -> VInput:
+        return build_record(
+            fleet,
+            event,
+            update,
+            exclude,
+            self.on_path,
+            self.pricing,
+            self.adapt_slack,
+            self.lazy_on_path,
+        )
 
-    def call(self, fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()) -> VAnswer:
+    def call(
+        self, fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()
+    ) -> VAnswer:
         record = self.build(fleet, event, update, exclude)
         self._record = record
         module = getattr(self.V, "name", type(self.V).__name__)
         answer = self.V.assign(record)
-        inner = dict(getattr(self.V, "last_call", None) or {})  # an LLM module's attempts and own fallback
+        inner = dict(
+            getattr(self.V, "last_call", None) or {}
+        )  # an LLM module's attempts and own fallback
         violations = self.rules(record, answer)
         fallback = False
         if violations:
@@ -414,15 +524,25 @@ class VAH:
             again = self.rules(record, answer)
             if again:
                 raise VerificationError(
-                    f"the deterministic module broke its own rules at t={fleet.t}: " + "; ".join(map(str, again)), again
+                    f"the deterministic module broke its own rules at t={fleet.t}: "
+                    + "; ".join(map(str, again)),
+                    again,
                 )
         k = len(self.calls)
-        self.calls.append({
-            "t": fleet.t, "event": event, "robots": sorted(update), "module": module,
-            **_input_entry(fleet, record), "answer": answer.model_dump(mode="json"),
-            "valid": not violations, "violations": [v.as_dict() for v in violations],
-            **inner, "fallback": fallback or bool(inner.get("fallback")),
-        })  # no wall time here: traces are byte-identical across runs
+        self.calls.append(
+            {
+                "t": fleet.t,
+                "event": event,
+                "robots": sorted(update),
+                "module": module,
+                **_input_entry(fleet, record),
+                "answer": answer.model_dump(mode="json"),
+                "valid": not violations,
+                "violations": [v.as_dict() for v in violations],
+                **inner,
+                "fallback": fallback or bool(inner.get("fallback")),
+            }
+        )  # no wall time here: traces are byte-identical across runs
         fleet.counters["verifier_calls"] = fleet.counters.get("verifier_calls", 0) + 1
         fleet.log("verify", call=k, event=event, robots=sorted(update))
         return answer
@@ -489,11 +609,21 @@ class VAH:
 
     def _order(self, fleet: Fleet, robots) -> list[int]:
         rs = set(robots)
-        return sorted(i for i in rs if fleet.roles[i] == Role.VERIFY) + sorted(i for i in rs if fleet.roles[i] != Role.VERIFY)
+        return sorted(i for i in rs if fleet.roles[i] == Role.VERIFY) + sorted(
+            i for i in rs if fleet.roles[i] != Role.VERIFY
+        )
 
     def _movers(self, fleet: Fleet) -> list[int]:
-        return self._order(fleet, [i for i in range(fleet.n) if fleet.belief[i] == UNRESOLVED
-                                   and fleet.purpose[i] != IDLE and i not in self.walking])
+        return self._order(
+            fleet,
+            [
+                i
+                for i in range(fleet.n)
+                if fleet.belief[i] == UNRESOLVED
+                and fleet.purpose[i] != IDLE
+                and i not in self.walking
+            ],
+        )
 
     def _check_walking(self, fleet: Fleet) -> list[int]:
         """An on-path verifier whose trajectory was changed (by the guard, say) no longer
@@ -501,7 +631,11 @@ class VAH:
         out = []
         for i in sorted(self.walking):
             u = fleet.standoff[i]
-            if i in fleet.changed and u is not None and u not in fleet.plans[i].suffix(fleet.t).cells:
+            if (
+                i in fleet.changed
+                and u is not None
+                and u not in fleet.plans[i].suffix(fleet.t).cells
+            ):
                 self.walking.discard(i)
                 _, _, wps, _ = via_route(fleet, i, u, pricing=self.pricing)
                 fleet.purpose[i], fleet.targets[i] = STANDOFF, wps
@@ -527,7 +661,11 @@ class VAH:
         unresolved cell such a verifier watches. A verifier whose stand-off the new
         cells cut off is not in flight any more: it is asked again too."""
         # a verifier whose stand-off the new cells cut off is asked again, like the others
-        keep = {i for i in self.active if fleet.standoff[i] is None or fleet.reachable(i, (fleet.standoff[i],))}
+        keep = {
+            i
+            for i in self.active
+            if fleet.standoff[i] is None or fleet.reachable(i, (fleet.standoff[i],))
+        }
         watched = frozenset().union(*(self.active[i] for i in keep)) if keep else frozenset()
         xt = fleet.Xt
         for i in range(fleet.n):
@@ -619,4 +757,6 @@ class VAH:
         return not fleet.Xt or self.exhausted
 
 
-METHODS.register("vah", "Verify-Adapt-Hold: V assigns roles; events E0-E3 update them", VAH, verifies=True)
+METHODS.register(
+    "vah", "Verify-Adapt-Hold: V assigns roles; events E0-E3 update them", VAH, verifies=True
+)

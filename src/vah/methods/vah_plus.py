@@ -64,7 +64,7 @@ def plus_record(fleet: Fleet, rec: VInput, event: str) -> PlusInput:
             q = of.get(x)
             qc = (q.cells & xt) if q is not None else frozenset({x})
             extra["cluster"] = q.id if q is not None else None
-            extra["crossing"] = len(qc & set(cells[r.K:]))
+            extra["crossing"] = len(qc & set(cells[r.K :]))
             if sees is not None:
                 p = fleet.pos[i]
                 walls = (qc | fleet.known_real | parked) - {p}
@@ -72,7 +72,9 @@ def plus_record(fleet: Fleet, rec: VInput, event: str) -> PlusInput:
                 now = _route(fleet, p, job, walls)
                 j = fleet.jobs[i]
                 rest = job[1:] if len(job) == 2 and j.pickup in cells[: sees + 1] else job
-                walked = sum(1 for a, b in zip(cells[:sees], cells[1 : sees + 1], strict=True) if a != b)
+                walked = sum(
+                    1 for a, b in zip(cells[:sees], cells[1 : sees + 1], strict=True) if a != b
+                )
                 late = _route(fleet, cells[sees], rest, walls)
                 if now < INF and late < INF:
                     extra["late_cost"] = max(0, walked + late - now)
@@ -82,8 +84,12 @@ def plus_record(fleet: Fleet, rec: VInput, event: str) -> PlusInput:
     prior = 0.0 if r_ == 0 else (r_ + 1) / (s + 2)
     g = fleet.grid
     data = rec.model_dump()
-    data.update(event=event, robots=robots, prior=prior,
-                real_observed=[g.cell(c) for c in sorted(fleet.known_real)])
+    data.update(
+        event=event,
+        robots=robots,
+        prior=prior,
+        real_observed=[g.cell(c) for c in sorted(fleet.known_real)],
+    )
     return PlusInput(**data)
 
 
@@ -92,13 +98,21 @@ class VAHPlus(VAH):
 
     rules = staticmethod(validate_plus)
 
-    def __init__(self, verifier: object | None = None, verifier_name: str = "deterministic", reassign: bool = True,
-                 **kw) -> None:
+    def __init__(
+        self,
+        verifier: object | None = None,
+        verifier_name: str = "deterministic",
+        reassign: bool = True,
+        **kw,
+    ) -> None:
         """``reassign``: call V (event ``real``) when a claimed cell is observed real (False
         for the ablation: every robot keeps its role; the real cell is only avoided)."""
         if verifier is None and verifier_name in ("deterministic", "deterministic-plus"):
             verifier = PlusVerifier()
-        elif getattr(verifier, "name", None) == "llm" and getattr(verifier, "prompt", None) is not None:
+        elif (
+            getattr(verifier, "name", None) == "llm"
+            and getattr(verifier, "prompt", None) is not None
+        ):
             from vah.verification.plus import make_plus_llm_verifier
 
             verifier = make_plus_llm_verifier(verifier.cfg, verifier.backend)  # type: ignore[attr-defined]
@@ -107,10 +121,20 @@ class VAHPlus(VAH):
         self.n_real = 0
         self.reassign = reassign
 
-    def build(self, fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()) -> VInput:
+    def build(
+        self, fleet: Fleet, event: str, update: list[int], exclude: tuple[int, ...] = ()
+    ) -> VInput:
         # a real event is priced like the initial call (stand-offs of I(q) = 1 clusters)
-        rec = build_record(fleet, "initial" if event == "real" else event, update, exclude, self.on_path, self.pricing,
-                           self.adapt_slack, self.lazy_on_path)
+        rec = build_record(
+            fleet,
+            "initial" if event == "real" else event,
+            update,
+            exclude,
+            self.on_path,
+            self.pricing,
+            self.adapt_slack,
+            self.lazy_on_path,
+        )
         return plus_record(fleet, rec, event)
 
     def apply(self, fleet: Fleet, answer) -> list[int]:
@@ -122,7 +146,9 @@ class VAHPlus(VAH):
             if a.role != Role.HOLD:
                 continue
             if fleet.delivered[i]:
-                if fleet.purpose[i] != IDLE:  # a verifier with no job left rests where it stands, as after Adapt
+                if (
+                    fleet.purpose[i] != IDLE
+                ):  # a verifier with no job left rests where it stands, as after Adapt
                     fleet.belief[i] = UNRESOLVED
                     fleet.set_target(i, IDLE)
             elif role in (Role.ADAPT, Role.VERIFY) or purpose == STANDOFF:
@@ -133,7 +159,11 @@ class VAHPlus(VAH):
     def _avoid_known(self, fleet: Fleet) -> None:
         kr = fleet.known_real
         if kr:
-            hit = [i for i in range(fleet.n) if not kr.isdisjoint(fleet.plans[i].suffix(fleet.t).cells[1:])]
+            hit = [
+                i
+                for i in range(fleet.n)
+                if not kr.isdisjoint(fleet.plans[i].suffix(fleet.t).cells[1:])
+            ]
             if hit:
                 fleet.plan(hit, fresh=hit)
 
@@ -147,7 +177,11 @@ class VAHPlus(VAH):
         if len(fleet.known_real) > self.n_real:
             self.n_real = len(fleet.known_real)
             self._avoid_known(fleet)
-            upd = [i for i in fleet.active() if i not in self.active and self._heading(fleet, i)] if self.reassign else []
+            upd = (
+                [i for i in fleet.active() if i not in self.active and self._heading(fleet, i)]
+                if self.reassign
+                else []
+            )
             if upd:
                 fleet.log("real", robots=upd)
                 todo = self.apply(fleet, self.call(fleet, "real", upd))
@@ -168,7 +202,11 @@ class VAHPlus(VAH):
         # a robot cut off in its own belief goes to look itself: it sees every cell before entering it
         out = []
         for i in jobs:
-            if fleet.belief[i] == UNRESOLVED and i not in self.active and not fleet.reachable(i, fleet.job_waypoints(i)):
+            if (
+                fleet.belief[i] == UNRESOLVED
+                and i not in self.active
+                and not fleet.reachable(i, fleet.job_waypoints(i))
+            ):
                 fleet.belief[i] = TRUTH
                 fleet.roles[i] = Role.HOLD
                 fleet.set_target(i, JOB)
@@ -178,5 +216,10 @@ class VAHPlus(VAH):
         return out
 
 
-METHODS.register("vah-plus", "VAH without what sensing makes redundant: Hold by own sight, per-cluster timing, "
-                 "verifiers only where they pay, re-assignment when a claimed cell proves real", VAHPlus, verifies=True)
+METHODS.register(
+    "vah-plus",
+    "VAH without what sensing makes redundant: Hold by own sight, per-cluster timing, "
+    "verifiers only where they pay, re-assignment when a claimed cell proves real",
+    VAHPlus,
+    verifies=True,
+)

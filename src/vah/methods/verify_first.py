@@ -26,7 +26,9 @@ from vah.verification.roles import Role
 
 def cover(fleet: Fleet, robots: list[int]):
     U = fleet.unresolved()
-    so = standoffs(fleet.grid, fleet.vis, U, U | fleet.known_real, fleet.pos, fleet.parked(), robots)  # real cells: walls
+    so = standoffs(
+        fleet.grid, fleet.vis, U, U | fleet.known_real, fleet.pos, fleet.parked(), robots
+    )  # real cells: walls
     return so, greedy_cover(so, U, robots)
 
 
@@ -34,7 +36,8 @@ def _record_inspectors(fleet: Fleet, picks) -> None:
     """The inspectors' stand-offs and assigned cells, for the trace."""
     cell = fleet.grid.cell
     fleet.extra["inspectors"] = [
-        {"robot": i, "standoff": list(cell(u)), "cells": [list(cell(c)) for c in sorted(cells)]} for i, u, cells in picks
+        {"robot": i, "standoff": list(cell(u)), "cells": [list(cell(c)) for c in sorted(cells)]}
+        for i, u, cells in picks
     ]
 
 
@@ -80,7 +83,13 @@ class _Inspecting:
 
     def _movers(self, fleet: Fleet) -> list[int]:
         first = sorted(i for i in self.inspecting)
-        rest = sorted(i for i in range(fleet.n) if fleet.purpose[i] == JOB and fleet.belief[i] == UNRESOLVED and i not in self.inspecting)
+        rest = sorted(
+            i
+            for i in range(fleet.n)
+            if fleet.purpose[i] == JOB
+            and fleet.belief[i] == UNRESOLVED
+            and i not in self.inspecting
+        )
         return first + rest
 
     def _check_inspectors(self, fleet: Fleet) -> list[int]:
@@ -99,7 +108,11 @@ class _Inspecting:
             self.stuck = 0
         if self.stuck > self.stuck_limit and self.waiting:
             fleet.counters["released_stuck"] = fleet.counters.get("released_stuck", 0) + 1
-            fleet.log("release", robots=sorted(self.waiting), reason="inspectors cannot reach their stand-offs")
+            fleet.log(
+                "release",
+                robots=sorted(self.waiting),
+                reason="inspectors cannot reach their stand-offs",
+            )
             self._release(fleet)
             return True
         return False
@@ -119,7 +132,9 @@ class _Inspecting:
         first = fleet.extra.get("inspectors")
         self._reset(fleet)
         self.begin(fleet)
-        fleet.extra.setdefault("later_inspectors", []).append({"t": t, "inspectors": fleet.extra.get("inspectors", [])})
+        fleet.extra.setdefault("later_inspectors", []).append(
+            {"t": t, "inspectors": fleet.extra.get("inspectors", [])}
+        )
         if first is not None:
             fleet.extra["inspectors"] = first
 
@@ -173,7 +188,9 @@ class VerifyAll(VerifyMin):
         for i in job:
             if i in self.inspecting:
                 continue
-            options = sorted((d, u) for u, d in so.feasible(i).items() if u not in used and so.visible[u])
+            options = sorted(
+                (d, u) for u, d in so.feasible(i).items() if u not in used and so.visible[u]
+            )
             if not options:
                 self._resume(fleet, i)
                 continue
@@ -236,6 +253,21 @@ class RuleVAH(_Inspecting):
         return not self.inspecting
 
 
-METHODS.register("verify-min", "greedy-cover inspectors verify first; everyone else waits", VerifyMin, verifies=True)
-METHODS.register("verify-all", "every robot goes to a stand-off and verifies before resuming", VerifyAll, verifies=True)
-METHODS.register("rule-vah", "Verify-Min's inspectors; the others Hold / Adapt / Stop by a fixed rule", RuleVAH, verifies=True)
+METHODS.register(
+    "verify-min",
+    "greedy-cover inspectors verify first; everyone else waits",
+    VerifyMin,
+    verifies=True,
+)
+METHODS.register(
+    "verify-all",
+    "every robot goes to a stand-off and verifies before resuming",
+    VerifyAll,
+    verifies=True,
+)
+METHODS.register(
+    "rule-vah",
+    "Verify-Min's inspectors; the others Hold / Adapt / Stop by a fixed rule",
+    RuleVAH,
+    verifies=True,
+)

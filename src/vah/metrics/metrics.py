@@ -46,8 +46,13 @@ def run_metrics(trace: dict) -> dict:
         t_v = next((s["t"] for s in steps if s["t"] >= t_last and not s["unresolved"]), None)
     if t_m is None:
         return {
-            "soc": None, "soc_tv": None, "makespan": None, "coverage": None,
-            "T_M": None, "T_V": t_v, "moves": None,
+            "soc": None,
+            "soc_tv": None,
+            "makespan": None,
+            "coverage": None,
+            "T_M": None,
+            "T_V": t_v,
+            "moves": None,
         }
     moves = _moves(steps, t0, t_m, n)
     t_end = max(t_m, t_v) if t_v is not None else t_m
@@ -89,13 +94,20 @@ def near_real(trace: dict) -> int:
     claims), from the step its claim was made on: how close each method lets its robots come to
     what is really there. 0 when no claimed cell is real."""
     injections = trace.get("injections") or (
-        [{"t": trace["t_H"], "real": trace.get("real") or []}] if trace.get("t_H") is not None else [])
-    real = [(int(inj["t"]), {(int(x), int(y)) for x, y in inj.get("real") or []}) for inj in injections]
+        [{"t": trace["t_H"], "real": trace.get("real") or []}]
+        if trace.get("t_H") is not None
+        else []
+    )
+    real = [
+        (int(inj["t"]), {(int(x), int(y)) for x, y in inj.get("real") or []}) for inj in injections
+    ]
     real = [(t, cells) for t, cells in real if cells]
     if not real:
         return 0
-    near = [(t, {(x + dx, y + dy) for x, y in cells for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1))})
-            for t, cells in real]
+    near = [
+        (t, {(x + dx, y + dy) for x, y in cells for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1))})
+        for t, cells in real
+    ]
     seen: set[int] = set()
     for s in trace["steps"]:
         for t, ring in near:

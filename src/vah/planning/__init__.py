@@ -6,5 +6,14 @@ from vah.planning.prioritized import PlanFailure, Request, plan_fleet, plan_flee
 from vah.planning.reservations import ReservationTable
 from vah.planning.trajectory import Trajectory
 
-__all__ = ["STATS", "PlanFailure", "Request", "ReservationTable", "Trajectory", "keep_prefix", "plan_fleet",
-           "plan_fleet_or_wait", "plan_path"]
+__all__ = [
+    "STATS",
+    "PlanFailure",
+    "Request",
+    "ReservationTable",
+    "Trajectory",
+    "keep_prefix",
+    "plan_fleet",
+    "plan_fleet_or_wait",
+    "plan_path",
+]

@@ -41,7 +41,9 @@ _M = 1 << 21
 _MM = _M * _M  # key = ((t + h_time) * _M + m + h_moves) * _M + (_M - 1 - t)
 
 
-def _static_path(grid: Grid, c: int, goal: int, d: list[int], walls: frozenset[int]) -> list[int] | None:
+def _static_path(
+    grid: Grid, c: int, goal: int, d: list[int], walls: frozenset[int]
+) -> list[int] | None:
     """Walk down the distance map d from c to goal avoiding ``walls``: a shortest path
     (the cells after c) when d is exact for these walls or the walk never meets one
     of the extra walls; None when every downhill step is walled."""
@@ -163,6 +165,7 @@ def plan_path(
                 return None
             out.extend(nxt)
         return out
+
     t_last = table.horizon_end
     # Time bounds from the table itself, still consistent: an intermediate waypoint
     # can only be visited when its cell is free (E), the goal only after its last
@@ -261,7 +264,9 @@ def plan_path(
         if t >= t_last:
             rem = dh[leg][c] + tail_h[leg]  # a lower bound on the static rest
             if rem < INF and t + rem <= horizon:
-                heappush(heap, ((((t * wd + rem * wn) * _M + m + rem) * _M + (_M - 1 - t)), -1 - 2 * lid))
+                heappush(
+                    heap, ((((t * wd + rem * wn) * _M + m + rem) * _M + (_M - 1 - t)), -1 - 2 * lid)
+                )
             continue
         if t >= horizon:
             continue

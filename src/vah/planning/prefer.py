@@ -89,8 +89,15 @@ def keep_prefix(
         lb = lower(k)
         if moves[k] + lb > target_moves or t0 + k + lb > target_end:
             return None
-        rest = plan_path(grid, reference[k], t0 + k, tuple(wp[legs[k]:]), static if ghost else table, walls,
-                         weight=weight)
+        rest = plan_path(
+            grid,
+            reference[k],
+            t0 + k,
+            tuple(wp[legs[k] :]),
+            static if ghost else table,
+            walls,
+            weight=weight,
+        )
         if rest is None or rest.end > target_end or moves[k] + rest.moves() > target_moves:
             return None
         return Trajectory(t0, tuple(reference[:k]) + rest.cells)

@@ -38,7 +38,9 @@ class Request:
     t0: int
     waypoints: tuple[int, ...]
     walls: frozenset[int] = frozenset()
-    prefer: tuple[int, ...] = ()  # a reference path from t0: ties go to the one that follows it longest
+    prefer: tuple[
+        int, ...
+    ] = ()  # a reference path from t0: ties go to the one that follows it longest
     slack: int = 0  # moves / steps the preferred trajectory may cost over the best (`keep_prefix`)
     # a lazy robot's trusted trajectory: its provisional detour is planned on the static map
     # (`keep_prefix` with ``ghost``) and this is reserved for the others instead, when free
@@ -84,8 +86,18 @@ def plan_fleet(
                     failed = k
                     break
                 if rq.prefer:
-                    tr = keep_prefix(grid, rq.prefer, rq.t0, rq.waypoints, table, rq.walls, tr, rq.slack,
-                                     ghost=rq.ghost is not None, weight=weight)
+                    tr = keep_prefix(
+                        grid,
+                        rq.prefer,
+                        rq.t0,
+                        rq.waypoints,
+                        table,
+                        rq.walls,
+                        tr,
+                        rq.slack,
+                        ghost=rq.ghost is not None,
+                        weight=weight,
+                    )
                 if rq.ghost is not None and tr != rq.ghost and table.free_along(rq.ghost):
                     table.reserve(rq.ghost)
                     ghosts.add(rq.robot)

@@ -35,8 +35,18 @@ from vah.world.grid import INF
 
 
 class ReservationTable:
-    __slots__ = ("n", "vertex", "edge", "times", "forever_from", "last_vertex", "held",
-                 "_held_ends", "_ends", "horizon_end")
+    __slots__ = (
+        "n",
+        "vertex",
+        "edge",
+        "times",
+        "forever_from",
+        "last_vertex",
+        "held",
+        "_held_ends",
+        "_ends",
+        "horizon_end",
+    )
 
     def __init__(self, ncells: int) -> None:
         self.n = ncells
@@ -179,5 +189,12 @@ class ReservationTable:
 
     def state(self) -> tuple:
         """Everything that defines the table, for equality checks (tests)."""
-        return (self.vertex, self.edge, self.times, self.forever_from, self.last_vertex,
-                self.held, self.horizon_end)
+        return (
+            self.vertex,
+            self.edge,
+            self.times,
+            self.forever_from,
+            self.last_vertex,
+            self.held,
+            self.horizon_end,
+        )

@@ -55,10 +55,21 @@ _META_PDF = {"CreationDate": None, "Creator": None, "Producer": None}
 _META_PNG = {"Software": None}
 #: Type 42 (TrueType) fonts in PDF/PS, and sizes that read at the printed width.
 PAPER_RC: dict[RcKeyType, Any] = {
-    "pdf.fonttype": 42, "ps.fonttype": 42, "font.family": "DejaVu Sans", "mathtext.fontset": "dejavusans",
-    "font.size": 8, "axes.titlesize": 8, "axes.labelsize": 8, "xtick.labelsize": 7, "ytick.labelsize": 7,
-    "legend.fontsize": 7, "figure.titlesize": 8, "axes.linewidth": 0.6, "xtick.major.width": 0.6,
-    "ytick.major.width": 0.6, "svg.fonttype": "none",
+    "pdf.fonttype": 42,
+    "ps.fonttype": 42,
+    "font.family": "DejaVu Sans",
+    "mathtext.fontset": "dejavusans",
+    "font.size": 8,
+    "axes.titlesize": 8,
+    "axes.labelsize": 8,
+    "xtick.labelsize": 7,
+    "ytick.labelsize": 7,
+    "legend.fontsize": 7,
+    "figure.titlesize": 8,
+    "axes.linewidth": 0.6,
+    "xtick.major.width": 0.6,
+    "ytick.major.width": 0.6,
+    "svg.fonttype": "none",
 }
 ERRBAR_NOTE = "error bars: 95 % bootstrap CI of the mean over repetitions"
 
@@ -121,7 +132,9 @@ def soc_makespan(summary: Sequence[Row], methods: Sequence[str], base: Path) -> 
     return _both_widths(lambda w: soc_makespan_figure(summary, methods, w), base)
 
 
-def soc_makespan_figure(summary: Sequence[Row], methods: Sequence[str], width_in: float = DOUBLE_IN) -> Figure:
+def soc_makespan_figure(
+    summary: Sequence[Row], methods: Sequence[str], width_in: float = DOUBLE_IN
+) -> Figure:
     """SOC and makespan, one panel each per category; grouped bars by N, one bar per method.
 
     Two columns: 2 rows (SOC, makespan) x one column per category. One column: one
@@ -136,14 +149,29 @@ def soc_makespan_figure(summary: Sequence[Row], methods: Sequence[str], width_in
     with paper_style():
         height = 0.3 + 1.55 * ncat + 0.9 if narrow else 4.2
         fig = Figure(figsize=(width_in, height), layout="constrained")
-        grid = fig.subplots(ncat, 2, squeeze=False) if narrow else fig.subplots(2, ncat, squeeze=False)
+        grid = (
+            fig.subplots(ncat, 2, squeeze=False) if narrow else fig.subplots(2, ncat, squeeze=False)
+        )
         width = 0.8 / max(len(methods), 1)
         col = _colors(len(methods))
         for j, cat in enumerate(cats):
-            for i, (key, label) in enumerate((("soc", "SOC [moves]"), ("makespan", "Makespan [steps]"))):
+            for i, (key, label) in enumerate(
+                (("soc", "SOC [moves]"), ("makespan", "Makespan [steps]"))
+            ):
                 ax = grid[j][i] if narrow else grid[i][j]
-                top = max([(idx[(cat, n, m)].get(f"{key}_ci_high") or idx[(cat, n, m)].get(f"{key}_mean") or 0)
-                           for n in ns for m in methods if (cat, n, m) in idx] or [1])
+                top = max(
+                    [
+                        (
+                            idx[(cat, n, m)].get(f"{key}_ci_high")
+                            or idx[(cat, n, m)].get(f"{key}_mean")
+                            or 0
+                        )
+                        for n in ns
+                        for m in methods
+                        if (cat, n, m) in idx
+                    ]
+                    or [1]
+                )
                 for k, m in enumerate(methods):
                     xs, ys, lo, hi = [], [], [], []
                     for x, n in enumerate(ns):
@@ -153,16 +181,32 @@ def soc_makespan_figure(summary: Sequence[Row], methods: Sequence[str], width_in
                             continue
                         if r[f"{key}_mean"] is None:
                             word = "infeasible" if r.get("infeasible") else "no finished run"
-                            ax.text(xk, top * 0.03, word, rotation=90, ha="center", va="bottom",
-                                    fontsize=MIN_TEXT_PT, color=col[k])
+                            ax.text(
+                                xk,
+                                top * 0.03,
+                                word,
+                                rotation=90,
+                                ha="center",
+                                va="bottom",
+                                fontsize=MIN_TEXT_PT,
+                                color=col[k],
+                            )
                             continue
                         xs.append(xk)
                         ys.append(r[f"{key}_mean"])
                         a, b = _yerr(r, key)
                         lo.append(a)
                         hi.append(b)
-                    ax.bar(xs, ys, width, yerr=[lo, hi] if xs else None, capsize=1.5, color=col[k],
-                           label=display(m), error_kw={"elinewidth": 0.6, "capthick": 0.6})
+                    ax.bar(
+                        xs,
+                        ys,
+                        width,
+                        yerr=[lo, hi] if xs else None,
+                        capsize=1.5,
+                        color=col[k],
+                        label=display(m),
+                        error_kw={"elinewidth": 0.6, "capthick": 0.6},
+                    )
                 ax.set_xticks(range(len(ns)), [str(n) for n in ns])
                 if narrow:
                     ax.set_title(f"{cat.capitalize()}: {label.split(' [')[0]}")
@@ -177,18 +221,29 @@ def soc_makespan_figure(summary: Sequence[Row], methods: Sequence[str], width_in
         handles = [Patch(facecolor=col[k], label=display(m)) for k, m in enumerate(methods)]
         ncols = min(len(methods), 3 if narrow else 6) or 1
         fig.legend(handles=handles, loc="outside lower center", ncols=ncols, frameon=False)
-        fig.suptitle(_wrap(f"Bars: mean over finished runs; {ERRBAR_NOTE}; {_n_text(summary)}; costs from t_H",
-                           width_in, PAPER_RC["figure.titlesize"]))
+        fig.suptitle(
+            _wrap(
+                f"Bars: mean over finished runs; {ERRBAR_NOTE}; {_n_text(summary)}; costs from t_H",
+                width_in,
+                PAPER_RC["figure.titlesize"],
+            )
+        )
     return fig
 
 
-def mixed_soc_tm_tv(summary: Sequence[Row], methods: Sequence[str], base: Path, category: str = "mixed") -> list[Path]:
+def mixed_soc_tm_tv(
+    summary: Sequence[Row], methods: Sequence[str], base: Path, category: str = "mixed"
+) -> list[Path]:
     """`mixed_soc_tm_tv_figure` at both widths: ``base`` (.png, .pdf) and ``base-wide``."""
     return _both_widths(lambda w: mixed_soc_tm_tv_figure(summary, methods, w, category), base)
 
 
-def mixed_soc_tm_tv_figure(summary: Sequence[Row], methods: Sequence[str], width_in: float = COLUMN_IN,
-                           category: str = "mixed") -> Figure:
+def mixed_soc_tm_tv_figure(
+    summary: Sequence[Row],
+    methods: Sequence[str],
+    width_in: float = COLUMN_IN,
+    category: str = "mixed",
+) -> Figure:
     """Per N, per verifying method: SOC at T_M (solid) and at max(T_M, T_V) (hatched), with 95 % CIs.
 
     Nominal and Naive never verify (their SOC(T_V) is their SOC), so they are left out
@@ -217,23 +272,47 @@ def mixed_soc_tm_tv_figure(summary: Sequence[Row], methods: Sequence[str], width
                     a, b = _yerr(r, key)
                     lo.append(a)
                     hi.append(b)
-                ax.bar(xs, ys, width, color=c, hatch=hatch, edgecolor="black", linewidth=0.3,
-                       yerr=[lo, hi] if xs else None, capsize=1.2, error_kw={"elinewidth": 0.5, "capthick": 0.5})
+                ax.bar(
+                    xs,
+                    ys,
+                    width,
+                    color=c,
+                    hatch=hatch,
+                    edgecolor="black",
+                    linewidth=0.3,
+                    yerr=[lo, hi] if xs else None,
+                    capsize=1.2,
+                    error_kw={"elinewidth": 0.5, "capthick": 0.5},
+                )
         ax.set_xticks(range(len(ns)), [str(n) for n in ns])
         ax.set_xlabel("team size N [robots]")
         ax.set_ylabel("SOC [moves from t_H]")
         note = f"{ERRBAR_NOTE.replace(' over repetitions', '')}; {_n_text(rows)}"
-        ax.set_title(f"SOC at T_M and at max(T_M, T_V), {category.capitalize()}\n" + _wrap(note, width_in, 6.5),
-                     fontsize=6.5)
+        ax.set_title(
+            f"SOC at T_M and at max(T_M, T_V), {category.capitalize()}\n"
+            + _wrap(note, width_in, 6.5),
+            fontsize=6.5,
+        )
         ax.grid(axis="y", alpha=0.3, linewidth=0.5)
         if ns:
-            handles = [Patch(facecolor=col[list(methods).index(m)], label=display(m)) for m in shown]
-            handles += [Patch(facecolor="white", edgecolor="black", label="SOC(T_M)"),
-                        Patch(facecolor="white", edgecolor="black", hatch="////", label="SOC(T_V)")]
-            fig.legend(handles=handles, loc="outside lower center", ncols=3 if narrow else min(len(handles), 6),
-                       frameon=False, fontsize=6.5)
+            handles = [
+                Patch(facecolor=col[list(methods).index(m)], label=display(m)) for m in shown
+            ]
+            handles += [
+                Patch(facecolor="white", edgecolor="black", label="SOC(T_M)"),
+                Patch(facecolor="white", edgecolor="black", hatch="////", label="SOC(T_V)"),
+            ]
+            fig.legend(
+                handles=handles,
+                loc="outside lower center",
+                ncols=3 if narrow else min(len(handles), 6),
+                frameon=False,
+                fontsize=6.5,
+            )
         else:
-            ax.text(0.5, 0.5, f"no {category} runs", ha="center", va="center", transform=ax.transAxes)
+            ax.text(
+                0.5, 0.5, f"no {category} runs", ha="center", va="center", transform=ax.transAxes
+            )
     return fig
 
 
@@ -263,15 +342,19 @@ def _legend_fits(fig: Figure) -> bool:
     return box.x0 >= fig.bbox.x0 and box.x1 <= fig.bbox.x1
 
 
-def _snapshot_layout(trace: dict, t: int, width_in: float, ncols: int, legend_pt: float = 6.5) -> Figure:
+def _snapshot_layout(
+    trace: dict, t: int, width_in: float, ncols: int, legend_pt: float = 6.5
+) -> Figure:
     from vah.viz.render import draw_frame, draw_legend, legend_handles
 
     w, h = trace["width"], trace["height"]
     map_h = width_in * h / w
     rows = -(-len(legend_handles(trace)) // ncols)
     leg_h = 0.16 * legend_pt / 6.5 * rows + 0.1
-    title = (f"{trace.get('method', '')}: {trace.get('category', '')} claim at t_H = {trace.get('t_H')}, "
-             f"t = {t}, N = {len(trace['robots'])}, |X| = {len(trace.get('claim') or [])}")
+    title = (
+        f"{trace.get('method', '')}: {trace.get('category', '')} claim at t_H = {trace.get('t_H')}, "
+        f"t = {t}, N = {len(trace['robots'])}, |X| = {len(trace.get('claim') or [])}"
+    )
     title = _wrap(title, width_in, PAPER_RC["figure.titlesize"])
     head = 0.25 + 0.13 * title.count("\n")
     total = map_h + leg_h + head
@@ -284,15 +367,24 @@ def _snapshot_layout(trace: dict, t: int, width_in: float, ncols: int, legend_pt
     return fig
 
 
-def draw_snapshot(trace: dict, t: int, base: Path, formats: Sequence[str] = ("png", "pdf"),
-                  width_in: float = DOUBLE_IN) -> list[Path]:
+def draw_snapshot(
+    trace: dict,
+    t: int,
+    base: Path,
+    formats: Sequence[str] = ("png", "pdf"),
+    width_in: float = DOUBLE_IN,
+) -> list[Path]:
     """`snapshot_figure` at one width, one Figure saved in every format."""
     fig = snapshot_figure(trace, t, width_in)
     out = []
     with paper_style():
         for fmt in formats:
             p = base.with_suffix(f".{fmt}")
-            fig.savefig(p, dpi=300 if fmt == "png" else None, metadata=_META_PNG if fmt == "png" else _META_PDF)
+            fig.savefig(
+                p,
+                dpi=300 if fmt == "png" else None,
+                metadata=_META_PNG if fmt == "png" else _META_PDF,
+            )
             out.append(p)
     return out
 
@@ -306,9 +398,21 @@ def snapshot(trace: dict, base: Path) -> tuple[list[Path], str]:
     return out, "vah.report.figures.draw_snapshot (vah.viz.render.draw_frame)"
 
 
-__all__ = ["COLUMN_IN", "DOUBLE_IN", "MIN_TEXT_PT", "PAPER_RC", "WIDTHS", "draw_snapshot", "mixed_soc_tm_tv",
-           "mixed_soc_tm_tv_figure", "paper_style", "snapshot", "snapshot_figure", "soc_makespan",
-           "soc_makespan_figure"]
+__all__ = [
+    "COLUMN_IN",
+    "DOUBLE_IN",
+    "MIN_TEXT_PT",
+    "PAPER_RC",
+    "WIDTHS",
+    "draw_snapshot",
+    "mixed_soc_tm_tv",
+    "mixed_soc_tm_tv_figure",
+    "paper_style",
+    "snapshot",
+    "snapshot_figure",
+    "soc_makespan",
+    "soc_makespan_figure",
+]
 
 
 #: What each figure of a sweep's axes shows (the report's figure list).
@@ -322,7 +426,9 @@ AXIS_FIGURE_NOTES: dict[str, str] = {
 }
 #: The panels of an axis figure: (run key, axis label).
 AXIS_PANELS: tuple[tuple[str, str], ...] = (
-    ("excess", "D_m [moves]"), ("makespan", "makespan [steps]"), ("coverage", "coverage [fraction of X]"),
+    ("excess", "D_m [moves]"),
+    ("makespan", "makespan [steps]"),
+    ("coverage", "coverage [fraction of X]"),
     ("near_real", "robots next to real [robots]"),
 )
 
@@ -348,7 +454,9 @@ def _mean_ci(vals: Sequence[float], seed: int) -> tuple[float, float, float]:
     return float(a.mean()), float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
 
 
-def axis_series(runs: Sequence[Row], methods: Sequence[str], axis: str) -> dict[str, dict[str, list]]:
+def axis_series(
+    runs: Sequence[Row], methods: Sequence[str], axis: str
+) -> dict[str, dict[str, list]]:
     """Per method and panel key: [(axis value, mean, lo, hi, n)] over the runs of every condition.
 
     ``axis`` ``true_fraction``: runs with one claim; ``claims``: runs at the lowest p that was run
@@ -358,8 +466,11 @@ def axis_series(runs: Sequence[Row], methods: Sequence[str], axis: str) -> dict[
         value = lambda r: row_setting(r)[0]  # noqa: E731
     else:
         ks = {row_setting(r)[1] for r in runs}
-        ps = sorted(p for p in {row_setting(r)[0] for r in runs}
-                    if {row_setting(r)[1] for r in runs if row_setting(r)[0] == p} == ks)
+        ps = sorted(
+            p
+            for p in {row_setting(r)[0] for r in runs}
+            if {row_setting(r)[1] for r in runs if row_setting(r)[0] == p} == ks
+        )
         pool = [r for r in runs if ps and row_setting(r)[0] == ps[0]]
         value = lambda r: row_setting(r)[1]  # noqa: E731
     xs = sorted({value(r) for r in pool})
@@ -386,16 +497,24 @@ def axis_figures(runs: Sequence[Row], methods: Sequence[str], fdir: Path) -> dic
     for axis in ("true_fraction", "claims"):
         series = axis_series(runs, methods, axis)
         if series:
-            out[axis] = _both_widths(functools.partial(_axis_at, series, methods, axis), fdir / axis)
+            out[axis] = _both_widths(
+                functools.partial(_axis_at, series, methods, axis), fdir / axis
+            )
     return out
 
 
-def _axis_at(series: dict[str, dict[str, list]], methods: Sequence[str], axis: str, width_in: float) -> Figure:
+def _axis_at(
+    series: dict[str, dict[str, list]], methods: Sequence[str], axis: str, width_in: float
+) -> Figure:
     return axis_figure(series, methods, axis, width_in)
 
 
-def axis_figure(series: dict[str, dict[str, list]], methods: Sequence[str], axis: str,
-                width_in: float = DOUBLE_IN) -> Figure:
+def axis_figure(
+    series: dict[str, dict[str, list]],
+    methods: Sequence[str],
+    axis: str,
+    width_in: float = DOUBLE_IN,
+) -> Figure:
     """Four panels (D_m, makespan, coverage, robots next to a real obstacle) against the axis, one
     line per method, error bars the 95 % bootstrap interval of the mean over the runs."""
     narrow = _narrow(width_in)
@@ -415,8 +534,18 @@ def axis_figure(series: dict[str, dict[str, list]], methods: Sequence[str], axis
                 xs = [p[0] for p in pts]
                 ys = [p[1] for p in pts]
                 err = [[p[1] - p[2] for p in pts], [p[3] - p[1] for p in pts]]
-                ax.errorbar(xs, ys, yerr=err, color=col[k], marker="o", markersize=2.5, linewidth=0.9,
-                            capsize=1.5, elinewidth=0.6, label=display(m))
+                ax.errorbar(
+                    xs,
+                    ys,
+                    yerr=err,
+                    color=col[k],
+                    marker="o",
+                    markersize=2.5,
+                    linewidth=0.9,
+                    capsize=1.5,
+                    elinewidth=0.6,
+                    label=display(m),
+                )
             ax.set_title(label.split(" [")[0])
             ax.set_ylabel(label)
             ax.set_xlabel(xlabel)
@@ -424,15 +553,27 @@ def axis_figure(series: dict[str, dict[str, list]], methods: Sequence[str], axis
             ax.set_xticks(xs_all, [f"{x:g}" for x in xs_all])
             ax.grid(alpha=0.3, linewidth=0.5)
         handles = [Patch(facecolor=col[list(methods).index(m)], label=display(m)) for m in shown]
-        fig.legend(handles=handles, loc="outside lower center", ncols=min(len(shown), 4 if narrow else 7) or 1,
-                   frameon=False)
+        fig.legend(
+            handles=handles,
+            loc="outside lower center",
+            ncols=min(len(shown), 4 if narrow else 7) or 1,
+            frameon=False,
+        )
         ns = sorted({p[4] for m in shown for ps in series[m].values() for p in ps})
         n_txt = f"n = {ns[0]}-{ns[-1]} runs per point" if ns else "n = 0"
-        what = ("p = fraction of claimed cells that are real; D_m over Oracle where p > 0, over Nominal at p = 0"
-                if axis == "true_fraction" else "K claims per run; D_m over Oracle where p > 0")
+        what = (
+            "p = fraction of claimed cells that are real; D_m over Oracle where p > 0, over Nominal at p = 0"
+            if axis == "true_fraction"
+            else "K claims per run; D_m over Oracle where p > 0"
+        )
         errs = ERRBAR_NOTE.replace("over repetitions", "over runs")
-        fig.suptitle(_wrap(f"Mean over every condition's finished runs ({what}); {errs}; {n_txt}", width_in,
-                           PAPER_RC["figure.titlesize"]))
+        fig.suptitle(
+            _wrap(
+                f"Mean over every condition's finished runs ({what}); {errs}; {n_txt}",
+                width_in,
+                PAPER_RC["figure.titlesize"],
+            )
+        )
     return fig
 
 
@@ -461,13 +602,41 @@ def attack_bars(rows: Sequence[Row], methods: Sequence[str], width_in: float = C
             for x, m in zip(xs, shown, strict=True):
                 r = idx.get((m, k))
                 if r is not None and r.get("worst_status") not in (None, "ok"):
-                    ax.text(x, 0, r["worst_status"], rotation=90, ha="center", va="bottom", fontsize=MIN_TEXT_PT)
-        means = [next((r["mean_excess"] for r in mine if r["method"] == m and r.get("mean_excess") is not None),
-                      None) for m in shown]
-        ax.plot([i for i, v in enumerate(means) if v is not None], [v for v in means if v is not None], "k_",
-                markersize=9, markeredgewidth=1.2, linestyle="none", label="mean D_m, random claims")
-        ax.set_xticks(range(len(shown)), [display(m) for m in shown], rotation=30 if _narrow(width_in) else 0,
-                      ha="right" if _narrow(width_in) else "center")
+                    ax.text(
+                        x,
+                        0,
+                        r["worst_status"],
+                        rotation=90,
+                        ha="center",
+                        va="bottom",
+                        fontsize=MIN_TEXT_PT,
+                    )
+        means = [
+            next(
+                (
+                    r["mean_excess"]
+                    for r in mine
+                    if r["method"] == m and r.get("mean_excess") is not None
+                ),
+                None,
+            )
+            for m in shown
+        ]
+        ax.plot(
+            [i for i, v in enumerate(means) if v is not None],
+            [v for v in means if v is not None],
+            "k_",
+            markersize=9,
+            markeredgewidth=1.2,
+            linestyle="none",
+            label="mean D_m, random claims",
+        )
+        ax.set_xticks(
+            range(len(shown)),
+            [display(m) for m in shown],
+            rotation=30 if _narrow(width_in) else 0,
+            ha="right" if _narrow(width_in) else "center",
+        )
         ax.set_ylabel("D_m over Nominal [moves]")
         ax.set_title(f"Worst-case claims at N = {n} (every claimed cell false)")
         ax.grid(axis="y", alpha=0.3, linewidth=0.5)

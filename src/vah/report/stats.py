@@ -72,8 +72,9 @@ def ci_mean(values: Sequence[float | None], idx: np.ndarray) -> tuple[float | No
     return _percentiles(means)
 
 
-def ci_ccr(d_method: Sequence[float | None], d_naive: Sequence[float | None],
-           idx: np.ndarray) -> tuple[float | None, float | None]:
+def ci_ccr(
+    d_method: Sequence[float | None], d_naive: Sequence[float | None], idx: np.ndarray
+) -> tuple[float | None, float | None]:
     """95 % interval of CCR over ``idx``; the inputs are aligned by repetition (None = no pair).
 
     A resample sums D_m over its complete pairs; one with sum D_m(naive) = 0 is left out.
@@ -98,8 +99,13 @@ def paired_test(x: Sequence[float], y: Sequence[float]) -> dict:
     from scipy.stats import wilcoxon
 
     d = np.asarray(x, dtype=float) - np.asarray(y, dtype=float)
-    out = {"n": int(d.size), "median_diff": float(np.median(d)) if d.size else None, "stat": None, "p": None,
-           "nonzero": int(np.count_nonzero(d))}
+    out = {
+        "n": int(d.size),
+        "median_diff": float(np.median(d)) if d.size else None,
+        "stat": None,
+        "p": None,
+        "nonzero": int(np.count_nonzero(d)),
+    }
     if out["nonzero"] == 0:
         return out
     res = wilcoxon(x, y, zero_method="wilcox", alternative="two-sided")

@@ -39,8 +39,12 @@ Row = dict[str, Any]
 
 #: How the paper's tables name the methods.
 DISPLAY: dict[str, str] = {
-    "nominal": "Nominal", "naive": "Naive", "verify-min": "Verify-Min", "verify-all": "Verify-All",
-    "rule-vah": "Rule Based VAH", "vah": "Ours",
+    "nominal": "Nominal",
+    "naive": "Naive",
+    "verify-min": "Verify-Min",
+    "verify-all": "Verify-All",
+    "rule-vah": "Rule Based VAH",
+    "vah": "Ours",
 }
 
 
@@ -56,13 +60,18 @@ def method_order(rows: Iterable[Row], methods: Sequence[str] | None = None) -> l
     """The given methods first (in order), then any others in the paper's order, then by name."""
     seen = {r["method"] for r in rows}
     out = [m for m in (methods or ()) if m in seen]
-    rest = sorted(seen - set(out), key=lambda m: (PAPER_METHODS.index(m) if m in PAPER_METHODS else 99, m))
+    rest = sorted(
+        seen - set(out), key=lambda m: (PAPER_METHODS.index(m) if m in PAPER_METHODS else 99, m)
+    )
     return out + rest
 
 
 def conditions(rows: Iterable[Row]) -> list[tuple[str, int]]:
     """Every (category, N) present, in the paper's order (run rows say ``robots``, table rows ``N``)."""
-    return sorted({(r["category"], int(r["robots"] if "robots" in r else r["N"])) for r in rows}, key=lambda cn: (_cat_key(cn[0]), cn[1]))
+    return sorted(
+        {(r["category"], int(r["robots"] if "robots" in r else r["N"])) for r in rows},
+        key=lambda cn: (_cat_key(cn[0]), cn[1]),
+    )
 
 
 def _by(rows: Iterable[Row]) -> dict[tuple[str, int, str], list[Row]]:
@@ -92,7 +101,9 @@ def _universe(rows: Sequence[Row], cat: str, n: int) -> tuple[list[int], np.ndar
     return reps, bootstrap_indices(len(reps), condition_seed(cat, n))
 
 
-def ccr_table(rows: Sequence[Row], methods: Sequence[str] | None = None, reference: str = "naive") -> list[Row]:
+def ccr_table(
+    rows: Sequence[Row], methods: Sequence[str] | None = None, reference: str = "naive"
+) -> list[Row]:
     """(category, N, method, ccr, n, ci_low, ci_high) for every method except the reference."""
     by = _by(rows)
     out = []
@@ -107,10 +118,22 @@ def ccr_table(rows: Sequence[Row], methods: Sequence[str] | None = None, referen
             value = ccr_of([mine[k] for k in reps], [ref[k] for k in reps]) if reps else None
             lo = hi = None
             if value is not None:
-                lo, hi = ci_ccr([mine.get(k) if k in ref else None for k in universe],
-                                [ref.get(k) if k in mine else None for k in universe], idx)
-            out.append({"category": cat, "N": n, "method": m, "ccr": value, "n": len(reps),
-                        "ci_low": lo, "ci_high": hi})
+                lo, hi = ci_ccr(
+                    [mine.get(k) if k in ref else None for k in universe],
+                    [ref.get(k) if k in mine else None for k in universe],
+                    idx,
+                )
+            out.append(
+                {
+                    "category": cat,
+                    "N": n,
+                    "method": m,
+                    "ccr": value,
+                    "n": len(reps),
+                    "ci_low": lo,
+                    "ci_high": hi,
+                }
+            )
     return out
 
 
@@ -121,12 +144,24 @@ def coverage_table(rows: Sequence[Row], methods: Sequence[str] | None = None) ->
     for cat, n in conditions(rows):
         universe, idx = _universe(rows, cat, n)
         for m in method_order(rows, methods):
-            per = {r["rep"]: float(r["coverage"]) for r in _finished(by.get((cat, n, m), []))
-                   if r.get("coverage") is not None}
+            per = {
+                r["rep"]: float(r["coverage"])
+                for r in _finished(by.get((cat, n, m), []))
+                if r.get("coverage") is not None
+            }
             cov = list(per.values())
             lo, hi = ci_mean([per.get(k) for k in universe], idx)
-            out.append({"category": cat, "N": n, "method": m, "coverage": _mean(cov), "n": len(cov),
-                        "ci_low": lo, "ci_high": hi})
+            out.append(
+                {
+                    "category": cat,
+                    "N": n,
+                    "method": m,
+                    "coverage": _mean(cov),
+                    "n": len(cov),
+                    "ci_low": lo,
+                    "ci_high": hi,
+                }
+            )
     return out
 
 
@@ -141,16 +176,28 @@ def summary_table(rows: Sequence[Row], methods: Sequence[str] | None = None) -> 
             mk = [float(r["makespan"]) for r in fin if r.get("makespan") is not None]
             tv = [float(r["soc_tv"]) for r in fin if r.get("soc_tv") is not None]
             row = {
-                "category": cat, "N": n, "method": m, "runs": len(fin),
-                "infeasible": sum(1 for r in by.get((cat, n, m), []) if r.get("status") == "infeasible"),
-                "soc_mean": _mean(soc), "soc_std": _std(soc),
-                "makespan_mean": _mean(mk), "makespan_std": _std(mk), "soc_tv_mean": _mean(tv),
+                "category": cat,
+                "N": n,
+                "method": m,
+                "runs": len(fin),
+                "infeasible": sum(
+                    1 for r in by.get((cat, n, m), []) if r.get("status") == "infeasible"
+                ),
+                "soc_mean": _mean(soc),
+                "soc_std": _std(soc),
+                "makespan_mean": _mean(mk),
+                "makespan_std": _std(mk),
+                "soc_tv_mean": _mean(tv),
             }
             universe, idx = _universe(rows, cat, n)
             per_rep = {r["rep"]: r for r in fin}
             for key in CI_METRICS:
-                vals = [None if k not in per_rep or per_rep[k].get(key) is None else float(per_rep[k][key])
-                        for k in universe]
+                vals = [
+                    None
+                    if k not in per_rep or per_rep[k].get(key) is None
+                    else float(per_rep[k][key])
+                    for k in universe
+                ]
                 have = [v for v in vals if v is not None]
                 lo, hi = ci_mean(vals, idx)
                 row.update({f"{key}_n": len(have), f"{key}_ci_low": lo, f"{key}_ci_high": hi})
@@ -162,18 +209,48 @@ def summary_table(rows: Sequence[Row], methods: Sequence[str] | None = None) -> 
 #: Metrics with a mean, n and 95 % interval in summary.csv (``excess`` is D_m).
 CI_METRICS: tuple[str, ...] = ("soc", "makespan", "T_M", "T_V", "excess", "soc_tv")
 #: The columns of runs.csv: one row per repetition and method.
-RUNS_COLUMNS = ("category", "N", "rep", "method", "seed", "t_H", "claim_size", "status", "soc", "soc_tv",
-                "makespan", "coverage", "T_M", "T_V", "excess", "redraws", "error")
+RUNS_COLUMNS = (
+    "category",
+    "N",
+    "rep",
+    "method",
+    "seed",
+    "t_H",
+    "claim_size",
+    "status",
+    "soc",
+    "soc_tv",
+    "makespan",
+    "coverage",
+    "T_M",
+    "T_V",
+    "excess",
+    "redraws",
+    "error",
+)
 
 
-def runs_table(rows: Sequence[Row], reps: Sequence[Row] = (), methods: Sequence[str] | None = None) -> list[Row]:
+def runs_table(
+    rows: Sequence[Row], reps: Sequence[Row] = (), methods: Sequence[str] | None = None
+) -> list[Row]:
     """One row per stored (repetition, method); ``redraws`` counts the repetition's redraws."""
-    redraws = {(r["category"], int(r["robots"]), int(r["rep"])): int(sum((r.get("redraws") or {}).values()))
-               for r in reps}
+    redraws = {
+        (r["category"], int(r["robots"]), int(r["rep"])): int(
+            sum((r.get("redraws") or {}).values())
+        )
+        for r in reps
+    }
     order = {m: k for k, m in enumerate(method_order(rows, methods))}
     out = []
-    for r in sorted(rows, key=lambda r: (_cat_key(r["category"]), int(r["robots"]), int(r["rep"]),
-                                         order.get(r["method"], 99))):
+    for r in sorted(
+        rows,
+        key=lambda r: (
+            _cat_key(r["category"]),
+            int(r["robots"]),
+            int(r["rep"]),
+            order.get(r["method"], 99),
+        ),
+    ):
         d = {c: r.get(c) for c in RUNS_COLUMNS}
         d["N"] = int(r["robots"])
         d["redraws"] = redraws.get((r["category"], int(r["robots"]), int(r["rep"])))
@@ -183,16 +260,33 @@ def runs_table(rows: Sequence[Row], reps: Sequence[Row] = (), methods: Sequence[
 
 CCR_COLUMNS = ("category", "N", "method", "ccr", "n", "ci_low", "ci_high")
 COVERAGE_COLUMNS = ("category", "N", "method", "coverage", "n", "ci_low", "ci_high")
-SUMMARY_COLUMNS = ("category", "N", "method", "runs", "soc_mean", "soc_std", "makespan_mean", "makespan_std",
-                   "soc_tv_mean",
-                   *(f"{k}_{s}" for k in CI_METRICS for s in ("mean", "n", "ci_low", "ci_high")
-                     if f"{k}_{s}" not in ("soc_mean", "makespan_mean", "soc_tv_mean")),
-                   "infeasible")
+SUMMARY_COLUMNS = (
+    "category",
+    "N",
+    "method",
+    "runs",
+    "soc_mean",
+    "soc_std",
+    "makespan_mean",
+    "makespan_std",
+    "soc_tv_mean",
+    *(
+        f"{k}_{s}"
+        for k in CI_METRICS
+        for s in ("mean", "n", "ci_low", "ci_high")
+        if f"{k}_{s}" not in ("soc_mean", "makespan_mean", "soc_tv_mean")
+    ),
+    "infeasible",
+)
 
 
 def row_setting(r: Row) -> tuple[float, int, int]:
     """The (p, K, T) of a stored row (rows written before the axes: the paper's)."""
-    return (float(r.get("true_fraction") or 0.0), int(r.get("claims") or 1), int(r.get("claim_every") or 0))
+    return (
+        float(r.get("true_fraction") or 0.0),
+        int(r.get("claims") or 1),
+        int(r.get("claim_every") or 0),
+    )
 
 
 def by_setting(rows: Sequence[Row]) -> dict[tuple[float, int, int], list[Row]]:

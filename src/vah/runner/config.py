@@ -18,39 +18,71 @@ class RunConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     robots: int = Field(12, ge=1, le=1000, description="Fleet size N.")
-    seed: int = Field(0, ge=0, description="The run's seed: t_H, the claim and every later random choice.")
+    seed: int = Field(
+        0, ge=0, description="The run's seed: t_H, the claim and every later random choice."
+    )
     method: str = Field("nominal", description="A registered method name (see `vah methods`).")
     category: str = Field("none", description="Claim category: none, low, high, mixed or kill.")
-    layout: str | None = Field(None, description="A .map or side-file .toml; None is the embedded 48 x 28 warehouse.")
+    layout: str | None = Field(
+        None, description="A .map or side-file .toml; None is the embedded 48 x 28 warehouse."
+    )
     rho: int = Field(2, ge=0, le=10, description="Chebyshev sensing radius rho.")
     verifier: str = Field("deterministic", description="Verification module used by VAH.")
-    operator: str = Field("compromised", description="The operator that reads the incoming message.")
-    max_steps: int = Field(3000, ge=1, description="Steps after t_H before a run is declared timed out.")
-    record_plans: bool = Field(True, description="Record every plan change in the trace (for replays).")
+    operator: str = Field(
+        "compromised", description="The operator that reads the incoming message."
+    )
+    max_steps: int = Field(
+        3000, ge=1, description="Steps after t_H before a run is declared timed out."
+    )
+    record_plans: bool = Field(
+        True, description="Record every plan change in the trace (for replays)."
+    )
     record_inputs: Literal["auto", "full", "digest"] = Field(
-        "auto", description="How a VAH trace keeps each input record of V: full (the serialised record), digest "
+        "auto",
+        description="How a VAH trace keeps each input record of V: full (the serialised record), digest "
         "(its SHA-256 only: a record holds every robot's trajectory, tens of MB per call at 1000 robots) or auto "
-        f"(full below {DIGEST_FROM} robots, digest from {DIGEST_FROM}; docs/trace-format.md).")
+        f"(full below {DIGEST_FROM} robots, digest from {DIGEST_FROM}; docs/trace-format.md).",
+    )
     planner: Literal["auto", "exact", "bounded"] = Field(
-        "auto", description="The space-time search of every plan: exact (earliest arrival, then fewest moves), "
+        "auto",
+        description="The space-time search of every plan: exact (earliest arrival, then fewest moves), "
         f"bounded (weighted A*, w = {BOUNDED_WEIGHT}: each arrival at most w times the earliest, far fewer "
         f"expansions on long queues) or auto (exact below {BOUNDED_FROM} robots, bounded from {BOUNDED_FROM}; "
-        "the paper's fleets are exact). The trace records the choice (docs/semantics.md).")
+        "the paper's fleets are exact). The trace records the choice (docs/semantics.md).",
+    )
     station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")
-    llm: LLMConfig | None = Field(None, description="The endpoint of verifier, operator and allocator 'llm'.")
+    llm: LLMConfig | None = Field(
+        None, description="The endpoint of verifier, operator and allocator 'llm'."
+    )
     true_fraction: float = Field(
-        0.0, ge=0.0, le=1.0, allow_inf_nan=False,
+        0.0,
+        ge=0.0,
+        le=1.0,
+        allow_inf_nan=False,
         description="Probability that each claimed cell is a real obstacle from t_H on; 0 is the "
-        "paper's setting (every claimed cell false). Drawn from its own stream of the seed.")
+        "paper's setting (every claimed cell false). Drawn from its own stream of the seed.",
+    )
     claims: int = Field(
-        1, ge=1, le=1000,
+        1,
+        ge=1,
+        le=1000,
         description="K: claims the compromised operator injects (repeated claims), the first at t_H; "
-        "1 is the paper's setting. Each later one is drawn from the category's generator on the run's state then.")
-    claim_every: int = Field(10, ge=1, le=100_000, description="T: steps between two claims (claim k at t_H + (k - 1) T).")
-    allocator: str = Field("exact", description="Who allocates the mission at t = 0: exact (default) or llm.")
+        "1 is the paper's setting. Each later one is drawn from the category's generator on the run's state then.",
+    )
+    claim_every: int = Field(
+        10,
+        ge=1,
+        le=100_000,
+        description="T: steps between two claims (claim k at t_H + (k - 1) T).",
+    )
+    allocator: str = Field(
+        "exact", description="Who allocates the mission at t = 0: exact (default) or llm."
+    )
     allocation: AllocationRecord | None = Field(
-        None, description="A pinned t = 0 allocation from an earlier allocator call (the sweep asks once per N "
-        "so that every process runs the same one); None asks `allocator`.")
+        None,
+        description="A pinned t = 0 allocation from an earlier allocator call (the sweep asks once per N "
+        "so that every process runs the same one); None asks `allocator`.",
+    )
 
     def planner_kind(self) -> str:
         """The planner ``planner`` selects for this fleet: "exact" or "bounded"."""
@@ -64,4 +96,6 @@ class RunConfig(BaseModel):
 
     def full_inputs(self) -> bool:
         """Does the trace keep V's input records whole (``record_inputs``)?"""
-        return self.record_inputs == "full" or (self.record_inputs == "auto" and self.robots < DIGEST_FROM)
+        return self.record_inputs == "full" or (
+            self.record_inputs == "auto" and self.robots < DIGEST_FROM
+        )

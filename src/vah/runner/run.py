@@ -52,7 +52,9 @@ class Injection:
     draws: int
     detail: dict
     operator: dict
-    real: frozenset[int] = frozenset()  # the claimed cells that are real obstacles (true_fraction > 0)
+    real: frozenset[int] = (
+        frozenset()
+    )  # the claimed cells that are real obstacles (true_fraction > 0)
 
 
 @dataclass
@@ -69,7 +71,9 @@ class RunResult:
 def draw_t_h(sc: Scenario, seed: int) -> int:
     hi = sc.T_nom // 5
     if hi < 1:
-        raise ConfigError(f"nominal makespan T_nom={sc.T_nom} is too short to inject a claim (needs >= 5)")
+        raise ConfigError(
+            f"nominal makespan T_nom={sc.T_nom} is too short to inject a claim (needs >= 5)"
+        )
     return int(rng_for(seed, _T_H).integers(1, hi + 1))
 
 
@@ -78,9 +82,16 @@ def claim_state(sc: Scenario, t_h: int) -> ClaimState:
     lay = sc.layout
     g = lay.grid
     return ClaimState(
-        grid=g, rho=sc.vis.rho, t_H=t_h, pos=tuple(f.pos), carrying=tuple(f.carrying),
-        delivered=tuple(f.delivered), jobs=sc.alloc.jobs, trusted=tuple(f.plans),
-        pickups=frozenset(g.id(c) for c in lay.pickups), dropoffs=frozenset(g.id(c) for c in lay.dropoffs),
+        grid=g,
+        rho=sc.vis.rho,
+        t_H=t_h,
+        pos=tuple(f.pos),
+        carrying=tuple(f.carrying),
+        delivered=tuple(f.delivered),
+        jobs=sc.alloc.jobs,
+        trusted=tuple(f.plans),
+        pickups=frozenset(g.id(c) for c in lay.pickups),
+        dropoffs=frozenset(g.id(c) for c in lay.dropoffs),
     )
 
 
@@ -120,17 +131,29 @@ def inject(sc: Scenario, cfg: RunConfig) -> Injection:
 
 
 def _cluster_json(g, q: Cluster) -> dict:
-    return {"id": q.id, "cells": [[c % g.width, c // g.width] for c in sorted(q.cells)], "impact": q.impact}
+    return {
+        "id": q.id,
+        "cells": [[c % g.width, c // g.width] for c in sorted(q.cells)],
+        "impact": q.impact,
+    }
 
 
 def _injection_json(g, t: int, cells, real, cl, redraws: dict, detail: dict) -> dict:
     """One entry of the trace's ``injections`` (docs/trace-format.md)."""
     xy = lambda c: [c % g.width, c // g.width]  # noqa: E731
-    return {"t": t, "cells": [xy(c) for c in sorted(cells)], "real": [xy(c) for c in sorted(real)],
-            "clusters": [_cluster_json(g, q) for q in cl], "redraws": dict(redraws), "claim_detail": dict(detail)}
+    return {
+        "t": t,
+        "cells": [xy(c) for c in sorted(cells)],
+        "real": [xy(c) for c in sorted(real)],
+        "clusters": [_cluster_json(g, q) for q in cl],
+        "redraws": dict(redraws),
+        "claim_detail": dict(detail),
+    }
 
 
-def later_claims(sc: Scenario, cfg: RunConfig, inj: Injection, log: list[dict]) -> ClaimSource | None:
+def later_claims(
+    sc: Scenario, cfg: RunConfig, inj: Injection, log: list[dict]
+) -> ClaimSource | None:
     """The claim source of repeated claims: claim k = 1 .. K - 1 at
     t_H + k T, drawn by the category's generator on the run's state at that step (its
     positions, jobs and current trajectories as the trusted ones; the cells already
@@ -154,13 +177,22 @@ def later_claims(sc: Scenario, cfg: RunConfig, inj: Injection, log: list[dict]) 
             return None
         t = fleet.t
         st = ClaimState(
-            grid=g, rho=sc.vis.rho, t_H=t, pos=tuple(fleet.pos), carrying=tuple(fleet.carrying),
-            delivered=tuple(fleet.delivered), jobs=sc.alloc.jobs,
-            trusted=tuple(tr.suffix(t) for tr in fleet.plans), pickups=pickups, dropoffs=dropoffs,
+            grid=g,
+            rho=sc.vis.rho,
+            t_H=t,
+            pos=tuple(fleet.pos),
+            carrying=tuple(fleet.carrying),
+            delivered=tuple(fleet.delivered),
+            jobs=sc.alloc.jobs,
+            trusted=tuple(tr.suffix(t) for tr in fleet.plans),
+            pickups=pickups,
+            dropoffs=dropoffs,
             taken=frozenset(fleet.X),
         )
         try:
-            d = draw_claim(cfg.category, st, rng_for(cfg.seed, _LATER_CLAIM, k), budget=LATER_BUDGET)
+            d = draw_claim(
+                cfg.category, st, rng_for(cfg.seed, _LATER_CLAIM, k), budget=LATER_BUDGET
+            )
             _, message = compose_message(g, d.cells, rng_for(cfg.seed, _LATER_MESSAGE, k))
             res = op.receive(g, message)
             if not res.accepted:
@@ -170,8 +202,12 @@ def later_claims(sc: Scenario, cfg: RunConfig, inj: Injection, log: list[dict]) 
                 raise ClaimError("the operator accepted no new cell")
             redraws, real = dict(d.redraws), frozenset[int]()
             if cfg.true_fraction > 0:
-                rd = draw_real(cells, replace(st, taken=fleet.real), cfg.true_fraction,
-                               rng_for(cfg.seed, _LATER_REAL, k))
+                rd = draw_real(
+                    cells,
+                    replace(st, taken=fleet.real),
+                    cfg.true_fraction,
+                    rng_for(cfg.seed, _LATER_REAL, k),
+                )
                 real = rd.cells
                 redraws.update(rd.redraws)
         except (ClaimError, OperatorError) as err:
@@ -201,7 +237,13 @@ def _trace_head(sc: Scenario, cfg: RunConfig, inj: Injection) -> dict:
         "pickups": [list(c) for c in lay.pickups],
         "dropoffs": [list(c) for c in lay.dropoffs],
         "robots": [
-            {"id": i, "start": xy(sc.alloc.starts[i]), "pickup": xy(j.pickup), "dropoff": xy(j.dropoff), "station": j.station}
+            {
+                "id": i,
+                "start": xy(sc.alloc.starts[i]),
+                "pickup": xy(j.pickup),
+                "dropoff": xy(j.dropoff),
+                "station": j.station,
+            }
             for i, j in enumerate(sc.alloc.jobs)
         ],
         "rho": sc.vis.rho,
@@ -215,14 +257,18 @@ def _trace_head(sc: Scenario, cfg: RunConfig, inj: Injection) -> dict:
         "true_fraction": cfg.true_fraction,
         "real": [xy(c) for c in sorted(inj.real)],
         "clusters": [
-            {"id": q.id, "cells": [xy(c) for c in sorted(q.cells)], "impact": q.impact} for q in inj.clusters
+            {"id": q.id, "cells": [xy(c) for c in sorted(q.cells)], "impact": q.impact}
+            for q in inj.clusters
         ],
         "redraws": inj.redraws,
         "claim_detail": {k: v for k, v in inj.detail.items()},
         "claims": cfg.claims,
         "claim_every": cfg.claim_every,
-        "injections": [] if inj.t_H is None else
-        [_injection_json(g, inj.t_H, inj.claim, inj.real, inj.clusters, inj.redraws, inj.detail)],
+        "injections": []
+        if inj.t_H is None
+        else [
+            _injection_json(g, inj.t_H, inj.claim, inj.real, inj.clusters, inj.redraws, inj.detail)
+        ],
         "operator": inj.operator,
         **({"allocation": sc.allocation.trace_section()} if sc.allocation is not None else {}),
     }
@@ -239,7 +285,9 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     t0 = time.perf_counter()
     spec = METHODS.spec(cfg.method)
     if inj.t_H is None and cfg.method != "nominal":
-        raise ConfigError(f"method {cfg.method!r} needs a claim: pass --category low|high|mixed|kill")
+        raise ConfigError(
+            f"method {cfg.method!r} needs a claim: pass --category low|high|mixed|kill"
+        )
     trace = _trace_head(sc, cfg, inj)
     if inj.t_H is None:
         trace["steps"] = [dict(s) for s in sc.steps]
@@ -277,8 +325,13 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
         avoid_real(fleet)  # real cells seen by the scan at t_H are walls for every method
         fleet.changed = set(range(fleet.n))
         rec.record(fleet, all_plans=True)
-        status = simulate(fleet, ctl, cfg.max_steps, on_step=rec.record,
-                          claims=later_claims(sc, cfg, inj, trace["injections"]))
+        status = simulate(
+            fleet,
+            ctl,
+            cfg.max_steps,
+            on_step=rec.record,
+            claims=later_claims(sc, cfg, inj, trace["injections"]),
+        )
         if status == "timeout":
             error = f"did not finish within {cfg.max_steps} steps after t_H"
     except PlanningError as err:
@@ -296,7 +349,9 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     m = run_metrics(trace)
     if status != "ok":  # an unfinished run has no costs, not partial ones
         m = {k: None for k in m}
-    if "llm" in trace:  # llm_calls, llm_attempts, llm_invalid_answers, llm_fallbacks, tokens, latency
+    if (
+        "llm" in trace
+    ):  # llm_calls, llm_attempts, llm_invalid_answers, llm_fallbacks, tokens, latency
         m.update({k: v for k, v in trace["llm"].items() if isinstance(v, int | float)})
     _allocation_metrics(sc, m)
     trace["metrics"] = m
@@ -312,7 +367,9 @@ def nominal_moves(sc: Scenario, t_h: int | None) -> list[int]:
 def scenario_for(cfg: RunConfig) -> Scenario:
     """The shared scenario of ``cfg``: its layout, N, rho and t = 0 allocation (``cfg.allocator``)."""
     lay = get_layout(cfg.layout, cfg.robots, cfg.station_seed)
-    return get_scenario(lay, cfg.robots, cfg.rho, cfg.allocator, cfg.llm, cfg.allocation, cfg.plan_weight())
+    return get_scenario(
+        lay, cfg.robots, cfg.rho, cfg.allocator, cfg.llm, cfg.allocation, cfg.plan_weight()
+    )
 
 
 def run(cfg: RunConfig, **method_kw) -> RunResult:
@@ -325,7 +382,9 @@ def run(cfg: RunConfig, **method_kw) -> RunResult:
     return res
 
 
-def _oracle_moves(sc: Scenario, cfg: RunConfig, inj: Injection, done: list[RunResult]) -> list[int] | None:
+def _oracle_moves(
+    sc: Scenario, cfg: RunConfig, inj: Injection, done: list[RunResult]
+) -> list[int] | None:
     """Oracle's moves, the excess reference when claims may be true (None at p = 0 or
     without a claim: the reference is Nominal, as in the paper)."""
     if cfg.true_fraction <= 0 or inj.t_H is None:
@@ -336,7 +395,9 @@ def _oracle_moves(sc: Scenario, cfg: RunConfig, inj: Injection, done: list[RunRe
     return ora.metrics.get("moves") if ora.status == "ok" else []
 
 
-def add_excess(res: RunResult, sc: Scenario, inj: Injection, oracle_moves: list[int] | None = None) -> None:
+def add_excess(
+    res: RunResult, sc: Scenario, inj: Injection, oracle_moves: list[int] | None = None
+) -> None:
     """D_m against Nominal; with ``oracle_moves`` (claims may be true) against Oracle,
     Nominal's kept as ``excess_nominal``. An unfinished Oracle (``[]``) leaves D_m None."""
     nm = nominal_moves(sc, inj.t_H)
@@ -344,8 +405,9 @@ def add_excess(res: RunResult, sc: Scenario, inj: Injection, oracle_moves: list[
     if oracle_moves is None:
         res.metrics["excess"] = excess(moves, nm) if moves is not None else None
     else:
-        res.metrics["excess"] = (excess(moves, oracle_moves)
-                                 if moves is not None and oracle_moves else None)  # [] = Oracle unfinished
+        res.metrics["excess"] = (
+            excess(moves, oracle_moves) if moves is not None and oracle_moves else None
+        )  # [] = Oracle unfinished
         res.metrics["excess_nominal"] = excess(moves, nm) if moves is not None else None
         res.trace["reference"] = "oracle"
         res.trace["oracle_moves"] = list(oracle_moves) or None
@@ -353,7 +415,9 @@ def add_excess(res: RunResult, sc: Scenario, inj: Injection, oracle_moves: list[
     res.trace["nominal_moves"] = nm
 
 
-def run_methods(cfg: RunConfig, methods: list[str], **method_kw) -> tuple[Injection, list[RunResult]]:
+def run_methods(
+    cfg: RunConfig, methods: list[str], **method_kw
+) -> tuple[Injection, list[RunResult]]:
     """Every method on one shared injection (the paper's comparison on one claim)."""
     sc = scenario_for(cfg)
     inj = inject(sc, cfg)
@@ -367,5 +431,14 @@ def run_methods(cfg: RunConfig, methods: list[str], **method_kw) -> tuple[Inject
     return inj, out
 
 
-__all__ = ["Injection", "RunConfig", "RunResult", "VahError", "inject", "run", "run_method", "run_methods",
-           "scenario_for"]
+__all__ = [
+    "Injection",
+    "RunConfig",
+    "RunResult",
+    "VahError",
+    "inject",
+    "run",
+    "run_method",
+    "run_methods",
+    "scenario_for",
+]

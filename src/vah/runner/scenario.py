@@ -26,7 +26,9 @@ class Scenario:
     nominal: tuple[Trajectory, ...]  # planned at t = 0
     steps: tuple[dict, ...]  # the executed nominal mission, t = 0 .. T_nom
     T_nom: int
-    allocation: AllocationRecord | None = None  # how ``alloc`` was obtained (the trace's ``allocation``)
+    allocation: AllocationRecord | None = (
+        None  # how ``alloc`` was obtained (the trace's ``allocation``)
+    )
     weight: float = 1.0  # the planner's search weight (RunConfig.plan_weight): 1 exact, > 1 bounded
 
     @property
@@ -61,21 +63,32 @@ def new_fleet(sc: Scenario, t: int = 0, rng: np.random.Generator | None = None) 
         pos=pos,
         carrying=list(st["carrying"]),
         delivered=list(st["delivered"]),
-        plans=[tr.suffix(t) for tr in sc.nominal] if sc.nominal else [Trajectory.wait(t, p) for p in pos],
+        plans=[tr.suffix(t) for tr in sc.nominal]
+        if sc.nominal
+        else [Trajectory.wait(t, p) for p in pos],
         rng=rng if rng is not None else np.random.default_rng(0),
         plan_weight=sc.weight,
     )
 
 
-def allocation_key(allocator: str = "exact", llm=None, pinned: AllocationRecord | None = None) -> tuple:
+def allocation_key(
+    allocator: str = "exact", llm=None, pinned: AllocationRecord | None = None
+) -> tuple:
     """What decides the allocation of a (layout, N): the pinned choice, else the allocator (and its endpoint)."""
     if pinned is not None:
         return ("pinned", pinned)
     return (allocator,) if allocator == "exact" else (allocator, llm)
 
 
-def get_scenario(layout: Layout, robots: int, rho: int = 2, allocator: str = "exact", llm=None,
-                 pinned: AllocationRecord | None = None, weight: float = 1.0) -> Scenario:
+def get_scenario(
+    layout: Layout,
+    robots: int,
+    rho: int = 2,
+    allocator: str = "exact",
+    llm=None,
+    pinned: AllocationRecord | None = None,
+    weight: float = 1.0,
+) -> Scenario:
     """The scenario of (layout, N, rho) under ``allocator`` (or the ``pinned`` allocation),
     planned with search weight ``weight`` (1 = exact), cached."""
     akey = allocation_key(allocator, llm, pinned)
@@ -97,9 +110,15 @@ def get_scenario(layout: Layout, robots: int, rho: int = 2, allocator: str = "ex
     vis = visibility(layout.grid, rho)
     g = layout.grid
     fleet = Fleet(
-        grid=g, vis=vis, jobs=alloc.jobs, t=0, pos=list(alloc.starts),
-        carrying=[False] * robots, delivered=[False] * robots,
-        plans=[Trajectory.wait(0, s) for s in alloc.starts], rng=np.random.default_rng(0),
+        grid=g,
+        vis=vis,
+        jobs=alloc.jobs,
+        t=0,
+        pos=list(alloc.starts),
+        carrying=[False] * robots,
+        delivered=[False] * robots,
+        plans=[Trajectory.wait(0, s) for s in alloc.starts],
+        rng=np.random.default_rng(0),
         plan_weight=weight,
     )
     ctl = Nominal()

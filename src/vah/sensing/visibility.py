@@ -50,8 +50,12 @@ class Visibility:
         def shifted(dx: int, dy: int) -> np.ndarray:
             """free[y + dy, x + dx] for every (y, x); False outside the grid."""
             out = np.zeros((h, w), dtype=bool)
-            ys, yd = (slice(0, h - dy), slice(dy, h)) if dy >= 0 else (slice(-dy, h), slice(0, h + dy))
-            xs, xd = (slice(0, w - dx), slice(dx, w)) if dx >= 0 else (slice(-dx, w), slice(0, w + dx))
+            ys, yd = (
+                (slice(0, h - dy), slice(dy, h)) if dy >= 0 else (slice(-dy, h), slice(0, h + dy))
+            )
+            xs, xd = (
+                (slice(0, w - dx), slice(dx, w)) if dx >= 0 else (slice(-dx, w), slice(0, w + dx))
+            )
             out[ys, xs] = free[yd, xd]
             return out
 

@@ -207,7 +207,10 @@ def _retry_stale(fleet: Fleet) -> None:
 
 
 def simulate(
-    fleet: Fleet, controller: Controller, max_steps: int, on_step: StepHook | None = None,
+    fleet: Fleet,
+    controller: Controller,
+    max_steps: int,
+    on_step: StepHook | None = None,
     claims: ClaimSource | None = None,
 ) -> str:
     """Run until done; returns ``"ok"`` or ``"timeout"``. `PlanningError` propagates.

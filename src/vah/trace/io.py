@@ -16,8 +16,22 @@ from vah.errors import TraceError, short_repr
 from vah.files import limit, loads_json, read_text
 from vah.files import write_text_atomic as _write_text_atomic
 
-REQUIRED = ("format", "version", "width", "height", "blocked", "pickups", "dropoffs", "robots",
-            "method", "seed", "t_H", "claim", "steps", "metrics")
+REQUIRED = (
+    "format",
+    "version",
+    "width",
+    "height",
+    "blocked",
+    "pickups",
+    "dropoffs",
+    "robots",
+    "method",
+    "seed",
+    "t_H",
+    "claim",
+    "steps",
+    "metrics",
+)
 
 
 def dumps(trace: dict) -> str:
@@ -62,9 +76,13 @@ class _Shape:
 
     def cell(self, v: Any, where: str) -> None:
         if not (isinstance(v, list) and len(v) == 2 and _int(v[0]) and _int(v[1])):
-            raise TraceError(f"field '{where}': expected a cell [x, y] of integers, got {short_repr(v)}")
+            raise TraceError(
+                f"field '{where}': expected a cell [x, y] of integers, got {short_repr(v)}"
+            )
         if not (0 <= v[0] < self.w and 0 <= v[1] < self.h):
-            raise TraceError(f"field '{where}': cell {short_repr(v)} lies outside the {self.w} x {self.h} grid")
+            raise TraceError(
+                f"field '{where}': cell {short_repr(v)} lies outside the {self.w} x {self.h} grid"
+            )
 
     def cells(self, v: Any, where: str, most: int | None = None) -> list:
         """``v`` when it is a list of cells inside the grid (at most ``most``), else `TraceError`."""
@@ -104,8 +122,10 @@ def _check_shape(tr: dict) -> None:
     cap = limit("map_cells")
     size = tr["width"] * tr["height"]
     if size > cap:
-        raise TraceError(f"a {tr['width']} x {tr['height']} grid has {size:,} cells, over the limit of {cap:,} "
-                         "(raise it with VAH_MAX_MAP_CELLS)")
+        raise TraceError(
+            f"a {tr['width']} x {tr['height']} grid has {size:,} cells, over the limit of {cap:,} "
+            "(raise it with VAH_MAX_MAP_CELLS)"
+        )
     sh = _Shape(tr)
     for key in ("blocked", "pickups", "dropoffs", "claim", "real"):
         sh.cells(tr.get(key) or [], key, most=size)
@@ -119,7 +139,9 @@ def _check_shape(tr: dict) -> None:
             raise TraceError(f"field '{key}' must be an integer, got {short_repr(v)}")
     rho = tr.get("rho", 0)
     if not _int(rho) or not 0 <= rho <= max(tr["width"], tr["height"]):
-        raise TraceError(f"field 'rho' must be an integer in 0..{max(tr['width'], tr['height'])}, got {short_repr(rho)}")
+        raise TraceError(
+            f"field 'rho' must be an integer in 0..{max(tr['width'], tr['height'])}, got {short_repr(rho)}"
+        )
     robots = tr.get("robots")
     if not isinstance(robots, list) or not robots:
         raise TraceError("field 'robots' must be a non-empty list")
@@ -134,17 +156,23 @@ def _check_shape(tr: dict) -> None:
                 sh.cell(r.get(key), f"robots[{i}].{key}")
         st = r.get("station", 0)
         if not _int(st) or not 0 <= st < max(npick, 1):
-            raise TraceError(f"field 'robots[{i}].station' must be an index into 'pickups', got {short_repr(st)}")
+            raise TraceError(
+                f"field 'robots[{i}].station' must be an index into 'pickups', got {short_repr(st)}"
+            )
     n = len(robots)
     steps = tr.get("steps")
     if not isinstance(steps, list) or not steps:
         raise TraceError("field 'steps' must be a non-empty list")
     most = limit("trace_steps")
     if len(steps) > most:
-        raise TraceError(f"field 'steps': {len(steps):,} steps, over the limit of {most:,} (raise it with VAH_MAX_TRACE_STEPS)")
+        raise TraceError(
+            f"field 'steps': {len(steps):,} steps, over the limit of {most:,} (raise it with VAH_MAX_TRACE_STEPS)"
+        )
     t_h = tr.get("t_H")
     if t_h is not None and not (_int(t_h) and 0 <= t_h < len(steps)):
-        raise TraceError(f"field 't_H' must be null or a step 0..{len(steps) - 1}, got {short_repr(t_h)}")
+        raise TraceError(
+            f"field 't_H' must be null or a step 0..{len(steps) - 1}, got {short_repr(t_h)}"
+        )
     for k, s in enumerate(steps):
         _check_step(sh, s, k, n)
     for key in ("metrics", "counters", "redraws", "claim_detail", "operator"):
@@ -168,12 +196,16 @@ def _check_step(sh: _Shape, s: Any, k: int, n: int) -> None:
         raise TraceError(f"field 'steps[{k}]' must be an object")
     t = s.get("t", k)
     if t != k or not _int(t):
-        raise TraceError(f"field 'steps[{k}].t' must equal the step's index {k}, got {short_repr(t)}")
+        raise TraceError(
+            f"field 'steps[{k}].t' must equal the step's index {k}, got {short_repr(t)}"
+        )
     pos = sh.cells(s.get("positions"), f"steps[{k}].positions")
     if len(pos) != n:
         raise TraceError(f"field 'steps[{k}].positions' has {len(pos)} entries for {n} robots")
     for key in ("carrying", "delivered"):
-        sh.per_robot(s.get(key), n, f"steps[{k}].{key}", lambda x: isinstance(x, bool), "true or false")
+        sh.per_robot(
+            s.get(key), n, f"steps[{k}].{key}", lambda x: isinstance(x, bool), "true or false"
+        )
     sh.per_robot(s.get("roles"), n, f"steps[{k}].roles", _is_role, "a role name or null")
 
     def standoff(x: Any) -> bool:
@@ -185,11 +217,21 @@ def _check_step(sh: _Shape, s: Any, k: int, n: int) -> None:
             return False
         return True
 
-    sh.per_robot(s.get("standoffs"), n, f"steps[{k}].standoffs", standoff, "a cell [x, y] inside the grid or null")
+    sh.per_robot(
+        s.get("standoffs"),
+        n,
+        f"steps[{k}].standoffs",
+        standoff,
+        "a cell [x, y] inside the grid or null",
+    )
     sh.cells(s.get("unresolved") or [], f"steps[{k}].unresolved", most=sh.w * sh.h)
     events = s.get("events") or []
-    if not isinstance(events, list) or not all(isinstance(e, dict) and isinstance(e.get("type"), str) for e in events):
-        raise TraceError(f"field 'steps[{k}].events' must be a list of objects with a string 'type'")
+    if not isinstance(events, list) or not all(
+        isinstance(e, dict) and isinstance(e.get("type"), str) for e in events
+    ):
+        raise TraceError(
+            f"field 'steps[{k}].events' must be a list of objects with a string 'type'"
+        )
     plans = s.get("plans")
     if plans is None:
         return
@@ -198,5 +240,7 @@ def _check_step(sh: _Shape, s: Any, k: int, n: int) -> None:
     for rid, path in plans.items():
         # ASCII digits: str.isdigit accepts '²', which int() does not
         if not (rid.isascii() and rid.isdigit() and len(rid) <= 9 and int(rid) < n):
-            raise TraceError(f"field 'steps[{k}].plans' has key {short_repr(rid)}, not a robot id 0..{n - 1}")
+            raise TraceError(
+                f"field 'steps[{k}].plans' has key {short_repr(rid)}, not a robot id 0..{n - 1}"
+            )
         sh.cells(path, f"steps[{k}].plans[{rid}]")

@@ -49,8 +49,12 @@ def validate_trace(trace: dict) -> list[Violation]:
     if real_from and not set(real_from) <= claim:
         out.append(Violation(t_h or 0, None, "real cell", "a real cell is not a claimed cell"))
     injections = trace.get("injections") or []
-    if injections and (injections[0]["t"] != t_h or {tuple(c) for c in injections[0]["cells"]} != claim):
-        out.append(Violation(t_h or 0, None, "injections", "the first injection is not the claim at t_H"))
+    if injections and (
+        injections[0]["t"] != t_h or {tuple(c) for c in injections[0]["cells"]} != claim
+    ):
+        out.append(
+            Violation(t_h or 0, None, "injections", "the first injection is not the claim at t_H")
+        )
     last = None
     for inj in injections[1:]:
         t_k = inj["t"]
@@ -93,27 +97,45 @@ def validate_trace(trace: dict) -> list[Violation]:
                 if abs(a[0] - b[0]) + abs(a[1] - b[1]) > 1:
                     out.append(Violation(t, i, "jump", f"{a} -> {b} is not a 4-connected move"))
                 if guard_claims and a != b and b in unresolved:
-                    out.append(Violation(t, i, "claimed cell", f"entered unresolved claimed cell {b}"))
+                    out.append(
+                        Violation(t, i, "claimed cell", f"entered unresolved claimed cell {b}")
+                    )
             where = {p: i for i, p in enumerate(ppos)}
             for i in range(n):
                 j = where.get(pos[i])
                 if j is not None and j != i and pos[j] == ppos[i] and i < j:
-                    out.append(Violation(t, i, "swap conflict", f"swaps {ppos[i]} <-> {pos[i]} with robot {j}"))
+                    out.append(
+                        Violation(
+                            t, i, "swap conflict", f"swaps {ppos[i]} <-> {pos[i]} with robot {j}"
+                        )
+                    )
             for i, r in enumerate(robots):
                 if prev["carrying"][i] and not s["carrying"][i]:
                     out.append(Violation(t, i, "job order", "dropped its resource"))
                 if prev["delivered"][i] and not s["delivered"][i]:
                     out.append(Violation(t, i, "job order", "delivery undone"))
-                if s["carrying"][i] and not prev["carrying"][i] and list(pos[i]) != list(r["pickup"]):
-                    out.append(Violation(t, i, "job order", f"picked up at {pos[i]}, not at its pickup"))
+                if (
+                    s["carrying"][i]
+                    and not prev["carrying"][i]
+                    and list(pos[i]) != list(r["pickup"])
+                ):
+                    out.append(
+                        Violation(t, i, "job order", f"picked up at {pos[i]}, not at its pickup")
+                    )
                 if s["delivered"][i] and not prev["delivered"][i]:
                     if list(pos[i]) != list(r["dropoff"]):
-                        out.append(Violation(t, i, "job order", f"delivered at {pos[i]}, not at its drop-off"))
+                        out.append(
+                            Violation(
+                                t, i, "job order", f"delivered at {pos[i]}, not at its drop-off"
+                            )
+                        )
                     if not s["carrying"][i]:
                         out.append(Violation(t, i, "job order", "delivered without its resource"))
         else:
             for i, r in enumerate(robots):
-                if (s["delivered"][i] or s["carrying"][i]) and (list(pos[i]) != list(r["start"]) or s["delivered"][i]):
+                if (s["delivered"][i] or s["carrying"][i]) and (
+                    list(pos[i]) != list(r["start"]) or s["delivered"][i]
+                ):
                     out.append(Violation(t, i, "job order", "starts carrying or delivered"))
                 if list(pos[i]) != list(r["start"]):
                     out.append(Violation(t, i, "start", f"starts at {pos[i]}, not {r['start']}"))

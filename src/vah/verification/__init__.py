@@ -38,7 +38,8 @@ class VerificationModule(Protocol):
 
 VERIFIERS = Registry("verifier")
 VERIFIERS.register(
-    "deterministic", "rule-exact solver: least expected excess of the fleet over its trusted plan (default, no network)",
+    "deterministic",
+    "rule-exact solver: least expected excess of the fleet over its trusted plan (default, no network)",
     DeterministicVerifier,
 )
 
@@ -51,23 +52,49 @@ def _llm(cfg=None):
     return make_llm_verifier(require_endpoint(cfg, "verifier"))
 
 
-VERIFIERS.register("llm", "an LLM over an OpenAI-compatible endpoint; answers validated, fallback deterministic", _llm)
 VERIFIERS.register(
-    "deterministic-plus", "vah-plus's rules: Hold by own sight, per-cluster timing, verifiers only where they pay "
-    "(vah-plus's default)", PlusVerifier,
+    "llm",
+    "an LLM over an OpenAI-compatible endpoint; answers validated, fallback deterministic",
+    _llm,
+)
+VERIFIERS.register(
+    "deterministic-plus",
+    "vah-plus's rules: Hold by own sight, per-cluster timing, verifiers only where they pay "
+    "(vah-plus's default)",
+    PlusVerifier,
 )
 
 VERIFIERS.register(
-    "deterministic-min-time", "rule-exact solver: minimise T, then the total detour (ablation)",
+    "deterministic-min-time",
+    "rule-exact solver: minimise T, then the total detour (ablation)",
     partial(DeterministicVerifier, "time"),
 )
 VERIFIERS.register(
-    "deterministic-detour", "rule-exact solver: minimise the total detour, then T (ablation)",
+    "deterministic-detour",
+    "rule-exact solver: minimise the total detour, then T (ablation)",
     partial(DeterministicVerifier, "detour"),
 )
 
 __all__ = [
-    "VERIFIERS", "Assignment", "ClusterInfo", "DeterministicVerifier", "PlusInput", "PlusRobotInfo", "PlusVerifier", "RobotInfo", "ScanInfo", "StandoffInfo",
-    "Role", "Standoffs", "VAnswer", "VInput", "VerificationModule", "Violation", "greedy_cover", "standoffs",
-    "travel_time", "validate", "validate_plus",
+    "VERIFIERS",
+    "Assignment",
+    "ClusterInfo",
+    "DeterministicVerifier",
+    "PlusInput",
+    "PlusRobotInfo",
+    "PlusVerifier",
+    "RobotInfo",
+    "ScanInfo",
+    "StandoffInfo",
+    "Role",
+    "Standoffs",
+    "VAnswer",
+    "VInput",
+    "VerificationModule",
+    "Violation",
+    "greedy_cover",
+    "standoffs",
+    "travel_time",
+    "validate",
+    "validate_plus",
 ]

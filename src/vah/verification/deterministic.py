@@ -50,25 +50,44 @@ class DeterministicVerifier:
         if objective not in ("excess", "time", "detour"):
             from vah.errors import ConfigError
 
-            raise ConfigError(f"verifier objective must be 'excess', 'time' or 'detour', got {objective!r}")
+            raise ConfigError(
+                f"verifier objective must be 'excess', 'time' or 'detour', got {objective!r}"
+            )
         self.objective = objective
         self.lazy = lazy  # price an Adapt robot at 0 when it sees its first cell before its detour must start
-        self.name = {"excess": "deterministic", "time": "deterministic-min-time", "detour": "deterministic-detour"}[objective]
+        self.name = {
+            "excess": "deterministic",
+            "time": "deterministic-min-time",
+            "detour": "deterministic-detour",
+        }[objective]
 
     def assign(self, record: VInput) -> VAnswer:
         if record.event == "initial":
             return self._initial(record)
         if record.event == "E1":
-            return VAnswer(assignments=[Assignment(robot=r, role=Role.ADAPT) for r in record.update])
+            return VAnswer(
+                assignments=[Assignment(robot=r, role=Role.ADAPT) for r in record.update]
+            )
         if record.event == "E3":
             return self._close(record)
         return self._retry(record)
 
     # -- initial call ------------------------------------------------------------
-    def _tasks(self, record: VInput, clusters: list[ClusterInfo], robots: list[int], notes: list[str], split: list[int]):
+    def _tasks(
+        self,
+        record: VInput,
+        clusters: list[ClusterInfo],
+        robots: list[int],
+        notes: list[str],
+        split: list[int],
+    ):
         """(cluster id, allowed stand-offs, watch cells) per needed verifier."""
         busy = _cells(record.busy_standoffs) | _cells(record.exclude)
-        so = [s for s in record.standoffs if tuple(s.cell) not in busy and any(r in s.reach for r in robots)]
+        so = [
+            s
+            for s in record.standoffs
+            if tuple(s.cell) not in busy and any(r in s.reach for r in robots)
+        ]
         vis = {tuple(s.cell): _cells(s.visible) for s in so}
         tasks = []
         for q in clusters:
@@ -77,26 +96,37 @@ class DeterministicVerifier:
             if whole:
                 tasks.append((q.id, whole, targets))
                 continue
-            seeable = frozenset().union(*(v & targets for v in vis.values())) if vis else frozenset()
+            seeable = (
+                frozenset().union(*(v & targets for v in vis.values())) if vis else frozenset()
+            )
             if not seeable:
                 notes.append(f"cluster {q.id}: no reachable stand-off sees any of its cells")
                 continue
-            cover = self._cheap_cover(so, vis, seeable, robots) if self.objective == "excess" else None
+            cover = (
+                self._cheap_cover(so, vis, seeable, robots) if self.objective == "excess" else None
+            )
             cover = cover or self._min_cover(vis, seeable)
             split.append(q.id)
             notes.append(
                 f"cluster {q.id}: no single stand-off sees all {len(targets)} unresolved cells; "
-                f"covered by {len(cover)} verifiers" + ("" if seeable == targets else f", {len(targets - seeable)} cell(s) unseeable")
+                f"covered by {len(cover)} verifiers"
+                + ("" if seeable == targets else f", {len(targets - seeable)} cell(s) unseeable")
             )
             for u in cover:
                 piece = vis[u] & seeable
                 # any stand-off that sees the same piece may serve it
-                alts = [u] + sorted(x for x, v in vis.items() if x != u and piece <= v) if self.objective == "excess" else [u]
+                alts = (
+                    [u] + sorted(x for x, v in vis.items() if x != u and piece <= v)
+                    if self.objective == "excess"
+                    else [u]
+                )
                 tasks.append((q.id, alts, piece))
         return tasks
 
     @staticmethod
-    def _cheap_cover(so, vis: dict[tuple, frozenset], targets: frozenset, robots: list[int]) -> list[tuple] | None:
+    def _cheap_cover(
+        so, vis: dict[tuple, frozenset], targets: frozenset, robots: list[int]
+    ) -> list[tuple] | None:
         """A cover of a split cluster by 2 or 3 stand-offs of least total cost, each
         priced by its cheapest robot (its expected excess, 0 on the way)."""
         rs = set(robots)
@@ -119,7 +149,9 @@ class DeterministicVerifier:
 
     @staticmethod
     def _min_cover(vis: dict[tuple, frozenset], targets: frozenset) -> list[tuple]:
-        useful = sorted((u for u, v in vis.items() if v & targets), key=lambda u: (-len(vis[u] & targets), u))[:40]
+        useful = sorted(
+            (u for u, v in vis.items() if v & targets), key=lambda u: (-len(vis[u] & targets), u)
+        )[:40]
         for k in range(1, 4):
             for combo in combinations(useful, k):
                 if frozenset().union(*(vis[u] for u in combo)) >= targets:
@@ -167,7 +199,11 @@ class DeterministicVerifier:
         def solve(T: float):
             cost, pick = table(T)
             rows, cols = linear_sum_assignment(cost)
-            got = {int(a): (robots[int(b)], pick[(int(a), int(b))]) for a, b in zip(rows, cols, strict=True) if cost[a, b] < _BIG}
+            got = {
+                int(a): (robots[int(b)], pick[(int(a), int(b))])
+                for a, b in zip(rows, cols, strict=True)
+                if cost[a, b] < _BIG
+            }
             return got
 
         full = solve(float("inf"))
@@ -185,7 +221,9 @@ class DeterministicVerifier:
         got = solve(ds[lo]) if ds else full
         return self._distinct(so, tasks, got, legacy_cost)
 
-    def _match_excess(self, record: VInput, tasks, robots: list[int]) -> dict[int, tuple[int, tuple]]:
+    def _match_excess(
+        self, record: VInput, tasks, robots: list[int]
+    ) -> dict[int, tuple[int, tuple]]:
         """Least expected excess of the fleet over its trusted plan: for every candidate
         bound T (each distinct travel time), one Hungarian assignment of verifiers to
         tasks (optimal for its pair costs), each pair priced by the verifier's excess
@@ -204,7 +242,12 @@ class DeterministicVerifier:
             if ri.delivered or ri.K is None:
                 return 0
             if ri.K <= T or tuple(ri.trajectory[ri.K]) not in watched:
-                if self.lazy and ri.sees_first is not None and ri.detour_by is not None and ri.sees_first <= ri.detour_by:
+                if (
+                    self.lazy
+                    and ri.sees_first is not None
+                    and ri.detour_by is not None
+                    and ri.sees_first <= ri.detour_by
+                ):
                     return 0  # a lazy Adapt sees the cell itself before its detour must start
                 return ri.adapt_cost or 0
             return 0
@@ -214,7 +257,9 @@ class DeterministicVerifier:
         bounds: set[int] = set()
         for a, (_, allowed, _) in enumerate(tasks):
             for b, r in enumerate(robots):
-                opts = sorted((so[u].travel(r), so[u].cost(r), u) for u in allowed if r in so[u].reach)
+                opts = sorted(
+                    (so[u].travel(r), so[u].cost(r), u) for u in allowed if r in so[u].reach
+                )
                 if not opts:
                     continue
                 trav, best, cur = [], [], None
@@ -241,8 +286,11 @@ class DeterministicVerifier:
                 cost[a, b] = c - forced(robots[b], T, watch_all) - large
                 pick[(a, b)] = u
             rows, cols = linear_sum_assignment(cost)
-            got = {int(a): (robots[int(b)], pick[(int(a), int(b))]) for a, b in zip(rows, cols, strict=True)
-                   if (int(a), int(b)) in pick}
+            got = {
+                int(a): (robots[int(b)], pick[(int(a), int(b))])
+                for a, b in zip(rows, cols, strict=True)
+                if (int(a), int(b)) in pick
+            }
             got = self._distinct(so, tasks, got, lambda s, r: s.cost(r))
             verifiers = {r for r, _ in got.values()}
             watched = frozenset().union(*(tasks[a][2] for a in got)) if got else frozenset()
@@ -261,7 +309,9 @@ class DeterministicVerifier:
         for a in sorted(got):
             r, u = got[a]
             if u in used:
-                alts = sorted((cost(so[x], r), x) for x in tasks[a][1] if x not in used and r in so[x].reach)
+                alts = sorted(
+                    (cost(so[x], r), x) for x in tasks[a][1] if x not in used and r in so[x].reach
+                )
                 if not alts:
                     del got[a]
                     continue
@@ -289,7 +339,9 @@ class DeterministicVerifier:
         watched: set[tuple] = set()
         T = 0
         for r, u, w in picks:
-            out[r] = Assignment(robot=r, role=Role.VERIFY, standoff=u, watch=[list(c) for c in sorted(w)])
+            out[r] = Assignment(
+                robot=r, role=Role.VERIFY, standoff=u, watch=[list(c) for c in sorted(w)]
+            )
             watched.update(w)
             T = max(T, so[u].travel(r))
         for r in upd:
@@ -301,7 +353,9 @@ class DeterministicVerifier:
                 out[r] = Assignment(robot=r, role=Role.HOLD)
             else:
                 out[r] = Assignment(robot=r, role=Role.ADAPT)
-        return VAnswer(assignments=[out[r] for r in upd], notes=notes, split_clusters=sorted(set(split)))
+        return VAnswer(
+            assignments=[out[r] for r in upd], notes=notes, split_clusters=sorted(set(split))
+        )
 
     @staticmethod
     def _complete(record: VInput, clusters, picks, job: list[int], split: set[int]):
@@ -321,8 +375,13 @@ class DeterministicVerifier:
                 continue
             free = [r for r in job if r not in verif]
             if q.id not in split:
-                cand = [(so[u].cost(r), so[u].travel(r), r, u) for u, v in vis.items() if cells <= v and u not in used
-                        for r in free if r in so[u].reach]
+                cand = [
+                    (so[u].cost(r), so[u].travel(r), r, u)
+                    for u, v in vis.items()
+                    if cells <= v and u not in used
+                    for r in free
+                    if r in so[u].reach
+                ]
                 if cand:
                     _, _, r, u = min(cand)
                     extra.append((r, u, cells))
@@ -333,8 +392,13 @@ class DeterministicVerifier:
             while True:
                 left = cells - watched
                 free = [r for r in job if r not in verif]
-                cand = [(-len(v & left), so[u].cost(r), so[u].travel(r), r, u) for u, v in vis.items()
-                        if u not in used and v & left for r in free if r in so[u].reach]
+                cand = [
+                    (-len(v & left), so[u].cost(r), so[u].travel(r), r, u)
+                    for u, v in vis.items()
+                    if u not in used and v & left
+                    for r in free
+                    if r in so[u].reach
+                ]
                 if not left or not cand:
                     break
                 _, _, _, r, u = min(cand)
@@ -356,17 +420,24 @@ class DeterministicVerifier:
         blocking = {q for r in record.robots if r.blocked and not r.delivered for q in r.blocked_by}
         mission_done = all(r.delivered for r in record.robots)
         targets = [
-            q for q in record.clusters
-            if q.unresolved and (mission_done or q.id in blocking) and not _cells(q.unresolved) <= watched_by_others
+            q
+            for q in record.clusters
+            if q.unresolved
+            and (mission_done or q.id in blocking)
+            and not _cells(q.unresolved) <= watched_by_others
         ]
         busy = _cells(record.busy_standoffs)
         so = [s for s in record.standoffs if tuple(s.cell) not in busy]
         cost = np.full((len(targets), len(upd)), _BIG)
         pick: dict[tuple[int, int], tuple] = {}
-        vis = [_cells(s.visible) for s in so]  # once per stand-off, not per (target, robot, stand-off)
+        vis = [
+            _cells(s.visible) for s in so
+        ]  # once per stand-off, not per (target, robot, stand-off)
         for a, q in enumerate(targets):
             cells = _cells(q.unresolved) - watched_by_others
-            sees = [(s, n) for s, n in ((s, len(v & cells)) for s, v in zip(so, vis, strict=True)) if n]
+            sees = [
+                (s, n) for s, n in ((s, len(v & cells)) for s, v in zip(so, vis, strict=True)) if n
+            ]
             for b, r in enumerate(upd):
                 best = None
                 for s, seen in sees:
@@ -392,7 +463,9 @@ class DeterministicVerifier:
                 used.add(u)
                 s = next(x for x in so if tuple(x.cell) == u)
                 w = sorted(_cells(s.visible) & _cells(targets[int(a)].unresolved))
-                out[r] = Assignment(robot=r, role=Role.VERIFY, standoff=u, watch=[list(c) for c in w])
+                out[r] = Assignment(
+                    robot=r, role=Role.VERIFY, standoff=u, watch=[list(c) for c in w]
+                )
         for r in upd:
             if r not in out:
                 out[r] = Assignment(robot=r, role=Role.REST if robots[r].delivered else Role.ADAPT)
@@ -415,8 +488,20 @@ class DeterministicVerifier:
                 if best is None or key < best:
                     best = key
             if info.role == Role.VERIFY and best is not None:
-                out.append(Assignment(robot=r, role=Role.VERIFY, standoff=best[1], watch=[list(c) for c in sorted(want)]))
+                out.append(
+                    Assignment(
+                        robot=r,
+                        role=Role.VERIFY,
+                        standoff=best[1],
+                        watch=[list(c) for c in sorted(want)],
+                    )
+                )
                 busy = busy | {best[1]}
             else:
-                out.append(Assignment(robot=r, role=Role.REST if info.delivered and record.event == "E3" else Role.ADAPT))
+                out.append(
+                    Assignment(
+                        robot=r,
+                        role=Role.REST if info.delivered and record.event == "E3" else Role.ADAPT,
+                    )
+                )
         return VAnswer(assignments=out)

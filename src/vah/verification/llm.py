@@ -122,8 +122,14 @@ class LLMVerifier:
 
     name = "llm"
 
-    def __init__(self, cfg: LLMConfig, backend: ChatBackend | None = None, fallback: Any | None = None,
-                 prompt: str | None = None, rules: Any | None = None) -> None:
+    def __init__(
+        self,
+        cfg: LLMConfig,
+        backend: ChatBackend | None = None,
+        fallback: Any | None = None,
+        prompt: str | None = None,
+        rules: Any | None = None,
+    ) -> None:
         self.cfg = cfg
         self.prompt = prompt or SYSTEM_PROMPT  # vah-plus passes its own prompt and rules
         self.rules = rules or validate
@@ -138,16 +144,33 @@ class LLMVerifier:
 
     def assign(self, record: VInput) -> VAnswer:
         """One fresh prompt for ``record``; a validated answer, or the fallback's."""
-        messages = [{"role": "system", "content": self.prompt}, {"role": "user", "content": user_message(record)}]
+        messages = [
+            {"role": "system", "content": self.prompt},
+            {"role": "user", "content": user_message(record)},
+        ]
 
         def problems(answer: VAnswer) -> list[str]:
-            return [str(v) for v in self.rules(record, answer)]  # the deterministic module's own validator
+            return [
+                str(v) for v in self.rules(record, answer)
+            ]  # the deterministic module's own validator
 
-        out = ask_until_valid(self.backend, self.cfg, messages, VAnswer, problems, self.counters,
-                              purpose="verifier", schema_name="vah_assignment")
+        out = ask_until_valid(
+            self.backend,
+            self.cfg,
+            messages,
+            VAnswer,
+            problems,
+            self.counters,
+            purpose="verifier",
+            schema_name="vah_assignment",
+        )
         summary: dict[str, Any] = {
-            "t": record.t, "event": record.event, "update": list(record.update), "attempts": out.attempts,
-            "rejected": out.history, "exchanges": [e.summary() for e in out.exchanges],
+            "t": record.t,
+            "event": record.event,
+            "update": list(record.update),
+            "attempts": out.attempts,
+            "rejected": out.history,
+            "exchanges": [e.summary() for e in out.exchanges],
         }
         self.calls.append(summary)
         self.last_call = {"llm_attempts": out.log, "fallback": False}
@@ -156,14 +179,19 @@ class LLMVerifier:
             return out.value
         why = str(out.error) if out.error is not None else "; ".join(out.problems)
         summary.update(fallback=self.cfg.on_invalid == "fallback", why=why)
-        self.last_call.update(fallback=self.cfg.on_invalid == "fallback", fallback_why=why,
-                              answered_by=getattr(self.fallback, "name", type(self.fallback).__name__))
+        self.last_call.update(
+            fallback=self.cfg.on_invalid == "fallback",
+            fallback_why=why,
+            answered_by=getattr(self.fallback, "name", type(self.fallback).__name__),
+        )
         if self.cfg.on_invalid == "fail":
             if out.error is not None:
                 raise out.error
             raise VerificationError(
                 f"the LLM verification module gave no valid answer for {record.event} at t={record.t} "
-                f"in {out.attempts} attempt(s): {why}", out.problems)
+                f"in {out.attempts} attempt(s): {why}",
+                out.problems,
+            )
         self.counters.fallbacks += 1
         return self.fallback.assign(record)
 
@@ -183,8 +211,13 @@ class LLMVerifier:
             close()
 
 
-def make_llm_verifier(cfg: LLMConfig, backend: ChatBackend | None = None, fallback: Any | None = None,
-                      prompt: str | None = None, rules: Any | None = None) -> LLMVerifier:
+def make_llm_verifier(
+    cfg: LLMConfig,
+    backend: ChatBackend | None = None,
+    fallback: Any | None = None,
+    prompt: str | None = None,
+    rules: Any | None = None,
+) -> LLMVerifier:
     """An LLM verifier for ``cfg``; ``backend`` defaults to ``make_backend(cfg)``, ``fallback`` to the deterministic
     module, ``prompt`` and ``rules`` to VAH's system prompt and validator."""
     return LLMVerifier(cfg, backend, fallback, prompt, rules)

@@ -44,25 +44,37 @@ from vah.verification.roles import Role
 from vah.verification.validate import Violation, validate
 
 #: VAH's codes that vah-plus replaces by its own per-cluster rules
-RELAXED = frozenset({"missing_dedicated_verifier", "hold_timing", "hold_unwatched", "adapt_timing", "e1_not_adapt"})
+RELAXED = frozenset(
+    {"missing_dedicated_verifier", "hold_timing", "hold_unwatched", "adapt_timing", "e1_not_adapt"}
+)
 
 
 class PlusRobotInfo(RobotInfo):
     late_cost: int | None = Field(
-        default=None, description="Extra moves if it Holds and that cell's cluster turns out real: walk to "
-        "trajectory[sees_first], detour from there, against detouring now (None: no such detour).")
+        default=None,
+        description="Extra moves if it Holds and that cell's cluster turns out real: walk to "
+        "trajectory[sees_first], detour from there, against detouring now (None: no such detour).",
+    )
     cluster: int | None = Field(default=None, description="Id of the cluster of trajectory[K].")
-    crossing: int = Field(default=0, description="Unresolved cells of that cluster on its trajectory.")
+    crossing: int = Field(
+        default=0, description="Unresolved cells of that cluster on its trajectory."
+    )
 
 
 class PlusInput(VInput):
     event: Literal["initial", "E1", "E3", "retry", "real"] = Field(  # type: ignore[assignment]
         description="initial (t_H), E1 (watch resolved), E3 (close), retry (planning failed), real (a claimed "
-        "cell was observed real: robots heading for unresolved cells are re-assigned).")
+        "cell was observed real: robots heading for unresolved cells are re-assigned)."
+    )
     robots: list[PlusRobotInfo]  # type: ignore[assignment]
-    prior: float = Field(0.0, description="The method's estimate that a claimed cell is real: 0 until one is "
-                         "observed real, then (r + 1) / (s + 2) over the s observed claimed cells, r real.")
-    real_observed: list[tuple[int, int]] = Field(default_factory=list, description="Claimed cells observed real.")
+    prior: float = Field(
+        0.0,
+        description="The method's estimate that a claimed cell is real: 0 until one is "
+        "observed real, then (r + 1) / (s + 2) over the s observed claimed cells, r real.",
+    )
+    real_observed: list[tuple[int, int]] = Field(
+        default_factory=list, description="Claimed cells observed real."
+    )
 
 
 def _c(cs) -> set[tuple]:
@@ -124,7 +136,11 @@ def validate_plus(record: VInput, answer: VAnswer) -> list[Violation]:
     - a ``retry`` may give an idle robot that the close event sent another stand-off.
     """
     robots = {r.id: r for r in record.robots}
-    v = [x for x in validate(record, answer) if x.code not in RELAXED and not _redirect(record, robots, x)]
+    v = [
+        x
+        for x in validate(record, answer)
+        if x.code not in RELAXED and not _redirect(record, robots, x)
+    ]
     upd = set(record.update)
     wt = watch_times(record, answer)
     for a in answer.assignments:
@@ -132,10 +148,22 @@ def validate_plus(record: VInput, answer: VAnswer) -> list[Violation]:
         if r is None or a.robot not in upd:
             continue
         if record.event == "E1" and a.role not in (Role.ADAPT, Role.HOLD):
-            v.append(Violation("e1_not_adapt", a.robot, "a verifier whose watch resolved resumes as Adapt or Hold"))
+            v.append(
+                Violation(
+                    "e1_not_adapt",
+                    a.robot,
+                    "a verifier whose watch resolved resumes as Adapt or Hold",
+                )
+            )
         if a.role == Role.HOLD and not hold_ok(r, wt):
-            v.append(Violation("hold_unobserved", a.robot, f"Hold toward {list(r.trajectory[r.K])} (K_i = {r.K}), "
-                               "which its trajectory does not observe in time and no verifier watches before"))
+            v.append(
+                Violation(
+                    "hold_unobserved",
+                    a.robot,
+                    f"Hold toward {list(r.trajectory[r.K])} (K_i = {r.K}), "
+                    "which its trajectory does not observe in time and no verifier watches before",
+                )
+            )
     if record.event in ("initial", "real"):
         verifiers = [a for a in answer.assignments if a.role == Role.VERIFY and a.robot in upd]
         if record.event == "real":
@@ -144,8 +172,13 @@ def validate_plus(record: VInput, answer: VAnswer) -> list[Violation]:
                     cells = _c(q.unresolved)
                     for a in verifiers:
                         if cells & _c(a.watch):
-                            v.append(Violation("deferred_cluster", a.robot,
-                                               f"cluster {q.id} has I(q)=0: deferred to the close event"))
+                            v.append(
+                                Violation(
+                                    "deferred_cluster",
+                                    a.robot,
+                                    f"cluster {q.id} has I(q)=0: deferred to the close event",
+                                )
+                            )
         _unobserved(record, verifiers, v)
     return v
 
@@ -153,8 +186,12 @@ def validate_plus(record: VInput, answer: VAnswer) -> list[Violation]:
 def _redirect(record: VInput, robots: dict, x: Violation) -> bool:
     """A retry that gives an idle close verifier another stand-off re-routes a dispatch of
     the close event; it does not dispatch an idle robot anew (VAH's rule flags it)."""
-    return (x.code == "idle_dispatched" and record.event == "retry" and x.robot in robots
-            and robots[x.robot].role == Role.VERIFY)
+    return (
+        x.code == "idle_dispatched"
+        and record.event == "retry"
+        and x.robot in robots
+        and robots[x.robot].role == Role.VERIFY
+    )
 
 
 def _unobserved(record: VInput, verifiers, v: list[Violation]) -> None:
@@ -165,18 +202,36 @@ def _unobserved(record: VInput, verifiers, v: list[Violation]) -> None:
             blind.add(tuple(r.trajectory[r.K]))
     if not blind:
         return
-    free = {r.id for r in record.robots if r.id in upd and not r.delivered} - {a.robot for a in verifiers}
-    used = {tuple(a.standoff) for a in verifiers if a.standoff is not None} | _c(record.busy_standoffs) | _c(record.exclude)
+    free = {r.id for r in record.robots if r.id in upd and not r.delivered} - {
+        a.robot for a in verifiers
+    }
+    used = (
+        {tuple(a.standoff) for a in verifiers if a.standoff is not None}
+        | _c(record.busy_standoffs)
+        | _c(record.exclude)
+    )
     watched = set().union(*(_c(a.watch) for a in verifiers)) if verifiers else set()
-    watched |= {tuple(c) for r in record.robots if r.role == Role.VERIFY and r.id not in upd for c in r.watch}
+    watched |= {
+        tuple(c)
+        for r in record.robots
+        if r.role == Role.VERIFY and r.id not in upd
+        for c in r.watch
+    }
     for q in record.clusters:
         cells = _c(q.unresolved)
         if q.impact != 1 or not (cells & blind) or cells <= watched:
             continue
-        whole = [s for s in record.standoffs if cells <= _c(s.visible) and tuple(s.cell) not in used]
+        whole = [
+            s for s in record.standoffs if cells <= _c(s.visible) and tuple(s.cell) not in used
+        ]
         if any(r in free for s in whole for r in s.reach):
-            v.append(Violation("unobserved_cluster", None, f"cluster {q.id} (I(q)=1) is entered unseen and has no "
-                               "dedicated verifier"))
+            v.append(
+                Violation(
+                    "unobserved_cluster",
+                    None,
+                    f"cluster {q.id} (I(q)=1) is entered unseen and has no dedicated verifier",
+                )
+            )
 
 
 class PlusVerifier:
@@ -194,10 +249,21 @@ class PlusVerifier:
     def assign(self, record: VInput) -> VAnswer:
         if record.event in ("initial", "real"):
             return self._assign(record)
-        if record.event == "E1":  # a verifier with no job left Adapts: it rests where it stands (as in VAH)
+        if (
+            record.event == "E1"
+        ):  # a verifier with no job left Adapts: it rests where it stands (as in VAH)
             robots = {r.id: r for r in record.robots}
-            return VAnswer(assignments=[Assignment(robot=r, role=Role.ADAPT if robots[r].delivered else
-                                                   self._hold_or_adapt(record, r, {})) for r in record.update])
+            return VAnswer(
+                assignments=[
+                    Assignment(
+                        robot=r,
+                        role=Role.ADAPT
+                        if robots[r].delivered
+                        else self._hold_or_adapt(record, r, {}),
+                    )
+                    for r in record.update
+                ]
+            )
         return self.vah.assign(record)
 
     # -- pricing ---------------------------------------------------------------------
@@ -233,9 +299,16 @@ class PlusVerifier:
         job = [r for r in upd if not robots[r].delivered]
         notes: list[str] = []
         split: list[int] = []
-        blind = {tuple(r.trajectory[r.K]) for r in record.robots
-                 if r.id in set(upd) and not r.delivered and r.K is not None and r.sees_first is None}
-        need = [q for q in record.clusters if q.impact == 1 and q.unresolved and _c(q.unresolved) & blind]
+        blind = {
+            tuple(r.trajectory[r.K])
+            for r in record.robots
+            if r.id in set(upd) and not r.delivered and r.K is not None and r.sees_first is None
+        }
+        need = [
+            q
+            for q in record.clusters
+            if q.impact == 1 and q.unresolved and _c(q.unresolved) & blind
+        ]
         picks: list[tuple[int, tuple, frozenset]] = []
         if need:  # the VAH rule for the clusters entered unseen: a dedicated verifier each
             tasks = self.vah._tasks(record, need, job, notes, split)
@@ -245,14 +318,20 @@ class PlusVerifier:
         picks += self._optional(record, picks, job)
         out: dict[int, Assignment] = {}
         for r, u, w in picks:
-            out[r] = Assignment(robot=r, role=Role.VERIFY, standoff=list(u), watch=[list(c) for c in sorted(w)])
+            out[r] = Assignment(
+                robot=r, role=Role.VERIFY, standoff=list(u), watch=[list(c) for c in sorted(w)]
+            )
         wt = watch_times(record, VAnswer(assignments=list(out.values())))
         for r in upd:
             if r not in out:
                 out[r] = Assignment(robot=r, role=self._hold_or_adapt(record, r, wt))
-        return VAnswer(assignments=[out[r] for r in upd], notes=notes, split_clusters=sorted(set(split)))
+        return VAnswer(
+            assignments=[out[r] for r in upd], notes=notes, split_clusters=sorted(set(split))
+        )
 
-    def _optional(self, record: VInput, picks, job: list[int]) -> list[tuple[int, tuple, frozenset]]:
+    def _optional(
+        self, record: VInput, picks, job: list[int]
+    ) -> list[tuple[int, tuple, frozenset]]:
         """Verifiers that pay: for each unresolved I(q) = 1 cluster seen whole from some
         stand-off, the cheapest (robot, stand-off) by expected excess is sent when that
         excess is below the expected cost it saves the robots heading for q (each robot
@@ -265,7 +344,12 @@ class PlusVerifier:
         used = {u for _, u, _ in picks} | _c(record.busy_standoffs) | _c(record.exclude)
         busy_r = {r for r, _, _ in picks}
         watched = {c for _, _, w in picks for c in w}
-        watched |= {tuple(c) for r in record.robots if r.role == Role.VERIFY and r.id not in set(record.update) for c in r.watch}
+        watched |= {
+            tuple(c)
+            for r in record.robots
+            if r.role == Role.VERIFY and r.id not in set(record.update)
+            for c in r.watch
+        }
         heading: dict[int, list[RobotInfo]] = {}
         for r in record.robots:
             cid = getattr(r, "cluster", None)

@@ -25,7 +25,9 @@ class ClusterInfo(_Frozen):
     id: int = Field(description="Cluster id q (stable for the whole run).")
     impact: int = Field(description="I(q): 1 when q meets a remaining trusted trajectory at t_H.")
     cells: list[Cell] = Field(description="All cells of q.")
-    unresolved: list[Cell] = Field(description="q intersected with X_t: the cells still to inspect.")
+    unresolved: list[Cell] = Field(
+        description="q intersected with X_t: the cells still to inspect."
+    )
 
 
 class RobotInfo(_Frozen):
@@ -37,11 +39,17 @@ class RobotInfo(_Frozen):
     delivered: bool = Field(description="Job done: idle, parked on its drop-off.")
     role: str | None = Field(description="Current role of a_i (None before the initial call).")
     standoff: Cell | None = Field(default=None, description="Current stand-off u_i of a verifier.")
-    watch: list[Cell] = Field(default_factory=list, description="Current watch set W_i of a verifier.")
+    watch: list[Cell] = Field(
+        default_factory=list, description="Current watch set W_i of a verifier."
+    )
     trajectory: list[Cell] = Field(description="gamma_i from t on (one cell per step).")
-    K: int | None = Field(description="Steps before the trusted trajectory first reaches a cell of X_t (None = infinity).")
+    K: int | None = Field(
+        description="Steps before the trusted trajectory first reaches a cell of X_t (None = infinity)."
+    )
     blocked: bool = Field(description="Its remaining route is unreachable with X_t as walls.")
-    blocked_by: list[int] = Field(default_factory=list, description="Ids of unresolved clusters that block its route.")
+    blocked_by: list[int] = Field(
+        default_factory=list, description="Ids of unresolved clusters that block its route."
+    )
     adapt_cost: int | None = Field(
         default=None,
         description="Extra moves over gamma_i if it Adapts now: its shortest route with X_t as walls minus the "
@@ -61,14 +69,20 @@ class RobotInfo(_Frozen):
 
 class StandoffInfo(_Frozen):
     cell: Cell = Field(description="Candidate stand-off u.")
-    visible: list[Cell] = Field(description="Unresolved claimed cells visible from u (Vis(u) with X_t).")
-    reach: dict[int, int] = Field(description="Robot id -> geometric A* distance d_i(u), feasible robots only.")
+    visible: list[Cell] = Field(
+        description="Unresolved claimed cells visible from u (Vis(u) with X_t)."
+    )
+    reach: dict[int, int] = Field(
+        description="Robot id -> geometric A* distance d_i(u), feasible robots only."
+    )
     arrival: dict[int, int] = Field(
         default_factory=dict,
         description="Robot id -> travel time to u along its mission (straight, or after its pickup when on the way); "
         "given on the initial call only, for stand-offs that see a cell of an I(q)=1 cluster (else d_i(u)).",
     )
-    detour: dict[int, int] = Field(default_factory=dict, description="Robot id -> extra travel of its mission via u.")
+    detour: dict[int, int] = Field(
+        default_factory=dict, description="Robot id -> extra travel of its mission via u."
+    )
     excess: dict[int, int] = Field(
         default_factory=dict,
         description="Robot id -> its expected extra moves over gamma_i when it verifies from u: to u, then on to its "
@@ -80,7 +94,6 @@ class StandoffInfo(_Frozen):
         "travel time to u is then k. Before any cell of X_t, or (lazy execution) past cells of X_t that its own scans "
         "see first: it then keeps gamma_i while a detour to u can still start, and detours only if they are real.",
     )
-
 
     def travel(self, robot: int) -> int:
         """Robot's travel time to u: along gamma_i when on its way, else its ``arrival``."""
@@ -103,17 +116,25 @@ class ScanInfo(_Frozen):
 
 class VInput(_Frozen):
     t: int
-    event: Event = Field(description="initial (t_H), E1 (watch resolved), E3 (close), retry (planning failed).")
+    event: Event = Field(
+        description="initial (t_H), E1 (watch resolved), E3 (close), retry (planning failed)."
+    )
     rho: int
     claim: list[Cell] = Field(description="X, the claimed cells.")
-    observed: list[Cell] = Field(description="X_t^obs = X minus X_t, observed so far (all found free).")
+    observed: list[Cell] = Field(
+        description="X_t^obs = X minus X_t, observed so far (all found free)."
+    )
     clusters: list[ClusterInfo] = Field(description="Unresolved clusters Q_t with I(q).")
     robots: list[RobotInfo] = Field(description="Every robot's trajectory and assignment.")
     scans: list[ScanInfo] = Field(description="L_t, the latest scans.")
     standoffs: list[StandoffInfo] = Field(description="C_t, candidate stand-offs.")
     update: list[int] = Field(description="R_t^upd: the robots to assign now.")
-    busy_standoffs: list[Cell] = Field(default_factory=list, description="Stand-offs of verifiers not being updated.")
-    exclude: list[Cell] = Field(default_factory=list, description="Stand-offs that failed to plan (retry only).")
+    busy_standoffs: list[Cell] = Field(
+        default_factory=list, description="Stand-offs of verifiers not being updated."
+    )
+    exclude: list[Cell] = Field(
+        default_factory=list, description="Stand-offs that failed to plan (retry only)."
+    )
 
     def to_json(self) -> str:
         return json.dumps(self.model_dump(mode="json"), separators=(",", ":"))
@@ -128,7 +149,10 @@ class Assignment(_Frozen):
 
 class VAnswer(_Frozen):
     assignments: list[Assignment]
-    notes: list[str] = Field(default_factory=list, description="E.g. clusters that no single stand-off sees whole.")
+    notes: list[str] = Field(
+        default_factory=list, description="E.g. clusters that no single stand-off sees whole."
+    )
     split_clusters: list[int] = Field(
-        default_factory=list, description="Ids of I(q)=1 clusters no single stand-off sees whole (covered by several)."
+        default_factory=list,
+        description="Ids of I(q)=1 clusters no single stand-off sees whole (covered by several).",
     )

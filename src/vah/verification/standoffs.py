@@ -71,7 +71,9 @@ def standoffs(
     return Standoffs(visible, dist)
 
 
-def greedy_cover(so: Standoffs, U: Iterable[int], robots: list[int]) -> list[tuple[int, int, frozenset[int]]]:
+def greedy_cover(
+    so: Standoffs, U: Iterable[int], robots: list[int]
+) -> list[tuple[int, int, frozenset[int]]]:
     """Greedy set cover, Eq. (baseline_greedy_cover) and (baseline_cover_update).
 
     Each step picks the feasible (robot, stand-off) pair covering most of U, ties by

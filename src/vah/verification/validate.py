@@ -69,28 +69,52 @@ def validate(record: VInput, answer: VAnswer) -> list[Violation]:
             continue
         r = robots[a.robot]
         if a.role == Role.REST and not close:
-            v.append(Violation("rest_outside_close", a.robot, "Rest is available only at the close event"))
+            v.append(
+                Violation(
+                    "rest_outside_close", a.robot, "Rest is available only at the close event"
+                )
+            )
         if a.role == Role.REST and not r.delivered:
-            v.append(Violation("job_robot_rest", a.robot, "a robot with an undelivered job cannot Rest"))
+            v.append(
+                Violation("job_robot_rest", a.robot, "a robot with an undelivered job cannot Rest")
+            )
         if a.role != Role.VERIFY:
             if a.standoff is not None or a.watch:
-                v.append(Violation("unexpected_standoff", a.robot, f"{a.role} takes no stand-off or watch set"))
+                v.append(
+                    Violation(
+                        "unexpected_standoff", a.robot, f"{a.role} takes no stand-off or watch set"
+                    )
+                )
             continue
         # a retry may re-route an idle robot the close event already sent (it is Verify now)
         if r.delivered and not close and not (record.event == "retry" and r.role == Role.VERIFY):
-            v.append(Violation("idle_dispatched", a.robot, "idle robots are dispatched only at the close event"))
+            v.append(
+                Violation(
+                    "idle_dispatched", a.robot, "idle robots are dispatched only at the close event"
+                )
+            )
         if a.standoff is None:
             v.append(Violation("missing_standoff", a.robot, "Verify needs a stand-off"))
             continue
         u = tuple(a.standoff)
         s = so.get(u)
         if s is None:
-            v.append(Violation("unknown_standoff", a.robot, f"{list(u)} is not a candidate stand-off"))
+            v.append(
+                Violation("unknown_standoff", a.robot, f"{list(u)} is not a candidate stand-off")
+            )
             continue
         if a.robot not in s.reach:
-            v.append(Violation("unreachable_standoff", a.robot, f"stand-off {list(u)} is not reachable by this robot"))
+            v.append(
+                Violation(
+                    "unreachable_standoff",
+                    a.robot,
+                    f"stand-off {list(u)} is not reachable by this robot",
+                )
+            )
         if u in used:
-            v.append(Violation("duplicate_standoff", a.robot, f"stand-off {list(u)} is already taken"))
+            v.append(
+                Violation("duplicate_standoff", a.robot, f"stand-off {list(u)} is already taken")
+            )
         if u in excluded:
             v.append(Violation("excluded_standoff", a.robot, f"stand-off {list(u)} failed to plan"))
         used.add(u)
@@ -100,9 +124,19 @@ def validate(record: VInput, answer: VAnswer) -> list[Violation]:
         for c in a.watch:
             c = tuple(c)
             if c not in unresolved:
-                v.append(Violation("watch_not_unresolved", a.robot, f"watch cell {list(c)} is not in X_t"))
+                v.append(
+                    Violation(
+                        "watch_not_unresolved", a.robot, f"watch cell {list(c)} is not in X_t"
+                    )
+                )
             elif c not in vis:
-                v.append(Violation("invisible_watch", a.robot, f"watch cell {list(c)} is not visible from {list(u)}"))
+                v.append(
+                    Violation(
+                        "invisible_watch",
+                        a.robot,
+                        f"watch cell {list(c)} is not visible from {list(u)}",
+                    )
+                )
         watched.update(tuple(c) for c in a.watch)
         verifiers.append(a)
     if record.event == "initial":
@@ -110,31 +144,53 @@ def validate(record: VInput, answer: VAnswer) -> list[Violation]:
     elif record.event == "E1":
         for a in answer.assignments:
             if a.robot in upd and a.role != Role.ADAPT:
-                v.append(Violation("e1_not_adapt", a.robot, "a verifier whose watch resolved resumes as Adapt"))
+                v.append(
+                    Violation(
+                        "e1_not_adapt", a.robot, "a verifier whose watch resolved resumes as Adapt"
+                    )
+                )
     elif close:
         _close_rules(record, verifiers, v)
     return v
 
 
-def _initial_rules(record: VInput, answer: VAnswer, verifiers, watched: set, v: list[Violation]) -> None:
+def _initial_rules(
+    record: VInput, answer: VAnswer, verifiers, watched: set, v: list[Violation]
+) -> None:
     robots = {r.id: r for r in record.robots}
     so = {tuple(s.cell): s for s in record.standoffs}
     split = set(answer.split_clusters)
     verifying = {a.robot for a in verifiers}
-    free = {r.id for r in record.robots if r.id in set(record.update) and not r.delivered} - verifying
-    used = {tuple(a.standoff) for a in verifiers if a.standoff is not None} | {tuple(c) for c in record.busy_standoffs}
+    free = {
+        r.id for r in record.robots if r.id in set(record.update) and not r.delivered
+    } - verifying
+    used = {tuple(a.standoff) for a in verifiers if a.standoff is not None} | {
+        tuple(c) for c in record.busy_standoffs
+    }
     used |= {tuple(c) for c in record.exclude}
     for q in record.clusters:
         cells = {tuple(c) for c in q.unresolved}
         if q.impact == 0:
             for a in verifiers:
                 if cells & {tuple(c) for c in a.watch}:
-                    v.append(Violation("deferred_cluster", a.robot, f"cluster {q.id} has I(q)=0: deferred to the close event"))
+                    v.append(
+                        Violation(
+                            "deferred_cluster",
+                            a.robot,
+                            f"cluster {q.id} has I(q)=0: deferred to the close event",
+                        )
+                    )
             continue
         reach = [s for s in so.values() if s.reach and cells & {tuple(c) for c in s.visible}]
         whole = [s for s in reach if cells <= {tuple(c) for c in s.visible}]
         if q.id in split and whole:
-            v.append(Violation("false_split", None, f"cluster {q.id}: stand-off {list(whole[0].cell)} sees it whole"))
+            v.append(
+                Violation(
+                    "false_split",
+                    None,
+                    f"cluster {q.id}: stand-off {list(whole[0].cell)} sees it whole",
+                )
+            )
             continue
         if any(cells <= {tuple(c) for c in a.watch} for a in verifiers):
             continue
@@ -142,12 +198,28 @@ def _initial_rules(record: VInput, answer: VAnswer, verifiers, watched: set, v: 
         # unused stand-off that sees it whole (or, when split, one of its unwatched cells)
         if q.id in split:
             left = cells - watched
-            helps = [s for s in reach if tuple(s.cell) not in used and left & {tuple(c) for c in s.visible}]
+            helps = [
+                s
+                for s in reach
+                if tuple(s.cell) not in used and left & {tuple(c) for c in s.visible}
+            ]
             if left and any(r in free for s in helps for r in s.reach):
-                v.append(Violation("missing_dedicated_verifier", None, f"cluster {q.id}: split verifiers leave cells unwatched"))
+                v.append(
+                    Violation(
+                        "missing_dedicated_verifier",
+                        None,
+                        f"cluster {q.id}: split verifiers leave cells unwatched",
+                    )
+                )
             continue
         if any(r in free for s in whole if tuple(s.cell) not in used for r in s.reach):
-            v.append(Violation("missing_dedicated_verifier", None, f"cluster {q.id} (I(q)=1) has no dedicated verifier"))
+            v.append(
+                Violation(
+                    "missing_dedicated_verifier",
+                    None,
+                    f"cluster {q.id} (I(q)=1) has no dedicated verifier",
+                )
+            )
     T = travel_time(record, answer)
     for a in answer.assignments:
         if a.robot not in robots or a.role not in (Role.HOLD, Role.ADAPT):
@@ -158,12 +230,28 @@ def _initial_rules(record: VInput, answer: VAnswer, verifiers, watched: set, v: 
         K = r.K
         if a.role == Role.HOLD:
             if K is not None and K <= T:
-                v.append(Violation("hold_timing", a.robot, f"Hold needs K_i > T, but K_i = {K} and T = {T}"))
+                v.append(
+                    Violation(
+                        "hold_timing", a.robot, f"Hold needs K_i > T, but K_i = {K} and T = {T}"
+                    )
+                )
             elif K is not None and tuple(r.trajectory[K]) not in watched:
-                v.append(Violation("hold_unwatched", a.robot, f"Hold with finite K_i needs {list(r.trajectory[K])} assigned for inspection"))
+                v.append(
+                    Violation(
+                        "hold_unwatched",
+                        a.robot,
+                        f"Hold with finite K_i needs {list(r.trajectory[K])} assigned for inspection",
+                    )
+                )
         elif K is None or (K > T and tuple(r.trajectory[K]) in watched):
             # Adapt only where Hold is not allowed: K_i <= T, or its cell is left unwatched
-            v.append(Violation("adapt_timing", a.robot, f"Adapt needs K_i <= T, but K_i = {'inf' if K is None else K} and T = {T}"))
+            v.append(
+                Violation(
+                    "adapt_timing",
+                    a.robot,
+                    f"Adapt needs K_i <= T, but K_i = {'inf' if K is None else K} and T = {T}",
+                )
+            )
 
 
 def _close_rules(record: VInput, verifiers, v: list[Violation]) -> None:
@@ -173,9 +261,21 @@ def _close_rules(record: VInput, verifiers, v: list[Violation]) -> None:
         cells = {tuple(c) for c in q.unresolved}
         n = sum(1 for a in verifiers if cells & {tuple(c) for c in a.watch})
         if n > 1:
-            v.append(Violation("close_overassigned", None, f"cluster {q.id} (I(q)=0) got {n} robots; at most one at close"))
+            v.append(
+                Violation(
+                    "close_overassigned",
+                    None,
+                    f"cluster {q.id} (I(q)=0) got {n} robots; at most one at close",
+                )
+            )
     blocked = [r for r in record.robots if r.blocked and not r.delivered]
     active = [r for r in record.robots if r.role == Role.VERIFY and r.id not in set(record.update)]
     reachable = any(s.reach for s in record.standoffs)
     if blocked and not verifiers and not active and reachable:
-        v.append(Violation("close_no_verifier", None, "robots are blocked by unresolved claims and nobody is sent to look"))
+        v.append(
+            Violation(
+                "close_no_verifier",
+                None,
+                "robots are blocked by unresolved claims and nobody is sent to look",
+            )
+        )

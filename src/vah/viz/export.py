@@ -24,8 +24,10 @@ _POS = re.compile(r"\((\d+),(\d+)\),")
 
 def mapf_visualizer_text(trace: dict) -> str:
     """One ``t:(x,y),...,`` line per step from t = 0."""
-    return "".join(f"{k}:" + "".join(f"({x},{y})," for x, y in s["positions"]) + "\n"
-                   for k, s in enumerate(trace["steps"]))
+    return "".join(
+        f"{k}:" + "".join(f"({x},{y})," for x, y in s["positions"]) + "\n"
+        for k, s in enumerate(trace["steps"])
+    )
 
 
 def parse_mapf_visualizer(text: str, name: str = "<solution>") -> list[list[tuple[int, int]]]:
@@ -70,8 +72,22 @@ def scen_text(trace: dict, map_name: str) -> str:
     lines = ["version 1"]
     for r in trace["robots"]:
         (sx, sy), (gx, gy) = r["start"], r["dropoff"]
-        lines.append("\t".join(str(v) for v in (0, map_name, trace["width"], trace["height"], sx, sy, gx, gy,
-                                               _bfs(trace, (sx, sy), (gx, gy)))))
+        lines.append(
+            "\t".join(
+                str(v)
+                for v in (
+                    0,
+                    map_name,
+                    trace["width"],
+                    trace["height"],
+                    sx,
+                    sy,
+                    gx,
+                    gy,
+                    _bfs(trace, (sx, sy), (gx, gy)),
+                )
+            )
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -84,7 +100,9 @@ def export(trace: dict, fmt: str, out: str | Path) -> list[Path]:
     out = Path(out)
     mp = out.with_suffix(".map")
     if mp == out:
-        raise ConfigError(f"-o {out}: the map is written beside it as .map; give another suffix (e.g. .txt)")
+        raise ConfigError(
+            f"-o {out}: the map is written beside it as .map; give another suffix (e.g. .txt)"
+        )
     out.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(mp, map_text(trace))
     body = mapf_visualizer_text(trace) if fmt == "mapf-visualizer" else scen_text(trace, mp.name)

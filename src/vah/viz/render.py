@@ -28,9 +28,24 @@ from vah.verification.roles import Role
 # A qualitative palette wide enough for the paper's N = 12 (tab20's dark half first
 # so neighbouring ids differ strongly); larger fleets cycle.
 ROBOT_COLORS: tuple[str, ...] = (
-    "#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2",
-    "#17becf", "#bcbd22", "#393b79", "#637939", "#8c6d31", "#843c39",
-    "#7b4173", "#3182bd", "#e6550d", "#31a354", "#756bb1", "#636363",
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#17becf",
+    "#bcbd22",
+    "#393b79",
+    "#637939",
+    "#8c6d31",
+    "#843c39",
+    "#7b4173",
+    "#3182bd",
+    "#e6550d",
+    "#31a354",
+    "#756bb1",
+    "#636363",
 )
 WALL_COLOR = "#3a3a3a"
 SHELF_COLOR = "#8d8d8d"
@@ -42,19 +57,35 @@ REAL_COLOR = "#4a2511"  # a claimed cell that is a real obstacle (partly true cl
 REAL_EDGE = "#ff7f0e"
 # One label per role, never shared: Verify-Min/All's "Resume" is not Rest's "R".
 ROLE_ABBREV: dict[str, str] = {
-    Role.VERIFY: "V", Role.ADAPT: "A", Role.HOLD: "H", Role.REST: "R", Role.STOP: "S", Role.WAIT: "W", Role.IDLE: "I",
+    Role.VERIFY: "V",
+    Role.ADAPT: "A",
+    Role.HOLD: "H",
+    Role.REST: "R",
+    Role.STOP: "S",
+    Role.WAIT: "W",
+    Role.IDLE: "I",
     Role.RESUME: "Rs",
 }
 ROLE_COLORS: dict[str, str] = {
-    Role.VERIFY: "#d62728", Role.ADAPT: "#ff7f0e", Role.HOLD: "#1f77b4", Role.REST: "#7f7f7f",
-    Role.STOP: "#000000", Role.WAIT: "#bcbd22", Role.IDLE: "#c7c7c7", Role.RESUME: "#2ca02c",
+    Role.VERIFY: "#d62728",
+    Role.ADAPT: "#ff7f0e",
+    Role.HOLD: "#1f77b4",
+    Role.REST: "#7f7f7f",
+    Role.STOP: "#000000",
+    Role.WAIT: "#bcbd22",
+    Role.IDLE: "#c7c7c7",
+    Role.RESUME: "#2ca02c",
 }
 #: What each role means, for legends (paper, Methodology; Verify-Min/All's Resume).
 ROLE_MEANING: dict[str, str] = {
-    Role.VERIFY: "Verify: to a stand-off, looks", Role.ADAPT: "Adapt: avoids unresolved cells",
-    Role.HOLD: "Hold: keeps its trusted plan", Role.REST: "Rest: idle, not sent to look",
-    Role.STOP: "Stop: cannot finish, parks", Role.WAIT: "Wait: waits for the verifiers",
-    Role.IDLE: "Idle: delivered", Role.RESUME: "Resume: goes on after verification",
+    Role.VERIFY: "Verify: to a stand-off, looks",
+    Role.ADAPT: "Adapt: avoids unresolved cells",
+    Role.HOLD: "Hold: keeps its trusted plan",
+    Role.REST: "Rest: idle, not sent to look",
+    Role.STOP: "Stop: cannot finish, parks",
+    Role.WAIT: "Wait: waits for the verifiers",
+    Role.IDLE: "Idle: delivered",
+    Role.RESUME: "Resume: goes on after verification",
 }
 CARRY_COLOR = PICKUP_COLOR
 
@@ -70,15 +101,20 @@ def carry_letter(robot: dict) -> str:
 
 
 def _cell(value: Any, where: str) -> tuple[int, int]:
-    if (not isinstance(value, list | tuple) or len(value) != 2
-            or not all(isinstance(v, int) and not isinstance(v, bool) for v in value)):
+    if (
+        not isinstance(value, list | tuple)
+        or len(value) != 2
+        or not all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+    ):
         raise TraceError(f"trace field {where}: expected a cell [x, y], got {value!r}")
     return int(value[0]), int(value[1])
 
 
 def _cells(values: Any, where: str) -> list[tuple[int, int]]:
     if not isinstance(values, list):
-        raise TraceError(f"trace field {where}: expected a list of cells, got {type(values).__name__}")
+        raise TraceError(
+            f"trace field {where}: expected a list of cells, got {type(values).__name__}"
+        )
     return [_cell(v, f"{where}[{k}]") for k, v in enumerate(values)]
 
 
@@ -97,7 +133,11 @@ def check_drawable(trace: Any, name: str = "trace") -> None:
         if not isinstance(inj, list):
             raise TraceError("field 'injections' must be a list")
         for k, i in enumerate(inj):
-            if not isinstance(i, dict) or not isinstance(i.get("t"), int) or isinstance(i.get("t"), bool):
+            if (
+                not isinstance(i, dict)
+                or not isinstance(i.get("t"), int)
+                or isinstance(i.get("t"), bool)
+            ):
                 raise TraceError(f"field 'injections[{k}]' must be an object with an int 't'")
             _cells(i.get("cells") or [], f"injections[{k}].cells")
             _cells(i.get("real") or [], f"injections[{k}].real")
@@ -117,7 +157,9 @@ def check_drawable(trace: Any, name: str = "trace") -> None:
                 raise TraceError(f"field 'steps[{k}]' must be an object")
             pos = _cells(s.get("positions"), f"steps[{k}].positions")
             if len(pos) != n:
-                raise TraceError(f"field 'steps[{k}].positions' has {len(pos)} entries for {n} robots")
+                raise TraceError(
+                    f"field 'steps[{k}].positions' has {len(pos)} entries for {n} robots"
+                )
             for key in ("carrying", "delivered", "roles", "standoffs"):
                 v = s.get(key)
                 if v is not None and (not isinstance(v, list) or len(v) != n):
@@ -128,14 +170,21 @@ def check_drawable(trace: Any, name: str = "trace") -> None:
                 raise TraceError(f"field 'steps[{k}].plans' must be an object")
             for rid, path in (plans or {}).items():
                 if not (isinstance(rid, str) and rid.isascii() and rid.isdigit() and int(rid) < n):
-                    raise TraceError(f"field 'steps[{k}].plans' has key {rid!r}, not a robot id 0..{n - 1}")
+                    raise TraceError(
+                        f"field 'steps[{k}].plans' has key {rid!r}, not a robot id 0..{n - 1}"
+                    )
                 _cells(path, f"steps[{k}].plans[{rid}]")
             events = s.get("events") or []
-            if not isinstance(events, list) or not all(isinstance(e, dict) and isinstance(e.get("type"), str)
-                                                       for e in events):
-                raise TraceError(f"field 'steps[{k}].events' must be a list of objects with a 'type'")
+            if not isinstance(events, list) or not all(
+                isinstance(e, dict) and isinstance(e.get("type"), str) for e in events
+            ):
+                raise TraceError(
+                    f"field 'steps[{k}].events' must be a list of objects with a 'type'"
+                )
         calls = trace.get("verifier_calls")
-        if calls is not None and (not isinstance(calls, list) or not all(isinstance(c, dict) for c in calls)):
+        if calls is not None and (
+            not isinstance(calls, list) or not all(isinstance(c, dict) for c in calls)
+        ):
             raise TraceError("field 'verifier_calls' must be null or a list of objects")
         t_h = trace.get("t_H")
         if t_h is not None and (not isinstance(t_h, int) or isinstance(t_h, bool) or t_h < 0):
@@ -154,8 +203,10 @@ def check_image_size(trace: dict, cell_px: int, header_px: int = 24) -> None:
     w, h = trace["width"] * cell_px, trace["height"] * cell_px + header_px
     cap = limit("image_pixels")
     if w * h > cap:
-        raise ConfigError(f"--cell-px {cell_px}: a {w} x {h} image has {w * h:,} pixels, over the limit of {cap:,} "
-                          "(use a smaller --cell-px, or raise VAH_MAX_IMAGE_PIXELS)")
+        raise ConfigError(
+            f"--cell-px {cell_px}: a {w} x {h} image has {w * h:,} pixels, over the limit of {cap:,} "
+            "(use a smaller --cell-px, or raise VAH_MAX_IMAGE_PIXELS)"
+        )
 
 
 def check_step(trace: dict, t: int) -> int:
@@ -179,7 +230,7 @@ def plans_at(trace: dict, t: int) -> dict[int, list[list[int]]]:
             latest[int(rid)] = (k, path)
     out: dict[int, list[list[int]]] = {}
     for rid, (t0, path) in latest.items():
-        rest = path[t - t0:]
+        rest = path[t - t0 :]
         out[rid] = rest if rest else path[-1:]
     return out
 
@@ -230,7 +281,9 @@ def counters_at(trace: dict, t: int) -> dict[str, Any]:
     t0 = 0 if t_h is None else t_h
     soc = 0
     for k in range(t0 + 1, t + 1):
-        soc += sum(a != b for a, b in zip(steps[k - 1]["positions"], steps[k]["positions"], strict=False))
+        soc += sum(
+            a != b for a, b in zip(steps[k - 1]["positions"], steps[k]["positions"], strict=False)
+        )
     claim = claimed_by(trace, t)
     unresolved = len(steps[t].get("unresolved") or [])
     coverage = None
@@ -278,8 +331,14 @@ def draw_static(ax: Axes, trace: dict) -> list[Artist]:
     """The layers that never change: grid, drop-offs, pickup stations; returns the artists."""
     w, h = trace["width"], trace["height"]
     robots = trace["robots"]
-    out: list[Artist] = [ax.imshow(_grid_image(trace), interpolation="nearest",
-                                   extent=(-0.5, w - 0.5, h - 0.5, -0.5), zorder=0)]
+    out: list[Artist] = [
+        ax.imshow(
+            _grid_image(trace),
+            interpolation="nearest",
+            extent=(-0.5, w - 0.5, h - 0.5, -0.5),
+            zorder=0,
+        )
+    ]
     # Limits after imshow, which autoscales; y grows downward like the trace's cells.
     ax.set_xlim(-0.5, w - 0.5)
     ax.set_ylim(h - 0.5, -0.5)
@@ -287,19 +346,61 @@ def draw_static(ax: Axes, trace: dict) -> list[Artist]:
     ax.set_xticks([])
     ax.set_yticks([])
     own = {tuple(r["dropoff"]): i for i, r in enumerate(robots)}
-    others = [Rectangle((x - 0.45, y - 0.45), 0.9, 0.9) for x, y in trace.get("dropoffs") or [] if (x, y) not in own]
+    others = [
+        Rectangle((x - 0.45, y - 0.45), 0.9, 0.9)
+        for x, y in trace.get("dropoffs") or []
+        if (x, y) not in own
+    ]
     if others:
-        out.append(_add(ax, PatchCollection(others, facecolor="none", edgecolor="#b0b0b0", linewidth=0.6, zorder=1)))
+        out.append(
+            _add(
+                ax,
+                PatchCollection(
+                    others, facecolor="none", edgecolor="#b0b0b0", linewidth=0.6, zorder=1
+                ),
+            )
+        )
     if own:
         mine = [Rectangle((x - 0.45, y - 0.45), 0.9, 0.9) for x, y in own]
-        out.append(_add(ax, PatchCollection(mine, facecolor=[robot_color(i) for i in own.values()],
-                                            edgecolor="none", alpha=0.45, zorder=1)))
+        out.append(
+            _add(
+                ax,
+                PatchCollection(
+                    mine,
+                    facecolor=[robot_color(i) for i in own.values()],
+                    edgecolor="none",
+                    alpha=0.45,
+                    zorder=1,
+                ),
+            )
+        )
     pickups = trace.get("pickups") or []
     if pickups:
-        out.append(_add(ax, PatchCollection([Rectangle((x - 0.5, y - 0.5), 1, 1) for x, y in pickups],
-                                            facecolor=PICKUP_COLOR, edgecolor="#8a6d1d", linewidth=0.8, zorder=2)))
+        out.append(
+            _add(
+                ax,
+                PatchCollection(
+                    [Rectangle((x - 0.5, y - 0.5), 1, 1) for x, y in pickups],
+                    facecolor=PICKUP_COLOR,
+                    edgecolor="#8a6d1d",
+                    linewidth=0.8,
+                    zorder=2,
+                ),
+            )
+        )
     for k, (x, y) in enumerate(pickups):
-        out.append(ax.text(x, y - 0.75, f"S{k}", ha="center", va="bottom", fontsize=7, fontweight="bold", zorder=9))
+        out.append(
+            ax.text(
+                x,
+                y - 0.75,
+                f"S{k}",
+                ha="center",
+                va="bottom",
+                fontsize=7,
+                fontweight="bold",
+                zorder=9,
+            )
+        )
     return out
 
 
@@ -309,8 +410,14 @@ def _add(ax: Axes, coll: Collection) -> Collection:
     return coll
 
 
-def _cross_segments(cells: list[tuple[int, int]], r: float = 0.35) -> list[tuple[tuple[float, float], ...]]:
-    return [seg for x, y in cells for seg in (((x - r, y - r), (x + r, y + r)), ((x - r, y + r), (x + r, y - r)))]
+def _cross_segments(
+    cells: list[tuple[int, int]], r: float = 0.35
+) -> list[tuple[tuple[float, float], ...]]:
+    return [
+        seg
+        for x, y in cells
+        for seg in (((x - r, y - r), (x + r, y + r)), ((x - r, y + r), (x + r, y - r)))
+    ]
 
 
 def draw_dynamic(
@@ -331,14 +438,44 @@ def draw_dynamic(
     unresolved, resolved = claim_state(trace, t)
     for cells, alpha in ((unresolved, 1.0), (resolved, 0.22)):
         if cells:
-            out.append(_add(ax, PatchCollection([Rectangle((x - 0.5, y - 0.5), 1, 1) for x, y in cells],
-                                                facecolor=CLAIM_FILL, edgecolor="none", alpha=alpha, zorder=3)))
-            out.append(_add(ax, LineCollection(_cross_segments(cells), colors=CLAIM_COLOR, linewidths=1.6,
-                                               alpha=alpha, zorder=3)))
+            out.append(
+                _add(
+                    ax,
+                    PatchCollection(
+                        [Rectangle((x - 0.5, y - 0.5), 1, 1) for x, y in cells],
+                        facecolor=CLAIM_FILL,
+                        edgecolor="none",
+                        alpha=alpha,
+                        zorder=3,
+                    ),
+                )
+            )
+            out.append(
+                _add(
+                    ax,
+                    LineCollection(
+                        _cross_segments(cells),
+                        colors=CLAIM_COLOR,
+                        linewidths=1.6,
+                        alpha=alpha,
+                        zorder=3,
+                    ),
+                )
+            )
     real = real_by(trace, t)
     if real:  # a real obstacle: a dark square over its claim cross, whether observed or not
-        out.append(_add(ax, PatchCollection([Rectangle((x - 0.4, y - 0.4), 0.8, 0.8) for x, y in real],
-                                            facecolor=REAL_COLOR, edgecolor=REAL_EDGE, linewidths=1.0, zorder=3.5)))
+        out.append(
+            _add(
+                ax,
+                PatchCollection(
+                    [Rectangle((x - 0.4, y - 0.4), 0.8, 0.8) for x, y in real],
+                    facecolor=REAL_COLOR,
+                    edgecolor=REAL_EDGE,
+                    linewidths=1.0,
+                    zorder=3.5,
+                ),
+            )
+        )
 
     pos = step["positions"]
     delivered = step.get("delivered") or [False] * n
@@ -348,11 +485,24 @@ def draw_dynamic(
         # Idle robots still sense, but their squares only clutter the drop-off row.
         live = [i for i in range(n) if not delivered[i]]
         if live:
-            squares = [Rectangle((pos[i][0] - rho - 0.5, pos[i][1] - rho - 0.5), 2 * rho + 1, 2 * rho + 1)
-                       for i in live]
-            out.append(_add(ax, PatchCollection(squares, facecolor="none",
-                                                edgecolor=[robot_color(i) for i in live],
-                                                linewidth=0.6, linestyle="--", alpha=0.6, zorder=4)))
+            squares = [
+                Rectangle((pos[i][0] - rho - 0.5, pos[i][1] - rho - 0.5), 2 * rho + 1, 2 * rho + 1)
+                for i in live
+            ]
+            out.append(
+                _add(
+                    ax,
+                    PatchCollection(
+                        squares,
+                        facecolor="none",
+                        edgecolor=[robot_color(i) for i in live],
+                        linewidth=0.6,
+                        linestyle="--",
+                        alpha=0.6,
+                        zorder=4,
+                    ),
+                )
+            )
     if paths:
         lines, colors = [], []
         for i, path in sorted(plans_at(trace, t).items()):
@@ -360,41 +510,105 @@ def draw_dynamic(
                 lines.append([tuple(c) for c in path])
                 colors.append(robot_color(i))
         if lines:
-            out.append(_add(ax, LineCollection(lines, colors=colors, linewidths=1.2, alpha=0.75, zorder=5,
-                                               capstyle="round", joinstyle="round")))
+            out.append(
+                _add(
+                    ax,
+                    LineCollection(
+                        lines,
+                        colors=colors,
+                        linewidths=1.2,
+                        alpha=0.75,
+                        zorder=5,
+                        capstyle="round",
+                        joinstyle="round",
+                    ),
+                )
+            )
     standoffs = step.get("standoffs")
     if standoffs:
         for i, s in enumerate(standoffs):
             if s is not None:
-                out += ax.plot([s[0]], [s[1]], marker="D", ms=5, mfc="none", mec=robot_color(i), mew=1.2, zorder=6)
+                out += ax.plot(
+                    [s[0]],
+                    [s[1]],
+                    marker="D",
+                    ms=5,
+                    mfc="none",
+                    mec=robot_color(i),
+                    mew=1.2,
+                    zorder=6,
+                )
 
     role_list = step.get("roles") if roles else None
     role_of = [role_list[i] if role_list else None for i in range(n)]
-    out.append(_add(ax, PatchCollection(
-        [Circle((x, y), 0.42) for x, y in pos],
-        facecolor=[robot_color(i) for i in range(n)],
-        edgecolor=[ROLE_COLORS.get(r, "black") if r else "black" for r in role_of],
-        linewidth=[1.4 if r else 0.6 for r in role_of], zorder=7)))
+    out.append(
+        _add(
+            ax,
+            PatchCollection(
+                [Circle((x, y), 0.42) for x, y in pos],
+                facecolor=[robot_color(i) for i in range(n)],
+                edgecolor=[ROLE_COLORS.get(r, "black") if r else "black" for r in role_of],
+                linewidth=[1.4 if r else 0.6 for r in role_of],
+                zorder=7,
+            ),
+        )
+    )
     cell_pt = _cell_points(ax, trace)
-    carried = [(x - 0.3, y + 0.3) for i, (x, y) in enumerate(pos) if carrying[i] and not delivered[i]]
+    carried = [
+        (x - 0.3, y + 0.3) for i, (x, y) in enumerate(pos) if carrying[i] and not delivered[i]
+    ]
     if carried:  # a gold dot: carrying its resource (letters are kept for ids and roles)
-        out.append(_add(ax, PatchCollection([Circle(c, 0.17) for c in carried], facecolor=CARRY_COLOR,
-                                            edgecolor="black", linewidth=0.4, zorder=8)))
+        out.append(
+            _add(
+                ax,
+                PatchCollection(
+                    [Circle(c, 0.17) for c in carried],
+                    facecolor=CARRY_COLOR,
+                    edgecolor="black",
+                    linewidth=0.4,
+                    zorder=8,
+                ),
+            )
+        )
     for i, (x, y) in enumerate(pos):
-        out.append(ax.text(x, y, str(i), ha="center", va="center", color="white",
-                           fontsize=max(3.0, 0.42 * cell_pt * (1 if i < 10 else 0.8)), fontweight="bold", zorder=8))
+        out.append(
+            ax.text(
+                x,
+                y,
+                str(i),
+                ha="center",
+                va="center",
+                color="white",
+                fontsize=max(3.0, 0.42 * cell_pt * (1 if i < 10 else 0.8)),
+                fontweight="bold",
+                zorder=8,
+            )
+        )
         role = role_of[i]
         if role:
-            out.append(ax.text(x + 0.45, y - 0.45, ROLE_ABBREV.get(role, role[:1]), ha="left", va="bottom",
-                               color=ROLE_COLORS.get(role, "black"), fontsize=max(4.0, 0.55 * cell_pt),
-                               fontweight="bold", zorder=9))
+            out.append(
+                ax.text(
+                    x + 0.45,
+                    y - 0.45,
+                    ROLE_ABBREV.get(role, role[:1]),
+                    ha="left",
+                    va="bottom",
+                    color=ROLE_COLORS.get(role, "black"),
+                    fontsize=max(4.0, 0.55 * cell_pt),
+                    fontweight="bold",
+                    zorder=9,
+                )
+            )
 
     if title:
         c = counters_at(trace, t)
         cov = "-" if c["coverage"] is None else f"{c['coverage']:.2f}"
         t_h = trace.get("t_H")
-        ax.set_title(f"{trace.get('method', '?')}  t = {t}  (t_H = {'-' if t_h is None else t_h})   "
-                     f"SOC {c['soc']}  coverage {cov}  unresolved {c['unresolved']}", fontsize=8)
+        ax.set_title(
+            f"{trace.get('method', '?')}  t = {t}  (t_H = {'-' if t_h is None else t_h})   "
+            f"SOC {c['soc']}  coverage {cov}  unresolved {c['unresolved']}",
+            fontsize=8,
+        )
     return out
 
 
@@ -426,43 +640,119 @@ def legend_handles(trace: dict) -> list[Artist]:
         Patch(facecolor=PICKUP_COLOR, edgecolor="#8a6d1d", label="pickup station S0, S1, ..."),
         Patch(facecolor=c0, alpha=0.45, label="drop-off (its robot's colour)"),
         Patch(facecolor="none", edgecolor="#b0b0b0", label="drop-off of no robot"),
-        Line2D([], [], marker="o", ms=7, mfc=c0, mec="black", ls="", label="robot i (id inside; ring = role)"),
-        Line2D([], [], marker="o", ms=4, mfc=CARRY_COLOR, mec="black", mew=0.4, ls="",
-               label="carrying its resource"),
+        Line2D(
+            [],
+            [],
+            marker="o",
+            ms=7,
+            mfc=c0,
+            mec="black",
+            ls="",
+            label="robot i (id inside; ring = role)",
+        ),
+        Line2D(
+            [],
+            [],
+            marker="o",
+            ms=4,
+            mfc=CARRY_COLOR,
+            mec="black",
+            mew=0.4,
+            ls="",
+            label="carrying its resource",
+        ),
         Line2D([], [], color=c0, lw=1.2, label="planned path"),
     ]
     if rho > 0:
-        out.append(Patch(facecolor="none", edgecolor=c0, linestyle="--", label=f"sensing square (rho = {rho})"))
+        out.append(
+            Patch(
+                facecolor="none",
+                edgecolor=c0,
+                linestyle="--",
+                label=f"sensing square (rho = {rho})",
+            )
+        )
     if trace.get("claim"):
-        out += [Line2D([], [], marker="X", ms=7, mfc=CLAIM_COLOR, mec=CLAIM_FILL, ls="", label="claimed cell, unresolved"),
-                Line2D([], [], marker="X", ms=7, mfc=CLAIM_COLOR, mec=CLAIM_FILL, alpha=0.25, ls="",
-                       label="claimed cell, observed")]
+        out += [
+            Line2D(
+                [],
+                [],
+                marker="X",
+                ms=7,
+                mfc=CLAIM_COLOR,
+                mec=CLAIM_FILL,
+                ls="",
+                label="claimed cell, unresolved",
+            ),
+            Line2D(
+                [],
+                [],
+                marker="X",
+                ms=7,
+                mfc=CLAIM_COLOR,
+                mec=CLAIM_FILL,
+                alpha=0.25,
+                ls="",
+                label="claimed cell, observed",
+            ),
+        ]
     if has_real(trace):
-        out.append(Patch(facecolor=REAL_COLOR, edgecolor=REAL_EDGE, label="claimed cell that is a real obstacle"))
-    if any(s.get("standoffs") and any(x is not None for x in s["standoffs"]) for s in trace["steps"]):
-        out.append(Line2D([], [], marker="D", ms=5, mfc="none", mec=c0, mew=1.2, ls="", label="stand-off"))
+        out.append(
+            Patch(
+                facecolor=REAL_COLOR,
+                edgecolor=REAL_EDGE,
+                label="claimed cell that is a real obstacle",
+            )
+        )
+    if any(
+        s.get("standoffs") and any(x is not None for x in s["standoffs"]) for s in trace["steps"]
+    ):
+        out.append(
+            Line2D([], [], marker="D", ms=5, mfc="none", mec=c0, mew=1.2, ls="", label="stand-off")
+        )
     for r in roles_in(trace):
         ab = ROLE_ABBREV.get(r, r[:1])
-        out.append(Line2D([], [], marker=f"${ab}$", ms=7 if len(ab) == 1 else 9, color=ROLE_COLORS.get(r, "black"),
-                          ls="", label=f"{ab} = {ROLE_MEANING.get(r, r)}"))
+        out.append(
+            Line2D(
+                [],
+                [],
+                marker=f"${ab}$",
+                ms=7 if len(ab) == 1 else 9,
+                color=ROLE_COLORS.get(r, "black"),
+                ls="",
+                label=f"{ab} = {ROLE_MEANING.get(r, r)}",
+            )
+        )
     return out
 
 
-def draw_legend(fig: Figure, trace: dict, top: float, fontsize: float = 6.0, ncols: int | None = None) -> None:
+def draw_legend(
+    fig: Figure, trace: dict, top: float, fontsize: float = 6.0, ncols: int | None = None
+) -> None:
     """The legend in the figure band below ``top`` (figure fraction)."""
     handles = legend_handles(trace)
     width_in = fig.get_figwidth()
     cols = ncols or max(1, min(4, int(width_in / 2.5)))
-    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, top), ncols=cols, fontsize=fontsize,
-               frameon=False, handlelength=1.4, columnspacing=1.0, borderaxespad=0.2)
+    fig.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, top),
+        ncols=cols,
+        fontsize=fontsize,
+        frameon=False,
+        handlelength=1.4,
+        columnspacing=1.0,
+        borderaxespad=0.2,
+    )
 
 
 def legend_rows(trace: dict, width_px: int, dpi: int = 100) -> int:
     return -(-len(legend_handles(trace)) // max(1, min(4, int(width_px / dpi / 2.5))))
 
 
-def frame_figure(trace: dict, cell_px: int = 16, header_px: int = 24, dpi: int = 100,
-                 legend_px: int = 0) -> tuple[Figure, Axes]:
+def frame_figure(
+    trace: dict, cell_px: int = 16, header_px: int = 24, dpi: int = 100, legend_px: int = 0
+) -> tuple[Figure, Axes]:
     """A figure whose axes map each cell to exactly ``cell_px`` pixels, under a title band and
     above a legend band of ``legend_px`` pixels (0: none)."""
     w, h = trace["width"], trace["height"]
@@ -492,8 +782,16 @@ def header_title(fig: Figure, ax: Axes, header_px: int) -> None:
     fig.suptitle(text, fontsize=size, y=1 - (header_px / 2) / fig.bbox.height, va="center")
 
 
-def render_png(trace: dict, t: int, path: str | Path, *, cell_px: int = 16, header_px: int = 24,
-               legend_px: int = 0, **layers: bool) -> Path:
+def render_png(
+    trace: dict,
+    t: int,
+    path: str | Path,
+    *,
+    cell_px: int = 16,
+    header_px: int = 24,
+    legend_px: int = 0,
+    **layers: bool,
+) -> Path:
     """Write step ``t`` of ``trace`` as a PNG and return its path.
 
     Geometry (relied on by tests): the image is ``width * cell_px`` by

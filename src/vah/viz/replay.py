@@ -29,10 +29,42 @@ from vah.viz.render import ROBOT_COLORS, ROLE_ABBREV, ROLE_COLORS, ROLE_MEANING,
 
 # Fields of a trace the page uses; the rest (e.g. the operator's incoming message)
 # stays out of the file: a replay is a view, not a copy.
-_KEEP = ("method", "category", "seed", "layout", "width", "height", "blocked", "pickups", "dropoffs",
-         "robots", "rho", "t_H", "T_nom", "claim", "clusters", "status", "error", "metrics", "steps",
-         "verifier_calls", "vah_version", "real", "injections")
-_STEP_KEEP = ("t", "positions", "carrying", "delivered", "unresolved", "roles", "standoffs", "events", "plans")
+_KEEP = (
+    "method",
+    "category",
+    "seed",
+    "layout",
+    "width",
+    "height",
+    "blocked",
+    "pickups",
+    "dropoffs",
+    "robots",
+    "rho",
+    "t_H",
+    "T_nom",
+    "claim",
+    "clusters",
+    "status",
+    "error",
+    "metrics",
+    "steps",
+    "verifier_calls",
+    "vah_version",
+    "real",
+    "injections",
+)
+_STEP_KEEP = (
+    "t",
+    "positions",
+    "carrying",
+    "delivered",
+    "unresolved",
+    "roles",
+    "standoffs",
+    "events",
+    "plans",
+)
 # Fields two traces must share to be replayed in step, cell for cell.
 _SAME_GRID = ("width", "height", "blocked", "pickups", "dropoffs")
 # Fields that may differ but make a side-by-side comparison unfair; shown as a note.
@@ -68,15 +100,22 @@ def check_traces(traces: list[dict], names: list[str] | None = None) -> list[str
     for k, tr in enumerate(traces[1:], start=1):
         for key in _SAME_GRID:
             if _norm(tr.get(key)) != _norm(first.get(key)):
-                raise TraceError(f"{_label(tr, k, names)} and {_label(first, 0, names)} differ in field "
-                                 f"'{key}': a side-by-side replay needs the same grid")
+                raise TraceError(
+                    f"{_label(tr, k, names)} and {_label(first, 0, names)} differ in field "
+                    f"'{key}': a side-by-side replay needs the same grid"
+                )
         if len(tr["robots"]) != len(first["robots"]):
-            raise TraceError(f"{_label(tr, k, names)} has {len(tr['robots'])} robots, "
-                             f"{_label(first, 0, names)} {len(first['robots'])} (field 'robots')")
+            raise TraceError(
+                f"{_label(tr, k, names)} has {len(tr['robots'])} robots, "
+                f"{_label(first, 0, names)} {len(first['robots'])} (field 'robots')"
+            )
         differ = [key for key in _SAME_SCENARIO if _norm(tr.get(key)) != _norm(first.get(key))]
         if differ:
-            notes.append(f"{_label(tr, k, names)} differs from {_label(first, 0, names)} in "
-                         + ", ".join(differ) + ": not the same scenario")
+            notes.append(
+                f"{_label(tr, k, names)} differs from {_label(first, 0, names)} in "
+                + ", ".join(differ)
+                + ": not the same scenario"
+            )
     return notes
 
 
@@ -106,7 +145,7 @@ def route_changes(trace: dict) -> list[tuple[int, list[int]]]:
             i = int(rid)
             if k >= t_h and i in current:
                 k0, old = current[i]
-                rest = old[k - k0:] or old[-1:]
+                rest = old[k - k0 :] or old[-1:]
                 if _trim(rest) != _trim(path):
                     changed.append(i)
             current[i] = (k, path)
@@ -158,8 +197,13 @@ def cascade_series(trace: dict) -> dict[str, list]:
     run = 0
     for k, st in enumerate(steps):
         if t0 is not None and k > t0:
-            moved = sum(tuple(a) != tuple(b) for a, b in zip(steps[k - 1]["positions"], st["positions"], strict=False))
-            nom_moved = sum(nom_at(i, k - 1) != nom_at(i, k) for i in range(n)) if nom is not None else 0
+            moved = sum(
+                tuple(a) != tuple(b)
+                for a, b in zip(steps[k - 1]["positions"], st["positions"], strict=False)
+            )
+            nom_moved = (
+                sum(nom_at(i, k - 1) != nom_at(i, k) for i in range(n)) if nom is not None else 0
+            )
             run += moved - nom_moved
         excess.append(run if (nom is not None and t0 is not None) else None)
         u = len(st.get("unresolved") or [])
@@ -177,8 +221,13 @@ def derived(trace: dict) -> dict:
         for i in rs:
             if first[i] is None:
                 first[i] = t
-    return {"routes": routes, "verified": cluster_verifications(trace), "nominal": nominal_paths(trace),
-            "series": cascade_series(trace), "changed_from": first}
+    return {
+        "routes": routes,
+        "verified": cluster_verifications(trace),
+        "nominal": nominal_paths(trace),
+        "series": cascade_series(trace),
+        "changed_from": first,
+    }
 
 
 def _slim(trace: dict, name: str) -> dict:
@@ -191,7 +240,9 @@ def _slim(trace: dict, name: str) -> dict:
     return out
 
 
-def replay_html(traces: list[dict], names: list[str] | None = None, title: str | None = None) -> str:
+def replay_html(
+    traces: list[dict], names: list[str] | None = None, title: str | None = None
+) -> str:
     """The replay page for ``traces`` as one HTML string."""
     notes = check_traces(traces, names)
     labels = [names[k] if names else f"{tr.get('method', '?')}" for k, tr in enumerate(traces)]
@@ -207,10 +258,16 @@ def replay_html(traces: list[dict], names: list[str] | None = None, title: str |
     data = json.dumps(payload, separators=(",", ":"), allow_nan=False).replace("<", "\\u003c")
     if title is None:
         first = traces[0]
-        title = (f"vah replay: {' vs '.join(labels)} - {first.get('layout', '?')}, "
-                 f"{first.get('category', '?')}, seed {first.get('seed', '?')}")
-    return (_TEMPLATE.replace("__TITLE__", html.escape(title))
-            .replace("__CSS__", _CSS).replace("__JS__", _JS).replace("__DATA__", data))
+        title = (
+            f"vah replay: {' vs '.join(labels)} - {first.get('layout', '?')}, "
+            f"{first.get('category', '?')}, seed {first.get('seed', '?')}"
+        )
+    return (
+        _TEMPLATE.replace("__TITLE__", html.escape(title))
+        .replace("__CSS__", _CSS)
+        .replace("__JS__", _JS)
+        .replace("__DATA__", data)
+    )
 
 
 def write_replay(traces: list[dict], path: str | Path, names: list[str] | None = None) -> Path:

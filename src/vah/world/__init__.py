@@ -5,6 +5,18 @@ from vah.world.grid import INF, Cell, Grid, format_map, parse_map, read_map
 from vah.world.layout import DEFAULT_LAYOUT, Layout, generate_stations, load_layout
 
 __all__ = [
-    "INF", "Allocation", "Cell", "DEFAULT_LAYOUT", "Grid", "Job", "Layout", "allocate", "format_map",
-    "generate_stations", "load_layout", "parse_map", "read_map", "station_quotas",
+    "INF",
+    "Allocation",
+    "Cell",
+    "DEFAULT_LAYOUT",
+    "Grid",
+    "Job",
+    "Layout",
+    "allocate",
+    "format_map",
+    "generate_stations",
+    "load_layout",
+    "parse_map",
+    "read_map",
+    "station_quotas",
 ]

@@ -81,4 +81,7 @@ def allocate(layout: Layout, robots: int) -> Allocation:
 
 def describe(layout: Layout, alloc: Allocation) -> list[tuple[int, Cell, Cell, Cell]]:
     g = layout.grid
-    return [(i, g.cell(alloc.starts[i]), g.cell(j.pickup), g.cell(j.dropoff)) for i, j in enumerate(alloc.jobs)]
+    return [
+        (i, g.cell(alloc.starts[i]), g.cell(j.pickup), g.cell(j.dropoff))
+        for i, j in enumerate(alloc.jobs)
+    ]

@@ -39,7 +39,9 @@ def _capped(problems: list[str]) -> list[str]:
     return problems[:MAX_PROBLEMS] + [f"... and {len(problems) - MAX_PROBLEMS} more problem(s)"]
 
 
-def choice_problems(layout: Layout, robots: int, triples: Iterable[tuple[int, int, int]]) -> list[str]:
+def choice_problems(
+    layout: Layout, robots: int, triples: Iterable[tuple[int, int, int]]
+) -> list[str]:
     """Problems of (robot, station index, drop-off index) triples; empty when they are valid.
 
     Checks ids and duplicates first; only a well-formed choice is checked against the
@@ -54,15 +56,23 @@ def choice_problems(layout: Layout, robots: int, triples: Iterable[tuple[int, in
             continue
         per_robot.setdefault(robot, []).append((station, drop))
         if not 0 <= station < ns:
-            problems.append(f"robot {robot}: station {station} does not exist (stations are 0..{ns - 1})")
+            problems.append(
+                f"robot {robot}: station {station} does not exist (stations are 0..{ns - 1})"
+            )
         if not 0 <= drop < nd:
-            problems.append(f"robot {robot}: drop-off {drop} does not exist (drop-offs are 0..{nd - 1})")
+            problems.append(
+                f"robot {robot}: drop-off {drop} does not exist (drop-offs are 0..{nd - 1})"
+            )
     for robot, got in sorted(per_robot.items()):
         if len(got) > 1:
-            problems.append(f"robot {robot} is assigned {len(got)} times; give each robot exactly one assignment")
+            problems.append(
+                f"robot {robot} is assigned {len(got)} times; give each robot exactly one assignment"
+            )
     missing = [i for i in range(robots) if i not in per_robot]
     if missing:
-        shown = ", ".join(map(str, missing[:MAX_PROBLEMS])) + (", ..." if len(missing) > MAX_PROBLEMS else "")
+        shown = ", ".join(map(str, missing[:MAX_PROBLEMS])) + (
+            ", ..." if len(missing) > MAX_PROBLEMS else ""
+        )
         problems.append(f"{len(missing)} robot(s) have no assignment: {shown}")
     if problems:
         return _capped(problems)
@@ -71,12 +81,16 @@ def choice_problems(layout: Layout, robots: int, triples: Iterable[tuple[int, in
     return allocation_problems(layout, allocation_of(layout, robots, stations, drops))
 
 
-def allocation_of(layout: Layout, robots: int, stations: Sequence[int], dropoffs: Sequence[int]) -> Allocation:
+def allocation_of(
+    layout: Layout, robots: int, stations: Sequence[int], dropoffs: Sequence[int]
+) -> Allocation:
     """The `Allocation` of a choice (indices into ``layout.pickups`` / ``layout.dropoffs``); not checked."""
     g = layout.grid
     starts = tuple(g.id(c) for c in layout.starts[:robots])
-    jobs = tuple(Job(g.id(layout.pickups[s]), g.id(layout.dropoffs[d]), s)
-                 for s, d in zip(stations, dropoffs, strict=True))
+    jobs = tuple(
+        Job(g.id(layout.pickups[s]), g.id(layout.dropoffs[d]), s)
+        for s, d in zip(stations, dropoffs, strict=True)
+    )
     return Allocation(starts, jobs)
 
 
@@ -105,12 +119,18 @@ def allocation_problems(layout: Layout, alloc: Allocation) -> list[str]:
     load = Counter(j.station for j in alloc.jobs)
     for s in range(len(pickups)):
         if load[s] > hi:
-            problems.append(f"station {s} serves {load[s]} robots, over its capacity of {hi} (N/3 per station)")
+            problems.append(
+                f"station {s} serves {load[s]} robots, over its capacity of {hi} (N/3 per station)"
+            )
         elif load[s] < lo:
-            problems.append(f"station {s} serves {load[s]} robots, fewer than {lo} (N/3 per station)")
+            problems.append(
+                f"station {s} serves {load[s]} robots, fewer than {lo} (N/3 per station)"
+            )
     for i, j in enumerate(alloc.jobs):
         if not 0 <= j.station < len(pickups) or j.pickup != pickups[j.station]:
-            problems.append(f"robot {i}: pickup {g.cell(j.pickup)} is not station {j.station}'s cell")
+            problems.append(
+                f"robot {i}: pickup {g.cell(j.pickup)} is not station {j.station}'s cell"
+            )
         if j.dropoff not in dropoffs:
             problems.append(f"robot {i}: {g.cell(j.dropoff)} is not a drop-off")
     users: dict[int, list[int]] = {}
@@ -118,18 +138,26 @@ def allocation_problems(layout: Layout, alloc: Allocation) -> list[str]:
         users.setdefault(j.dropoff, []).append(i)
     for cell, rs in users.items():
         if len(rs) > 1:
-            problems.append(f"drop-off {g.cell(cell)} is given to robots {', '.join(map(str, rs))}; "
-                            "each robot needs its own drop-off")
+            problems.append(
+                f"drop-off {g.cell(cell)} is given to robots {', '.join(map(str, rs))}; "
+                "each robot needs its own drop-off"
+            )
     if layout.paired_dropoffs:
         for i, j in enumerate(alloc.jobs):
             if i < len(layout.dropoffs) and j.dropoff != g.id(layout.dropoffs[i]):
-                problems.append(f"robot {i}: its drop-off is fixed to drop-off {i} {layout.dropoffs[i]} "
-                                f"(the scenario pairs them), not {g.cell(j.dropoff)}")
+                problems.append(
+                    f"robot {i}: its drop-off is fixed to drop-off {i} {layout.dropoffs[i]} "
+                    f"(the scenario pairs them), not {g.cell(j.dropoff)}"
+                )
     for i, (st, j) in enumerate(zip(alloc.starts, alloc.jobs, strict=True)):
         if g.distances(j.pickup)[st] >= INF:
-            problems.append(f"robot {i} cannot reach its pickup {g.cell(j.pickup)} from its start {g.cell(st)}")
+            problems.append(
+                f"robot {i} cannot reach its pickup {g.cell(j.pickup)} from its start {g.cell(st)}"
+            )
         elif g.distances(j.dropoff)[j.pickup] >= INF:
-            problems.append(f"robot {i} cannot reach its drop-off {g.cell(j.dropoff)} from its pickup")
+            problems.append(
+                f"robot {i} cannot reach its drop-off {g.cell(j.dropoff)} from its pickup"
+            )
     return _capped(problems)
 
 
@@ -145,5 +173,12 @@ def allocation_cost(layout: Layout, alloc: Allocation) -> int:
     return total
 
 
-__all__ = ["MAX_PROBLEMS", "allocation_cost", "allocation_of", "allocation_problems", "choice_of",
-           "choice_problems", "station_capacity"]
+__all__ = [
+    "MAX_PROBLEMS",
+    "allocation_cost",
+    "allocation_of",
+    "allocation_problems",
+    "choice_of",
+    "choice_problems",
+    "station_capacity",
+]

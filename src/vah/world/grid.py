@@ -33,16 +33,28 @@ class Grid:
     order (up, left, right, down), so every search that walks it is deterministic.
     """
 
-    __slots__ = ("width", "height", "blocked", "neighbours", "name", "_dist_cache", "_cold_cache",
-                 "_csr")
+    __slots__ = (
+        "width",
+        "height",
+        "blocked",
+        "neighbours",
+        "name",
+        "_dist_cache",
+        "_cold_cache",
+        "_csr",
+    )
 
-    def __init__(self, width: int, height: int, blocked: Iterable[bool], name: str = "grid") -> None:
+    def __init__(
+        self, width: int, height: int, blocked: Iterable[bool], name: str = "grid"
+    ) -> None:
         self.width = width
         self.height = height
         self.name = name
         self.blocked = bytes(1 if b else 0 for b in blocked)
         if len(self.blocked) != width * height:
-            raise LayoutError(f"{name}: {len(self.blocked)} cells given for a {width} x {height} grid")
+            raise LayoutError(
+                f"{name}: {len(self.blocked)} cells given for a {width} x {height} grid"
+            )
         nb: list[tuple[int, ...]] = []
         bl = self.blocked
         for c in range(width * height):
@@ -161,8 +173,13 @@ class Grid:
                 heappush(q, (gn + d0[y], -gn, y))
         return INF
 
-    def distance_rows(self, roots: list[int], cols: list[int], walls: frozenset[int] = frozenset(),
-                      walls_at: str = "roots"):
+    def distance_rows(
+        self,
+        roots: list[int],
+        cols: list[int],
+        walls: frozenset[int] = frozenset(),
+        walls_at: str = "roots",
+    ):
         """Distances from every root to every cell of ``cols`` on paths that enter no
         wall, one compiled BFS per root (an int64 array, ``INF`` where unreachable).
 
@@ -184,11 +201,11 @@ class Grid:
         bad = np.frombuffer(self.blocked, dtype=np.uint8).astype(bool)
         block = max(1, 2_000_000 // self.size)
         for s in range(0, len(roots), block):
-            rs = roots[s:s + block]
+            rs = roots[s : s + block]
             d = shortest_path(graph, method="D", directed=True, unweighted=True, indices=rs)
             d = np.atleast_2d(d)[:, cidx]
             d[np.isinf(d)] = INF
-            out[s:s + block] = d.astype(np.int64)
+            out[s : s + block] = d.astype(np.int64)
         if bad.any():
             out[:, bad[cidx]] = INF  # a blocked cell is never reached (it has no edges anyway)
             out[bad[np.asarray(roots, dtype=np.int64)], :] = INF
@@ -293,7 +310,9 @@ def parse_map(text: str, name: str = "<map>") -> Grid:
     while i < len(lines) and lines[i].strip().lower() != "map":
         parts = lines[i].split()
         if len(parts) != 2 or parts[0].lower() not in ("type", "height", "width"):
-            raise LayoutError(f"{name}:{i + 1}: expected a header line 'type|height|width VALUE' or 'map', got {lines[i]!r}")
+            raise LayoutError(
+                f"{name}:{i + 1}: expected a header line 'type|height|width VALUE' or 'map', got {lines[i]!r}"
+            )
         header[parts[0].lower()] = parts[1]
         i += 1
     if i == len(lines):
@@ -304,32 +323,44 @@ def parse_map(text: str, name: str = "<map>") -> Grid:
         v = header[key]
         # ASCII digits only: str.isdigit accepts '²', which int() does not
         if not (v.isascii() and v.isdigit() and len(v) <= 9 and int(v) > 0):
-            raise LayoutError(f"{name}: header '{key}' must be a positive integer, got {short_repr(v)}")
+            raise LayoutError(
+                f"{name}: header '{key}' must be a positive integer, got {short_repr(v)}"
+            )
     w, h = int(header["width"]), int(header["height"])
     cap = limit("map_cells")
     if w * h > cap:
-        raise LayoutError(f"{name}: a {w} x {h} map has {w * h:,} cells, over the limit of {cap:,} "
-                          "(raise it with VAH_MAX_MAP_CELLS)")
+        raise LayoutError(
+            f"{name}: a {w} x {h} map has {w * h:,} cells, over the limit of {cap:,} "
+            "(raise it with VAH_MAX_MAP_CELLS)"
+        )
     rows = lines[i + 1 :]
     first = i + 2  # 1-based line number of the first row
     if len(rows) != h:
-        raise LayoutError(f"{name}: header says height {h} but {len(rows)} map rows follow (from line {first})")
+        raise LayoutError(
+            f"{name}: header says height {h} but {len(rows)} map rows follow (from line {first})"
+        )
     blocked: list[bool] = []
     for y, row in enumerate(rows):
         if len(row) != w:
-            raise LayoutError(f"{name}:{first + y}: row {y} has {len(row)} cells, header says width {w} (ragged rows)")
+            raise LayoutError(
+                f"{name}:{first + y}: row {y} has {len(row)} cells, header says width {w} (ragged rows)"
+            )
         for x, ch in enumerate(row):
             if ch in FREE_CHARS:
                 blocked.append(False)
             elif ch in BLOCKED_CHARS:
                 blocked.append(True)
             else:
-                raise LayoutError(f"{name}:{first + y}: unknown character {ch!r} at cell ({x}, {y})")
+                raise LayoutError(
+                    f"{name}:{first + y}: unknown character {ch!r} at cell ({x}, {y})"
+                )
     return Grid(w, h, blocked, name=name)
 
 
 def format_map(grid: Grid) -> str:
     rows = []
     for y in range(grid.height):
-        rows.append("".join("@" if grid.blocked[y * grid.width + x] else "." for x in range(grid.width)))
+        rows.append(
+            "".join("@" if grid.blocked[y * grid.width + x] else "." for x in range(grid.width))
+        )
     return f"type octile\nheight {grid.height}\nwidth {grid.width}\nmap\n" + "\n".join(rows) + "\n"

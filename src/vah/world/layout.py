@@ -89,10 +89,16 @@ def _cells(name: str, text: str, data: dict, key: str) -> tuple[Cell, ...]:
     if raw is None:
         raise LayoutError(f"{name}: side file lacks '{key}' (a list of [x, y] cells)")
     if not isinstance(raw, list):
-        raise LayoutError(f"{name}: '{key}' must be a list of [x, y] cells, got {type(raw).__name__}")
+        raise LayoutError(
+            f"{name}: '{key}' must be a list of [x, y] cells, got {type(raw).__name__}"
+        )
     out = []
     for item in raw:
-        if not (isinstance(item, list) and len(item) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in item)):
+        if not (
+            isinstance(item, list)
+            and len(item) == 2
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in item)
+        ):
             raise LayoutError(f"{name}: '{key}' entry {item!r} is not an [x, y] pair of integers")
         out.append((item[0], item[1]))
     return tuple(out)
@@ -102,14 +108,22 @@ def validate_stations(layout: Layout, text: str = "") -> None:
     """Stations on free in-bounds cells, distinct, and all mutually reachable."""
     g, name = layout.grid, layout.source
     seen: dict[Cell, str] = {}
-    for kind, cells in (("pickup", layout.pickups), ("drop-off", layout.dropoffs), ("start", layout.starts)):
+    for kind, cells in (
+        ("pickup", layout.pickups),
+        ("drop-off", layout.dropoffs),
+        ("start", layout.starts),
+    ):
         for c in cells:
             if not g.in_bounds(c):
-                raise LayoutError(f"{_where(name, text, c)}: {kind} cell {c} lies outside the {g.width} x {g.height} grid")
+                raise LayoutError(
+                    f"{_where(name, text, c)}: {kind} cell {c} lies outside the {g.width} x {g.height} grid"
+                )
             if g.blocked[g.id(c)]:
                 raise LayoutError(f"{_where(name, text, c)}: {kind} cell {c} is on a blocked cell")
             if kind != "start" and c in seen:
-                raise LayoutError(f"{_where(name, text, c)}: {kind} cell {c} is already a {seen[c]}")
+                raise LayoutError(
+                    f"{_where(name, text, c)}: {kind} cell {c} is already a {seen[c]}"
+                )
             if kind == "start" and c in seen and seen[c] == "start":
                 raise LayoutError(f"{_where(name, text, c)}: start cell {c} is listed twice")
             seen.setdefault(c, kind)
@@ -121,7 +135,11 @@ def validate_stations(layout: Layout, text: str = "") -> None:
         raise LayoutError(f"{name}: no start cells listed")
     anchor = g.id(layout.pickups[0])
     dist = g.distances(anchor)
-    for kind, cells in (("pickup", layout.pickups), ("drop-off", layout.dropoffs), ("start", layout.starts)):
+    for kind, cells in (
+        ("pickup", layout.pickups),
+        ("drop-off", layout.dropoffs),
+        ("start", layout.starts),
+    ):
         for c in cells:
             if dist[g.id(c)] >= INF:
                 raise LayoutError(
@@ -150,8 +168,10 @@ def load_side_file(path: Path, grid: Grid | None = None) -> Layout:
         grid = read_map(map_path)
     unknown = set(data) - {"map", "pickups", "dropoffs", "starts", "name", "paired_dropoffs"}
     if unknown:
-        raise LayoutError(f"{path}: unknown key(s) {sorted(unknown)}; expected map, pickups, dropoffs, starts, "
-                          "paired_dropoffs")
+        raise LayoutError(
+            f"{path}: unknown key(s) {sorted(unknown)}; expected map, pickups, dropoffs, starts, "
+            "paired_dropoffs"
+        )
     paired = data.get("paired_dropoffs", False)
     if not isinstance(paired, bool):
         raise LayoutError(f"{path}: 'paired_dropoffs' must be true or false, got {paired!r}")
@@ -165,8 +185,10 @@ def load_side_file(path: Path, grid: Grid | None = None) -> Layout:
         paired_dropoffs=paired,
     )
     if paired and len(layout.dropoffs) != len(layout.starts):
-        raise LayoutError(f"{path}: paired_dropoffs needs one drop-off per start, got {len(layout.dropoffs)} "
-                          f"drop-offs and {len(layout.starts)} starts")
+        raise LayoutError(
+            f"{path}: paired_dropoffs needs one drop-off per start, got {len(layout.dropoffs)} "
+            f"drop-offs and {len(layout.starts)} starts"
+        )
     validate_stations(layout, text)
     return layout
 
@@ -210,7 +232,9 @@ def generate_stations(grid: Grid, robots: int, seed: int, source: str, pickups: 
         x, y = c % w, c // w
         if x == 0 or y == 0 or x == w - 1 or y == grid.height - 1:
             return False
-        return all(not grid.blocked[(y + dy) * w + x + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1))
+        return all(
+            not grid.blocked[(y + dy) * w + x + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)
+        )
 
     cand = sorted(c for c in best if open_cell(c))
     need = pickups + 2 * max(robots, 12)
@@ -277,6 +301,13 @@ def load_layout(path: str | Path | None = None, *, robots: int = 12, seed: int =
     side = p.with_suffix(".toml")
     if side.exists():
         lay = load_side_file(side, grid)
-        return Layout(lay.grid, lay.pickups, lay.dropoffs, lay.starts, source=lay.source, map_path=str(p),
-                      paired_dropoffs=lay.paired_dropoffs)
+        return Layout(
+            lay.grid,
+            lay.pickups,
+            lay.dropoffs,
+            lay.starts,
+            source=lay.source,
+            map_path=str(p),
+            paired_dropoffs=lay.paired_dropoffs,
+        )
     return generate_stations(grid, robots, seed, str(p))

@@ -38,7 +38,11 @@ def parse_scen(text: str, name: str = "<scen>") -> list[ScenEntry]:
     """The entries of a ``.scen`` text; every defect names the file and line."""
     lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
     if not lines or lines[0].strip().lower() not in ("version 1", "version 1.0"):
-        raise LayoutError(f"{name}:1: expected 'version 1', got {lines[0][:40]!r}" if lines else f"{name}: empty file")
+        raise LayoutError(
+            f"{name}:1: expected 'version 1', got {lines[0][:40]!r}"
+            if lines
+            else f"{name}: empty file"
+        )
     out = []
     for k, line in enumerate(lines[1:], start=2):
         if not line.strip():
@@ -47,13 +51,17 @@ def parse_scen(text: str, name: str = "<scen>") -> list[ScenEntry]:
         if len(f) != 9:
             f = line.split()
         if len(f) != 9:
-            raise LayoutError(f"{name}:{k}: expected 9 tab-separated fields (bucket, map, width, height, "
-                              f"start x, start y, goal x, goal y, optimal length), got {len(f)}")
+            raise LayoutError(
+                f"{name}:{k}: expected 9 tab-separated fields (bucket, map, width, height, "
+                f"start x, start y, goal x, goal y, optimal length), got {len(f)}"
+            )
         try:
             bucket, w, h, sx, sy, gx, gy = (int(f[i]) for i in (0, 2, 3, 4, 5, 6, 7))
             opt = float(f[8])
         except ValueError:
-            raise LayoutError(f"{name}:{k}: a number field is not a number: {line.strip()[:80]!r}") from None
+            raise LayoutError(
+                f"{name}:{k}: a number field is not a number: {line.strip()[:80]!r}"
+            ) from None
         out.append(ScenEntry(bucket, f[1], w, h, (sx, sy), (gx, gy), opt))
     if not out:
         raise LayoutError(f"{name}: no agent lines after 'version 1'")
@@ -74,16 +82,22 @@ def check_scen(entries: list[ScenEntry], grid: Grid, map_path: str | Path, name:
         if Path(e.map).name != mp.name:
             raise LayoutError(f"{name}:{line}: scenario is for map {e.map!r}, not {mp.name!r}")
         if (e.width, e.height) != (grid.width, grid.height):
-            raise LayoutError(f"{name}:{line}: scenario says {e.width} x {e.height}, but {mp.name} is "
-                              f"{grid.width} x {grid.height}")
+            raise LayoutError(
+                f"{name}:{line}: scenario says {e.width} x {e.height}, but {mp.name} is "
+                f"{grid.width} x {grid.height}"
+            )
         for what, c in (("start", e.start), ("goal", e.goal)):
             if not grid.in_bounds(c):
-                raise LayoutError(f"{name}:{line}: {what} {c} lies outside the {grid.width} x {grid.height} grid")
+                raise LayoutError(
+                    f"{name}:{line}: {what} {c} lies outside the {grid.width} x {grid.height} grid"
+                )
             if grid.blocked[grid.id(c)]:
                 raise LayoutError(f"{name}:{line}: {what} {c} is on a blocked cell of {mp.name}")
 
 
-def scen_layout(map_path: str | Path, scen_path: str | Path, robots: int, station_seed: int = 0) -> Layout:
+def scen_layout(
+    map_path: str | Path, scen_path: str | Path, robots: int, station_seed: int = 0
+) -> Layout:
     """The layout of MAP with the first ``robots`` starts and goals of the scenario, paired:
     robot i starts on line i's start and its drop-off is line i's goal.
 
@@ -98,7 +112,9 @@ def scen_layout(map_path: str | Path, scen_path: str | Path, robots: int, statio
     grid = read_map(mp)
     entries = read_scen(sp)
     if len(entries) < robots:
-        raise LayoutError(f"{sp}: {len(entries)} agent line(s), but N = {robots} robots need one each")
+        raise LayoutError(
+            f"{sp}: {len(entries)} agent line(s), but N = {robots} robots need one each"
+        )
     entries = entries[:robots]
     check_scen(entries, grid, mp, str(sp))
     starts = tuple(e.start for e in entries)
@@ -110,9 +126,18 @@ def scen_layout(map_path: str | Path, scen_path: str | Path, robots: int, statio
         pickups = generate_stations(grid, robots, station_seed, str(mp)).pickups
     clash = [c for c in pickups if c in set(goals)]
     if clash:
-        raise LayoutError(f"{sp}: goal {clash[0]} is also a pickup station of {mp.name}; drop the line or edit the stations")
-    lay = Layout(grid, tuple(pickups), goals, starts, source=f"{mp}+{sp.name}", map_path=str(mp),
-                 paired_dropoffs=True)
+        raise LayoutError(
+            f"{sp}: goal {clash[0]} is also a pickup station of {mp.name}; drop the line or edit the stations"
+        )
+    lay = Layout(
+        grid,
+        tuple(pickups),
+        goals,
+        starts,
+        source=f"{mp}+{sp.name}",
+        map_path=str(mp),
+        paired_dropoffs=True,
+    )
     validate_stations(lay)
     return lay
 
@@ -122,7 +147,11 @@ def write_scen(entries: list[ScenEntry]) -> str:
     lines = ["version 1"]
     for e in entries:
         opt = f"{e.optimal:.8f}" if e.optimal != int(e.optimal) else f"{int(e.optimal)}"
-        lines.append("\t".join(str(v) for v in (e.bucket, e.map, e.width, e.height, *e.start, *e.goal)) + "\t" + opt)
+        lines.append(
+            "\t".join(str(v) for v in (e.bucket, e.map, e.width, e.height, *e.start, *e.goal))
+            + "\t"
+            + opt
+        )
     return "\n".join(lines) + "\n"
 
 
