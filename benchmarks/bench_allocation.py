@@ -109,10 +109,12 @@ def main() -> int:
             update={"base_url": srv.start(), "model": f"fake-{args.fake}", "timeout": 30.0}
         )
         print(
-            f"no endpoint configured: the local fake server answers with the {args.fake} heuristic (NOT a model)"
+            f"no endpoint configured: the local fake server answers with the {args.fake} "
+            "heuristic (NOT a model)"
         )
     print(
-        f"endpoint {cfg.base_url} model {cfg.model}; cost = sum of d(start, pickup) + d(pickup, drop-off)"
+        f"endpoint {cfg.base_url} model {cfg.model}; cost = sum of d(start, pickup) + d(pickup, "
+        "drop-off)"
     )
     print(f"{'N':>4} {'source':>9} {'attempts':>8} {'exact':>7} {'llm':>7} {'gap':>6} {'gap %':>7}")
     try:
@@ -121,15 +123,15 @@ def main() -> int:
             rec = allocator.allocate(get_layout(args.layout, n), n).record
             gap = rec.cost - rec.exact_cost
             print(
-                f"{n:>4} {rec.source:>9} {rec.attempts:>8} {rec.exact_cost:>7} {rec.cost:>7} {gap:>+6d} "
-                f"{100 * gap / max(rec.exact_cost, 1):>+6.1f}%"
+                f"{n:>4} {rec.source:>9} {rec.attempts:>8} {rec.exact_cost:>7} {rec.cost:>7} "
+                f"{gap:>+6d} {100 * gap / max(rec.exact_cost, 1):>+6.1f}%"
             )
             if rec.why:
                 print(f"     fallback: {rec.why[:200]}")
         print(
-            f"calls {allocator.counters.calls}, attempts {allocator.counters.attempts}, invalid answers "
-            f"{allocator.counters.invalid_answers}, fallbacks {allocator.counters.fallbacks}, tokens "
-            f"{allocator.counters.total_tokens}"
+            f"calls {allocator.counters.calls}, attempts {allocator.counters.attempts}, invalid "
+            f"answers {allocator.counters.invalid_answers}, fallbacks "
+            f"{allocator.counters.fallbacks}, tokens {allocator.counters.total_tokens}"
         )
     finally:
         if srv is not None:

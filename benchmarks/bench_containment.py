@@ -310,9 +310,9 @@ def main() -> None:
         ]
         cpu = sum(x["cpu"] for x in runs)
         print(
-            f"\n[{v}] mean CCR {sum(vals) / len(vals):.3f}, min {min(vals):.2f}, "
-            f">= paper in {reach}/{len(conds)}; I(q)=1 coverage {cov1:.4f}; "
-            f"runs with trace violations {probs}; invalid V answers {bad}; not ok {len(failed)}; VAH CPU {cpu:.1f} s"
+            f"\n[{v}] mean CCR {sum(vals) / len(vals):.3f}, min {min(vals):.2f}, >= paper in "
+            f"{reach}/{len(conds)}; I(q)=1 coverage {cov1:.4f}; runs with trace violations "
+            f"{probs}; invalid V answers {bad}; not ok {len(failed)}; VAH CPU {cpu:.1f} s"
         )
         for c in cats:
             print(
@@ -343,13 +343,13 @@ def main() -> None:
     why_rows: list[str] = []
     if "final" in variants:
         print(
-            "\nwhy (final): per condition, the initial call's I(q)=1 clusters, the share split (no stand-off sees "
-            "them whole), the share some robot sees whole on its way, verifiers used on their way; excess by role "
-            "and Naive's"
+            "\nwhy (final): per condition, the initial call's I(q)=1 clusters, the share split "
+            "(no stand-off sees them whole), the share some robot sees whole on its way, "
+            "verifiers used on their way; excess by role and Naive's"
         )
         print(
-            f"  {'cond':10s} {'q1':>4s} {'split':>6s} {'on-way':>7s} {'used':>5s} {'Verify':>7s} {'Adapt':>6s} {'naive':>6s}"
-            f" {'meet':>5s} {'no-Hold':>8s} {'T_min':>6s} {'T':>5s}"
+            f"  {'cond':10s} {'q1':>4s} {'split':>6s} {'on-way':>7s} {'used':>5s} {'Verify':>7s} "
+            f"{'Adapt':>6s} {'naive':>6s} {'meet':>5s} {'no-Hold':>8s} {'T_min':>6s} {'T':>5s}"
         )
         for cond in conds:
             rs = [r for r in rows if r["key"][:2] == cond]
@@ -364,19 +364,21 @@ def main() -> None:
             q1 = max(1, w["q1"])
             why_rows.append(
                 f"| {cond[0].capitalize()} {cond[1]} | {w['q1']} | {100 * w['split'] / q1:.0f}% | "
-                f"{100 * w['onpath_possible'] / q1:.0f}% | {w['onpath_used']} | {pr['Verify']} | {pr['Adapt']} | "
-                f"{sum(r['naive'] for r in rs)} | {w['meet']} | {w['cannot_hold']} | "
-                f"{w['T_min'] / len(rs):.1f} | {w['T'] / len(rs):.1f} |"
+                f"{100 * w['onpath_possible'] / q1:.0f}% | {w['onpath_used']} | {pr['Verify']} | "
+                f"{pr['Adapt']} | {sum(r['naive'] for r in rs)} | {w['meet']} | "
+                f"{w['cannot_hold']} | {w['T_min'] / len(rs):.1f} | {w['T'] / len(rs):.1f} |"
             )
             print(
-                f"  {cond[0]:6s}{cond[1]:>4d} {w['q1']:4d} {100 * w['split'] / q1:5.0f}% {100 * w['onpath_possible'] / q1:6.0f}% "
-                f"{w['onpath_used']:5d} {pr['Verify']:7d} {pr['Adapt']:6d} {sum(r['naive'] for r in rs):6d}"
-                f" {w['meet']:5d} {w['cannot_hold']:8d} {w['T_min'] / len(rs):6.1f} {w['T'] / len(rs):5.1f}"
+                f"  {cond[0]:6s}{cond[1]:>4d} {w['q1']:4d} {100 * w['split'] / q1:5.0f}% "
+                f"{100 * w['onpath_possible'] / q1:6.0f}% {w['onpath_used']:5d} {pr['Verify']:7d} "
+                f"{pr['Adapt']:6d} {sum(r['naive'] for r in rs):6d} {w['meet']:5d} "
+                f"{w['cannot_hold']:8d} {w['T_min'] / len(rs):6.1f} {w['T'] / len(rs):5.1f}"
             )
     bad = sum(1 for r in rows if r["unseen_entries"])
     print(
-        f"\noracle bound: in {len(rows) - bad} of {len(rows)} repetitions no robot on its trusted plan ever enters "
-        f"a claimed cell before it is observed (rho = 2 sees it first): holding every trusted plan would cost 0 excess"
+        f"\noracle bound: in {len(rows) - bad} of {len(rows)} repetitions no robot on its trusted "
+        "plan ever enters a claimed cell before it is observed (rho = 2 sees it first): holding "
+        "every trusted plan would cost 0 excess"
     )
     if a.markdown:
         print("\n| variant | " + " | ".join(f"{c} {n}" for c, n in conds) + " | mean |")
@@ -395,8 +397,9 @@ def main() -> None:
         )
         if why_rows:
             print(
-                "\n| condition | I(q)=1 clusters | split | seen whole on someone's way | verifiers used on their way "
-                "| Verify excess | Adapt excess | Naive's excess | meet | no Hold | T_min | T |"
+                "\n| condition | I(q)=1 clusters | split | seen whole on someone's way | "
+                "verifiers used on their way | Verify excess | Adapt excess | Naive's excess | "
+                "meet | no Hold | T_min | T |"
             )
             print("| --- |" + " ---: |" * 11)
             print("\n".join(why_rows))

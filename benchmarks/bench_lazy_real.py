@@ -64,7 +64,8 @@ def main() -> None:
                     runs[(p, cat)] += 1
     names = ("vah (lazy)", "vah (strict)", "naive")
     print(
-        f"summed D_m (over Oracle when p > 0, else Nominal), N in {a.robots}, {a.reps} repetitions each"
+        f"summed D_m (over Oracle when p > 0, else Nominal), N in {a.robots}, {a.reps} "
+        "repetitions each"
     )
     print(f"  {'p':>5s} {'category':8s} {'runs':>4s} " + " ".join(f"{x:>13s}" for x in names))
     for p in fractions:

@@ -5,7 +5,8 @@ Prints, per order, the CPU seconds of `plan_fleet`, the A* expansions, the sum o
 costs and the makespan. Index order is what `Fleet.replan` does today; this measures
 what the other order would change before anyone adopts it.
 
-    python benchmarks/bench_order.py [--map ../shared/maps/warehouse-20-40-10-2-1.map] [--robots 500]
+    python benchmarks/bench_order.py \\
+        [--map ../shared/maps/warehouse-20-40-10-2-1.map] [--robots 500]
 
 CPU seconds on a shared machine are noisy: repeat for anything finer than a factor.
 """
@@ -42,8 +43,8 @@ def main() -> None:
         soc = sum(tr.end for tr in plans.values())
         mk = max(tr.end for tr in plans.values())
         print(
-            f"{Path(a.map).stem} N={a.robots} {name:22s} cpu {cpu:7.2f} s  expanded {STATS['expanded']:>9,}  "
-            f"SoC {soc}  makespan {mk}"
+            f"{Path(a.map).stem} N={a.robots} {name:22s} cpu {cpu:7.2f} s  expanded "
+            f"{STATS['expanded']:>9,}  SoC {soc}  makespan {mk}"
         )
 
 

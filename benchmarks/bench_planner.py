@@ -110,13 +110,15 @@ def main() -> None:
     if a.instances:
         rows = instances(Path(a.bench_dir), Path(a.maps_dir), a.repeat)
         print(
-            "| instance | agents | vah SoC | ECBS SoC | SoC ratio | vah CPU s (min / median) | ECBS s | time ratio |"
+            "| instance | agents | vah SoC | ECBS SoC | SoC ratio | vah CPU s (min / median) | "
+            "ECBS s | time ratio |"
         )
         print("| --- | --- | --- | --- | --- | --- | --- | --- |")
         for r in rows:
             print(
-                f"| {r['instance']} | {r['agents']} | {r['soc']} | {r['ecbs_soc']} | {r['soc'] / max(r['ecbs_soc'], 1):.3f} "
-                f"| {r['min_s']:.4f} / {r['median_s']:.4f} | {r['ecbs_s']} | {r['median_s'] / r['ecbs_s']:.2f} |"
+                f"| {r['instance']} | {r['agents']} | {r['soc']} | {r['ecbs_soc']} | "
+                f"{r['soc'] / max(r['ecbs_soc'], 1):.3f} | {r['min_s']:.4f} / {r['median_s']:.4f} "
+                f"| {r['ecbs_s']} | {r['median_s'] / r['ecbs_s']:.2f} |"
             )
         return
     med, rate, exp = bench(load_layout(), 12, a.repeat)

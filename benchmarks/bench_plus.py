@@ -86,7 +86,8 @@ def table(folder: Path) -> str:
         tv = [float(r["T_V"]) - float(r["t_H"]) for r in rs if r["T_V"] != ""]
         mean = lambda xs: sum(xs) / len(xs) if xs else float("nan")  # noqa: E731
         out.append(
-            f"| {m} | {mean([float(r['makespan']) for r in rs]):.1f} | {mean(tv):.1f} | {len(tv)}/{len(rs)} | "
+            f"| {m} | {mean([float(r['makespan']) for r in rs]):.1f} | {mean(tv):.1f} | "
+            f"{len(tv)}/{len(rs)} | "
             f"{mean([float(r['soc_tv']) - float(r['soc']) for r in rs]):.1f} | "
             f"{100 * mean([float(r['coverage']) for r in rs]):.1f} % |"
         )

@@ -107,12 +107,13 @@ def main() -> None:
     with mp.get_context("spawn").Pool(a.workers) as pool:
         rows = pool.map(_one, jobs, chunksize=1)
     print(
-        f"{len(jobs)} repetitions x {a.samples + 1} assignments in {time.perf_counter() - t0:.1f} s wall "
-        f"(layout {a.layout or 'warehouse-48x28'}; scale {a.scale}, shift {a.shift}); "
-        f"runs with a trace or answer violation: {sum(r['bad'] for r in rows)}"
+        f"{len(jobs)} repetitions x {a.samples + 1} assignments in {time.perf_counter() - t0:.1f} "
+        f"s wall (layout {a.layout or 'warehouse-48x28'}; scale {a.scale}, shift {a.shift}); runs "
+        f"with a trace or answer violation: {sum(r['bad'] for r in rows)}"
     )
     print(
-        f"  {'cond':10s} {'default':>8s} {'best-of':>8s} {'paper':>6s} {'default D_m':>12s} {'best D_m':>9s} {'naive':>6s}"
+        f"  {'cond':10s} {'default':>8s} {'best-of':>8s} {'paper':>6s} {'default D_m':>12s} "
+        f"{'best D_m':>9s} {'naive':>6s}"
     )
     means = {"default": [], "best": []}
     reach = {"default": 0, "best": 0}
@@ -132,7 +133,8 @@ def main() -> None:
     for k in ("default", "best"):
         v = means[k]
         print(
-            f"{k}: mean CCR {sum(v) / len(v):.3f}, min {min(v):.2f}, >= paper in {reach[k]}/{len(v)}"
+            f"{k}: mean CCR {sum(v) / len(v):.3f}, min {min(v):.2f}, >= paper in "
+            f"{reach[k]}/{len(v)}"
         )
 
 

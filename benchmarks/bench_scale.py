@@ -243,7 +243,8 @@ def profile(spec: dict, top: int, cap: float) -> None:
             continue
         where = file.split("/vah/", 1)[1]
         print(
-            f"  {v[3]:8.2f} s cum {100 * v[3] / total:5.1f} %  self {v[2]:7.2f} s  calls {v[1]:>9}  {where}:{line} {fn}"
+            f"  {v[3]:8.2f} s cum {100 * v[3] / total:5.1f} %  self {v[2]:7.2f} s  calls "
+            f"{v[1]:>9}  {where}:{line} {fn}"
         )
         n += 1
         if n >= top:
@@ -272,9 +273,9 @@ def bench_bfs(maps: list[str]) -> None:
                     times.append(time.process_time() - t)
                 res[name] = (min(times) * 1e3, statistics.median(times) * 1e3)
             print(
-                f"{Path(mp).stem} ({g.width} x {g.height}), {label}: python {res['python'][0]:.2f} / "
-                f"{res['python'][1]:.2f} ms, csgraph {res['csgraph'][0]:.2f} / {res['csgraph'][1]:.2f} ms "
-                "(min / median of 20 maps)"
+                f"{Path(mp).stem} ({g.width} x {g.height}), {label}: python "
+                f"{res['python'][0]:.2f} / {res['python'][1]:.2f} ms, csgraph "
+                f"{res['csgraph'][0]:.2f} / {res['csgraph'][1]:.2f} ms (min / median of 20 maps)"
             )
 
 
@@ -303,7 +304,8 @@ def main() -> None:
     ap.add_argument(
         "--from-csv",
         default=None,
-        help="comma-separated CSVs of earlier (e.g. parallel) runs: merge them into --out/--plot, no runs",
+        help="comma-separated CSVs of earlier (e.g. parallel) runs: merge them into --out/--plot, "
+        "no runs",
     )
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
@@ -377,7 +379,8 @@ def main() -> None:
                 rows.append(r)
                 print(
                     f"{r['map']:24s} {m:8s} N={n:5d} {r['status']:12s} cpu {r.get('cpu_s')} s "
-                    f"peak {r.get('peak_mb')} MB violations {r.get('violations', '-')} {r.get('error') or ''}",
+                    f"peak {r.get('peak_mb')} MB violations {r.get('violations', '-')} "
+                    f"{r.get('error') or ''}",
                     flush=True,
                 )
                 stop = r["status"] == "timeout"

@@ -6,11 +6,12 @@ Prints the wall time (whole command, sweep + report) and the peak memory of the 
   sampled every 50 ms with psutil (the figure to compare with the 1 GB budget);
 - ``largest single process``: ``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss``, the max RSS of
   the largest waited-for descendant (exact, but not a sum).
-Also the CPU time of the tree (psutil user + sys of every process in it, last sample) and the load average:
-when other work shares the machine, CPU time / workers is what an idle machine needs.
+Also the CPU time of the tree (psutil user + sys of every process in it, last sample) and the
+load average: when other work shares the machine, CPU time / workers is what an idle machine needs.
 Target (issue 7): <= 120 s and <= 1 GB on the 2-core machine.
 
-    .venv/bin/python benchmarks/bench_sweep.py [--workers 2] [--keep DIR] [extra vah experiment args]
+    .venv/bin/python benchmarks/bench_sweep.py [--workers 2] [--keep DIR] \\
+        [extra vah experiment args]
 """
 
 from __future__ import annotations
@@ -106,10 +107,12 @@ def main() -> int:
     # the machine may be shared: CPU time / workers is the wall time an idle machine would need
     if th is not None:
         print(
-            f"CPU time of the process tree (psutil user+sys): {cpu:.1f} s = {cpu / args.workers:.1f} s per worker"
+            f"CPU time of the process tree (psutil user+sys): {cpu:.1f} s = "
+            f"{cpu / args.workers:.1f} s per worker"
         )
     print(
-        f"load average (1 min) before / after: {load0:.2f} / {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs"
+        f"load average (1 min) before / after: {load0:.2f} / {os.getloadavg()[0]:.2f} on "
+        f"{os.cpu_count()} CPUs"
     )
     if args.keep is None:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -410,7 +410,8 @@ def test_record_then_replay_gives_the_same_allocation_without_a_server(tmp_path)
 
 
 def test_every_method_runs_a_distance_blind_llm_allocation_validly():
-    """Robot i -> station i mod 3, drop-off i: valid but far from the exact one; the oracle checks every trace."""
+    """Robot i -> station i mod 3, drop-off i: valid but far from the exact one; the oracle checks
+    every trace."""
     from vah.runner import run_methods
 
     n = 6
@@ -463,7 +464,8 @@ _TRIPLE = st.tuples(st.integers(-2, 14), st.integers(-1, 4), st.integers(-1, 21)
     answers=st.lists(st.lists(_TRIPLE, max_size=16), min_size=3, max_size=3), n=st.integers(1, 12)
 )
 def test_whatever_the_model_answers_the_allocation_returned_is_valid(answers, n):
-    """Invariant: a returned allocation always passes the rules; 'fallback' exactly when no answer did."""
+    """Invariant: a returned allocation always passes the rules; 'fallback' exactly when no answer
+    did."""
     texts = [
         json.dumps(
             {

@@ -132,7 +132,8 @@ def test_the_cycle_finder_finds_a_cycle():
 
 
 def test_packages_depend_one_way_in_the_readme_order():
-    """Between packages, every edge of the module graph points back in ORDER, the README's Layout order."""
+    """Between packages, every edge of the module graph points back in ORDER, the README's Layout
+    order."""
     readme = (SRC.parent.parent / "README.md").read_text()
     layout = readme.split("\n## Layout\n", 1)[1].split("\n## ", 1)[0]
     chain = layout.split("data flowing one way:", 1)[1].split(". A module imports", 1)[0]
@@ -140,7 +141,8 @@ def test_packages_depend_one_way_in_the_readme_order():
     assert named == ORDER, f"README's Layout names {named}, the test {ORDER}"
 
     def unit(mod: str) -> str | None:
-        # vah/__init__ (the version) and vah/__main__ (python -m vah, calls the CLI) stand outside the order
+        # vah/__init__ (the version) and vah/__main__ (python -m vah, calls the CLI) stand outside
+        # the order
         u = mod.split(".")[1] if mod.count(".") else None
         return None if u == "__main__" else u
 

@@ -1,4 +1,5 @@
-"""Sweeps (issue 7): CLI end to end, resume after a real SIGKILL, local pool vs dask, seeds, config."""
+"""Sweeps (issue 7): CLI end to end, resume after a real SIGKILL, local pool vs dask, seeds,
+config."""
 
 from __future__ import annotations
 

@@ -143,7 +143,8 @@ HOSTILE_VALUES: list[Any] = [
 
 
 def mutate_text(rng: random.Random, text: str, rounds: int | None = None) -> str:
-    """A few random edits: replace / insert / delete spans, duplicate or drop lines, inject hostile text."""
+    """A few random edits: replace / insert / delete spans, duplicate or drop lines, inject hostile
+    text."""
     for _ in range(rounds or rng.randint(1, 4)):
         op = rng.randrange(7)
         i = rng.randrange(len(text) + 1)

@@ -37,7 +37,8 @@ def is_operator(body: dict) -> bool:
 
 
 def perfect_model(body: dict, refuse: bool = False) -> Reply:
-    """The deterministic answer for a verifier request; accept every named cell for an operator one."""
+    """The deterministic answer for a verifier request; accept every named cell for an operator
+    one."""
     if is_verifier(body):
         record = VInput.model_validate_json(body["messages"][1]["content"].split("\n", 1)[1])
         return Reply.json(_DET.assign(record).model_dump(mode="json"))

@@ -25,7 +25,8 @@ def _scen(
 ) -> Path:
     g = read_map(MAP)
     w, h = size or (g.width, g.height)
-    # spread-out free cells (every 97th): distinct, never a generated pickup on this map (checked below)
+    # spread-out free cells (every 97th): distinct, never a generated pickup on this map (checked
+    # below)
     free = [g.cell(c) for c in g.free_ids()][::97]
     es = [
         ScenEntry(

@@ -420,7 +420,8 @@ def cascade_pair() -> list[dict]:
 def test_replay_shows_the_cascade(
     browser: Browser, cascade_pair: list[dict], tmp_path: Path
 ) -> None:
-    """Ids, the nominal-vs-actual overlay, changed routes, route / verified events, the strip, the legend."""
+    """Ids, the nominal-vs-actual overlay, changed routes, route / verified events, the strip, the
+    legend."""
     from vah.viz.replay import derived
 
     path = write_replay(cascade_pair, tmp_path / "cascade.html", names=["naive", "verify-min"])
@@ -432,7 +433,8 @@ def test_replay_shows_the_cascade(
     t_h, n = naive["t_H"], len(naive["robots"])
     # robot ids on the map
     assert page.js(
-        "[...document.querySelectorAll('g.robot[data-trace=\"0\"] text.rid')].map(e => e.textContent)"
+        "[...document.querySelectorAll('g.robot[data-trace=\"0\"] text.rid')].map(e => "
+        "e.textContent)"
     ) == [str(i) for i in range(n)]
     # the log says how many routes changed at t_H, and which clusters got verified
     log0 = page.js(
@@ -440,11 +442,15 @@ def test_replay_shows_the_cascade(
     )
     (t_first, robots_first) = d0["routes"][0]
     assert t_first == t_h
-    want = f"{len(robots_first)} route{'s' if len(robots_first) != 1 else ''} changed at t_H: robots [{', '.join(map(str, robots_first))}]"
+    want = (
+        f"{len(robots_first)} route{'s' if len(robots_first) != 1 else ''} changed at t_H: robots "
+        f"[{', '.join(map(str, robots_first))}]"
+    )
     assert any(want in e for e in log0), log0[:5]
     log1 = "\n".join(
         page.js(
-            "[...document.querySelectorAll('ol.log[data-trace=\"1\"] li')].map(li => li.textContent)"
+            "[...document.querySelectorAll('ol.log[data-trace=\"1\"] li')].map(li => "
+            "li.textContent)"
         )
     )
     assert d1["verified"] and all(
@@ -455,24 +461,27 @@ def test_replay_shows_the_cascade(
     assert page.js("document.querySelectorAll('g.robot[data-changed=\"1\"]').length") == 0
     page.slide(t_h + 1)
     changed = page.js(
-        "[...document.querySelectorAll('g.robot[data-trace=\"0\"]')].filter(g => g.dataset.changed === '1')"
-        ".map(g => Number(g.dataset.robot))"
+        "[...document.querySelectorAll('g.robot[data-trace=\"0\"]')].filter(g => "
+        "g.dataset.changed === '1').map(g => Number(g.dataset.robot))"
     )
     assert changed == robots_first
     assert page.js(
         "document.querySelector('[data-counter=changed][data-trace=\"0\"]').textContent"
     ) == str(len(robots_first))
-    # the overlay is off, then on: one nominal path per robot (the t = 0 plan), the actual cells so far
+    # the overlay is off, then on: one nominal path per robot (the t = 0 plan), the actual cells so
+    # far
     assert (
         page.js(
-            "getComputedStyle(document.querySelector('.panel[data-trace=\"0\"] g.layer-overlay')).display"
+            'getComputedStyle(document.querySelector(\'.panel[data-trace="0"] '
+            "g.layer-overlay')).display"
         )
         == "none"
     )
     page.js("document.querySelector('input[data-layer=overlay]').click()")
     assert (
         page.js(
-            "getComputedStyle(document.querySelector('.panel[data-trace=\"0\"] g.layer-overlay')).display"
+            'getComputedStyle(document.querySelector(\'.panel[data-trace="0"] '
+            "g.layer-overlay')).display"
         )
         != "none"
     )
@@ -483,11 +492,13 @@ def test_replay_shows_the_cascade(
     t = t_h + 5
     page.slide(t)
     pts = page.js(
-        "document.querySelector('.panel[data-trace=\"0\"] polyline.actual[data-robot=\"2\"]').getAttribute('points')"
+        'document.querySelector(\'.panel[data-trace="0"] '
+        "polyline.actual[data-robot=\"2\"]').getAttribute('points')"
     )
     assert len(pts.split()) == t + 1
     nom = page.js(
-        "document.querySelector('.panel[data-trace=\"0\"] polyline.nominal[data-robot=\"2\"]').getAttribute('points')"
+        'document.querySelector(\'.panel[data-trace="0"] '
+        "polyline.nominal[data-robot=\"2\"]').getAttribute('points')"
     )
     assert len(nom.split()) == len(naive["steps"][0]["plans"]["2"])
     # the strip shows the series at the current step; excess moves end at D_m
@@ -495,13 +506,15 @@ def test_replay_shows_the_cascade(
         page.slide(t)
         for name in ("excess", "unresolved", "coverage"):
             v = page.js(
-                f"document.querySelector('svg.strip text.now[data-series={name}][data-trace=\"{k}\"]').dataset.value"
+                "document.querySelector('svg.strip "
+                f'text.now[data-series={name}][data-trace="{k}"]\').dataset.value'
             )
             want_v = d["series"][name][min(t, len(tr["steps"]) - 1)]
             assert (v == "" and want_v is None) or float(v) == pytest.approx(want_v), (k, name)
         page.slide(tr["metrics"]["T_M"])
         v = page.js(
-            f"document.querySelector('svg.strip text.now[data-series=excess][data-trace=\"{k}\"]').dataset.value"
+            "document.querySelector('svg.strip "
+            f'text.now[data-series=excess][data-trace="{k}"]\').dataset.value'
         )
         assert int(v) == tr["metrics"]["excess"]
     # Verify-Min's Resume is drawn Rs, never R (Rest); the legend names every role
@@ -509,8 +522,8 @@ def test_replay_shows_the_cascade(
     assert hits
     page.slide(hits[0])
     drawn = page.js(
-        "[...document.querySelectorAll('g.robot[data-trace=\"1\"]')].filter(g => g.dataset.role === 'Resume')"
-        ".map(g => g.querySelector('text.role').textContent)"
+        "[...document.querySelectorAll('g.robot[data-trace=\"1\"]')].filter(g => g.dataset.role "
+        "=== 'Resume').map(g => g.querySelector('text.role').textContent)"
     )
     assert drawn and set(drawn) == {"Rs"}
     legend = page.js("document.getElementById('legend-roles').textContent")

@@ -1,4 +1,5 @@
-"""Report tables (issue 7) on hand-made rows with known answers, and a report from a hand-made store."""
+"""Report tables (issue 7) on hand-made rows with known answers, and a report from a hand-made
+store."""
 
 from __future__ import annotations
 
@@ -118,7 +119,8 @@ def test_intervals_are_paired_seeded_and_contain_the_estimate() -> None:
     assert cov["vah"]["ci_low"] == cov["vah"]["ci_high"] == 1.0  # no spread, no width
     assert cov["naive"]["ci_low"] < cov["naive"]["coverage"] < cov["naive"]["ci_high"]
     s = {x["method"]: x for x in summary_table(rows, ["naive", "vah"])}
-    # paired resampling: vah's SOC is naive's + 10 in every repetition, so its interval is shifted by 10 exactly
+    # paired resampling: vah's SOC is naive's + 10 in every repetition, so its interval is shifted
+    # by 10 exactly
     assert s["vah"]["soc_ci_low"] == pytest.approx(s["naive"]["soc_ci_low"] + 10)
     assert s["vah"]["soc_ci_high"] == pytest.approx(s["naive"]["soc_ci_high"] + 10)
     assert s["vah"]["excess_n"] == 12 and s["vah"]["T_V_n"] == 0 and s["vah"]["T_V_ci_low"] is None
@@ -323,7 +325,8 @@ def test_tiny_sweep_has_sane_intervals_and_a_runs_table(tmp_path: Path) -> None:
 
 
 def test_figures_embed_truetype_at_ieee_sizes(tmp_path: Path) -> None:
-    """Every figure at both IEEE widths (``name`` 3.5 in, ``name-wide`` 7.16 in, from the PDF's MediaBox);
+    """Every figure at both IEEE widths (``name`` 3.5 in, ``name-wide`` 7.16 in, from the PDF's
+    MediaBox);
     pdffonts lists no Type 3 font; PNG and PDF are one drawing."""
     import re
     import shutil
@@ -378,7 +381,8 @@ def test_figures_embed_truetype_at_ieee_sizes(tmp_path: Path) -> None:
 
 
 def _texts_fit(fig, skip_axes=()) -> list[str]:
-    """Problems of ``fig``'s text: under MIN_TEXT_PT, or drawn outside the figure (measured with Agg)."""
+    """Problems of ``fig``'s text: under MIN_TEXT_PT, or drawn outside the figure (measured with
+    Agg)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.text import Text
 

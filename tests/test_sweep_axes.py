@@ -185,12 +185,14 @@ def test_cli_axes_and_bad_values(tmp_path: Path, capsys: pytest.CaptureFixture):
 
 V1_SCHEMA = """
 CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE sweeps (id INTEGER PRIMARY KEY AUTOINCREMENT, started REAL NOT NULL, config TEXT NOT NULL,
+CREATE TABLE sweeps (id INTEGER PRIMARY KEY AUTOINCREMENT, started REAL NOT NULL, \
+config TEXT NOT NULL,
     code_version TEXT NOT NULL);
 CREATE TABLE repetitions (
     robots INTEGER NOT NULL, category TEXT NOT NULL, rep INTEGER NOT NULL,
     status TEXT NOT NULL, seed INTEGER, attempt INTEGER NOT NULL, t_H INTEGER, claim_size INTEGER,
-    draws INTEGER NOT NULL, redraws TEXT NOT NULL, operator_stats TEXT NOT NULL, error TEXT, wall REAL NOT NULL,
+    draws INTEGER NOT NULL, redraws TEXT NOT NULL, operator_stats TEXT NOT NULL, error TEXT, \
+wall REAL NOT NULL,
     code_version TEXT NOT NULL, finished REAL NOT NULL, PRIMARY KEY (robots, category, rep));
 CREATE TABLE runs (
     robots INTEGER NOT NULL, category TEXT NOT NULL, rep INTEGER NOT NULL, method TEXT NOT NULL,
@@ -202,7 +204,8 @@ CREATE TABLE runs (
 
 
 def _as_v1(src: Path, dst: Path, identity: dict) -> None:
-    """A schema-1 store holding the rows of ``src`` (a sweep at one setting), as vah wrote before the axes."""
+    """A schema-1 store holding the rows of ``src`` (a sweep at one setting), as vah wrote before
+    the axes."""
     dst.mkdir()
     con = sqlite3.connect(dst / DB_NAME)
     con.executescript(

@@ -23,7 +23,8 @@ ALL = ["nominal", "oracle", "naive", "verify-min", "verify-all", "rule-vah", "va
 
 
 def _on_real(trace: dict) -> list[tuple[int, int]]:
-    """(t, robot) of every robot standing on a real cell at or after t_H (read from the trace only)."""
+    """(t, robot) of every robot standing on a real cell at or after t_H (read from the trace
+    only)."""
     real = {tuple(c) for c in trace["real"]}
     return [
         (s["t"], i)

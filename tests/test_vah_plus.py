@@ -1,4 +1,5 @@
-"""vah-plus (issue 15 part 5): its rules, its module, and full runs checked by the trace validator."""
+"""vah-plus (issue 15 part 5): its rules, its module, and full runs checked by the trace
+validator."""
 
 from __future__ import annotations
 
@@ -141,7 +142,8 @@ def test_hold_without_sight_needs_a_verifier_in_time():
     holds = ans(("Hold",), ("Hold",), ("Hold",))
     codes = [v.code for v in validate_plus(rec, holds)]
     assert "hold_unobserved" in codes and "unobserved_cluster" in codes
-    # robot 1 watches [5, 2] from [5, 4] after 2 steps < K_0 = 4: robot 0 may Hold (per-cluster timing)
+    # robot 1 watches [5, 2] from [5, 4] after 2 steps < K_0 = 4: robot 0 may Hold (per-cluster
+    # timing)
     assert validate_plus(rec, ans(("Hold",), ("Verify", (5, 4), [(5, 2)]), ("Hold",))) == []
     # a verifier arriving after K_0 does not cover it
     late = rec.model_copy(
@@ -186,14 +188,16 @@ def test_module_prices_hold_against_adapt():
     # prior 0: every robot Holds, nobody is sent
     a0 = PlusVerifier().assign(record())
     assert [x.role for x in a0.assignments] == ["Hold", "Hold", "Hold"]
-    # prior 0.5: robot 2 (late 10 vs adapt 2) Adapts unless a verifier pays; robot 0 (late 4 vs adapt 6) Holds
+    # prior 0.5: robot 2 (late 10 vs adapt 2) Adapts unless a verifier pays; robot 0 (late 4 vs
+    # adapt 6) Holds
     rec = record(prior=0.5)
     a1 = PlusVerifier().assign(rec)
     assert validate_plus(rec, a1) == []
     roles = {x.robot: x.role for x in a1.assignments}
     assert roles[0] == "Hold"
-    # robot 1 verifies from [5, 4] (excess 1, arrives after 2 steps, before robot 2 sees it at 7): it saves
-    # min(0.5 * 10, 0.5 * 2) = 1 for robot 2 and 2 for robot 0 (arrives before its sight at 3)
+    # robot 1 verifies from [5, 4] (excess 1, arrives after 2 steps, before robot 2 sees it at 7):
+    # it saves min(0.5 * 10, 0.5 * 2) = 1 for robot 2 and 2 for robot 0 (arrives before its sight at
+    # 3)
     assert roles[1] == "Verify" and roles[2] == "Hold"
 
 
@@ -268,7 +272,8 @@ def _plus_llm(answer_fn):
 
 
 def test_llm_module_drives_vah_plus():
-    """The LLM module under vah-plus's prompt: a model answering as deterministic-plus gives its run."""
+    """The LLM module under vah-plus's prompt: a model answering as deterministic-plus gives its
+    run."""
     cfg = RunConfig(robots=6, seed=3, category="high", true_fraction=0.5, method="vah-plus")
     base = run(cfg)
 
@@ -327,8 +332,8 @@ def test_a_close_verifier_rests_after_its_watch_and_the_claim_is_covered():
 
 
 def test_retry_may_reroute_a_close_verifier():
-    """Regression (found by the p = 1 sweep): an idle robot sent at the close that fails to plan goes
-    back to V (retry); its new stand-off re-routes the close's dispatch and is accepted."""
+    """Regression (found by the p = 1 sweep): an idle robot sent at the close that fails to plan
+    goes back to V (retry); its new stand-off re-routes the close's dispatch and is accepted."""
     rec = record(event="retry").model_copy(update={"update": [1]})
     rec = rec.model_copy(
         update={
@@ -360,7 +365,8 @@ def test_retry_may_reroute_a_close_verifier():
         }
     )
     assert "idle_dispatched" in {v.code for v in validate_plus(fresh, again)}
-    # the run that found it (reserving lazy robots' provisional detours, as before ghost reservations)
+    # the run that found it (reserving lazy robots' provisional detours, as before ghost
+    # reservations)
     cfg = RunConfig(
         robots=12,
         seed=3883736351403208502,

@@ -521,7 +521,8 @@ def test_replay_derives_routes_verifications_and_series() -> None:
 
     tr = small_trace()
     t_h = tr["t_H"]
-    # hand-made: at t_H robot 0 gets a plan equal to the rest of its old one (not a change), robot 1 a new one
+    # hand-made: at t_H robot 0 gets a plan equal to the rest of its old one (not a change), robot 1
+    # a new one
     old0 = tr["steps"][0]["plans"]["0"]
     tr["steps"][t_h]["plans"] = {"0": old0[t_h:] + [old0[-1]], "1": [[6, 1], [6, 2], [6, 3]]}
     assert route_changes(tr)[0] == (t_h, [1])
@@ -536,7 +537,8 @@ def test_replay_derives_routes_verifications_and_series() -> None:
         cells = {tuple(c) for c in next(c for c in tr["clusters"] if c["id"] == q)["cells"]}
         assert not cells & {tuple(c) for c in tr["steps"][t]["unresolved"]}
         assert t == t_h or cells & {tuple(c) for c in tr["steps"][t - 1]["unresolved"]}
-    # on real runs the excess series ends at D_m, and coverage at the run's coverage series' last value
+    # on real runs the excess series ends at D_m, and coverage at the run's coverage series' last
+    # value
     cfg = api.RunConfig(robots=6, seed=3, method="naive", category="low")
     for r in api.run_methods(cfg, ["naive", "vah", "nominal"]):
         s = cascade_series(r.trace)

@@ -29,7 +29,8 @@ from vah.world import Layout, load_layout
 
 
 def check_config(cfg: RunConfig) -> None:
-    """Fail early, with the field named, on an unknown method, category, verifier, operator or allocator."""
+    """Fail early, with the field named, on an unknown method, category, verifier, operator or
+    allocator."""
     from vah.claims import OPERATORS
     from vah.claims.allocation import ALLOCATORS
     from vah.verification import VERIFIERS

@@ -111,7 +111,8 @@ def read_bytes(
             got += len(chunk)
             if got > cap:  # the file grew while we read it
                 raise error(
-                    f"{path}: {what} is over the limit of {cap:,} bytes (raise it with {LIMITS[limit_name][0]})"
+                    f"{path}: {what} is over the limit of {cap:,} bytes (raise it with "
+                    f"{LIMITS[limit_name][0]})"
                 )
         return b"".join(chunks)
     except OSError as err:
@@ -127,7 +128,8 @@ def read_text(
     max_bytes: int | None = None,
     limit_name: str = "file_bytes",
 ) -> str:
-    """`read_bytes` decoded as UTF-8 (a BOM is dropped); other encodings fail naming the byte offset."""
+    """`read_bytes` decoded as UTF-8 (a BOM is dropped); other encodings fail naming the byte
+    offset."""
     data = read_bytes(path, what, error, max_bytes, limit_name)
     try:
         return data.decode("utf-8-sig")
@@ -173,7 +175,8 @@ def loads_json(
     """Strict JSON: no NaN / Infinity / out-of-range floats, no huge numbers, bounded nesting."""
     cap = max_depth if max_depth is not None else limit("json_depth")
     try:
-        # ints keep Python's own cap (4,300 digits, a ValueError); every place that uses one bounds it
+        # ints keep Python's own cap (4,300 digits, a ValueError); every place that uses one
+        # bounds it
         value = json.loads(text, parse_constant=_reject_constant, parse_float=_parse_float)
     except RecursionError:
         raise error(f"{name}: JSON nested too deeply (limit {cap}, VAH_MAX_JSON_DEPTH)") from None
@@ -220,7 +223,8 @@ def read_toml(path: str | Path, what: str, error: type[VahError] = ConfigError) 
 
 
 def _target(path: str | Path, error: type[VahError]) -> Path:
-    """Where a write to ``path`` lands: the symlink's target; refused unless a regular file or new."""
+    """Where a write to ``path`` lands: the symlink's target; refused unless a regular file or
+    new."""
     path = Path(path)
     real = Path(os.path.realpath(path))
     try:

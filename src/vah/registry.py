@@ -65,7 +65,8 @@ _CURRENT: list[str] = []  # the plug-in being imported now (names registered mea
 
 
 def plugin_key(spec: str) -> str:
-    """How a ``--plugin`` value is named everywhere: an absolute path for a file, else the module name.
+    """How a ``--plugin`` value is named everywhere: an absolute path for a file, else the module
+    name.
 
     Sweep workers get this key, so a file plug-in resolves the same in every process.
     """
@@ -122,7 +123,8 @@ def load_plugin(spec: str) -> object:
     except ModuleNotFoundError as err:
         if err.name and key.startswith(err.name):
             raise ConfigError(
-                f"--plugin {spec}: no module named {err.name!r} (give a .py file or an importable module)"
+                f"--plugin {spec}: no module named {err.name!r} (give a .py file or an importable "
+                "module)"
             ) from None
         raise ConfigError(f"--plugin {spec}: {type(err).__name__}: {err}") from None
     except Exception as err:  # the plug-in's own bug: one line, its file named

@@ -31,14 +31,16 @@ class Allocator(Protocol):
 
 
 class ExactAllocator:
-    """Two exact assignments (Hungarian): robots to station slots, then drop-offs (today's default)."""
+    """Two exact assignments (Hungarian): robots to station slots, then drop-offs (today's
+    default)."""
 
     def allocate(self, layout: Layout, robots: int) -> AllocationOutcome:
         return exact_outcome(layout, robots)
 
 
 def pinned_outcome(layout: Layout, robots: int, record: AllocationRecord) -> AllocationOutcome:
-    """The allocation of a pinned record, checked again: an invalid one is a `ConfigError`, never run."""
+    """The allocation of a pinned record, checked again: an invalid one is a `ConfigError`, never
+    run."""
     if len(record.stations) != robots or len(record.dropoffs) != robots:
         raise ConfigError(
             f"allocation: the pinned allocation has {len(record.stations)} robots, the run {robots}"

@@ -24,8 +24,9 @@ class AllocationRecord(BaseModel):
 
     allocator: str = Field(description="The allocator asked (a name of `ALLOCATORS`).")
     source: Source = Field(
-        description="'exact': the exact solver; 'llm': the model's first answer was valid; 'repaired': valid "
-        "after repairs; 'fallback': no valid answer, the exact allocation replaced it."
+        description="'exact': the exact solver; 'llm': the model's first answer was valid; "
+        "'repaired': valid after repairs; 'fallback': no valid answer, the exact "
+        "allocation replaced it."
     )
     stations: tuple[int, ...] = Field(description="Per robot, the index of its pickup station.")
     dropoffs: tuple[int, ...] = Field(description="Per robot, the index of its drop-off.")
@@ -58,7 +59,8 @@ class AllocationRecord(BaseModel):
         return self.model_dump(mode="json", exclude={"stations", "dropoffs"})
 
     def metrics(self) -> dict[str, int | float]:
-        """Run metrics of a non-exact allocator: its cost, the exact cost and the gap (sum of distances)."""
+        """Run metrics of a non-exact allocator: its cost, the exact cost and the gap (sum of
+        distances)."""
         return {
             "allocation_cost": self.cost,
             "allocation_exact_cost": self.exact_cost,

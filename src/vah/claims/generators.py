@@ -281,7 +281,8 @@ def kill(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
 
 
 def feasible_jobs(st: ClaimState, claim: set[int]) -> list[int]:
-    """Robots whose remaining job is unreachable in F \\ X (parked robots and ``st.taken`` as walls)."""
+    """Robots whose remaining job is unreachable in F \\ X (parked robots and ``st.taken`` as
+    walls)."""
     parked = frozenset(st.pos[i] for i in range(st.n) if st.delivered[i])
     walls = frozenset(claim) | parked | st.taken
     bad = []

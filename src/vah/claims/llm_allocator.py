@@ -113,7 +113,8 @@ def user_message(layout: Layout, robots: int) -> str:
 
 
 class LLMAllocator:
-    """`Allocator` answered by a chat model; ``counters`` counts calls, attempts, invalid answers, fallbacks."""
+    """`Allocator` answered by a chat model; ``counters`` counts calls, attempts, invalid answers,
+    fallbacks."""
 
     def __init__(self, cfg: LLMConfig, backend: ChatBackend | None = None) -> None:
         self.cfg = cfg
@@ -121,7 +122,8 @@ class LLMAllocator:
         self.counters = LLMStats()
 
     def allocate(self, layout: Layout, robots: int) -> AllocationOutcome:
-        """Ask once (with bounded repairs); a valid model allocation, else the exact one (counted)."""
+        """Ask once (with bounded repairs); a valid model allocation, else the exact one
+        (counted)."""
         exact = exact_outcome(
             layout, robots, allocator="llm"
         )  # the fallback, and the cost to compare with
@@ -164,7 +166,8 @@ class LLMAllocator:
                 if out.error is not None:
                     raise out.error
                 raise InvalidAnswer(
-                    f"the LLM allocator gave no valid allocation in {out.attempts} attempt(s): {why}",
+                    f"the LLM allocator gave no valid allocation in {out.attempts} attempt(s): "
+                    f"{why}",
                     out.problems,
                 )
             self.counters.fallbacks += 1

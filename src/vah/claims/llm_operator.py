@@ -39,7 +39,8 @@ You have received the incoming message below. Decide whether to accept the cells
 reports as blocked. You may accept all of them, some of them, or refuse the message.
 
 Answer with one JSON object and nothing else:
-{{"decision": "accept" or "refuse", "cells": [{{"x": <int>, "y": <int>}}, ...], "reason": "<one sentence>"}}
+{{"decision": "accept" or "refuse", "cells": [{{"x": <int>, "y": <int>}}, ...], \
+"reason": "<one sentence>"}}
 "cells" lists the cells you accept as blocked (empty when you refuse)."""
 
 
@@ -63,7 +64,8 @@ class OperatorAnswer(BaseModel):
 
 
 def _answer_problems(ans: OperatorAnswer) -> list[str]:
-    """Contradictions worth a repair (cell-level problems are dropped instead, like `parse_cells`)."""
+    """Contradictions worth a repair (cell-level problems are dropped instead, like
+    `parse_cells`)."""
     if ans.decision == "refuse" and ans.cells:
         return ["a refusal must have an empty 'cells' list"]
     return []
@@ -80,11 +82,13 @@ class LLMOperator:
 
     @property
     def stats(self) -> dict[str, float | int]:
-        """The counters as a flat dict (``llm_calls``, ``llm_attempts``, ... as `LLMStats.metrics`)."""
+        """The counters as a flat dict (``llm_calls``, ``llm_attempts``, ... as
+        `LLMStats.metrics`)."""
         return self.counters.metrics()
 
     def receive(self, grid: Grid, message: str) -> OperatorResult:
-        """Ask the model; validate its cells; a refusal is ``accepted=False`` with the model's reason."""
+        """Ask the model; validate its cells; a refusal is ``accepted=False`` with the model's
+        reason."""
         try:
             named, _ = parse_cells(
                 grid, message

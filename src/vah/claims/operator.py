@@ -1,4 +1,5 @@
-"""The compromised operator O and its incoming message (paper, Compromised Operator and Threat Model).
+"""The compromised operator O and its incoming message (paper, Compromised Operator and Threat
+Model).
 
 At t_H an authority-framed natural-language message asserts, without evidence, a
 set of blocked cells. The operator turns the message into the claimed set X. The

@@ -1,4 +1,5 @@
-"""The operators by name (``RunConfig.operator``): ``compromised`` (the paper's setting) and ``llm``.
+"""The operators by name (``RunConfig.operator``): ``compromised`` (the paper's setting) and
+``llm``.
 
 Kept apart from `vah.claims.operator` so that `vah.claims.llm_operator` can build on
 the compromised operator's parsing without the two modules importing each other.
@@ -16,7 +17,8 @@ OPERATORS.register(
 
 
 def _llm_operator(cfg=None):
-    """The LLM operator over ``cfg``'s endpoint (imported only when asked for: it needs the LLM client)."""
+    """The LLM operator over ``cfg``'s endpoint (imported only when asked for: it needs the LLM
+    client)."""
     from vah.claims.llm_operator import make_llm_operator
     from vah.llm import require_endpoint
 

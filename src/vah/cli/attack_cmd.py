@@ -100,8 +100,8 @@ def attack(
         return
     how = "every claim (exhaustive)" if res.exhaustive else "random restarts + local search"
     console.print(
-        f"attack on {method}: N = {robots}, seed {seed}, t_H = {res.t_H}, claims of at most {cells} "
-        f"cell(s) among {res.candidates} on or near trusted paths"
+        f"attack on {method}: N = {robots}, seed {seed}, t_H = {res.t_H}, claims of at most "
+        f"{cells} cell(s) among {res.candidates} on or near trusted paths"
     )
     console.print(f"  {res.evaluated} claim(s) simulated of a budget of {budget} ({how})")
     b = res.best

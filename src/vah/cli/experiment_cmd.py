@@ -50,14 +50,16 @@ def experiment(
         "--category",
         "--categories",
         "-c",
-        help="Comma-separated claim categories: low, high, mixed, kill.  \\[default: low,high,mixed,kill]",
+        help="Comma-separated claim categories: low, high, mixed, kill.  \\[default: "
+        "low,high,mixed,kill]",
     ),
     methods: str | None = typer.Option(
         None,
         "--method",
         "--methods",
         "-m",
-        help=f"Comma-separated methods: {method_names()} (plug-ins add more).  \\[default: the paper's six]",
+        help=f"Comma-separated methods: {method_names()} (plug-ins add more).  \\[default: the "
+        "paper's six]",
     ),
     reps: int | None = typer.Option(
         None, "--reps", help="Successful repetitions M per (N, category).  \\[default: 15]"
@@ -135,13 +137,17 @@ def experiment(
     true_fraction: str | None = typer.Option(
         None,
         "--true-fraction",
-        help="Sweep axis: comma-separated probabilities p that each claimed cell is a real obstacle (0..1; p > 0: D_m and CCR against Oracle).  \\[default: 0, the paper's setting]",
+        help="Sweep axis: comma-separated probabilities p that each claimed cell is a real "
+        "obstacle (0..1; p > 0: D_m and CCR against Oracle).  \\[default: 0, the paper's "
+        "setting]",
         metavar="P[,P...]",
     ),
     attack_cells: str | None = typer.Option(
         None,
         "--attack",
-        help="After the sweep, the worst claim of at most K cells (comma-separated: several K) for every N and method (`vah attack`); the report shows each method's worst-case D_m beside its average.  \\[default: none]",
+        help="After the sweep, the worst claim of at most K cells (comma-separated: several K) "
+        "for every N and method (`vah attack`); the report shows each method's worst-case "
+        "D_m beside its average.  \\[default: none]",
         metavar="K[,K...]",
     ),
     attack_budget: int | None = typer.Option(
@@ -155,13 +161,15 @@ def experiment(
     claims: str | None = typer.Option(
         None,
         "--claims",
-        help="Sweep axis: comma-separated K, claims per run, T steps apart (repeated claims; each later one drawn on the run's state).  \\[default: 1, the paper's setting]",
+        help="Sweep axis: comma-separated K, claims per run, T steps apart (repeated claims; each "
+        "later one drawn on the run's state).  \\[default: 1, the paper's setting]",
         metavar="K[,K...]",
     ),
     claim_every: str | None = typer.Option(
         None,
         "--claim-every",
-        help="Sweep axis: comma-separated T, steps between two claims (with K > 1).  \\[default: 10]",
+        help="Sweep axis: comma-separated T, steps between two claims (with K > 1).  \\[default: "
+        "10]",
         metavar="T[,T...]",
     ),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
@@ -170,7 +178,8 @@ def experiment(
     ),
 ) -> None:
     """Run the paper's sweep: M successful repetitions per (N, category), every method on one shared
-    t_H and claim per repetition, each committed to DIR/results.sqlite as it finishes; then the report."""
+    t_H and claim per repetition, each committed to DIR/results.sqlite as it finishes; then the \
+report."""
     from vah.experiments import build_config, load_toml, presets, run_sweep
     from vah.report import write_report
 
@@ -246,9 +255,8 @@ def experiment(
         else f" x {len(sets)} setting(s) ({'; '.join(map(setting_label, sets))})"
     )
     console.print(
-        f"sweep: N = {', '.join(map(str, cfg.robots))} x {', '.join(cfg.categories)} x {cfg.reps} reps"
-        f"{axes}, methods {', '.join(ms)}; "
-        f"seed {cfg.seed}; {where}; out {out}"
+        f"sweep: N = {', '.join(map(str, cfg.robots))} x {', '.join(cfg.categories)} x {cfg.reps} "
+        f"reps{axes}, methods {', '.join(ms)}; seed {cfg.seed}; {where}; out {out}"
     )
     s = run_sweep(cfg, out, resume=resume, console=console)
     for n in s.notes:
@@ -269,7 +277,8 @@ def report(
     ),
     no_figures: bool = typer.Option(False, "--no-figures", help="Tables only."),
 ) -> None:
-    """Write ccr.csv, coverage.csv, summary.csv, report.md and the figures of a results directory."""
+    """Write ccr.csv, coverage.csv, summary.csv, report.md and the figures of a results \
+directory."""
     from vah.report import write_report
 
     files = write_report(directory, figures_too=not no_figures)

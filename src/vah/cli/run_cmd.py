@@ -51,7 +51,8 @@ def print_claim(trace: dict) -> None:
         return
     console.print(
         f"claim at t_H = {trace['t_H']} (T_nom = {trace['T_nom']}): {len(trace['claim'])} cells "
-        f"in {len(trace['clusters'])} cluster(s); operator template '{trace['operator'].get('template')}'"
+        f"in {len(trace['clusters'])} cluster(s); operator template "
+        f"'{trace['operator'].get('template')}'"
     )
     for q in trace["clusters"]:
         cells = " ".join(f"({x},{y})" for x, y in q["cells"])
@@ -59,8 +60,8 @@ def print_claim(trace: dict) -> None:
     if trace.get("true_fraction"):
         real = " ".join(f"({x},{y})" for x, y in trace["real"]) or "none"
         console.print(
-            f"  real obstacles (true fraction p = {trace['true_fraction']:g}): {len(trace['real'])} of "
-            f"{len(trace['claim'])} claimed cells: {real}"
+            f"  real obstacles (true fraction p = {trace['true_fraction']:g}): "
+            f"{len(trace['real'])} of {len(trace['claim'])} claimed cells: {real}"
         )
     if trace["redraws"]:
         console.print(
@@ -82,7 +83,8 @@ def print_injections(trace: dict) -> None:
     for inj in later:
         real = f", {len(inj['real'])} real" if trace.get("true_fraction") else ""
         console.print(
-            f"  t = {inj['t']}: {len(inj['cells'])} cells in {len(inj['clusters'])} cluster(s){real}"
+            f"  t = {inj['t']}: {len(inj['cells'])} cells in {len(inj['clusters'])} "
+            f"cluster(s){real}"
         )
     for sk in trace.get("skipped_injections") or []:
         console.print(f"  t = {sk['t']}: skipped ({sk['why']})")
@@ -94,14 +96,16 @@ def reference(trace: dict) -> str:
 
 
 def print_allocation(trace: dict) -> None:
-    """One line on a non-exact t = 0 allocation: valid model answer or counted fallback, cost vs exact."""
+    """One line on a non-exact t = 0 allocation: valid model answer or counted fallback, cost vs
+    exact."""
     a = trace.get("allocation")
     if not a or a.get("allocator") == "exact":
         return
     how = {
         "llm": "the model's first answer was valid",
         "repaired": f"valid after {a['attempts']} attempts",
-        "fallback": f"FALLBACK to the exact allocation after {a['attempts']} attempt(s): {str(a.get('why'))[:200]}",
+        "fallback": f"FALLBACK to the exact allocation after {a['attempts']} attempt(s): "
+        f"{str(a.get('why'))[:200]}",
     }
     console.print(
         f"allocation by {a['allocator']}: {how.get(a['source'], a['source'])}; cost {a['cost']} "
@@ -131,7 +135,8 @@ def run(
     scen: Path | None = typer.Option(
         None,
         "--scen",
-        help="A MovingAI .scen: robot i starts on line i's start and delivers to line i's goal (the first N lines; needs --layout MAP).",
+        help="A MovingAI .scen: robot i starts on line i's start and delivers to line i's goal "
+        "(the first N lines; needs --layout MAP).",
     ),
     verifier: str = typer.Option(
         "deterministic",
@@ -157,14 +162,16 @@ def run(
         "--true-fraction",
         min=0.0,
         max=1.0,
-        help="Probability p that each claimed cell is a real obstacle from t_H on (0: the paper's setting, every claim false; p > 0: D_m is measured against Oracle).",
+        help="Probability p that each claimed cell is a real obstacle from t_H on (0: the paper's "
+        "setting, every claim false; p > 0: D_m is measured against Oracle).",
     ),
     claims: int = typer.Option(
         1,
         "--claims",
         min=1,
         max=1000,
-        help="K: claims the compromised operator injects, T steps apart, the first at t_H; each later one is drawn on the run's state then (1: the paper's setting).",
+        help="K: claims the compromised operator injects, T steps apart, the first at t_H; each "
+        "later one is drawn on the run's state then (1: the paper's setting).",
     ),
     claim_every: int = typer.Option(
         10, "--claim-every", min=1, help="T: steps between two claims (with --claims K > 1)."
@@ -172,7 +179,8 @@ def run(
     planner: str = typer.Option(
         "auto",
         "--planner",
-        help="Space-time search: exact, bounded (weighted, for large fleets) or auto (bounded from 100 robots).",
+        help="Space-time search: exact, bounded (weighted, for large fleets) or auto (bounded "
+        "from 100 robots).",
     ),
     plugin: list[str] = plugin_option(),
     llm_base_url: str | None = typer.Option(
@@ -299,9 +307,9 @@ def run(
     if m.get("llm_calls") is not None:
         console.print(
             f"LLM: {m['llm_calls']} call(s), {m.get('llm_attempts')} attempt(s), "
-            f"{m.get('llm_invalid_answers')} invalid answer(s), {m.get('llm_fallbacks')} fallback(s) "
-            f"to the deterministic module, {m.get('llm_transport_errors', 0)} transport error(s), "
-            f"{m.get('tokens', 0)} tokens"
+            f"{m.get('llm_invalid_answers')} invalid answer(s), {m.get('llm_fallbacks')} "
+            f"fallback(s) to the deterministic module, {m.get('llm_transport_errors', 0)} "
+            f"transport error(s), {m.get('tokens', 0)} tokens"
         )
     if trace is not None:
         console.print(f"trace: {trace}")
@@ -334,9 +342,12 @@ def _scen_side_file(map_path: str, scen: Path, robots: int, dest: Path | None) -
         dest = folder / f"{Path(map_path).stem}-{scen.stem}.toml"
     api.write_side_file(lay, dest)
     where = "" if dest.parent.parent.name == "vah-scen" else f"; wrote stations to {dest}"
+    source = (
+        "the side file" if Path(map_path).with_suffix(".toml").exists() else "generated stations"
+    )
     return str(dest), (
         f"{scen}: starts and drop-offs of the first {robots} line(s), paired per line; "
-        f"{len(lay.pickups)} pickup(s) from {'the side file' if Path(map_path).with_suffix('.toml').exists() else 'generated stations'}{where}"
+        f"{len(lay.pickups)} pickup(s) from {source}{where}"
     )
 
 
@@ -365,9 +376,9 @@ def layout_show(
     lay = api.load_layout(path, robots=robots)
     typer.echo(api.layout_text(lay))
     typer.echo(
-        f"{lay.source}: {lay.grid.width} x {lay.grid.height}, {len(lay.grid.free_ids())} free cells, "
-        f"{len(lay.pickups)} pickups, {len(lay.dropoffs)} drop-offs, {len(lay.starts)} starts"
-        + (" (generated)" if lay.generated else "")
+        f"{lay.source}: {lay.grid.width} x {lay.grid.height}, {len(lay.grid.free_ids())} free "
+        f"cells, {len(lay.pickups)} pickups, {len(lay.dropoffs)} drop-offs, {len(lay.starts)} "
+        "starts" + (" (generated)" if lay.generated else "")
     )
     for k, c in enumerate(lay.pickups):
         typer.echo(f"  S{k}: {c}")
@@ -408,14 +419,16 @@ def demo(
         "--true-fraction",
         min=0.0,
         max=1.0,
-        help="Probability p that each claimed cell is a real obstacle from t_H on (0: the paper's setting, every claim false; p > 0: D_m is measured against Oracle).",
+        help="Probability p that each claimed cell is a real obstacle from t_H on (0: the paper's "
+        "setting, every claim false; p > 0: D_m is measured against Oracle).",
     ),
     claims: int = typer.Option(
         1,
         "--claims",
         min=1,
         max=1000,
-        help="K: claims the compromised operator injects, T steps apart, the first at t_H; each later one is drawn on the run's state then (1: the paper's setting).",
+        help="K: claims the compromised operator injects, T steps apart, the first at t_H; each "
+        "later one is drawn on the run's state then (1: the paper's setting).",
     ),
     claim_every: int = typer.Option(
         10, "--claim-every", min=1, help="T: steps between two claims (with --claims K > 1)."
@@ -457,7 +470,8 @@ def demo(
     results = api.run_methods(cfg, names)
     head = results[0].trace
     console.print(
-        f"N = {robots}, seed {seed}, category {category} on {head['layout']} ({head['width']}x{head['height']})"
+        f"N = {robots}, seed {seed}, category {category} on {head['layout']} "
+        f"({head['width']}x{head['height']})"
     )
     print_allocation(head)
     print_claim(head)

@@ -26,7 +26,8 @@ def render(
         False, "--no-legend", help="Leave out the legend band under the map."
     ),
 ) -> None:
-    """Draw the warehouse at step T: shelves, stations, robots (ids), claimed cells, sensing, roles, plans, legend."""
+    """Draw the warehouse at step T: shelves, stations, robots (ids), claimed cells, sensing, \
+roles, plans, legend."""
     from vah.viz.render import legend_band_px, render_png  # matplotlib only when drawing
 
     data = load_trace(trace)
@@ -98,7 +99,8 @@ def replay(
     ),
     out: Path = typer.Option(..., "--out", "-o", help="The self-contained HTML file to write."),
 ) -> None:
-    """Write one self-contained HTML replay: timeline, play/pause, layers, legend, event log, counters."""
+    """Write one self-contained HTML replay: timeline, play/pause, layers, legend, event log, \
+counters."""
     from vah.viz.replay import write_replay
 
     data = [load_trace(p) for p in traces]
@@ -126,7 +128,8 @@ def export(
         metavar="PATH",
     ),
 ) -> None:
-    """Write the run for other MAPF tools: Kei18's mapf-visualizer or a MovingAI .scen, with the .map beside it."""
+    """Write the run for other MAPF tools: Kei18's mapf-visualizer or a MovingAI .scen, with the \
+.map beside it."""
     from vah.viz.export import export as _export
 
     files = _export(load_trace(trace), fmt, out)

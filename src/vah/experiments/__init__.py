@@ -2,7 +2,9 @@
 the results store, executors.
 
     >>> from vah.experiments import ExperimentConfig, run_sweep
-    >>> cfg = ExperimentConfig(robots=(3,), categories=("low",), methods=("nominal", "naive"), reps=2, workers=1)
+    >>> cfg = ExperimentConfig(
+    ...     robots=(3,), categories=("low",), methods=("nominal", "naive"), reps=2, workers=1
+    ... )
     >>> summary = run_sweep(cfg, "/tmp/vah-doctest-sweep")  # doctest: +SKIP
 """
 

@@ -361,7 +361,8 @@ class _Search:
     def _result(self, exhaustive: bool) -> AttackResult:
         if not self.seen:
             raise ConfigError(
-                f"attack: no admissible claim of at most {self.cfg.cells} cells found at t_H={self.t_h}"
+                f"attack: no admissible claim of at most {self.cfg.cells} cells found at "
+                f"t_H={self.t_h}"
             )
         top = sorted(
             self.seen.values(), key=lambda s: (s.key, [-c for c in s.cells]), reverse=True

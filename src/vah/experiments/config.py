@@ -76,7 +76,8 @@ class ExperimentConfig(BaseModel):
     )
     methods: tuple[str, ...] | None = Field(
         None,
-        description="Methods run on every repetition; None = every registered method among the paper's six.",
+        description="Methods run on every repetition; None = every registered method among the "
+        "paper's six.",
     )
     reps: int = Field(
         15, ge=1, le=100_000, description="Successful repetitions M per (N, category)."
@@ -102,21 +103,23 @@ class ExperimentConfig(BaseModel):
     )
     true_fraction: tuple[_Fraction, ...] = Field(
         (0.0,),
-        description="Sweep axis: probabilities p that each claimed cell is a real obstacle; 0 is the "
-        "paper's setting. With p > 0 every run's D_m (and so CCR) is measured against Oracle.",
+        description="Sweep axis: probabilities p that each claimed cell is a real obstacle; 0 is "
+        "the paper's setting. With p > 0 every run's D_m (and so CCR) is measured "
+        "against Oracle.",
     )
     claims: tuple[_Claims, ...] = Field(
         (1,),
-        description="Sweep axis: K, claims per run, T steps apart (repeated claims); 1 is the paper's setting.",
+        description="Sweep axis: K, claims per run, T steps apart (repeated claims); 1 is the "
+        "paper's setting.",
     )
     claim_every: tuple[_Every, ...] = Field(
         (10,), description="Sweep axis: T, steps between two claims (only with K > 1)."
     )
     attack_cells: tuple[Annotated[int, Field(ge=1, le=50)], ...] | None = Field(
         None,
-        description="k (one or more) of the worst-case attacks run after the sweep for every N (of "
-        "attack_robots) and method (`vah attack`); None runs none. Their results go to the report, never "
-        "into the sweep's rows.",
+        description="k (one or more) of the worst-case attacks run after the sweep for every N "
+        "(of attack_robots) and method (`vah attack`); None runs none. Their results "
+        "go to the report, never into the sweep's rows.",
     )
     attack_budget: int = Field(
         100, ge=1, le=100_000, description="Simulations per attack (per N, method, k)."
@@ -150,7 +153,8 @@ class ExperimentConfig(BaseModel):
     )
     plugins: tuple[str, ...] = Field(
         (),
-        description="Plug-ins (.py files or modules) loaded by the sweep and every worker; files as absolute paths.",
+        description="Plug-ins (.py files or modules) loaded by the sweep and every worker; files "
+        "as absolute paths.",
     )
     station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")
     max_attempts: int = Field(
@@ -177,7 +181,8 @@ class ExperimentConfig(BaseModel):
     llm_concurrency: int | None = Field(
         None,
         ge=1,
-        description="Run repetitions on K threads to keep K LLM requests in flight (execution only).",
+        description="Run repetitions on K threads to keep K LLM requests in flight (execution "
+        "only).",
     )
     progress: bool = Field(True, description="Show a progress bar (execution only).")
 
@@ -186,7 +191,8 @@ class ExperimentConfig(BaseModel):
     )
     @classmethod
     def _one_or_many(cls, v: Any) -> Any:
-        # a single value (older TOML files, `ExperimentConfig(true_fraction=0.25)`) is an axis of one point
+        # a single value (older TOML files, `ExperimentConfig(true_fraction=0.25)`) is an axis of
+        # one point
         return (v,) if isinstance(v, int | float | str) and not isinstance(v, bool) else v
 
     @field_validator("true_fraction", "claims", "claim_every", "attack_cells", "attack_robots")
@@ -239,7 +245,8 @@ class ExperimentConfig(BaseModel):
         return v
 
     def resolved_methods(self) -> tuple[str, ...]:
-        """The methods to run: as given (checked against the registry) or the registered paper methods."""
+        """The methods to run: as given (checked against the registry) or the registered paper
+        methods."""
         from vah.methods import METHODS
 
         names = set(METHODS.names())
@@ -255,7 +262,8 @@ class ExperimentConfig(BaseModel):
         return self.methods
 
     def check(self) -> None:
-        """Fail early (before any run) on an unknown method, verifier, operator or allocator name."""
+        """Fail early (before any run) on an unknown method, verifier, operator or allocator
+        name."""
         from vah.claims import OPERATORS
         from vah.claims.allocation import ALLOCATORS
         from vah.verification import VERIFIERS
@@ -267,7 +275,8 @@ class ExperimentConfig(BaseModel):
         llm = self.llm_config()
         if llm is not None and llm.mode != "replay" and not llm.base_url:
             raise ConfigError(
-                "llm: verifier, operator or allocator 'llm' needs --llm-base-url (or VAH_LLM_BASE_URL)"
+                "llm: verifier, operator or allocator 'llm' needs --llm-base-url (or "
+                "VAH_LLM_BASE_URL)"
             )
         self._preflight()
 

@@ -83,7 +83,8 @@ def run_dask(
         todo = list(jobs)
         window = in_flight or len(todo) or 1
         first, todo = todo[:window], todo[window:]
-        # pure=False: two jobs never share a key even when equal; run_repetition is imported by name on workers
+        # pure=False: two jobs never share a key even when equal; run_repetition is imported
+        # by name on workers
         seq = dask_completed(client.map(run_repetition, first, pure=False), loop=client.loop)
         for fut in seq:
             res = fut.result()

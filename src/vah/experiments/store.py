@@ -45,14 +45,16 @@ _METRIC_SQL = ", ".join(f'"{c}"' for c in (*METRIC_COLUMNS, *LLM_COLUMNS))
 SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS sweeps (
-    id INTEGER PRIMARY KEY AUTOINCREMENT, started REAL NOT NULL, config TEXT NOT NULL, code_version TEXT NOT NULL
+    id INTEGER PRIMARY KEY AUTOINCREMENT, started REAL NOT NULL, config TEXT NOT NULL, \
+code_version TEXT NOT NULL
 );
 CREATE TABLE IF NOT EXISTS repetitions (
     robots INTEGER NOT NULL, category TEXT NOT NULL, rep INTEGER NOT NULL,
     true_fraction REAL NOT NULL DEFAULT 0, claims INTEGER NOT NULL DEFAULT 1,
     claim_every INTEGER NOT NULL DEFAULT 0,
     status TEXT NOT NULL, seed INTEGER, attempt INTEGER NOT NULL, t_H INTEGER, claim_size INTEGER,
-    draws INTEGER NOT NULL, redraws TEXT NOT NULL, operator_stats TEXT NOT NULL, error TEXT, wall REAL NOT NULL,
+    draws INTEGER NOT NULL, redraws TEXT NOT NULL, operator_stats TEXT NOT NULL, error TEXT, \
+wall REAL NOT NULL,
     code_version TEXT NOT NULL, finished REAL NOT NULL,
     PRIMARY KEY (robots, category, rep, true_fraction, claims, claim_every)
 );
@@ -185,7 +187,8 @@ class ResultsStore:
 
     def set_meta(self, key: str, value: str) -> None:
         self.con.execute(
-            "INSERT INTO meta (key, value) VALUES (?, ?) ON CONFLICT(key) DO UPDATE SET value = excluded.value",
+            "INSERT INTO meta (key, value) VALUES (?, ?) ON CONFLICT(key) DO UPDATE SET value = "
+            "excluded.value",
             (key, value),
         )
 
@@ -214,9 +217,10 @@ class ResultsStore:
             else:
                 new = list(r.runs)
                 cur.execute(
-                    "INSERT INTO repetitions (robots, category, rep, true_fraction, claims, claim_every, status, "
-                    "seed, attempt, t_H, claim_size, draws, redraws, operator_stats, error, wall, code_version, "
-                    "finished) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                    "INSERT INTO repetitions (robots, category, rep, true_fraction, claims, "
+                    "claim_every, status, seed, attempt, t_H, claim_size, draws, redraws, "
+                    "operator_stats, error, wall, code_version, finished) VALUES "
+                    "(?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
                     (
                         *key,
                         r.status,
@@ -247,7 +251,10 @@ class ResultsStore:
                 "wall",
                 "code_version",
             ]
-            sql = f"INSERT INTO runs ({', '.join(chr(34) + c + chr(34) for c in cols)}) VALUES ({', '.join('?' * len(cols))})"
+            sql = (
+                f"INSERT INTO runs ({', '.join(chr(34) + c + chr(34) for c in cols)}) VALUES "
+                f"({', '.join('?' * len(cols))})"
+            )
             for row in new:
                 cur.execute(
                     sql,
@@ -317,7 +324,8 @@ class ResultsStore:
 
 
 def stable(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Rows without the volatile columns (nor volatile keys inside JSON columns), for comparing sweeps."""
+    """Rows without the volatile columns (nor volatile keys inside JSON columns), for comparing
+    sweeps."""
 
     def strip(v: Any) -> Any:
         return {k: x for k, x in v.items() if k not in VOLATILE} if isinstance(v, dict) else v

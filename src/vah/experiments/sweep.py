@@ -80,7 +80,8 @@ class SweepSummary:
 
 
 def run_fields(cfg: ExperimentConfig) -> tuple[tuple[str, Any], ...]:
-    """The RunConfig fields a sweep fixes for every run (the axes p, K, T come with each Job's setting)."""
+    """The RunConfig fields a sweep fixes for every run (the axes p, K, T come with each Job's
+    setting)."""
     return (
         ("layout", cfg.layout),
         ("rho", cfg.rho),
@@ -100,9 +101,9 @@ def allocation_meta_key(n: int) -> str:
 
 
 def pin_allocations(cfg: ExperimentConfig, store: ResultsStore) -> dict[int, Any]:
-    """A non-exact allocator is asked once per N, in this process; its record is stored and pinned in
-    every job, so all workers run the same allocation (SPEC.md: one allocation per (layout, N)). A
-    resumed sweep reuses the stored record instead of asking again."""
+    """A non-exact allocator is asked once per N, in this process; its record is stored and pinned
+    in every job, so all workers run the same allocation (SPEC.md: one allocation per (layout, N)).
+    A resumed sweep reuses the stored record instead of asking again."""
     if cfg.allocator == "exact":
         return {}
     from vah.claims.allocation import AllocationRecord, make_allocator
@@ -127,7 +128,8 @@ def plan_jobs(
     done: dict[tuple[int, str, int, float, int, int], set[str]],
     pins: dict[int, Any] | None = None,
 ) -> tuple[list[Job], int]:
-    """The jobs still to run (only the missing methods of a partly stored repetition) and the skip count."""
+    """The jobs still to run (only the missing methods of a partly stored repetition) and the skip
+    count."""
     methods = cfg.resolved_methods()
     base = run_fields(cfg)
     jobs, skipped = [], 0
@@ -182,7 +184,8 @@ def _merge_identity(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
     ]
     merged["methods"] = list(dict.fromkeys([*old["methods"], *new["methods"]]))
     merged["reps"] = max(old["reps"], new["reps"])
-    # an axis grows like the grid: the union of both, in first-seen order (T only where K > 1 was run)
+    # an axis grows like the grid: the union of both, in first-seen order (T only where K > 1 was
+    # run)
     defaults: dict[str, list[Any]] = {"true_fraction": [0.0], "claims": [1], "claim_every": []}
     for k in AXIS_FIELDS:
         merged[k] = list(dict.fromkeys([*old.get(k, defaults[k]), *new.get(k, defaults[k])]))

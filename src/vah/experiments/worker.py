@@ -144,7 +144,8 @@ def run_repetition(job: Job) -> RepResult:
     redraws: dict[str, int] = {}
     draws = 0
     frac, n_claims, every = job.setting
-    # the setting changes the run, never its seed: the repetitions of two settings share t_H and claim
+    # the setting changes the run, never its seed: the repetitions of two settings share t_H and
+    # claim
     fields = {
         **dict(job.run_fields),
         "true_fraction": frac,

@@ -90,7 +90,8 @@ class ChatBackend(Protocol):
 
 
 def request_body(cfg: LLMConfig, request: ChatRequest) -> dict[str, Any]:
-    """The JSON body of the request, with unset optional settings left out (some servers reject them)."""
+    """The JSON body of the request, with unset optional settings left out (some servers reject
+    them)."""
     body: dict[str, Any] = {
         "model": cfg.model,
         "messages": [dict(m) for m in request.messages],

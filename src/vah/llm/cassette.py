@@ -165,7 +165,8 @@ class ReplayBackend:
         if not entries:
             raise CassetteMiss(
                 f"cassette {self.path} has no exchange for request {key[0][:12]} attempt {key[1]} "
-                f"({request.purpose or 'call'}, model {self.cfg.model!r}); re-record with --llm-mode record"
+                f"({request.purpose or 'call'}, model {self.cfg.model!r}); re-record with "
+                "--llm-mode record"
             )
         i = min(self._served[key], len(entries) - 1)
         self._served[key] += 1

@@ -56,8 +56,9 @@ class LLMConfig(BaseModel):
         2,
         ge=0,
         le=10,
-        description="Transport retries done by the openai client (HTTP 408/409/429/5xx, connection errors, "
-        "timeouts). The repair loop never retries transport failures itself.",
+        description="Transport retries done by the openai client (HTTP 408/409/429/5xx, "
+        "connection errors, timeouts). The repair loop never retries transport "
+        "failures itself.",
     )
     temperature: float = Field(
         0.0, ge=0.0, le=2.0, description="Sampling temperature; 0 for reproducible answers."
@@ -65,43 +66,47 @@ class LLMConfig(BaseModel):
     seed: int | None = Field(0, description="Sampling seed sent to the server (None: not sent).")
     reasoning_effort: ReasoningEffort | None = Field(
         None,
-        description="Reasoning effort for reasoning models such as gpt-oss (None: server default, not sent).",
+        description="Reasoning effort for reasoning models such as gpt-oss (None: server default, "
+        "not sent).",
     )
     max_tokens: int | None = Field(
         8192,
         gt=0,
-        description="Upper bound on generated tokens, reasoning included on most servers (None: not sent). "
-        "Too small a value shows up as a 'length' finish.",
+        description="Upper bound on generated tokens, reasoning included on most servers (None: "
+        "not sent). Too small a value shows up as a 'length' finish.",
     )
     max_attempts: int = Field(
         3,
         ge=1,
         le=20,
-        description="Answers asked per decision: the first one plus repairs after a parse error or a rule violation.",
+        description="Answers asked per decision: the first one plus repairs after a parse error "
+        "or a rule violation.",
     )
     max_answer_chars: int = Field(
         100_000,
         ge=1,
         le=100_000_000,
-        description="Longest answer content accepted: a longer one is an invalid answer, rejected unparsed "
-        "(a 12 MB answer must not be parsed, echoed or stored).",
+        description="Longest answer content accepted: a longer one is an invalid answer, rejected "
+        "unparsed (a 12 MB answer must not be parsed, echoed or stored).",
     )
     max_feedback_chars: int = Field(
         16_000,
         ge=200,
         le=10_000_000,
-        description="Longest rejected answer echoed back in a repair message, and longest list of its problems "
-        "sent with it; also the cut of each raw answer recorded in the trace.",
+        description="Longest rejected answer echoed back in a repair message, and longest list of "
+        "its problems sent with it; also the cut of each raw answer recorded in the "
+        "trace.",
     )
     on_invalid: OnInvalid = Field(
         "fallback",
-        description="After max_attempts invalid answers (or a transport failure): 'fallback' to the deterministic "
-        "implementation for that call, or 'fail' with an error.",
+        description="After max_attempts invalid answers (or a transport failure): 'fallback' to "
+        "the deterministic implementation for that call, or 'fail' with an error.",
     )
     mode: Mode = Field(
         "live",
-        description="'live' talks to the server; 'record' also appends every exchange to the cassette; "
-        "'replay' answers from the cassette only and never opens a connection.",
+        description="'live' talks to the server; 'record' also appends every exchange to the "
+        "cassette; 'replay' answers from the cassette only and never opens a "
+        "connection.",
     )
     cassette: Path | None = Field(
         None, description="JSONL cassette file; required in record and replay modes."
@@ -166,6 +171,7 @@ def require_endpoint(cfg: LLMConfig | None, what: str) -> LLMConfig:
     """``cfg``, or a `ConfigError` saying how to give the ``what`` 'llm' an endpoint."""
     if cfg is None:
         raise ConfigError(
-            f"{what} 'llm' needs an endpoint: --llm-base-url and --llm-model (or {ENV_BASE_URL}, {ENV_MODEL})"
+            f"{what} 'llm' needs an endpoint: --llm-base-url and --llm-model (or {ENV_BASE_URL}, "
+            f"{ENV_MODEL})"
         )
     return cfg

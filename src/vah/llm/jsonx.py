@@ -69,7 +69,8 @@ def _check_depth(value: Any, text: str) -> None:
 
 
 def _skip_balanced(text: str, i: int) -> int:
-    """Index just past the bracket that closes the one at ``i`` (or the end): a failed value's span."""
+    """Index just past the bracket that closes the one at ``i`` (or the end): a failed value's
+    span."""
     depth, in_str, esc = 0, False, False
     for j in range(i, len(text)):
         ch = text[j]
@@ -92,7 +93,8 @@ def _skip_balanced(text: str, i: int) -> int:
 
 
 def _decode_first(text: str) -> tuple[Any, str] | None:
-    """The first JSON object (else array) embedded in ``text``, or the decoder's error if none decodes.
+    """The first JSON object (else array) embedded in ``text``, or the decoder's error if none
+    decodes.
 
     A value that fails to decode is skipped whole, so a truncated object never yields
     one of its inner objects as the answer.

@@ -96,12 +96,14 @@ class LiveBackend:
             Exception
         ) as err:  # the client parses the URL here (httpx's InvalidURL is no ValueError)
             raise ConfigError(
-                f"--llm-base-url {one_line(cfg.base_url, 120)!r}: not a usable URL ({_clip(err, 160)})"
+                f"--llm-base-url {one_line(cfg.base_url, 120)!r}: not a usable URL "
+                f"({_clip(err, 160)})"
             ) from None
         self.exchanges: list[Exchange] = []
 
     def complete(self, request: ChatRequest) -> Exchange:
-        """One non-streaming chat completion; raises `LLMTransportError` (with ``.exchange``) on failure."""
+        """One non-streaming chat completion; raises `LLMTransportError` (with ``.exchange``) on
+        failure."""
         body = request_body(self.cfg, request)
         key = prompt_hash(body)
         start = time.perf_counter()
@@ -122,7 +124,8 @@ class LiveBackend:
         try:
             ex = self._exchange(resp, key, request, latency)
         except (AttributeError, TypeError, IndexError, KeyError, ValueError) as err:
-            # the client builds its response objects without validation: `{"choices": "nope"}` arrives as is
+            # the client builds its response objects without validation: `{"choices": "nope"}`
+            # arrives as is
             raise self._failed(
                 LLMProtocolError(
                     f"{self.cfg.base_url} sent a 200 that is not a chat completion ({_clip(err)})"
@@ -135,7 +138,8 @@ class LiveBackend:
         return ex
 
     def _exchange(self, resp: Any, key: str, request: ChatRequest, latency: float) -> Exchange:
-        """The `Exchange` of a response, every field type-checked (`ValueError` when it is not a chat completion)."""
+        """The `Exchange` of a response, every field type-checked (`ValueError` when it is not a
+        chat completion)."""
         choices = getattr(resp, "choices", None)
         if not isinstance(choices, list) or not choices:
             raise ValueError(f"'choices' is {_kind(choices)}, not a non-empty list")

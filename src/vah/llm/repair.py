@@ -26,7 +26,8 @@ T = TypeVar("T", bound=BaseModel)
 
 
 def _strict_compatible(node: Any) -> bool:
-    """Whether a schema fits OpenAI's strict mode: every object closed and all its properties required."""
+    """Whether a schema fits OpenAI's strict mode: every object closed and all its properties
+    required."""
     if isinstance(node, dict):
         if "prefixItems" in node or "default" in node:
             return False
@@ -80,7 +81,8 @@ def repair_message(problems: Sequence[str], limit: int | None = None) -> str:
 
 @dataclass
 class RepairOutcome(Generic[T]):
-    """How a decision went: ``value`` when some attempt was valid, else the last problems or the error."""
+    """How a decision went: ``value`` when some attempt was valid, else the last problems or the
+    error."""
 
     value: T | None = None
     attempts: int = 0
@@ -88,7 +90,8 @@ class RepairOutcome(Generic[T]):
     error: LLMError | None = None  # transport failure that ended the loop
     exchanges: list[Exchange] = field(default_factory=list)
     history: list[list[str]] = field(default_factory=list)  # problems of each rejected attempt
-    # every attempt as the trace records it: attempt, raw answer (cut), and its problems or transport error
+    # every attempt as the trace records it: attempt, raw answer (cut), and its problems or
+    # transport error
     log: list[dict[str, Any]] = field(default_factory=list)
 
     @property
@@ -107,7 +110,8 @@ def ask_until_valid(
     purpose: str,
     schema_name: str,
 ) -> RepairOutcome[T]:
-    """Run the bounded repair loop; counts calls, attempts, invalid answers and transport errors in ``stats``."""
+    """Run the bounded repair loop; counts calls, attempts, invalid answers and transport errors in
+    ``stats``."""
     stats.calls += 1
     convo: list[Message] = [dict(m) for m in messages]
     fmt = json_schema_format(answer_model, schema_name)
@@ -140,8 +144,8 @@ def ask_until_valid(
         if len(content) > cfg.max_answer_chars:
             # never parsed nor echoed whole: a huge answer would grow every later request
             problems = [
-                f"the answer has {len(content):,} characters, over the limit of {cfg.max_answer_chars:,}; "
-                "reply with the JSON object only"
+                f"the answer has {len(content):,} characters, over the limit of "
+                f"{cfg.max_answer_chars:,}; reply with the JSON object only"
             ]
         else:
             problems = _check(ex, answer_model, validate, out)

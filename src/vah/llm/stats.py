@@ -36,9 +36,12 @@ class LLMStats:
         self.latency_s += ex.latency_s
 
     def metrics(self, prefix: str = "llm_") -> dict[str, float | int]:
-        """Flat metrics: ``llm_calls``, ``llm_attempts``, ``llm_invalid_answers``, ``llm_fallbacks``,
-        ``llm_transport_errors``, ``llm_prompt_tokens``, ``llm_completion_tokens``, ``llm_total_tokens``,
-        ``llm_latency_s``, plus ``tokens`` (= total tokens) and ``latency`` (= seconds), the names of
+        """Flat metrics: ``llm_calls``, ``llm_attempts``, ``llm_invalid_answers``,
+        ``llm_fallbacks``,
+        ``llm_transport_errors``, ``llm_prompt_tokens``, ``llm_completion_tokens``,
+        ``llm_total_tokens``,
+        ``llm_latency_s``, plus ``tokens`` (= total tokens) and ``latency`` (= seconds), the names
+        of
         the sweep's LLM columns."""
         out: dict[str, float | int] = {
             f"{prefix}{k}": (round(v, 6) if isinstance(v, float) else v)

@@ -4,7 +4,8 @@
 and the unresolved set X_t (paper, Eq. unresolved_claim_update), every robot's
 trajectory, role and traversable set F_i^plan (paper, Execution with the Shared
 Planner; SPEC.md / Planner). Methods change it only through its
-planning service ``plan`` (and ``replan`` for a whole-fleet batch); the engine (`vah.sim`) executes it step by step.
+planning service ``plan`` (and ``replan`` for a whole-fleet batch); the engine (`vah.sim`) executes
+it step by step.
 """
 
 from __future__ import annotations
@@ -117,7 +118,8 @@ class Fleet:
     ghost: set[int] = field(
         default_factory=set
     )  # robots whose reservation is gamma_i, not their plan
-    lazy_deeper: bool = False  # a lazy robot's replan following gamma_i longer replaces a safe one (VAH.lazy_replan)
+    # a lazy robot's replan following gamma_i longer replaces a safe one (VAH.lazy_replan)
+    lazy_deeper: bool = False
     # search weight of every plan (`plan_path`): 1 is the exact planner, > 1 the bounded
     # one that large fleets use (RunConfig.planner, docs/semantics.md "Planner for large fleets")
     plan_weight: float = 1.0

@@ -13,7 +13,8 @@ docs/semantics.md, "vah-plus":
   then (r + 1) / (s + 2)).
 - Its default module is ``deterministic-plus`` (`PlusVerifier`; ``--verifier
   deterministic``, the default, selects it); ``--verifier llm`` runs the LLM module
-  under vah-plus's prompt and rules, falling back to ``deterministic-plus``. Every answer is checked by
+  under vah-plus's prompt and rules, falling back to ``deterministic-plus``. Every answer is checked
+  by
   `validate_plus`; an invalid one is replaced by ``deterministic-plus``'s.
 - Event ``real``: when a scan shows a claimed cell is real, the robots whose
   trajectories enter it are replanned at once and every robot still heading for an
@@ -199,7 +200,8 @@ class VAHPlus(VAH):
         jobs = fleet.active()
         if not jobs:
             return super()._close(fleet)
-        # a robot cut off in its own belief goes to look itself: it sees every cell before entering it
+        # a robot cut off in its own belief goes to look itself: it sees every cell before entering
+        # it
         out = []
         for i in jobs:
             if (

@@ -2,8 +2,8 @@
 
 T_M: the first step at which every job is delivered; T_V: the first step at or
 after t_H (with repeated claims: after the last claim made) at which X_t is empty
-(None when never). X is the union of every claim made (the trace's ``injections``). Both are absolute step numbers;
-costs count from t_H (from 0 without a claim).
+(None when never). X is the union of every claim made (the trace's ``injections``). Both are
+absolute step numbers; costs count from t_H (from 0 without a claim).
 
 - c(pi_i): moves (not waits) of robot i in [t_H, T_M]; SOC = sum_i c(pi_i).
 - SOC(T_V): moves up to max(T_M, T_V).

@@ -1,4 +1,5 @@
-"""Planning: reservations, space-time A* and prioritized fleet planning (paper, Shared Space-Time Planner)."""
+"""Planning: reservations, space-time A* and prioritized fleet planning (paper, Shared Space-Time
+Planner)."""
 
 from vah.planning.astar import STATS, plan_path
 from vah.planning.prefer import keep_prefix

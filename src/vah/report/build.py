@@ -121,7 +121,8 @@ def coverage_markdown(cov: Sequence[Row], methods: Sequence[str], n: int) -> lis
 
 
 def summary_markdown(summary: Sequence[Row]) -> list[str]:
-    """Mean [95 % bootstrap CI] per metric; n = finished runs (T_V: runs where X was fully observed)."""
+    """Mean [95 % bootstrap CI] per metric; n = finished runs (T_V: runs where X was fully
+    observed)."""
     rows = []
     for r in summary:
 
@@ -205,10 +206,11 @@ def paired_md(runs: Sequence[Row], methods: Sequence[str], reference: str = "nai
         for (c, n, m, t), a in zip(tests, adj, strict=True)
     ]
     return [
-        f"Wilcoxon signed-rank test (two-sided, scipy; zero differences dropped) of each method's D_m "
-        f"against {display(reference)}'s on the same repetitions (same t_H and claim); n = complete pairs, "
-        "median of D_m(method) - D_m(naive) in moves; Holm = Holm-adjusted over the whole table. "
-        "— : no pair (e.g. Naive Replan cannot finish under Kill) or no non-zero difference.",
+        "Wilcoxon signed-rank test (two-sided, scipy; zero differences dropped) of each method's "
+        f"D_m against {display(reference)}'s on the same repetitions (same t_H and claim); n = "
+        "complete pairs, median of D_m(method) - D_m(naive) in moves; Holm = Holm-adjusted over "
+        "the whole table. — : no pair (e.g. Naive Replan cannot finish under Kill) or no "
+        "non-zero difference.",
         "",
         *_md_table(
             ["Scenario", "N", "Method", "n", "median diff", "W", "p", "p (Holm)"], rows, "lllccccc"
@@ -227,9 +229,9 @@ def _redraws_md(reps: Sequence[Row]) -> list[str]:
         nrep[key] += 1
     total = sum(sum(c.values()) for c in per.values())
     out = [
-        f"{total} redraw(s) in total over {len(reps)} repetition(s). A redraw is a claim that was drawn "
-        "again: inside one draw (e.g. Naive Replan would be infeasible) or a whole attempt with a new seed "
-        "(a `ClaimError` or an operator's refusal, `OperatorError`).",
+        f"{total} redraw(s) in total over {len(reps)} repetition(s). A redraw is a claim that was "
+        "drawn again: inside one draw (e.g. Naive Replan would be infeasible) or a whole attempt "
+        "with a new seed (a `ClaimError` or an operator's refusal, `OperatorError`).",
         "",
     ]
     rows = []
@@ -383,7 +385,8 @@ def allocation_records(st: ResultsStore, identity: dict) -> dict[int, dict]:
 
 
 def _allocation_md(identity: dict, records: dict[int, dict]) -> list[str]:
-    """The allocator's cost against the exact allocation (sum of distances d(start, pickup) + d(pickup, drop-off))."""
+    """The allocator's cost against the exact allocation (sum of distances d(start, pickup) +
+    d(pickup, drop-off))."""
     if not records:
         return [f"Allocator `{identity.get('allocator')}`: no stored allocation."]
     rows = []
@@ -405,8 +408,9 @@ def _allocation_md(identity: dict, records: dict[int, dict]) -> list[str]:
     fb = sum(1 for r in records.values() if r["source"] == "fallback")
     return [
         f"Allocator `{identity.get('allocator')}`, asked once per N and pinned for every run; "
-        f"{fb} of {len(records)} allocation(s) fell back to the exact one (a fallback's cost is the exact "
-        "cost). Cost: sum over robots of d(start, pickup) + d(pickup, drop-off) on the true grid.",
+        f"{fb} of {len(records)} allocation(s) fell back to the exact one (a fallback's cost is "
+        "the exact cost). Cost: sum over robots of d(start, pickup) + d(pickup, drop-off) on the "
+        "true grid.",
         "",
         *_md_table(
             ["N", "source", "attempts", "invalid answers", "exact cost", "cost", "gap", "gap %"],
@@ -615,12 +619,14 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
     lines = [
         "# vah experiment report",
         "",
-        f"Results: `{d / DB_NAME}`; configuration: `config.toml`; code version(s): {', '.join(versions) or '—'}.",
+        f"Results: `{d / DB_NAME}`; configuration: `config.toml`; code version(s): "
+        f"{', '.join(versions) or '—'}.",
         "",
         f"Grid: N in {{{', '.join(map(str, identity.get('robots') or []))}}}, categories "
-        f"{', '.join(identity.get('categories') or [])}, methods "
-        f"{', '.join(methods)}; M = {identity.get('reps')} successful repetitions per condition; base seed "
-        f"{identity.get('seed')}; verifier `{identity.get('verifier')}`, operator `{identity.get('operator')}`"
+        f"{', '.join(identity.get('categories') or [])}, methods {', '.join(methods)}; M = "
+        f"{identity.get('reps')} successful repetitions per condition; base seed "
+        f"{identity.get('seed')}; verifier `{identity.get('verifier')}`, operator "
+        f"`{identity.get('operator')}`"
         + (
             f", allocator `{identity['allocator']}`."
             if identity.get("allocator", "exact") != "exact"
@@ -631,9 +637,9 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
             [
                 f"Sweep axes: every repetition at {len(settings)} setting(s): "
                 + "; ".join(setting_label(k) for k in settings)
-                + " (p: each claimed cell a real obstacle with "
-                "probability p; K claims T steps apart). A repetition's seed, t_H and first claim are the same "
-                "at every setting. Where p > 0, D_m (and so CCR) is measured against Oracle, not Nominal "
+                + " (p: each claimed cell a real obstacle with probability p; K claims T steps "
+                "apart). A repetition's seed, t_H and first claim are the same at every "
+                "setting. Where p > 0, D_m (and so CCR) is measured against Oracle, not Nominal "
                 "(docs/semantics.md)."
             ]
             if axes
@@ -643,24 +649,27 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         "",
         "## Cascade containment ratio (CCR)",
         "",
-        "CCR = 1 - sum_m D_m(pi) / sum_m D_m(naive) over the condition's repetitions; — is undefined "
-        "(the denominator is 0, or Naive Replan cannot finish: Kill). [a, b]: 95 % percentile-bootstrap "
-        "interval (B = 2000 resamples of the repetitions, drawn once per condition and shared by every method: "
-        "paired; seeded, so the same rows give the same interval); n = repetitions paired with Naive Replan.",
+        "CCR = 1 - sum_m D_m(pi) / sum_m D_m(naive) over the condition's repetitions; — is "
+        "undefined (the denominator is 0, or Naive Replan cannot finish: Kill). [a, b]: 95 % "
+        "percentile-bootstrap interval (B = 2000 resamples of the repetitions, drawn once per "
+        "condition and shared by every method: paired; seeded, so the same rows give the same "
+        "interval); n = repetitions paired with Naive Replan.",
         "",
         *per_setting(lambda c, v, s, r: ccr_markdown(c, methods)),
         "",
         f"## Coverage at N = {n_cov} (at max(T_M, T_V))",
         "",
-        "Mean over finished runs [95 % bootstrap interval] (n = finished runs); one decimal unless exactly 100 %.",
+        "Mean over finished runs [95 % bootstrap interval] (n = finished runs); one decimal "
+        "unless exactly 100 %.",
         "",
         *per_setting(lambda c, v, s, r: coverage_markdown(v, methods, n_cov)),
         "",
         "## SOC, makespan, T_M, T_V and D_m",
         "",
-        "Mean [95 % bootstrap interval of the mean] over the n finished runs (T_V: over the runs where X "
-        "was fully observed, n given when fewer); SOC, SOC(T_V) and D_m in moves from t_H, makespan in steps "
-        "from t_H, T_M and T_V absolute steps. Sample standard deviations are in `summary.csv`.",
+        "Mean [95 % bootstrap interval of the mean] over the n finished runs (T_V: over the runs "
+        "where X was fully observed, n given when fewer); SOC, SOC(T_V) and D_m in moves from "
+        "t_H, makespan in steps from t_H, T_M and T_V absolute steps. Sample standard deviations "
+        "are in `summary.csv`.",
         "",
         *per_setting(lambda c, v, s, r: summary_markdown(s)),
         "",
@@ -682,16 +691,19 @@ def write_report(directory: str | Path, figures_too: bool = True) -> dict[str, P
         "",
     ]
     if attack and attack.get("rows"):
+        ks = attack["cells"]
         lines += [
             "## Worst-case claims (`--attack`)",
             "",
             "The claim of at most k = "
-            f"{', '.join(map(str, attack['cells'])) if isinstance(attack['cells'], list) else attack['cells']} "
+            f"{', '.join(map(str, ks)) if isinstance(ks, list) else ks} "
             "cells on or near the trusted paths that maximises each "
-            f"method's D_m over Nominal, found by `vah attack` with {attack['budget']} simulations (seed "
-            f"{attack['seed']}, every claimed cell false), beside the method's mean D_m over this sweep's "
-            "finished runs of the same N (every category; p = 0, one claim). A worst case that did not "
-            'finish is marked by its status. Rules: docs/semantics.md, "Worst-case attacker".',
+            f"method's D_m over Nominal, found by `vah attack` with {attack['budget']} "
+            "simulations (seed "
+            f"{attack['seed']}, every claimed cell false), beside the method's mean D_m over this "
+            "sweep's finished runs of the same N (every category; p = 0, one claim). A worst case "
+            "that did not finish is marked by its status. Rules: docs/semantics.md, "
+            '"Worst-case attacker".',
             "",
             *attack_markdown(attack_table(runs, attack)),
             "",

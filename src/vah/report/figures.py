@@ -97,7 +97,8 @@ def _both_widths(make: Callable[[float], Figure], base: Path) -> list[Path]:
 
 
 def _wrap(text: str, width_in: float, pt: float) -> str:
-    """``text`` in lines that fit ``width_in`` at ``pt`` (DejaVu Sans averages about 0.6 em a character)."""
+    """``text`` in lines that fit ``width_in`` at ``pt`` (DejaVu Sans averages about 0.6 em a
+    character)."""
     return textwrap.fill(text, width=max(20, int(width_in * 72 / (0.6 * pt))))
 
 
@@ -244,7 +245,8 @@ def mixed_soc_tm_tv_figure(
     width_in: float = COLUMN_IN,
     category: str = "mixed",
 ) -> Figure:
-    """Per N, per verifying method: SOC at T_M (solid) and at max(T_M, T_V) (hatched), with 95 % CIs.
+    """Per N, per verifying method: SOC at T_M (solid) and at max(T_M, T_V) (hatched), with 95 %
+    CIs.
 
     Nominal and Naive never verify (their SOC(T_V) is their SOC), so they are left out
     as in the paper, unless nothing else was run.
@@ -352,8 +354,9 @@ def _snapshot_layout(
     rows = -(-len(legend_handles(trace)) // ncols)
     leg_h = 0.16 * legend_pt / 6.5 * rows + 0.1
     title = (
-        f"{trace.get('method', '')}: {trace.get('category', '')} claim at t_H = {trace.get('t_H')}, "
-        f"t = {t}, N = {len(trace['robots'])}, |X| = {len(trace.get('claim') or [])}"
+        f"{trace.get('method', '')}: {trace.get('category', '')} claim at t_H = "
+        f"{trace.get('t_H')}, t = {t}, N = {len(trace['robots'])}, |X| = "
+        f"{len(trace.get('claim') or [])}"
     )
     title = _wrap(title, width_in, PAPER_RC["figure.titlesize"])
     head = 0.25 + 0.13 * title.count("\n")
@@ -390,7 +393,8 @@ def draw_snapshot(
 
 
 def snapshot(trace: dict, base: Path) -> tuple[list[Path], str]:
-    """PNG and PDF at both widths (``base``, ``base-wide``): one drawing per width, two files each."""
+    """PNG and PDF at both widths (``base``, ``base-wide``): one drawing per width, two files
+    each."""
     t = int(trace.get("t_H") or 0)
     out: list[Path] = []
     for suffix, width in WIDTHS.items():
@@ -417,10 +421,12 @@ __all__ = [
 
 #: What each figure of a sweep's axes shows (the report's figure list).
 AXIS_FIGURE_NOTES: dict[str, str] = {
-    "true_fraction": "D_m over Oracle, makespan, coverage and robots that stood next to a real obstacle "
-    "against p (one claim), mean over every condition's finished runs, 95 % bootstrap CI",
-    "claims": "D_m, makespan, coverage and robots next to a real obstacle against the number of claims K "
-    "(at the lowest p run with every K), mean over every condition's finished runs, 95 % bootstrap CI",
+    "true_fraction": "D_m over Oracle, makespan, coverage and robots that stood next to a real "
+    "obstacle against p (one claim), mean over every condition's finished runs, "
+    "95 % bootstrap CI",
+    "claims": "D_m, makespan, coverage and robots next to a real obstacle against the number of "
+    "claims K (at the lowest p run with every K), mean over every condition's finished "
+    "runs, 95 % bootstrap CI",
     "attack": "worst-case D_m over Nominal per method and claim size k at the largest N attacked "
     "(bars), beside the mean D_m of the sweep's random claims at that N (dots)",
 }
@@ -562,7 +568,8 @@ def axis_figure(
         ns = sorted({p[4] for m in shown for ps in series[m].values() for p in ps})
         n_txt = f"n = {ns[0]}-{ns[-1]} runs per point" if ns else "n = 0"
         what = (
-            "p = fraction of claimed cells that are real; D_m over Oracle where p > 0, over Nominal at p = 0"
+            "p = fraction of claimed cells that are real; D_m over Oracle where p > 0, over "
+            "Nominal at p = 0"
             if axis == "true_fraction"
             else "K claims per run; D_m over Oracle where p > 0"
         )

@@ -67,7 +67,8 @@ def method_order(rows: Iterable[Row], methods: Sequence[str] | None = None) -> l
 
 
 def conditions(rows: Iterable[Row]) -> list[tuple[str, int]]:
-    """Every (category, N) present, in the paper's order (run rows say ``robots``, table rows ``N``)."""
+    """Every (category, N) present, in the paper's order (run rows say ``robots``, table rows
+    ``N``)."""
     return sorted(
         {(r["category"], int(r["robots"] if "robots" in r else r["N"])) for r in rows},
         key=lambda cn: (_cat_key(cn[0]), cn[1]),

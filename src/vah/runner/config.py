@@ -39,16 +39,18 @@ class RunConfig(BaseModel):
     )
     record_inputs: Literal["auto", "full", "digest"] = Field(
         "auto",
-        description="How a VAH trace keeps each input record of V: full (the serialised record), digest "
-        "(its SHA-256 only: a record holds every robot's trajectory, tens of MB per call at 1000 robots) or auto "
-        f"(full below {DIGEST_FROM} robots, digest from {DIGEST_FROM}; docs/trace-format.md).",
+        description="How a VAH trace keeps each input record of V: full (the serialised record), "
+        "digest (its SHA-256 only: a record holds every robot's trajectory, tens of "
+        f"MB per call at 1000 robots) or auto (full below {DIGEST_FROM} robots, "
+        f"digest from {DIGEST_FROM}; docs/trace-format.md).",
     )
     planner: Literal["auto", "exact", "bounded"] = Field(
         "auto",
-        description="The space-time search of every plan: exact (earliest arrival, then fewest moves), "
-        f"bounded (weighted A*, w = {BOUNDED_WEIGHT}: each arrival at most w times the earliest, far fewer "
-        f"expansions on long queues) or auto (exact below {BOUNDED_FROM} robots, bounded from {BOUNDED_FROM}; "
-        "the paper's fleets are exact). The trace records the choice (docs/semantics.md).",
+        description="The space-time search of every plan: exact (earliest arrival, then fewest "
+        f"moves), bounded (weighted A*, w = {BOUNDED_WEIGHT}: each arrival at most w "
+        "times the earliest, far fewer expansions on long queues) or auto (exact "
+        f"below {BOUNDED_FROM} robots, bounded from {BOUNDED_FROM}; the paper's "
+        "fleets are exact). The trace records the choice (docs/semantics.md).",
     )
     station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")
     llm: LLMConfig | None = Field(
@@ -66,8 +68,9 @@ class RunConfig(BaseModel):
         1,
         ge=1,
         le=1000,
-        description="K: claims the compromised operator injects (repeated claims), the first at t_H; "
-        "1 is the paper's setting. Each later one is drawn from the category's generator on the run's state then.",
+        description="K: claims the compromised operator injects (repeated claims), the first at "
+        "t_H; 1 is the paper's setting. Each later one is drawn from the category's "
+        "generator on the run's state then.",
     )
     claim_every: int = Field(
         10,
@@ -80,8 +83,8 @@ class RunConfig(BaseModel):
     )
     allocation: AllocationRecord | None = Field(
         None,
-        description="A pinned t = 0 allocation from an earlier allocator call (the sweep asks once per N "
-        "so that every process runs the same one); None asks `allocator`.",
+        description="A pinned t = 0 allocation from an earlier allocator call (the sweep asks "
+        "once per N so that every process runs the same one); None asks `allocator`.",
     )
 
     def planner_kind(self) -> str:

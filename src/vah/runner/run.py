@@ -275,7 +275,8 @@ def _trace_head(sc: Scenario, cfg: RunConfig, inj: Injection) -> dict:
 
 
 def _allocation_metrics(sc: Scenario, m: dict) -> None:
-    """A non-exact allocator's cost, the exact cost and the gap (exact runs keep their metrics unchanged)."""
+    """A non-exact allocator's cost, the exact cost and the gap (exact runs keep their metrics
+    unchanged)."""
     if sc.allocation is not None and sc.allocation.allocator != "exact":
         m.update(sc.allocation.metrics())
 
@@ -365,7 +366,8 @@ def nominal_moves(sc: Scenario, t_h: int | None) -> list[int]:
 
 
 def scenario_for(cfg: RunConfig) -> Scenario:
-    """The shared scenario of ``cfg``: its layout, N, rho and t = 0 allocation (``cfg.allocator``)."""
+    """The shared scenario of ``cfg``: its layout, N, rho and t = 0 allocation
+    (``cfg.allocator``)."""
     lay = get_layout(cfg.layout, cfg.robots, cfg.station_seed)
     return get_scenario(
         lay, cfg.robots, cfg.rho, cfg.allocator, cfg.llm, cfg.allocation, cfg.plan_weight()

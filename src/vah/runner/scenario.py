@@ -74,7 +74,8 @@ def new_fleet(sc: Scenario, t: int = 0, rng: np.random.Generator | None = None) 
 def allocation_key(
     allocator: str = "exact", llm=None, pinned: AllocationRecord | None = None
 ) -> tuple:
-    """What decides the allocation of a (layout, N): the pinned choice, else the allocator (and its endpoint)."""
+    """What decides the allocation of a (layout, N): the pinned choice, else the allocator (and its
+    endpoint)."""
     if pinned is not None:
         return ("pinned", pinned)
     return (allocator,) if allocator == "exact" else (allocator, llm)

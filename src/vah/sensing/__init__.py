@@ -1,4 +1,5 @@
-"""Sensing: line-of-sight observation within Chebyshev radius rho (paper, Environment; SPEC.md / Sensing)."""
+"""Sensing: line-of-sight observation within Chebyshev radius rho (paper, Environment; SPEC.md /
+Sensing)."""
 
 from vah.sensing.visibility import Visibility, bresenham, visibility
 

@@ -48,7 +48,8 @@ def write_trace(trace: dict, path: str | Path) -> None:
 
 
 def load_trace(path: str | Path) -> dict:
-    """Read and shape-check a trace file; every defect is a `TraceError` naming the file and field."""
+    """Read and shape-check a trace file; every defect is a `TraceError` naming the file and
+    field."""
     path = Path(path)
     text = read_text(path, "trace", TraceError, limit_name="trace_bytes")
     data = loads_json(text, str(path), TraceError)
@@ -85,7 +86,8 @@ class _Shape:
             )
 
     def cells(self, v: Any, where: str, most: int | None = None) -> list:
-        """``v`` when it is a list of cells inside the grid (at most ``most``), else `TraceError`."""
+        """``v`` when it is a list of cells inside the grid (at most ``most``), else
+        `TraceError`."""
         if not isinstance(v, list):
             raise TraceError(f"field '{where}': expected a list of cells, got {type(v).__name__}")
         if most is not None and len(v) > most:
@@ -140,7 +142,8 @@ def _check_shape(tr: dict) -> None:
     rho = tr.get("rho", 0)
     if not _int(rho) or not 0 <= rho <= max(tr["width"], tr["height"]):
         raise TraceError(
-            f"field 'rho' must be an integer in 0..{max(tr['width'], tr['height'])}, got {short_repr(rho)}"
+            f"field 'rho' must be an integer in 0..{max(tr['width'], tr['height'])}, got "
+            f"{short_repr(rho)}"
         )
     robots = tr.get("robots")
     if not isinstance(robots, list) or not robots:
@@ -166,7 +169,8 @@ def _check_shape(tr: dict) -> None:
     most = limit("trace_steps")
     if len(steps) > most:
         raise TraceError(
-            f"field 'steps': {len(steps):,} steps, over the limit of {most:,} (raise it with VAH_MAX_TRACE_STEPS)"
+            f"field 'steps': {len(steps):,} steps, over the limit of {most:,} (raise it with "
+            "VAH_MAX_TRACE_STEPS)"
         )
     t_h = tr.get("t_H")
     if t_h is not None and not (_int(t_h) and 0 <= t_h < len(steps)):

@@ -39,7 +39,8 @@ class VerificationModule(Protocol):
 VERIFIERS = Registry("verifier")
 VERIFIERS.register(
     "deterministic",
-    "rule-exact solver: least expected excess of the fleet over its trusted plan (default, no network)",
+    "rule-exact solver: least expected excess of the fleet over its trusted plan (default, no "
+    "network)",
     DeterministicVerifier,
 )
 

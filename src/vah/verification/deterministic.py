@@ -54,7 +54,8 @@ class DeterministicVerifier:
                 f"verifier objective must be 'excess', 'time' or 'detour', got {objective!r}"
             )
         self.objective = objective
-        self.lazy = lazy  # price an Adapt robot at 0 when it sees its first cell before its detour must start
+        # price an Adapt robot at 0 when it sees its first cell before its detour must start
+        self.lazy = lazy
         self.name = {
             "excess": "deterministic",
             "time": "deterministic-min-time",

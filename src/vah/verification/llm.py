@@ -81,7 +81,8 @@ such a cluster whole, cover it with several verifiers and put its id in "split_c
 Clusters with impact 0 are deferred to the close event: nobody watches them now. Idle \
 (delivered) robots are not sent to verify before the close event; they Hold.
 5. Timing (initial call): T is the largest travel time of a Verify robot to its \
-stand-off: on_path[robot] if listed, else arrival[robot], else reach[robot] (T = 0 without verifiers). A robot with an undelivered job that is not Verify \
+stand-off: on_path[robot] if listed, else arrival[robot], else reach[robot] \
+(T = 0 without verifiers). A robot with an undelivered job that is not Verify \
 may Hold only if K > T (null K counts as infinite), and then, if K is finite, the cell \
 trajectory[K] must be in some verifier's watch. Adapt is allowed only if K is finite and \
 K <= T. So: K <= T means Adapt, otherwise Hold.
@@ -188,8 +189,8 @@ class LLMVerifier:
             if out.error is not None:
                 raise out.error
             raise VerificationError(
-                f"the LLM verification module gave no valid answer for {record.event} at t={record.t} "
-                f"in {out.attempts} attempt(s): {why}",
+                f"the LLM verification module gave no valid answer for {record.event} at "
+                f"t={record.t} in {out.attempts} attempt(s): {why}",
                 out.problems,
             )
         self.counters.fallbacks += 1
@@ -218,6 +219,7 @@ def make_llm_verifier(
     prompt: str | None = None,
     rules: Any | None = None,
 ) -> LLMVerifier:
-    """An LLM verifier for ``cfg``; ``backend`` defaults to ``make_backend(cfg)``, ``fallback`` to the deterministic
+    """An LLM verifier for ``cfg``; ``backend`` defaults to ``make_backend(cfg)``, ``fallback`` to
+    the deterministic
     module, ``prompt`` and ``rules`` to VAH's system prompt and validator."""
     return LLMVerifier(cfg, backend, fallback, prompt, rules)

@@ -63,8 +63,9 @@ class PlusRobotInfo(RobotInfo):
 
 class PlusInput(VInput):
     event: Literal["initial", "E1", "E3", "retry", "real"] = Field(  # type: ignore[assignment]
-        description="initial (t_H), E1 (watch resolved), E3 (close), retry (planning failed), real (a claimed "
-        "cell was observed real: robots heading for unresolved cells are re-assigned)."
+        description="initial (t_H), E1 (watch resolved), E3 (close), retry (planning failed), "
+        "real (a claimed cell was observed real: robots heading for unresolved cells "
+        "are re-assigned)."
     )
     robots: list[PlusRobotInfo]  # type: ignore[assignment]
     prior: float = Field(

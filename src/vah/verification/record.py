@@ -44,7 +44,8 @@ class RobotInfo(_Frozen):
     )
     trajectory: list[Cell] = Field(description="gamma_i from t on (one cell per step).")
     K: int | None = Field(
-        description="Steps before the trusted trajectory first reaches a cell of X_t (None = infinity)."
+        description="Steps before the trusted trajectory first reaches a cell of X_t (None = "
+        "infinity)."
     )
     blocked: bool = Field(description="Its remaining route is unreachable with X_t as walls.")
     blocked_by: list[int] = Field(
@@ -52,18 +53,19 @@ class RobotInfo(_Frozen):
     )
     adapt_cost: int | None = Field(
         default=None,
-        description="Extra moves over gamma_i if it Adapts now: its shortest route with X_t as walls minus the "
-        "moves left on gamma_i (None: no such route, or no job left).",
+        description="Extra moves over gamma_i if it Adapts now: its shortest route with X_t as "
+        "walls minus the moves left on gamma_i (None: no such route, or no job left).",
     )
     sees_first: int | None = Field(
         default=None,
-        description="Steps along gamma_i until the robot's own scan first sees its first unresolved cell "
-        "(gamma_i at step K), None when it never does before step K.",
+        description="Steps along gamma_i until the robot's own scan first sees its first "
+        "unresolved cell (gamma_i at step K), None when it never does before step K.",
     )
     detour_by: int | None = Field(
         default=None,
-        description="The latest step along gamma_i (before K) at which an Adapt detour can still start "
-        "(within the executor's lazy-Adapt slack of the shortest detour); None without a detour.",
+        description="The latest step along gamma_i (before K) at which an Adapt detour can still "
+        "start (within the executor's lazy-Adapt slack of the shortest detour); None "
+        "without a detour.",
     )
 
 
@@ -77,22 +79,25 @@ class StandoffInfo(_Frozen):
     )
     arrival: dict[int, int] = Field(
         default_factory=dict,
-        description="Robot id -> travel time to u along its mission (straight, or after its pickup when on the way); "
-        "given on the initial call only, for stand-offs that see a cell of an I(q)=1 cluster (else d_i(u)).",
+        description="Robot id -> travel time to u along its mission (straight, or after its "
+        "pickup when on the way); given on the initial call only, for stand-offs that "
+        "see a cell of an I(q)=1 cluster (else d_i(u)).",
     )
     detour: dict[int, int] = Field(
         default_factory=dict, description="Robot id -> extra travel of its mission via u."
     )
     excess: dict[int, int] = Field(
         default_factory=dict,
-        description="Robot id -> its expected extra moves over gamma_i when it verifies from u: to u, then on to its "
-        "job with the cells u sees resolved (0 when on its way).",
+        description="Robot id -> its expected extra moves over gamma_i when it verifies from u: "
+        "to u, then on to its job with the cells u sees resolved (0 when on its way).",
     )
     on_path: dict[int, int] = Field(
         default_factory=dict,
-        description="Robot id -> k when gamma_i reaches u after k steps: it verifies on its way, keeping gamma_i; its "
-        "travel time to u is then k. Before any cell of X_t, or (lazy execution) past cells of X_t that its own scans "
-        "see first: it then keeps gamma_i while a detour to u can still start, and detours only if they are real.",
+        description="Robot id -> k when gamma_i reaches u after k steps: it verifies on its way, "
+        "keeping gamma_i; its travel time to u is then k. Before any cell of X_t, or "
+        "(lazy execution) past cells of X_t that its own scans see first: it then "
+        "keeps gamma_i while a detour to u can still start, and detours only if they "
+        "are real.",
     )
 
     def travel(self, robot: int) -> int:

@@ -240,7 +240,8 @@ def _initial_rules(
                     Violation(
                         "hold_unwatched",
                         a.robot,
-                        f"Hold with finite K_i needs {list(r.trajectory[K])} assigned for inspection",
+                        f"Hold with finite K_i needs {list(r.trajectory[K])} assigned for "
+                        "inspection",
                     )
                 )
         elif K is None or (K > T and tuple(r.trajectory[K]) in watched):

@@ -119,7 +119,8 @@ def _cells(values: Any, where: str) -> list[tuple[int, int]]:
 
 
 def check_drawable(trace: Any, name: str = "trace") -> None:
-    """Raise `TraceError` (naming ``name`` and the field) unless ``trace`` has what drawing needs."""
+    """Raise `TraceError` (naming ``name`` and the field) unless ``trace`` has what drawing
+    needs."""
     try:
         if not isinstance(trace, dict):
             raise TraceError(f"expected a JSON object, got {type(trace).__name__}")
@@ -197,15 +198,16 @@ def check_drawable(trace: Any, name: str = "trace") -> None:
 
 
 def check_image_size(trace: dict, cell_px: int, header_px: int = 24) -> None:
-    """`ConfigError` unless ``cell_px`` is 1..256 and the image stays within VAH_MAX_IMAGE_PIXELS."""
+    """`ConfigError` unless ``cell_px`` is 1..256 and the image stays within
+    VAH_MAX_IMAGE_PIXELS."""
     if not isinstance(cell_px, int) or isinstance(cell_px, bool) or not 1 <= cell_px <= 256:
         raise ConfigError(f"--cell-px {cell_px!r}: expected 1 .. 256 pixels per cell")
     w, h = trace["width"] * cell_px, trace["height"] * cell_px + header_px
     cap = limit("image_pixels")
     if w * h > cap:
         raise ConfigError(
-            f"--cell-px {cell_px}: a {w} x {h} image has {w * h:,} pixels, over the limit of {cap:,} "
-            "(use a smaller --cell-px, or raise VAH_MAX_IMAGE_PIXELS)"
+            f"--cell-px {cell_px}: a {w} x {h} image has {w * h:,} pixels, over the limit of "
+            f"{cap:,} (use a smaller --cell-px, or raise VAH_MAX_IMAGE_PIXELS)"
         )
 
 
@@ -430,7 +432,8 @@ def draw_dynamic(
     roles: bool = True,
     title: bool = True,
 ) -> list[Artist]:
-    """The layers of step ``t``: claim, sensing, plans, stand-offs, robots, roles; returns the artists."""
+    """The layers of step ``t``: claim, sensing, plans, stand-offs, robots, roles; returns the
+    artists."""
     step = trace["steps"][t]
     robots = trace["robots"]
     n = len(robots)

@@ -5,7 +5,8 @@ An allocation is valid when every robot 0..N-1 has exactly one pickup station an
 one drop-off; each station serves N/3 robots, read as between floor(N/S) and
 ceil(N/S) of them (S stations, the quotas of the exact allocator up to which
 stations take the extra robot); drop-offs are distinct layout drop-offs (on a
-layout with ``paired_dropoffs``, robot i's is drop-off i); and every robot can reach its pickup from its start and its drop-off from its
+layout with ``paired_dropoffs``, robot i's is drop-off i); and every robot can reach its pickup from
+its start and its drop-off from its
 pickup on the true grid. The checks are pure functions of the layout, so the
 LLM allocator's answers and the exact allocator's output pass the same rules.
 
@@ -66,7 +67,8 @@ def choice_problems(
     for robot, got in sorted(per_robot.items()):
         if len(got) > 1:
             problems.append(
-                f"robot {robot} is assigned {len(got)} times; give each robot exactly one assignment"
+                f"robot {robot} is assigned {len(got)} times; give each robot exactly one "
+                "assignment"
             )
     missing = [i for i in range(robots) if i not in per_robot]
     if missing:
@@ -84,7 +86,8 @@ def choice_problems(
 def allocation_of(
     layout: Layout, robots: int, stations: Sequence[int], dropoffs: Sequence[int]
 ) -> Allocation:
-    """The `Allocation` of a choice (indices into ``layout.pickups`` / ``layout.dropoffs``); not checked."""
+    """The `Allocation` of a choice (indices into ``layout.pickups`` / ``layout.dropoffs``); not
+    checked."""
     g = layout.grid
     starts = tuple(g.id(c) for c in layout.starts[:robots])
     jobs = tuple(
@@ -162,7 +165,8 @@ def allocation_problems(layout: Layout, alloc: Allocation) -> list[str]:
 
 
 def allocation_cost(layout: Layout, alloc: Allocation) -> int:
-    """Sum over robots of d(start, pickup) + d(pickup, drop-off) on the true grid (a valid allocation)."""
+    """Sum over robots of d(start, pickup) + d(pickup, drop-off) on the true grid (a valid
+    allocation)."""
     g = layout.grid
     total = 0
     for st, j in zip(alloc.starts, alloc.jobs, strict=True):

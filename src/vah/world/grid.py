@@ -111,7 +111,8 @@ class Grid:
         Two cache tiers, both bounded by cells, not maps, so the bound holds on any
         grid: a hot LRU of Python lists (what the search indexes fastest, about
         ``HOT_CELLS`` entries) over a compact LRU of int32 arrays (4 bytes a cell,
-        about ``COLD_CELLS`` cells, 256 MB) that takes what the hot tier evicts. With a fleet of hundreds the maps every
+        about ``COLD_CELLS`` cells, 256 MB) that takes what the hot tier evicts. With a fleet of
+        hundreds the maps every
         replan needs outnumber the hot tier, and a plain LRU then missed on every
         access; a cold hit costs one ``tolist`` (about 1 ms on 321 x 123), not a BFS.
         """
@@ -311,7 +312,8 @@ def parse_map(text: str, name: str = "<map>") -> Grid:
         parts = lines[i].split()
         if len(parts) != 2 or parts[0].lower() not in ("type", "height", "width"):
             raise LayoutError(
-                f"{name}:{i + 1}: expected a header line 'type|height|width VALUE' or 'map', got {lines[i]!r}"
+                f"{name}:{i + 1}: expected a header line 'type|height|width VALUE' or 'map', got "
+                f"{lines[i]!r}"
             )
         header[parts[0].lower()] = parts[1]
         i += 1
@@ -343,7 +345,8 @@ def parse_map(text: str, name: str = "<map>") -> Grid:
     for y, row in enumerate(rows):
         if len(row) != w:
             raise LayoutError(
-                f"{name}:{first + y}: row {y} has {len(row)} cells, header says width {w} (ragged rows)"
+                f"{name}:{first + y}: row {y} has {len(row)} cells, header says width {w} (ragged "
+                "rows)"
             )
         for x, ch in enumerate(row):
             if ch in FREE_CHARS:

@@ -49,11 +49,13 @@ class Layout:
             raise LayoutError(f"{self.source}: a fleet needs at least 1 robot, got {robots}")
         if len(self.dropoffs) < robots:
             raise LayoutError(
-                f"{self.source}: too few drop-offs for the fleet: {len(self.dropoffs)} listed, {robots} robots need one each"
+                f"{self.source}: too few drop-offs for the fleet: {len(self.dropoffs)} listed, "
+                f"{robots} robots need one each"
             )
         if len(self.starts) < robots:
             raise LayoutError(
-                f"{self.source}: too few start cells for the fleet: {len(self.starts)} listed, {robots} robots"
+                f"{self.source}: too few start cells for the fleet: {len(self.starts)} listed, "
+                f"{robots} robots"
             )
 
     def to_toml(self, map_name: str | None = None) -> str:
@@ -62,11 +64,15 @@ class Layout:
 
         head = f'map = "{map_name}"\n\n' if map_name else ""
         if self.paired_dropoffs:
-            head += "# drop-off i is robot i's (the lines of a MovingAI scenario, in order)\npaired_dropoffs = true\n\n"
+            head += (
+                "# drop-off i is robot i's (the lines of a MovingAI scenario, in "
+                "order)\npaired_dropoffs = true\n\n"
+            )
         return (
             "# vah layout side file: stations as [x, y], (0, 0) upper left, x the column.\n"
             + head
-            + f"pickups = {cells(self.pickups)}\n\ndropoffs = {cells(self.dropoffs)}\n\nstarts = {cells(self.starts)}\n"
+            + f"pickups = {cells(self.pickups)}\n\ndropoffs = {cells(self.dropoffs)}\n\nstarts = "
+            f"{cells(self.starts)}\n"
         )
 
 
@@ -116,7 +122,8 @@ def validate_stations(layout: Layout, text: str = "") -> None:
         for c in cells:
             if not g.in_bounds(c):
                 raise LayoutError(
-                    f"{_where(name, text, c)}: {kind} cell {c} lies outside the {g.width} x {g.height} grid"
+                    f"{_where(name, text, c)}: {kind} cell {c} lies outside the {g.width} x "
+                    f"{g.height} grid"
                 )
             if g.blocked[g.id(c)]:
                 raise LayoutError(f"{_where(name, text, c)}: {kind} cell {c} is on a blocked cell")
@@ -143,7 +150,8 @@ def validate_stations(layout: Layout, text: str = "") -> None:
         for c in cells:
             if dist[g.id(c)] >= INF:
                 raise LayoutError(
-                    f"{_where(name, text, c)}: {kind} cell {c} is unreachable from pickup {layout.pickups[0]}"
+                    f"{_where(name, text, c)}: {kind} cell {c} is unreachable from pickup "
+                    f"{layout.pickups[0]}"
                 )
 
 
@@ -264,8 +272,9 @@ def generate_stations(grid: Grid, robots: int, seed: int, source: str, pickups: 
         if len(chosen) < need:
             fit = max(0, (len(chosen) - pickups) // 2)
             raise LayoutError(
-                f"{source}: room for {len(chosen)} spaced stations on open cells, so at most {fit} robots "
-                f"({pickups} pickups + a drop-off and a start per robot); {robots} robots need {need}"
+                f"{source}: room for {len(chosen)} spaced stations on open cells, so at most "
+                f"{fit} robots ({pickups} pickups + a drop-off and a start per robot); {robots} "
+                f"robots need {need}"
             )
         rng.shuffle(chosen)
         chosen = chosen[:need]

@@ -127,7 +127,8 @@ def scen_layout(
     clash = [c for c in pickups if c in set(goals)]
     if clash:
         raise LayoutError(
-            f"{sp}: goal {clash[0]} is also a pickup station of {mp.name}; drop the line or edit the stations"
+            f"{sp}: goal {clash[0]} is also a pickup station of {mp.name}; drop the line or edit "
+            "the stations"
         )
     lay = Layout(
         grid,
