@@ -566,7 +566,13 @@ def axis_figure(
             frameon=False,
         )
         ns = sorted({p[4] for m in shown for ps in series[m].values() for p in ps})
-        n_txt = f"n = {ns[0]}-{ns[-1]} runs per point" if ns else "n = 0"
+        n_txt = (
+            "n = 0"
+            if not ns
+            else f"n = {ns[0]} runs per point"
+            if ns[0] == ns[-1]
+            else f"n = {ns[0]}-{ns[-1]} runs per point"
+        )
         what = (
             "p = fraction of claimed cells that are real; D_m over Oracle where p > 0, over "
             "Nominal at p = 0"
@@ -644,6 +650,12 @@ def attack_bars(rows: Sequence[Row], methods: Sequence[str], width_in: float = C
             rotation=30 if _narrow(width_in) else 0,
             ha="right" if _narrow(width_in) else "center",
         )
+        top = max(
+            [float(r.get("worst_excess") or 0) for r in mine]
+            + [float(v) for v in means if v is not None]
+            + [1]
+        )
+        ax.set_ylim(0, top * 1.3)  # room for the legend above the bars
         ax.set_ylabel("D_m over Nominal [moves]")
         ax.set_title(f"Worst-case claims at N = {n} (every claimed cell false)")
         ax.grid(axis="y", alpha=0.3, linewidth=0.5)
