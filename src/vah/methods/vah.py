@@ -559,7 +559,7 @@ class VAH:
             self.active.pop(i, None)
             self.walking.discard(i)
             fleet.lazy.discard(i)
-            if a.role == Role.VERIFY:
+            if Role(a.role) == Role.VERIFY:
                 u = g.id(tuple(a.standoff))
                 w = frozenset(g.id(tuple(c)) for c in a.watch)
                 fleet.roles[i], fleet.standoff[i], fleet.watch[i] = Role.VERIFY, u, w
@@ -583,12 +583,12 @@ class VAH:
                 _, _, wps, _ = via_route(fleet, i, u, pricing=self.pricing)
                 fleet.purpose[i], fleet.targets[i] = STANDOFF, wps
                 todo.append(i)
-            elif a.role == Role.HOLD:
+            elif Role(a.role) == Role.HOLD:
                 fleet.belief[i] = TRUTH
                 fleet.roles[i] = Role.IDLE if fleet.delivered[i] else Role.HOLD
             elif fleet.delivered[i]:  # Rest, or Adapt with nothing left: rests where it stands
                 fleet.belief[i] = UNRESOLVED
-                fleet.roles[i] = Role.REST if a.role == Role.REST else Role.IDLE
+                fleet.roles[i] = Role.REST if Role(a.role) == Role.REST else Role.IDLE
                 fleet.set_target(i, IDLE)
             else:
                 fleet.roles[i] = Role.ADAPT
@@ -729,7 +729,7 @@ class VAH:
         self.close_done.add(key)
         fleet.log("E3", robots=upd, blocked=blocked)
         answer = self.call(fleet, "E3", upd)
-        if not any(a.role == Role.VERIFY for a in answer.assignments) and not self.active:
+        if not any(Role(a.role) == Role.VERIFY for a in answer.assignments) and not self.active:
             self.exhausted = True
         return self.apply(fleet, answer)
 

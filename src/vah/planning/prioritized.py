@@ -38,9 +38,8 @@ class Request:
     t0: int
     waypoints: tuple[int, ...]
     walls: frozenset[int] = frozenset()
-    prefer: tuple[
-        int, ...
-    ] = ()  # a reference path from t0: ties go to the one that follows it longest
+    # a reference path from t0: ties go to the one that follows it longest
+    prefer: tuple[int, ...] = ()
     slack: int = 0  # moves / steps the preferred trajectory may cost over the best (`keep_prefix`)
     # a lazy robot's trusted trajectory: its provisional detour is planned on the static map
     # (`keep_prefix` with ``ghost``) and this is reserved for the others instead, when free
@@ -66,11 +65,11 @@ def plan_fleet(
     ``ghosted`` collects the robots whose ``ghost`` was reserved instead of their plan;
     ``weight`` is each search's weight (`plan_path`: 1 exact, > 1 bounded suboptimal)."""
     base = ReservationTable(grid.size)
-    for _, tr in sorted((fixed or {}).items()):
-        base.reserve(tr)
+    for _, fixed_tr in sorted((fixed or {}).items()):
+        base.reserve(fixed_tr)
     order = list(range(len(requests)))
     tried: set[tuple[int, ...]] = set()
-    last_fail = None
+    last_fail: int | None = None
     for attempt in range(retries + 1):
         key = tuple(order)
         if key not in tried:
@@ -78,7 +77,7 @@ def plan_fleet(
             table = base.copy() if attempt < retries else base
             out: dict[int, Trajectory] = {}
             ghosts: set[int] = set()
-            failed = None
+            failed: int | None = None
             for k in order:
                 rq = requests[k]
                 tr = plan_path(grid, rq.start, rq.t0, rq.waypoints, table, rq.walls, weight=weight)
@@ -112,6 +111,8 @@ def plan_fleet(
         if len(requests) <= 1:
             break
         if attempt == 0:
+            # attempt 0 always runs (nothing tried yet) and did not return: a robot failed
+            assert last_fail is not None
             order = [last_fail] + [k for k in order if k != last_fail]
         else:
             g = rng if rng is not None else np.random.default_rng(attempt)
@@ -139,8 +140,8 @@ def plan_fleet_or_wait(
     except PlanFailure:
         pass
     table = ReservationTable(grid.size)
-    for _, tr in sorted((fixed or {}).items()):
-        table.reserve(tr)
+    for _, fixed_tr in sorted((fixed or {}).items()):
+        table.reserve(fixed_tr)
     waits = [Trajectory.wait(rq.t0, rq.start) for rq in requests]
     for w in waits:
         table.reserve(w)

@@ -369,7 +369,7 @@ class DeterministicVerifier:
         used = {u for _, u, _ in picks} | _cells(record.busy_standoffs) | _cells(record.exclude)
         verif = {r for r, _, _ in picks}
         watched = {c for _, _, w in picks for c in w}
-        extra = []
+        extra: list[tuple[int, tuple, frozenset[tuple]]] = []  # (robot, stand-off, watch)
         for q in clusters:
             cells = _cells(q.unresolved)
             if any(cells <= w for _, _, w in picks + extra):
@@ -393,16 +393,16 @@ class DeterministicVerifier:
             while True:
                 left = cells - watched
                 free = [r for r in job if r not in verif]
-                cand = [
+                split_cand = [
                     (-len(v & left), so[u].cost(r), so[u].travel(r), r, u)
                     for u, v in vis.items()
                     if u not in used and v & left
                     for r in free
                     if r in so[u].reach
                 ]
-                if not left or not cand:
+                if not left or not split_cand:
                     break
-                _, _, _, r, u = min(cand)
+                _, _, _, r, u = min(split_cand)
                 w = vis[u] & cells
                 extra.append((r, u, w))
                 used.add(u)
@@ -414,10 +414,10 @@ class DeterministicVerifier:
     def _close(self, record: VInput) -> VAnswer:
         robots = {r.id: r for r in record.robots}
         upd = list(record.update)
-        watched_by_others = set()
-        for r in record.robots:
-            if r.role == Role.VERIFY and r.id not in upd:
-                watched_by_others.update(tuple(c) for c in r.watch)
+        watched_by_others: set[tuple] = set()
+        for other in record.robots:
+            if other.role == Role.VERIFY and other.id not in upd:
+                watched_by_others.update(tuple(c) for c in other.watch)
         blocking = {q for r in record.robots if r.blocked and not r.delivered for q in r.blocked_by}
         mission_done = all(r.delivered for r in record.robots)
         targets = [
@@ -431,9 +431,8 @@ class DeterministicVerifier:
         so = [s for s in record.standoffs if tuple(s.cell) not in busy]
         cost = np.full((len(targets), len(upd)), _BIG)
         pick: dict[tuple[int, int], tuple] = {}
-        vis = [
-            _cells(s.visible) for s in so
-        ]  # once per stand-off, not per (target, robot, stand-off)
+        # once per stand-off, not per (target, robot, stand-off)
+        vis = [_cells(s.visible) for s in so]
         for a, q in enumerate(targets):
             cells = _cells(q.unresolved) - watched_by_others
             sees = [

@@ -104,7 +104,7 @@ def watch_times(record: VInput, answer: VAnswer) -> dict[tuple, int]:
             for c in r.watch:
                 out[tuple(c)] = min(out.get(tuple(c), 10**9), 0 if r.standoff is None else _eta(r))
     for a in answer.assignments:
-        if a.role != Role.VERIFY or a.standoff is None:
+        if Role(a.role) != Role.VERIFY or a.standoff is None:
             continue
         s = so.get(tuple(a.standoff))
         if s is None or a.robot not in s.reach:
@@ -156,7 +156,8 @@ def validate_plus(record: VInput, answer: VAnswer) -> list[Violation]:
                     "a verifier whose watch resolved resumes as Adapt or Hold",
                 )
             )
-        if a.role == Role.HOLD and not hold_ok(r, wt):
+        if Role(a.role) == Role.HOLD and not hold_ok(r, wt):
+            assert r.K is not None  # hold_ok is true without a K
             v.append(
                 Violation(
                     "hold_unobserved",
@@ -166,8 +167,11 @@ def validate_plus(record: VInput, answer: VAnswer) -> list[Violation]:
                 )
             )
     if record.event in ("initial", "real"):
-        verifiers = [a for a in answer.assignments if a.role == Role.VERIFY and a.robot in upd]
-        if record.event == "real":
+        verifiers = [
+            a for a in answer.assignments if Role(a.role) == Role.VERIFY and a.robot in upd
+        ]
+        # a PlusInput's event may be "real" too (record types VInput's narrower events)
+        if str(record.event) == "real":
             for q in record.clusters:
                 if q.impact == 0:
                     cells = _c(q.unresolved)
@@ -375,6 +379,7 @@ class PlusVerifier:
                         if h.id == v:
                             continue
                         seen = h.sees_first if h.sees_first is not None else h.K
+                        assert seen is not None  # heading holds robots with a K only
                         if arrive < seen:
                             saved += min(self._expected(record, h))
                     own = robots[v]

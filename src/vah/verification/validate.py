@@ -36,7 +36,7 @@ def travel_time(record: VInput, answer: VAnswer) -> int:
     so = {tuple(s.cell): s for s in record.standoffs}
     T = 0
     for a in answer.assignments:
-        if a.role == Role.VERIFY and a.standoff is not None:
+        if Role(a.role) == Role.VERIFY and a.standoff is not None:
             s = so.get(tuple(a.standoff))
             if s is not None and a.robot in s.reach:
                 T = max(T, s.travel(a.robot))
@@ -58,8 +58,8 @@ def validate(record: VInput, answer: VAnswer) -> list[Violation]:
         if a.robot in seen:
             v.append(Violation("duplicate_robot", a.robot, "assigned twice"))
         seen.add(a.robot)
-    for r in sorted(upd - seen):
-        v.append(Violation("missing_robot", r, "no assignment returned"))
+    for missing in sorted(upd - seen):
+        v.append(Violation("missing_robot", missing, "no assignment returned"))
     used = {tuple(c) for c in record.busy_standoffs}
     excluded = {tuple(c) for c in record.exclude}
     watched: set[tuple] = set()
@@ -68,17 +68,17 @@ def validate(record: VInput, answer: VAnswer) -> list[Violation]:
         if a.robot not in upd:
             continue
         r = robots[a.robot]
-        if a.role == Role.REST and not close:
+        if Role(a.role) == Role.REST and not close:
             v.append(
                 Violation(
                     "rest_outside_close", a.robot, "Rest is available only at the close event"
                 )
             )
-        if a.role == Role.REST and not r.delivered:
+        if Role(a.role) == Role.REST and not r.delivered:
             v.append(
                 Violation("job_robot_rest", a.robot, "a robot with an undelivered job cannot Rest")
             )
-        if a.role != Role.VERIFY:
+        if Role(a.role) != Role.VERIFY:
             if a.standoff is not None or a.watch:
                 v.append(
                     Violation(
@@ -121,8 +121,8 @@ def validate(record: VInput, answer: VAnswer) -> list[Violation]:
         if not a.watch:
             v.append(Violation("empty_watch", a.robot, "Verify needs a non-empty watch set"))
         vis = {tuple(c) for c in s.visible}
-        for c in a.watch:
-            c = tuple(c)
+        for w in a.watch:
+            c = tuple(w)
             if c not in unresolved:
                 v.append(
                     Violation(
@@ -143,7 +143,7 @@ def validate(record: VInput, answer: VAnswer) -> list[Violation]:
         _initial_rules(record, answer, verifiers, watched, v)
     elif record.event == "E1":
         for a in answer.assignments:
-            if a.robot in upd and a.role != Role.ADAPT:
+            if a.robot in upd and Role(a.role) != Role.ADAPT:
                 v.append(
                     Violation(
                         "e1_not_adapt", a.robot, "a verifier whose watch resolved resumes as Adapt"
@@ -228,7 +228,7 @@ def _initial_rules(
         if r.delivered:
             continue
         K = r.K
-        if a.role == Role.HOLD:
+        if Role(a.role) == Role.HOLD:
             if K is not None and K <= T:
                 v.append(
                     Violation(
