@@ -41,6 +41,7 @@ from vah.verification import (
     ScanInfo,
     StandoffInfo,
     VAnswer,
+    VerificationModule,
     VInput,
     standoffs,
     validate,
@@ -317,9 +318,11 @@ def build_record(
             a, d, _, x = via_route(fleet, i, u, du, routes, pricing)
             arrival[i][u], detour[i][u], excess[i][u] = a, d, x
     busy = [
-        fleet.standoff[j]
+        u
         for j in range(fleet.n)
-        if fleet.roles[j] == Role.VERIFY and j not in update and fleet.standoff[j] is not None
+        if fleet.roles[j] == Role.VERIFY and j not in update
+        for u in (fleet.standoff[j],)
+        if u is not None
     ]
     upd = set(update)
     robots = []
@@ -335,7 +338,7 @@ def build_record(
                 carrying=fleet.carrying[i],
                 delivered=fleet.delivered[i],
                 role=fleet.roles[i],
-                standoff=xy(fleet.standoff[i]) if fleet.standoff[i] is not None else None,
+                standoff=xy(own) if (own := fleet.standoff[i]) is not None else None,
                 watch=[xy(c) for c in sorted(fleet.watch[i] or ())],
                 trajectory=[xy(c) for c in fleet.plans[i].suffix(fleet.t).cells],
                 K=K,
@@ -433,7 +436,7 @@ class VAH:
 
     def __init__(
         self,
-        verifier: object | None = None,
+        verifier: VerificationModule | None = None,
         verifier_name: str = "deterministic",
         on_path: bool = True,
         keep_safe: bool = True,
@@ -465,7 +468,9 @@ class VAH:
         lazy robot's replan that follows gamma_i longer than its current trajectory
         replaces it even when it is not shorter (cells resolved since move the last
         point from which its detour can start deeper)."""
-        self.V = verifier if verifier is not None else VERIFIERS.make(verifier_name)
+        self.V: VerificationModule = (
+            verifier if verifier is not None else VERIFIERS.make(verifier_name)
+        )
         self.fallback = DeterministicVerifier()
         self.on_path = on_path
         self.keep_safe = keep_safe
@@ -560,8 +565,10 @@ class VAH:
             self.walking.discard(i)
             fleet.lazy.discard(i)
             if Role(a.role) == Role.VERIFY:
-                u = g.id(tuple(a.standoff))
-                w = frozenset(g.id(tuple(c)) for c in a.watch)
+                # validated: a Verify names its stand-off; Cell fields are tuples (pydantic)
+                assert a.standoff is not None
+                u = g.id(a.standoff)
+                w = frozenset(g.id(c) for c in a.watch)
                 fleet.roles[i], fleet.standoff[i], fleet.watch[i] = Role.VERIFY, u, w
                 fleet.belief[i] = UNRESOLVED
                 self.active[i] = w
@@ -664,7 +671,8 @@ class VAH:
         keep = {
             i
             for i in self.active
-            if fleet.standoff[i] is None or fleet.reachable(i, (fleet.standoff[i],))
+            for u in (fleet.standoff[i],)
+            if u is None or fleet.reachable(i, (u,))
         }
         watched = frozenset().union(*(self.active[i] for i in keep)) if keep else frozenset()
         xt = fleet.Xt
@@ -745,8 +753,8 @@ class VAH:
                 self.retries[i] = self.retries.get(i, 0) + 1
                 self.stale_steps[i] = 0
                 ex = self.excluded.setdefault(i, set())
-                if fleet.standoff[i] is not None:
-                    ex.add(fleet.standoff[i])
+                if (failed := fleet.standoff[i]) is not None:
+                    ex.add(failed)
                 fleet.counters["verifier_retries"] = fleet.counters.get("verifier_retries", 0) + 1
                 out.extend(self.apply(fleet, self.call(fleet, "retry", [i], tuple(sorted(ex)))))
         return out

@@ -34,7 +34,14 @@ from __future__ import annotations
 from vah.methods.base import IDLE, JOB, STANDOFF, TRUTH, UNRESOLVED, Fleet
 from vah.methods.registry import METHODS
 from vah.methods.vah import VAH, build_record
-from vah.verification import PlusInput, PlusRobotInfo, PlusVerifier, VInput, validate_plus
+from vah.verification import (
+    PlusInput,
+    PlusRobotInfo,
+    PlusVerifier,
+    VerificationModule,
+    VInput,
+    validate_plus,
+)
 from vah.verification.roles import Role
 from vah.world import INF
 
@@ -101,7 +108,7 @@ class VAHPlus(VAH):
 
     def __init__(
         self,
-        verifier: object | None = None,
+        verifier: VerificationModule | None = None,
         verifier_name: str = "deterministic",
         reassign: bool = True,
         **kw,
@@ -111,13 +118,16 @@ class VAHPlus(VAH):
         if verifier is None and verifier_name in ("deterministic", "deterministic-plus"):
             verifier = PlusVerifier()
         elif (
-            getattr(verifier, "name", None) == "llm"
+            verifier is not None
+            and getattr(verifier, "name", None) == "llm"
             and getattr(verifier, "prompt", None) is not None
         ):
             from vah.verification.plus import make_plus_llm_verifier
 
+            # an LLM module (name "llm", with a prompt) carries its endpoint and backend
             verifier = make_plus_llm_verifier(verifier.cfg, verifier.backend)  # type: ignore[attr-defined]
         super().__init__(verifier, verifier_name, **kw)
+        # VAH types its fallback as VAH's deterministic module; vah-plus falls back to its own
         self.fallback = PlusVerifier()  # type: ignore[assignment]
         self.n_real = 0
         self.reassign = reassign

@@ -53,6 +53,10 @@ class _Inspecting:
         self.waiting: set[int] = set()
         self.stuck = 0
 
+    def begin(self, fleet: Fleet) -> None:
+        """At t_H: pick the inspectors and hold the others (each method its own way)."""
+        raise NotImplementedError
+
     def _start(self, fleet: Fleet):
         """Greedy cover over the robots with jobs; its inspectors are dispatched and
         every robot plans on F \\ X_t until its method says otherwise."""

@@ -62,6 +62,7 @@ class PlusRobotInfo(RobotInfo):
 
 
 class PlusInput(VInput):
+    # the two overrides widen VInput's fields (event "real"; robots with the extra fields)
     event: Literal["initial", "E1", "E3", "retry", "real"] = Field(  # type: ignore[assignment]
         description="initial (t_H), E1 (watch resolved), E3 (close), retry (planning failed), "
         "real (a claimed cell was observed real: robots heading for unresolved cells "
