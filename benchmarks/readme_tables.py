@@ -58,7 +58,8 @@ def _f(v: float | None) -> str:
 def ccr_table(d: Path) -> None:
     ccr = _read(d / "ccr.csv", "ccr")
     print(
-        "| Scenario | N | Verify-Min | Verify-All | Rule-based VAH | VAH (95 % CI) | paper: VMin / VAll / Rule / Ours |"
+        "| Scenario | N | Verify-Min | Verify-All | Rule-based VAH | VAH (95 % CI) | paper: VMin "
+        "/ VAll / Rule / Ours |"
     )
     print("| --- | --- | :---: | :---: | :---: | :---: | :---: |")
     vals, reach, worst, short = [], 0, 1e9, []
@@ -69,8 +70,8 @@ def ccr_table(d: Path) -> None:
             p = PAPER[(c, n)]
             cell = f"**{_f(v[0])}** [{_f(v[1])}, {_f(v[2])}]" if v[0] is not None else "-"
             print(
-                f"| {c.capitalize() if i == 0 else ''} | {n} | {_f(row[0][0])} | {_f(row[1][0])} | {_f(row[2][0])} | "
-                f"{cell} | {' / '.join(f'{x:.2f}' for x in p)} |"
+                f"| {c.capitalize() if i == 0 else ''} | {n} | {_f(row[0][0])} | {_f(row[1][0])} "
+                f"| {_f(row[2][0])} | {cell} | {' / '.join(f'{x:.2f}' for x in p)} |"
             )
             if v[0] is not None:
                 vals.append(v[0])
@@ -80,9 +81,9 @@ def ccr_table(d: Path) -> None:
                 worst = min(worst, v[0])
     if vals:
         print(
-            f"\nVAH: mean CCR {sum(vals) / len(vals):.2f} over the {len(vals)} conditions (paper 0.76), at least the "
-            f"paper's value in {reach} of 12, lowest {worst:.2f}. Short of the paper: "
-            f"{', '.join(short) or 'none'}."
+            f"\nVAH: mean CCR {sum(vals) / len(vals):.2f} over the {len(vals)} conditions (paper "
+            f"0.76), at least the paper's value in {reach} of 12, lowest {worst:.2f}. Short of "
+            f"the paper: {', '.join(short) or 'none'}."
         )
 
 
@@ -96,15 +97,18 @@ def layout_table(a: Path, b: Path) -> None:
     va, vb = _read(a / "coverage.csv", "coverage"), _read(b / "coverage.csv", "coverage")
     methods = ("naive", *METHODS)
     print(
-        f"\n| N = 12 | method | CCR {a.name} | CCR {b.name} | coverage {a.name} | coverage {b.name} |"
+        f"\n| N = 12 | method | CCR {a.name} | CCR {b.name} | coverage {a.name} | coverage "
+        f"{b.name} |"
     )
     print("| --- | --- | :---: | :---: | :---: | :---: |")
     for c in (*CATS, "kill"):
         for k, m in enumerate(methods):
             key = (c, 12, m)
             print(
-                f"| {c.capitalize() if k == 0 else ''} | {m} | {_f(ca.get(key, (None,))[0]) if m != 'naive' else '-'} | "
-                f"{_f(cb.get(key, (None,))[0]) if m != 'naive' else '-'} | {_cov(va, key)} | {_cov(vb, key)} |"
+                f"| {c.capitalize() if k == 0 else ''} | {m} | "
+                f"{_f(ca.get(key, (None,))[0]) if m != 'naive' else '-'} | "
+                f"{_f(cb.get(key, (None,))[0]) if m != 'naive' else '-'} | {_cov(va, key)} | "
+                f"{_cov(vb, key)} |"
             )
     for name, t in ((a.name, ca), (b.name, cb)):
         vals = [
@@ -126,10 +130,8 @@ def facts(d: Path) -> None:
     cov = _read(d / "coverage.csv", "coverage")
     parts = []
     for c in (*CATS, "kill"):
-        parts.append(
-            f"{c.capitalize()}: "
-            + ", ".join(f"{m} {_cov(cov, (c, 12, m))}" for m in ("naive", *METHODS))
-        )
+        each = ", ".join(f"{m} {_cov(cov, (c, 12, m))}" for m in ("naive", *METHODS))
+        parts.append(f"{c.capitalize()}: {each}")
     print("\nCoverage at N = 12 -- " + "; ".join(parts) + ".")
     rows: dict[tuple[str, int, str], dict] = {}
     with (d / "summary.csv").open() as f:
@@ -142,7 +144,8 @@ def facts(d: Path) -> None:
         soc = {m: v for m, v in soc.items() if v is not None}
         lowest += bool(soc) and min(soc, key=soc.get) == "vah"
     print(
-        f"VAH has the lowest mean SOC of the verifying methods in {lowest} of {len(conds)} conditions."
+        f"VAH has the lowest mean SOC of the verifying methods in {lowest} of {len(conds)} "
+        "conditions."
     )
     gaps, base = [], []
     for c in CATS:
@@ -152,9 +155,9 @@ def facts(d: Path) -> None:
             base += [_num(rows[(c, n, m)], "makespan_mean") - nv for m in METHODS[:3]]
     shorter = [g for g in gaps if g > 0]
     print(
-        f"VAH's mean makespan is shorter than Naive Replan's in {len(shorter)} of {len(gaps)} Low/High/Mixed "
-        f"conditions ({min(gaps):.1f} to {max(gaps):.1f} steps shorter); the three baselines are "
-        f"{min(base):.1f} to {max(base):.1f} steps longer than Naive Replan."
+        f"VAH's mean makespan is shorter than Naive Replan's in {len(shorter)} of {len(gaps)} "
+        f"Low/High/Mixed conditions ({min(gaps):.1f} to {max(gaps):.1f} steps shorter); the "
+        f"three baselines are {min(base):.1f} to {max(base):.1f} steps longer than Naive Replan."
     )
 
 
