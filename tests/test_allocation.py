@@ -269,9 +269,8 @@ def test_over_http_against_the_fake_server():
     with FakeChatServer(replies) as url:
         cfg = LLMConfig(base_url=url, model="fake", max_retries=0, timeout=10)
         out = LLMAllocator(cfg).allocate(LAY, 6)
-    assert (
-        out.record.source == "fallback" and out.record.transport_errors == 1
-    )  # the 400 ends the loop
+    # the 400 ends the loop
+    assert out.record.source == "fallback" and out.record.transport_errors == 1
 
 
 def test_a_pinned_allocation_is_checked_again():
@@ -378,9 +377,8 @@ def test_sweep_asks_once_per_n_pins_and_reports_the_gap(tmp_path):
         asked = len(srv.requests)
         run_sweep(cfg.model_copy(update={"reps": 3}), tmp_path, resume=True)
         assert len(srv.requests) == asked  # resuming reuses the stored allocation
-    assert (
-        asked == 1 + 3
-    )  # N = 6 valid at once; N = 3 is answered with 6 robots: 3 attempts, then the fallback
+    # N = 6 valid at once; N = 3 is answered with 6 robots: 3 attempts, then the fallback
+    assert asked == 1 + 3
     text = write_report(tmp_path, figures_too=False)["report.md"].read_text()
     assert "## Allocation at t = 0" in text and "allocator `llm`" in text
     assert "| 6 | llm | 1 |" in text and "| 3 | fallback | 3 |" in text

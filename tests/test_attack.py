@@ -51,9 +51,8 @@ def test_exhaustive_when_every_claim_fits():
     s = _Search(cfg)
     res = s.search()
     admissible = [c for c in s.pool if not feasible_jobs(s.st, {c})]
-    assert (
-        res.exhaustive and res.evaluated == len(admissible) < res.candidates
-    )  # sealing cells are not claims
+    # sealing cells are not claims
+    assert res.exhaustive and res.evaluated == len(admissible) < res.candidates
     assert res.best.key == max(x.key for x in s.seen.values())
 
 
@@ -122,9 +121,8 @@ def test_experiment_attack_in_the_report(tmp_path):
     ]
     assert all(r["evaluated"] <= 6 for r in stored["rows"])
     direct = attack(AttackConfig(method="naive", robots=3, seed=0, cells=2, budget=6))
-    assert (
-        stored["rows"][0]["worst_excess"] == direct.best.excess
-    )  # the same search as `vah attack`
+    # the same search as `vah attack`
+    assert stored["rows"][0]["worst_excess"] == direct.best.excess
     files = write_report(tmp_path / "s", figures_too=False)
     text = files["report.md"].read_text()
     assert "## Worst-case claims (`--attack`)" in text and "worst-case D_m" in text

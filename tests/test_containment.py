@@ -338,9 +338,8 @@ def test_two_cell_aisle_layout_has_the_same_stations():
 
 @pytest.mark.parametrize("name", [n for n in VERIFIERS.names() if not n.startswith("llm")])
 def test_every_verification_module_is_deterministic_and_valid(name):
-    method = (
-        "vah-plus" if name.endswith("-plus") else "vah"
-    )  # a -plus module follows vah-plus's rules
+    # a -plus module follows vah-plus's rules
+    method = "vah-plus" if name.endswith("-plus") else "vah"
     cfg = RunConfig(robots=9, seed=5, category="high", method=method, verifier=name)
     a, b = run(cfg), run(cfg)
     assert dumps(a.trace) == dumps(b.trace)
@@ -386,12 +385,10 @@ def test_free_along_matches_the_table():
     table = ReservationTable(g.size)
     assert table.free_along(Trajectory(0, ref))
     table.reserve(follower)
-    assert not table.free_along(
-        Trajectory(0, ref[:3] + ref[1:2])
-    )  # turns back into the follower at t = 3
-    assert not table.free_along(
-        Trajectory(0, ref[:3])
-    )  # ahead of it, but cannot hold (2, 2) for good
+    # turns back into the follower at t = 3
+    assert not table.free_along(Trajectory(0, ref[:3] + ref[1:2]))
+    # ahead of it, but cannot hold (2, 2) for good
+    assert not table.free_along(Trajectory(0, ref[:3]))
     assert table.free_along(Trajectory(0, ref))  # ahead of it all the way down
 
 

@@ -126,9 +126,8 @@ def test_small_sweep_end_to_end_through_the_cli(
         == 0
     )
     assert "4 already stored" in capsys.readouterr().err
-    assert (
-        main(["experiment", *SMALL, "--seed", "4", "--out", str(out), "--resume"]) == 2
-    )  # other identity
+    # other identity
+    assert main(["experiment", *SMALL, "--seed", "4", "--out", str(out), "--resume"]) == 2
     assert main(["report", str(out), "--no-figures"]) == 0
     assert main(["report", str(tmp_path / "nothing")]) == 2
 

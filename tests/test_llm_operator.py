@@ -112,9 +112,8 @@ def test_invalid_after_all_attempts_falls_back_or_fails(grid):
     with srv as url:
         op = LLMOperator(cfg_for(url, max_attempts=2))
         res = op.receive(grid, msg)
-        assert res.accepted and res.cells == frozenset(
-            {grid.id((0, 0)), grid.id((2, 2))}
-        )  # compromised
+        # compromised
+        assert res.accepted and res.cells == frozenset({grid.id((0, 0)), grid.id((2, 2))})
         assert res.log["llm"]["fallback"] is True
         assert (
             op.counters.fallbacks == 1

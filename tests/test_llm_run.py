@@ -128,9 +128,8 @@ def test_bad_answers_and_http_errors_inside_a_run_are_repaired_or_fall_back():
     with srv as url:
         v = LLMVerifier(cfg_for(url))
         res = run(cfg, verifier=v)
-    assert paper(res.metrics) == paper(
-        base.metrics
-    )  # every call fell back to the deterministic module
+    # every call fell back to the deterministic module
+    assert paper(res.metrics) == paper(base.metrics)
     assert v.stats["llm_fallbacks"] == v.stats["llm_calls"] == v.stats["llm_transport_errors"] >= 1
 
 

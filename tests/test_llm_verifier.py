@@ -248,9 +248,8 @@ def test_transport_failures_fall_back_without_repair(replies, error, timeout):
         v = LLMVerifier(cfg_for(url, timeout=timeout))
         got = v.assign(initial_record())
         assert got == DeterministicVerifier().assign(initial_record())
-        assert (
-            len(srv.requests) == 2
-        )  # first try and the client's one retry; the repair loop adds none
+        # first try and the client's one retry; the repair loop adds none
+        assert len(srv.requests) == 2
         assert (
             v.counters.attempts,
             v.counters.transport_errors,

@@ -36,9 +36,8 @@ def test_every_role_in_a_trace_is_a_role_member():
             for step in r.trace["steps"]:
                 seen.update(x for x in (step.get("roles") or []) if x is not None)
     assert seen and seen <= names, seen - names
-    assert (
-        set(ROLE_ABBREV) == set(ROLE_MEANING) == names
-    )  # a label for every role, none for an unknown one
+    # a label for every role, none for an unknown one
+    assert set(ROLE_ABBREV) == set(ROLE_MEANING) == names
 
 
 @pytest.mark.parametrize("cat", CATS)
@@ -156,11 +155,12 @@ def test_vah_events_and_calls():
                         ]
                         assert c and c[0]["answer"]["assignments"][0]["role"] == "Adapt"
                     if e["type"] == "E2":
+                        # E3 may follow at once
                         assert s["roles"][e["robots"][0]] in (
                             "Idle",
                             "Rest",
                             "Verify",
-                        )  # E3 may follow at once
+                        )
             json.dumps(r.trace)
     assert all(v > 0 for v in seen.values()), seen
 

@@ -83,9 +83,8 @@ def test_run_with_a_scen_uses_its_cells_and_exports_round_trip(tmp_path, capsys)
     t = load_trace(tr)
     assert validate_trace(t) == []
     es = read_scen(p)[:10]
-    assert [tuple(r["start"]) for r in t["robots"]] == [
-        e.start for e in es
-    ]  # line i is robot i's start
+    # line i is robot i's start
+    assert [tuple(r["start"]) for r in t["robots"]] == [e.start for e in es]
     # paired per line: robot i delivers to line i's goal
     assert [tuple(r["dropoff"]) for r in t["robots"]] == [e.goal for e in es]
     assert [tuple(r["dropoff"]) for r in t["robots"]] == [tuple(c) for c in t["dropoffs"]]
@@ -104,20 +103,17 @@ def test_run_with_a_scen_uses_its_cells_and_exports_round_trip(tmp_path, capsys)
         [tuple(c) for c in s["positions"]] for s in t["steps"]
     ]
     g = read_map(MAP)
-    assert (
-        parse_map((tmp_path / "sol.map").read_text()).blocked == g.blocked
-    )  # the same grid beside it
+    # the same grid beside it
+    assert parse_map((tmp_path / "sol.map").read_text()).blocked == g.blocked
     # scen export -> the same starts in order and the same goals
     sc = tmp_path / "back.scen"
     assert main(["export", str(tr), "-f", "scen", "-o", str(sc)]) == 0
     back = read_scen(sc)
-    assert [(e.start, e.goal) for e in back] == [
-        (e.start, e.goal) for e in es
-    ]  # the lines themselves
+    # the lines themselves
+    assert [(e.start, e.goal) for e in back] == [(e.start, e.goal) for e in es]
     assert all(e.optimal == shortest(g, e.start, e.goal) for e in back)
-    lay = scen_layout(
-        tmp_path / "back.map", sc, 10
-    )  # and it loads as a scenario of the exported map
+    # and it loads as a scenario of the exported map
+    lay = scen_layout(tmp_path / "back.map", sc, 10)
     assert lay.starts == tuple(e.start for e in es)
 
 

@@ -109,9 +109,8 @@ def test_later_claims_do_not_move_the_first():
         b["real"],
         b["clusters"],
     )
-    assert (
-        b["steps"][: b["t_H"] + 10] == a["steps"][: a["t_H"] + 10]
-    )  # identical until the second claim
+    # identical until the second claim
+    assert b["steps"][: b["t_H"] + 10] == a["steps"][: a["t_H"] + 10]
 
 
 def test_metrics_cover_every_claim():
@@ -215,9 +214,8 @@ def test_sweep_fields():
     cfg = ExperimentConfig(claims=3, claim_every=7, workers=1)
     assert "claims" not in dict(run_fields(cfg)) and cfg.settings() == [(0.0, 3, 7)]
     assert cfg.identity()["claims"] == [3] and cfg.identity()["claim_every"] == [7]
-    assert (
-        "claims" not in ExperimentConfig(workers=1).identity()
-    )  # K = 1: the stored identity of old sweeps
+    # K = 1: the stored identity of old sweeps
+    assert "claims" not in ExperimentConfig(workers=1).identity()
 
 
 def test_methods_compare_on_one_first_claim():

@@ -264,9 +264,8 @@ def test_write_report_from_a_store(tmp_path: Path) -> None:
     md = (d / "report.md").read_text()
     assert "## Coverage at N = 12" in md
     assert "1 failed run(s)" in md and "1 infeasible run(s)" in md and "boom" in md
-    assert (
-        "Naive Replan would be infeasible: 2" in md
-    )  # redraws summed per condition (low, 3: two reps)
+    # redraws summed per condition (low, 3: two reps)
+    assert "Naive Replan would be infeasible: 2" in md
     assert "| Ours | 14 |" in md  # LLM calls summed: 7 stored vah runs with a counter of 2 each
     assert "| Operator (successful injections) | 1 | 2 | — | — | 50 | — |" in md
     assert "figures/snapshot.png" not in md  # no repetition with a t_H to re-run

@@ -68,9 +68,8 @@ def test_axes_sweep_pairs_seeds_and_matches_single_setting_sweeps(tmp_path: Path
     files = write_report(tmp_path / "ax", figures_too=True)
     ccr = files["ccr.csv"].read_text().splitlines()
     assert ccr[0].startswith("true_fraction,claims,claim_every,category,N,method,ccr")
-    assert any(
-        r.startswith("0.500000,2,6,low,3,oracle,1.000000") for r in ccr
-    )  # Oracle's D_m is 0 at p > 0
+    # Oracle's D_m is 0 at p > 0
+    assert any(r.startswith("0.500000,2,6,low,3,oracle,1.000000") for r in ccr)
     assert (
         files["runs.csv"]
         .read_text()
@@ -117,9 +116,8 @@ def test_near_real_is_counted_where_claimed_cells_are_real(tmp_path: Path):
     with ResultsStore(tmp_path) as st:
         rows = st.runs()
     assert all("near_real" in r["metrics"] for r in rows)
-    assert any(
-        r["metrics"]["near_real"] > 0 for r in rows
-    )  # every claimed cell real: robots pass by them
+    # every claimed cell real: robots pass by them
+    assert any(r["metrics"]["near_real"] > 0 for r in rows)
     run_sweep(_cfg(reps=1), tmp_path / "p0")
     with ResultsStore(tmp_path / "p0") as st:
         assert all("near_real" not in r["metrics"] for r in st.runs())  # p = 0: the rows of before

@@ -180,14 +180,12 @@ def test_cli_true_fraction(tmp_path):
 
 def test_sweep_field():
     cfg = ExperimentConfig(robots=(3,), categories=("low",), reps=1, true_fraction=0.25)
-    assert cfg.true_fraction == (0.25,) and cfg.settings() == [
-        (0.25, 1, 0)
-    ]  # one value: an axis of one point
+    # one value: an axis of one point
+    assert cfg.true_fraction == (0.25,) and cfg.settings() == [(0.25, 1, 0)]
     assert "true_fraction" not in dict(run_fields(cfg))  # the axes come with each Job's setting
     assert cfg.identity()["true_fraction"] == [0.25]
-    assert (
-        "true_fraction" not in ExperimentConfig().identity()
-    )  # stores written before the field resume
+    # stores written before the field resume
+    assert "true_fraction" not in ExperimentConfig().identity()
 
 
 def test_sweep_at_p_measures_against_oracle(tmp_path):
@@ -208,8 +206,7 @@ def test_sweep_at_p_measures_against_oracle(tmp_path):
     write_report(tmp_path, figures_too=False)
     rows = (tmp_path / "ccr.csv").read_text().splitlines()
     ora = [r for r in rows if ",oracle," in r]
-    assert rows[0].startswith(
-        "true_fraction,claims,claim_every,category,N,method,ccr"
-    )  # the axis columns
+    # the axis columns
+    assert rows[0].startswith("true_fraction,claims,claim_every,category,N,method,ccr")
     assert ora and all(r.split(",")[6] in ("", "1.000000") for r in ora)  # Oracle's own D_m is 0
     assert "measured against Oracle" in (tmp_path / "report.md").read_text()

@@ -101,9 +101,8 @@ def test_e3_close_sends_an_idle_robot_to_an_offpath_cluster():
     t3 = e3[0]["t"]
     assert all(tr["steps"][t3]["delivered"])
     close = next(c for c in tr["verifier_calls"] if c["event"] == "E3")
-    assert (
-        sum(a["role"] == "Verify" for a in close["answer"]["assignments"]) == 1
-    )  # at most one per I(q)=0 cluster
+    # at most one per I(q)=0 cluster
+    assert sum(a["role"] == "Verify" for a in close["answer"]["assignments"]) == 1
     assert tr["metrics"]["coverage"] == 1.0 and tr["metrics"]["T_V"] > tr["metrics"]["T_M"]
 
 

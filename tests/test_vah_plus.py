@@ -442,6 +442,5 @@ def test_optional_verifiers_with_robots_that_never_see_or_reach_the_cluster():
     assert validate_plus(rec, a) == []
     roles = {x.robot: x.role for x in a.assignments}
     assert roles[1] == "Verify" and roles[3] in ("Hold", "Adapt")
-    assert (
-        PlusVerifier()._optional(rec, [], [1, 3]) != []
-    )  # the priced path ran and found a verifier
+    # the priced path ran and found a verifier
+    assert PlusVerifier()._optional(rec, [], [1, 3]) != []

@@ -162,13 +162,11 @@ def test_robots_drawn_at_their_cells(tmp_path: Path) -> None:
         # Robot 1's disc shows its colour around its id (white strokes)
         d = disc(img, tr["steps"][t]["positions"][1])
         assert any(close(p, rgb(ROBOT_COLORS[1])) for p in d.reshape(-1, 3))
-        assert (
-            d.min(axis=2) > 50
-        ).sum() >= 3  # the id: lighter strokes on the colour (min channel 14)
+        # the id: lighter strokes on the colour (min channel 14)
+        assert (d.min(axis=2) > 50).sum() >= 3
         if t == 3:
-            assert close(
-                pixel(img, [7, 1]), np.array([255, 255, 255]), 5
-            )  # its start cell is empty after it left
+            # its start cell is empty after it left
+            assert close(pixel(img, [7, 1]), np.array([255, 255, 255]), 5)
     # A carrying robot shows a gold dot (the pickup colour) at its lower left, and its id
     from vah.viz.render import PICKUP_COLOR
 
@@ -194,9 +192,8 @@ def test_claim_crosses_before_during_after(tmp_path: Path) -> None:
     after = png(tr, 4, tmp_path, paths=False, sensing=False)
     assert close(pixel(after, [4, 4]), red, 40)  # still unresolved
     faded = pixel(after, [4, 3])
-    assert (
-        not close(faded, red, 60) and faded[1] > 150 and faded[0] > faded[2]
-    )  # resolved: pale red
+    # resolved: pale red
+    assert not close(faded, red, 60) and faded[1] > 150 and faded[0] > faded[2]
 
 
 def test_static_layers(tmp_path: Path) -> None:
@@ -204,9 +201,8 @@ def test_static_layers(tmp_path: Path) -> None:
     img = png(tr, 0, tmp_path, paths=False, sensing=False)
     assert close(pixel(img, [4, 1]), rgb("#8d8d8d"), 5)  # an inner shelf
     assert close(pixel(img, [0, 3]), rgb("#3a3a3a"), 5)  # a border wall
-    assert close(
-        pixel(img, [2, 1], 0.25, 0.5), rgb("#f2c14e"), 12
-    )  # pickup S0 (robot 0 is not on it at t=0)
+    # pickup S0 (robot 0 is not on it at t=0)
+    assert close(pixel(img, [2, 1], 0.25, 0.5), rgb("#f2c14e"), 12)
     # Robot 1's drop-off in its colour (faded), a foreign drop-off only outlined.
     own = pixel(img, [6, 5])
     assert own.tolist() != [255, 255, 255] and close(own, rgb(ROBOT_COLORS[1]), 140)
@@ -311,9 +307,8 @@ def test_replay_is_self_contained(tmp_path: Path) -> None:
     urls = set(re.findall(r"[a-z]+://[^\"' )]+", text))
     assert urls <= {"http://www.w3.org/2000/svg"}, urls
     assert not re.search(r"<script[^>]+src=|<link[^>]+stylesheet|@import|url\(", text)
-    assert (
-        text.count("</script>") == 2
-    )  # the data block and the program; the method name is escaped
+    # the data block and the program; the method name is escaped
+    assert text.count("</script>") == 2
     data = _page_data(text)
     (page,) = data["traces"]
     assert page["method"] == tr["method"]
@@ -358,10 +353,11 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
 
     assert main(["render", str(a), "--at", "3", "--out", str(tmp_path / "f.png")]) == 0
     band = legend_band_px(tr, CP)
+    # legend below
     assert band > 0 and Image.open(tmp_path / "f.png").size == (
         9 * CP,
         7 * CP + HEADER + band,
-    )  # legend below
+    )
     assert (
         main(["render", str(a), "--at", "3", "--no-legend", "--out", str(tmp_path / "f.png")]) == 0
     )
@@ -528,12 +524,13 @@ def test_replay_derives_routes_verifications_and_series() -> None:
     assert route_changes(tr)[0] == (t_h, [1])
     ver = cluster_verifications(tr)
     assert all(t >= t_h for t, *_ in ver)
+    # at t no cell of q is unresolved, one step earlier some was (or t = t_H)
     for (
         t,
         q,
         _,
         _,
-    ) in ver:  # at t no cell of q is unresolved, one step earlier some was (or t = t_H)
+    ) in ver:
         cells = {tuple(c) for c in next(c for c in tr["clusters"] if c["id"] == q)["cells"]}
         assert not cells & {tuple(c) for c in tr["steps"][t]["unresolved"]}
         assert t == t_h or cells & {tuple(c) for c in tr["steps"][t - 1]["unresolved"]}
@@ -575,15 +572,13 @@ def test_real_cells_and_later_claims_drawn(tmp_path: Path) -> None:
     at3 = png(tr, 3, tmp_path, paths=False, sensing=False)
     assert close(pixel(at3, [4, 3]), dark, 30)  # a real cell: the dark square, not the red cross
     assert not close(pixel(at3, [4, 4]), dark, 60)  # a false claimed cell keeps its cross
-    assert close(
-        pixel(at3, [5, 5]), np.array([255, 255, 255]), 5
-    )  # the later claim is not made yet
+    # the later claim is not made yet
+    assert close(pixel(at3, [5, 5]), np.array([255, 255, 255]), 5)
     at4 = png(tr, 4, tmp_path, paths=False, sensing=False)
     assert close(pixel(at4, [5, 5]), dark, 30)
     assert claimed_by(tr, 3) == [(4, 3), (4, 4)] and claimed_by(tr, 4) == [(4, 3), (4, 4), (5, 5)]
-    assert counters_at(tr, 4)["coverage"] == pytest.approx(
-        1 - 2 / 3
-    )  # (4, 4) and (5, 5) unresolved of 3
+    # (4, 4) and (5, 5) unresolved of 3
+    assert counters_at(tr, 4)["coverage"] == pytest.approx(1 - 2 / 3)
     labels = [h.get_label() for h in legend_handles(tr)]
     assert "claimed cell that is a real obstacle" in labels
     assert "claimed cell that is a real obstacle" not in [

@@ -124,9 +124,8 @@ class LLMAllocator:
     def allocate(self, layout: Layout, robots: int) -> AllocationOutcome:
         """Ask once (with bounded repairs); a valid model allocation, else the exact one
         (counted)."""
-        exact = exact_outcome(
-            layout, robots, allocator="llm"
-        )  # the fallback, and the cost to compare with
+        # the fallback, and the cost to compare with
+        exact = exact_outcome(layout, robots, allocator="llm")
         messages = [
             {"role": "system", "content": SYSTEM_PROMPT},
             {"role": "user", "content": user_message(layout, robots)},

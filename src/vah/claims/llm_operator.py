@@ -90,9 +90,8 @@ class LLMOperator:
         """Ask the model; validate its cells; a refusal is ``accepted=False`` with the model's
         reason."""
         try:
-            named, _ = parse_cells(
-                grid, message
-            )  # size limits first: an absurd message never reaches the model
+            # size limits first: an absurd message never reaches the model
+            named, _ = parse_cells(grid, message)
         except OperatorError as err:
             return OperatorResult(False, reason=str(err))
         system = SYSTEM_PROMPT.format(

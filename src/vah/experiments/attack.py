@@ -106,9 +106,8 @@ class AttackResult:
     evaluated: int
     top: list[Score] = field(default_factory=list)  # the worst claims found, worst first
     exhaustive: bool = False
-    history: list[int] = field(
-        default_factory=list
-    )  # best D_m after each evaluation (search progress)
+    # best D_m after each evaluation (search progress)
+    history: list[int] = field(default_factory=list)
 
 
 def candidate_cells(st: ClaimState) -> list[int]:

@@ -119,9 +119,8 @@ class ResultsStore:
         settings = identity_settings(self.meta_json("identity") or {})
         p, k, t = settings[0] if len(settings) == 1 else (0.0, 1, 0)
         cur = self.con.cursor()
-        cur.execute(
-            "PRAGMA foreign_keys=OFF"
-        )  # outside the transaction: the old tables are renamed
+        # outside the transaction: the old tables are renamed
+        cur.execute("PRAGMA foreign_keys=OFF")
         try:
             cur.execute("BEGIN IMMEDIATE")
             cur.execute("ALTER TABLE runs RENAME TO runs_v1")

@@ -162,11 +162,12 @@ def plan_jobs(
 
 def _merge_identity(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
     """Check that only the grid differs; the stored identity becomes the union of both grids."""
+    # stores written before plug-ins / the allocator field
     old = {
         "plugins": [],
         "allocator": "exact",
         **old,
-    }  # stores written before plug-ins / the allocator field
+    }
     old, new = normal_axes(old), normal_axes(new)
     diff = [
         k for k in sorted(set(old) | set(new)) if k not in GRID_FIELDS and old.get(k) != new.get(k)

@@ -45,14 +45,10 @@ class Job:
     methods: tuple[str, ...]
     run_fields: tuple[tuple[str, Any], ...] = ()  # extra RunConfig fields (layout, rho, ...)
     max_attempts: int = 100
-    plugins: tuple[
-        str, ...
-    ] = ()  # plug-in keys (absolute .py paths or module names) every worker loads
-    setting: tuple[float, int, int] = (
-        0.0,
-        1,
-        0,
-    )  # (p, K, T) of the sweep's axes; T = 0 with one claim
+    # plug-in keys (absolute .py paths or module names) every worker loads
+    plugins: tuple[str, ...] = ()
+    # (p, K, T) of the sweep's axes; T = 0 with one claim
+    setting: tuple[float, int, int] = (0.0, 1, 0)
 
     @property
     def key(self) -> tuple[int, str, int, float, int, int]:
@@ -76,9 +72,8 @@ class RepResult:
     error: str | None
     wall: float
     runs: list[dict[str, Any]] = field(default_factory=list)
-    operator_stats: dict[str, Any] = field(
-        default_factory=dict
-    )  # an LLM operator's counters, if any
+    # an LLM operator's counters, if any
+    operator_stats: dict[str, Any] = field(default_factory=dict)
     setting: tuple[float, int, int] = (0.0, 1, 0)  # the Job's (p, K, T)
 
 
@@ -137,9 +132,8 @@ def run_repetition(job: Job) -> RepResult:
     from vah.registry import load_plugins
     from vah.runner import RunConfig, run_methods
 
-    load_plugins(
-        job.plugins
-    )  # once per process: a fresh worker knows the sweep's plug-in methods too
+    # once per process: a fresh worker knows the sweep's plug-in methods too
+    load_plugins(job.plugins)
     t0 = time.perf_counter()
     redraws: dict[str, int] = {}
     draws = 0

@@ -97,35 +97,28 @@ class Fleet:
     events: list[dict] = field(default_factory=list)  # this step's events, for the trace
     changed: set[int] = field(default_factory=set)  # robots whose plan changed this step
     stale: set[int] = field(default_factory=set)  # robots whose replan failed; retried each step
-    planned_for: list[tuple[int, ...]] = field(
-        default_factory=list
-    )  # targets each current plan reaches
+    # targets each current plan reaches
+    planned_for: list[tuple[int, ...]] = field(default_factory=list)
     counters: dict[str, int] = field(default_factory=dict)
-    keep_safe: bool = (
-        True  # a safe trajectory is replaced only by one with fewer moves, arriving no later
-    )
-    prefer_prefix: bool = (
-        True  # among equally good replans, the one following the old trajectory longest
-    )
+    # a safe trajectory is replaced only by one with fewer moves, arriving no later
+    keep_safe: bool = True
+    # among equally good replans, the one following the old trajectory longest
+    prefer_prefix: bool = True
     adapt_slack: int = 0  # lazy Adapt: moves an Adapt detour may cost over the best to start later
-    lazy: set[int] = field(
-        default_factory=set
-    )  # other robots replanned lazily along their trusted trajectory
+    # other robots replanned lazily along their trusted trajectory
+    lazy: set[int] = field(default_factory=set)
     extra: dict = field(default_factory=dict)  # method-specific record for the trace
-    ghost_lazy: bool = (
-        False  # lazy robots: provisional detour on the static map, gamma_i reserved (VAH.ghost)
-    )
-    ghost: set[int] = field(
-        default_factory=set
-    )  # robots whose reservation is gamma_i, not their plan
+    # lazy robots: provisional detour on the static map, gamma_i reserved (VAH.ghost)
+    ghost_lazy: bool = False
+    # robots whose reservation is gamma_i, not their plan
+    ghost: set[int] = field(default_factory=set)
     # a lazy robot's replan following gamma_i longer replaces a safe one (VAH.lazy_replan)
     lazy_deeper: bool = False
     # search weight of every plan (`plan_path`): 1 is the exact planner, > 1 the bounded
     # one that large fleets use (RunConfig.planner, docs/semantics.md "Planner for large fleets")
     plan_weight: float = 1.0
-    full_inputs: bool = (
-        True  # the trace keeps V's input records whole (else their digest; RunConfig.record_inputs)
-    )
+    # the trace keeps V's input records whole (else their digest; RunConfig.record_inputs)
+    full_inputs: bool = True
     # partly true claims (docs/semantics.md): the claimed cells that are real obstacles
     # from t_H on, and those observed so far (walls for every robot, in every belief)
     real: frozenset[int] = frozenset()

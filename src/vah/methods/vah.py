@@ -50,9 +50,8 @@ from vah.verification.roles import Role
 from vah.world import INF
 
 MAX_RETRIES = 3
-LAZY = (
-    10**6
-)  # adapt_slack without a bound: an Adapt robot keeps gamma_i while any detour can still start
+# adapt_slack without a bound: an Adapt robot keeps gamma_i while any detour can still start
+LAZY = 10**6
 
 
 def _K(fleet: Fleet, i: int) -> int | None:
@@ -296,9 +295,8 @@ def build_record(
             blocked[i] = [q.id for q in unresolved_q if fleet.reachable(i, job, xt - q.cells)] or [
                 q.id for q in unresolved_q
             ]
-    so = standoffs(
-        g, fleet.vis, xt, xt | fleet.known_real, fleet.pos, parked, update
-    )  # real cells: walls
+    # real cells: walls
+    so = standoffs(g, fleet.vis, xt, xt | fleet.known_real, fleet.pos, parked, update)
     consequential = frozenset().union(*(q.cells & xt for q in unresolved_q if q.impact == 1))
     arrival: dict[int, dict[int, int]] = {}
     detour: dict[int, dict[int, int]] = {}
@@ -517,9 +515,8 @@ class VAH:
         self._record = record
         module = getattr(self.V, "name", type(self.V).__name__)
         answer = self.V.assign(record)
-        inner = dict(
-            getattr(self.V, "last_call", None) or {}
-        )  # an LLM module's attempts and own fallback
+        # an LLM module's attempts and own fallback
+        inner = dict(getattr(self.V, "last_call", None) or {})
         violations = self.rules(record, answer)
         fallback = False
         if violations:
@@ -534,6 +531,7 @@ class VAH:
                     again,
                 )
         k = len(self.calls)
+        # no wall time here: traces are byte-identical across runs
         self.calls.append(
             {
                 "t": fleet.t,
@@ -547,7 +545,7 @@ class VAH:
                 **inner,
                 "fallback": fallback or bool(inner.get("fallback")),
             }
-        )  # no wall time here: traces are byte-identical across runs
+        )
         fleet.counters["verifier_calls"] = fleet.counters.get("verifier_calls", 0) + 1
         fleet.log("verify", call=k, event=event, robots=sorted(update))
         return answer

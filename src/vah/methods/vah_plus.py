@@ -157,9 +157,8 @@ class VAHPlus(VAH):
             if a.role != Role.HOLD:
                 continue
             if fleet.delivered[i]:
-                if (
-                    fleet.purpose[i] != IDLE
-                ):  # a verifier with no job left rests where it stands, as after Adapt
+                # a verifier with no job left rests where it stands, as after Adapt
+                if fleet.purpose[i] != IDLE:
                     fleet.belief[i] = UNRESOLVED
                     fleet.set_target(i, IDLE)
             elif role in (Role.ADAPT, Role.VERIFY) or purpose == STANDOFF:

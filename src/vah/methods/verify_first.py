@@ -26,9 +26,10 @@ from vah.verification.roles import Role
 
 def cover(fleet: Fleet, robots: list[int]):
     U = fleet.unresolved()
+    # real cells: walls
     so = standoffs(
         fleet.grid, fleet.vis, U, U | fleet.known_real, fleet.pos, fleet.parked(), robots
-    )  # real cells: walls
+    )
     return so, greedy_cover(so, U, robots)
 
 

@@ -52,9 +52,8 @@ class Injection:
     draws: int
     detail: dict
     operator: dict
-    real: frozenset[int] = (
-        frozenset()
-    )  # the claimed cells that are real obstacles (true_fraction > 0)
+    # the claimed cells that are real obstacles (true_fraction > 0)
+    real: frozenset[int] = frozenset()
 
 
 @dataclass
@@ -350,9 +349,8 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     m = run_metrics(trace)
     if status != "ok":  # an unfinished run has no costs, not partial ones
         m = {k: None for k in m}
-    if (
-        "llm" in trace
-    ):  # llm_calls, llm_attempts, llm_invalid_answers, llm_fallbacks, tokens, latency
+    # llm_calls, llm_attempts, llm_invalid_answers, llm_fallbacks, tokens, latency
+    if "llm" in trace:
         m.update({k: v for k, v in trace["llm"].items() if isinstance(v, int | float)})
     _allocation_metrics(sc, m)
     trace["metrics"] = m
@@ -407,9 +405,10 @@ def add_excess(
     if oracle_moves is None:
         res.metrics["excess"] = excess(moves, nm) if moves is not None else None
     else:
+        # [] = Oracle unfinished
         res.metrics["excess"] = (
             excess(moves, oracle_moves) if moves is not None and oracle_moves else None
-        )  # [] = Oracle unfinished
+        )
         res.metrics["excess_nominal"] = excess(moves, nm) if moves is not None else None
         res.trace["reference"] = "oracle"
         res.trace["oracle_moves"] = list(oracle_moves) or None

@@ -26,9 +26,8 @@ class Scenario:
     nominal: tuple[Trajectory, ...]  # planned at t = 0
     steps: tuple[dict, ...]  # the executed nominal mission, t = 0 .. T_nom
     T_nom: int
-    allocation: AllocationRecord | None = (
-        None  # how ``alloc`` was obtained (the trace's ``allocation``)
-    )
+    # how ``alloc`` was obtained (the trace's ``allocation``)
+    allocation: AllocationRecord | None = None
     weight: float = 1.0  # the planner's search weight (RunConfig.plan_weight): 1 exact, > 1 bounded
 
     @property

@@ -151,9 +151,8 @@ class LLMVerifier:
         ]
 
         def problems(answer: VAnswer) -> list[str]:
-            return [
-                str(v) for v in self.rules(record, answer)
-            ]  # the deterministic module's own validator
+            # the deterministic module's own validator
+            return [str(v) for v in self.rules(record, answer)]
 
         out = ask_until_valid(
             self.backend,

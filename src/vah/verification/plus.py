@@ -255,9 +255,8 @@ class PlusVerifier:
     def assign(self, record: VInput) -> VAnswer:
         if record.event in ("initial", "real"):
             return self._assign(record)
-        if (
-            record.event == "E1"
-        ):  # a verifier with no job left Adapts: it rests where it stands (as in VAH)
+        # a verifier with no job left Adapts: it rests where it stands (as in VAH)
+        if record.event == "E1":
             robots = {r.id: r for r in record.robots}
             return VAnswer(
                 assignments=[
