@@ -10,6 +10,7 @@
 
     python benchmarks/bench_planner.py [--maps-dir ../shared/maps] [--repeat 15]
     python benchmarks/bench_planner.py --instances [--bench-dir ../shared/bench] [--repeat 5]
+        [--weight 1.5]
 
 Timings are CPU seconds (``time.process_time``) on a shared machine: noisy, compare
 them only as ratios measured on one machine.
@@ -59,7 +60,7 @@ def ecbs_reference(bench_dir: Path) -> dict[str, tuple[int, float]]:
     return out
 
 
-def instances(bench_dir: Path, maps_dir: Path, repeat: int) -> list[dict]:
+def instances(bench_dir: Path, maps_dir: Path, repeat: int, weight: float = 1.0) -> list[dict]:
     ref = ecbs_reference(bench_dir)
     rows = []
     grids: dict[str, object] = {}
@@ -75,11 +76,11 @@ def instances(bench_dir: Path, maps_dir: Path, repeat: int) -> list[dict]:
             Request(i, g.id(tuple(a["start"])), 0, (g.id(tuple(a["goal"])),))
             for i, a in enumerate(data["agents"])
         ]
-        plan_fleet(g, reqs)  # warm the distance caches
+        plan_fleet(g, reqs, weight=weight)  # warm the distance caches
         times = []
         for _ in range(repeat):
             t = time.process_time()
-            out = plan_fleet(g, reqs)
+            out = plan_fleet(g, reqs, weight=weight)
             times.append(time.process_time() - t)
         soc = sum(tr.end for tr in out.values())
         e_soc, e_s = ref.get(path.stem, (0, float("nan")))
@@ -106,19 +107,26 @@ def main() -> None:
     ap.add_argument(
         "--instances", action="store_true", help="the ten fixed instances beside C++ ECBS"
     )
+    ap.add_argument(
+        "--weight",
+        type=float,
+        default=1.0,
+        help="search weight: 1 the exact planner, 1.5 the bounded one (RunConfig.planner)",
+    )
     a = ap.parse_args()
     if a.instances:
-        rows = instances(Path(a.bench_dir), Path(a.maps_dir), a.repeat)
+        rows = instances(Path(a.bench_dir), Path(a.maps_dir), a.repeat, a.weight)
         print(
-            "| instance | agents | vah SoC | ECBS SoC | SoC ratio | vah CPU s (min / median) | "
-            "ECBS s | time ratio |"
+            "| instance | agents | vah SoC | ECBS SoC | SoC ratio | vah CPU s (min / median) "
+            "| ECBS s | time ratio |"
         )
         print("| --- | --- | --- | --- | --- | --- | --- | --- |")
         for r in rows:
             print(
-                f"| {r['instance']} | {r['agents']} | {r['soc']} | {r['ecbs_soc']} | "
-                f"{r['soc'] / max(r['ecbs_soc'], 1):.3f} | {r['min_s']:.4f} / {r['median_s']:.4f} "
-                f"| {r['ecbs_s']} | {r['median_s'] / r['ecbs_s']:.2f} |"
+                f"| {r['instance']} | {r['agents']} | {r['soc']} | {r['ecbs_soc']} "
+                f"| {r['soc'] / max(r['ecbs_soc'], 1):.3f} "
+                f"| {r['min_s']:.4f} / {r['median_s']:.4f} | {r['ecbs_s']} "
+                f"| {r['median_s'] / r['ecbs_s']:.2f} |"
             )
         return
     med, rate, exp = bench(load_layout(), 12, a.repeat)

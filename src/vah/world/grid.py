@@ -42,6 +42,7 @@ class Grid:
         "_dist_cache",
         "_cold_cache",
         "_csr",
+        "_walled",
     )
 
     def __init__(
@@ -76,6 +77,9 @@ class Grid:
         self._dist_cache: OrderedDict = OrderedDict()
         self._cold_cache: OrderedDict = OrderedDict()
         self._csr = None  # the 4-neighbour graph for scipy, built on first use
+        # (walls, into, out) -> graph: one planner call asks a map per waypoint with the
+        # same walls, a claim check one per robot
+        self._walled: OrderedDict = OrderedDict()
 
     # -- addressing -----------------------------------------------------------
     @property
@@ -230,6 +234,11 @@ class Grid:
         graph = self._graph()
         if not walls:
             return graph
+        key = (walls if isinstance(walls, frozenset) else frozenset(walls), into, out)
+        hit = self._walled.get(key)
+        if hit is not None:
+            self._walled.move_to_end(key)
+            return hit
         graph = graph.copy()
         w = np.zeros(self.size, dtype=bool)
         w[np.fromiter(walls, dtype=np.int64, count=len(walls))] = True
@@ -240,6 +249,9 @@ class Grid:
             drop |= w[np.repeat(np.arange(self.size), np.diff(graph.indptr))]
         graph.data[drop] = 0.0
         graph.eliminate_zeros()
+        self._walled[key] = graph
+        if len(self._walled) > 4:
+            self._walled.popitem(last=False)
         return graph
 
     def _bfs(self, goal: int, walls: frozenset[int]) -> list[int]:
