@@ -276,16 +276,29 @@ class DeterministicVerifier:
             return {}
         large = 1e7  # staffing a task outweighs any cost
         best_key, best_got = None, {}
+        # The matrices of the per-T loop, built incrementally (the same numbers: a pair's
+        # best option changes only at its own travel times, and forced(r, T, watch_all)
+        # depends on the robot, not the task): with hundreds of bounds and robots a
+        # rebuild of every pair per bound was most of a large fleet's initial call.
+        fz = [forced(r, -1, watch_all) for r in robots]  # T below every K: only unwatched
+        fk = [forced(r, 1 << 60, watch_all) for r in robots]  # T past every K
+        kv = [info[r].K if info[r].K is not None and not info[r].delivered else None for r in robots]
+        events: dict[int, list[tuple[int, int, int]]] = {}
+        for (a, b), (trav, best) in steps.items():
+            for k, d in enumerate(trav):
+                events.setdefault(d, []).append((a, b, k))
+        part = np.zeros((len(tasks), len(robots)))  # c of each available pair
+        avail = np.zeros((len(tasks), len(robots)), dtype=bool)
+        pick: dict[tuple[int, int], tuple] = {}
         for T in sorted(bounds):
-            cost = np.zeros((len(tasks), len(robots)))
-            pick: dict[tuple[int, int], tuple] = {}
-            for (a, b), (trav, best) in steps.items():
-                k = bisect_right(trav, T) - 1
-                if k < 0:
-                    continue
-                c, _, u = best[k]
-                cost[a, b] = c - forced(robots[b], T, watch_all) - large
+            for a, b, k in events.get(T, ()):
+                c, _, u = steps[(a, b)][1][k]
+                part[a, b] = c
+                avail[a, b] = True
                 pick[(a, b)] = u
+            f = np.array([fk[b] if kv[b] is not None and kv[b] <= T else fz[b] for b in range(len(robots))],
+                         dtype=np.float64)
+            cost = np.where(avail, part - f[None, :] - large, 0.0)
             rows, cols = linear_sum_assignment(cost)
             got = {
                 int(a): (robots[int(b)], pick[(int(a), int(b))])
