@@ -23,7 +23,6 @@ others.
 
 from __future__ import annotations
 
-from bisect import bisect_right
 from itertools import combinations
 
 import numpy as np
