@@ -283,7 +283,7 @@ class DeterministicVerifier:
         fk = [forced(r, 1 << 60, watch_all) for r in robots]  # T past every K
         kv = [info[r].K if info[r].K is not None and not info[r].delivered else None for r in robots]
         events: dict[int, list[tuple[int, int, int]]] = {}
-        for (a, b), (trav, best) in steps.items():
+        for (a, b), (trav, _) in steps.items():
             for k, d in enumerate(trav):
                 events.setdefault(d, []).append((a, b, k))
         part = np.zeros((len(tasks), len(robots)))  # c of each available pair
