@@ -281,7 +281,9 @@ class DeterministicVerifier:
         # rebuild of every pair per bound was most of a large fleet's initial call.
         fz = [forced(r, -1, watch_all) for r in robots]  # T below every K: only unwatched
         fk = [forced(r, 1 << 60, watch_all) for r in robots]  # T past every K
-        kv = [info[r].K if info[r].K is not None and not info[r].delivered else None for r in robots]
+        kv = [
+            info[r].K if info[r].K is not None and not info[r].delivered else None for r in robots
+        ]
         events: dict[int, list[tuple[int, int, int]]] = {}
         for (a, b), (trav, _) in steps.items():
             for k, d in enumerate(trav):
@@ -295,8 +297,10 @@ class DeterministicVerifier:
                 part[a, b] = c
                 avail[a, b] = True
                 pick[(a, b)] = u
-            f = np.array([fk[b] if kv[b] is not None and kv[b] <= T else fz[b] for b in range(len(robots))],
-                         dtype=np.float64)
+            f = np.array(
+                [fk[b] if kv[b] is not None and kv[b] <= T else fz[b] for b in range(len(robots))],
+                dtype=np.float64,
+            )
             cost = np.where(avail, part - f[None, :] - large, 0.0)
             rows, cols = linear_sum_assignment(cost)
             got = {
