@@ -298,7 +298,7 @@ class DeterministicVerifier:
                 avail[a, b] = True
                 pick[(a, b)] = u
             f = np.array(
-                [fk[b] if kv[b] is not None and kv[b] <= T else fz[b] for b in range(len(robots))],
+                [fk[b] if k is not None and k <= T else fz[b] for b, k in enumerate(kv)],
                 dtype=np.float64,
             )
             cost = np.where(avail, part - f[None, :] - large, 0.0)
