@@ -23,7 +23,12 @@ CATS = ("low", "high", "mixed", "kill")
 def _p(folder: Path) -> float:
     cfg = tomllib.loads((folder / "config.toml").read_text())
     cfg = cfg.get("experiment", cfg)
-    return float(cfg.get("true_fraction", 0.0))
+    p = cfg.get("true_fraction", 0.0)
+    if isinstance(p, list):  # a sweep axis since the axes landed: one value per folder here
+        if len(p) != 1:
+            sys.exit(f"{folder}: one true fraction per folder, got {p}")
+        p = p[0]
+    return float(p)
 
 
 def table(folder: Path) -> str:
