@@ -155,7 +155,7 @@ def test_coverage_table_known_answers() -> None:
     assert _get(t, "low", 12, "vah", "coverage") == pytest.approx(1.0)  # the failed run is left out
     md = "\n".join(coverage_markdown(t, METHODS, 12))
     assert (
-        "| Scenario | Naive | Verify-Min | Ours |" in md
+        "| Scenario | Naive | Verify-Min | VAH |" in md
         and "| Low | 75.0% [50.0%, 100%] (n=2) | — | 100% (n=1) |" in md
     )
     from vah.report.build import _pct
@@ -189,7 +189,7 @@ def test_summary_table_known_answers() -> None:
 
 def test_ccr_markdown_is_laid_out_like_the_paper() -> None:
     md = ccr_markdown(ccr_table(ROWS, METHODS), METHODS)
-    assert md[0] == "| Scenario | N | n | Verify-Min | Ours |"
+    assert md[0] == "| Scenario | N | n | Verify-Min | VAH |"
     assert md[2] == "| Low | 3 | 2 | -1.00 [-1.25, -0.50] | 0.90 [0.85, 1.00] |"
     assert md[3] == "|  | 12 | 0/2 | — | — |"  # the category is written once per block
 
@@ -266,7 +266,7 @@ def test_write_report_from_a_store(tmp_path: Path) -> None:
     assert "1 failed run(s)" in md and "1 infeasible run(s)" in md and "boom" in md
     # redraws summed per condition (low, 3: two reps)
     assert "Naive Replan would be infeasible: 2" in md
-    assert "| Ours | 14 |" in md  # LLM calls summed: 7 stored vah runs with a counter of 2 each
+    assert "| VAH | 14 |" in md  # LLM calls summed: 7 stored vah runs with a counter of 2 each
     assert "| Operator (successful injections) | 1 | 2 | — | — | 50 | — |" in md
     assert "figures/snapshot.png" not in md  # no repetition with a t_H to re-run
 
@@ -320,7 +320,7 @@ def test_tiny_sweep_has_sane_intervals_and_a_runs_table(tmp_path: Path) -> None:
                 <= float(r[f"{k}_ci_high"]) + 1e-9
             )
     md = (tmp_path / "report.md").read_text()
-    assert "Wilcoxon signed-rank" in md and "| Low | 3 | Ours | 3 |" in md
+    assert "Wilcoxon signed-rank" in md and "| Low | 3 | VAH | 3 |" in md
 
 
 def test_figures_embed_truetype_at_ieee_sizes(tmp_path: Path) -> None:

@@ -37,14 +37,17 @@ from vah.report.stats import bootstrap_indices, ci_ccr, ci_mean, condition_seed
 
 Row = dict[str, Any]
 
-#: How the paper's tables name the methods.
+#: How the report names the methods: the paper's names, but its "Ours" is VAH here, since
+#: vah-plus is this project's own method.
 DISPLAY: dict[str, str] = {
     "nominal": "Nominal",
     "naive": "Naive",
     "verify-min": "Verify-Min",
     "verify-all": "Verify-All",
     "rule-vah": "Rule Based VAH",
-    "vah": "Ours",
+    "vah": "VAH",
+    "vah-plus": "vah-plus",
+    "oracle": "Oracle",
 }
 
 
