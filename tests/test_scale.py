@@ -373,3 +373,27 @@ def test_planner_choice_by_fleet_size_is_recorded_in_the_trace():
         assert res.status == "ok"
         assert res.trace["planner"] == {"name": name, "weight": weight}
         assert api.validate_trace(res.trace) == []
+
+
+def test_whole_fleet_replan_falls_back_only_with_the_bounded_planner(monkeypatch):
+    """Prioritized planning failing in every order: the bounded planner's fleets go on
+    with one-at-a-time plans (valid traces), the exact planner's stay infeasible."""
+    from vah import api
+    from vah.methods import base
+    from vah.planning import PlanFailure
+    from vah.runner.config import RunConfig
+
+    real = base.plan_fleet
+
+    def fail(grid, reqs, *a, **k):
+        if reqs and reqs[0].t0 > 0:  # Naive's replan at t_H, not the t = 0 plan
+            raise PlanFailure("every order failed (forced)", reqs[0].robot)
+        return real(grid, reqs, *a, **k)
+
+    monkeypatch.setattr(base, "plan_fleet", fail)
+    cfg = RunConfig(robots=12, method="naive", category="mixed", seed=2)
+    assert api.run(cfg).status == "infeasible"
+    res = api.run(cfg.model_copy(update={"planner": "bounded"}))
+    assert res.status == "ok"
+    assert res.trace["counters"]["fallback_plans"] == 1
+    assert api.validate_trace(res.trace) == []

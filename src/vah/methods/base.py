@@ -276,6 +276,22 @@ class Fleet:
             else:
                 self.ghost.discard(i)
 
+    def replan_all(self, robots: list[int]) -> None:
+        """`replan` of a whole fleet (t = 0, Naive Replan at t_H). Prioritized planning is
+        incomplete: with the bounded planner of large fleets (``plan_weight`` > 1) a
+        batch that fails in every order falls back to `plan` (one robot at a time
+        against the others' trajectories; a robot that finds none waits, is marked
+        stale and is retried every step), so the run goes on with valid plans; the
+        exact planner raises `PlanFailure` as before (docs/semantics.md)."""
+        try:
+            self.replan(robots)
+        except PlanFailure:
+            if self.plan_weight == 1.0:
+                raise
+            self.counters["fallback_plans"] = self.counters.get("fallback_plans", 0) + 1
+            todo = [i for i in robots if self._has_errand(i)]  # the others wait already
+            self._one_at_a_time(todo, set(todo))  # not the failed batch again
+
     def parked(self) -> list[int]:
         """Idle robots parked where they stand (obstacles for reachability, SPEC.md)."""
         return [i for i in range(self.n) if self.purpose[i] == IDLE]

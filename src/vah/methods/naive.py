@@ -10,7 +10,7 @@ class NaiveReplan:
     def begin(self, fleet: Fleet) -> None:
         for i in range(fleet.n):
             fleet.belief[i] = CLAIM
-        fleet.replan(list(range(fleet.n)))
+        fleet.replan_all(list(range(fleet.n)))
 
     def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
         pass  # never updates its belief; scans count only for coverage

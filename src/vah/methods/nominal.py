@@ -12,7 +12,7 @@ class Nominal:
         for i in range(fleet.n):
             fleet.belief[i] = TRUTH
         if fleet.t_H is None or not fleet.trusted:  # a mission from t = 0: plan it
-            fleet.replan(list(range(fleet.n)))
+            fleet.replan_all(list(range(fleet.n)))
 
     def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
         pass
