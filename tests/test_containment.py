@@ -419,34 +419,30 @@ def test_a_follower_shortens_a_lazy_prefix_unless_the_detour_is_planned_on_the_s
     assert shared == (3 if ghost else 1)
 
 
-def test_an_on_path_verifier_followed_down_an_aisle_keeps_its_trusted_trajectory():
-    # High, N = 9, repetition 1 of the paper grid: robot 2 verifies on its way down the
-    # aisle x = 10 past (10, 12), robot 4 two steps behind it on its own trusted way
+def _high9_rep1_extra(robot: int, **kw) -> int:
+    """Robot's extra moves over Nominal in High, N = 9, repetition 1 of the paper grid, run
+    by VAH with ``kw`` (a valid trace checked)."""
     sc = get_scenario(get_layout(None, 9), 9)
     cfg = RunConfig(robots=9, seed=1405880135210571852, category="high", method="vah")
     inj = inject(sc, cfg)
-    moves = {}
-    for ghost in (True, False):
-        res = run_method(sc, cfg, inj, ghost=ghost)
-        add_excess(res, sc, inj)
-        assert res.status == "ok" and validate_trace(res.trace) == []
-        moves[ghost] = res.metrics["moves"][2] - res.trace["nominal_moves"][2]
-    assert moves[True] == 0 and moves[False] > 0
+    res = run_method(sc, cfg, inj, **kw)
+    add_excess(res, sc, inj)
+    assert res.status == "ok" and validate_trace(res.trace) == []
+    return res.metrics["moves"][robot] - res.trace["nominal_moves"][robot]
+
+
+def test_an_on_path_verifier_followed_down_an_aisle_keeps_its_trusted_trajectory():
+    # High, N = 9, repetition 1 of the paper grid: robot 2 verifies on its way down the
+    # aisle x = 10 past (10, 12), robot 4 two steps behind it on its own trusted way
+    assert _high9_rep1_extra(2, ghost=True) == 0
+    assert _high9_rep1_extra(2, ghost=False) > 0
 
 
 def test_a_lazy_robot_follows_its_trusted_trajectory_again_once_its_cells_are_seen():
     # same repetition: robot 1 verifies (37, 7) from (37, 8) on its way down x = 37, past
     # (37, 3), which it sees at t_H + 1; its first plan had to turn at (37, 2)
-    sc = get_scenario(get_layout(None, 9), 9)
-    cfg = RunConfig(robots=9, seed=1405880135210571852, category="high", method="vah")
-    inj = inject(sc, cfg)
-    extra = {}
-    for lazy_replan in (True, False):
-        res = run_method(sc, cfg, inj, lazy_replan=lazy_replan)
-        add_excess(res, sc, inj)
-        assert res.status == "ok" and validate_trace(res.trace) == []
-        extra[lazy_replan] = res.metrics["moves"][1] - res.trace["nominal_moves"][1]
-    assert extra[True] == 0 and extra[False] > 0
+    assert _high9_rep1_extra(1, lazy_replan=True) == 0
+    assert _high9_rep1_extra(1, lazy_replan=False) > 0
 
 
 def test_a_robot_that_missed_its_pickup_is_not_on_its_trusted_trajectory():

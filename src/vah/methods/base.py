@@ -515,17 +515,10 @@ class Fleet:
         return mine
 
     def _ghost_of(self, i: int, ref: tuple[int, ...], slack: int) -> Trajectory | None:
-        """gamma_i from t when robot i is replanned lazily along it (``ghost_lazy``)."""
-        if (
-            self.ghost_lazy
-            and slack
-            and self.trusted
-            and ref
-            and (i in self.lazy or (self.roles and self.roles[i] == Role.ADAPT))
-        ):
-            tr = self.trusted[i]
-            if self.on_trusted(i) and tr.suffix(self.t).cells == ref:
-                return tr.suffix(self.t)
+        """gamma_i from t when robot i is replanned lazily along it (``ghost_lazy``): a
+        slack from `_reference` means ``ref`` is gamma_i from t, the robot on it."""
+        if self.ghost_lazy and slack:
+            return self.trusted[i].suffix(self.t)
         return None
 
     def _reference(self, i: int, cur: Trajectory | None = None) -> tuple[tuple[int, ...], int]:
