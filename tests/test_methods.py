@@ -206,3 +206,47 @@ def test_vah_cheaper_than_every_verification_baseline_on_a_small_sweep():
             for r in rs:
                 soc[r.config.method] += r.metrics["soc"]
         assert soc["vah"] < min(soc[m] for m in base), (cat, soc)
+
+
+def test_kept_reservation_table_answers_as_a_fresh_one():
+    """`Fleet.table` keeps one table across steps (whole trajectories, past included):
+    every answer for times >= t equals a table built from every robot's `reserved`
+    suffix from t, at every step of a VAH run with ghosts and lazy replans."""
+    import random
+
+    from vah.methods.vah import VAH
+    from vah.planning import ReservationTable
+
+    checked = []
+
+    class Checked(VAH):
+        def update(self, fleet, seen):
+            super().update(fleet, seen)
+            kept = fleet.table()
+            fresh = ReservationTable(fleet.grid.size)
+            fresh.set_floor(fleet.t)
+            for j in range(fleet.n):
+                fresh.reserve(fleet.reserved(j))
+            rnd = random.Random(fleet.t)
+            cells = {c for j in range(fleet.n) for c in fleet.reserved(j).cells}
+            cells |= set(rnd.sample(range(fleet.grid.size), 100))
+            t = fleet.t
+            assert kept.horizon_end == fresh.horizon_end
+            assert set(kept.held) == set(fresh.held)
+            for c in cells:
+                assert kept.can_end(c, t) == fresh.can_end(c, t)
+                for tau in range(t, t + 12):
+                    assert kept.vertex_free(c, tau) == fresh.vertex_free(c, tau)
+                    for b in fleet.grid.neighbours[c]:
+                        assert kept.move_free(c, b, tau) == fresh.move_free(c, b, tau)
+            checked.append(t)
+
+    METHODS.register("vah-table-check", "test: VAH checking its kept table", Checked)
+    try:
+        for cat, seed in (("high", 9), ("mixed", 2)):
+            res = run(RunConfig(robots=12, category=cat, seed=seed, method="vah-table-check"))
+            assert res.status == "ok"
+            assert validate_trace(res.trace) == []
+    finally:
+        METHODS._specs.pop("vah-table-check", None)
+    assert len(checked) > 50

@@ -127,6 +127,9 @@ class Fleet:
     _regions: dict = field(default_factory=dict)
     _parked_memo: tuple | None = None
     _wpk_memo: tuple | None = None
+    # the reservation table kept across steps (`table`): robot j holds _src[j] in it
+    _table: ReservationTable | None = None
+    _src: list[Trajectory | None] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         n = len(self.jobs)
@@ -402,15 +405,34 @@ class Fleet:
             self._one_at_a_time(alone, must)
         return blocked
 
+    def table(self) -> ReservationTable:
+        """Every robot's `reserved` trajectory, in one table kept across steps and calls:
+        only robots whose trajectory object changed since are released and reserved
+        again (O(N) identity checks, not an O(N * T) rebuild). Whole trajectories are
+        reserved, their past included; ``set_floor(t)`` makes every answer for times
+        >= t the one a table of their suffixes from t gives."""
+        tb = self._table
+        if tb is None:
+            tb = self._table = ReservationTable(self.grid.size)
+            self._src = [None] * self.n
+        tb.set_floor(self.t)
+        src = self._src
+        for j in range(self.n):
+            s = self._reserved_src(j)
+            old = src[j]
+            if s is not old:
+                if old is not None:
+                    tb.release(old)
+                tb.reserve(s)
+                src[j] = s
+        return tb
+
     def _one_at_a_time(self, robots: list[int], must: set[int]) -> None:
         t = self.t
-        held = {j: self.plans[j].suffix(t) for j in range(self.n)}
-        res = {j: self.reserved(j) for j in range(self.n)}
-        table = ReservationTable(self.grid.size)
-        for j in range(self.n):
-            table.reserve(res[j])
+        table = self.table()
+        res = self._src
         for i in robots:
-            cur = held[i]
+            cur = self.plans[i].suffix(t)
             walls = self.walls(i)
             if (
                 self._keepable(i, cur, must)
@@ -418,7 +440,9 @@ class Fleet:
                 and not (self.lazy_deeper and self._lazy_behind(i, cur))
             ):
                 continue  # kept: no trajectory has fewer moves than this safe one
-            table.release(res[i])
+            held = res[i]
+            assert held is not None  # every robot is in the table
+            table.release(held)
             self.counters["plan_calls"] += 1
             w = self.plan_weight
             tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, walls, weight=w)
@@ -432,7 +456,7 @@ class Fleet:
                 if i in must or self.planned_for[i] != self.targets[i]:
                     self.stale.add(i)
                     self.counters["plan_failures"] += 1
-                table.reserve(res[i])
+                table.reserve(held)
                 continue
             self.counters["replans"] += 1
             self.stale.discard(i)
@@ -443,7 +467,7 @@ class Fleet:
             if self.prefer_prefix:  # same arrival and moves as tr: decided after the keep test
                 ref, slack = self._reference(i, cur)
                 if not better and not (slack and self.lazy_deeper):
-                    table.reserve(res[i])
+                    table.reserve(held)
                     continue  # never make a safe robot worse: keep its trajectory
                 g = self._ghost_of(i, ref, slack)
                 tr = keep_prefix(
@@ -459,17 +483,20 @@ class Fleet:
                     weight=w,
                 )
                 if not better and _shared(tr.cells, ref) <= _shared(cur.cells, ref):
-                    table.reserve(res[i])
+                    table.reserve(held)
                     continue  # a lazy robot takes a replan only to follow gamma_i longer
             elif not better:
-                table.reserve(res[i])
+                table.reserve(held)
                 continue
             if g is not None and (tr == g or not table.free_along(g)):
                 g = None
-            table.reserve(g if g is not None else tr)
-            res[i] = g if g is not None else tr
-            held[i] = tr
-            if tr != cur:
+            if tr == cur:
+                tr = self.plans[i]  # the same from t: the object the table's sync knows
+            # gamma_i whole for a ghost: the same from t as g, the object `reserved` names
+            new = self.trusted[i] if g is not None else tr
+            table.reserve(new)
+            res[i] = new
+            if tr is not self.plans[i]:
                 self.plans[i] = tr
                 self.changed.add(i)
             self.planned_for[i] = self.targets[i]
@@ -500,17 +527,22 @@ class Fleet:
         for a lazy robot whose provisional detour was planned on the static map and
         that is still on gamma_j, gamma_j (it expects the claim to be false; should
         the detour be taken, the safety guard and a replan resolve any conflict)."""
-        t = self.t
-        mine = self.plans[j].suffix(t)
+        return self._reserved_src(j).suffix(self.t)
+
+    def _reserved_src(self, j: int) -> Trajectory:
+        """The whole trajectory whose suffix from t is `reserved` (j): the plan object
+        itself or gamma_j, so the kept table (`table`) can tell a change by identity."""
+        mine = self.plans[j]
         if j in self.ghost:
+            t = self.t
             tr = self.trusted[j]
             if (
                 self.on_trusted(j)
                 and tr.end > t
-                and len(mine.cells) > 1
-                and mine.cells[1] == tr.at(t + 1)
+                and mine.end > t
+                and mine.at(t + 1) == tr.at(t + 1)
             ):
-                return tr.suffix(t)
+                return tr
             self.ghost.discard(j)  # it left gamma_j (or waits): its plan is what it does
         return mine
 

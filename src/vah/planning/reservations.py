@@ -19,7 +19,11 @@ Layout of the data, all read by the planner's hot loop:
   on; ``held`` is the same as a dict over held cells only;
 - ``last_vertex[cell]``: the latest reserved time of cell (-1 if none);
 - ``horizon_end``: the latest end time of any reserved trajectory: after it only
-  held cells matter.
+  held cells matter; never below ``floor`` while anything is reserved.
+
+A table may hold whole trajectories, their past included, for a fleet that keeps
+one table across steps (`vah.methods.Fleet`): with ``set_floor(t)`` every answer
+for times >= t is then the one a table of the trajectories' suffixes from t gives.
 
 Trajectories are reserved by value: ``release(traj, hold)`` must be given the same
 trajectory (and ``hold``) that was reserved. Counts make overlapping trajectories
@@ -46,6 +50,7 @@ class ReservationTable:
         "_held_ends",
         "_ends",
         "horizon_end",
+        "floor",
     )
 
     def __init__(self, ncells: int) -> None:
@@ -59,6 +64,7 @@ class ReservationTable:
         self._held_ends: dict[int, list[int]] = {}  # cell -> end times of held trajectories
         self._ends: dict[int, int] = {}  # end time -> number of trajectories ending then
         self.horizon_end = 0  # latest time at which the table still changes
+        self.floor = 0  # horizon_end is at least this while anything is reserved
 
     def copy(self) -> ReservationTable:
         t = ReservationTable.__new__(ReservationTable)
@@ -72,7 +78,16 @@ class ReservationTable:
         t._held_ends = {c: v[:] for c, v in self._held_ends.items()}
         t._ends = dict(self._ends)
         t.horizon_end = self.horizon_end
+        t.floor = self.floor
         return t
+
+    def set_floor(self, t: int) -> None:
+        """From now on the table is asked about times >= t only: a reserved trajectory
+        ending before t holds its last cell, which is what its suffix from t says, and
+        ``horizon_end`` is what a table of suffixes (each ending at t or later) has."""
+        self.floor = t
+        if self._ends and self.horizon_end < t:
+            self.horizon_end = t
 
     def reserve(self, traj: Trajectory, hold: bool = True) -> None:
         """Reserve every state and transition of ``traj``; with ``hold`` its last cell
@@ -114,6 +129,8 @@ class ReservationTable:
         self._ends[end] = self._ends.get(end, 0) + 1
         if end > self.horizon_end:
             self.horizon_end = end
+        if self.horizon_end < self.floor:
+            self.horizon_end = self.floor
 
     def release(self, traj: Trajectory, hold: bool = True) -> None:
         """Remove a trajectory reserved earlier with ``reserve(traj, hold)``: the table
@@ -162,8 +179,10 @@ class ReservationTable:
             self._ends[end] = cnt - 1
         else:
             del self._ends[end]
-            if end == self.horizon_end:
-                self.horizon_end = max(self._ends, default=0)
+            if not self._ends:
+                self.horizon_end = 0
+            elif end >= self.horizon_end:
+                self.horizon_end = max(max(self._ends), self.floor)
 
     def vertex_free(self, c: int, t: int) -> bool:
         return self.forever_from[c] > t and (t * self.n + c) not in self.vertex
