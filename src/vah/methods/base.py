@@ -243,10 +243,13 @@ class Fleet:
                 self.changed.add(i)
         if not todo:
             return
-        mine = set(todo)
-        fixed = {j: self.reserved(j) for j in range(self.n) if j not in mine}
+        table = self.table()  # every robot's reservation; the batch's are released
+        src = self._src
         reqs = []
         for i in todo:
+            held = src[i]
+            assert held is not None  # every robot is in the table
+            table.release(held)
             ref, slack = self._reference(i)
             reqs.append(
                 Request(
@@ -264,19 +267,28 @@ class Fleet:
         ghosted: set[int] = set()
         try:
             out = plan_fleet(
-                self.grid, reqs, fixed, rng=self.rng, ghosted=ghosted, weight=self.plan_weight
+                self.grid, reqs, rng=self.rng, ghosted=ghosted, weight=self.plan_weight, table=table
             )
         except PlanFailure:
             self.counters["plan_failures"] += 1
+            for i in todo:
+                held = src[i]
+                assert held is not None
+                table.reserve(held)
             raise
         self.counters["replans"] += len(out)
-        for i, tr in out.items():
+        for rq in reqs:
+            i = rq.robot
+            tr = out[i]
             self.plans[i] = tr
             self.planned_for[i] = self.targets[i]
             self.changed.add(i)
             if i in ghosted:
+                assert rq.ghost is not None
+                src[i] = rq.ghost  # what plan_fleet reserved for it
                 self.ghost.add(i)
             else:
+                src[i] = tr
                 self.ghost.discard(i)
 
     def replan_all(self, robots: list[int]) -> None:

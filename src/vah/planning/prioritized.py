@@ -18,6 +18,7 @@ later (docs/semantics.md, Planner).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NoReturn
 
 import numpy as np
 
@@ -60,13 +61,21 @@ def plan_fleet(
     retries: int = 6,
     ghosted: set[int] | None = None,
     weight: float = 1.0,
+    table: ReservationTable | None = None,
 ) -> dict[int, Trajectory]:
     """Plan ``requests`` in the given order against ``fixed`` (reserved first).
     ``ghosted`` collects the robots whose ``ghost`` was reserved instead of their plan;
-    ``weight`` is each search's weight (`plan_path`: 1 exact, > 1 bounded suboptimal)."""
-    base = ReservationTable(grid.size)
-    for _, fixed_tr in sorted((fixed or {}).items()):
-        base.reserve(fixed_tr)
+    ``weight`` is each search's weight (`plan_path`: 1 exact, > 1 bounded suboptimal).
+    ``table``: the caller's table, already holding the fixed trajectories (``fixed``
+    is then ignored); on success it also holds what was planned (each robot's plan,
+    or its ghost for those in ``ghosted``), on failure it is left as it was given."""
+    own = table is None
+    if table is None:
+        base = ReservationTable(grid.size)
+        for _, fixed_tr in sorted((fixed or {}).items()):
+            base.reserve(fixed_tr)
+    else:
+        base = table
     order = list(range(len(requests)))
     tried: set[tuple[int, ...]] = set()
     last_fail: int | None = None
@@ -74,39 +83,16 @@ def plan_fleet(
         key = tuple(order)
         if key not in tried:
             tried.add(key)
-            table = base.copy() if attempt < retries else base
-            out: dict[int, Trajectory] = {}
-            ghosts: set[int] = set()
-            failed: int | None = None
-            for k in order:
-                rq = requests[k]
-                tr = plan_path(grid, rq.start, rq.t0, rq.waypoints, table, rq.walls, weight=weight)
-                if tr is None:
-                    failed = k
-                    break
-                if rq.prefer:
-                    tr = keep_prefix(
-                        grid,
-                        rq.prefer,
-                        rq.t0,
-                        rq.waypoints,
-                        table,
-                        rq.walls,
-                        tr,
-                        rq.slack,
-                        ghost=rq.ghost is not None,
-                        weight=weight,
-                    )
-                if rq.ghost is not None and tr != rq.ghost and table.free_along(rq.ghost):
-                    table.reserve(rq.ghost)
-                    ghosts.add(rq.robot)
-                else:
-                    table.reserve(tr)
-                out[rq.robot] = tr
+            # a pass on a copy of our own table; on the caller's, a failed pass is undone
+            tb = base.copy() if own and attempt < retries else base
+            out, ghosts, failed, held = _one_order(grid, requests, order, tb, weight)
             if failed is None:
                 if ghosted is not None:
                     ghosted |= ghosts
                 return out
+            if not own:
+                for tr in held:
+                    base.release(tr)
             last_fail = failed
         if len(requests) <= 1:
             break
@@ -117,10 +103,55 @@ def plan_fleet(
         else:
             g = rng if rng is not None else np.random.default_rng(attempt)
             order = [int(k) for k in g.permutation(len(requests))]
+    _fail(grid, requests, last_fail, len(tried))
+
+
+def _one_order(
+    grid: Grid,
+    requests: list[Request],
+    order: list[int],
+    table: ReservationTable,
+    weight: float,
+) -> tuple[dict[int, Trajectory], set[int], int | None, list[Trajectory]]:
+    """One pass in ``order``, reserving into ``table``: (plans, ghosted robots, the
+    request that failed or None, what was reserved, in order)."""
+    out: dict[int, Trajectory] = {}
+    ghosts: set[int] = set()
+    held: list[Trajectory] = []
+    for k in order:
+        rq = requests[k]
+        tr = plan_path(grid, rq.start, rq.t0, rq.waypoints, table, rq.walls, weight=weight)
+        if tr is None:
+            return out, ghosts, k, held
+        if rq.prefer:
+            tr = keep_prefix(
+                grid,
+                rq.prefer,
+                rq.t0,
+                rq.waypoints,
+                table,
+                rq.walls,
+                tr,
+                rq.slack,
+                ghost=rq.ghost is not None,
+                weight=weight,
+            )
+        if rq.ghost is not None and tr != rq.ghost and table.free_along(rq.ghost):
+            table.reserve(rq.ghost)
+            held.append(rq.ghost)
+            ghosts.add(rq.robot)
+        else:
+            table.reserve(tr)
+            held.append(tr)
+        out[rq.robot] = tr
+    return out, ghosts, None, held
+
+
+def _fail(grid: Grid, requests: list[Request], last_fail: int | None, tried: int) -> NoReturn:
     rq = requests[last_fail if last_fail is not None else 0]
     raise PlanFailure(
         f"no trajectory for robot {rq.robot} from {grid.cell(rq.start)} at t={rq.t0} "
-        f"through {[grid.cell(w) for w in rq.waypoints]} after {len(tried)} planning order(s)",
+        f"through {[grid.cell(w) for w in rq.waypoints]} after {tried} planning order(s)",
         rq.robot,
     )
 
