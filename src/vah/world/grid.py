@@ -12,6 +12,7 @@ from collections import OrderedDict, deque
 from collections.abc import Iterable
 from heapq import heappop, heappush
 from pathlib import Path
+from typing import Any
 
 from vah.errors import LayoutError, short_repr
 from vah.files import limit, read_text
@@ -21,6 +22,9 @@ INF = 1 << 30  # fits int32: the compact distance cache stores it as is
 HOT_CELLS = 4_000_000  # list entries in the hot distance cache (about 32 MB + ints)
 COLD_CELLS = 64_000_000  # int32 entries in the compact distance cache (256 MB)
 CSGRAPH_FROM = 2_000  # grids of this many cells or more use scipy's BFS
+DERIVE_DIFF = 32  # a missing map is repaired from a cached one whose walls differ by <= this
+DERIVE_LOOK = 8  # how many of a goal's newest cached maps a miss compares against
+DERIVE_BUDGET = 600  # cell updates a repair may take before a full BFS is cheaper
 
 FREE_CHARS = frozenset(".GS")
 BLOCKED_CHARS = frozenset("@OTW")
@@ -41,6 +45,8 @@ class Grid:
         "name",
         "_dist_cache",
         "_cold_cache",
+        "_by_goal",
+        "_arrays",
         "_csr",
         "_walled",
     )
@@ -76,6 +82,12 @@ class Grid:
         self.neighbours: tuple[tuple[int, ...], ...] = tuple(nb)
         self._dist_cache: OrderedDict = OrderedDict()
         self._cold_cache: OrderedDict = OrderedDict()
+        # goal -> the walls of its maps in the hot tier (newest last): a miss derives its
+        # map from the nearest of them when the walls differ by a few cells
+        self._by_goal: dict[int, list[frozenset[int]]] = {}
+        # key -> the compact int32 copy a full BFS made anyway: demoting it then costs
+        # nothing (building one from a list costs more than the BFS)
+        self._arrays: dict[tuple[int, frozenset[int]], Any] = {}
         self._csr = None  # the 4-neighbour graph for scipy, built on first use
         # (walls, into, out) -> graph: one planner call asks a map per waypoint with the
         # same walls, a claim check one per robot
@@ -128,15 +140,69 @@ class Grid:
             return hit
         cold = self._cold_cache
         arr = cold.pop(key, None)
-        dist = arr.tolist() if arr is not None else self._bfs(goal, walls)
+        if arr is not None:
+            dist = arr.tolist()
+            self._arrays[key] = arr
+        else:
+            derived = self._derive(goal, walls)
+            if derived is None:
+                dist, arr = self._bfs(goal, walls)
+                if arr is not None:
+                    self._arrays[key] = arr
+            else:
+                dist = derived
         cache[key] = dist
+        self._by_goal.setdefault(goal, []).append(walls)
         if len(cache) > max(8, HOT_CELLS // self.size):
-            # demote the least recently used list to the compact tier
+            # demote the least recently used map to the compact tier (on a large grid a
+            # derived map, which has no int32 copy, is dropped: deriving it is as cheap)
             k, lst = cache.popitem(last=False)
-            cold[k] = array("i", lst)
-            if len(cold) > max(16, COLD_CELLS // self.size):
-                cold.popitem(last=False)
+            ws = self._by_goal[k[0]]
+            ws.remove(k[1])
+            if not ws:
+                del self._by_goal[k[0]]
+            a = self._arrays.pop(k, None)
+            if a is None and self.size < CSGRAPH_FROM:
+                a = array("i", lst)  # small grids: cheap, and no BFS made an array
+            if a is not None:
+                cold[k] = a
+                if len(cold) > max(16, COLD_CELLS // self.size):
+                    cold.popitem(last=False)
         return dist
+
+    def _derive(self, goal: int, walls: frozenset[int]) -> list[int] | None:
+        """The exact BFS map of (goal, walls) repaired from a hot map of the same goal
+        whose walls differ by a few cells (X_t shrinks, robots park and leave), or None
+        when there is none or the repair touches too many cells (then a full BFS is
+        cheaper). Added walls: the cells whose every shortest path met one are found in
+        order of distance and re-settled from their intact neighbours; freed cells:
+        a wave of improvements from them. Both are exact (tested against the BFS)."""
+        ws = self._by_goal.get(goal)
+        if not ws or self.blocked[goal] or goal in walls:
+            return None
+        best: frozenset[int] | None = None
+        bd = DERIVE_DIFF + 1
+        nw = len(walls)
+        for w in reversed(ws[-DERIVE_LOOK:]):
+            if abs(len(w) - nw) >= bd or goal in w:  # (a walled goal's map is all INF)
+                continue
+            dd = len(w ^ walls)
+            if dd < bd:
+                best, bd = w, dd
+        if best is None:
+            return None
+        d = self._dist_cache[(goal, best)][:]
+        budget = DERIVE_BUDGET
+        nb = self.neighbours
+        added = walls - best
+        if added:  # first to the walls best | added, then free what walls lacks
+            budget = _add_walls(d, nb, added, best | added, budget)
+            if budget < 0:
+                return None
+        freed = best - walls
+        if freed and _free_cells(d, nb, freed, walls, budget) < 0:
+            return None
+        return d
 
     def distance(self, a: int, b: int, walls: frozenset[int] = frozenset()) -> int:
         """``distances(b, walls)[a]`` without a BFS map for these walls: the walls of a
@@ -254,23 +320,43 @@ class Grid:
             self._walled.popitem(last=False)
         return graph
 
-    def _bfs(self, goal: int, walls: frozenset[int]) -> list[int]:
+    def _bfs(self, goal: int, walls: frozenset[int]) -> tuple[list[int], Any]:
+        """The BFS map as a list, and its int32 array when the compiled BFS made one."""
         if self.blocked[goal] or goal in walls:
-            return [INF] * self.size
+            return [INF] * self.size, None
         if self.size >= CSGRAPH_FROM:
-            return self._bfs_csgraph(goal, walls)
-        return self._bfs_python(goal, walls)
+            arr = self._bfs_array(goal, walls)
+            return arr.tolist(), arr
+        return self._bfs_python(goal, walls), None
 
     def _bfs_csgraph(self, goal: int, walls: frozenset[int]) -> list[int]:
-        """scipy's compiled BFS (unweighted shortest paths) on the 4-neighbour graph:
-        about 2x the pure-Python loop on 321 x 123 (benchmarks/bench_scale.py --bfs)."""
+        """scipy's compiled BFS on the 4-neighbour graph (`_bfs_array`) as a list."""
+        if self.blocked[goal] or goal in walls:
+            return [INF] * self.size
+        return self._bfs_array(goal, walls).tolist()
+
+    def _bfs_array(self, goal: int, walls: frozenset[int]) -> Any:
+        """BFS distances as an int32 array: scipy's compiled breadth-first order (its
+        predecessor tree), depths by pointer doubling (log2 of the depth numpy passes).
+        About 3x scipy's unweighted ``shortest_path`` (a Dijkstra) and 6x the pure-Python
+        loop on 161 x 63 (benchmarks/bench_planner_core.py)."""
         import numpy as np
-        from scipy.sparse.csgraph import shortest_path
+        from scipy.sparse.csgraph import breadth_first_order
 
         graph = self._walled_graph(walls, into=True, out=True)  # no edge into or out of a wall
-        d = shortest_path(graph, method="D", unweighted=True, indices=goal)
-        d[np.isinf(d)] = INF
-        return d.astype(np.int64).tolist()
+        _, pred = breadth_first_order(graph, goal, directed=True, return_predecessors=True)
+        reach = pred >= 0  # reached, other than the goal
+        d = reach.astype(np.int32)  # d[v]: tree edges from v up to its ancestor anc[v]
+        anc = np.where(reach, pred, goal)
+        take = np.take  # faster than fancy indexing
+        while True:
+            d += take(d, anc)
+            anc = take(anc, anc)
+            if not (anc != goal).any():
+                break
+        reach[goal] = True
+        d[~reach] = INF
+        return d
 
     def _bfs_python(self, goal: int, walls: frozenset[int]) -> list[int]:
         dist = [INF] * self.size
@@ -300,6 +386,109 @@ class Grid:
         """Cells 4-connected to ``start`` in F minus ``walls``."""
         d = self.distances(start, walls)
         return {c for c in range(self.size) if d[c] < INF}
+
+
+def _add_walls(
+    d: list[int],
+    nb: tuple[tuple[int, ...], ...],
+    added: frozenset[int],
+    walls: frozenset[int],
+    budget: int,
+) -> int:
+    """Make ``d`` (exact for ``walls - added``) exact for ``walls``: distances only
+    grow. A cell loses its distance when no neighbour one step nearer the goal keeps
+    its own; checking cells in increasing order of the old distance finds them all
+    (their candidate parents are settled first). They are then re-settled from their
+    intact neighbours by a Dijkstra wave. Returns the budget left (< 0: gave up)."""
+    lost: set[int] = set()
+    heap: list[tuple[int, int]] = []
+    for a in added:
+        da = d[a]
+        if da >= INF:
+            continue
+        lost.add(a)
+        for m in nb[a]:
+            if d[m] == da + 1:
+                heappush(heap, (da + 1, m))
+    done: set[int] = set()
+    while heap:
+        dm, m = heappop(heap)
+        if m in done or m in lost:
+            continue
+        done.add(m)
+        up = dm - 1
+        for p in nb[m]:
+            if d[p] == up and p not in lost:
+                break
+        else:
+            lost.add(m)
+            budget -= 1
+            if budget < 0:
+                return budget
+            for c in nb[m]:
+                if d[c] == dm + 1:
+                    heappush(heap, (dm + 1, c))
+    for c in lost:
+        d[c] = INF
+    for c in lost:
+        if c in walls:
+            continue
+        best = INF
+        for p in nb[c]:
+            dp = d[p]
+            if dp < best and p not in walls:  # walls are INF already, unless just lost
+                best = dp
+        if best < INF:
+            d[c] = best + 1
+            heappush(heap, (best + 1, c))
+    return _wave(d, nb, heap, walls, budget)
+
+
+def _free_cells(
+    d: list[int],
+    nb: tuple[tuple[int, ...], ...],
+    freed: frozenset[int],
+    walls: frozenset[int],
+    budget: int,
+) -> int:
+    """Make ``d`` (exact for ``walls | freed``) exact for ``walls``: distances only
+    shrink, by a Dijkstra wave of improvements from the freed cells. Returns the
+    budget left (< 0: gave up)."""
+    heap: list[tuple[int, int]] = []
+    for c in freed:
+        best = INF
+        for p in nb[c]:  # a blocked cell has no neighbours and stays INF
+            dp = d[p]
+            if dp < best and p not in walls:
+                best = dp
+        if best < INF:
+            d[c] = best + 1
+            heappush(heap, (best + 1, c))
+    return _wave(d, nb, heap, walls, budget)
+
+
+def _wave(
+    d: list[int],
+    nb: tuple[tuple[int, ...], ...],
+    heap: list[tuple[int, int]],
+    walls: frozenset[int],
+    budget: int,
+) -> int:
+    """Propagate the tentative distances in ``heap`` (Dijkstra with unit steps) to
+    every cell they improve, never into ``walls``."""
+    while heap:
+        dc, c = heappop(heap)
+        if dc > d[c]:
+            continue
+        dn = dc + 1
+        for m in nb[c]:
+            if dn < d[m] and m not in walls:
+                d[m] = dn
+                heappush(heap, (dn, m))
+                budget -= 1
+                if budget < 0:
+                    return budget
+    return budget
 
 
 def read_map(path: str | Path) -> Grid:

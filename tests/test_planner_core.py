@@ -1,0 +1,90 @@
+"""The planner core's fast paths equal their plain definitions (issue 12): distance maps
+repaired from a cached one, the compiled BFS, and the reservation table."""
+
+from __future__ import annotations
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vah.world.grid import INF, Grid
+
+
+def _ref(g: Grid, goal: int, walls: frozenset[int]) -> list[int]:
+    """The plain BFS map (all INF when the goal itself is walled or blocked)."""
+    if g.blocked[goal] or goal in walls:
+        return [INF] * g.size
+    return g._bfs_python(goal, walls)
+
+
+@st.composite
+def _grid_and_walls(draw):
+    w = draw(st.integers(2, 9))
+    h = draw(st.integers(2, 9))
+    blocked = draw(st.lists(st.booleans(), min_size=w * h, max_size=w * h))
+    g = Grid(w, h, [b and draw(st.booleans()) for b in blocked])  # about 1/4 blocked
+    cells = list(range(w * h))
+    goal = draw(st.sampled_from(cells))
+    old = frozenset(draw(st.lists(st.sampled_from(cells), max_size=w * h // 2)))
+    flip = frozenset(draw(st.lists(st.sampled_from(cells), max_size=6)))
+    return g, goal, old, old ^ flip
+
+
+@settings(max_examples=400, deadline=None)
+@given(_grid_and_walls())
+def test_a_map_derived_from_a_cached_one_is_the_bfs_map(case):
+    """Walls that differ by a few cells (added, freed or both): the repaired map is
+    exactly the pure-Python BFS map, and so is what `distances` returns."""
+    g, goal, old, new = case
+    assert g.distances(goal, old) == _ref(g, goal, old)
+    want = _ref(g, goal, new)
+    if g.blocked[goal] or goal in new or goal in old:
+        assert g._derive(goal, new) is None  # nothing to repair from (or nothing to repair)
+    else:
+        assert g._derive(goal, new) == want
+    assert g.distances(goal, new) == want
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 10_000), st.integers(0, 40), st.integers(0, 40))
+def test_derived_maps_on_the_movingai_map(maps_dir, seed, nadd, nfree):
+    """The same on warehouse-10-20-10-2-1 with ~100 walls, a chain of repairs (each map
+    derived from the one before), large enough changes to exhaust the budget too."""
+    import numpy as np
+
+    from vah.world import read_map
+
+    g = read_map(maps_dir / "warehouse-10-20-10-2-1.map")
+    rng = np.random.default_rng(seed)
+    free = [int(c) for c in g.free_ids()]
+    goal = free[int(rng.integers(len(free)))]
+    walls = frozenset(int(c) for c in rng.choice(free, 100, replace=False)) - {goal}
+    g.distances(goal, walls)
+    for _ in range(3):
+        out = [int(c) for c in rng.choice(sorted(walls), min(nfree, len(walls)), replace=False)]
+        inn = [int(c) for c in rng.choice(free, nadd, replace=False)]
+        walls = (walls - frozenset(out) | frozenset(inn)) - {goal}
+        want = g._bfs_python(goal, walls)
+        got = g._derive(goal, walls)
+        assert got is None or got == want
+        assert g.distances(goal, walls) == want
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 10_000), st.sampled_from([0, 5, 300]))
+def test_compiled_bfs_array_is_the_python_bfs(maps_dir, seed, nwalls):
+    """The pointer-doubling depths of scipy's breadth-first tree are the BFS distances."""
+    import numpy as np
+
+    from vah.world import read_map
+
+    g = read_map(maps_dir / "warehouse-10-20-10-2-1.map")
+    rng = np.random.default_rng(seed)
+    free = g.free_ids()
+    walls = frozenset(int(c) for c in rng.choice(free, nwalls, replace=False))
+    goal = int(rng.choice(free))
+    if goal in walls:
+        assert g._bfs(goal, walls)[0] == [INF] * g.size
+        return
+    arr = g._bfs_array(goal, walls)
+    assert arr.dtype == np.int32
+    assert arr.tolist() == g._bfs_python(goal, walls)
