@@ -258,10 +258,8 @@ class Grid:
         leaves it, the same as ``distances(root, walls - {root})``: a shortest path never
         comes back through its start) or ``"cols"`` (a wall cell of ``cols`` is reached
         as the path's last cell). One directed graph serves every root, so the walls
-        need no per-root map. Roots are processed in blocks, so memory stays
-        O(block * cells)."""
+        need no per-root map; memory stays O(cells) beside the result."""
         import numpy as np
-        from scipy.sparse.csgraph import shortest_path
 
         out = np.full((len(roots), len(cols)), INF, dtype=np.int64)
         if not roots or not cols:
@@ -270,13 +268,8 @@ class Grid:
         graph = self._walled_graph(walls, into=walls_at == "roots", out=walls_at != "roots")
         cidx = np.asarray(cols, dtype=np.int64)
         bad = np.frombuffer(self.blocked, dtype=np.uint8).astype(bool)
-        block = max(1, 2_000_000 // self.size)
-        for s in range(0, len(roots), block):
-            rs = roots[s : s + block]
-            d = shortest_path(graph, method="D", directed=True, unweighted=True, indices=rs)
-            d = np.atleast_2d(d)[:, cidx]
-            d[np.isinf(d)] = INF
-            out[s : s + block] = d.astype(np.int64)
+        for i, r in enumerate(roots):
+            out[i] = _bfs_depths(graph, r)[cidx]
         if bad.any():
             out[:, bad[cidx]] = INF  # a blocked cell is never reached (it has no edges anyway)
             out[bad[np.asarray(roots, dtype=np.int64)], :] = INF
@@ -336,27 +329,11 @@ class Grid:
         return self._bfs_array(goal, walls).tolist()
 
     def _bfs_array(self, goal: int, walls: frozenset[int]) -> Any:
-        """BFS distances as an int32 array: scipy's compiled breadth-first order (its
-        predecessor tree), depths by pointer doubling (log2 of the depth numpy passes).
-        About 3x scipy's unweighted ``shortest_path`` (a Dijkstra) and 6x the pure-Python
-        loop on 161 x 63 (benchmarks/bench_planner_core.py)."""
-        import numpy as np
-        from scipy.sparse.csgraph import breadth_first_order
-
+        """BFS distances as an int32 array (`_bfs_depths`): on 161 x 63 with 100 walls
+        about 1.5x faster than scipy's unweighted ``shortest_path`` (a Dijkstra) and
+        2.5x the pure-Python loop (benchmarks/bench_planner_core.py)."""
         graph = self._walled_graph(walls, into=True, out=True)  # no edge into or out of a wall
-        _, pred = breadth_first_order(graph, goal, directed=True, return_predecessors=True)
-        reach = pred >= 0  # reached, other than the goal
-        d = reach.astype(np.int32)  # d[v]: tree edges from v up to its ancestor anc[v]
-        anc = np.where(reach, pred, goal)
-        take = np.take  # faster than fancy indexing
-        while True:
-            d += take(d, anc)
-            anc = take(anc, anc)
-            if not (anc != goal).any():
-                break
-        reach[goal] = True
-        d[~reach] = INF
-        return d
+        return _bfs_depths(graph, goal)
 
     def _bfs_python(self, goal: int, walls: frozenset[int]) -> list[int]:
         dist = [INF] * self.size
@@ -386,6 +363,29 @@ class Grid:
         """Cells 4-connected to ``start`` in F minus ``walls``."""
         d = self.distances(start, walls)
         return {c for c in range(self.size) if d[c] < INF}
+
+
+def _bfs_depths(graph: Any, root: int) -> Any:
+    """Unweighted distances from ``root`` along the edges of a scipy graph, an int32
+    array (``INF`` where unreached): scipy's compiled breadth-first order gives the BFS
+    tree, and a node's depth in it, found by pointer doubling (log2 of the depth numpy
+    passes), is its distance."""
+    import numpy as np
+    from scipy.sparse.csgraph import breadth_first_order
+
+    _, pred = breadth_first_order(graph, root, directed=True, return_predecessors=True)
+    reach = pred >= 0  # reached, other than the root
+    d = reach.astype(np.int32)  # d[v]: tree edges from v up to its ancestor anc[v]
+    anc = np.where(reach, pred, root)
+    take = np.take  # faster than fancy indexing
+    while True:
+        d += take(d, anc)
+        anc = take(anc, anc)
+        if not (anc != root).any():
+            break
+    reach[root] = True
+    d[~reach] = INF
+    return d
 
 
 def _add_walls(
