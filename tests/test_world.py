@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from vah.errors import LayoutError
 from vah.sensing import bresenham, visibility
@@ -107,3 +109,42 @@ def test_line_of_sight():
     assert v.observes(c((1, 0)), c((3, 0)))
     assert not v.observes(c((0, 0)), c((3, 0)))  # beyond rho
     assert bresenham((0, 0), (2, 1))[0] == (0, 0) and bresenham((0, 0), (2, 1))[-1] == (2, 1)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.integers(1, 14),
+    st.integers(1, 14),
+    st.floats(0.0, 1.0),
+    st.integers(0, 2**31 - 1),
+)
+def test_morph_equals_scipy_ndimage(h, w, p, seed):
+    """`vah.world.morph` gives exactly ndimage's labels (numbering included) and
+    taxicab distance transform, without importing scipy.ndimage at start-up."""
+    import numpy as np
+    from scipy import ndimage
+
+    from vah.world import morph
+
+    rng = np.random.default_rng(seed)
+    free = rng.random((h, w)) < p
+    a, n = ndimage.label(free)
+    b, m = morph.label(free)
+    assert n == m
+    assert (a == b).all()
+    zero = rng.random((h, w)) < p / 3
+    want = ndimage.distance_transform_cdt((~zero).astype(np.int8), metric="taxicab")
+    assert (morph.manhattan(zero) == want).all()
+
+
+def test_lsap_is_scipys_solver_without_scipy_optimize():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from vah.world.lsap import linear_sum_assignment as f; "
+        "import numpy as np; r, c = f(np.array([[4., 1.], [2., 3.]])); "
+        "print(list(c), 'scipy.optimize' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.replace("np.int64(", "").replace(")", "").split() == ["[1,", "0]", "False"]

@@ -15,12 +15,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import ndimage
 
 from vah.errors import ClaimError
 from vah.planning import Trajectory
 from vah.registry import Registry
-from vah.world import INF, Grid, Job
+from vah.world import INF, Grid, Job, morph
 
 
 @dataclass(frozen=True)
@@ -242,7 +241,7 @@ def mixed(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
     if on_path:
         idx = np.fromiter(on_path, dtype=np.int64, count=len(on_path))
         grid_.ravel()[idx] = 0
-        manhattan = ndimage.distance_transform_cdt(grid_, metric="taxicab").ravel()
+        manhattan = morph.manhattan(grid_ == 0).ravel()
     else:
         manhattan = np.full(g.size, lim + 1, dtype=np.int64)
 
@@ -294,7 +293,7 @@ def feasible_jobs(st: ClaimState, claim: set[int]) -> list[int]:
     if walls:
         free = free.copy()
         free[np.fromiter(walls, dtype=np.int64, count=len(walls))] = False
-    lab = ndimage.label(free.reshape(g.height, g.width))[0].ravel().tolist()
+    lab = morph.label(free.reshape(g.height, g.width))[0].ravel().tolist()
     for i in range(st.n):
         if st.delivered[i]:
             continue

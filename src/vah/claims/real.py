@@ -17,10 +17,10 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import ndimage
 
 from vah.claims.generators import ClaimState, feasible_jobs
 from vah.errors import ClaimError
+from vah.world import morph
 
 #: The counted cause of a redraw of the real cells (the prefix tells it from a claim redraw).
 SEALS = "real cells seal a remaining job"
@@ -33,7 +33,7 @@ def _components(st: ClaimState, walls: frozenset[int]) -> int:
     if walls:
         free = free.copy()
         free[np.fromiter(walls, dtype=np.int64, count=len(walls))] = False
-    return int(ndimage.label(free.reshape(g.height, g.width))[1])
+    return int(morph.label(free.reshape(g.height, g.width))[1])
 
 
 @dataclass

@@ -16,7 +16,6 @@ from enum import StrEnum
 from typing import Protocol
 
 import numpy as np
-from scipy import ndimage
 
 from vah.planning import (
     PlanFailure,
@@ -29,7 +28,7 @@ from vah.planning import (
 )
 from vah.sensing import Visibility
 from vah.verification.roles import Role
-from vah.world import INF, Grid, Job
+from vah.world import INF, Grid, Job, morph
 
 
 class Belief(StrEnum):
@@ -322,7 +321,7 @@ class Fleet:
             if walls:
                 free = free.copy()
                 free[np.fromiter(walls, dtype=np.int64, count=len(walls))] = False
-            lab = ndimage.label(free.reshape(g.height, g.width))[0].ravel()
+            lab = morph.label(free.reshape(g.height, g.width))[0].ravel()
             if len(cache) >= 16:
                 cache.pop(next(iter(cache)))
             cache[walls] = lab

@@ -26,10 +26,10 @@ from __future__ import annotations
 from itertools import combinations
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from vah.verification.record import Assignment, ClusterInfo, VAnswer, VInput
 from vah.verification.roles import Role
+from vah.world.lsap import linear_sum_assignment
 
 _BIG = 1e9
 

@@ -10,11 +10,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from vah.errors import LayoutError
 from vah.world.grid import INF, Cell
 from vah.world.layout import Layout
+from vah.world.lsap import linear_sum_assignment
 
 
 @dataclass(frozen=True)
