@@ -334,3 +334,32 @@ def test_validator_code(code, record, assignments, extra):
     rec = _record(**record)
     codes = {v.code for v in validate(rec, VAnswer(assignments=assignments, **extra))}
     assert code in codes, codes
+
+
+def test_records_built_without_validation_dump_as_validated_ones():
+    """`build_record` constructs V's record with `trusted` (no re-validation): every
+    record a run writes must validate, and dump exactly as the validated model does."""
+    from vah.runner import RunConfig, run
+    from vah.verification import VInput
+
+    for cat, seed, method in (("high", 3, "vah"), ("mixed", 5, "vah-plus")):
+        res = run(RunConfig(robots=12, category=cat, seed=seed, method=method))
+        calls = res.trace["verifier_calls"]
+        assert calls
+        for c in calls:
+            if method == "vah":
+                again = VInput.model_validate(c["input"])
+                assert again.model_dump(mode="json") == c["input"]
+            else:
+                assert c["input"]["robots"] and c["valid"]
+
+
+def test_trusted_needs_every_field():
+    import pytest
+
+    from vah.verification import ScanInfo
+
+    with pytest.raises(TypeError, match="missing"):
+        ScanInfo.trusted(robot=1, position=(0, 0))
+    s = ScanInfo.trusted(robot=1, position=(0, 0), claimed_seen=[(1, 2)])
+    assert s == ScanInfo(robot=1, position=(0, 0), claimed_seen=[(1, 2)])

@@ -270,6 +270,18 @@ def _first_unresolved(fleet: Fleet, i: int) -> int | None:
     return next((k for k, c in enumerate(fleet.plans[i].suffix(fleet.t).cells) if c in xt), None)
 
 
+def _xy_table(g) -> list[tuple[int, int]]:
+    """Every cell id's (x, y), once per grid: a record holds every robot's trajectory."""
+    key = (g.width, g.height)
+    tab = _XY.get(key)
+    if tab is None:
+        tab = _XY[key] = [(c % g.width, c // g.width) for c in range(g.size)]
+    return tab
+
+
+_XY: dict[tuple[int, int], list[tuple[int, int]]] = {}
+
+
 def build_record(
     fleet: Fleet,
     event: str,
@@ -280,9 +292,11 @@ def build_record(
     slack: int = 0,
     lazy_on_path: bool = False,
 ) -> VInput:
-    """The input record of V from the fleet (never the operator's message)."""
+    """The input record of V from the fleet (never the operator's message). Built from
+    the fleet's own state, so its parts are constructed without re-validation (every
+    field already has its declared type: cells are (x, y) tuples)."""
     g = fleet.grid
-    xy = g.cell
+    xy = _xy_table(g).__getitem__
     clusters = fleet.extra["clusters"]
     xt = fleet.unresolved()
     parked = fleet.parked()
@@ -323,12 +337,13 @@ def build_record(
         if u is not None
     ]
     upd = set(update)
+    xyl = _xy_table(g)
     robots = []
     for i in range(fleet.n):
         j = fleet.jobs[i]
         K = None if fleet.delivered[i] else _K(fleet, i)
         robots.append(
-            RobotInfo(
+            RobotInfo.trusted(
                 id=i,
                 position=xy(fleet.pos[i]),
                 pickup=xy(j.pickup),
@@ -338,7 +353,7 @@ def build_record(
                 role=fleet.roles[i],
                 standoff=xy(own) if (own := fleet.standoff[i]) is not None else None,
                 watch=[xy(c) for c in sorted(fleet.watch[i] or ())],
-                trajectory=[xy(c) for c in fleet.plans[i].suffix(fleet.t).cells],
+                trajectory=[xyl[c] for c in fleet.plans[i].suffix(fleet.t).cells],
                 K=K,
                 blocked=i in blocked,
                 blocked_by=blocked.get(i, []),
@@ -375,16 +390,16 @@ def build_record(
     }
 
     def per(k: str, u: int) -> dict[int, int]:
-        return dict(inv[k].get(u, {}))
+        return inv[k].get(u) or {}  # each inverted dict goes to one stand-off: no copy
 
-    return VInput(
+    return VInput.trusted(
         t=fleet.t,
         event=event,
         rho=fleet.vis.rho,
         claim=[xy(c) for c in sorted(fleet.X)],
         observed=[xy(c) for c in sorted(fleet.X - xt)],
         clusters=[
-            ClusterInfo(
+            ClusterInfo.trusted(
                 id=q.id,
                 impact=q.impact,
                 cells=[xy(c) for c in sorted(q.cells)],
@@ -394,7 +409,7 @@ def build_record(
         ],
         robots=robots,
         scans=[
-            ScanInfo(
+            ScanInfo.trusted(
                 robot=i,
                 position=xy(fleet.pos[i]),
                 claimed_seen=[xy(c) for c in sorted(fleet.vis.seen_sets[fleet.pos[i]] & fleet.X)],
@@ -402,7 +417,7 @@ def build_record(
             for i in range(fleet.n)
         ],
         standoffs=[
-            StandoffInfo(
+            StandoffInfo.trusted(
                 cell=xy(u),
                 visible=[xy(c) for c in sorted(so.visible[u])],
                 reach=per("reach", u),

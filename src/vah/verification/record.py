@@ -8,7 +8,7 @@ module's prompt. It never contains the operator's message. Cells are [x, y].
 from __future__ import annotations
 
 import json
-from typing import Literal
+from typing import Any, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -19,6 +19,26 @@ Event = Literal["initial", "E1", "E3", "retry"]
 
 class _Frozen(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
+
+    @classmethod
+    def trusted(cls, **values: Any) -> Self:
+        """An instance from values that already have their declared types (the fleet's
+        own state: ints, (x, y) tuples, lists, dicts), without validation: what
+        ``model_construct`` makes, minus its per-field alias and default handling, which
+        a record of a thousand robots called once per robot and stand-off. Every field
+        must be given (a programming error otherwise)."""
+        if len(values) != len(cls.__pydantic_fields__):
+            missing = sorted(set(cls.__pydantic_fields__) - set(values))
+            raise TypeError(f"{cls.__name__}.trusted needs every field; missing {missing}")
+        m: Self = cls.__new__(cls)
+        _set(m, "__dict__", values)
+        _set(m, "__pydantic_fields_set__", set(values))
+        _set(m, "__pydantic_extra__", None)
+        _set(m, "__pydantic_private__", None)
+        return m
+
+
+_set = object.__setattr__
 
 
 class ClusterInfo(_Frozen):
