@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from vah.claims import clusters
 from vah.runner import Injection, RunConfig
 from vah.runner.run import claim_state, run_method
@@ -114,3 +116,40 @@ def test_e3_close_releases_a_sealed_drop_off():
     assert all(tr["steps"][-1]["delivered"]) and tr["steps"][-1]["unresolved"] == []
     events = {e["type"] for s in tr["steps"] for e in s["events"]}
     assert "E1" in events  # the seal is inspected, then robot 1 delivers
+
+
+@pytest.mark.parametrize("pricing", ["trusted", "legacy"])
+def test_vectorised_prices_equal_via_route(pricing):
+    """`Routes.prices` (one array pass per robot, used by the initial call) gives
+    exactly `via_route`'s arrival, detour and excess for every (robot, stand-off) pair,
+    on the fleet at t_H of several claims, for both pricings."""
+    from vah.methods import METHODS
+    from vah.methods.vah import VAH, Routes, via_route
+    from vah.runner import RunConfig, run
+    from vah.verification import standoffs
+
+    pairs = []
+
+    class Check(VAH):
+        def begin(self, fleet):
+            routes = Routes(fleet)
+            xt = fleet.unresolved()
+            so = standoffs(fleet.grid, fleet.vis, xt, xt, fleet.pos, fleet.parked(), range(fleet.n))
+            for i in range(fleet.n):
+                feas = so.feasible(i)
+                us = list(feas)
+                got = routes.prices(i, us, [feas[u] for u in us], pricing)
+                for k, u in enumerate(us):
+                    a, d, _, x = via_route(fleet, i, u, feas[u], routes, pricing)
+                    assert (got[0][k], got[1][k], got[2][k]) == (a, d, x), (i, u)
+                    pairs.append((i, u))
+            super().begin(fleet)
+
+    METHODS.register("vah-prices-check", "test: VAH checking vectorised prices", Check)
+    try:
+        for cat, seed in (("low", 1), ("high", 9), ("mixed", 4), ("high", 2)):
+            res = run(RunConfig(robots=12, category=cat, seed=seed, method="vah-prices-check"))
+            assert res.status == "ok"
+    finally:
+        METHODS._specs.pop("vah-prices-check", None)
+    assert len(pairs) > 500

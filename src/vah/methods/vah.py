@@ -29,6 +29,9 @@ stand-off past such cells keeps it the same way. V is told both (``sees_first``,
 from __future__ import annotations
 
 import hashlib
+from operator import itemgetter
+
+import numpy as np
 
 from vah.errors import VerificationError
 from vah.methods.base import IDLE, JOB, STANDOFF, TRUTH, UNRESOLVED, Fleet
@@ -114,6 +117,42 @@ class Routes:
                 tail += self.dist(b, i)[a]
             t = self._terms[i] = (first_leg, tail, first_leg[p] + tail, self.trusted_moves(i))
         return t
+
+    def prices(
+        self, i: int, us: list[int], dus: list[int], pricing: str = "trusted"
+    ) -> tuple[list[int], list[int], list[int]]:
+        """`via_route`'s (arrival, detour, excess) for robot i and every stand-off of ``us``
+        (``dus``: d_i(u)), the same numbers as one call per pair, in one array pass: the
+        initial call of a large fleet prices millions of pairs."""
+        job = self.fleet.job_waypoints(i)
+        if not job or not us:
+            return list(dus), list(dus), list(dus)
+        first_leg, tail, base, trusted = self.terms(i, job)
+        pick = itemgetter(*us) if len(us) > 1 else (lambda d: (d[us[0]],))
+        du = np.array(dus, dtype=np.int64)
+        fl = np.array(pick(first_leg), dtype=np.int64)
+        opts = []  # (valid, excess, detour, arrival), in via_route's order
+        if base < INF:
+            free_tail = sum(self.after(b, i)[a] for a, b in zip(job, job[1:], strict=False))
+            first = fl + tail
+            x = np.maximum(0, du + np.array(pick(self.after(job[0], i))) + free_tail - trusted)
+            opts.append((first < INF, x, du + first - base, du))
+            if len(job) == 2:  # not carrying: p -> pickup -> u -> drop-off
+                arrive = first_leg[self.fleet.pos[i]] + fl
+                rest = np.array(pick(self.dist(job[1], i)), dtype=np.int64)
+                x2 = np.maximum(0, arrive + np.array(pick(self.after(job[1], i))) - trusted)
+                opts.append(((arrive < INF) & (rest < INF), x2, arrive + rest - base, arrive))
+        a, d, x = du.copy(), du.copy(), du.copy()  # no option: the trajectory ends on u
+        have = np.zeros(len(us), dtype=bool)
+        for ok, ox, od, oa in opts:
+            if pricing == "legacy":
+                better = (od < d) | ((od == d) & (oa < a))
+            else:
+                better = (ox < x) | ((ox == x) & ((oa < a) | ((oa == a) & (od < d))))
+            take = ok & (~have | better)  # the first option wins ties, as min() does
+            a, d, x = np.where(take, oa, a), np.where(take, od, d), np.where(take, ox, x)
+            have |= ok
+        return a.tolist(), d.tolist(), x.tolist()
 
     def trusted_moves(self, i: int) -> int:
         m = self._moves.get(i)
@@ -324,11 +363,10 @@ def build_record(
         )
         if event != "initial":  # E1 answers Adapt; close and retry go by reach: nothing to price
             continue
-        for u, du in feas.items():
-            if event == "initial" and not (so.visible[u] & consequential):
-                continue  # only I(q) = 1 clusters are staffed now: nothing to price here
-            a, d, _, x = via_route(fleet, i, u, du, routes, pricing)
-            arrival[i][u], detour[i][u], excess[i][u] = a, d, x
+        # only I(q) = 1 clusters are staffed now: nothing to price elsewhere
+        us = [u for u in feas if not so.visible[u].isdisjoint(consequential)]
+        a, d, x = routes.prices(i, us, [feas[u] for u in us], pricing)
+        arrival[i], detour[i], excess[i] = (dict(zip(us, v, strict=True)) for v in (a, d, x))
     busy = [
         u
         for j in range(fleet.n)
