@@ -397,3 +397,30 @@ def test_whole_fleet_replan_falls_back_only_with_the_bounded_planner(monkeypatch
     assert res.status == "ok"
     assert res.trace["counters"]["fallback_plans"] == 1
     assert api.validate_trace(res.trace) == []
+
+
+def test_replans_auto_is_local_from_100_robots_and_recorded():
+    from vah.runner import RunConfig
+
+    assert not RunConfig(robots=12).local_replans()
+    assert RunConfig(robots=100).local_replans()
+    assert RunConfig(robots=12, replans="local").local_replans()
+    assert not RunConfig(robots=100, replans="all").local_replans()
+
+
+@pytest.mark.parametrize("cat,seed", [("high", 9), ("mixed", 2), ("low", 4)])
+def test_local_replans_runs_are_valid_and_deterministic(cat, seed):
+    """`replans="local"` (large fleets' E0) on the paper's grid: valid traces, the same
+    bytes twice, the choice in the trace, and never more planner calls than `all`."""
+    from vah.runner import RunConfig, run
+    from vah.trace import validate_trace
+    from vah.trace.io import dumps
+
+    cfg = RunConfig(robots=12, category=cat, seed=seed, method="vah", replans="local")
+    a, b = run(cfg), run(cfg)
+    assert a.status == "ok" and validate_trace(a.trace) == []
+    assert dumps(a.trace) == dumps(b.trace)
+    assert a.trace["replans"] == "local"
+    every = run(cfg.model_copy(update={"replans": "all"}))
+    assert every.trace["replans"] == "all"
+    assert a.trace["counters"]["plan_calls"] <= every.trace["counters"]["plan_calls"]

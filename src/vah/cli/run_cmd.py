@@ -182,6 +182,12 @@ def run(
         help="Space-time search: exact, bounded (weighted, for large fleets) or auto (bounded "
         "from 100 robots).",
     ),
+    replans: str = typer.Option(
+        "auto",
+        "--replans",
+        help="Robots VAH re-examines after a scan (E0): all (the paper), local (those the "
+        "resolved cells concern) or auto (local from 100 robots).",
+    ),
     plugin: list[str] = plugin_option(),
     llm_base_url: str | None = typer.Option(
         None, "--llm-base-url", help="OpenAI-compatible endpoint (or VAH_LLM_BASE_URL)."
@@ -245,6 +251,7 @@ def run(
         claims=claims,
         claim_every=claim_every,
         planner=planner,
+        replans=replans,
     )
     api.check_config(cfg)
     for target in (trace, replay, write_stations):

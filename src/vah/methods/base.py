@@ -116,6 +116,9 @@ class Fleet:
     # search weight of every plan (`plan_path`): 1 is the exact planner, > 1 the bounded
     # one that large fleets use (RunConfig.planner, docs/semantics.md "Planner for large fleets")
     plan_weight: float = 1.0
+    # large fleets: VAH's E0 re-examines only the movers a scan can concern (VAH._concerned;
+    # RunConfig.replans, docs/semantics.md "Planner for large fleets")
+    local_replans: bool = False
     # the trace keeps V's input records whole (else their digest; RunConfig.record_inputs)
     full_inputs: bool = True
     # partly true claims (docs/semantics.md): the claimed cells that are real obstacles

@@ -304,6 +304,19 @@ def on_path_standoffs(fleet: Fleet, i: int, candidates, lazy: bool = False) -> d
     return out
 
 
+def _via_bound(g, p: int, targets: tuple[int, ...], dc: list[int]) -> int:
+    """A lower bound on the moves of any route from p through ``targets`` in order that
+    passes the cell whose wall-free distance map is ``dc`` (on some leg)."""
+    legs = [p, *targets]
+    static = [g.distances(b)[a] for a, b in zip(legs, legs[1:], strict=False)]
+    total = sum(static)
+    best = INF
+    for k in range(len(static)):
+        via = dc[legs[k]] + dc[legs[k + 1]]
+        best = min(best, total - static[k] + via)
+    return best
+
+
 def _first_unresolved(fleet: Fleet, i: int) -> int | None:
     xt = fleet.Xt
     return next((k for k, c in enumerate(fleet.plans[i].suffix(fleet.t).cells) if c in xt), None)
@@ -683,6 +696,30 @@ class VAH:
             ],
         )
 
+    def _concerned(self, fleet: Fleet, movers: list[int], seen: frozenset[int]) -> list[int]:
+        """Large fleets (``Fleet.local_replans``): the movers a scan that resolved ``seen``
+        can concern -- verifiers, robots whose targets changed, robots whose trajectory
+        or trusted trajectory from t meets a seen cell (a lazy robot may follow gamma_i
+        longer), and robots for which a route through a seen cell could be shorter than
+        their trajectory (static lower bound: the wall-free distance via the cell). The
+        others keep their trajectories (docs/semantics.md, "Planner for large fleets")."""
+        g, t = fleet.grid, fleet.t
+        maps = [g.distances(c) for c in sorted(seen)]  # wall-free, cached per cell
+        out = []
+        for i in movers:
+            if i in self.active or fleet.planned_for[i] != fleet.targets[i]:
+                out.append(i)
+                continue
+            cur = fleet.plans[i].suffix(t)
+            if not seen.isdisjoint(cur.cells) or (
+                fleet.trusted and not seen.isdisjoint(fleet.trusted[i].suffix(t).cells)
+            ):
+                out.append(i)
+                continue
+            if any(_via_bound(g, fleet.pos[i], fleet.targets[i], d) < cur.moves() for d in maps):
+                out.append(i)
+        return out
+
     def _check_walking(self, fleet: Fleet) -> list[int]:
         """An on-path verifier whose trajectory was changed (by the guard, say) no longer
         passes its stand-off: it goes there as any verifier does."""
@@ -763,7 +800,10 @@ class VAH:
                 sp = fleet.vis.seen_sets
                 fleet.log("E0", robots=[i for i in range(fleet.n) if sp[fleet.pos[i]] & seen])
             self.exhausted = False
-            replan.update(self._movers(fleet))
+            movers = self._movers(fleet)
+            if fleet.local_replans:
+                movers = self._concerned(fleet, movers, seen)
+            replan.update(movers)
         replan.update(self._check_walking(fleet))
         replan.update(self._retry_stuck(fleet))
         replan.update(self._close(fleet))

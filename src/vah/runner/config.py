@@ -52,6 +52,15 @@ class RunConfig(BaseModel):
         f"below {BOUNDED_FROM} robots, bounded from {BOUNDED_FROM}; the paper's "
         "fleets are exact). The trace records the choice (docs/semantics.md).",
     )
+    replans: Literal["auto", "all", "local"] = Field(
+        "auto",
+        description="Which Verify / Adapt robots VAH re-examines after a scan that shrinks X_t "
+        "(E0): all (the paper), local (only those the resolved cells can concern: "
+        "verifiers, robots with new targets, trajectories through a seen cell, or a "
+        "shorter route via one) or auto (all below "
+        f"{BOUNDED_FROM} robots, local from {BOUNDED_FROM}). The trace records the "
+        "choice (docs/semantics.md).",
+    )
     station_seed: int = Field(0, ge=0, description="Seed of generated stations for a bare .map.")
     llm: LLMConfig | None = Field(
         None, description="The endpoint of verifier, operator and allocator 'llm'."
@@ -96,6 +105,12 @@ class RunConfig(BaseModel):
     def plan_weight(self) -> float:
         """The search weight of the selected planner (1 = exact)."""
         return BOUNDED_WEIGHT if self.planner_kind() == "bounded" else 1.0
+
+    def local_replans(self) -> bool:
+        """Does VAH's E0 re-examine only the movers a scan concerns (``replans``)?"""
+        if self.replans != "auto":
+            return self.replans == "local"
+        return self.robots >= BOUNDED_FROM
 
     def full_inputs(self) -> bool:
         """Does the trace keep V's input records whole (``record_inputs``)?"""

@@ -247,6 +247,7 @@ def _trace_head(sc: Scenario, cfg: RunConfig, inj: Injection) -> dict:
         ],
         "rho": sc.vis.rho,
         "planner": {"name": "exact" if sc.weight == 1.0 else "bounded", "weight": sc.weight},
+        "replans": "local" if cfg.local_replans() else "all",
         "method": cfg.method,
         "category": cfg.category,
         "seed": cfg.seed,
@@ -305,6 +306,7 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     fleet.extra["clusters"] = inj.clusters
     fleet.real = inj.real
     fleet.full_inputs = cfg.full_inputs()
+    fleet.local_replans = cfg.local_replans()
     if cfg.claims > 1:  # repeated claims: counted (K = 1 keeps the paper's counters as they were)
         fleet.counters["claims_injected"] = 1
     takes_v = cfg.method in ("vah", "vah-plus")  # only VAH and vah-plus take a verification module
