@@ -450,7 +450,7 @@ class Fleet:
             walls = self.walls(i)
             if (
                 self._keepable(i, cur, must)
-                and cur.moves() <= self._fewest_moves(i, walls)
+                and cur.moves() <= self._fewest_moves(i, walls, cur.moves())
                 and not (self.lazy_deeper and self._lazy_behind(i, cur))
             ):
                 continue  # kept: no trajectory has fewer moves than this safe one
@@ -591,15 +591,26 @@ class Fleet:
             and self.safe(i, cur)
         )
 
-    def _fewest_moves(self, i: int, walls: frozenset[int]) -> int:
+    def _fewest_moves(self, i: int, walls: frozenset[int], at_most: int | None = None) -> int:
         """A lower bound on the moves of any trajectory of robot i: its static shortest
-        route through its targets in F minus ``walls``."""
+        route through its targets in F minus ``walls``. With ``at_most``, the wall-free
+        route's length (a lower bound of that, from cached maps, no search) is returned
+        as soon as it reaches ``at_most``: `_one_at_a_time` only asks whether the
+        robot's trajectory has at most that many moves, and gets the same answer."""
+        g = self.grid
+        if at_most is not None:
+            at, free = self.pos[i], 0
+            for tg in self.targets[i]:
+                free += g.distances(tg)[at]  # wall-free maps: cached, exact without walls
+                at = tg
+            if free >= at_most:
+                return free  # <= the exact bound, and already >= at_most
         at, total = self.pos[i], 0
-        for g in self.targets[i]:
-            d = self.grid.distance(at, g, walls)  # no BFS map for walls that change every step
+        for tg in self.targets[i]:
+            d = g.distance(at, tg, walls)  # no BFS map for walls that change every step
             if d >= INF:
                 return INF
-            total, at = total + d, g
+            total, at = total + d, tg
         return total
 
     def safe(self, i: int, tr: Trajectory) -> bool:
