@@ -9,7 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from vah.claims.allocation_record import AllocationRecord
 from vah.llm import LLMConfig
 
-DIGEST_FROM = 200  # robots from which record_inputs="auto" keeps digests
+DIGEST_FROM = 100  # robots from which record_inputs="auto" keeps digests (with BOUNDED_FROM)
 BOUNDED_FROM = 100  # robots from which planner="auto" takes the bounded planner
 BOUNDED_WEIGHT = 1.5  # its search weight w: each arrival at most w times the earliest
 
