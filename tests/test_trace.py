@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import re
 
 import pytest
 from hypothesis import given, settings
@@ -91,3 +92,23 @@ def test_check_and_load_report_clearly(good, tmp_path):
     (tmp_path / "other.json").write_text('{"format": "x"}')
     with pytest.raises(TraceError, match="not a vah trace"):
         load_trace(tmp_path / "other.json")
+
+
+@pytest.mark.parametrize(
+    "inj,field",
+    [
+        ("x", "injections"),
+        (["x"], "injections[0]"),
+        ([{"t": "5"}], "injections[0]"),
+        ([{"t": 5, "cells": [[0, 999]]}], "injections[0].cells[0]"),
+    ],
+)
+def test_loader_rejects_malformed_injections(good, tmp_path, inj, field):
+    """What the loader accepts, every reader (renderer, replay) draws: a malformed
+    ``injections`` is one clear line naming the field (found by the trace fuzzer)."""
+    t = copy.deepcopy(good)
+    t["injections"] = inj
+    p = tmp_path / "t.json"
+    write_trace(t, p)
+    with pytest.raises(TraceError, match=rf"field '{re.escape(field)}"):
+        load_trace(p)

@@ -145,6 +145,14 @@ def _check_shape(tr: dict) -> None:
             f"field 'rho' must be an integer in 0..{max(tr['width'], tr['height'])}, got "
             f"{short_repr(rho)}"
         )
+    inj = tr.get("injections") or []
+    if not isinstance(inj, list):
+        raise TraceError("field 'injections' must be a list")
+    for k, i in enumerate(inj):
+        if not isinstance(i, dict) or not _int(i.get("t")):
+            raise TraceError(f"field 'injections[{k}]' must be an object with an int 't'")
+        sh.cells(i.get("cells") or [], f"injections[{k}].cells", most=size)
+        sh.cells(i.get("real") or [], f"injections[{k}].real", most=size)
     robots = tr.get("robots")
     if not isinstance(robots, list) or not robots:
         raise TraceError("field 'robots' must be a non-empty list")
