@@ -109,7 +109,8 @@ def bench_run(args) -> None:
         run_once(args.layout, args.robots, args.method, False)["run_s"] for _ in range(args.repeat)
     )
     runs = [run_once(args.layout, args.robots, args.method, True) for _ in range(args.repeat)]
-    best = {k: min(r.get(k, 0.0) for r in runs) for k in runs[0]}
+    keys = {k for r in runs for k in r}
+    best = {k: min(r.get(k, 0.0) for r in runs) for k in keys}
     print(f"full run, {args.robots} robots, {Path(args.layout).stem}, {args.method}, mixed")
     print(f"  run CPU s: {plain:.2f} plain, {best['run_s']:.2f} timed (min of {args.repeat})")
     n, pt, ex = best["plan_path_n"], best["plan_path_s"], best["expanded"]
@@ -130,6 +131,8 @@ def bench_run(args) -> None:
     )
     print(f"  distance_rows: {best['distance_rows_n']:.0f} calls, {best['distance_rows_s']:.2f} s")
     for k in ("reserve", "release", "table_copy"):
+        if k + "_n" not in best:
+            continue
         print(
             f"  {k}: {best[k + '_n']:.0f} calls, {best[k + '_s']:.2f} s "
             f"({1e6 * best[k + '_s'] / max(1, best[k + '_n']):.0f} us each)"
@@ -173,9 +176,20 @@ def bench_maps(args) -> None:
             f"  full BFS, breadth-first order: "
             f"{_tm(lambda q: g._bfs_array(q, walls).tolist(), goals, args.repeat):.3f}"
         )
-    print(
-        f"  the grid's miss path (_bfs):  {_tm(lambda q: g._bfs(q, walls), goals, args.repeat):.3f}"
-    )
+    ms = _tm(lambda q: g._bfs(q, walls), goals, args.repeat)
+    print(f"  the grid's miss path (_bfs):   {ms:.3f}")
+    roots, cols = goals[:20], rnd.sample(free, 300)
+
+    def rows_dijkstra(_):
+        graph = g._walled_graph(walls, into=True, out=False)
+        d = shortest_path(graph, method="D", directed=True, unweighted=True, indices=roots)
+        d = d[:, np.asarray(cols)]
+        d[np.isinf(d)] = INF
+        return d.astype(np.int64)
+
+    ms_d = _tm(rows_dijkstra, [0], args.repeat * 5) / len(roots)
+    ms_g = _tm(lambda _: g.distance_rows(roots, cols, walls), [0], args.repeat * 5) / len(roots)
+    print(f"  distance_rows per root (20 roots, 300 cols): Dijkstra {ms_d:.3f}, grid {ms_g:.3f}")
     if not hasattr(g, "_derive"):
         return
     for k in (1, 4, 16):

@@ -88,3 +88,34 @@ def test_compiled_bfs_array_is_the_python_bfs(maps_dir, seed, nwalls):
     arr = g._bfs_array(goal, walls)
     assert arr.dtype == np.int32
     assert arr.tolist() == g._bfs_python(goal, walls)
+
+
+def _rows_scipy(g: Grid, roots, cols, walls, walls_at):
+    """The reference: scipy's Dijkstra on the graph without the edges into (or out of)
+    the walls, blocked ends INF."""
+    import numpy as np
+    from scipy.sparse.csgraph import shortest_path
+
+    graph = g._walled_graph(walls, into=walls_at == "roots", out=walls_at != "roots")
+    d = np.atleast_2d(shortest_path(graph, method="D", directed=True, indices=roots))
+    d = d[:, cols]
+    d[np.isinf(d)] = INF
+    out = d.astype(np.int64)
+    bad = np.frombuffer(g.blocked, dtype=np.uint8).astype(bool)
+    out[:, bad[cols]] = INF
+    out[bad[roots], :] = INF
+    return out
+
+
+@settings(max_examples=300, deadline=None)
+@given(_grid_and_walls(), st.data(), st.sampled_from(["roots", "cols"]))
+def test_distance_rows_equal_the_walled_graph_search(case, data, walls_at):
+    """Rows from the cached maps equal a shortest-path search on the walled graph, for
+    any ends: walled, blocked or repeated roots and cols."""
+    g, _, walls, _ = case
+    cells = st.sampled_from(range(g.size))
+    roots = data.draw(st.lists(cells, min_size=1, max_size=6))
+    cols = data.draw(st.lists(cells, min_size=1, max_size=12))
+    got = g.distance_rows(roots, cols, walls, walls_at=walls_at)
+    assert got.dtype.kind == "i" and got.shape == (len(roots), len(cols))
+    assert got.tolist() == _rows_scipy(g, roots, cols, walls, walls_at).tolist()

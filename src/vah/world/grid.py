@@ -11,6 +11,7 @@ from array import array
 from collections import OrderedDict, deque
 from collections.abc import Iterable
 from heapq import heappop, heappush
+from operator import itemgetter
 from pathlib import Path
 from typing import Any
 
@@ -252,28 +253,43 @@ class Grid:
         walls_at: str = "roots",
     ):
         """Distances from every root to every cell of ``cols`` on paths that enter no
-        wall, one compiled BFS per root (an int64 array, ``INF`` where unreachable).
+        wall (an int64 array, ``INF`` where unreachable).
 
         ``walls_at`` says which end may itself be a wall: ``"roots"`` (a root on a wall
         leaves it, the same as ``distances(root, walls - {root})``: a shortest path never
         comes back through its start) or ``"cols"`` (a wall cell of ``cols`` is reached
-        as the path's last cell). One directed graph serves every root, so the walls
-        need no per-root map; memory stays O(cells) beside the result."""
+        as the path's last cell: one step from its nearest open neighbour). Each root's
+        row comes from its cached distance map, so a root asked again with the same or
+        nearly the same walls (a robot that waits, X_t shrinking) costs no BFS."""
         import numpy as np
 
-        out = np.full((len(roots), len(cols)), INF, dtype=np.int64)
         if not roots or not cols:
-            return out
-        # no edge into a wall (walls at the roots) or out of one (walls at the cols)
-        graph = self._walled_graph(walls, into=walls_at == "roots", out=walls_at != "roots")
-        cidx = np.asarray(cols, dtype=np.int64)
-        bad = np.frombuffer(self.blocked, dtype=np.uint8).astype(bool)
-        for i, r in enumerate(roots):
-            out[i] = _bfs_depths(graph, r)[cidx]
-        if bad.any():
-            out[:, bad[cidx]] = INF  # a blocked cell is never reached (it has no edges anyway)
-            out[bad[np.asarray(roots, dtype=np.int64)], :] = INF
-        return out
+            return np.full((len(roots), len(cols)), INF, dtype=np.int64)
+        rows: list[list[int]] = []
+        blocked, nb, dist = self.blocked, self.neighbours, self.distances
+        at_roots = walls_at == "roots"
+        pick = itemgetter(*cols) if len(cols) > 1 else lambda d: (d[cols[0]],)
+        # a walled col: one step from its nearest neighbour (its own entry, a wall's, is INF)
+        wall_nb = [] if at_roots else [(k, nb[c]) for k, c in enumerate(cols) if c in walls]
+        for r in roots:
+            if blocked[r]:
+                rows.append([INF] * len(cols))
+            elif at_roots:
+                rows.append(list(pick(dist(r, walls - {r} if r in walls else walls))))
+            elif r in walls:  # a walled root is never left
+                rows.append([0 if c == r else INF for c in cols])
+            else:
+                d = dist(r, walls)
+                row = list(pick(d))
+                for k, xs in wall_nb:
+                    m = INF
+                    for x in xs:
+                        if d[x] < m:
+                            m = d[x]
+                    if m < INF:
+                        row[k] = m + 1
+                rows.append(row)
+        return np.array(rows, dtype=np.int64)
 
     def _graph(self):
         if self._csr is None:
