@@ -170,23 +170,26 @@ def plan_path(
     # Time bounds from the table itself, still consistent: an intermediate waypoint
     # can only be visited when its cell is free (E), the goal only after its last
     # reservation (gb). Queues at a shared pickup then cost no search.
+    # E[k][i]: the earliest time >= t0 + i at which wp[k] is free (INF once it is held
+    # for good, or t0 + span past the window): built from the cell's reserved times only
     span = max(0, t_last + 2 - t0)
-    vres_ = table.vertex
+    tget = table.times.get
     E: list[list[int]] = []
     for k in range(L - 1):
         c = wp[k]
-        arr = [0] * span
-        nxt = t0 + span
-        if ff[c] < nxt:
-            nxt = INF
-        for i in range(span - 1, -1, -1):
-            tau = t0 + i
-            if ff[c] <= tau:
-                arr[i] = INF
-            elif tau * n + c in vres_:
-                arr[i] = nxt
-            else:
-                arr[i] = nxt = tau
+        fc = ff[c]
+        hi = fc - t0 if fc - t0 < span else span  # times t0 + i < fc, for i < hi
+        if hi < 0:
+            hi = 0
+        arr = list(range(t0, t0 + hi))
+        if hi < span:
+            arr.extend([INF] * (span - hi))
+        rts = tget(c)
+        if rts:
+            nxt0 = t0 + span if hi == span else INF  # past the window: free (or held)
+            for q in range(bisect_left(rts, t0 + hi) - 1, bisect_left(rts, t0) - 1, -1):
+                i = rts[q] - t0  # reserved: the next time's answer (latest first)
+                arr[i] = arr[i + 1] if i + 1 < hi else nxt0
         E.append(arr)
     gb = table.last_vertex[goal] + 1
     legd = [dh[k + 1][wp[k]] for k in range(L - 1)]
@@ -207,7 +210,6 @@ def plan_path(
     L1 = L + 1
     eres = table.edge
     lastv = table.last_vertex
-    tget = table.times.get
     nbr = grid.neighbours
 
     leg = 0
@@ -235,6 +237,11 @@ def plan_path(
     expanded = 0
     found: int | None = None
     static_from = -1
+    nlab = 1  # len(lab)
+    lab_append, alive_append = lab.append, alive.append
+    nn = n * n
+    L1n = L1 * n
+    wdM, wnM, _M1 = wd * _M, wn * _M, _M - 1
     while heap:
         _, lid = heappop(heap)
         if lid < 0:  # a static completion: the path to a label, then the static path
@@ -286,9 +293,14 @@ def plan_path(
         if two_left:
             E_leg = E[leg]
             legd_leg = legd[leg]
+        legn = leg * n
         for nx in nbr[c]:
             if nx in walls:
                 continue
+            if nx != wleg:
+                h = dl[nx] + tl
+                if h >= INF:
+                    continue
             tn = tget(nx)
             ffn = ff[nx]
             a = t + 1
@@ -302,6 +314,7 @@ def plan_path(
                 arrivals = []
                 j = bisect_left(tn, a)
                 ln = len(tn)
+                sk = nx * n + c - nn  # the swap nx -> c between a - 1 and a: a * nn + sk
                 while a <= amax and a < ffn:
                     if j < ln and tn[j] == a:  # nx reserved at a: skip the reserved run
                         a += 1
@@ -311,17 +324,13 @@ def plan_path(
                     if ffn <= iend:
                         iend = ffn - 1
                     lim = iend if iend < amax else amax
-                    while a <= lim and ((a - 1) * n + nx) * n + c in eres:  # a swap
+                    while a <= lim and a * nn + sk in eres:  # a swap
                         a += 1
                     if a <= lim:
                         arrivals.append((a, j))
                     if j >= ln:
                         break
                     a = tn[j]
-            if nx != wleg:
-                h = dl[nx] + tl
-                if h >= INF:
-                    continue
             for a, j in arrivals:
                 if nx == wleg:
                     nleg = leg
@@ -334,6 +343,9 @@ def plan_path(
                     else:
                         h = dh[nleg][nx] + tail_h[nleg]
                         ht = htime(nx, a, nleg)
+                    if h >= INF:
+                        continue
+                    sid = (j * L1 + nleg) * n + nx
                 else:
                     nleg = leg
                     if last_leg:
@@ -348,12 +360,12 @@ def plan_path(
                         ht = (tau if tau > gb else gb) - a
                     else:
                         ht = htime(nx, a, leg)
-                if h >= INF or ht >= INF:
+                    sid = j * L1n + legn + nx
+                if ht >= INF:
                     continue
-                sid = (j * L1 + nleg) * n + nx
                 same = labels.get(sid)
                 if same is None:
-                    labels[sid] = [len(lab)]
+                    labels[sid] = [nlab]
                 else:
                     dominated = False
                     for o in same:
@@ -370,11 +382,13 @@ def plan_path(
                             alive[o] = False
                         else:
                             keep.append(o)
-                    keep.append(len(lab))
+                    keep.append(nlab)
                     labels[sid] = keep
-                heappush(heap, (((a * wd + ht * wn) * _M + nm + h) * _M + (_M - 1 - a), len(lab)))
-                lab.append((nx, a, nm, nleg, lid))
-                alive.append(True)
+                # the key (((a * wd + ht * wn) * _M + nm + h) * _M + (_M - 1 - a), expanded
+                heappush(heap, ((a * wdM + ht * wnM + nm + h) * _M + _M1 - a, nlab))
+                lab_append((nx, a, nm, nleg, lid))
+                alive_append(True)
+                nlab += 1
     STATS["expanded"] += expanded
     if found is None and static_from < 0:
         return None
