@@ -204,36 +204,41 @@ def bench_maps(args) -> None:
 
 
 def bench_table(args) -> None:
-    from vah.planning import ReservationTable, Trajectory
-    from vah.world import read_map
+    from vah.planning import Request, ReservationTable, Trajectory, plan_fleet
+    from vah.world import allocate, load_layout
 
-    g = read_map(args.layout)
+    lay = load_layout(args.layout, robots=args.robots, seed=0)
+    g = lay.grid
+    al = allocate(lay, args.robots)
+    reqs = [Request(i, al.starts[i], 0, (j.pickup, j.dropoff)) for i, j in enumerate(al.jobs)]
+    fleet = list(plan_fleet(g, reqs).values())  # collision-free: the usual case
     rnd = random.Random(1)
     free = g.free_ids()
-    trajs = []
-    for _ in range(200):
+    walks = []  # random walks: they overlap, every state counted
+    for _ in range(len(fleet)):
         c = rnd.choice(free)
         cells = [c]
         for _ in range(rnd.randint(50, 300)):
             nb = g.neighbours[cells[-1]]
             cells.append(cells[-1] if rnd.random() < 0.2 or not nb else rnd.choice(nb))
-        trajs.append(Trajectory(rnd.randint(0, 40), tuple(cells)))
-    ncells = sum(len(t.cells) for t in trajs)
-    best_r = best_x = float("inf")
-    for _ in range(args.repeat):
-        tab = ReservationTable(g.size)
-        t = time.perf_counter()
-        for tr in trajs:
-            tab.reserve(tr)
-        t1 = time.perf_counter()
-        for tr in trajs:
-            tab.release(tr)
-        t2 = time.perf_counter()
-        best_r, best_x = min(best_r, t1 - t), min(best_x, t2 - t1)
-    print(
-        f"reservation table: {len(trajs)} trajectories, {ncells} cells: reserve "
-        f"{1e9 * best_r / ncells:.0f} ns/cell, release {1e9 * best_x / ncells:.0f} ns/cell"
-    )
+        walks.append(Trajectory(rnd.randint(0, 40), tuple(cells)))
+    for name, trajs in (("a fleet plan", fleet), ("random walks", walks)):
+        ncells = sum(len(t.cells) for t in trajs)
+        best_r = best_x = float("inf")
+        for _ in range(args.repeat):
+            tab = ReservationTable(g.size)
+            t = time.perf_counter()
+            for tr in trajs:
+                tab.reserve(tr)
+            t1 = time.perf_counter()
+            for tr in trajs:
+                tab.release(tr)
+            t2 = time.perf_counter()
+            best_r, best_x = min(best_r, t1 - t), min(best_x, t2 - t1)
+        print(
+            f"reservation table, {name} ({len(trajs)} trajectories, {ncells} cells): reserve "
+            f"{1e9 * best_r / ncells:.0f} ns/cell, release {1e9 * best_x / ncells:.0f} ns/cell"
+        )
 
 
 def main() -> None:

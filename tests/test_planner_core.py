@@ -119,3 +119,65 @@ def test_distance_rows_equal_the_walled_graph_search(case, data, walls_at):
     got = g.distance_rows(roots, cols, walls, walls_at=walls_at)
     assert got.dtype.kind == "i" and got.shape == (len(roots), len(cols))
     assert got.tolist() == _rows_scipy(g, roots, cols, walls, walls_at).tolist()
+
+
+_TG = Grid(5, 4, [False] * 20)
+
+
+@st.composite
+def _trajectory(draw):
+    from vah.planning import Trajectory
+
+    c = draw(st.integers(0, 19))
+    cells = [c]
+    for _ in range(draw(st.integers(0, 12))):
+        c = draw(st.sampled_from((c, c, *_TG.neighbours[c])))  # waits are common
+        cells.append(c)
+    return Trajectory(draw(st.integers(0, 6)), tuple(cells)), draw(st.booleans())
+
+
+def _model_state(trs, n):
+    """The table's state straight from its definition (module docstring)."""
+    from collections import Counter
+
+    vertex, edge, times = Counter(), Counter(), {}
+    ff, lastv, held = [INF] * n, [-1] * n, {}
+    for tr, hold in trs:
+        for k, c in enumerate(tr.cells):
+            t = tr.t0 + k
+            vertex[t * n + c] += 1
+            times.setdefault(c, set()).add(t)
+            lastv[c] = max(lastv[c], t)
+            if k and tr.cells[k - 1] != c:
+                edge[((t - 1) * n + tr.cells[k - 1]) * n + c] += 1
+        if hold:
+            ff[tr.last] = min(ff[tr.last], tr.end)
+            held[tr.last] = ff[tr.last]
+    ends = [tr.end for tr, _ in trs]
+    return (
+        dict(vertex),
+        dict(edge),
+        {c: sorted(ts) for c, ts in times.items()},
+        ff,
+        lastv,
+        held,
+        max(ends, default=0),
+    )
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_trajectory(), min_size=1, max_size=10), st.data())
+def test_reservation_table_equals_its_definition_after_any_reserve_release(trs, data):
+    """Bulk (disjoint) and counted (overlapping) reserve / release keep the table equal
+    to the one its definition gives for what is still reserved."""
+    from vah.planning import ReservationTable
+
+    tab = ReservationTable(_TG.size)
+    live: list[int] = []
+    for k, (tr, hold) in enumerate(trs):
+        tab.reserve(tr, hold)
+        live.append(k)
+        if data.draw(st.booleans()):
+            gone = live.pop(data.draw(st.integers(0, len(live) - 1)))
+            tab.release(*trs[gone])
+        assert tab.state() == _model_state([trs[i] for i in live], _TG.size)
