@@ -363,3 +363,28 @@ def test_trusted_needs_every_field():
         ScanInfo.trusted(robot=1, position=(0, 0))
     s = ScanInfo.trusted(robot=1, position=(0, 0), claimed_seen=[(1, 2)])
     assert s == ScanInfo(robot=1, position=(0, 0), claimed_seen=[(1, 2)])
+
+
+def test_standoff_visibility_memo_is_per_grid_and_claim():
+    """`standoffs` keeps its last candidate maps by (grid, visibility, U, X_t, parked):
+    the same answers as a fresh computation, another grid or claim never shares one."""
+    from vah.sensing import visibility
+    from vah.verification import standoffs
+    from vah.verification.standoffs import _VISIBLE
+    from vah.world import load_layout
+
+    lay = load_layout(None, robots=4, seed=0)
+    g = lay.grid
+    vis = visibility(g, 2)
+    free = [c for c in range(g.size) if not g.blocked[c]]
+    U = frozenset(free[100:104])
+    a = standoffs(g, vis, U, U, [free[0]] * 4, [], [0])
+    b = standoffs(g, vis, U, U, [free[0]] * 4, [], [0])
+    assert a.visible is b.visible  # kept
+    _VISIBLE.clear()
+    c = standoffs(g, vis, U, U, [free[0]] * 4, [], [0])
+    assert c.visible == a.visible and c.visible is not a.visible
+    U2 = frozenset(free[200:203])
+    d = standoffs(g, vis, U2, U2, [free[0]] * 4, [], [0])
+    assert set().union(*d.visible.values()) <= U2
+    assert all(d.visible[u] == vis.seen_sets[u] & U2 for u in d.visible)

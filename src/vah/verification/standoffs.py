@@ -43,14 +43,7 @@ def standoffs(
     """C_t for ``U`` and the given ``robots`` (those that may be dispatched)."""
     U = frozenset(U)
     parked_cells = frozenset(pos[j] for j in parked)
-    visible: dict[int, frozenset[int]] = {}
-    cand: set[int] = set()
-    for c in U:
-        cand.update(vis.seen_by[c])
-    for u in sorted(cand):
-        if u in Xt or u in parked_cells or grid.blocked[u]:
-            continue
-        visible[u] = vis.seen_sets[u] & U
+    visible = _visible(grid, vis, U, Xt, parked_cells)
     dist: dict[int, dict[int, int]] = {}
     walls_all = Xt | parked_cells
     robots = list(robots)
@@ -69,6 +62,32 @@ def standoffs(
         for i, r in zip(robots, m, strict=True):
             dist[i] = {u: d for u, d in zip(us, r, strict=True) if d < INF}
     return Standoffs(visible, dist)
+
+
+_VISIBLE: list[tuple[Grid, Visibility, tuple, dict[int, frozenset[int]]]] = []
+
+
+def _visible(
+    grid: Grid, vis: Visibility, U: frozenset[int], Xt: frozenset[int], parked: frozenset[int]
+) -> dict[int, frozenset[int]]:
+    """Candidate stand-offs u (free, not in X_t, not parked on) -> the cells of U seen
+    from u, in cell order. The last few answers are kept: V is called many times between
+    two changes of X_t or of the parked robots (one E1 call per finished verifier)."""
+    key = (U, Xt, parked)
+    for g, vs, k, v in _VISIBLE:  # the objects themselves, not ids (ids are reused)
+        if g is grid and vs is vis and k == key:
+            return v
+    cand: set[int] = set()
+    for c in U:
+        cand.update(vis.seen_by[c])
+    visible: dict[int, frozenset[int]] = {}
+    for u in sorted(cand):
+        if u in Xt or u in parked or grid.blocked[u]:
+            continue
+        visible[u] = vis.seen_sets[u] & U
+    _VISIBLE.insert(0, (grid, vis, key, visible))
+    del _VISIBLE[4:]
+    return visible
 
 
 def greedy_cover(
