@@ -304,16 +304,18 @@ def on_path_standoffs(fleet: Fleet, i: int, candidates, lazy: bool = False) -> d
     return out
 
 
-def _via_bound(g, p: int, targets: tuple[int, ...], dc: list[int]) -> int:
+def _via_bound(g, p: int, targets: tuple[int, ...], maps: list[list[int]]) -> int:
     """A lower bound on the moves of any route from p through ``targets`` in order that
-    passes the cell whose wall-free distance map is ``dc`` (on some leg)."""
+    passes one of the cells whose wall-free distance maps are ``maps`` (on some leg)."""
     legs = [p, *targets]
     static = [g.distances(b)[a] for a, b in zip(legs, legs[1:], strict=False)]
     total = sum(static)
     best = INF
-    for k in range(len(static)):
-        via = dc[legs[k]] + dc[legs[k + 1]]
-        best = min(best, total - static[k] + via)
+    for dc in maps:
+        for k, s_k in enumerate(static):
+            via = total - s_k + dc[legs[k]] + dc[legs[k + 1]]
+            if via < best:
+                best = via
     return best
 
 
@@ -716,7 +718,7 @@ class VAH:
             ):
                 out.append(i)
                 continue
-            if any(_via_bound(g, fleet.pos[i], fleet.targets[i], d) < cur.moves() for d in maps):
+            if _via_bound(g, fleet.pos[i], fleet.targets[i], maps) < cur.moves():
                 out.append(i)
         return out
 
