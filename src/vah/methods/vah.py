@@ -700,16 +700,17 @@ class VAH:
 
     def _concerned(self, fleet: Fleet, movers: list[int], seen: frozenset[int]) -> list[int]:
         """Large fleets (``Fleet.local_replans``): the movers a scan that resolved ``seen``
-        can concern -- verifiers, robots whose targets changed, robots whose trajectory
-        or trusted trajectory from t meets a seen cell (a lazy robot may follow gamma_i
-        longer), and robots for which a route through a seen cell could be shorter than
-        their trajectory (static lower bound: the wall-free distance via the cell). The
-        others keep their trajectories (docs/semantics.md, "Planner for large fleets")."""
+        can concern -- robots whose targets changed, robots whose trajectory or trusted
+        trajectory from t meets a seen cell (a lazy robot may follow gamma_i longer),
+        and robots for which a route through a seen cell could be shorter than their
+        trajectory (a static lower bound: the wall-free distance via the cell). The
+        others, verifiers included, keep their trajectories (docs/semantics.md, "Planner
+        for large fleets")."""
         g, t = fleet.grid, fleet.t
         maps = [g.distances(c) for c in sorted(seen)]  # wall-free, cached per cell
         out = []
         for i in movers:
-            if i in self.active or fleet.planned_for[i] != fleet.targets[i]:
+            if fleet.planned_for[i] != fleet.targets[i]:
                 out.append(i)
                 continue
             cur = fleet.plans[i].suffix(t)

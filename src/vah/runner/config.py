@@ -56,8 +56,8 @@ class RunConfig(BaseModel):
         "auto",
         description="Which Verify / Adapt robots VAH re-examines after a scan that shrinks X_t "
         "(E0): all (the paper), local (only those the resolved cells can concern: "
-        "verifiers, robots with new targets, trajectories through a seen cell, or a "
-        "shorter route via one) or auto (all below "
+        "robots with new targets, trajectories through a seen cell, or a shorter "
+        "route via one) or auto (all below "
         f"{BOUNDED_FROM} robots, local from {BOUNDED_FROM}). The trace records the "
         "choice (docs/semantics.md).",
     )
