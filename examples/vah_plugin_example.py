@@ -33,8 +33,8 @@ class NaiveReversed:
     """
 
     def begin(self, fleet) -> None:
-        for i in range(fleet.n):
-            fleet.belief[i] = CLAIM  # accept X as walls, like Naive Replan
+        for r in fleet.robots:  # one RobotState per robot
+            r.belief = CLAIM  # accept X as walls, like Naive Replan
         fleet.replan(list(reversed(range(fleet.n))))  # prioritized planning: earlier = higher priority
 
     def update(self, fleet, seen: frozenset[int]) -> None:

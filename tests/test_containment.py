@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from vah.claims import clusters
 from vah.errors import ClaimError, OperatorError
-from vah.methods.base import Fleet
+from vah.methods.base import Belief, Fleet, RobotState
 from vah.methods.vah import build_record
 from vah.planning import ReservationTable, Trajectory, keep_prefix, plan_path
 from vah.runner import Injection, RunConfig, run
@@ -20,6 +20,7 @@ from vah.sim import scan
 from vah.trace import validate_trace
 from vah.trace.io import dumps
 from vah.verification import VERIFIERS, validate
+from vah.verification.roles import Role
 from vah.world import parse_map
 
 N, TH = 3, 4
@@ -104,18 +105,13 @@ def test_replan_never_adds_moves_to_a_safe_robot():
         vis=vis,
         jobs=(Job(start, goal, 0),),
         t=0,
-        pos=[start],
-        carrying=[True],
-        delivered=[False],
-        plans=[slow],
+        robots=[RobotState(start, True, False, slow, targets=(goal,), planned_for=(goal,))],
     )
-    f.targets = [(goal,)]
-    f.planned_for = [(goal,)]
-    f.belief = ["unresolved"]
-    before = f.plans[0].moves()
+    f.robots[0].belief = Belief.UNRESOLVED
+    before = f.robots[0].plan.moves()
     f.plan([0])
-    assert f.plans[0].moves() <= before
-    assert f.plans[0] == slow  # same moves, earlier arrival: kept (nothing to gain in moves)
+    assert f.robots[0].plan.moves() <= before
+    assert f.robots[0].plan == slow  # same moves, earlier arrival: kept (nothing to gain in moves)
     # a detour with more moves than a safe plan is never taken
     detour = Trajectory(
         0,
@@ -136,9 +132,9 @@ def test_replan_never_adds_moves_to_a_safe_robot():
             ]
         ),
     )
-    f.plans = [detour]
+    f.robots[0].plan = detour
     f.plan([0])
-    assert f.plans[0].moves() == 6  # fewer moves and no later: replaced
+    assert f.robots[0].plan.moves() == 6  # fewer moves and no later: replaced
 
 
 @pytest.mark.parametrize(
@@ -179,7 +175,7 @@ def _fleet_at_t_H(seed: int, n: int, cat: str) -> Fleet | None:
         return None
     f = new_fleet(sc, inj.t_H, rng_for(seed, 3))
     f.t_H, f.X, f.Xt = inj.t_H, inj.claim, set(inj.claim)
-    f.trusted = list(f.plans)
+    f.trusted = [r.plan for r in f.robots]
     f.extra["clusters"] = inj.clusters
     scan(f)
     return f
@@ -244,9 +240,9 @@ def _estimate(rec, ans) -> int:
     total = 0
     for a in ans.assignments:
         r = robots[a.robot]
-        if a.role == "Verify":
+        if a.role == Role.VERIFY:
             total += so[tuple(a.standoff)].cost(a.robot)
-        elif a.role == "Adapt" and not r.delivered:
+        elif a.role == Role.ADAPT and not r.delivered:
             lazy_free = (
                 r.sees_first is not None and r.detour_by is not None and r.sees_first <= r.detour_by
             )
@@ -453,10 +449,10 @@ def test_a_robot_that_missed_its_pickup_is_not_on_its_trusted_trajectory():
     tr = fleet.trusted[i]
     k = tr.cells.index(fleet.jobs[i].pickup)
     after = next(j for j in range(k + 1, len(tr.cells)) if tr.cells[j] != fleet.jobs[i].pickup)
-    fleet.t, fleet.pos[i] = after, tr.cells[after]
-    fleet.carrying[i] = True
+    fleet.t, fleet.robots[i].pos = after, tr.cells[after]
+    fleet.robots[i].carrying = True
     assert fleet.on_trusted(i)
-    fleet.carrying[i] = False  # where gamma_i is after its pickup, without the resource
+    fleet.robots[i].carrying = False  # where gamma_i is after its pickup, without the resource
     assert not fleet.on_trusted(i)
-    fleet.t, fleet.pos[i] = 0, tr.cells[0]
+    fleet.t, fleet.robots[i].pos = 0, tr.cells[0]
     assert fleet.on_trusted(i)

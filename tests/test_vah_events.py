@@ -134,7 +134,9 @@ def test_vectorised_prices_equal_via_route(pricing):
         def begin(self, fleet):
             routes = Routes(fleet)
             xt = fleet.unresolved()
-            so = standoffs(fleet.grid, fleet.vis, xt, xt, fleet.pos, fleet.parked(), range(fleet.n))
+            so = standoffs(
+                fleet.grid, fleet.vis, xt, xt, fleet.positions(), fleet.parked(), range(fleet.n)
+            )
             for i in range(fleet.n):
                 feas = so.feasible(i)
                 us = list(feas)

@@ -50,7 +50,7 @@ def initial():
     sc = get_scenario(get_layout(None, 12), 12)
     inj = inject(sc, cfg)
     f = new_fleet(sc, inj.t_H, rng_for(2, 3))
-    f.t_H, f.X, f.Xt, f.trusted = inj.t_H, inj.claim, set(inj.claim), list(f.plans)
+    f.t_H, f.X, f.Xt, f.trusted = inj.t_H, inj.claim, set(inj.claim), [r.plan for r in f.robots]
     f.extra["clusters"] = inj.clusters
     scan(f)
     rec = build_record(f, "initial", list(range(12)))

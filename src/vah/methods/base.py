@@ -1,11 +1,13 @@
 """The fleet state that methods read and plan on, and the method Protocol.
 
-`Fleet` is the shared world of one run from t_H on: positions, jobs, the claim X
-and the unresolved set X_t (paper, Eq. unresolved_claim_update), every robot's
-trajectory, role and traversable set F_i^plan (paper, Execution with the Shared
-Planner; SPEC.md / Planner). Methods change it only through its
-planning service ``plan`` (and ``replan`` for a whole-fleet batch); the engine (`vah.sim`) executes
-it step by step.
+`Fleet` holds one run from t_H on: the world-wide state (grid, sensing, jobs, t, the
+claim X and the unresolved set X_t (paper, Eq. unresolved_claim_update), the real
+cells) beside one `RobotState` per robot (position, job progress, trajectory, purpose
+and targets, belief F_i^plan, role, stand-off and watch set; paper, Execution with the
+Shared Planner; SPEC.md / Planner). Trajectories change only through its planning
+service (`Fleet.plan`; `replan` / `replan_all` for a whole batch; the contract is
+`Fleet.plan`'s docstring and docs/semantics.md, "Planning"). The engine (`vah.sim`)
+executes the fleet step by step and owns the per-step scratch (`StepScratch`).
 """
 
 from __future__ import annotations
@@ -69,16 +71,67 @@ def _shared(a: tuple[int, ...], b: tuple[int, ...]) -> int:
     return k
 
 
+def _waypoints(job: Job, carrying: bool, delivered: bool) -> tuple[int, ...]:
+    """The cells a robot must still reach for its job: pickup then drop-off, the drop-off
+    alone once carrying, nothing once delivered."""
+    if delivered:
+        return ()
+    return (job.dropoff,) if carrying else (job.pickup, job.dropoff)
+
+
+@dataclass(slots=True)
+class RobotState:
+    """One robot's state in a `Fleet` (paper, Problem Formulation and Methodology).
+
+    Written by the engine (``pos``, ``carrying``, ``delivered``; a pickup drops the pickup
+    from ``targets`` and ``planned_for``), by the planning service (``plan``,
+    ``planned_for``; ``targets`` when a stand-off's job leg is dropped) and by the
+    robot's method (``purpose``, ``targets``, ``belief``, ``role``, ``standoff``,
+    ``watch``)."""
+
+    pos: int  # p_i(t), a cell id of the grid
+    carrying: bool  # picked up, not yet delivered
+    delivered: bool  # the job is done (the robot is in J \ J_t)
+    plan: Trajectory  # the trajectory it follows from t on
+    purpose: Purpose = Purpose.JOB  # what the trajectory is for
+    targets: tuple[int, ...] = ()  # the cells the trajectory must reach, in order
+    belief: Belief = Belief.TRUTH  # which cells its planner treats as blocked (`Fleet.walls`)
+    role: Role | None = None  # its method's role (Verify, Adapt, Hold, ...), None before any
+    standoff: int | None = None  # a verifier's stand-off u_i
+    watch: frozenset[int] | None = None  # a verifier's watch set W_i
+    planned_for: tuple[int, ...] = ()  # the targets ``plan`` was made for (() if it waits)
+
+    @classmethod
+    def start(
+        cls, job: Job, pos: int, carrying: bool, delivered: bool, plan: Trajectory
+    ) -> RobotState:
+        """A robot on its job: idle once delivered, else aiming at its job's waypoints
+        with ``plan`` made for them."""
+        wps = _waypoints(job, carrying, delivered)
+        purpose = Purpose.IDLE if delivered else Purpose.JOB
+        return cls(pos, carrying, delivered, plan, purpose, wps, planned_for=wps)
+
+
+@dataclass(slots=True)
+class StepScratch:
+    """What one engine step produces besides the state: its events (for the trace) and
+    the robots whose plan changed (the recorder writes their plans). The engine makes a
+    fresh one at the start of every step (`vah.sim.step`) and hands it to the fleet as
+    ``Fleet.step``; methods and the planning service only append to it."""
+
+    events: list[dict] = field(default_factory=list)
+    changed: set[int] = field(default_factory=set)
+
+
 @dataclass
 class Fleet:
+    """The world-wide state of one run beside one `RobotState` per robot (``robots``)."""
+
     grid: Grid
     vis: Visibility
     jobs: tuple[Job, ...]
     t: int
-    pos: list[int]
-    carrying: list[bool]
-    delivered: list[bool]
-    plans: list[Trajectory]
+    robots: list[RobotState]
     X: frozenset[int] = frozenset()
     Xt: set[int] = field(default_factory=set)
     seen_at: dict[int, int] = field(default_factory=dict)
@@ -86,18 +139,10 @@ class Fleet:
     trusted: list[Trajectory] = field(default_factory=list)
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     guard_claims: bool = True
-    purpose: list[str] = field(default_factory=list)
-    targets: list[tuple[int, ...]] = field(default_factory=list)
-    belief: list[str] = field(default_factory=list)
     snapshot: frozenset[int] = frozenset()
-    roles: list[str | None] = field(default_factory=list)
-    standoff: list[int | None] = field(default_factory=list)
-    watch: list[frozenset[int] | None] = field(default_factory=list)
-    events: list[dict] = field(default_factory=list)  # this step's events, for the trace
-    changed: set[int] = field(default_factory=set)  # robots whose plan changed this step
+    # the current step's scratch, replaced by the engine every step (`StepScratch`)
+    step: StepScratch = field(default_factory=StepScratch)
     stale: set[int] = field(default_factory=set)  # robots whose replan failed; retried each step
-    # targets each current plan reaches
-    planned_for: list[tuple[int, ...]] = field(default_factory=list)
     counters: dict[str, int] = field(default_factory=dict)
     # a safe trajectory is replaced only by one with fewer moves, arriving no later
     keep_safe: bool = True
@@ -134,22 +179,20 @@ class Fleet:
     _src: list[Trajectory | None] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        n = len(self.jobs)
-        if not self.purpose:
-            self.purpose = [IDLE if self.delivered[i] else JOB for i in range(n)]
-        if not self.targets:
-            self.targets = [self.job_waypoints(i) for i in range(n)]
-        self.belief = self.belief or [TRUTH] * n
-        self.roles = self.roles or [None] * n
-        self.standoff = self.standoff or [None] * n
-        self.watch = self.watch or [None] * n
-        self.planned_for = self.planned_for or list(self.targets)
         for k in ("guard_waits", "replans", "plan_calls", "plan_failures"):
             self.counters.setdefault(k, 0)
 
     @property
     def n(self) -> int:
         return len(self.jobs)
+
+    def positions(self) -> list[int]:
+        """p_i(t) of every robot, in robot order."""
+        return [r.pos for r in self.robots]
+
+    def all_delivered(self) -> bool:
+        """J_t is empty."""
+        return all(r.delivered for r in self.robots)
 
     # -- beliefs -----------------------------------------------------------------
     def unresolved(self) -> frozenset[int]:
@@ -172,7 +215,7 @@ class Fleet:
 
     def walls(self, i: int) -> frozenset[int]:
         """F \\ F_i^plan for robot i."""
-        b = self.belief[i]
+        b = self.robots[i].belief
         if b == ORACLE:
             return self.real
         if b == TRUTH:
@@ -192,57 +235,78 @@ class Fleet:
 
     # -- jobs ----------------------------------------------------------------------
     def job_waypoints(self, i: int) -> tuple[int, ...]:
-        if self.delivered[i]:
+        r = self.robots[i]
+        if r.delivered:
             return ()
         j = self.jobs[i]
-        return (j.dropoff,) if self.carrying[i] else (j.pickup, j.dropoff)
+        return (j.dropoff,) if r.carrying else (j.pickup, j.dropoff)
 
     def active(self) -> list[int]:
         """Robots whose job is not yet delivered (J_t)."""
-        return [i for i in range(self.n) if not self.delivered[i]]
+        return [i for i, r in enumerate(self.robots) if not r.delivered]
 
-    def set_target(self, i: int, purpose: str, targets: tuple[int, ...] = ()) -> None:
+    def set_target(self, i: int, purpose: Purpose, targets: tuple[int, ...] = ()) -> None:
         """Give robot i a purpose; a stand-off is visited on the way to its job when
         the job is reachable from there (the scan on arrival resolves the watch, and the
         robot is replanned then), else the trajectory ends on the stand-off."""
-        self.purpose[i] = purpose
+        r = self.robots[i]
+        r.purpose = purpose
         if purpose == JOB:
             targets = self.job_waypoints(i)
-        elif purpose == STANDOFF and targets and not self.delivered[i]:
+        elif purpose == STANDOFF and targets and not r.delivered:
             job = self.job_waypoints(i)
             if self.reachable(i, targets + job):
                 targets = targets + job
-        self.targets[i] = targets
+        r.targets = targets
         if purpose in (IDLE, WAIT) or not targets:
-            self.plans[i] = Trajectory.wait(self.t, self.pos[i])
-            self.planned_for[i] = ()
-            self.changed.add(i)
+            r.plan = Trajectory.wait(self.t, r.pos)
+            r.planned_for = ()
+            self.step.changed.add(i)
 
     # -- planning ------------------------------------------------------------------
     def _wait(self, i: int) -> None:
-        if self.plans[i].suffix(self.t).cells != (self.pos[i],):
-            self.plans[i] = Trajectory.wait(self.t, self.pos[i])
-            self.changed.add(i)
-        self.planned_for[i] = ()
+        r = self.robots[i]
+        if r.plan.suffix(self.t).cells != (r.pos,):
+            r.plan = Trajectory.wait(self.t, r.pos)
+            self.step.changed.add(i)
+        r.planned_for = ()
+
+    def stall(self, i: int) -> None:
+        """Robot i waits in place this step (nobody could be planned: the engine's last
+        resort after a guard wait); it stays stale and is retried next step."""
+        r = self.robots[i]
+        r.plan = r.plan.wait(self.t, r.pos)
+        self.step.changed.add(i)
+
+    def keep_for_job(self, i: int) -> None:
+        """Robot i keeps its trajectory, now serving its job (an on-path verifier
+        walking to its stand-off on gamma_i): purpose JOB, targets and ``planned_for``
+        its job's waypoints."""
+        r = self.robots[i]
+        r.purpose = JOB
+        r.targets = r.planned_for = self.job_waypoints(i)
 
     def _has_errand(self, i: int) -> bool:
-        return self.purpose[i] not in (IDLE, WAIT) and bool(self.targets[i])
+        r = self.robots[i]
+        return r.purpose not in (IDLE, WAIT) and bool(r.targets)
 
     def replan(self, robots: list[int]) -> None:
         """Plan ``robots`` together, in this priority order, from (p_i(t), t) against
         every other robot's current trajectory, reserved first (paper, Execution with the
         Shared Planner): prioritized planning with its order retries. Robots with nothing
-        to reach wait in place. Raises `PlanFailure`. Used by `plan` and by methods that
-        replan the whole fleet at once (Naive Replan at t_H)."""
+        to reach wait in place. Raises `PlanFailure`, every trajectory left as it was.
+        The batch step of the planning service (`plan`); called directly only for a
+        whole-fleet batch (`replan_all`, the engine's replan of every mover)."""
         t = self.t
         todo = []
         for i in robots:
             if self._has_errand(i):
                 todo.append(i)
             else:
-                self.plans[i] = Trajectory.wait(t, self.pos[i])
-                self.planned_for[i] = ()
-                self.changed.add(i)
+                r = self.robots[i]
+                r.plan = Trajectory.wait(t, r.pos)
+                r.planned_for = ()
+                self.step.changed.add(i)
         if not todo:
             return
         table = self.table()  # every robot's reservation; the batch's are released
@@ -256,9 +320,9 @@ class Fleet:
             reqs.append(
                 Request(
                     i,
-                    self.pos[i],
+                    self.robots[i].pos,
                     t,
-                    self.targets[i],
+                    self.robots[i].targets,
                     self.walls(i),
                     ref,
                     slack,
@@ -282,9 +346,10 @@ class Fleet:
         for rq in reqs:
             i = rq.robot
             tr = out[i]
-            self.plans[i] = tr
-            self.planned_for[i] = self.targets[i]
-            self.changed.add(i)
+            r = self.robots[i]
+            r.plan = tr
+            r.planned_for = r.targets
+            self.step.changed.add(i)
             if i in ghosted:
                 assert rq.ghost is not None
                 src[i] = rq.ghost  # what plan_fleet reserved for it
@@ -311,7 +376,7 @@ class Fleet:
 
     def parked(self) -> list[int]:
         """Idle robots parked where they stand (obstacles for reachability, SPEC.md)."""
-        return [i for i in range(self.n) if self.purpose[i] == IDLE]
+        return [i for i, r in enumerate(self.robots) if r.purpose == IDLE]
 
     def regions(self, walls: frozenset[int]) -> np.ndarray:
         """4-connected component labels of F minus ``walls`` (0 on walls), one labelling
@@ -331,13 +396,13 @@ class Fleet:
         return lab
 
     def parked_cells(self) -> frozenset[int]:
-        # asked once per robot per step (reachability): rebuilt only when a purpose or a
-        # position changed (two C-speed tuple copies instead of an O(N) Python scan)
-        key = (tuple(self.purpose), tuple(self.pos))
+        # asked once per robot per step (reachability): the same object while the parked
+        # robots' cells are (the labelling caches downstream hit by identity)
+        key = [r.pos for r in self.robots if r.purpose == IDLE]
         m = self._parked_memo
         if m is not None and m[0] == key:
             return m[1]
-        pk = frozenset(self.pos[j] for j in self.parked())
+        pk = frozenset(key)
         self._parked_memo = (key, pk)
         return pk
 
@@ -355,12 +420,12 @@ class Fleet:
     ) -> bool:
         """Can robot i reach its targets in order, with its walls and parked robots blocked?
         (The grid is undirected: one component labelling answers it for every robot.)"""
-        targets = self.targets[i] if targets is None else targets
+        targets = self.robots[i].targets if targets is None else targets
         walls = self.walls(i) if walls is None else walls
         if not targets:
             return True
         pk = self.parked_cells()
-        at = self.pos[i]
+        at = self.robots[i].pos
         if at not in pk:
             lab = self.regions(self._with_parked(walls, pk))
             r = lab[at]
@@ -375,7 +440,13 @@ class Fleet:
 
     def plan(self, robots: list[int], fresh: Iterable[int] = ()) -> list[int]:
         """The planning service every method and the engine use (docs/semantics.md,
-        "Planning"). Returns the robots that wait because their targets are unreachable.
+        "Planning"); this docstring is its contract. Returns the robots that wait
+        because their targets are unreachable.
+
+        Entry points: `plan` (this), `replan` (one prioritized batch; raises on failure)
+        and `replan_all` (a whole-fleet batch with the bounded planner's fallback). Only
+        they, `set_target` and `stall` (waits in place) write a robot's ``plan`` and
+        ``planned_for``; methods choose purposes, targets and the order, never cells.
 
         - Robots not in ``robots`` keep their trajectories; they are reserved first.
         - A robot with nothing to reach (idle, waiting, no targets) waits in place; so
@@ -392,6 +463,11 @@ class Fleet:
           stale, retried at the next step (the guard covers the old one meanwhile).
         - Among equally good trajectories, the one that follows the old one longest is
           taken (``prefer_prefix``, `vah.planning.keep_prefix`).
+        - Order: ``robots`` as given is the priority order (VAH: verifiers first);
+          every robot's reservation is what `reserved` says (its plan, or gamma_i for a
+          ghosted lazy robot), kept in one table across calls (`table`).
+        - Every robot whose plan changed is added to ``step.changed`` (the recorder
+          writes its new plan into the trace).
         """
         fresh = set(fresh) | self.stale
         blocked: list[int] = []
@@ -405,7 +481,8 @@ class Fleet:
                 self.stale.discard(i)
             else:
                 go.append(i)
-        batch = [i for i in go if i in fresh or self.planned_for[i] != self.targets[i]]
+        rs = self.robots
+        batch = [i for i in go if i in fresh or rs[i].planned_for != rs[i].targets]
         alone = [i for i in go if i not in batch]
         must: set[int] = set()
         if batch:
@@ -446,7 +523,8 @@ class Fleet:
         table = self.table()
         res = self._src
         for i in robots:
-            cur = self.plans[i].suffix(t)
+            r = self.robots[i]
+            cur = r.plan.suffix(t)
             walls = self.walls(i)
             if (
                 self._keepable(i, cur, must)
@@ -459,15 +537,15 @@ class Fleet:
             table.release(held)
             self.counters["plan_calls"] += 1
             w = self.plan_weight
-            tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, walls, weight=w)
-            if tr is None and self.purpose[i] == STANDOFF and len(self.targets[i]) > 1:
+            tr = plan_path(self.grid, r.pos, t, r.targets, table, walls, weight=w)
+            if tr is None and r.purpose == STANDOFF and len(r.targets) > 1:
                 # the job behind the stand-off is blocked for now (a robot waits on a
                 # station, say): go and look first; the robot is replanned on arrival
-                u = self.standoff[i]
-                self.targets[i] = (u,) if u in self.targets[i] else self.targets[i][:1]
-                tr = plan_path(self.grid, self.pos[i], t, self.targets[i], table, walls, weight=w)
+                u = r.standoff
+                r.targets = (u,) if u in r.targets else r.targets[:1]
+                tr = plan_path(self.grid, r.pos, t, r.targets, table, walls, weight=w)
             if tr is None:
-                if i in must or self.planned_for[i] != self.targets[i]:
+                if i in must or r.planned_for != r.targets:
                     self.stale.add(i)
                     self.counters["plan_failures"] += 1
                 table.reserve(held)
@@ -488,7 +566,7 @@ class Fleet:
                     self.grid,
                     ref,
                     t,
-                    self.targets[i],
+                    r.targets,
                     table,
                     walls,
                     tr,
@@ -505,15 +583,15 @@ class Fleet:
             if g is not None and (tr == g or not table.free_along(g)):
                 g = None
             if tr == cur:
-                tr = self.plans[i]  # the same from t: the object the table's sync knows
+                tr = r.plan  # the same from t: the object the table's sync knows
             # gamma_i whole for a ghost: the same from t as g, the object `reserved` names
             new = self.trusted[i] if g is not None else tr
             table.reserve(new)
             res[i] = new
-            if tr is not self.plans[i]:
-                self.plans[i] = tr
-                self.changed.add(i)
-            self.planned_for[i] = self.targets[i]
+            if tr is not r.plan:
+                r.plan = tr
+                self.step.changed.add(i)
+            r.planned_for = r.targets
             if g is not None:
                 self.ghost.add(i)
             else:
@@ -522,13 +600,13 @@ class Fleet:
     def on_trusted(self, i: int) -> bool:
         """Is robot i where gamma_i is at t, with the same job progress (a robot that
         missed its pickup but stands where gamma_i is after it is not on gamma_i)?"""
-        tr, t = self.trusted[i], self.t
-        if tr.end < t or tr.at(t) != self.pos[i]:
+        tr, t, r = self.trusted[i], self.t, self.robots[i]
+        if tr.end < t or tr.at(t) != r.pos:
             return False
-        if self.delivered[i]:
+        if r.delivered:
             return True
         visited = self.jobs[i].pickup in tr.cells[: t - tr.t0 + 1]
-        return visited == self.carrying[i]
+        return visited == r.carrying
 
     def _lazy_behind(self, i: int, cur: Trajectory) -> bool:
         """Is robot i replanned lazily along gamma_i and has ``cur`` left it already
@@ -546,7 +624,7 @@ class Fleet:
     def _reserved_src(self, j: int) -> Trajectory:
         """The whole trajectory whose suffix from t is `reserved` (j): the plan object
         itself or gamma_j, so the kept table (`table`) can tell a change by identity."""
-        mine = self.plans[j]
+        mine = self.robots[j].plan
         if j in self.ghost:
             t = self.t
             tr = self.trusted[j]
@@ -576,20 +654,16 @@ class Fleet:
         if not self.prefer_prefix:
             return (), 0
         t = self.t
-        lazy = i in self.lazy or (self.roles and self.roles[i] == Role.ADAPT)
+        lazy = i in self.lazy or self.robots[i].role == Role.ADAPT
         if self.adapt_slack and self.trusted and lazy and self.on_trusted(i):
             return self.trusted[i].suffix(t).cells, self.adapt_slack
-        return (cur or self.plans[i].suffix(t)).cells, 0
+        return (cur or self.robots[i].plan.suffix(t)).cells, 0
 
     def _keepable(self, i: int, cur: Trajectory, must: set[int]) -> bool:
         """May robot i keep ``cur`` (``keep_safe``): it still serves its targets, stays in
         F_i^plan, and the robot is not one that must get a new trajectory?"""
-        return (
-            self.keep_safe
-            and i not in must
-            and self.planned_for[i] == self.targets[i]
-            and self.safe(i, cur)
-        )
+        r = self.robots[i]
+        return self.keep_safe and i not in must and r.planned_for == r.targets and self.safe(i, cur)
 
     def _fewest_moves(self, i: int, walls: frozenset[int], at_most: int | None = None) -> int:
         """A lower bound on the moves of any trajectory of robot i: its static shortest
@@ -597,16 +671,16 @@ class Fleet:
         route's length (a lower bound of that, from cached maps, no search) is returned
         as soon as it reaches ``at_most``: `_one_at_a_time` only asks whether the
         robot's trajectory has at most that many moves, and gets the same answer."""
-        g = self.grid
+        g, r = self.grid, self.robots[i]
         if at_most is not None:
-            at, free = self.pos[i], 0
-            for tg in self.targets[i]:
+            at, free = r.pos, 0
+            for tg in r.targets:
                 free += g.distances(tg)[at]  # wall-free maps: cached, exact without walls
                 at = tg
             if free >= at_most:
                 return free  # <= the exact bound, and already >= at_most
-        at, total = self.pos[i], 0
-        for tg in self.targets[i]:
+        at, total = r.pos, 0
+        for tg in r.targets:
             d = g.distance(at, tg, walls)  # no BFS map for walls that change every step
             if d >= INF:
                 return INF
@@ -619,7 +693,7 @@ class Fleet:
         return not w or w.isdisjoint(tr.cells)
 
     def log(self, kind: str, **data) -> None:
-        self.events.append({"type": kind, "t": self.t, **data})
+        self.step.events.append({"type": kind, "t": self.t, **data})
 
 
 class Controller(Protocol):

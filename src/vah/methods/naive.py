@@ -8,8 +8,8 @@ from vah.methods.registry import METHODS
 
 class NaiveReplan:
     def begin(self, fleet: Fleet) -> None:
-        for i in range(fleet.n):
-            fleet.belief[i] = CLAIM
+        for r in fleet.robots:
+            r.belief = CLAIM
         fleet.replan_all(list(range(fleet.n)))
 
     def update(self, fleet: Fleet, seen: frozenset[int]) -> None:

@@ -9,8 +9,8 @@ from vah.methods.registry import METHODS
 class Nominal:
     def begin(self, fleet: Fleet) -> None:
         fleet.guard_claims = False
-        for i in range(fleet.n):
-            fleet.belief[i] = TRUTH
+        for r in fleet.robots:
+            r.belief = TRUTH
         if fleet.t_H is None or not fleet.trusted:  # a mission from t = 0: plan it
             fleet.replan_all(list(range(fleet.n)))
 

@@ -15,10 +15,10 @@ from vah.methods.registry import METHODS
 class Oracle:
     def begin(self, fleet: Fleet) -> None:
         fleet.guard_claims = False
-        for i in range(fleet.n):
-            fleet.belief[i] = ORACLE
+        for r in fleet.robots:
+            r.belief = ORACLE
         if fleet.t_H is None or not fleet.trusted:  # a mission from t = 0: plan it
-            fleet.replan(list(range(fleet.n)))
+            fleet.replan_all(list(range(fleet.n)))
             return
         self.on_claim(fleet, fleet.X, fleet.t)
 
@@ -29,7 +29,7 @@ class Oracle:
         hit = [
             i
             for i in range(fleet.n)
-            if real and not real.isdisjoint(fleet.plans[i].suffix(t).cells[1:])
+            if real and not real.isdisjoint(fleet.robots[i].plan.suffix(t).cells[1:])
         ]
         if hit:
             fleet.plan(hit, fresh=hit)

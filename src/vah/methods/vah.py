@@ -60,7 +60,7 @@ LAZY = 10**6
 def _K(fleet: Fleet, i: int) -> int | None:
     """K_i = min{k >= 0 : p_i(t + k) in X_t} on the robot's current trajectory."""
     xt = fleet.Xt
-    for k, c in enumerate(fleet.plans[i].suffix(fleet.t).cells):
+    for k, c in enumerate(fleet.robots[i].plan.suffix(fleet.t).cells):
         if c in xt:
             return k
     return None
@@ -82,12 +82,12 @@ class Routes:
         self._terms: dict[int, tuple] = {}
 
     def walls_of(self, i: int) -> frozenset[int]:
-        p = self.fleet.pos[i]
+        p = self.fleet.robots[i].pos
         return self.walls - {p} if p in self.walls else self.walls
 
     def dist(self, root: int, i: int) -> list[int]:
         """Distances to ``root`` with robot i's walls (X_t and the other parked robots)."""
-        p = self.fleet.pos[i]
+        p = self.fleet.robots[i].pos
         key = (root, p if p in self.walls else -1)  # the walls depend on i only through that
         d = self._dist.get(key)
         if d is None:
@@ -99,7 +99,7 @@ class Routes:
         resolved by then (every consequential cluster has a verifier on its way), so
         only parked robots are walls. Rooted at g: shared by every stand-off."""
         pk = self.parked
-        p = self.fleet.pos[i]
+        p = self.fleet.robots[i].pos
         key = (g, p if p in pk else -1)
         d = self._after.get(key)
         if d is None:
@@ -110,7 +110,7 @@ class Routes:
         """The parts of `via_route` that do not depend on the stand-off, once per robot."""
         t = self._terms.get(i)
         if t is None:
-            p = self.fleet.pos[i]
+            p = self.fleet.robots[i].pos
             first_leg = self.dist(job[0], i)
             tail = 0
             for a, b in zip(job, job[1:], strict=False):
@@ -138,7 +138,7 @@ class Routes:
             x = np.maximum(0, du + np.array(pick(self.after(job[0], i))) + free_tail - trusted)
             opts.append((first < INF, x, du + first - base, du))
             if len(job) == 2:  # not carrying: p -> pickup -> u -> drop-off
-                arrive = first_leg[self.fleet.pos[i]] + fl
+                arrive = first_leg[self.fleet.robots[i].pos] + fl
                 rest = np.array(pick(self.dist(job[1], i)), dtype=np.int64)
                 x2 = np.maximum(0, arrive + np.array(pick(self.after(job[1], i))) - trusted)
                 opts.append(((arrive < INF) & (rest < INF), x2, arrive + rest - base, arrive))
@@ -158,7 +158,7 @@ class Routes:
         m = self._moves.get(i)
         if m is None:  # once per robot and record, not per (robot, stand-off) pair
             f = self.fleet
-            m = self._moves[i] = f.plans[i].suffix(f.t).moves()
+            m = self._moves[i] = f.robots[i].plan.suffix(f.t).moves()
         return m
 
     def adapt_cost(self, i: int) -> int | None:
@@ -167,7 +167,7 @@ class Routes:
         job = f.job_waypoints(i)
         if not job:
             return None
-        at, total = f.pos[i], 0
+        at, total = f.robots[i].pos, 0
         for g in job:
             d = self.dist(g, i)[at]
             if d >= INF:
@@ -186,7 +186,7 @@ def lazy_adapt(
     Adapt) sees the cell itself first and, if it is false, never detours."""
     if K is None or K == 0:
         return None, None
-    cells = fleet.plans[i].suffix(fleet.t).cells
+    cells = fleet.robots[i].plan.suffix(fleet.t).cells
     target = cells[K]
     seen = fleet.vis.seen_sets
     sees = next((k for k in range(K) if target in seen[cells[k]]), None)
@@ -241,7 +241,7 @@ def via_route(
     resolved after the stand-off (``Routes.after``). ``pricing="trusted"``
     chooses the route of least excess, ``"legacy"`` the one of least detour."""
     r = routes or Routes(fleet)
-    p = fleet.pos[i]
+    p = fleet.robots[i].pos
     if du is None:
         du = r.dist(p, i)[u]
     job = fleet.job_waypoints(i)
@@ -291,7 +291,7 @@ def on_path_standoffs(fleet: Fleet, i: int, candidates, lazy: bool = False) -> d
     xt = fleet.Xt
     real = fleet.known_real
     seen = fleet.vis.seen_sets
-    cells = fleet.plans[i].suffix(fleet.t).cells
+    cells = fleet.robots[i].plan.suffix(fleet.t).cells
     for k, c in enumerate(cells):
         if c in real:
             break
@@ -321,7 +321,9 @@ def _via_bound(g, p: int, targets: tuple[int, ...], maps: list[list[int]]) -> in
 
 def _first_unresolved(fleet: Fleet, i: int) -> int | None:
     xt = fleet.Xt
-    return next((k for k, c in enumerate(fleet.plans[i].suffix(fleet.t).cells) if c in xt), None)
+    return next(
+        (k for k, c in enumerate(fleet.robots[i].plan.suffix(fleet.t).cells) if c in xt), None
+    )
 
 
 def _xy_table(g) -> list[tuple[int, int]]:
@@ -364,7 +366,7 @@ def build_record(
                 q.id for q in unresolved_q
             ]
     # real cells: walls
-    so = standoffs(g, fleet.vis, xt, xt | fleet.known_real, fleet.pos, parked, update)
+    so = standoffs(g, fleet.vis, xt, xt | fleet.known_real, fleet.positions(), parked, update)
     consequential = frozenset().union(*(q.cells & xt for q in unresolved_q if q.impact == 1))
     arrival: dict[int, dict[int, int]] = {}
     detour: dict[int, dict[int, int]] = {}
@@ -385,8 +387,8 @@ def build_record(
     busy = [
         u
         for j in range(fleet.n)
-        if fleet.roles[j] == Role.VERIFY and j not in update
-        for u in (fleet.standoff[j],)
+        if fleet.robots[j].role == Role.VERIFY and j not in update
+        for u in (fleet.robots[j].standoff,)
         if u is not None
     ]
     upd = set(update)
@@ -394,19 +396,19 @@ def build_record(
     robots = []
     for i in range(fleet.n):
         j = fleet.jobs[i]
-        K = None if fleet.delivered[i] else _K(fleet, i)
+        K = None if fleet.robots[i].delivered else _K(fleet, i)
         robots.append(
             RobotInfo.trusted(
                 id=i,
-                position=xy(fleet.pos[i]),
+                position=xy(fleet.robots[i].pos),
                 pickup=xy(j.pickup),
                 dropoff=xy(j.dropoff),
-                carrying=fleet.carrying[i],
-                delivered=fleet.delivered[i],
-                role=fleet.roles[i],
-                standoff=xy(own) if (own := fleet.standoff[i]) is not None else None,
-                watch=[xy(c) for c in sorted(fleet.watch[i] or ())],
-                trajectory=[xyl[c] for c in fleet.plans[i].suffix(fleet.t).cells],
+                carrying=fleet.robots[i].carrying,
+                delivered=fleet.robots[i].delivered,
+                role=fleet.robots[i].role,
+                standoff=xy(own) if (own := fleet.robots[i].standoff) is not None else None,
+                watch=[xy(c) for c in sorted(fleet.robots[i].watch or ())],
+                trajectory=[xyl[c] for c in fleet.robots[i].plan.suffix(fleet.t).cells],
                 K=K,
                 blocked=i in blocked,
                 blocked_by=blocked.get(i, []),
@@ -415,7 +417,7 @@ def build_record(
                     zip(
                         ("sees_first", "detour_by"),
                         lazy_adapt(fleet, routes, i, K, slack)
-                        if i in upd and not fleet.delivered[i]
+                        if i in upd and not fleet.robots[i].delivered
                         else (None, None),
                         strict=True,
                     )
@@ -464,8 +466,10 @@ def build_record(
         scans=[
             ScanInfo.trusted(
                 robot=i,
-                position=xy(fleet.pos[i]),
-                claimed_seen=[xy(c) for c in sorted(fleet.vis.seen_sets[fleet.pos[i]] & fleet.X)],
+                position=xy(fleet.robots[i].pos),
+                claimed_seen=[
+                    xy(c) for c in sorted(fleet.vis.seen_sets[fleet.robots[i].pos] & fleet.X)
+                ],
             )
             for i in range(fleet.n)
         ],
@@ -625,8 +629,9 @@ class VAH:
         onp = {tuple(s.cell): s.on_path for s in self._record.standoffs}
         for a in answer.assignments:
             i = a.robot
-            fleet.standoff[i] = None
-            fleet.watch[i] = None
+            r = fleet.robots[i]
+            r.standoff = None
+            r.watch = None
             self.active.pop(i, None)
             self.walking.discard(i)
             fleet.lazy.discard(i)
@@ -635,37 +640,36 @@ class VAH:
                 assert a.standoff is not None
                 u = g.id(a.standoff)
                 w = frozenset(g.id(c) for c in a.watch)
-                fleet.roles[i], fleet.standoff[i], fleet.watch[i] = Role.VERIFY, u, w
-                fleet.belief[i] = UNRESOLVED
+                r.role, r.standoff, r.watch = Role.VERIFY, u, w
+                r.belief = UNRESOLVED
                 self.active[i] = w
                 k = onp.get(tuple(a.standoff), {}).get(i)
-                if k is not None and not fleet.delivered[i]:
+                if k is not None and not r.delivered:
                     first = _first_unresolved(fleet, i)
                     if first is None or first > k:
                         # on its way: gamma_i reaches u before any unresolved cell; keep it
                         self.walking.add(i)
-                        fleet.purpose[i] = JOB
-                        fleet.targets[i] = fleet.planned_for[i] = fleet.job_waypoints(i)
+                        fleet.keep_for_job(i)
                         continue
                     # on its way past cells it sees first: gamma_i is kept lazily (planned
                     # on F minus X_t to u then the job, following gamma_i while it can)
                     fleet.lazy.add(i)
-                    fleet.purpose[i], fleet.targets[i] = STANDOFF, self._via_on_path(fleet, i, u, k)
+                    r.purpose, r.targets = STANDOFF, self._via_on_path(fleet, i, u, k)
                     todo.append(i)
                     continue
                 _, _, wps, _ = via_route(fleet, i, u, pricing=self.pricing)
-                fleet.purpose[i], fleet.targets[i] = STANDOFF, wps
+                r.purpose, r.targets = STANDOFF, wps
                 todo.append(i)
             elif Role(a.role) == Role.HOLD:
-                fleet.belief[i] = TRUTH
-                fleet.roles[i] = Role.IDLE if fleet.delivered[i] else Role.HOLD
-            elif fleet.delivered[i]:  # Rest, or Adapt with nothing left: rests where it stands
-                fleet.belief[i] = UNRESOLVED
-                fleet.roles[i] = Role.REST if Role(a.role) == Role.REST else Role.IDLE
+                r.belief = TRUTH
+                r.role = Role.IDLE if r.delivered else Role.HOLD
+            elif r.delivered:  # Rest, or Adapt with nothing left: rests where it stands
+                r.belief = UNRESOLVED
+                r.role = Role.REST if Role(a.role) == Role.REST else Role.IDLE
                 fleet.set_target(i, IDLE)
             else:
-                fleet.roles[i] = Role.ADAPT
-                fleet.belief[i] = UNRESOLVED
+                r.role = Role.ADAPT
+                r.belief = UNRESOLVED
                 fleet.set_target(i, JOB)
                 todo.append(i)
         return todo
@@ -675,15 +679,16 @@ class VAH:
         """Robot i's waypoints when gamma_i reaches stand-off u after k steps: u before
         its pickup when gamma_i meets u first, else between pickup and drop-off."""
         job = fleet.job_waypoints(i)
-        cells = fleet.plans[i].suffix(fleet.t).cells
+        cells = fleet.robots[i].plan.suffix(fleet.t).cells
         if len(job) == 2 and job[0] in cells[:k]:
             return (job[0], u, job[1])
         return (u, *job)
 
     def _order(self, fleet: Fleet, robots) -> list[int]:
         rs = set(robots)
-        return sorted(i for i in rs if fleet.roles[i] == Role.VERIFY) + sorted(
-            i for i in rs if fleet.roles[i] != Role.VERIFY
+        robots = fleet.robots
+        return sorted(i for i in rs if robots[i].role == Role.VERIFY) + sorted(
+            i for i in rs if robots[i].role != Role.VERIFY
         )
 
     def _movers(self, fleet: Fleet) -> list[int]:
@@ -691,10 +696,8 @@ class VAH:
             fleet,
             [
                 i
-                for i in range(fleet.n)
-                if fleet.belief[i] == UNRESOLVED
-                and fleet.purpose[i] != IDLE
-                and i not in self.walking
+                for i, r in enumerate(fleet.robots)
+                if r.belief == UNRESOLVED and r.purpose != IDLE and i not in self.walking
             ],
         )
 
@@ -710,16 +713,17 @@ class VAH:
         maps = [g.distances(c) for c in sorted(seen)]  # wall-free, cached per cell
         out = []
         for i in movers:
-            if fleet.planned_for[i] != fleet.targets[i]:
+            r = fleet.robots[i]
+            if r.planned_for != r.targets:
                 out.append(i)
                 continue
-            cur = fleet.plans[i].suffix(t)
+            cur = r.plan.suffix(t)
             if not seen.isdisjoint(cur.cells) or (
                 fleet.trusted and not seen.isdisjoint(fleet.trusted[i].suffix(t).cells)
             ):
                 out.append(i)
                 continue
-            if _via_bound(g, fleet.pos[i], fleet.targets[i], maps) < cur.moves():
+            if _via_bound(g, r.pos, r.targets, maps) < cur.moves():
                 out.append(i)
         return out
 
@@ -728,15 +732,16 @@ class VAH:
         passes its stand-off: it goes there as any verifier does."""
         out = []
         for i in sorted(self.walking):
-            u = fleet.standoff[i]
+            u = fleet.robots[i].standoff
             if (
-                i in fleet.changed
+                i in fleet.step.changed
                 and u is not None
-                and u not in fleet.plans[i].suffix(fleet.t).cells
+                and u not in fleet.robots[i].plan.suffix(fleet.t).cells
             ):
                 self.walking.discard(i)
                 _, _, wps, _ = via_route(fleet, i, u, pricing=self.pricing)
-                fleet.purpose[i], fleet.targets[i] = STANDOFF, wps
+                fleet.robots[i].purpose = STANDOFF
+                fleet.robots[i].targets = wps
                 out.append(i)
         return out
 
@@ -762,14 +767,14 @@ class VAH:
         keep = {
             i
             for i in self.active
-            for u in (fleet.standoff[i],)
+            for u in (fleet.robots[i].standoff,)
             if u is None or fleet.reachable(i, (u,))
         }
         watched = frozenset().union(*(self.active[i] for i in keep)) if keep else frozenset()
         xt = fleet.Xt
-        for i in range(fleet.n):
-            k = _K(fleet, i) if fleet.roles[i] == Role.HOLD else None
-            if k is not None and fleet.plans[i].suffix(t).cells[k] in watched:
+        for i, r in enumerate(fleet.robots):
+            k = _K(fleet, i) if r.role == Role.HOLD else None
+            if k is not None and r.plan.suffix(t).cells[k] in watched:
                 keep.add(i)
         self.exhausted = False
         update = [i for i in range(fleet.n) if i not in keep]
@@ -785,13 +790,13 @@ class VAH:
         fleet.plan(self._order(fleet, set(todo) | set(self._movers(fleet))), fresh=todo)
 
     def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
-        for e in fleet.events:
+        for e in fleet.step.events:
             if e["type"] == "delivered":
-                i = e["robot"]
-                fleet.roles[i] = Role.IDLE
-                fleet.belief[i] = UNRESOLVED
-                if not all(fleet.delivered):
-                    fleet.log("E2", robots=[i])
+                r = fleet.robots[e["robot"]]
+                r.role = Role.IDLE
+                r.belief = UNRESOLVED
+                if not fleet.all_delivered():
+                    fleet.log("E2", robots=[e["robot"]])
         replan: set[int] = set()
         if seen:
             done = [i for i, w in sorted(self.active.items()) if not (w & fleet.Xt)]
@@ -801,7 +806,7 @@ class VAH:
                     replan.update(self.apply(fleet, self.call(fleet, "E1", [i])))
             else:
                 sp = fleet.vis.seen_sets
-                fleet.log("E0", robots=[i for i in range(fleet.n) if sp[fleet.pos[i]] & seen])
+                fleet.log("E0", robots=[i for i, r in enumerate(fleet.robots) if sp[r.pos] & seen])
             self.exhausted = False
             movers = self._movers(fleet)
             if fleet.local_replans:
@@ -822,7 +827,7 @@ class VAH:
         blocked = [i for i in jobs if not fleet.reachable(i, fleet.job_waypoints(i), xt)]
         if jobs and not blocked:
             return []
-        idle = [i for i in range(fleet.n) if fleet.purpose[i] == IDLE and i not in self.active]
+        idle = [i for i, r in enumerate(fleet.robots) if r.purpose == IDLE and i not in self.active]
         upd = idle or [i for i in blocked if i not in self.active]
         key = (tuple(sorted(xt)), tuple(upd), tuple(blocked))
         if not upd or key in self.close_done:
@@ -847,7 +852,7 @@ class VAH:
                 self.retries[i] = self.retries.get(i, 0) + 1
                 self.stale_steps[i] = 0
                 ex = self.excluded.setdefault(i, set())
-                if (failed := fleet.standoff[i]) is not None:
+                if (failed := fleet.robots[i].standoff) is not None:
                     ex.add(failed)
                 fleet.counters["verifier_retries"] = fleet.counters.get("verifier_retries", 0) + 1
                 out.extend(self.apply(fleet, self.call(fleet, "retry", [i], tuple(sorted(ex)))))

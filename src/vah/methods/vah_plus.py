@@ -65,8 +65,8 @@ def plus_record(fleet: Fleet, rec: VInput, event: str) -> PlusInput:
     for r in rec.robots:
         i = r.id
         extra: dict = {}
-        if r.K is not None and not fleet.delivered[i]:
-            cells = fleet.plans[i].suffix(fleet.t).cells
+        if r.K is not None and not fleet.robots[i].delivered:
+            cells = fleet.robots[i].plan.suffix(fleet.t).cells
             x = cells[r.K]
             sees = r.sees_first  # VAH's: when its own scans first see x
             q = of.get(x)
@@ -74,7 +74,7 @@ def plus_record(fleet: Fleet, rec: VInput, event: str) -> PlusInput:
             extra["cluster"] = q.id if q is not None else None
             extra["crossing"] = len(qc & set(cells[r.K :]))
             if sees is not None:
-                p = fleet.pos[i]
+                p = fleet.robots[i].pos
                 walls = (qc | fleet.known_real | parked) - {p}
                 job = fleet.job_waypoints(i)
                 now = _route(fleet, p, job, walls)
@@ -149,17 +149,18 @@ class VAHPlus(VAH):
         return plus_record(fleet, rec, event)
 
     def apply(self, fleet: Fleet, answer) -> list[int]:
-        prev = {a.robot: (fleet.roles[a.robot], fleet.purpose[a.robot]) for a in answer.assignments}
+        rs = fleet.robots
+        prev = {a.robot: (rs[a.robot].role, rs[a.robot].purpose) for a in answer.assignments}
         todo = super().apply(fleet, answer)
         for a in answer.assignments:
             i = a.robot
             role, purpose = prev[i]
             if a.role != Role.HOLD:
                 continue
-            if fleet.delivered[i]:
+            if rs[i].delivered:
                 # a verifier with no job left rests where it stands, as after Adapt
-                if fleet.purpose[i] != IDLE:
-                    fleet.belief[i] = UNRESOLVED
+                if rs[i].purpose != IDLE:
+                    rs[i].belief = UNRESOLVED
                     fleet.set_target(i, IDLE)
             elif role in (Role.ADAPT, Role.VERIFY) or purpose == STANDOFF:
                 fleet.set_target(i, JOB)  # back to its job on its own belief
@@ -172,7 +173,7 @@ class VAHPlus(VAH):
             hit = [
                 i
                 for i in range(fleet.n)
-                if not kr.isdisjoint(fleet.plans[i].suffix(fleet.t).cells[1:])
+                if not kr.isdisjoint(fleet.robots[i].plan.suffix(fleet.t).cells[1:])
             ]
             if hit:
                 fleet.plan(hit, fresh=hit)
@@ -201,7 +202,7 @@ class VAHPlus(VAH):
     @staticmethod
     def _heading(fleet: Fleet, i: int) -> bool:
         xt = fleet.Xt
-        return any(c in xt for c in fleet.plans[i].suffix(fleet.t).cells)
+        return any(c in xt for c in fleet.robots[i].plan.suffix(fleet.t).cells)
 
     def _close(self, fleet: Fleet) -> list[int]:
         if fleet.vis.rho < 1 or not fleet.Xt:
@@ -213,13 +214,13 @@ class VAHPlus(VAH):
         # it
         out = []
         for i in jobs:
+            r = fleet.robots[i]
             if (
-                fleet.belief[i] == UNRESOLVED
+                r.belief == UNRESOLVED
                 and i not in self.active
                 and not fleet.reachable(i, fleet.job_waypoints(i))
             ):
-                fleet.belief[i] = TRUTH
-                fleet.roles[i] = Role.HOLD
+                r.belief, r.role = TRUTH, Role.HOLD
                 fleet.set_target(i, JOB)
                 out.append(i)
         if out:

@@ -28,7 +28,7 @@ def cover(fleet: Fleet, robots: list[int]):
     U = fleet.unresolved()
     # real cells: walls
     so = standoffs(
-        fleet.grid, fleet.vis, U, U | fleet.known_real, fleet.pos, fleet.parked(), robots
+        fleet.grid, fleet.vis, U, U | fleet.known_real, fleet.positions(), fleet.parked(), robots
     )
     return so, greedy_cover(so, U, robots)
 
@@ -63,37 +63,32 @@ class _Inspecting:
         every robot plans on F \\ X_t until its method says otherwise."""
         job = fleet.active()
         so, picks = cover(fleet, job)
-        for i in range(fleet.n):
-            fleet.belief[i] = UNRESOLVED
+        for r in fleet.robots:
+            r.belief = UNRESOLVED
         for i, u, cells in picks:
             self._dispatch(fleet, i, u, cells)
         return job, so, picks
 
     def _dispatch(self, fleet: Fleet, i: int, u: int, cells: frozenset[int]) -> None:
-        fleet.roles[i] = Role.VERIFY
-        fleet.standoff[i] = u
-        fleet.watch[i] = cells
-        fleet.belief[i] = UNRESOLVED
+        r = fleet.robots[i]
+        r.role, r.standoff, r.watch, r.belief = Role.VERIFY, u, cells, UNRESOLVED
         fleet.set_target(i, STANDOFF, (u,))
         self.watch[i] = cells
         self.inspecting.add(i)
 
-    def _resume(self, fleet: Fleet, i: int, role: str | None = Role.RESUME) -> None:
+    def _resume(self, fleet: Fleet, i: int, role: Role | None = Role.RESUME) -> None:
+        r = fleet.robots[i]
         if role is not None:
-            fleet.roles[i] = role
-        fleet.standoff[i] = None
-        fleet.watch[i] = None
-        fleet.belief[i] = UNRESOLVED
+            r.role = role
+        r.standoff, r.watch, r.belief = None, None, UNRESOLVED
         fleet.set_target(i, JOB)
 
     def _movers(self, fleet: Fleet) -> list[int]:
         first = sorted(i for i in self.inspecting)
         rest = sorted(
             i
-            for i in range(fleet.n)
-            if fleet.purpose[i] == JOB
-            and fleet.belief[i] == UNRESOLVED
-            and i not in self.inspecting
+            for i, r in enumerate(fleet.robots)
+            if r.purpose == JOB and r.belief == UNRESOLVED and i not in self.inspecting
         )
         return first + rest
 
@@ -104,7 +99,7 @@ class _Inspecting:
             self._resume(fleet, i, self.resumed_role)
         return done
 
-    resumed_role: str | None = Role.RESUME
+    resumed_role: Role | None = Role.RESUME
 
     def _unstick(self, fleet: Fleet) -> bool:
         if self.inspecting and any(i in fleet.stale for i in self.inspecting):
@@ -146,9 +141,10 @@ class _Inspecting:
     def _reset(self, fleet: Fleet) -> None:
         back = []
         for i in fleet.active():
-            fleet.roles[i], fleet.standoff[i], fleet.watch[i] = None, None, None
-            if fleet.purpose[i] != JOB:
-                fleet.belief[i] = UNRESOLVED
+            r = fleet.robots[i]
+            r.role, r.standoff, r.watch = None, None, None
+            if r.purpose != JOB:
+                r.belief = UNRESOLVED
                 fleet.set_target(i, JOB)
                 back.append(i)
         self.inspecting.clear()
@@ -157,7 +153,7 @@ class _Inspecting:
         self.stuck = 0
         if back:
             fleet.plan(back, fresh=back)
-        fleet.trusted = [fleet.plans[i].suffix(fleet.t) for i in range(fleet.n)]
+        fleet.trusted = [r.plan.suffix(fleet.t) for r in fleet.robots]
 
 
 class VerifyMin(_Inspecting):
@@ -166,7 +162,7 @@ class VerifyMin(_Inspecting):
         for i in job:
             if i not in self.inspecting:
                 self.waiting.add(i)
-                fleet.roles[i] = Role.WAIT
+                fleet.robots[i].role = Role.WAIT
                 fleet.set_target(i, WAIT)
         _record_inspectors(fleet, picks)
         if not self.inspecting:
@@ -222,22 +218,20 @@ class RuleVAH(_Inspecting):
         for i in job:
             if i in self.inspecting:
                 continue
+            r = fleet.robots[i]
             B = fleet.X & set(fleet.trusted[i].cells)
             if not B:
-                fleet.roles[i] = Role.HOLD
-                fleet.belief[i] = TRUTH
+                r.role, r.belief = Role.HOLD, TRUTH
                 continue
             if fleet.reachable(i, fleet.job_waypoints(i), fleet.X | parked):
-                fleet.roles[i] = Role.ADAPT
-                fleet.belief[i] = SNAPSHOT
+                r.role, r.belief = Role.ADAPT, SNAPSHOT
             else:
-                fleet.roles[i] = Role.STOP
-                fleet.belief[i] = UNRESOLVED
+                r.role, r.belief = Role.STOP, UNRESOLVED
                 fleet.set_target(i, WAIT)
                 self.stopped[i] = frozenset(B)
         _record_inspectors(fleet, picks)
         # Hold trajectories stay as trusted (reserved first); inspectors, then Adapt, are planned
-        adapt = [i for i in job if fleet.roles[i] == Role.ADAPT]
+        adapt = [i for i in job if fleet.robots[i].role == Role.ADAPT]
         todo = sorted(self.inspecting) + adapt
         fleet.plan(todo, fresh=todo)
 

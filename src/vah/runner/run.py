@@ -84,11 +84,11 @@ def claim_state(sc: Scenario, t_h: int) -> ClaimState:
         grid=g,
         rho=sc.vis.rho,
         t_H=t_h,
-        pos=tuple(f.pos),
-        carrying=tuple(f.carrying),
-        delivered=tuple(f.delivered),
+        pos=tuple(r.pos for r in f.robots),
+        carrying=tuple(r.carrying for r in f.robots),
+        delivered=tuple(r.delivered for r in f.robots),
         jobs=sc.alloc.jobs,
-        trusted=tuple(f.plans),
+        trusted=tuple(r.plan for r in f.robots),
         pickups=frozenset(g.id(c) for c in lay.pickups),
         dropoffs=frozenset(g.id(c) for c in lay.dropoffs),
     )
@@ -179,11 +179,11 @@ def later_claims(
             grid=g,
             rho=sc.vis.rho,
             t_H=t,
-            pos=tuple(fleet.pos),
-            carrying=tuple(fleet.carrying),
-            delivered=tuple(fleet.delivered),
+            pos=tuple(r.pos for r in fleet.robots),
+            carrying=tuple(r.carrying for r in fleet.robots),
+            delivered=tuple(r.delivered for r in fleet.robots),
             jobs=sc.alloc.jobs,
-            trusted=tuple(tr.suffix(t) for tr in fleet.plans),
+            trusted=tuple(r.plan.suffix(t) for r in fleet.robots),
             pickups=pickups,
             dropoffs=dropoffs,
             taken=frozenset(fleet.X),
@@ -302,7 +302,7 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     fleet.t_H = inj.t_H
     fleet.X = inj.claim
     fleet.Xt = set(inj.claim)
-    fleet.trusted = list(fleet.plans)
+    fleet.trusted = [r.plan for r in fleet.robots]
     fleet.extra["clusters"] = inj.clusters
     fleet.real = inj.real
     fleet.full_inputs = cfg.full_inputs()
@@ -325,7 +325,7 @@ def run_method(sc: Scenario, cfg: RunConfig, inj: Injection, **method_kw) -> Run
     try:
         ctl.begin(fleet)
         avoid_real(fleet)  # real cells seen by the scan at t_H are walls for every method
-        fleet.changed = set(range(fleet.n))
+        fleet.step.changed = set(range(fleet.n))
         rec.record(fleet, all_plans=True)
         status = simulate(
             fleet,

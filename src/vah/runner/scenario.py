@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vah.claims.allocation import AllocationRecord, exact_outcome, make_allocator, pinned_outcome
-from vah.methods.base import Fleet
+from vah.methods.base import Fleet, RobotState
 from vah.methods.nominal import Nominal
 from vah.planning import Trajectory
 from vah.sensing import Visibility, visibility
@@ -54,17 +54,19 @@ def new_fleet(sc: Scenario, t: int = 0, rng: np.random.Generator | None = None) 
     g = sc.layout.grid
     st = sc.steps[t]
     pos = [g.id(tuple(p)) for p in st["positions"]]
+    plans = (
+        [tr.suffix(t) for tr in sc.nominal] if sc.nominal else [Trajectory.wait(t, p) for p in pos]
+    )
+    jobs = sc.alloc.jobs
     return Fleet(
         grid=g,
         vis=sc.vis,
-        jobs=sc.alloc.jobs,
+        jobs=jobs,
         t=t,
-        pos=pos,
-        carrying=list(st["carrying"]),
-        delivered=list(st["delivered"]),
-        plans=[tr.suffix(t) for tr in sc.nominal]
-        if sc.nominal
-        else [Trajectory.wait(t, p) for p in pos],
+        robots=[
+            RobotState.start(*a)
+            for a in zip(jobs, pos, st["carrying"], st["delivered"], plans, strict=True)
+        ],
         rng=rng if rng is not None else np.random.default_rng(0),
         plan_weight=sc.weight,
     )
@@ -114,18 +116,18 @@ def get_scenario(
         vis=vis,
         jobs=alloc.jobs,
         t=0,
-        pos=list(alloc.starts),
-        carrying=[False] * robots,
-        delivered=[False] * robots,
-        plans=[Trajectory.wait(0, s) for s in alloc.starts],
+        robots=[
+            RobotState.start(j, s, False, False, Trajectory.wait(0, s))
+            for j, s in zip(alloc.jobs, alloc.starts, strict=True)
+        ],
         rng=np.random.default_rng(0),
         plan_weight=weight,
     )
     ctl = Nominal()
     ctl.begin(fleet)
-    nominal = tuple(fleet.plans)
+    nominal = tuple(r.plan for r in fleet.robots)
     rec = Recorder(fleet)
-    fleet.changed = set(range(robots))
+    fleet.step.changed = set(range(robots))
     rec.record(fleet, all_plans=True)
     simulate(fleet, ctl, max_steps=100 * g.size, on_step=rec.record)
     sc = Scenario(layout, alloc, vis, nominal, tuple(rec.steps), fleet.t, outcome.record, weight)

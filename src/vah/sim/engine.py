@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 from vah.claims.clusters import Cluster
 from vah.errors import PlanningError
-from vah.methods.base import IDLE, Controller, Fleet
+from vah.methods.base import IDLE, Controller, Fleet, StepScratch
 
 StepHook = Callable[[Fleet], object]  # what it returns is ignored
 REAL_OBSTACLE = "real obstacle"
@@ -65,8 +65,8 @@ def scan(fleet: Fleet) -> frozenset[int]:
     xt = fleet.Xt
     seen_sets = fleet.vis.seen_sets
     seen: set[int] = set()
-    for p in fleet.pos:
-        s = seen_sets[p]
+    for r in fleet.robots:
+        s = seen_sets[r.pos]
         if not s.isdisjoint(xt):
             seen |= s & xt
     fleet.resolve(seen)
@@ -74,8 +74,9 @@ def scan(fleet: Fleet) -> frozenset[int]:
 
 
 def _guarded_moves(fleet: Fleet) -> tuple[list[int], dict[int, str]]:
-    t, pos, grid = fleet.t, fleet.pos, fleet.grid
-    want = [fleet.plans[i].at(t + 1) for i in range(fleet.n)]
+    t, grid, robots = fleet.t, fleet.grid, fleet.robots
+    pos = [r.pos for r in robots]
+    want = [r.plan.at(t + 1) for r in robots]
     why: dict[int, str] = {}
     for i, nx in enumerate(want):
         c = pos[i]
@@ -119,34 +120,28 @@ def _guarded_moves(fleet: Fleet) -> tuple[list[int], dict[int, str]]:
 
 def step(fleet: Fleet, controller: Controller) -> None:
     """Advance one time step (moves, guard, jobs, scans, method update)."""
-    fleet.events = []
-    fleet.changed = set()
+    fleet.step = StepScratch()  # this step's events and changed plans, read by the recorder
     if fleet.stale:
         _retry_stale(fleet)
     want, why = _guarded_moves(fleet)
-    fleet.pos = want
     fleet.t += 1
     t = fleet.t
-    for i in range(fleet.n):
-        j = fleet.jobs[i]
-        p = want[i]
-        if not fleet.carrying[i] and not fleet.delivered[i] and p == j.pickup:
-            fleet.carrying[i] = True
+    robots = fleet.robots
+    for r, p in zip(robots, want, strict=True):
+        r.pos = p
+    for i, (r, j, p) in enumerate(zip(robots, fleet.jobs, want, strict=True)):
+        if r.delivered:
+            continue
+        if not r.carrying and p == j.pickup:
+            r.carrying = True
             # the pickup is behind it now: later replans aim at the rest only
-            if fleet.targets[i] and fleet.targets[i][0] == j.pickup:
-                fleet.targets[i] = fleet.targets[i][1:]
-                if fleet.planned_for[i] and fleet.planned_for[i][0] == j.pickup:
-                    fleet.planned_for[i] = fleet.planned_for[i][1:]
-        tg = fleet.targets[i]
-        if (
-            fleet.carrying[i]
-            and not fleet.delivered[i]
-            and p == j.dropoff
-            and tg
-            and tg[-1] == j.dropoff
-            and t >= fleet.plans[i].end
-        ):
-            fleet.delivered[i] = True
+            if r.targets and r.targets[0] == j.pickup:
+                r.targets = r.targets[1:]
+                if r.planned_for and r.planned_for[0] == j.pickup:
+                    r.planned_for = r.planned_for[1:]
+        tg = r.targets
+        if r.carrying and p == j.dropoff and tg and tg[-1] == j.dropoff and t >= r.plan.end:
+            r.delivered = True
             fleet.set_target(i, IDLE)
             fleet.log("delivered", robot=i)
     if why:
@@ -156,7 +151,7 @@ def step(fleet: Fleet, controller: Controller) -> None:
     seen = scan(fleet)
     if fleet.real and why:
         # a robot stopped by a real obstacle it had not observed (rho = 0) learns it by contact
-        touch = {fleet.plans[i].at(t) for i, r in why.items() if r == REAL_OBSTACLE} & fleet.Xt
+        touch = {robots[i].plan.at(t) for i, y in why.items() if y == REAL_OBSTACLE} & fleet.Xt
         if touch:
             fleet.resolve(touch)
             seen = seen | frozenset(touch)
@@ -174,7 +169,7 @@ def avoid_real(fleet: Fleet) -> None:
     if not kr:
         return
     t = fleet.t
-    hit = [i for i in range(fleet.n) if not kr.isdisjoint(fleet.plans[i].suffix(t).cells[1:])]
+    hit = [i for i, r in enumerate(fleet.robots) if not kr.isdisjoint(r.plan.suffix(t).cells[1:])]
     if hit:
         fleet.plan(hit, fresh=hit)
 
@@ -186,7 +181,7 @@ def _replan_after_guard(fleet: Fleet, robots: list[int]) -> None:
     fleet.plan(robots, fresh=robots)
     if not fleet.stale.intersection(robots):
         return
-    movers = [i for i in range(fleet.n) if fleet.purpose[i] != IDLE]
+    movers = [i for i, r in enumerate(fleet.robots) if r.purpose != IDLE]
     try:
         fleet.replan(movers)
         fleet.stale.difference_update(movers)
@@ -194,8 +189,7 @@ def _replan_after_guard(fleet: Fleet, robots: list[int]) -> None:
         # nobody can be planned this step: they wait and try again next step
         for i in robots:
             if i in fleet.stale:
-                fleet.plans[i] = fleet.plans[i].wait(fleet.t, fleet.pos[i])
-                fleet.changed.add(i)
+                fleet.stall(i)
         fleet.counters["stalled"] = fleet.counters.get("stalled", 0) + 1
 
 
@@ -217,7 +211,7 @@ def simulate(
     ``claims`` is asked after each step for a later claim (repeated claims); claims due
     after the run has ended are never made."""
     start = fleet.t
-    while not (all(fleet.delivered) and controller.finished(fleet)):
+    while not (fleet.all_delivered() and controller.finished(fleet)):
         if fleet.t - start >= max_steps:
             return "timeout"
         step(fleet, controller)
