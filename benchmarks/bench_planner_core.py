@@ -188,8 +188,18 @@ def bench_maps(args) -> None:
         return d.astype(np.int64)
 
     ms_d = _tm(rows_dijkstra, [0], args.repeat * 5) / len(roots)
-    ms_g = _tm(lambda _: g.distance_rows(roots, cols, walls), [0], args.repeat * 5) / len(roots)
-    print(f"  distance_rows per root (20 roots, 300 cols): Dijkstra {ms_d:.3f}, grid {ms_g:.3f}")
+
+    def rows_cold(_):
+        for name in ("_dist_cache", "_cold_cache", "_by_goal", "_arrays"):
+            if hasattr(g, name):
+                getattr(g, name).clear()  # every root a miss: the worst case
+        g.distance_rows(roots, cols, walls)
+
+    ms_g = _tm(rows_cold, [0], args.repeat * 5) / len(roots)
+    print(
+        f"  distance_rows per root (20 roots, 300 cols, no cached map): scipy Dijkstra "
+        f"{ms_d:.3f}, grid {ms_g:.3f}"
+    )
     if not hasattr(g, "_derive"):
         return
     for k in (1, 4, 16):

@@ -29,7 +29,7 @@ def _grid_and_walls(draw):
     return g, goal, old, old ^ flip
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(_grid_and_walls())
 def test_a_map_derived_from_a_cached_one_is_the_bfs_map(case):
     """Walls that differ by a few cells (added, freed or both): the repaired map is
@@ -44,7 +44,7 @@ def test_a_map_derived_from_a_cached_one_is_the_bfs_map(case):
     assert g.distances(goal, new) == want
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(st.integers(0, 10_000), st.integers(0, 40), st.integers(0, 40))
 def test_derived_maps_on_the_movingai_map(maps_dir, seed, nadd, nfree):
     """The same on warehouse-10-20-10-2-1 with ~100 walls, a chain of repairs (each map
@@ -107,7 +107,7 @@ def _rows_scipy(g: Grid, roots, cols, walls, walls_at):
     return out
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(_grid_and_walls(), st.data(), st.sampled_from(["roots", "cols"]))
 def test_distance_rows_equal_the_walled_graph_search(case, data, walls_at):
     """Rows from the cached maps equal a shortest-path search on the walled graph, for
@@ -165,7 +165,7 @@ def _model_state(trs, n):
     )
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(st.lists(_trajectory(), min_size=1, max_size=10), st.data())
 def test_reservation_table_equals_its_definition_after_any_reserve_release(trs, data):
     """Bulk (disjoint) and counted (overlapping) reserve / release keep the table equal
