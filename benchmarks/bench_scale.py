@@ -405,6 +405,8 @@ def main() -> None:
                     cells.append("")
                 elif r["status"] == "ok":
                     cells.append(f"{r['cpu_s']:.1f} s, {r['peak_mb']:.0f} MB")
+                elif "LayoutError" in (r.get("error") or "") and "at most" in r["error"]:
+                    cells.append("too many robots")  # the map holds fewer (the one-line error)
                 else:
                     cells.append(r["status"])
             k = fit_exponent(sel)

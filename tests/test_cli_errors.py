@@ -47,6 +47,7 @@ def test_usage_errors(capsys, args, needle):
         (["run", "-n", "100000"], "robots: Input should be less than or equal to 1000"),
         (["run", "-s", "-1"], "seed:"),
         (["demo", "-n", "0"], "robots:"),
+        (["run", "--replans", "some"], "replans:"),
     ],
 )
 def test_out_of_range_values_name_the_field(capsys, args, needle):
@@ -115,3 +116,14 @@ def test_sweep_settings_fail_before_the_first_repetition(capsys, tmp_path):
     )
     assert "none.map" in line
     assert not (out / "results.sqlite").exists()
+
+
+def test_replans_option_reaches_the_trace(tmp_path):
+    import json
+
+    t = tmp_path / "t.json"
+    assert (
+        main(["run", "-n", "6", "-c", "high", "-m", "vah", "--replans", "local", "--trace", str(t)])
+        == 0
+    )
+    assert json.loads(t.read_text())["replans"] == "local"
