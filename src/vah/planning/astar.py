@@ -93,7 +93,7 @@ def plan_path(
         return None
     # walls for the heuristic: F_plan minus cells already held forever at t0
     held_at = table.held
-    parked = frozenset(c for c, t in held_at.items() if t <= t0)
+    parked = frozenset([c for c, t in held_at.items() if t <= t0])
     held = frozenset(held_at)
     hwalls = walls | parked if parked else walls
     swalls = walls | held if held else walls

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from operator import ne
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,7 +43,7 @@ class Trajectory:
 
     def moves(self) -> int:
         c = self.cells
-        return sum(1 for a, b in zip(c, c[1:], strict=False) if a != b)
+        return sum(map(ne, c, c[1:]))  # steps that change cell (True counts 1)
 
     @staticmethod
     def wait(t0: int, cell: int) -> Trajectory:
