@@ -35,7 +35,9 @@ class NaiveReversed:
     def begin(self, fleet) -> None:
         for r in fleet.robots:  # one RobotState per robot
             r.belief = CLAIM  # accept X as walls, like Naive Replan
-        fleet.replan(list(reversed(range(fleet.n))))  # prioritized planning: earlier = higher priority
+        fleet.replan(
+            list(reversed(range(fleet.n)))
+        )  # prioritized planning: earlier = higher priority
 
     def update(self, fleet, seen: frozenset[int]) -> None:
         pass  # never revises its belief
@@ -62,5 +64,9 @@ class CountingVerifier:
         return self.inner.assign(record)
 
 
-api.METHODS.register("naive-reversed", "example plug-in: Naive Replan, planning priority reversed", NaiveReversed)
-api.VERIFIERS.register("counting", "example plug-in: the deterministic module, counting its calls", CountingVerifier)
+api.METHODS.register(
+    "naive-reversed", "example plug-in: Naive Replan, planning priority reversed", NaiveReversed
+)
+api.VERIFIERS.register(
+    "counting", "example plug-in: the deterministic module, counting its calls", CountingVerifier
+)
