@@ -63,6 +63,13 @@ TRUTH, CLAIM, UNRESOLVED, SNAPSHOT, ORACLE = (
 JOB, STANDOFF, IDLE, WAIT = Purpose.JOB, Purpose.STANDOFF, Purpose.IDLE, Purpose.WAIT
 
 
+def wall_free_legs(grid: Grid, p: int, targets: tuple[int, ...]) -> list[int]:
+    """The static length of each leg p -> targets[0] -> ... on F without walls (cached
+    maps, no search): a lower bound on any route through the targets in order."""
+    legs = [p, *targets]
+    return [grid.distances(b)[a] for a, b in zip(legs, legs[1:], strict=False)]
+
+
 def _shared(a: tuple[int, ...], b: tuple[int, ...]) -> int:
     """Length of the common prefix of two cell sequences."""
     k, m = 0, min(len(a), len(b))
@@ -673,10 +680,7 @@ class Fleet:
         robot's trajectory has at most that many moves, and gets the same answer."""
         g, r = self.grid, self.robots[i]
         if at_most is not None:
-            at, free = r.pos, 0
-            for tg in r.targets:
-                free += g.distances(tg)[at]  # wall-free maps: cached, exact without walls
-                at = tg
+            free = sum(wall_free_legs(g, r.pos, r.targets))
             if free >= at_most:
                 return free  # <= the exact bound, and already >= at_most
         at, total = r.pos, 0

@@ -34,7 +34,7 @@ from operator import itemgetter
 import numpy as np
 
 from vah.errors import VerificationError
-from vah.methods.base import IDLE, JOB, STANDOFF, TRUTH, UNRESOLVED, Fleet
+from vah.methods.base import IDLE, JOB, STANDOFF, TRUTH, UNRESOLVED, Fleet, wall_free_legs
 from vah.methods.registry import METHODS
 from vah.verification import (
     VERIFIERS,
@@ -308,7 +308,7 @@ def _via_bound(g, p: int, targets: tuple[int, ...], maps: list[list[int]]) -> in
     """A lower bound on the moves of any route from p through ``targets`` in order that
     passes one of the cells whose wall-free distance maps are ``maps`` (on some leg)."""
     legs = [p, *targets]
-    static = [g.distances(b)[a] for a, b in zip(legs, legs[1:], strict=False)]
+    static = wall_free_legs(g, p, targets)
     total = sum(static)
     best = INF
     for dc in maps:
@@ -352,7 +352,8 @@ def build_record(
     the fleet's own state, so its parts are constructed without re-validation (every
     field already has its declared type: cells are (x, y) tuples)."""
     g = fleet.grid
-    xy = _xy_table(g).__getitem__
+    xyl = _xy_table(g)  # cell id -> (x, y)
+    xy = xyl.__getitem__
     clusters = fleet.extra["clusters"]
     xt = fleet.unresolved()
     parked = fleet.parked()
@@ -392,7 +393,6 @@ def build_record(
         if u is not None
     ]
     upd = set(update)
-    xyl = _xy_table(g)
     robots = []
     for i in range(fleet.n):
         j = fleet.jobs[i]

@@ -446,17 +446,7 @@ def _add_walls(
                     heappush(heap, (dm + 1, c))
     for c in lost:
         d[c] = INF
-    for c in lost:
-        if c in walls:
-            continue
-        best = INF
-        for p in nb[c]:
-            dp = d[p]
-            if dp < best and p not in walls:  # walls are INF already, unless just lost
-                best = dp
-        if best < INF:
-            d[c] = best + 1
-            heappush(heap, (best + 1, c))
+    _settle_from_neighbours(d, nb, lost, walls, heap)
     return _wave(d, nb, heap, walls, budget)
 
 
@@ -471,16 +461,31 @@ def _free_cells(
     shrink, by a Dijkstra wave of improvements from the freed cells. Returns the
     budget left (< 0: gave up)."""
     heap: list[tuple[int, int]] = []
-    for c in freed:
+    _settle_from_neighbours(d, nb, freed, walls, heap)
+    return _wave(d, nb, heap, walls, budget)
+
+
+def _settle_from_neighbours(
+    d: list[int],
+    nb: tuple[tuple[int, ...], ...],
+    cells: set[int] | frozenset[int],
+    walls: frozenset[int],
+    heap: list[tuple[int, int]],
+) -> None:
+    """Give each cell of ``cells`` outside ``walls`` one more than its best neighbour off
+    the walls (walls are INF already, unless just lost; a blocked cell has no
+    neighbours and stays INF) and push it on ``heap`` for the wave."""
+    for c in cells:
+        if c in walls:
+            continue
         best = INF
-        for p in nb[c]:  # a blocked cell has no neighbours and stays INF
+        for p in nb[c]:
             dp = d[p]
             if dp < best and p not in walls:
                 best = dp
         if best < INF:
             d[c] = best + 1
             heappush(heap, (best + 1, c))
-    return _wave(d, nb, heap, walls, budget)
 
 
 def _wave(
