@@ -181,3 +181,24 @@ def test_reservation_table_equals_its_definition_after_any_reserve_release(trs, 
             gone = live.pop(data.draw(st.integers(0, len(live) - 1)))
             tab.release(*trs[gone])
         assert tab.state() == _model_state([trs[i] for i in live], _TG.size)
+
+
+@settings(max_examples=100, deadline=None)
+@given(_grid_and_walls())
+def test_the_static_map_is_the_wall_free_bfs_map(case):
+    """`Grid.static_map` (the wall-free maps kept apart, int32) holds the same numbers
+    as the plain BFS, a blocked goal's all INF, whether or not a hot list exists."""
+    g, goal, _, _ = case
+    want = _ref(g, goal, frozenset())
+    assert list(g.static_map(goal)) == want
+    g._static.clear()
+    g.distances(goal)  # now from the hot list
+    assert list(g.static_map(goal)) == want
+
+
+def test_static_maps_on_the_movingai_map_equal_the_bfs(maps_dir):
+    from vah.world import read_map
+
+    g = read_map(maps_dir / "warehouse-10-20-10-2-1.map")  # compiled BFS (csgraph)
+    for goal in g.free_ids()[::1500] + [0]:
+        assert list(g.static_map(goal)) == _ref(g, goal, frozenset())

@@ -43,6 +43,8 @@ def test_e1_verifier_resolves_and_adapts():
     assert e1 and e1[0]["robots"] == [verifier]
     call = next(c for c in tr["verifier_calls"] if c["event"] == "E1")
     assert call["robots"] == [verifier] and call["answer"]["assignments"][0]["role"] == "Adapt"
+    # E1 may only answer Adapt: its record offers no stand-off (the initial call's does)
+    assert call["input"]["standoffs"] == [] and first["input"]["standoffs"]
     t = e1[0]["t"]
     assert tr["steps"][t]["unresolved"] == []  # its watch is resolved at that step
 

@@ -67,7 +67,7 @@ def wall_free_legs(grid: Grid, p: int, targets: tuple[int, ...]) -> list[int]:
     """The static length of each leg p -> targets[0] -> ... on F without walls (cached
     maps, no search): a lower bound on any route through the targets in order."""
     legs = [p, *targets]
-    return [grid.distances(b)[a] for a, b in zip(legs, legs[1:], strict=False)]
+    return [grid.static_map(b)[a] for a, b in zip(legs, legs[1:], strict=False)]
 
 
 def _shared(a: tuple[int, ...], b: tuple[int, ...]) -> int:

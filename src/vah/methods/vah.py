@@ -29,6 +29,7 @@ stand-off past such cells keeps it the same way. V is told both (``sees_first``,
 from __future__ import annotations
 
 import hashlib
+from array import array
 from operator import itemgetter
 
 import numpy as np
@@ -43,6 +44,7 @@ from vah.verification import (
     RobotInfo,
     ScanInfo,
     StandoffInfo,
+    Standoffs,
     VAnswer,
     VerificationModule,
     VInput,
@@ -304,7 +306,7 @@ def on_path_standoffs(fleet: Fleet, i: int, candidates, lazy: bool = False) -> d
     return out
 
 
-def _via_bound(g, p: int, targets: tuple[int, ...], maps: list[list[int]]) -> int:
+def _via_bound(g, p: int, targets: tuple[int, ...], maps: list[array]) -> int:
     """A lower bound on the moves of any route from p through ``targets`` in order that
     passes one of the cells whose wall-free distance maps are ``maps`` (on some leg)."""
     legs = [p, *targets]
@@ -366,8 +368,12 @@ def build_record(
             blocked[i] = [q.id for q in unresolved_q if fleet.reachable(i, job, xt - q.cells)] or [
                 q.id for q in unresolved_q
             ]
-    # real cells: walls
-    so = standoffs(g, fleet.vis, xt, xt | fleet.known_real, fleet.positions(), parked, update)
+    # real cells: walls. E1 may only answer Adapt (validate.py): no stand-off is offered
+    so = (
+        Standoffs({}, {})
+        if event == "E1"
+        else standoffs(g, fleet.vis, xt, xt | fleet.known_real, fleet.positions(), parked, update)
+    )
     consequential = frozenset().union(*(q.cells & xt for q in unresolved_q if q.impact == 1))
     arrival: dict[int, dict[int, int]] = {}
     detour: dict[int, dict[int, int]] = {}
@@ -710,7 +716,7 @@ class VAH:
         others, verifiers included, keep their trajectories (docs/semantics.md, "Planner
         for large fleets")."""
         g, t = fleet.grid, fleet.t
-        maps = [g.distances(c) for c in sorted(seen)]  # wall-free, cached per cell
+        maps = [g.static_map(c) for c in sorted(seen)]  # wall-free, cached per cell
         out = []
         for i in movers:
             r = fleet.robots[i]

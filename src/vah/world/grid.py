@@ -20,10 +20,11 @@ from vah.files import limit, read_text
 
 Cell = tuple[int, int]
 INF = 1 << 30  # fits int32: the compact distance cache stores it as is
-HOT_CELLS = 4_000_000  # list entries in the hot distance cache (about 32 MB + ints)
+HOT_CELLS = 16_000_000  # list entries in the hot distance cache (about 32 MB + ints)
 COLD_CELLS = 64_000_000  # int32 entries in the compact distance cache (256 MB)
+STATIC_CELLS = 48_000_000  # int32 entries of the wall-free maps (`Grid.static_map`, 192 MB)
 CSGRAPH_FROM = 2_000  # grids of this many cells or more use scipy's BFS
-DERIVE_DIFF = 32  # a missing map is repaired from a cached one whose walls differ by <= this
+DERIVE_DIFF = 512  # a missing map is repaired from a cached one whose walls differ by <= this
 DERIVE_LOOK = 8  # how many of a goal's newest cached maps a miss compares against
 DERIVE_BUDGET = 600  # cell updates a repair may take before a full BFS is cheaper
 
@@ -50,6 +51,7 @@ class Grid:
         "_arrays",
         "_csr",
         "_walled",
+        "_static",
     )
 
     def __init__(
@@ -93,6 +95,7 @@ class Grid:
         # (walls, into, out) -> graph: one planner call asks a map per waypoint with the
         # same walls, a claim check one per robot
         self._walled: OrderedDict = OrderedDict()
+        self._static: OrderedDict = OrderedDict()  # goal -> wall-free int32 map
 
     # -- addressing -----------------------------------------------------------
     @property
@@ -170,6 +173,32 @@ class Grid:
                 if len(cold) > max(16, COLD_CELLS // self.size):
                     cold.popitem(last=False)
         return dist
+
+    def static_map(self, goal: int) -> array:
+        """``distances(goal)`` (no walls) as an int32 array, for point lookups: lower
+        bounds of routes (`vah.methods.base.wall_free_legs`), asked for every robot's
+        targets each step. Kept apart from the walled maps, so a fleet's hundreds of
+        stations do not evict them (a lookup then never costs a BFS or a ``tolist``);
+        bounded by ``STATIC_CELLS`` (least recently used out)."""
+        st = self._static
+        m = st.get(goal)
+        if m is not None:
+            st.move_to_end(goal)
+            return m
+        hit = self._dist_cache.get((goal, frozenset()))
+        if hit is not None:
+            m = array("i", hit)
+        elif self.blocked[goal]:
+            m = array("i", [INF]) * self.size
+        elif self.size >= CSGRAPH_FROM:
+            m = array("i")
+            m.frombytes(self._bfs_array(goal, frozenset()).astype("int32", copy=False).tobytes())
+        else:
+            m = array("i", self._bfs_python(goal, frozenset()))
+        st[goal] = m
+        if len(st) > max(64, STATIC_CELLS // max(1, self.size)):
+            st.popitem(last=False)
+        return m
 
     def _derive(self, goal: int, walls: frozenset[int]) -> list[int] | None:
         """The exact BFS map of (goal, walls) repaired from a hot map of the same goal
