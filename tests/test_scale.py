@@ -424,3 +424,31 @@ def test_local_replans_runs_are_valid_and_deterministic(cat, seed):
     every = run(cfg.model_copy(update={"replans": "all"}))
     assert every.trace["replans"] == "all"
     assert a.trace["counters"]["plan_calls"] <= every.trace["counters"]["plan_calls"]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.sampled_from([0, 40, 300]), st.integers(1, 2))
+def test_local_replans_via_bound_is_a_lower_bound(maps_dir, seed, nwalls, legs):
+    """`_via_bound` (local replans' test, walled maps of the seen cells) never exceeds
+    the true shortest route through the targets that passes a seen cell on some leg."""
+    from vah.methods.vah import _via_bound
+
+    g = _map_grid(maps_dir)
+    rng = np.random.default_rng(seed)
+    free = np.array(g.free_ids())
+    pick = [int(c) for c in rng.choice(free, nwalls + legs + 4, replace=False)]
+    walls = frozenset(pick[:nwalls])
+    p, targets, seen = pick[nwalls], tuple(pick[nwalls + 1 : nwalls + 1 + legs]), pick[-3:]
+    maps = [g.distances(c, walls) for c in seen]
+    stops = [p, *targets]
+    d = [g.distances(b, walls)[a] for a, b in zip(stops, stops[1:], strict=False)]
+    true = INF
+    for c in seen:
+        dc = g.distances(c, walls)
+        for k in range(legs):
+            via = sum(d) - d[k] + dc[stops[k]] + dc[stops[k + 1]]
+            true = min(true, via)
+    bound = _via_bound(g, p, targets, maps)
+    assert bound <= true
+    if not walls:
+        assert bound == true  # wall-free, the bound is the route itself

@@ -29,7 +29,6 @@ stand-off past such cells keeps it the same way. V is told both (``sees_first``,
 from __future__ import annotations
 
 import hashlib
-from array import array
 from operator import itemgetter
 
 import numpy as np
@@ -306,9 +305,10 @@ def on_path_standoffs(fleet: Fleet, i: int, candidates, lazy: bool = False) -> d
     return out
 
 
-def _via_bound(g, p: int, targets: tuple[int, ...], maps: list[array]) -> int:
+def _via_bound(g, p: int, targets: tuple[int, ...], maps: list[list[int]]) -> int:
     """A lower bound on the moves of any route from p through ``targets`` in order that
-    passes one of the cells whose wall-free distance maps are ``maps`` (on some leg)."""
+    passes one of the cells whose distance maps are ``maps`` (on some leg; the maps'
+    walls must be a subset of the route's)."""
     legs = [p, *targets]
     static = wall_free_legs(g, p, targets)
     total = sum(static)
@@ -709,14 +709,19 @@ class VAH:
 
     def _concerned(self, fleet: Fleet, movers: list[int], seen: frozenset[int]) -> list[int]:
         """Large fleets (``Fleet.local_replans``): the movers a scan that resolved ``seen``
-        can concern -- robots whose targets changed, robots whose trajectory or trusted
-        trajectory from t meets a seen cell (a lazy robot may follow gamma_i longer),
+        can concern -- robots whose targets changed, robots whose trajectory from t meets
+        a seen cell, lazy robots whose trusted trajectory does (they may follow gamma_i
+        longer),
         and robots for which a route through a seen cell could be shorter than their
-        trajectory (a static lower bound: the wall-free distance via the cell). The
-        others, verifiers included, keep their trajectories (docs/semantics.md, "Planner
-        for large fleets")."""
+        trajectory and than every static route they had before the scan (a lower bound:
+        the distance to and from the cell with the movers' walls, X_t and known real
+        cells, on the leg through it, the other legs wall-free). The others, verifiers
+        included, keep their trajectories (docs/semantics.md, "Planner for large
+        fleets")."""
         g, t = fleet.grid, fleet.t
-        maps = [g.static_map(c) for c in sorted(seen)]  # wall-free, cached per cell
+        walls = fleet.unresolved() | fleet.known_real  # every mover's walls (UNRESOLVED)
+        maps = [g.distances(c, walls) for c in sorted(seen)]
+        before = walls | seen
         out = []
         for i in movers:
             r = fleet.robots[i]
@@ -725,11 +730,15 @@ class VAH:
                 continue
             cur = r.plan.suffix(t)
             if not seen.isdisjoint(cur.cells) or (
-                fleet.trusted and not seen.isdisjoint(fleet.trusted[i].suffix(t).cells)
+                fleet.trusted
+                and not seen.isdisjoint(fleet.trusted[i].suffix(t).cells)
+                and fleet._reference(i, cur)[1]  # lazy: its replans follow gamma_i
             ):
                 out.append(i)
                 continue
-            if _via_bound(g, r.pos, r.targets, maps) < cur.moves():
+            vb = _via_bound(g, r.pos, r.targets, maps)
+            # ... and shorter than every route the robot had before the scan (walls | seen)
+            if vb < cur.moves() and fleet._fewest_moves(i, before, at_most=vb + 1) > vb:
                 out.append(i)
         return out
 

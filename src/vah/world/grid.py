@@ -20,11 +20,12 @@ from vah.files import limit, read_text
 
 Cell = tuple[int, int]
 INF = 1 << 30  # fits int32: the compact distance cache stores it as is
-HOT_CELLS = 16_000_000  # list entries in the hot distance cache (about 32 MB + ints)
+HOT_CELLS = 16_000_000  # list entries in the hot distance cache (about 128 MB + ints)
 COLD_CELLS = 64_000_000  # int32 entries in the compact distance cache (256 MB)
 STATIC_CELLS = 48_000_000  # int32 entries of the wall-free maps (`Grid.static_map`, 192 MB)
 CSGRAPH_FROM = 2_000  # grids of this many cells or more use scipy's BFS
-DERIVE_DIFF = 512  # a missing map is repaired from a cached one whose walls differ by <= this
+DERIVE_DIFF = 32  # a missing map is repaired from a cached one whose walls differ by <= this
+DERIVE_SHARE = 80  # ... or by <= 1/80 of the grid's cells on large grids (a BFS costs more there)
 DERIVE_LOOK = 8  # how many of a goal's newest cached maps a miss compares against
 DERIVE_BUDGET = 600  # cell updates a repair may take before a full BFS is cheaper
 
@@ -211,7 +212,7 @@ class Grid:
         if not ws or self.blocked[goal] or goal in walls:
             return None
         best: frozenset[int] | None = None
-        bd = DERIVE_DIFF + 1
+        bd = max(DERIVE_DIFF, self.size // DERIVE_SHARE) + 1
         nw = len(walls)
         for w in reversed(ws[-DERIVE_LOOK:]):
             if abs(len(w) - nw) >= bd or goal in w:  # (a walled goal's map is all INF)
