@@ -20,7 +20,9 @@ from vah.files import limit, read_text
 
 Cell = tuple[int, int]
 INF = 1 << 30  # fits int32: the compact distance cache stores it as is
-HOT_CELLS = 16_000_000  # list entries in the hot distance cache (about 128 MB + ints)
+HOT_MAPS = 400  # the hot distance cache holds this many maps, or HOT_FLOOR entries if more,
+HOT_FLOOR = 4_000_000  # (small grids: thousands of maps) ...
+HOT_CELLS = 32_000_000  # ... but never more than this many list entries (256 MB + ints)
 COLD_CELLS = 64_000_000  # int32 entries in the compact distance cache (256 MB)
 STATIC_CELLS = 48_000_000  # int32 entries of the wall-free maps (`Grid.static_map`, 192 MB)
 CSGRAPH_FROM = 2_000  # grids of this many cells or more use scipy's BFS
@@ -129,13 +131,14 @@ class Grid:
         d_i(u) of the stand-off machinery. Unreachable cells get ``INF``. The grid is
         undirected, so this is also the distance *from* ``goal`` to every cell.
 
-        Two cache tiers, both bounded by cells, not maps, so the bound holds on any
-        grid: a hot LRU of Python lists (what the search indexes fastest, about
-        ``HOT_CELLS`` entries) over a compact LRU of int32 arrays (4 bytes a cell,
-        about ``COLD_CELLS`` cells, 256 MB) that takes what the hot tier evicts. With a fleet of
-        hundreds the maps every
-        replan needs outnumber the hot tier, and a plain LRU then missed on every
-        access; a cold hit costs one ``tolist`` (about 1 ms on 321 x 123), not a BFS.
+        Two cache tiers, both bounded by cells, so the bound holds on any grid: a hot
+        LRU of Python lists (what the search indexes fastest; `_hot_maps` says how
+        many) over a compact LRU of int32 arrays (4 bytes a cell, about ``COLD_CELLS``
+        cells, 256 MB) that takes what the hot tier evicts. The
+        hot tier holds as many maps on 321 x 123 as on 161 x 63: with a few hundred
+        robots, fewer (100 maps on the large map before) were evicted before their
+        robot's next replan, and a miss then cost a full BFS instead of a repair. A
+        cold hit costs one ``tolist`` (about 1 ms on 321 x 123), not a BFS.
         """
         key = (goal, walls)
         cache = self._dist_cache
@@ -158,7 +161,7 @@ class Grid:
                 dist = derived
         cache[key] = dist
         self._by_goal.setdefault(goal, []).append(walls)
-        if len(cache) > max(8, HOT_CELLS // self.size):
+        if len(cache) > _hot_maps(self.size):
             # demote the least recently used map to the compact tier (on a large grid a
             # derived map, which has no int32 copy, is dropped: deriving it is as cheap)
             k, lst = cache.popitem(last=False)
@@ -409,6 +412,11 @@ class Grid:
         """Cells 4-connected to ``start`` in F minus ``walls``."""
         d = self.distances(start, walls)
         return {c for c in range(self.size) if d[c] < INF}
+
+
+def _hot_maps(size: int) -> int:
+    """How many maps the hot tier of a grid of ``size`` cells holds."""
+    return max(8, min(max(HOT_MAPS, HOT_FLOOR // size), HOT_CELLS // size))
 
 
 def _bfs_depths(graph: Any, root: int) -> Any:
