@@ -151,6 +151,28 @@ def test_parked_robot_is_a_wall():
     assert plan_path(g, 0, 0, (2,), tab) is None
 
 
+def test_a_goal_sealed_by_a_robot_that_parks_later_fails_like_brute_force():
+    """A 3-wide room whose only door another robot reaches and holds from t = 4: the
+    static completions of every label past the table's end fail (their A* reached
+    region is remembered, not searched again per label), and the answer is None, as
+    the brute-force planner says; with the door held from t = 9 the robot slips by."""
+    # row 0: a corridor; row 1: a wall but for the door (3, 1); rows 2-3: the room
+    w, h = 7, 4
+    blocked = [False] * w + [c != 3 for c in range(w)] + [False] * w + [False] * w
+    g = Grid(w, h, blocked)
+    door, goal = g.id((3, 1)), g.id((5, 3))
+    for hold_from, want in ((4, None), (9, "path")):
+        tab = ReservationTable(g.size)
+        tab.reserve(Trajectory(hold_from - 4, (g.id((6, 0)), 5, 4, 3, door)))
+        tr = plan_path(g, 0, 0, (goal,), tab)
+        ref = brute(g, 0, 0, (goal,), tab, frozenset(), 40)
+        if want is None:
+            assert tr is None and ref is None
+        else:
+            assert tr is not None and ref is not None and tr.end == ref[0]
+            check_traj(g, tr, tab, frozenset(), 0, 0, (goal,))
+
+
 def test_prioritized_retries_other_orders_then_fails_clearly():
     # corridor 0-1-2 with a bay 4 under 1: A (in the bay) parks on 1, which blocks B
     # unless B is planned first; the retry moves the failing robot to the front

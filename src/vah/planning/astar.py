@@ -113,6 +113,9 @@ def plan_path(
     # walls, hence admissible) gives each needed segment, cached for this call.
     same_walls = swalls == hwalls
     segs: dict[tuple[int, int], list[int] | None] = {}
+    # per waypoint, cells a failed A* reached: none of them reaches it either (with the
+    # goal walled in by parked robots every label would otherwise search the region)
+    dead: list[set[int]] = [set() for _ in range(L)]
     nbs = grid.neighbours
 
     def seg(a: int, k: int) -> list[int] | None:
@@ -127,7 +130,7 @@ def plan_path(
             return None
         # downhill on dh first: exact whenever it is not walled in by held cells
         out = _static_path(grid, a, g_, hk, swalls)
-        if out is None and not same_walls:
+        if out is None and not same_walls and a not in dead[k]:
             gs = {a: 0}
             par = {a: -1}
             q = [(hk[a], 0, a)]
@@ -150,6 +153,8 @@ def plan_path(
                     gs[y] = gn
                     par[y] = x
                     heappush(q, (gn + hk[y], -gn, y))
+            if out is None:
+                dead[k].update(gs)
         segs[key] = out
         return out
 
