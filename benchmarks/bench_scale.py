@@ -407,6 +407,9 @@ def main() -> None:
                     cells.append(f"{r['cpu_s']:.1f} s, {r['peak_mb']:.0f} MB")
                 elif "LayoutError" in (r.get("error") or "") and "at most" in r["error"]:
                     cells.append("too many robots")  # the map holds fewer (the one-line error)
+                elif "did not finish within" in (r.get("error") or ""):
+                    # the run itself stopped at the simulator's step limit (not the CPU cap)
+                    cells.append(f"step limit, {r['cpu_s']:.0f} s, {r['peak_mb']:.0f} MB")
                 else:
                     cells.append(r["status"])
             k = fit_exponent(sel)
