@@ -157,3 +157,36 @@ def test_vectorised_prices_equal_via_route(pricing):
     finally:
         METHODS._specs.pop("vah-prices-check", None)
     assert len(pairs) > 500
+
+
+def test_a_verifier_walled_in_by_parked_robots_counts_as_stuck_a_claim_does_not():
+    """`VAH._parked_in`: a verifier whose stand-off robots parked around since V chose it
+    goes back to V (after a few steps, like a stale one); one behind unresolved claimed
+    cells waits for the claim as before (the Kill category)."""
+    from vah.methods.base import IDLE, Belief, Fleet, Purpose, RobotState
+    from vah.methods.vah import VAH
+    from vah.planning import Trajectory
+    from vah.sensing import visibility
+    from vah.world import Job, parse_map
+
+    g = parse_map("type octile\nheight 1\nwidth 7\nmap\n.......\n")
+    at, mid, u = g.id((0, 0)), g.id((3, 0)), g.id((6, 0))
+
+    def fleet(parked: bool, claimed: bool) -> Fleet:
+        robots = [
+            RobotState(at, False, False, Trajectory(0, (at,)), targets=(u,), planned_for=(u,)),
+            RobotState(mid, True, True, Trajectory(0, (mid,))),
+        ]
+        robots[0].belief = Belief.UNRESOLVED
+        robots[0].purpose = Purpose.STANDOFF
+        robots[1].purpose = IDLE if parked else Purpose.WAIT
+        f = Fleet(
+            grid=g, vis=visibility(g, 1), jobs=(Job(at, u, 0), Job(mid, mid, 0)), t=0, robots=robots
+        )
+        if claimed:
+            f.X, f.Xt = frozenset({mid}), {mid}
+        return f
+
+    assert VAH._parked_in(fleet(parked=True, claimed=False), 0)
+    assert not VAH._parked_in(fleet(parked=False, claimed=True), 0)
+    assert not VAH._parked_in(fleet(parked=False, claimed=False), 0)

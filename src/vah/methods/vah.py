@@ -855,11 +855,24 @@ class VAH:
             self.exhausted = True
         return self.apply(fleet, answer)
 
+    @staticmethod
+    def _parked_in(fleet: Fleet, i: int) -> bool:
+        """Does robot i wait because robots parked since its targets were chosen wall
+        them in (reachable with its walls alone, not with parked robots too)?"""
+        r = fleet.robots[i]
+        if not r.targets or fleet.reachable(i):
+            return False
+        lab = fleet.regions(fleet.walls(i))
+        a = lab[r.pos]
+        return bool(a) and all(lab[g] == a for g in r.targets)
+
     def _retry_stuck(self, fleet: Fleet) -> list[int]:
-        """A verifier that cannot be planned goes back to V (bounded)."""
+        """A verifier that cannot be planned goes back to V (bounded): one whose replan
+        failed (stale), or one whose stand-off robots parked around since V chose it (it
+        waits, and would otherwise stay active forever)."""
         out = []
         for i in sorted(self.active):
-            if i in fleet.stale:
+            if i in fleet.stale or self._parked_in(fleet, i):
                 self.stale_steps[i] = self.stale_steps.get(i, 0) + 1
             else:
                 self.stale_steps[i] = 0
