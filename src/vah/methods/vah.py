@@ -711,9 +711,8 @@ class VAH:
         """Large fleets (``Fleet.local_replans``): the movers a scan that resolved ``seen``
         can concern -- robots whose targets changed, robots whose trajectory from t meets
         a seen cell, lazy robots whose trusted trajectory does (they may follow gamma_i
-        longer),
-        and robots for which a route through a seen cell could be shorter than their
-        trajectory and than every static route they had before the scan (a lower bound:
+        longer), and robots for which a route through a seen cell could be shorter than
+        their trajectory and than every static route they had before the scan (a lower bound:
         the distance to and from the cell with the movers' walls, X_t and known real
         cells, on the leg through it, the other legs wall-free). The others, verifiers
         included, keep their trajectories (docs/semantics.md, "Planner for large

@@ -190,15 +190,11 @@ class Grid:
             st.move_to_end(goal)
             return m
         hit = self._dist_cache.get((goal, frozenset()))
-        if hit is not None:
-            m = array("i", hit)
-        elif self.blocked[goal]:
-            m = array("i", [INF]) * self.size
-        elif self.size >= CSGRAPH_FROM:
-            m = array("i")
+        if hit is None and self.size >= CSGRAPH_FROM and not self.blocked[goal]:
+            m = array("i")  # the compiled BFS's int32 array as is (no list in between)
             m.frombytes(self._bfs_array(goal, frozenset()).astype("int32", copy=False).tobytes())
         else:
-            m = array("i", self._bfs_python(goal, frozenset()))
+            m = array("i", hit if hit is not None else self._bfs(goal, frozenset())[0])
         st[goal] = m
         if len(st) > max(64, STATIC_CELLS // max(1, self.size)):
             st.popitem(last=False)
@@ -241,10 +237,10 @@ class Grid:
     def distance(self, a: int, b: int, walls: frozenset[int] = frozenset()) -> int:
         """``distances(b, walls)[a]`` without a BFS map for these walls: the walls of a
         fleet change every step (X_t shrinks, robots park), so such a map is rarely
-        reused. An A* from a to b guided by the wall-free map of b (cached, exact
+        reused. An A* from a to b guided by the wall-free map of b (`static_map`, exact
         without walls, hence consistent) gives the same exact length; usually the
         downhill walk on that map meets no wall and no search is needed at all."""
-        d0 = self.distances(b)
+        d0 = self.static_map(b)
         if d0[a] >= INF or not walls:
             return d0[a]
         if a in walls or b in walls:
