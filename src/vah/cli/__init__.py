@@ -17,14 +17,19 @@ Anything else is a bug and keeps its traceback. Ctrl-C exits 130.
 from __future__ import annotations
 
 import errno
+import os
 import sys
 
-import typer
-from pydantic import ValidationError
+# Before numpy loads: OpenBLAS starts a thread per core at import, about 0.3 CPU s of
+# every command's start, and nothing vah does uses BLAS (a user's setting wins).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from vah.cli import run_cmd  # noqa: F401  (registers commands)
-from vah.cli.app import app
-from vah.errors import VahError, one_line, validation_message
+import typer  # noqa: E402
+from pydantic import ValidationError  # noqa: E402
+
+from vah.cli import run_cmd  # noqa: E402, F401  (registers commands)
+from vah.cli.app import app  # noqa: E402
+from vah.errors import VahError, one_line, validation_message  # noqa: E402
 
 for _mod in ("vah.cli.viz_cmd", "vah.cli.experiment_cmd", "vah.cli.attack_cmd"):
     __import__(_mod)
