@@ -184,6 +184,8 @@ class Fleet:
     # the reservation table kept across steps (`table`): robot j holds _src[j] in it
     _table: ReservationTable | None = None
     _src: list[Trajectory | None] = field(default_factory=list)
+    # parts of V's input records that repeat from call to call (`vah.methods.vah.build_record`)
+    _record_memo: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for k in ("guard_waits", "replans", "plan_calls", "plan_failures"):

@@ -400,9 +400,20 @@ def build_record(
     ]
     upd = set(update)
     robots = []
+    # parts that repeat from call to call, built once: records are read, never changed
+    memo = fleet._record_memo
+    # robot -> (plan, t, X_t, gamma_i from t as (x, y), K_i)
+    traj_memo = memo.setdefault("trajectory", {})
     for i in range(fleet.n):
         j = fleet.jobs[i]
-        K = None if fleet.robots[i].delivered else _K(fleet, i)
+        plan = fleet.robots[i].plan
+        tm = traj_memo.get(i)
+        if tm is None or tm[0] is not plan or tm[1] != fleet.t:
+            cells = [xyl[c] for c in plan.suffix(fleet.t).cells]
+            tm = traj_memo[i] = (plan, fleet.t, xt, cells, _K(fleet, i))
+        elif tm[2] is not xt:
+            tm = traj_memo[i] = (plan, fleet.t, xt, tm[3], _K(fleet, i))
+        K = None if fleet.robots[i].delivered else tm[4]
         robots.append(
             RobotInfo.trusted(
                 id=i,
@@ -413,8 +424,8 @@ def build_record(
                 delivered=fleet.robots[i].delivered,
                 role=fleet.robots[i].role,
                 standoff=xy(own) if (own := fleet.robots[i].standoff) is not None else None,
-                watch=[xy(c) for c in sorted(fleet.robots[i].watch or ())],
-                trajectory=[xyl[c] for c in fleet.robots[i].plan.suffix(fleet.t).cells],
+                watch=[xy(c) for c in sorted(w)] if (w := fleet.robots[i].watch) else [],
+                trajectory=tm[3],
                 K=K,
                 blocked=i in blocked,
                 blocked_by=blocked.get(i, []),
@@ -446,12 +457,61 @@ def build_record(
             ("detour", detour),
             ("excess", excess),
             ("on_path", onp),
-            ("reach", so.dist),
         )
+        if d
     }
+    inv["reach"] = so.by_standoff(update)
 
     def per(k: str, u: int) -> dict[int, int]:
-        return inv[k].get(u) or {}  # each inverted dict goes to one stand-off: no copy
+        got = inv.get(k)  # each inverted dict goes to one stand-off: no copy
+        return (got.get(u) or {}) if got else {}
+
+    # a cluster's cells, a scan's claimed cells and a stand-off's visible cells as (x, y)
+    # lists change only with X, X_t or the robot's cell
+    if memo.get("X") is not fleet.X:
+        memo["X"] = fleet.X
+        memo["scans"] = {}
+    scan_memo = memo["scans"]  # robot -> ScanInfo where it stands
+    q_memo = memo.setdefault("clusters", {})  # (id, unresolved) -> ClusterInfo
+    vis_memo = memo.setdefault("visible", {})  # (u, visible cells) -> visible as (x, y)
+    if len(q_memo) > 4096:
+        q_memo.clear()
+    if len(vis_memo) > 65536:
+        vis_memo.clear()
+    seen_sets, X = fleet.vis.seen_sets, fleet.X
+    scans = []
+    for i in range(fleet.n):
+        pos = fleet.robots[i].pos
+        si = scan_memo.get(i)
+        if si is None or si[0] != pos:
+            si = scan_memo[i] = (
+                pos,
+                ScanInfo.trusted(
+                    robot=i,
+                    position=xy(pos),
+                    claimed_seen=[xy(c) for c in sorted(seen_sets[pos] & X)],
+                ),
+            )
+        scans.append(si[1])
+    cinfo = []
+    for q in unresolved_q:
+        un = frozenset(q.cells & xt)
+        ci = q_memo.get((q.id, un))
+        if ci is None:
+            ci = q_memo[(q.id, un)] = ClusterInfo.trusted(
+                id=q.id,
+                impact=q.impact,
+                cells=[xy(c) for c in sorted(q.cells)],
+                unresolved=[xy(c) for c in sorted(un)],
+            )
+        cinfo.append(ci)
+
+    def visible_xy(u: int) -> list[tuple[int, int]]:
+        key = (u, so.visible[u])
+        got = vis_memo.get(key)
+        if got is None:
+            got = vis_memo[key] = [xy(c) for c in sorted(so.visible[u])]
+        return got
 
     return VInput.trusted(
         t=fleet.t,
@@ -459,30 +519,13 @@ def build_record(
         rho=fleet.vis.rho,
         claim=[xy(c) for c in sorted(fleet.X)],
         observed=[xy(c) for c in sorted(fleet.X - xt)],
-        clusters=[
-            ClusterInfo.trusted(
-                id=q.id,
-                impact=q.impact,
-                cells=[xy(c) for c in sorted(q.cells)],
-                unresolved=[xy(c) for c in sorted(q.cells & xt)],
-            )
-            for q in unresolved_q
-        ],
+        clusters=cinfo,
         robots=robots,
-        scans=[
-            ScanInfo.trusted(
-                robot=i,
-                position=xy(fleet.robots[i].pos),
-                claimed_seen=[
-                    xy(c) for c in sorted(fleet.vis.seen_sets[fleet.robots[i].pos] & fleet.X)
-                ],
-            )
-            for i in range(fleet.n)
-        ],
+        scans=scans,
         standoffs=[
             StandoffInfo.trusted(
                 cell=xy(u),
-                visible=[xy(c) for c in sorted(so.visible[u])],
+                visible=visible_xy(u),
                 reach=per("reach", u),
                 arrival=per("arrival", u),
                 detour=per("detour", u),

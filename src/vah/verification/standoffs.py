@@ -23,12 +23,32 @@ class Standoffs:
 
     visible: dict[int, frozenset[int]]
     dist: dict[int, dict[int, int]]
+    # the robots in order and, per stand-off in ``visible`` order, d_i(u) of each (INF:
+    # infeasible): what `by_standoff` reads without inverting ``dist``
+    _columns: tuple[tuple[int, ...], list[int], list[tuple[int, ...]]] | None = None
 
     def feasible(self, robot: int) -> dict[int, int]:
         return self.dist.get(robot, {})
 
     def cells(self) -> list[int]:
         return sorted(self.visible)
+
+    def by_standoff(self, robots: list[int]) -> dict[int, dict[int, int]]:
+        """u -> {i: d_i(u)} over the feasible pairs of ``robots``, in their order (the
+        stand-offs no robot reaches are absent)."""
+        cols = self._columns
+        inv: dict[int, dict[int, int]] = {}
+        if cols is not None and cols[0] == tuple(robots):
+            rs = cols[0]
+            for u, col in zip(cols[1], cols[2], strict=True):
+                row = {i: d for i, d in zip(rs, col, strict=True) if d < INF}
+                if row:
+                    inv[u] = row
+            return inv
+        for i in robots:
+            for u, d in self.dist.get(i, {}).items():
+                inv.setdefault(u, {})[i] = d
+        return inv
 
 
 def standoffs(
@@ -53,15 +73,13 @@ def standoffs(
     # wall for it): one compiled BFS per robot, or per stand-off when those are fewer
     # (a close event with many idle robots); same distances either way
     if len(us) >= len(robots):
-        m = grid.distance_rows(ps, us, walls_all, walls_at="roots").tolist()
-        row = dict(zip(robots, m, strict=True))
-        for i in robots:
-            dist[i] = {u: d for u, d in zip(us, row[i], strict=True) if d < INF}
+        mat = grid.distance_rows(ps, us, walls_all, walls_at="roots")
     else:
-        m = grid.distance_rows(us, ps, walls_all, walls_at="cols").T.tolist()
-        for i, r in zip(robots, m, strict=True):
-            dist[i] = {u: d for u, d in zip(us, r, strict=True) if d < INF}
-    return Standoffs(visible, dist)
+        mat = grid.distance_rows(us, ps, walls_all, walls_at="cols").T
+    for i, r in zip(robots, mat.tolist(), strict=True):
+        dist[i] = {u: d for u, d in zip(us, r, strict=True) if d < INF}
+    columns = (tuple(robots), us, [tuple(c) for c in mat.T.tolist()])
+    return Standoffs(visible, dist, columns)
 
 
 _VISIBLE: list[tuple[Grid, Visibility, tuple, dict[int, frozenset[int]]]] = []

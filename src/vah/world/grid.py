@@ -8,6 +8,7 @@ column, as in the MovingAI ``.map`` format.
 from __future__ import annotations
 
 from array import array
+from bisect import bisect_left
 from collections import OrderedDict, deque
 from collections.abc import Iterable
 from heapq import heappop, heappush
@@ -417,24 +418,26 @@ def _hot_maps(size: int) -> int:
 
 def _bfs_depths(graph: Any, root: int) -> Any:
     """Unweighted distances from ``root`` along the edges of a scipy graph, an int32
-    array (``INF`` where unreached): scipy's compiled breadth-first order gives the BFS
-    tree, and a node's depth in it, found by pointer doubling (log2 of the depth numpy
-    passes), is its distance."""
+    array (``INF`` where unreached). scipy's compiled breadth-first order lists the
+    reached nodes level by level, and the parents of consecutive nodes appear in
+    nondecreasing order: level l + 1 is the run of nodes whose parents lie in level l,
+    so each level's end is one bisection of the parents' positions (a few hundred
+    levels, against pointer doubling over the whole array, 1.3-1.5x slower)."""
     import numpy as np
     from scipy.sparse.csgraph import breadth_first_order
 
-    _, pred = breadth_first_order(graph, root, directed=True, return_predecessors=True)
-    reach = pred >= 0  # reached, other than the root
-    d = reach.astype(np.int32)  # d[v]: tree edges from v up to its ancestor anc[v]
-    anc = np.where(reach, pred, root)
-    take = np.take  # faster than fancy indexing
-    while True:
-        d += take(d, anc)
-        anc = take(anc, anc)
-        if not (anc != root).any():
-            break
-    reach[root] = True
-    d[~reach] = INF
+    order, pred = breadth_first_order(graph, root, directed=True, return_predecessors=True)
+    n = graph.shape[0]
+    reached = len(order)
+    pos = np.empty(n, dtype=np.int32)
+    pos[order] = np.arange(reached, dtype=np.int32)
+    parent_pos = pos[pred[order[1:]]].tolist()  # nondecreasing (BFS order)
+    ends = [0, 1]  # level l is order[ends[l]:ends[l + 1]]; the root alone is level 0
+    while ends[-1] < reached:
+        # the nodes whose parent lies before ends[-1]: levels up to the next
+        ends.append(bisect_left(parent_pos, ends[-1], ends[-1] - 1) + 1)
+    d = np.full(n, INF, dtype=np.int32)
+    d[order] = np.repeat(np.arange(len(ends) - 1, dtype=np.int32), np.diff(ends))
     return d
 
 
