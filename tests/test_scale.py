@@ -452,3 +452,55 @@ def test_local_replans_via_bound_is_a_lower_bound(maps_dir, seed, nwalls, legs):
     assert bound <= true
     if not walls:
         assert bound == true  # wall-free, the bound is the route itself
+
+
+def _doomed_instance(seed, robots):
+    """Robots between parked ones on a grid with shelves: some goals are parked on
+    (those robots fail in every order), some robots block each other."""
+    rng = np.random.default_rng(seed)
+    g = Grid(6, 4, [bool(x) for x in rng.random(24) < 0.15])
+    free = [int(c) for c in rng.permutation(g.free_ids())]
+    parked = free[:2]
+    table = ReservationTable(g.size)
+    for c in parked:
+        table.reserve(Trajectory.wait(0, c))
+    rest = free[2:]
+    starts = rest[:robots]
+    goals = [int(x) for x in rng.choice(free, size=len(starts), replace=False)]
+    reqs = [Request(i, s, 0, (t,)) for i, (s, t) in enumerate(zip(starts, goals, strict=True))]
+    return g, table, reqs
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 10_000), st.integers(2, 7))
+def test_stopping_when_doomed_changes_nothing_but_the_message(seed, robots):
+    """`plan_fleet(stop_when_doomed=True)` returns the same plans, fails exactly when the
+    full retries fail, leaves the table as given and the RNG where the full retries do."""
+    g, table, reqs = _doomed_instance(seed, robots)
+    outcome = []
+    for stop in (False, True):
+        tb = table.copy()
+        rng = np.random.default_rng(seed)
+        try:
+            got = plan_fleet(g, reqs, rng=rng, table=tb, stop_when_doomed=stop)
+        except PlanFailure:
+            got = None
+            assert tb.state() == table.state()  # a failure leaves the table as given
+        outcome.append((got, tb.state() if got is not None else None, rng.integers(1 << 30)))
+    assert outcome[0] == outcome[1]
+
+
+def test_a_robot_whose_goal_is_parked_on_stops_the_order_retries():
+    from vah.planning.astar import STATS
+
+    g = Grid(8, 1, [False] * 8)
+    table = ReservationTable(g.size)
+    table.reserve(Trajectory.wait(0, 7))  # parked on robot 3's goal
+    reqs = [Request(i, 2 * i, 0, (2 * i + 1,)) for i in range(4)]
+    searches = []
+    for stop in (False, True):
+        before = STATS["searches"]
+        with pytest.raises(PlanFailure):
+            plan_fleet(g, reqs, rng=np.random.default_rng(0), table=table, stop_when_doomed=stop)
+        searches.append(STATS["searches"] - before)
+    assert searches[1] < searches[0]

@@ -299,13 +299,18 @@ class Fleet:
         r = self.robots[i]
         return r.purpose not in (IDLE, WAIT) and bool(r.targets)
 
-    def replan(self, robots: list[int]) -> None:
+    def replan(self, robots: list[int], every_order: bool = False) -> None:
         """Plan ``robots`` together, in this priority order, from (p_i(t), t) against
         every other robot's current trajectory, reserved first (paper, Execution with the
         Shared Planner): prioritized planning with its order retries. Robots with nothing
         to reach wait in place. Raises `PlanFailure`, every trajectory left as it was.
         The batch step of the planning service (`plan`); called directly only for a
-        whole-fleet batch (`replan_all`, the engine's replan of every mover)."""
+        whole-fleet batch (`replan_all`, the engine's replan of every mover).
+
+        The orders left once a robot fails against the others' trajectories alone are
+        not planned (they cannot succeed; `plan_fleet`'s ``stop_when_doomed``): same
+        plans, same RNG, only the failure's message names that robot. ``every_order``
+        plans them all, for a caller that reports the message (an infeasible run)."""
         t = self.t
         todo = []
         for i in robots:
@@ -342,7 +347,13 @@ class Fleet:
         ghosted: set[int] = set()
         try:
             out = plan_fleet(
-                self.grid, reqs, rng=self.rng, ghosted=ghosted, weight=self.plan_weight, table=table
+                self.grid,
+                reqs,
+                rng=self.rng,
+                ghosted=ghosted,
+                weight=self.plan_weight,
+                table=table,
+                stop_when_doomed=not every_order,
             )
         except PlanFailure:
             self.counters["plan_failures"] += 1
@@ -374,10 +385,11 @@ class Fleet:
         against the others' trajectories; a robot that finds none waits, is marked
         stale and is retried every step), so the run goes on with valid plans; the
         exact planner raises `PlanFailure` as before (docs/semantics.md)."""
+        exact = self.plan_weight == 1.0
         try:
-            self.replan(robots)
+            self.replan(robots, every_order=exact)  # the exact planner's failure is reported
         except PlanFailure:
-            if self.plan_weight == 1.0:
+            if exact:
                 raise
             self.counters["fallback_plans"] = self.counters.get("fallback_plans", 0) + 1
             todo = [i for i in robots if self._has_errand(i)]  # the others wait already

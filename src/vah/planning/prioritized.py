@@ -62,13 +62,21 @@ def plan_fleet(
     ghosted: set[int] | None = None,
     weight: float = 1.0,
     table: ReservationTable | None = None,
+    stop_when_doomed: bool = False,
 ) -> dict[int, Trajectory]:
     """Plan ``requests`` in the given order against ``fixed`` (reserved first).
     ``ghosted`` collects the robots whose ``ghost`` was reserved instead of their plan;
     ``weight`` is each search's weight (`plan_path`: 1 exact, > 1 bounded suboptimal).
     ``table``: the caller's table, already holding the fixed trajectories (``fixed``
     is then ignored); on success it also holds what was planned (each robot's plan,
-    or its ghost for those in ``ghosted``), on failure it is left as it was given."""
+    or its ghost for those in ``ghosted``), on failure it is left as it was given.
+
+    ``stop_when_doomed``: a robot that fails when planned first, against the fixed
+    trajectories alone, fails in every order (the others only add reservations, and
+    the search is complete at any weight), so the orders left are not planned; their
+    random orders are still drawn, and the run's RNG ends where it would. Only the
+    failure's message differs (it names that robot, not the last order's first failure),
+    so callers that show the message keep the default."""
     own = table is None
     if table is None:
         base = ReservationTable(grid.size)
@@ -79,9 +87,12 @@ def plan_fleet(
     order = list(range(len(requests)))
     tried: set[tuple[int, ...]] = set()
     last_fail: int | None = None
+    doomed = False
     for attempt in range(retries + 1):
         key = tuple(order)
-        if key not in tried:
+        if doomed:
+            tried.add(key)
+        elif key not in tried:
             tried.add(key)
             # a pass on a copy of our own table; on the caller's, a failed pass is undone
             tb = base.copy() if own and attempt < retries else base
@@ -94,6 +105,7 @@ def plan_fleet(
                 for tr in held:
                     base.release(tr)
             last_fail = failed
+            doomed = stop_when_doomed and failed == order[0]
         if len(requests) <= 1:
             break
         if attempt == 0:
