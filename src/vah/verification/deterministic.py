@@ -252,26 +252,24 @@ class DeterministicVerifier:
                 return ri.adapt_cost or 0
             return 0
 
-        # per (task, robot): options sorted by travel, with the running best (cost, travel, u)
-        steps: dict[tuple[int, int], tuple[list[int], list[tuple]]] = {}
+        # per (task, robot): its options by travel; the pair's entry (its best option so
+        # far as (cost, travel, u)) changes only where that running best does, so only
+        # those options are events; every option's travel time is a bound
+        events: dict[int, list[tuple[int, int, tuple]]] = {}
         bounds: set[int] = set()
         for a, (_, allowed, _) in enumerate(tasks):
             for b, r in enumerate(robots):
                 opts = sorted(
                     (so[u].travel(r), so[u].cost(r), u) for u in allowed if r in so[u].reach
                 )
-                if not opts:
-                    continue
-                trav, best, cur = [], [], None
+                cur = None
                 for d, c, u in opts:
                     key = (c, d, u)
                     if cur is None or key < cur:
                         cur = key
-                    trav.append(d)
-                    best.append(cur)
+                        events.setdefault(d, []).append((a, b, cur))
                     bounds.add(d)
-                steps[(a, b)] = (trav, best)
-        if not steps:
+        if not events:
             return {}
         large = 1e7  # staffing a task outweighs any cost
         best_key, best_got = None, {}
@@ -284,23 +282,19 @@ class DeterministicVerifier:
         kv = [
             info[r].K if info[r].K is not None and not info[r].delivered else None for r in robots
         ]
-        events: dict[int, list[tuple[int, int, int]]] = {}
-        for (a, b), (trav, _) in steps.items():
-            for k, d in enumerate(trav):
-                events.setdefault(d, []).append((a, b, k))
+        k_at = np.array([np.inf if k is None else k for k in kv])  # f at T: fk where K <= T
+        f_past = np.array(fk, dtype=np.float64)
+        f_below = np.array(fz, dtype=np.float64)
+        scored: set[tuple] = set()
         part = np.zeros((len(tasks), len(robots)))  # c of each available pair
         avail = np.zeros((len(tasks), len(robots)), dtype=bool)
         pick: dict[tuple[int, int], tuple] = {}
         for T in sorted(bounds):
-            for a, b, k in events.get(T, ()):
-                c, _, u = steps[(a, b)][1][k]
+            for a, b, (c, _, u) in events.get(T, ()):
                 part[a, b] = c
                 avail[a, b] = True
                 pick[(a, b)] = u
-            f = np.array(
-                [fk[b] if k is not None and k <= T else fz[b] for b, k in enumerate(kv)],
-                dtype=np.float64,
-            )
+            f = np.where(k_at <= T, f_past, f_below)
             cost = np.where(avail, part - f[None, :] - large, 0.0)
             rows, cols = linear_sum_assignment(cost)
             got = {
@@ -309,6 +303,10 @@ class DeterministicVerifier:
                 if (int(a), int(b)) in pick
             }
             got = self._distinct(so, tasks, got, lambda s, r: s.cost(r))
+            sig = tuple(sorted(got.items()))
+            if sig in scored:  # the same answer scores the same: never strictly better
+                continue
+            scored.add(sig)
             verifiers = {r for r, _ in got.values()}
             watched = frozenset().union(*(tasks[a][2] for a in got)) if got else frozenset()
             t_act = max((so[u].travel(r) for r, u in got.values()), default=0)
