@@ -471,7 +471,9 @@ def build_record(
     if memo.get("X") is not fleet.X:
         memo["X"] = fleet.X
         memo["scans"] = {}
+        memo["seen"] = {}
     scan_memo = memo["scans"]  # robot -> ScanInfo where it stands
+    seen_memo = memo["seen"]  # cell -> the claimed cells seen from it, as (x, y)
     q_memo = memo.setdefault("clusters", {})  # (id, unresolved) -> ClusterInfo
     vis_memo = memo.setdefault("visible", {})  # (u, visible cells) -> visible as (x, y)
     if len(q_memo) > 4096:
@@ -484,13 +486,12 @@ def build_record(
         pos = fleet.robots[i].pos
         si = scan_memo.get(i)
         if si is None or si[0] != pos:
+            seen = seen_memo.get(pos)
+            if seen is None:
+                seen = seen_memo[pos] = [xy(c) for c in sorted(seen_sets[pos] & X)]
             si = scan_memo[i] = (
                 pos,
-                ScanInfo.trusted(
-                    robot=i,
-                    position=xy(pos),
-                    claimed_seen=[xy(c) for c in sorted(seen_sets[pos] & X)],
-                ),
+                ScanInfo.trusted(robot=i, position=xy(pos), claimed_seen=seen),
             )
         scans.append(si[1])
     cinfo = []
