@@ -3,6 +3,8 @@ incremental reservations, the BFS kernel."""
 
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
@@ -490,6 +492,53 @@ def test_stopping_when_doomed_changes_nothing_but_the_message(seed, robots):
     assert outcome[0] == outcome[1]
 
 
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 10_000), st.integers(2, 7), st.integers(1, 3))
+def test_planning_at_most_k_orders_is_the_full_retries_cut_short(seed, robots, k):
+    """`plan_fleet(max_orders=k)` returns what the full retries return whenever they
+    succeed within k orders, fails otherwise, and draws the same random orders (the RNG
+    ends where the full retries' failure leaves it); a failure leaves the table as given."""
+    prioritized = importlib.import_module("vah.planning.prioritized")
+    g, table, reqs = _doomed_instance(seed, robots)
+    counted = []
+    real = prioritized._one_order
+
+    def counting(*a, **kw):
+        counted.append(1)
+        return real(*a, **kw)
+
+    outcome = []
+    for limit in (None, k):
+        tb = table.copy()
+        rng = np.random.default_rng(seed)
+        counted.clear()
+        prioritized._one_order = counting
+        try:
+            got = plan_fleet(g, reqs, rng=rng, table=tb, stop_when_doomed=True, max_orders=limit)
+        except PlanFailure:
+            got = None
+            assert tb.state() == table.state()
+        finally:
+            prioritized._one_order = real
+        outcome.append((got, tb.state() if got is not None else None, rng.integers(1 << 30)))
+        if limit is None:
+            full_orders = len(counted)
+        else:
+            assert len(counted) <= k
+    if outcome[0][0] is not None and full_orders <= k:
+        assert outcome[1] == outcome[0]  # succeeded within k orders: the same everything
+    elif outcome[0][0] is None:
+        assert outcome[1] == outcome[0]  # every order fails: the same failure and RNG
+    else:
+        assert outcome[1][0] is None  # the full retries needed a later order
+
+
+def test_max_orders_below_one_is_refused():
+    g, table, reqs = _doomed_instance(0, 3)
+    with pytest.raises(ValueError, match="max_orders"):
+        plan_fleet(g, reqs, table=table, max_orders=0)
+
+
 def test_a_robot_whose_goal_is_parked_on_stops_the_order_retries():
     from vah.planning.astar import STATS
 
@@ -504,3 +553,41 @@ def test_a_robot_whose_goal_is_parked_on_stops_the_order_retries():
             plan_fleet(g, reqs, rng=np.random.default_rng(0), table=table, stop_when_doomed=stop)
         searches.append(STATS["searches"] - before)
     assert searches[1] < searches[0]
+
+
+class _StuckFleet:
+    """Just what the engine's guard fallback reads: robot 1 stays unplanned."""
+
+    def __init__(self, fail: bool):
+        from vah.methods.base import IDLE, JOB
+
+        self.robots = [type("R", (), {"purpose": p})() for p in (JOB, JOB, IDLE, JOB)]
+        self.stale = {1}
+        self.fail = fail
+        self.calls = []
+        self.stalled = []
+        self.counters = {}
+
+    def plan(self, robots, fresh=()):
+        self.calls.append(("plan", tuple(robots)))
+
+    def replan(self, robots, **kw):
+        self.calls.append(("replan", tuple(robots), kw))
+        if self.fail:
+            raise PlanFailure("no", 1)
+
+    def stall(self, i):
+        self.stalled.append(i)
+
+
+@pytest.mark.parametrize("fail", [False, True])
+def test_the_guard_replans_every_mover_in_at_most_two_orders(fail):
+    engine = importlib.import_module("vah.sim.engine")
+    f = _StuckFleet(fail)
+    engine._replan_after_guard(f, [1])
+    assert f.calls[0] == ("plan", (1,))
+    assert f.calls[1] == ("replan", (0, 1, 3), {"max_orders": engine.GUARD_ORDERS})
+    assert engine.GUARD_ORDERS == 2
+    assert f.stalled == ([1] if fail else [])
+    assert f.stale == ({1} if fail else set())
+    assert f.counters.get("stalled", 0) == (1 if fail else 0)

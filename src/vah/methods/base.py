@@ -299,7 +299,9 @@ class Fleet:
         r = self.robots[i]
         return r.purpose not in (IDLE, WAIT) and bool(r.targets)
 
-    def replan(self, robots: list[int], every_order: bool = False) -> None:
+    def replan(
+        self, robots: list[int], every_order: bool = False, max_orders: int | None = None
+    ) -> None:
         """Plan ``robots`` together, in this priority order, from (p_i(t), t) against
         every other robot's current trajectory, reserved first (paper, Execution with the
         Shared Planner): prioritized planning with its order retries. Robots with nothing
@@ -310,7 +312,8 @@ class Fleet:
         The orders left once a robot fails against the others' trajectories alone are
         not planned (they cannot succeed; `plan_fleet`'s ``stop_when_doomed``): same
         plans, same RNG, only the failure's message names that robot. ``every_order``
-        plans them all, for a caller that reports the message (an infeasible run)."""
+        plans them all, for a caller that reports the message (an infeasible run).
+        ``max_orders`` plans at most that many orders (`plan_fleet`; same RNG)."""
         t = self.t
         todo = []
         for i in robots:
@@ -354,6 +357,7 @@ class Fleet:
                 weight=self.plan_weight,
                 table=table,
                 stop_when_doomed=not every_order,
+                max_orders=max_orders,
             )
         except PlanFailure:
             self.counters["plan_failures"] += 1

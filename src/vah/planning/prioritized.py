@@ -63,6 +63,7 @@ def plan_fleet(
     weight: float = 1.0,
     table: ReservationTable | None = None,
     stop_when_doomed: bool = False,
+    max_orders: int | None = None,
 ) -> dict[int, Trajectory]:
     """Plan ``requests`` in the given order against ``fixed`` (reserved first).
     ``ghosted`` collects the robots whose ``ghost`` was reserved instead of their plan;
@@ -76,7 +77,12 @@ def plan_fleet(
     the search is complete at any weight), so the orders left are not planned; their
     random orders are still drawn, and the run's RNG ends where it would. Only the
     failure's message differs (it names that robot, not the last order's first failure),
-    so callers that show the message keep the default."""
+    so callers that show the message keep the default.
+
+    ``max_orders``: plan at most this many orders; the rest fail unplanned, their random
+    orders still drawn (the same RNG as when they are planned and fail)."""
+    if max_orders is not None and max_orders < 1:
+        raise ValueError(f"max_orders must be at least 1, got {max_orders}")
     own = table is None
     if table is None:
         base = ReservationTable(grid.size)
@@ -90,7 +96,7 @@ def plan_fleet(
     doomed = False
     for attempt in range(retries + 1):
         key = tuple(order)
-        if doomed:
+        if doomed or (max_orders is not None and attempt >= max_orders):
             tried.add(key)
         elif key not in tried:
             tried.add(key)

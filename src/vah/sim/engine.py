@@ -174,16 +174,22 @@ def avoid_real(fleet: Fleet) -> None:
         fleet.plan(hit, fresh=hit)
 
 
+# Orders the replan of every mover tries: the movers' index order, then the failing robot
+# first; the random orders after them are drawn but not planned (docs/semantics.md).
+GUARD_ORDERS = 2
+
+
 def _replan_after_guard(fleet: Fleet, robots: list[int]) -> None:
     """Robots the guard stopped are behind their plans: replan them (fresh); if some
-    still cannot be planned, every moving robot is replanned together; failing that
-    they wait and are retried next step (``stalled``)."""
+    still cannot be planned, every moving robot is replanned together (in at most
+    `GUARD_ORDERS` orders); failing that they wait and are retried next step
+    (``stalled``)."""
     fleet.plan(robots, fresh=robots)
     if not fleet.stale.intersection(robots):
         return
     movers = [i for i, r in enumerate(fleet.robots) if r.purpose != IDLE]
     try:
-        fleet.replan(movers)
+        fleet.replan(movers, max_orders=GUARD_ORDERS)
         fleet.stale.difference_update(movers)
     except PlanningError:
         # nobody can be planned this step: they wait and try again next step

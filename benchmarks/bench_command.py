@@ -1,0 +1,78 @@
+"""CPU time of a whole `vah` command, as a user runs it (issue 12's goals name two).
+
+Each run is its own process (``python -m vah ARGS``, output discarded); its CPU time
+(user + sys) and peak resident memory come from the operating system's accounting of
+the finished child. One warm-up run is not counted (it writes the bytecode caches).
+With ``--vs SRC`` the command also runs on the source tree ``SRC`` (put first on
+``PYTHONPATH``), the two alternating A B B A ..., and the ratio of medians is printed.
+
+    python benchmarks/bench_command.py -n 5 -- run \\
+        --layout ../shared/maps/warehouse-10-20-10-2-1.map -n 100 -c mixed -m vah
+    python benchmarks/bench_command.py -n 7 --vs /tmp/old -- run -n 12 -c mixed -m vah
+
+Shared machines are noisy: quote medians, and compare only interleaved runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent.parent / "src"
+
+
+def once(src: Path, args: list[str]) -> tuple[float, float]:
+    """(CPU seconds, peak RSS in MB) of one ``python -m vah ARGS`` on ``src``."""
+    env = dict(os.environ, PYTHONPATH=str(src))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)  # as a user's shell: bytecode cached
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    subprocess.run(
+        [sys.executable, "-m", "vah", *args], env=env, stdout=subprocess.DEVNULL, check=True
+    )
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return cpu, after.ru_maxrss / 1024  # ru_maxrss: the largest child so far, in KiB
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-n", "--runs", type=int, default=5, help="counted runs of each tree")
+    ap.add_argument("--vs", type=Path, default=None, help="a second source tree (its src/)")
+    ap.add_argument("args", nargs=argparse.REMAINDER, help="-- then the vah arguments")
+    ns = ap.parse_args()
+    args = ns.args[1:] if ns.args[:1] == ["--"] else ns.args
+    if not args:
+        ap.error("give the vah command after --, e.g. -- run -n 12 -c mixed -m vah")
+    trees = [("this tree", HERE)]
+    if ns.vs is not None:
+        other = ns.vs / "src" if (ns.vs / "src" / "vah").is_dir() else ns.vs
+        trees.append((str(ns.vs), other))
+    for _, src in trees:
+        once(src, args)  # warm-up
+    cpu: dict[str, list[float]] = {name: [] for name, _ in trees}
+    peak = 0.0
+    for k in range(ns.runs):
+        for name, src in trees if k % 2 == 0 else trees[::-1]:
+            c, m = once(src, args)
+            cpu[name].append(c)
+            peak = max(peak, m)
+    print(f"vah {' '.join(args)}")
+    for name, v in cpu.items():
+        v = sorted(v)
+        print(
+            f"{name}: CPU s median {statistics.median(v):.2f}, min {v[0]:.2f}, "
+            f"max {v[-1]:.2f} ({len(v)} runs)"
+        )
+    print(f"peak RSS of any run: {peak:.0f} MB")
+    if len(trees) == 2:
+        a, b = (statistics.median(cpu[name]) for name, _ in trees)
+        print(f"ratio this tree / {trees[1][0]}: {a / b:.3f}")
+
+
+if __name__ == "__main__":
+    main()
