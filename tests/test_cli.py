@@ -140,3 +140,17 @@ def test_run_with_llm_verifier_over_http(capsys):
     assert data["status"] == "ok"
     assert m["llm_calls"] >= 1 and m["llm_fallbacks"] >= 1 and m["llm_invalid_answers"] >= 1
     assert m["llm_attempts"] >= 3 * m["llm_fallbacks"]
+
+
+def test_the_cli_and_the_sweep_workers_collect_cycles_rarely():
+    """`vah.tune_gc`: the CLI sets the GC thresholds as it loads, the sweep pool's workers
+    (forkserver: nothing inherited) in their initializer."""
+    import gc
+
+    import vah
+    import vah.cli  # noqa: F401
+    from vah.experiments.executors import map_ordered
+
+    assert gc.get_threshold() == vah.GC_THRESHOLDS
+    got = map_ordered(eval, ["__import__('gc').get_threshold()"] * 2, workers=2)
+    assert got == [vah.GC_THRESHOLDS] * 2

@@ -24,6 +24,10 @@ import sys
 # every command's start, and nothing vah does uses BLAS (a user's setting wins).
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+from vah import tune_gc  # noqa: E402
+
+tune_gc()  # before the imports: their allocations are counted too
+
 import typer  # noqa: E402
 from pydantic import ValidationError  # noqa: E402
 

@@ -24,6 +24,7 @@ from concurrent.futures import (
     as_completed,
 )
 
+from vah import tune_gc
 from vah.errors import ExperimentError
 from vah.experiments.worker import Job, RepResult, run_repetition
 
@@ -51,7 +52,7 @@ def run_processes(jobs: Sequence[Job], workers: int) -> Iterator[RepResult]:
         if "forkserver" in mp.get_all_start_methods()
         else mp.get_context("spawn")
     )
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=tune_gc)
     try:
         yield from _pool_results(ex, jobs)
     finally:
@@ -120,7 +121,7 @@ def _shared_pool(workers: int) -> ProcessPoolExecutor:
             if "forkserver" in mp.get_all_start_methods()
             else mp.get_context("spawn")
         )
-        ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=tune_gc)
         _POOLS[workers] = ex
     return ex
 
