@@ -441,15 +441,21 @@ class Fleet:
         return w
 
     def reachable(
-        self, i: int, targets: tuple[int, ...] | None = None, walls: frozenset[int] | None = None
+        self,
+        i: int,
+        targets: tuple[int, ...] | None = None,
+        walls: frozenset[int] | None = None,
+        parked: frozenset[int] | None = None,
     ) -> bool:
         """Can robot i reach its targets in order, with its walls and parked robots blocked?
-        (The grid is undirected: one component labelling answers it for every robot.)"""
+        (The grid is undirected: one component labelling answers it for every robot.)
+        ``parked``: `parked_cells()` when the caller already has it (a loop over robots
+        that moves none: each call would rebuild its key from every robot)."""
         targets = self.robots[i].targets if targets is None else targets
         walls = self.walls(i) if walls is None else walls
         if not targets:
             return True
-        pk = self.parked_cells()
+        pk = self.parked_cells() if parked is None else parked
         at = self.robots[i].pos
         if at not in pk:
             lab = self.regions(self._with_parked(walls, pk))

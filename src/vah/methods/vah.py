@@ -362,12 +362,13 @@ def build_record(
     routes = Routes(fleet)
     unresolved_q = [q for q in clusters if q.cells & xt]
     blocked: dict[int, list[int]] = {}
+    pk = fleet.parked_cells()
     for i in fleet.active():
         job = fleet.job_waypoints(i)
-        if not fleet.reachable(i, job, xt):
-            blocked[i] = [q.id for q in unresolved_q if fleet.reachable(i, job, xt - q.cells)] or [
-                q.id for q in unresolved_q
-            ]
+        if not fleet.reachable(i, job, xt, pk):
+            blocked[i] = [
+                q.id for q in unresolved_q if fleet.reachable(i, job, xt - q.cells, pk)
+            ] or [q.id for q in unresolved_q]
     # real cells: walls. E1 may only answer Adapt (validate.py): no stand-off is offered
     so = (
         Standoffs({}, {})
@@ -882,7 +883,8 @@ class VAH:
             return []
         xt = fleet.unresolved()
         jobs = fleet.active()
-        blocked = [i for i in jobs if not fleet.reachable(i, fleet.job_waypoints(i), xt)]
+        pk = fleet.parked_cells()
+        blocked = [i for i in jobs if not fleet.reachable(i, fleet.job_waypoints(i), xt, pk)]
         if jobs and not blocked:
             return []
         idle = [i for i, r in enumerate(fleet.robots) if r.purpose == IDLE and i not in self.active]
