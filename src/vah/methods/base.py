@@ -503,10 +503,11 @@ class Fleet:
         fresh = set(fresh) | self.stale
         blocked: list[int] = []
         go: list[int] = []
+        pk = self.parked_cells()  # waits below change plans, never cells or purposes
         for i in robots:
             if not self._has_errand(i):
                 self._wait(i)
-            elif not self.reachable(i):
+            elif not self.reachable(i, parked=pk):
                 blocked.append(i)
                 self._wait(i)
                 self.stale.discard(i)
