@@ -190,3 +190,25 @@ def test_a_verifier_walled_in_by_parked_robots_counts_as_stuck_a_claim_does_not(
     assert VAH._parked_in(fleet(parked=True, claimed=False), 0)
     assert not VAH._parked_in(fleet(parked=False, claimed=True), 0)
     assert not VAH._parked_in(fleet(parked=False, claimed=False), 0)
+
+
+def test_a_verifier_stuck_after_its_retries_gives_up_and_the_run_ends(monkeypatch):
+    """`VAH._retry_stuck`: a verifier that still cannot reach its stand-off once its
+    retries are spent goes on as an Adapt robot (its cells stay unresolved) instead of
+    staying active forever (VAH with 1000 robots on the large map ran to the step limit
+    with three such verifiers)."""
+    import vah.methods.vah as vah_mod
+    from vah.runner import RunConfig, run
+    from vah.trace import validate_trace
+
+    # every verifier counts as walled in, every step
+    monkeypatch.setattr(vah_mod.VAH, "_parked_in", lambda self, fleet, i: True)
+    res = run(RunConfig(robots=12, seed=0, category="mixed", method="vah"))
+    assert res.status == "ok"
+    assert res.counters.get("verifier_giveups", 0) >= 1
+    assert res.counters.get("verifier_retries", 0) >= vah_mod.MAX_RETRIES
+    gave_up = [
+        e for s in res.trace["steps"] for e in s["events"] if e["type"] == "verifier_gave_up"
+    ]
+    assert gave_up and all(isinstance(e["robot"], int) for e in gave_up)
+    assert validate_trace(res.trace) == []

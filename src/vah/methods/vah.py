@@ -38,6 +38,7 @@ from vah.methods.base import IDLE, JOB, STANDOFF, TRUTH, UNRESOLVED, Fleet, wall
 from vah.methods.registry import METHODS
 from vah.verification import (
     VERIFIERS,
+    Assignment,
     ClusterInfo,
     DeterministicVerifier,
     RobotInfo,
@@ -914,14 +915,23 @@ class VAH:
     def _retry_stuck(self, fleet: Fleet) -> list[int]:
         """A verifier that cannot be planned goes back to V (bounded): one whose replan
         failed (stale), or one whose stand-off robots parked around since V chose it (it
-        waits, and would otherwise stay active forever)."""
+        waits, and would otherwise stay active forever). One still stuck once its
+        retries are spent gives its watch up: it goes on as an Adapt robot (its cells
+        stay unresolved), so the run can end."""
         out = []
         for i in sorted(self.active):
             if i in fleet.stale or self._parked_in(fleet, i):
                 self.stale_steps[i] = self.stale_steps.get(i, 0) + 1
             else:
                 self.stale_steps[i] = 0
-            if self.stale_steps[i] >= 3 and self.retries.get(i, 0) < MAX_RETRIES:
+            if self.stale_steps[i] >= 3 and self.retries.get(i, 0) >= MAX_RETRIES:
+                self.stale_steps[i] = 0
+                fleet.counters["verifier_giveups"] = fleet.counters.get("verifier_giveups", 0) + 1
+                fleet.log("verifier_gave_up", robot=i)
+                out.extend(
+                    self.apply(fleet, VAnswer(assignments=[Assignment(robot=i, role="Adapt")]))
+                )
+            elif self.stale_steps[i] >= 3 and self.retries.get(i, 0) < MAX_RETRIES:
                 self.retries[i] = self.retries.get(i, 0) + 1
                 self.stale_steps[i] = 0
                 ex = self.excluded.setdefault(i, set())
