@@ -614,6 +614,7 @@ class VAH:
         self.stale_steps: dict[int, int] = {}
         self.retries: dict[int, int] = {}
         self.excluded: dict[int, set[int]] = {}
+        self.given_up: set[int] = set()  # cells whose verifier gave its watch up: E3 skips them
 
     # -- V calls -----------------------------------------------------------------
     rules = staticmethod(validate)  # the rules every answer is checked by (vah-plus has its own)
@@ -894,9 +895,18 @@ class VAH:
         if not upd or key in self.close_done:
             self.exhausted = not self.active
             return []
+        every = fleet.extra["clusters"]
+        targets = [q for q in every if (q.cells & xt) - self.given_up] if self.given_up else every
+        if self.given_up and not targets:  # only cells no verifier could reach are left
+            self.exhausted = not self.active
+            return []
         self.close_done.add(key)
         fleet.log("E3", robots=upd, blocked=blocked)
-        answer = self.call(fleet, "E3", upd)
+        fleet.extra["clusters"] = targets
+        try:
+            answer = self.call(fleet, "E3", upd)
+        finally:
+            fleet.extra["clusters"] = every
         if not any(Role(a.role) == Role.VERIFY for a in answer.assignments) and not self.active:
             self.exhausted = True
         return self.apply(fleet, answer)
@@ -928,6 +938,7 @@ class VAH:
                 self.stale_steps[i] = 0
                 fleet.counters["verifier_giveups"] = fleet.counters.get("verifier_giveups", 0) + 1
                 fleet.log("verifier_gave_up", robot=i)
+                self.given_up |= fleet.robots[i].watch or frozenset()
                 out.extend(
                     self.apply(fleet, VAnswer(assignments=[Assignment(robot=i, role="Adapt")]))
                 )
