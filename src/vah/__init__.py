@@ -12,6 +12,6 @@ def tune_gc() -> None:
     """Run Python's cyclic garbage collector about 100 times less often than its default
     (700 allocations): a run allocates millions of short-lived tuples and lists and makes
     almost no cycles, and the default passes were about a fifth of a 100-robot VAH run's
-    CPU time (benchmarks/bench_command.py). Reference counting still frees everything
+    CPU time (timed with ``gc.callbacks``). Reference counting still frees everything
     else at once; a library user's process keeps its own settings unless it calls this."""
     gc.set_threshold(*GC_THRESHOLDS)
