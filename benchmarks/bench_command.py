@@ -23,7 +23,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent.parent / "src"
+SRC = Path(__file__).resolve().parent.parent / "src"
 
 
 def once(src: Path, args: list[str]) -> tuple[float, float]:
@@ -48,7 +48,7 @@ def main() -> None:
     args = ns.args[1:] if ns.args[:1] == ["--"] else ns.args
     if not args:
         ap.error("give the vah command after --, e.g. -- run -n 12 -c mixed -m vah")
-    trees = [("this tree", HERE)]
+    trees = [("this tree", SRC)]
     if ns.vs is not None:
         other = ns.vs / "src" if (ns.vs / "src" / "vah").is_dir() else ns.vs
         trees.append((str(ns.vs), other))

@@ -841,13 +841,8 @@ class VAH:
         update = [i for i in range(fleet.n) if i not in keep]
         if not update:
             return
-        every = fleet.extra["clusters"]
-        fleet.extra["clusters"] = [q for q in every if (q.cells & xt) - watched]
-        try:
-            answer = self.call(fleet, "initial", update)
-        finally:
-            fleet.extra["clusters"] = every
-        todo = self.apply(fleet, answer)
+        open_q = [q for q in fleet.extra["clusters"] if (q.cells & xt) - watched]
+        todo = self.apply(fleet, self._call_on(fleet, "initial", update, open_q))
         fleet.plan(self._order(fleet, set(todo) | set(self._movers(fleet))), fresh=todo)
 
     def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
@@ -902,14 +897,19 @@ class VAH:
             return []
         self.close_done.add(key)
         fleet.log("E3", robots=upd, blocked=blocked)
-        fleet.extra["clusters"] = targets
-        try:
-            answer = self.call(fleet, "E3", upd)
-        finally:
-            fleet.extra["clusters"] = every
+        answer = self._call_on(fleet, "E3", upd, targets)
         if not any(Role(a.role) == Role.VERIFY for a in answer.assignments) and not self.active:
             self.exhausted = True
         return self.apply(fleet, answer)
+
+    def _call_on(self, fleet: Fleet, event: str, robots: list[int], clusters: list) -> VAnswer:
+        """`call` with only ``clusters`` in the record (it reads ``fleet.extra``)."""
+        every = fleet.extra["clusters"]
+        fleet.extra["clusters"] = clusters
+        try:
+            return self.call(fleet, event, robots)
+        finally:
+            fleet.extra["clusters"] = every
 
     @staticmethod
     def _parked_in(fleet: Fleet, i: int) -> bool:
@@ -934,17 +934,18 @@ class VAH:
                 self.stale_steps[i] = self.stale_steps.get(i, 0) + 1
             else:
                 self.stale_steps[i] = 0
-            if self.stale_steps[i] >= 3 and self.retries.get(i, 0) >= MAX_RETRIES:
-                self.stale_steps[i] = 0
+            if self.stale_steps[i] < 3:
+                continue
+            self.stale_steps[i] = 0
+            if self.retries.get(i, 0) >= MAX_RETRIES:
                 fleet.counters["verifier_giveups"] = fleet.counters.get("verifier_giveups", 0) + 1
                 fleet.log("verifier_gave_up", robot=i)
                 self.given_up |= fleet.robots[i].watch or frozenset()
                 out.extend(
                     self.apply(fleet, VAnswer(assignments=[Assignment(robot=i, role="Adapt")]))
                 )
-            elif self.stale_steps[i] >= 3 and self.retries.get(i, 0) < MAX_RETRIES:
+            else:
                 self.retries[i] = self.retries.get(i, 0) + 1
-                self.stale_steps[i] = 0
                 ex = self.excluded.setdefault(i, set())
                 if (failed := fleet.robots[i].standoff) is not None:
                     ex.add(failed)

@@ -277,14 +277,15 @@ class DeterministicVerifier:
         # best option changes only at its own travel times, and forced(r, T, watch_all)
         # depends on the robot, not the task): with hundreds of bounds and robots a
         # rebuild of every pair per bound was most of a large fleet's initial call.
-        fz = [forced(r, -1, watch_all) for r in robots]  # T below every K: only unwatched
-        fk = [forced(r, 1 << 60, watch_all) for r in robots]  # T past every K
-        kv = [
-            info[r].K if info[r].K is not None and not info[r].delivered else None for r in robots
-        ]
-        k_at = np.array([np.inf if k is None else k for k in kv])  # f at T: fk where K <= T
-        f_past = np.array(fk, dtype=np.float64)
-        f_below = np.array(fz, dtype=np.float64)
+        # forced(r, T, watch_all) is f_past where K_r <= T, else f_below
+        f_below = np.array([forced(r, -1, watch_all) for r in robots], dtype=np.float64)
+        f_past = np.array([forced(r, 1 << 60, watch_all) for r in robots], dtype=np.float64)
+        k_at = np.array(
+            [
+                info[r].K if info[r].K is not None and not info[r].delivered else np.inf
+                for r in robots
+            ]
+        )
         scored: set[tuple] = set()
         part = np.zeros((len(tasks), len(robots)))  # c of each available pair
         avail = np.zeros((len(tasks), len(robots)), dtype=bool)
