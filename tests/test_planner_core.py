@@ -183,6 +183,27 @@ def test_reservation_table_equals_its_definition_after_any_reserve_release(trs, 
         assert tab.state() == _model_state([trs[i] for i in live], _TG.size)
 
 
+@settings(max_examples=150, deadline=None)
+@given(st.lists(_trajectory(), min_size=1, max_size=10), st.data())
+def test_parked_at_is_the_held_cells_by_then_across_reserve_release(trs, data):
+    """`parked_at(t)` (kept between calls) is always the cells held forever from t or
+    earlier, whatever was reserved or released since it was last asked."""
+    from vah.planning import ReservationTable
+
+    tab = ReservationTable(_TG.size)
+    live: list[int] = []
+    asked = data.draw(st.lists(st.integers(0, 20), min_size=1, max_size=2))  # the same t's
+    for k, (tr, hold) in enumerate(trs):
+        tab.reserve(tr, hold)
+        live.append(k)
+        if data.draw(st.booleans()):
+            gone = live.pop(data.draw(st.integers(0, len(live) - 1)))
+            tab.release(*trs[gone])
+        held = _model_state([trs[i] for i in live], _TG.size)[5]
+        for t in asked:
+            assert tab.parked_at(t) == frozenset(c for c, h in held.items() if h <= t)
+
+
 @settings(max_examples=100, deadline=None)
 @given(_grid_and_walls())
 def test_the_static_map_is_the_wall_free_bfs_map(case):

@@ -41,6 +41,21 @@ _M = 1 << 21
 _MM = _M * _M  # key = ((t + h_time) * _M + m + h_moves) * _M + (_M - 1 - t)
 
 
+_UNIONS: dict[tuple[frozenset[int], frozenset[int]], frozenset[int]] = {}
+
+
+def _union(walls: frozenset[int], parked: frozenset[int]) -> frozenset[int]:
+    """walls | parked, the same object while both are: the distance cache is keyed by
+    it, and a fleet's replans ask with the same few pairs for every robot."""
+    key = (walls, parked)
+    u = _UNIONS.get(key)
+    if u is None:
+        if len(_UNIONS) >= 256:
+            _UNIONS.clear()
+        u = _UNIONS[key] = walls | parked
+    return u
+
+
 def _static_path(
     grid: Grid, c: int, goal: int, d: list[int], walls: frozenset[int]
 ) -> list[int] | None:
@@ -92,11 +107,8 @@ def plan_path(
     if ff[goal] < INF or grid.blocked[goal] or goal in walls:
         return None
     # walls for the heuristic: F_plan minus cells already held forever at t0
-    held_at = table.held
-    parked = frozenset([c for c, t in held_at.items() if t <= t0])
-    held = frozenset(held_at)
-    hwalls = walls | parked if parked else walls
-    swalls = walls | held if held else walls
+    parked = table.parked_at(t0)
+    hwalls = _union(walls, parked) if parked else walls
     dh = [grid.distances(g, hwalls) for g in wp]
 
     def tails(d: list[list[int]]) -> list[int]:
@@ -111,7 +123,10 @@ def plan_path(
     # walls minus every held cell. Those walls change with every reservation, so no
     # BFS map is built for them: a point-to-point A* guided by dh (exact on fewer
     # walls, hence admissible) gives each needed segment, cached for this call.
-    same_walls = swalls == hwalls
+    # swalls = walls | every held cell, built on the first static segment (most
+    # searches end before the table does and never need it)
+    swalls: frozenset[int] | None = None
+    same_walls = False
     segs: dict[tuple[int, int], list[int] | None] = {}
     # per waypoint, cells a failed A* reached: none of them reaches it either (with the
     # goal walled in by parked robots every label would otherwise search the region)
@@ -120,9 +135,14 @@ def plan_path(
 
     def seg(a: int, k: int) -> list[int] | None:
         """Shortest path a -> wp[k] in F minus swalls (the cells after a), or None."""
+        nonlocal swalls, same_walls
         key = (a, k)
         if key in segs:
             return segs[key]
+        if swalls is None:
+            held = table.held
+            swalls = walls.union(held) if held else walls
+            same_walls = swalls == hwalls
         hk = dh[k]
         g_ = wp[k]
         if hk[a] >= INF or g_ in swalls:

@@ -51,6 +51,7 @@ class ReservationTable:
         "_ends",
         "horizon_end",
         "floor",
+        "_parked",
     )
 
     def __init__(self, ncells: int) -> None:
@@ -65,6 +66,7 @@ class ReservationTable:
         self._ends: dict[int, int] = {}  # end time -> number of trajectories ending then
         self.horizon_end = 0  # latest time at which the table still changes
         self.floor = 0  # horizon_end is at least this while anything is reserved
+        self._parked: tuple[int, frozenset[int]] | None = None  # `parked_at`'s last answer
 
     def copy(self) -> ReservationTable:
         t = ReservationTable.__new__(ReservationTable)
@@ -79,6 +81,7 @@ class ReservationTable:
         t._ends = dict(self._ends)
         t.horizon_end = self.horizon_end
         t.floor = self.floor
+        t._parked = self._parked
         return t
 
     def set_floor(self, t: int) -> None:
@@ -126,6 +129,9 @@ class ReservationTable:
             if end < self.forever_from[last]:
                 self.forever_from[last] = end
                 self.held[last] = end
+                pm = self._parked
+                if pm is not None and end <= pm[0]:
+                    self._parked = None
         self._ends[end] = self._ends.get(end, 0) + 1
         if end > self.horizon_end:
             self.horizon_end = end
@@ -168,12 +174,16 @@ class ReservationTable:
             last = cells[-1]
             ends = self._held_ends[last]
             ends.remove(end)
+            old = self.held[last]
             if ends:
-                self.forever_from[last] = self.held[last] = min(ends)
+                self.forever_from[last] = self.held[last] = new = min(ends)
             else:
                 del self._held_ends[last]
                 del self.held[last]
-                self.forever_from[last] = INF
+                self.forever_from[last] = new = INF
+            pm = self._parked
+            if pm is not None and new != old and min(old, new) <= pm[0]:
+                self._parked = None
         cnt = self._ends[end]
         if cnt > 1:
             self._ends[end] = cnt - 1
@@ -183,6 +193,20 @@ class ReservationTable:
                 self.horizon_end = 0
             elif end >= self.horizon_end:
                 self.horizon_end = max(max(self._ends), self.floor)
+
+    def parked_at(self, t: int) -> frozenset[int]:
+        """The cells held forever from t or earlier (robots parked by then). Kept until a
+        hold at or before that t changes (a fleet's replans ask it once per robot with
+        the same t), and the same object while its cells are, so the caches downstream
+        (heuristic walls, distance maps) hit by identity."""
+        pm = self._parked
+        if pm is not None and pm[0] == t:
+            return pm[1]
+        s = frozenset([c for c, h in self.held.items() if h <= t])
+        if pm is not None and s == pm[1]:
+            s = pm[1]
+        self._parked = (t, s)
+        return s
 
     def vertex_free(self, c: int, t: int) -> bool:
         return self.forever_from[c] > t and (t * self.n + c) not in self.vertex
