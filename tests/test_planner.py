@@ -128,6 +128,46 @@ def test_bounded_planner_is_valid_and_within_its_weight_of_brute_force(sc, w):
     assert want[0] <= tr.end <= w * want[0]
 
 
+@settings(max_examples=300, deadline=None)
+@given(scenarios(), st.sampled_from([1.0, 2.0]))
+def test_the_early_hold_check_changes_no_answer(sc, w):
+    """With the hold check (`_holds_allow`) asked at the first expansion, not after
+    `RELAX_AFTER`, the planner still agrees with brute force; and the check never
+    rules out a trajectory brute force finds (it is a necessary condition)."""
+    import vah.planning.astar as astar
+
+    g, tab, s, wps, walls = sc
+    want = brute(g, s, 0, list(wps), tab, walls, 3 * g.size + tab.horizon_end + 2)
+    if want is not None:
+        assert astar._holds_allow(g, s, 0, list(wps), tab.forever_from, walls)
+    old, astar.RELAX_AFTER = astar.RELAX_AFTER, 1
+    try:
+        tr = plan_path(g, s, 0, wps, tab, walls, weight=w)
+    finally:
+        astar.RELAX_AFTER = old
+    assert (tr is None) == (want is None)
+    if tr is not None and w == 1.0:
+        assert (tr.end, tr.moves()) == want
+
+
+def test_the_hold_check_sees_a_door_held_before_the_robot_can_pass():
+    """The sealed room below: held from t = 4 the door cannot be reached in time (the
+    check says no); held from t = 9 it can, unless the door is a wall of the robot or
+    the robot must first visit (6, 0) (then it reaches the door at t = 10)."""
+    import vah.planning.astar as astar
+
+    w, h = 7, 4
+    blocked = [False] * w + [c != 3 for c in range(w)] + [False] * w + [False] * w
+    g = Grid(w, h, blocked)
+    door, goal = g.id((3, 1)), g.id((5, 3))
+    for hold_from, ok in ((4, False), (9, True)):
+        tab = ReservationTable(g.size)
+        tab.reserve(Trajectory(hold_from - 4, (g.id((6, 0)), 5, 4, 3, door)))
+        assert astar._holds_allow(g, 0, 0, [goal], tab.forever_from, frozenset()) is ok
+    assert not astar._holds_allow(g, 0, 0, [goal], tab.forever_from, frozenset({door}))
+    assert not astar._holds_allow(g, 0, 0, [6, goal], tab.forever_from, frozenset())
+
+
 def test_horizon_fails_cleanly():
     g = Grid(5, 1, [False] * 5)
     tab = ReservationTable(g.size)

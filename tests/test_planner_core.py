@@ -108,11 +108,27 @@ def _rows_scipy(g: Grid, roots, cols, walls, walls_at):
 
 
 @settings(max_examples=150, deadline=None)
-@given(_grid_and_walls(), st.data(), st.sampled_from(["roots", "cols"]))
-def test_distance_rows_equal_the_walled_graph_search(case, data, walls_at):
-    """Rows from the cached maps equal a shortest-path search on the walled graph, for
+@given(_grid_and_walls(), st.data(), st.sampled_from(["roots", "cols"]), st.booleans())
+def test_distance_rows_equal_the_walled_graph_search(case, data, walls_at, compiled):
+    """Rows from the cached maps, or (``compiled``: the path of large grids) from the
+    compiled BFS on the walled graph, equal a shortest-path search on that graph, for
     any ends: walled, blocked or repeated roots and cols."""
+    import vah.world.grid as grid_mod
+
     g, _, walls, _ = case
+    if compiled:
+        g = Grid(g.width, g.height, list(g.blocked))
+        g.distances(0, walls)  # a hot map to be read for an open root 0
+        old, grid_mod.CSGRAPH_FROM = grid_mod.CSGRAPH_FROM, 0
+        try:
+            _check_rows(g, walls, data, walls_at)
+        finally:
+            grid_mod.CSGRAPH_FROM = old
+        return
+    _check_rows(g, walls, data, walls_at)
+
+
+def _check_rows(g, walls, data, walls_at):
     cells = st.sampled_from(range(g.size))
     roots = data.draw(st.lists(cells, min_size=1, max_size=6))
     cols = data.draw(st.lists(cells, min_size=1, max_size=12))

@@ -30,6 +30,7 @@ bounds every search (a failing one included) to t <= horizon_end.
 from __future__ import annotations
 
 from bisect import bisect_left, bisect_right
+from collections import deque
 from heapq import heappop, heappush
 
 from vah.planning.reservations import ReservationTable
@@ -39,6 +40,51 @@ from vah.world.grid import INF, Grid
 STATS = {"searches": 0, "expanded": 0}
 _M = 1 << 21
 _MM = _M * _M  # key = ((t + h_time) * _M + m + h_moves) * _M + (_M - 1 - t)
+
+
+# a search that has expanded this many labels first asks `_holds_allow` (one BFS): at the
+# end of a large run most failing searches were walled in by robots that park on the way
+# and spent 10^4 expansions (0.3-0.5 s each) proving it
+RELAX_AFTER = 2000
+
+
+def _holds_allow(
+    grid: Grid,
+    start: int,
+    t0: int,
+    waypoints: list[int],
+    forever_from: list[int],
+    walls: frozenset[int],
+) -> bool:
+    """A necessary condition for `plan_path` to succeed: the waypoints can be reached in
+    order when only the holds count (cell c is a wall from ``forever_from[c]`` on).
+    Earliest arrivals by BFS, leg after leg from each waypoint's earliest arrival: with
+    holds as the only reservations arriving earlier is never worse (a cell only closes),
+    so every trajectory arrives at each cell no earlier than this BFS labels it. False
+    means no trajectory exists; True proves nothing."""
+    nb = grid.neighbours
+    cur, t = start, t0
+    for g in waypoints:
+        if cur == g:
+            continue
+        seen = {cur: t}
+        q = deque([cur])
+        reached = False
+        while q and not reached:
+            c = q.popleft()
+            a = seen[c] + 1
+            for x in nb[c]:
+                if x in seen or x in walls or a >= forever_from[x]:
+                    continue
+                seen[x] = a
+                if x == g:
+                    reached = True
+                    break
+                q.append(x)
+        if not reached:
+            return False
+        cur, t = g, seen[g]
+    return True
 
 
 _UNIONS: dict[tuple[frozenset[int], frozenset[int]], frozenset[int]] = {}
@@ -293,6 +339,8 @@ def plan_path(
             found = lid
             break
         expanded += 1
+        if expanded == RELAX_AFTER and not _holds_allow(grid, start, t0, wp, ff, walls):
+            break  # walled in by holds: no trajectory (the same None, sooner)
         if t >= t_last:
             rem = dh[leg][c] + tail_h[leg]  # a lower bound on the static rest
             if rem < INF and t + rem <= horizon:

@@ -289,12 +289,19 @@ class Grid:
         leaves it, the same as ``distances(root, walls - {root})``: a shortest path never
         comes back through its start) or ``"cols"`` (a wall cell of ``cols`` is reached
         as the path's last cell: one step from its nearest open neighbour). Each root's
-        row comes from its cached distance map, so a root asked again with the same or
-        nearly the same walls (a robot that waits, X_t shrinking) costs no BFS."""
+        row comes from its hot distance map when there is one. On grids of
+        ``CSGRAPH_FROM`` cells or more the others come from one compiled BFS per root on
+        the 4-neighbour graph without the edges into the walls (``"roots"``: a walled
+        root still leaves) or out of them (``"cols"``: a walled col is entered last),
+        read at ``cols`` and not cached: with a fleet's walls changing every step (robots
+        park) these maps were almost never asked again, and as hot lists they evicted
+        the planner's maps (an int32 row, no list, no repair: 1.4-4x cheaper)."""
         import numpy as np
 
         if not roots or not cols:
             return np.full((len(roots), len(cols)), INF, dtype=np.int64)
+        if self.size >= CSGRAPH_FROM:
+            return self._rows_compiled(roots, cols, walls, walls_at == "roots")
         rows: list[list[int]] = []
         blocked, nb, dist = self.blocked, self.neighbours, self.distances
         at_roots = walls_at == "roots"
@@ -320,6 +327,28 @@ class Grid:
                         row[k] = m + 1
                 rows.append(row)
         return np.array(rows, dtype=np.int64)
+
+    def _rows_compiled(
+        self, roots: list[int], cols: list[int], walls: frozenset[int], at_roots: bool
+    ):
+        """`distance_rows` on a large grid (its docstring): hot maps, else compiled BFS."""
+        import numpy as np
+
+        graph = self._walled_graph(walls, into=at_roots, out=not at_roots)
+        cidx = np.asarray(cols, dtype=np.int64)
+        out = np.empty((len(roots), len(cols)), dtype=np.int64)
+        blocked, hot = self.blocked, self._dist_cache
+        pick = itemgetter(*cols) if len(cols) > 1 else lambda d: (d[cols[0]],)
+        # a hot map is distances(r, walls): the row itself for an open root, unless a
+        # walled col must be entered last (the map has INF there)
+        use_hot = at_roots or walls.isdisjoint(cols)
+        for k, r in enumerate(roots):
+            if blocked[r]:
+                out[k] = INF
+                continue
+            d = hot.get((r, walls)) if use_hot and r not in walls else None
+            out[k] = pick(d) if d is not None else _bfs_depths(graph, r)[cidx]
+        return out
 
     def _graph(self):
         if self._csr is None:
