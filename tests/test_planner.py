@@ -131,20 +131,25 @@ def test_bounded_planner_is_valid_and_within_its_weight_of_brute_force(sc, w):
 @settings(max_examples=300, deadline=None)
 @given(scenarios(), st.sampled_from([1.0, 2.0]))
 def test_the_early_hold_check_changes_no_answer(sc, w):
-    """With the hold check (`_holds_allow`) asked at the first expansion, not after
-    `RELAX_AFTER`, the planner still agrees with brute force; and the check never
-    rules out a trajectory brute force finds (it is a necessary condition)."""
+    """With the hold checks (`_goal_sealed`, `_holds_allow`) asked at the first and
+    second expansion, not after `SEAL_AFTER` and `RELAX_AFTER`, the planner still
+    agrees with brute force; and neither check rules out a trajectory brute force
+    finds (they are necessary conditions)."""
     import vah.planning.astar as astar
 
     g, tab, s, wps, walls = sc
     want = brute(g, s, 0, list(wps), tab, walls, 3 * g.size + tab.horizon_end + 2)
     if want is not None:
         assert astar._holds_allow(g, s, 0, list(wps), tab.forever_from, walls)
-    old, astar.RELAX_AFTER = astar.RELAX_AFTER, 1
+        hw = walls | tab.parked_at(0)
+        d = g.distances(wps[-1], hw)[s]
+        assert not astar._goal_sealed(g, s, 0, wps[-1], tab.forever_from, walls, d)
+    old = astar.SEAL_AFTER, astar.RELAX_AFTER
+    astar.SEAL_AFTER, astar.RELAX_AFTER = 1, 2
     try:
         tr = plan_path(g, s, 0, wps, tab, walls, weight=w)
     finally:
-        astar.RELAX_AFTER = old
+        astar.SEAL_AFTER, astar.RELAX_AFTER = old
     assert (tr is None) == (want is None)
     if tr is not None and w == 1.0:
         assert (tr.end, tr.moves()) == want
@@ -166,6 +171,31 @@ def test_the_hold_check_sees_a_door_held_before_the_robot_can_pass():
         assert astar._holds_allow(g, 0, 0, [goal], tab.forever_from, frozenset()) is ok
     assert not astar._holds_allow(g, 0, 0, [goal], tab.forever_from, frozenset({door}))
     assert not astar._holds_allow(g, 0, 0, [6, goal], tab.forever_from, frozenset())
+
+
+def test_the_goal_pocket_check_proves_a_parked_door_and_nothing_else():
+    """A corridor 0-1-2-3-4 bound for 4: a robot holds 3 from t = 2, before the robot
+    can pass (it reaches 3 at t = 3 at the earliest): sealed. Held from t = 4, it can
+    pass; with a pocket larger than `SEAL_CELLS`, or the goal the start, no proof."""
+    import vah.planning.astar as astar
+
+    g = Grid(5, 1, [False] * 5)
+    for hold_from, sealed in ((2, True), (3, True), (4, False)):
+        tab = ReservationTable(g.size)
+        tab.reserve(Trajectory(hold_from, (3,)))
+        assert astar._goal_sealed(g, 0, 0, 4, tab.forever_from, frozenset(), 4) is sealed
+        assert (plan_path(g, 0, 0, (4,), tab) is None) is sealed
+    tab = ReservationTable(g.size)
+    tab.reserve(Trajectory(1, (1,)))  # the pocket 2-3-4 is closed at 1
+    assert astar._goal_sealed(g, 0, 0, 4, tab.forever_from, frozenset(), 4)
+    old, astar.SEAL_CELLS = astar.SEAL_CELLS, 2
+    try:
+        assert not astar._goal_sealed(g, 0, 0, 4, tab.forever_from, frozenset(), 4)
+    finally:
+        astar.SEAL_CELLS = old
+    assert not astar._goal_sealed(g, 4, 0, 4, tab.forever_from, frozenset(), 0)
+    free = ReservationTable(g.size).forever_from
+    assert astar._goal_sealed(g, 0, 0, 4, free, frozenset({1}), 4)  # closed by a wall
 
 
 def test_horizon_fails_cleanly():

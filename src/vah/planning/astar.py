@@ -42,10 +42,54 @@ _M = 1 << 21
 _MM = _M * _M  # key = ((t + h_time) * _M + m + h_moves) * _M + (_M - 1 - t)
 
 
-# a search that has expanded this many labels first asks `_holds_allow` (one BFS): at the
-# end of a large run most failing searches were walled in by robots that park on the way
-# and spent 10^4 expansions (0.3-0.5 s each) proving it
-RELAX_AFTER = 2000
+# A search that has expanded this many labels asks two necessary conditions, each at
+# most once: at the end of a large run most failing searches were walled in by robots
+# that park on the way and spent 10^4 expansions (0.3-0.5 s each) proving it.
+SEAL_AFTER = 200  # `_goal_sealed`: a few cells around the goal
+RELAX_AFTER = 2000  # `_holds_allow`: one BFS over the robot's reach
+SEAL_CELLS = 64  # the goal's pocket `_goal_sealed` explores before it gives up
+
+
+def _goal_sealed(
+    grid: Grid,
+    start: int,
+    t0: int,
+    goal: int,
+    forever_from: list[int],
+    walls: frozenset[int],
+    dist: int,
+) -> bool:
+    """True proves that no trajectory reaches ``goal``: the pocket of cells around it
+    that nobody holds (at most ``SEAL_CELLS``, without the start) is closed by walls and
+    by held cells the robot cannot reach before their holds begin. ``dist`` is its
+    distance to the goal with the cells held at t0 as walls (the search's heuristic),
+    so it reaches a held cell x no earlier than t0 + dist - d(x, goal), d through the
+    pocket (the triangle inequality)."""
+    if start == goal:
+        return False
+    nb = grid.neighbours
+    depth = {goal: 0}
+    shut: set[int] = set()
+    q = deque([goal])
+    while q:
+        c = q.popleft()
+        dc = depth[c] + 1
+        for x in nb[c]:
+            if x in depth or x in shut or x in walls:
+                continue
+            if x == start:
+                return False
+            h = forever_from[x]
+            if h < INF:
+                if t0 + max(1, dist - dc) < h:
+                    return False  # it may pass x before its hold: no proof
+                shut.add(x)
+                continue
+            if len(depth) >= SEAL_CELLS:
+                return False
+            depth[x] = dc
+            q.append(x)
+    return True
 
 
 def _holds_allow(
@@ -339,6 +383,8 @@ def plan_path(
             found = lid
             break
         expanded += 1
+        if expanded == SEAL_AFTER and _goal_sealed(grid, start, t0, goal, ff, walls, dh[-1][start]):
+            break  # the goal's pocket is closed: no trajectory (the same None, sooner)
         if expanded == RELAX_AFTER and not _holds_allow(grid, start, t0, wp, ff, walls):
             break  # walled in by holds: no trajectory (the same None, sooner)
         if t >= t_last:
