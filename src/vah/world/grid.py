@@ -8,7 +8,6 @@ column, as in the MovingAI ``.map`` format.
 from __future__ import annotations
 
 from array import array
-from bisect import bisect_left
 from collections import OrderedDict, deque
 from collections.abc import Iterable
 from heapq import heappop, heappush
@@ -449,9 +448,11 @@ def _bfs_depths(graph: Any, root: int) -> Any:
     """Unweighted distances from ``root`` along the edges of a scipy graph, an int32
     array (``INF`` where unreached). scipy's compiled breadth-first order lists the
     reached nodes level by level, and the parents of consecutive nodes appear in
-    nondecreasing order: level l + 1 is the run of nodes whose parents lie in level l,
-    so each level's end is one bisection of the parents' positions (a few hundred
-    levels, against pointer doubling over the whole array, 1.3-1.5x slower)."""
+    nondecreasing order: the level after the one ending at position e is the run of
+    nodes whose parents lie before e, so with f[x] the number of parents at positions
+    <= x (one ``bincount``) it ends at f[e - 1] + 1 (a few hundred levels: one lookup
+    each; the per-level bisection of a list was 1.7x slower overall, pointer doubling
+    over the whole array slower still)."""
     import numpy as np
     from scipy.sparse.csgraph import breadth_first_order
 
@@ -460,11 +461,12 @@ def _bfs_depths(graph: Any, root: int) -> Any:
     reached = len(order)
     pos = np.empty(n, dtype=np.int32)
     pos[order] = np.arange(reached, dtype=np.int32)
-    parent_pos = pos[pred[order[1:]]].tolist()  # nondecreasing (BFS order)
+    parents = np.bincount(pos[pred[order[1:]]], minlength=reached).cumsum().item
     ends = [0, 1]  # level l is order[ends[l]:ends[l + 1]]; the root alone is level 0
-    while ends[-1] < reached:
-        # the nodes whose parent lies before ends[-1]: levels up to the next
-        ends.append(bisect_left(parent_pos, ends[-1], ends[-1] - 1) + 1)
+    e = 1
+    while e < reached:
+        e = parents(e - 1) + 1
+        ends.append(e)
     d = np.full(n, INF, dtype=np.int32)
     d[order] = np.repeat(np.arange(len(ends) - 1, dtype=np.int32), np.diff(ends))
     return d
