@@ -555,6 +555,25 @@ def test_a_robot_whose_goal_is_parked_on_stops_the_order_retries():
     assert searches[1] < searches[0]
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 10_000), st.integers(1, 7))
+def test_a_skipped_replan_draws_the_orders_a_failed_one_draws(seed, robots):
+    """`draw_failed_orders` leaves the RNG where `plan_fleet` leaves it when every order
+    fails (`Fleet.skip_replan` relies on it to keep the run's RNG)."""
+    from vah.planning import draw_failed_orders
+
+    g, table, reqs = _doomed_instance(seed, robots)
+    rng = np.random.default_rng(seed)
+    try:
+        plan_fleet(g, reqs, rng=rng, table=table.copy(), stop_when_doomed=True, max_orders=2)
+        return  # this instance has a plan: nothing to compare
+    except PlanFailure:
+        pass
+    other = np.random.default_rng(seed)
+    draw_failed_orders(other, len(reqs))
+    assert rng.integers(1 << 30) == other.integers(1 << 30)
+
+
 class _StuckFleet:
     """Just what the engine's guard fallback reads: robot 1 stays unplanned."""
 
@@ -567,6 +586,9 @@ class _StuckFleet:
         self.calls = []
         self.stalled = []
         self.counters = {}
+        self.t = 0
+        self.guard_fails = 0
+        self.guard_retry_at = 0
 
     def plan(self, robots, fresh=()):
         self.calls.append(("plan", tuple(robots)))
@@ -575,6 +597,9 @@ class _StuckFleet:
         self.calls.append(("replan", tuple(robots), kw))
         if self.fail:
             raise PlanFailure("no", 1)
+
+    def skip_replan(self, robots):
+        self.calls.append(("skip", tuple(robots)))
 
     def stall(self, i):
         self.stalled.append(i)
@@ -591,3 +616,51 @@ def test_the_guard_replans_every_mover_in_at_most_two_orders(fail):
     assert f.stalled == ([1] if fail else [])
     assert f.stale == ({1} if fail else set())
     assert f.counters.get("stalled", 0) == (1 if fail else 0)
+
+
+def test_failed_replans_of_every_mover_back_off_and_a_success_resets():
+    """After k failures in a row the replan of every mover is tried again no sooner
+    than min(2^k, GUARD_BACKOFF) steps later; in between it is skipped (the robots
+    still stall); a success resets the count."""
+    engine = importlib.import_module("vah.sim.engine")
+    f = _StuckFleet(True)
+    tried = []
+    for t in range(40):
+        f.t, f.calls = t, []
+        f.stale = {1}
+        engine._replan_after_guard(f, [1])
+        kinds = [c[0] for c in f.calls]
+        assert kinds[0] == "plan" and kinds[1] in ("replan", "skip")
+        if kinds[1] == "replan":
+            tried.append(t)
+    assert tried == [0, 2, 6, 14, 30]  # gaps 2, 4, 8, 16 (the cap), 16
+    assert f.counters["guard_replans_skipped"] == 40 - len(tried)
+    assert f.counters["stalled"] == 40
+    f.fail, f.t, f.guard_retry_at = False, 46, 0
+    engine._replan_after_guard(f, [1])
+    assert f.guard_fails == 0
+
+
+def test_skip_replan_leaves_what_a_failed_replan_of_every_mover_leaves():
+    """On a real fleet whose replan of every mover fails (robot 0 bound for robot 1's
+    parked cell), `Fleet.skip_replan` leaves the same plans, changed set and RNG."""
+    import copy
+
+    from vah.methods.base import IDLE, WAIT
+    from vah.runner.run import rng_for
+    from vah.runner.scenario import get_layout, get_scenario, new_fleet
+
+    sc = get_scenario(get_layout(None, 6), 6)
+    f = new_fleet(sc, 5, rng_for(0, 3))
+    f.robots[1].purpose = IDLE
+    f.robots[1].plan = Trajectory.wait(f.t, f.robots[1].pos)  # parked for good
+    f.robots[2].purpose = WAIT  # nothing to reach: the replan sets it waiting
+    f.robots[0].targets = (f.robots[1].pos,)
+    movers = [i for i, r in enumerate(f.robots) if r.purpose != IDLE]
+    g = copy.deepcopy(f)
+    with pytest.raises(PlanFailure):
+        f.replan(movers, max_orders=2)
+    g.skip_replan(movers)
+    assert [r.plan for r in f.robots] == [r.plan for r in g.robots]
+    assert f.step.changed == g.step.changed == {2}
+    assert f.rng.integers(1 << 30) == g.rng.integers(1 << 30)

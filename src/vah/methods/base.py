@@ -24,6 +24,7 @@ from vah.planning import (
     Request,
     ReservationTable,
     Trajectory,
+    draw_failed_orders,
     keep_prefix,
     plan_fleet,
     plan_path,
@@ -150,6 +151,10 @@ class Fleet:
     # the current step's scratch, replaced by the engine every step (`StepScratch`)
     step: StepScratch = field(default_factory=StepScratch)
     stale: set[int] = field(default_factory=set)  # robots whose replan failed; retried each step
+    # the engine's replan of every mover after a guard wait: failures in a row, and the
+    # step before which it is not tried again (vah.sim.engine, GUARD_BACKOFF)
+    guard_fails: int = 0
+    guard_retry_at: int = 0
     counters: dict[str, int] = field(default_factory=dict)
     # a safe trajectory is replaced only by one with fewer moves, arriving no later
     keep_safe: bool = True
@@ -381,6 +386,23 @@ class Fleet:
             else:
                 src[i] = tr
                 self.ghost.discard(i)
+
+    def skip_replan(self, robots: list[int]) -> None:
+        """What a `replan` of ``robots`` that fails in every order leaves, without
+        planning it: the robots with nothing to reach wait in place and the run's RNG
+        advances as the failed orders would (`draw_failed_orders`); every other
+        trajectory stays. The engine's backoff skips a replan of every mover so."""
+        t = self.t
+        todo = 0
+        for i in robots:
+            if self._has_errand(i):
+                todo += 1
+            else:
+                r = self.robots[i]
+                r.plan = Trajectory.wait(t, r.pos)
+                r.planned_for = ()
+                self.step.changed.add(i)
+        draw_failed_orders(self.rng, todo)
 
     def replan_all(self, robots: list[int]) -> None:
         """`replan` of a whole fleet (t = 0, Naive Replan at t_H). Prioritized planning is

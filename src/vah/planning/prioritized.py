@@ -124,6 +124,15 @@ def plan_fleet(
     _fail(grid, requests, last_fail, len(tried))
 
 
+def draw_failed_orders(rng: np.random.Generator, n: int, retries: int = 6) -> None:
+    """Advance ``rng`` as `plan_fleet` does for ``n`` requests that fail in every
+    order: one permutation per retry (none for a single request). A caller that
+    skips a replan it expects to fail keeps the run's RNG where the replan leaves it."""
+    if n > 1:
+        for _ in range(retries):
+            rng.permutation(n)
+
+
 def _one_order(
     grid: Grid,
     requests: list[Request],

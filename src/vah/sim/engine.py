@@ -177,26 +177,42 @@ def avoid_real(fleet: Fleet) -> None:
 # Orders the replan of every mover tries: the movers' index order, then the failing robot
 # first; the random orders after them are drawn but not planned (docs/semantics.md).
 GUARD_ORDERS = 2
+# After k failed replans of every mover in a row the next is tried no sooner than
+# min(2^k, GUARD_BACKOFF) steps later; a skipped one is left as a failed one leaves
+# things (`Fleet.skip_replan`). With 1000 robots on the large map 31 of 33 failed.
+GUARD_BACKOFF = 16
 
 
 def _replan_after_guard(fleet: Fleet, robots: list[int]) -> None:
     """Robots the guard stopped are behind their plans: replan them (fresh); if some
     still cannot be planned, every moving robot is replanned together (in at most
-    `GUARD_ORDERS` orders); failing that they wait and are retried next step
-    (``stalled``)."""
+    `GUARD_ORDERS` orders, and not again for a while after failures, `GUARD_BACKOFF`);
+    failing that they wait and are retried next step (``stalled``)."""
     fleet.plan(robots, fresh=robots)
     if not fleet.stale.intersection(robots):
         return
     movers = [i for i, r in enumerate(fleet.robots) if r.purpose != IDLE]
+    if fleet.t < fleet.guard_retry_at:
+        fleet.skip_replan(movers)
+        fleet.counters["guard_replans_skipped"] = fleet.counters.get("guard_replans_skipped", 0) + 1
+        _stall(fleet, robots)
+        return
     try:
         fleet.replan(movers, max_orders=GUARD_ORDERS)
         fleet.stale.difference_update(movers)
+        fleet.guard_fails = 0
     except PlanningError:
         # nobody can be planned this step: they wait and try again next step
-        for i in robots:
-            if i in fleet.stale:
-                fleet.stall(i)
-        fleet.counters["stalled"] = fleet.counters.get("stalled", 0) + 1
+        fleet.guard_fails += 1
+        fleet.guard_retry_at = fleet.t + min(2**fleet.guard_fails, GUARD_BACKOFF)
+        _stall(fleet, robots)
+
+
+def _stall(fleet: Fleet, robots: list[int]) -> None:
+    for i in robots:
+        if i in fleet.stale:
+            fleet.stall(i)
+    fleet.counters["stalled"] = fleet.counters.get("stalled", 0) + 1
 
 
 def _retry_stale(fleet: Fleet) -> None:
