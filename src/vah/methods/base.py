@@ -498,8 +498,9 @@ class Fleet:
 
         Entry points: `plan` (this), `replan` (one prioritized batch; raises on failure)
         and `replan_all` (a whole-fleet batch with the bounded planner's fallback). Only
-        they, `set_target` and `stall` (waits in place) write a robot's ``plan`` and
-        ``planned_for``; methods choose purposes, targets and the order, never cells.
+        they, `set_target`, `stall` (waits in place) and `skip_replan` (what a failed
+        `replan` leaves) write a robot's ``plan`` and ``planned_for``; methods choose
+        purposes, targets and the order, never cells.
 
         - Robots not in ``robots`` keep their trajectories; they are reserved first.
         - A robot with nothing to reach (idle, waiting, no targets) waits in place; so
