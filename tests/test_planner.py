@@ -196,6 +196,8 @@ def test_the_goal_pocket_check_proves_a_parked_door_and_nothing_else():
     assert not astar._goal_sealed(g, 4, 0, 4, tab.forever_from, frozenset(), 0)
     free = ReservationTable(g.size).forever_from
     assert astar._goal_sealed(g, 0, 0, 4, free, frozenset({1}), 4)  # closed by a wall
+    # a start among the walls is no wall of the pocket (the check proves nothing then)
+    assert not astar._goal_sealed(g, 0, 0, 4, free, frozenset({0}), 4)
 
 
 def test_horizon_fails_cleanly():

@@ -75,10 +75,10 @@ def _goal_sealed(
         c = q.popleft()
         dc = depth[c] + 1
         for x in nb[c]:
+            if x == start:
+                return False  # (a start on a wall of its own is still left)
             if x in depth or x in shut or x in walls:
                 continue
-            if x == start:
-                return False
             h = forever_from[x]
             if h < INF:
                 if t0 + max(1, dist - dc) < h:
