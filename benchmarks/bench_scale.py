@@ -44,7 +44,10 @@ def child(spec: dict) -> dict:
     """One measurement, run in a fresh process; returns the row's measured fields."""
     import resource
 
+    import vah
     from vah import api
+
+    vah.tune_gc()  # as the CLI and the sweep's workers do (about 30 % of VAH at N = 1000)
     from vah.planning import STATS, PlanFailure, Request, plan_fleet
     from vah.world import allocate, load_layout
 
