@@ -119,12 +119,11 @@ def test_distance_rows_equal_the_walled_graph_search(case, data, walls_at, compi
     if compiled:
         g = Grid(g.width, g.height, list(g.blocked))
         g.distances(0, walls)  # a hot map to be read for an open root 0
-        old = grid_mod.CSGRAPH_FROM, grid_mod.ROWS_COMPILED_FROM
-        grid_mod.CSGRAPH_FROM = grid_mod.ROWS_COMPILED_FROM = 0
+        old, grid_mod.CSGRAPH_FROM = grid_mod.CSGRAPH_FROM, 0
         try:
             _check_rows(g, walls, data, walls_at)
         finally:
-            grid_mod.CSGRAPH_FROM, grid_mod.ROWS_COMPILED_FROM = old
+            grid_mod.CSGRAPH_FROM = old
         return
     _check_rows(g, walls, data, walls_at)
 

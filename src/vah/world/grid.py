@@ -26,7 +26,6 @@ HOT_CELLS = 32_000_000  # ... but never more than this many list entries (256 MB
 COLD_CELLS = 64_000_000  # int32 entries in the compact distance cache (256 MB)
 STATIC_CELLS = 48_000_000  # int32 entries of the wall-free maps (`Grid.static_map`, 192 MB)
 CSGRAPH_FROM = 2_000  # grids of this many cells or more use scipy's BFS
-ROWS_COMPILED_FROM = 20_000  # ... and `distance_rows` skips the map cache from this many
 DERIVE_DIFF = 32  # a missing map is repaired from a cached one whose walls differ by <= this
 DERIVE_SHARE = 80  # ... or by <= 1/80 of the grid's cells on large grids (a BFS costs more there)
 DERIVE_LOOK = 8  # how many of a goal's newest cached maps a miss compares against
@@ -289,11 +288,8 @@ class Grid:
         leaves it, the same as ``distances(root, walls - {root})``: a shortest path never
         comes back through its start) or ``"cols"`` (a wall cell of ``cols`` is reached
         as the path's last cell: one step from its nearest open neighbour). Each root's
-        row comes from its cached distance map, so a root asked again with the same or
-        nearly the same walls (a robot that waits, X_t shrinking) costs no BFS. On grids
-        of ``ROWS_COMPILED_FROM`` cells or more (321 x 123, not 161 x 63, where the cache
-        was about 8 % of the 100-robot command faster) a root without a hot map comes
-        instead from one compiled BFS on
+        row comes from its hot distance map when there is one. On grids of
+        ``CSGRAPH_FROM`` cells or more the others come from one compiled BFS per root on
         the 4-neighbour graph without the edges into the walls (``"roots"``: a walled
         root still leaves) or out of them (``"cols"``: a walled col is entered last),
         read at ``cols`` and not cached: with a fleet's walls changing every step (robots
@@ -303,7 +299,7 @@ class Grid:
 
         if not roots or not cols:
             return np.full((len(roots), len(cols)), INF, dtype=np.int64)
-        if self.size >= ROWS_COMPILED_FROM:
+        if self.size >= CSGRAPH_FROM:
             return self._rows_compiled(roots, cols, walls, walls_at == "roots")
         rows: list[list[int]] = []
         blocked, nb, dist = self.blocked, self.neighbours, self.distances
