@@ -209,6 +209,7 @@ def _replan_after_guard(fleet: Fleet, robots: list[int]) -> None:
 
 
 def _stall(fleet: Fleet, robots: list[int]) -> None:
+    """The stopped robots still unplanned wait this step and stay stale (retried next)."""
     for i in robots:
         if i in fleet.stale:
             fleet.stall(i)
