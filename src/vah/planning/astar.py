@@ -47,7 +47,8 @@ _MM = _M * _M  # key = ((t + h_time) * _M + m + h_moves) * _M + (_M - 1 - t)
 # that park on the way and spent 10^4 expansions (0.3-0.5 s each) proving it.
 SEAL_AFTER = 200  # `_goal_sealed`: a few cells around the goal
 RELAX_AFTER = 2000  # `_holds_allow`: one BFS over the robot's reach
-SEAL_CELLS = 64  # the goal's pocket `_goal_sealed` explores before it gives up
+SEAL_CELLS = 16  # the goal's pocket `_goal_sealed` explores before it gives up (93 of 97
+# failing searches in three steps at the end of a 1000-robot run had pockets of 1-14 cells)
 
 
 def _goal_sealed(
