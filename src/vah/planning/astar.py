@@ -351,6 +351,7 @@ def plan_path(
     labels: dict[int, list[int]] = {(iid0 * L1 + leg) * n + start: [0]}
     heap: list[tuple[int, int]] = [(((t0 * wd + ht0 * wn) * _M + h0) * _M + (_M - 1 - t0), 0)]
     expanded = 0
+    check_at = SEAL_AFTER  # then RELAX_AFTER, then never
     found: int | None = None
     static_from = -1
     nlab = 1  # len(lab)
@@ -384,10 +385,15 @@ def plan_path(
             found = lid
             break
         expanded += 1
-        if expanded == SEAL_AFTER and _goal_sealed(grid, start, t0, goal, ff, walls, dh[-1][start]):
-            break  # the goal's pocket is closed: no trajectory (the same None, sooner)
-        if expanded == RELAX_AFTER and not _holds_allow(grid, start, t0, wp, ff, walls):
-            break  # walled in by holds: no trajectory (the same None, sooner)
+        if expanded == check_at:  # one compare per expansion for both checks
+            if check_at == SEAL_AFTER:
+                check_at = RELAX_AFTER
+                if _goal_sealed(grid, start, t0, goal, ff, walls, dh[-1][start]):
+                    break  # the goal's pocket is closed: no trajectory (the same None, sooner)
+            else:
+                check_at = -1
+                if not _holds_allow(grid, start, t0, wp, ff, walls):
+                    break  # walled in by holds: no trajectory (the same None, sooner)
         if t >= t_last:
             rem = dh[leg][c] + tail_h[leg]  # a lower bound on the static rest
             if rem < INF and t + rem <= horizon:
