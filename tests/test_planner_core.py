@@ -185,25 +185,9 @@ def _model_state(trs, n):
 @given(st.lists(_trajectory(), min_size=1, max_size=10), st.data())
 def test_reservation_table_equals_its_definition_after_any_reserve_release(trs, data):
     """Bulk (disjoint) and counted (overlapping) reserve / release keep the table equal
-    to the one its definition gives for what is still reserved."""
-    from vah.planning import ReservationTable
-
-    tab = ReservationTable(_TG.size)
-    live: list[int] = []
-    for k, (tr, hold) in enumerate(trs):
-        tab.reserve(tr, hold)
-        live.append(k)
-        if data.draw(st.booleans()):
-            gone = live.pop(data.draw(st.integers(0, len(live) - 1)))
-            tab.release(*trs[gone])
-        assert tab.state() == _model_state([trs[i] for i in live], _TG.size)
-
-
-@settings(max_examples=150, deadline=None)
-@given(st.lists(_trajectory(), min_size=1, max_size=10), st.data())
-def test_parked_at_is_the_held_cells_by_then_across_reserve_release(trs, data):
-    """`parked_at(t)` (kept between calls) is always the cells held forever from t or
-    earlier, whatever was reserved or released since it was last asked."""
+    to the one its definition gives for what is still reserved; `parked_at(t)` (kept
+    between calls) is always the cells held forever from t or earlier, whatever was
+    reserved or released since it was last asked."""
     from vah.planning import ReservationTable
 
     tab = ReservationTable(_TG.size)
@@ -215,7 +199,9 @@ def test_parked_at_is_the_held_cells_by_then_across_reserve_release(trs, data):
         if data.draw(st.booleans()):
             gone = live.pop(data.draw(st.integers(0, len(live) - 1)))
             tab.release(*trs[gone])
-        held = _model_state([trs[i] for i in live], _TG.size)[5]
+        want = _model_state([trs[i] for i in live], _TG.size)
+        assert tab.state() == want
+        held = want[5]
         for t in asked:
             assert tab.parked_at(t) == frozenset(c for c, h in held.items() if h <= t)
 
