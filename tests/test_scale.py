@@ -456,6 +456,33 @@ def test_local_replans_via_bound_is_a_lower_bound(maps_dir, seed, nwalls, legs):
         assert bound == true  # wall-free, the bound is the route itself
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.sampled_from([0, 40, 300]), st.integers(1, 2), st.booleans())
+def test_local_replans_route_lengths_are_exact(maps_dir, seed, nwalls, legs, hub):
+    """`_route_lengths` (local replans' exact test) gives the shortest route through
+    the legs with the walls before the scan and with the seen cells freed, as BFS does,
+    whether a leg reads a hub's map or searches point to point."""
+    from vah.methods.vah import _route_lengths
+
+    g = _map_grid(maps_dir)
+    rng = np.random.default_rng(seed)
+    free = np.array(g.free_ids())
+    pick = [int(c) for c in rng.choice(free, nwalls + legs + 4, replace=False)]
+    walls = frozenset(pick[:nwalls])
+    stops, seen = tuple(pick[nwalls : nwalls + 1 + legs]), pick[-3:]
+    before = walls | frozenset(seen)
+    maps = [g.distances(c, walls) for c in seen]
+    hubs = set(stops[1:]) if hub else set()
+
+    def bfs(w):
+        d = [g.distances(b, w)[a] for a, b in zip(stops, stops[1:], strict=False)]
+        return sum(d) if max(d) < INF else INF
+
+    fb, fn = _route_lengths(g, stops, before, maps, hubs)
+    assert min(fb, INF) == bfs(before)
+    assert min(fn, INF) == bfs(walls)
+
+
 def _doomed_instance(seed, robots):
     """Robots between parked ones on a grid with shelves: some goals are parked on
     (those robots fail in every order), some robots block each other."""

@@ -29,6 +29,7 @@ stand-off past such cells keeps it the same way. V is told both (``sees_first``,
 from __future__ import annotations
 
 import hashlib
+from collections import Counter
 from operator import itemgetter
 
 import numpy as np
@@ -304,6 +305,31 @@ def on_path_standoffs(fleet: Fleet, i: int, candidates, lazy: bool = False) -> d
         if c in candidates and c not in out:
             out[c] = k
     return out
+
+
+HUB_LEGS = 8  # `VAH._concerned`: legs ending on one cell that share a BFS map of it
+
+
+def _route_lengths(
+    g, legs: tuple[int, ...], before: frozenset[int], maps: list[list[int]], hubs: set[int]
+) -> tuple[int, int]:
+    """The shortest route through ``legs`` in order with ``before`` as walls, and with
+    ``before`` minus the seen cells whose maps are ``maps`` (walled by the rest): per
+    leg the shorter of the route avoiding every seen cell and the best one through a
+    seen cell, exact. A leg ending on a cell in ``hubs`` reads one BFS map of it
+    (shared by many robots); the others take a point-to-point search."""
+    fb = fn = 0
+    for a, b in zip(legs, legs[1:], strict=False):
+        if b in hubs:
+            d = g.distances(b, before)[a]
+        elif a in hubs:
+            d = g.distances(a, before)[b]
+        else:
+            d = g.distance(a, b, before)
+        v = min(dc[a] + dc[b] for dc in maps)
+        fb += d
+        fn += v if v < d else d
+    return fb, fn
 
 
 def _via_bound(g, p: int, targets: tuple[int, ...], maps: list[list[int]]) -> int:
@@ -759,20 +785,24 @@ class VAH:
         can concern -- robots whose targets changed, robots whose trajectory from t meets
         a seen cell, lazy robots whose trusted trajectory does (they may follow gamma_i
         longer), and robots for which a route through a seen cell could be shorter than
-        their trajectory and than every static route they had before the scan (a lower bound:
-        the distance to and from the cell with the movers' walls, X_t and known real
-        cells, on the leg through it, the other legs wall-free). The others, verifiers
+        their trajectory and than every static route they had before the scan: the
+        shortest route with the movers' walls (X_t and known real cells) is shorter than
+        both, which a lower bound screens first (the distance to and from the cell on
+        the leg through it, the other legs wall-free). The others, verifiers
         included, keep their trajectories (docs/semantics.md, "Planner for large
         fleets")."""
         g, t = fleet.grid, fleet.t
         walls = fleet.unresolved() | fleet.known_real  # every mover's walls (UNRESOLVED)
-        maps = [g.distances(c, walls) for c in sorted(seen)]
+        maps = [g.distances(c, walls) for c in sorted(seen) if c not in walls]
+        if not maps:
+            maps = [[INF] * g.size]  # no route passes a seen cell
         before = walls | seen
-        out = []
+        out = set()
+        check = []
         for i in movers:
             r = fleet.robots[i]
             if r.planned_for != r.targets:
-                out.append(i)
+                out.add(i)
                 continue
             cur = r.plan.suffix(t)
             if not seen.isdisjoint(cur.cells) or (
@@ -780,13 +810,22 @@ class VAH:
                 and not seen.isdisjoint(fleet.trusted[i].suffix(t).cells)
                 and fleet._reference(i, cur)[1]  # lazy: its replans follow gamma_i
             ):
-                out.append(i)
+                out.add(i)
                 continue
-            vb = _via_bound(g, r.pos, r.targets, maps)
-            # ... and shorter than every route the robot had before the scan (walls | seen)
-            if vb < cur.moves() and fleet._fewest_moves(i, before, at_most=vb + 1) > vb:
-                out.append(i)
-        return out
+            moves = cur.moves()
+            if _via_bound(g, r.pos, r.targets, maps) < moves:
+                check.append((i, (r.pos, *r.targets), moves))
+            # else no route through a seen cell is shorter than the trajectory
+        # per leg: the shortest route before the scan (walls | seen), and now, the
+        # shorter of that and the best one through a seen cell (exact). A cell many legs
+        # end on (a pickup) gets one BFS map, the other legs a point-to-point search.
+        ends = Counter(c for _, legs, _ in check for c in legs)
+        hubs = {c for c, k in ends.items() if k >= HUB_LEGS}
+        for i, legs, moves in check:
+            fb, fn = _route_lengths(g, legs, before, maps, hubs)
+            if fn < moves and fn < fb:
+                out.add(i)
+        return [i for i in movers if i in out]
 
     def _check_walking(self, fleet: Fleet) -> list[int]:
         """An on-path verifier whose trajectory was changed (by the guard, say) no longer
