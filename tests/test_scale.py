@@ -652,7 +652,7 @@ def test_failed_replans_of_every_mover_back_off_and_a_success_resets():
     engine = importlib.import_module("vah.sim.engine")
     f = _StuckFleet(True)
     tried = []
-    for t in range(40):
+    for t in range(800):
         f.t, f.calls = t, []
         f.stale = {1}
         engine._replan_after_guard(f, [1])
@@ -660,10 +660,10 @@ def test_failed_replans_of_every_mover_back_off_and_a_success_resets():
         assert kinds[0] == "plan" and kinds[1] in ("replan", "skip")
         if kinds[1] == "replan":
             tried.append(t)
-    assert tried == [0, 2, 6, 14, 30]  # gaps 2, 4, 8, 16 (the cap), 16
-    assert f.counters["guard_replans_skipped"] == 40 - len(tried)
-    assert f.counters["stalled"] == 40
-    f.fail, f.t, f.guard_retry_at = False, 46, 0
+    assert tried == [0, 2, 6, 14, 30, 62, 126, 254, 510, 766]  # gaps 2 ... 256 (the cap), 256
+    assert f.counters["guard_replans_skipped"] == 800 - len(tried)
+    assert f.counters["stalled"] == 800
+    f.fail, f.t, f.guard_retry_at = False, 806, 0
     engine._replan_after_guard(f, [1])
     assert f.guard_fails == 0
 

@@ -179,8 +179,9 @@ def avoid_real(fleet: Fleet) -> None:
 GUARD_ORDERS = 2
 # After k failed replans of every mover in a row the next is tried no sooner than
 # min(2^k, GUARD_BACKOFF) steps later; a skipped one is left as a failed one leaves
-# things (`Fleet.skip_replan`). With 1000 robots on the large map 31 of 33 failed.
-GUARD_BACKOFF = 16
+# things (`Fleet.skip_replan`). With 1000 robots on the large map 31 of 33 failed, and
+# with a cap of 16 steps one still failed every 16 steps (5 s each) after the claim.
+GUARD_BACKOFF = 256
 
 
 def _replan_after_guard(fleet: Fleet, robots: list[int]) -> None:
