@@ -4,6 +4,7 @@ incremental reservations, the BFS kernel."""
 from __future__ import annotations
 
 import importlib
+import sys
 
 import numpy as np
 import pytest
@@ -399,6 +400,30 @@ def test_whole_fleet_replan_falls_back_only_with_the_bounded_planner(monkeypatch
     assert res.status == "ok"
     assert res.trace["counters"]["fallback_plans"] == 1
     assert api.validate_trace(res.trace) == []
+
+
+def test_planning_service_batches_try_two_orders_only_with_the_bounded_planner(monkeypatch):
+    """`Fleet.plan`'s batch asks `plan_fleet` for at most `BATCH_ORDERS` orders with the
+    bounded planner and for every order with the exact one; both runs stay valid."""
+    from vah import api
+    from vah.methods import base
+    from vah.runner.config import RunConfig
+
+    real, seen = base.Fleet.replan, []
+
+    def spy(self, robots, every_order=False, max_orders=None):
+        if sys._getframe(1).f_code.co_name == "plan":  # the planning service's batch
+            seen.append(max_orders)
+        return real(self, robots, every_order, max_orders)
+
+    monkeypatch.setattr(base.Fleet, "replan", spy)
+    cfg = RunConfig(robots=12, method="vah", category="mixed", seed=2)
+    for planner, want in (("exact", None), ("bounded", base.BATCH_ORDERS)):
+        seen.clear()
+        res = api.run(cfg.model_copy(update={"planner": planner}))
+        assert res.status == "ok" and api.validate_trace(res.trace) == []
+        assert seen and set(seen) == {want}
+    assert base.BATCH_ORDERS == 2
 
 
 def test_replans_auto_is_local_from_100_robots_and_recorded():

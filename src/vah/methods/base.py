@@ -63,6 +63,12 @@ TRUTH, CLAIM, UNRESOLVED, SNAPSHOT, ORACLE = (
 )
 JOB, STANDOFF, IDLE, WAIT = Purpose.JOB, Purpose.STANDOFF, Purpose.IDLE, Purpose.WAIT
 
+# Orders a batch of `Fleet.plan` tries with the bounded planner (large fleets) before
+# its robots are planned one at a time: with 1000 robots on warehouse-20-40-10-2-1, 168
+# of 293 batches failed in all seven orders (7.1 of their 15.2 CPU s went to orders 3-7)
+# and 2 succeeded in the third or fourth (docs/semantics.md).
+BATCH_ORDERS = 2
+
 
 def wall_free_legs(grid: Grid, p: int, targets: tuple[int, ...]) -> list[int]:
     """The static length of each leg p -> targets[0] -> ... on F without walls (cached
@@ -507,8 +513,9 @@ class Fleet:
           does one whose targets are unreachable in F_i^plan with parked robots as walls.
         - Robots whose trajectory no longer serves them -- listed in ``fresh``, targets
           changed, or a failed replan earlier (stale) -- are planned together in the given
-          order by prioritized planning (`replan`). If that fails they are planned one at
-          a time below instead.
+          order by prioritized planning (`replan`; with the bounded planner of large
+          fleets in at most ``BATCH_ORDERS`` orders). If that fails they are planned one
+          at a time below instead.
         - The others, then any fresh robot the batch could not plan, are replanned one at
           a time against everyone else's current trajectory (an incremental reservation
           table: release one, plan, reserve). A safe trajectory (inside F_i^plan) is kept
@@ -542,7 +549,9 @@ class Fleet:
         must: set[int] = set()
         if batch:
             try:
-                self.replan(batch)
+                # the bounded planner (large fleets) tries at most BATCH_ORDERS orders
+                bounded = self.plan_weight != 1.0
+                self.replan(batch, max_orders=BATCH_ORDERS if bounded else None)
                 self.stale.difference_update(batch)
             except PlanFailure:
                 must = set(batch)
