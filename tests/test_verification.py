@@ -388,3 +388,28 @@ def test_standoff_visibility_memo_is_per_grid_and_claim():
     d = standoffs(g, vis, U2, U2, [free[0]] * 4, [], [0])
     assert set().union(*d.visible.values()) <= U2
     assert all(d.visible[u] == vis.seen_sets[u] & U2 for u in d.visible)
+
+
+def test_standoff_rows_read_like_the_dicts_they_replace():
+    """`standoffs` keeps d_i(u) as rows of the distance matrix (`_Row`): each reads as
+    the dict {u: d for feasible u} in stand-off order -- items, keys, lookups, ``in``,
+    ``len``, ``get``, equality -- and an absent robot or stand-off is absent."""
+    import numpy as np
+
+    from vah.verification.standoffs import _Rows
+    from vah.world import INF
+
+    rng = np.random.default_rng(5)
+    robots, us = [7, 3, 9], [40, 12, 33, 5]
+    mat = rng.integers(0, 9, size=(3, 4))
+    mat[rng.random((3, 4)) < 0.4] = INF
+    rows = _Rows(robots, us, mat.tolist())
+    for k, i in enumerate(robots):
+        want = {u: int(d) for u, d in zip(us, mat[k], strict=True) if d < INF}
+        got = rows[i]
+        assert list(got.items()) == list(want.items())
+        assert list(got) == list(want) and len(got) == len(want) and got == want
+        for u in [*us, 99]:
+            assert (u in got) == (u in want)
+            assert got.get(u) == want.get(u)
+    assert rows.get(4, {}) == {} and list(rows) == robots

@@ -10,11 +10,62 @@ prompt all use this one computation.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 
 from vah.sensing import Visibility
 from vah.world import INF, Grid
+
+
+class _Row(Mapping[int, int]):
+    """u -> d_i(u) over the feasible stand-offs of one robot, read from its row of the
+    distance matrix (``INF``: infeasible) in stand-off order, the order of a dict built
+    from it. Built only when asked: a close event with hundreds of idle robots asks
+    most rows only whether the robot's own cell is a stand-off."""
+
+    __slots__ = ("_col", "_row", "_us")
+
+    def __init__(self, us: list[int], col: dict[int, int], row: list[int]) -> None:
+        self._us, self._col, self._row = us, col, row
+
+    def __getitem__(self, u: int) -> int:
+        d = self._row[self._col[u]]
+        if d >= INF:
+            raise KeyError(u)
+        return d
+
+    def __contains__(self, u: object) -> bool:
+        j = self._col.get(u)  # type: ignore[call-overload]
+        return j is not None and self._row[j] < INF
+
+    def __iter__(self) -> Iterator[int]:
+        return (u for u, d in zip(self._us, self._row, strict=True) if d < INF)
+
+    def __len__(self) -> int:
+        return sum(1 for d in self._row if d < INF)
+
+    def items(self):  # one pass, not a lookup per key
+        return [(u, d) for u, d in zip(self._us, self._row, strict=True) if d < INF]
+
+
+class _Rows(Mapping[int, Mapping[int, int]]):
+    """robot -> its `_Row` (``Standoffs.dist`` as `standoffs` builds it)."""
+
+    __slots__ = ("_col", "_of", "_rows", "_us")
+
+    def __init__(self, robots: list[int], us: list[int], rows: list[list[int]]) -> None:
+        self._of = {i: k for k, i in enumerate(robots)}
+        self._us, self._rows = us, rows
+        self._col = {u: j for j, u in enumerate(us)}
+
+    def __getitem__(self, i: int) -> Mapping[int, int]:
+        return _Row(self._us, self._col, self._rows[self._of[i]])
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._of)
+
+    def __len__(self) -> int:
+        return len(self._of)
 
 
 @dataclass(frozen=True)
@@ -22,12 +73,12 @@ class Standoffs:
     """``visible[u]``: cells of U seen from u; ``dist[i][u]``: d_i(u) for feasible pairs."""
 
     visible: dict[int, frozenset[int]]
-    dist: dict[int, dict[int, int]]
+    dist: Mapping[int, Mapping[int, int]]
     # the robots in order and, per stand-off in ``visible`` order, d_i(u) of each (INF:
     # infeasible): what `by_standoff` reads without inverting ``dist``
     _columns: tuple[tuple[int, ...], list[int], list[tuple[int, ...]]] | None = None
 
-    def feasible(self, robot: int) -> dict[int, int]:
+    def feasible(self, robot: int) -> Mapping[int, int]:
         return self.dist.get(robot, {})
 
     def cells(self) -> list[int]:
@@ -41,7 +92,10 @@ class Standoffs:
         if cols is not None and cols[0] == tuple(robots):
             rs = cols[0]
             for u, col in zip(cols[1], cols[2], strict=True):
-                row = {i: d for i, d in zip(rs, col, strict=True) if d < INF}
+                if INF in col:
+                    row = {i: d for i, d in zip(rs, col, strict=True) if d < INF}
+                else:  # every robot reaches u (distances are exact or INF)
+                    row = dict(zip(rs, col, strict=True))
                 if row:
                     inv[u] = row
             return inv
@@ -64,7 +118,6 @@ def standoffs(
     U = frozenset(U)
     parked_cells = frozenset(pos[j] for j in parked)
     visible = _visible(grid, vis, U, Xt, parked_cells)
-    dist: dict[int, dict[int, int]] = {}
     walls_all = Xt | parked_cells
     robots = list(robots)
     us = list(visible)
@@ -76,10 +129,8 @@ def standoffs(
         mat = grid.distance_rows(ps, us, walls_all, walls_at="roots")
     else:
         mat = grid.distance_rows(us, ps, walls_all, walls_at="cols").T
-    for i, r in zip(robots, mat.tolist(), strict=True):
-        dist[i] = {u: d for u, d in zip(us, r, strict=True) if d < INF}
     columns = (tuple(robots), us, [tuple(c) for c in mat.T.tolist()])
-    return Standoffs(visible, dist, columns)
+    return Standoffs(visible, _Rows(robots, us, mat.tolist()), columns)
 
 
 _VISIBLE: list[tuple[Grid, Visibility, tuple, dict[int, frozenset[int]]]] = []
