@@ -460,3 +460,23 @@ def test_a_damaged_stored_allocation_is_one_line(tmp_path: Path) -> None:
         st.set_meta("allocation:3", "{not json")
         with pytest.raises(ExperimentError, match="stored allocation for N = 3"):
             allocation_records(st, {"allocator": "llm", "robots": [3]})
+
+
+@pytest.mark.parametrize("method", ["vah", "naive"])
+def test_snapshot_rerun_stops_after_t_h_and_draws_the_full_runs_frame(method):
+    """The report's snapshot re-runs one repetition only one step past t_H (a sweep at
+    1000 robots re-ran a whole VAH run for one frame): the frame at t_H it draws is the
+    one of the whole run."""
+    from vah.report.build import _snapshot_trace
+    from vah.runner import RunConfig, run
+
+    cfg = RunConfig(robots=12, seed=3, category="mixed", method=method)
+    full = run(cfg).trace
+    identity = {"allocator": "exact"}
+    row = {"status": "ok", "seed": 3, "t_H": full["t_H"], "category": "mixed"}
+    row |= {"robots": 12, "rep": 0, "true_fraction": 0.0, "claims": 1, "claim_every": 10}
+    snap = _snapshot_trace(identity, [row], [method])
+    assert snap is not None and snap["method"] == method
+    t = full["t_H"]
+    assert len(snap["steps"]) <= t + 2 < len(full["steps"])
+    assert snap["steps"][t] == full["steps"][t]

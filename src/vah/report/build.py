@@ -426,7 +426,9 @@ def _snapshot_trace(
     methods: Sequence[str],
     records: dict[int, dict] | None = None,
 ) -> dict | None:
-    """Re-run one repetition (Mixed at the largest N, rep 0 when present) to get a trace at t_H."""
+    """Re-run one repetition (Mixed at the largest N, rep 0 when present) to get a trace at
+    t_H: one step past it, not the whole run (the frame drawn is the same; its legend
+    then lists what the frame can show, not the glyphs of later steps)."""
     from vah.runner import RunConfig, run_methods
 
     ok = [r for r in reps if r["status"] == "ok" and r["seed"] is not None and r["t_H"] is not None]
@@ -447,7 +449,7 @@ def _snapshot_trace(
         rho=identity.get("rho", 2),
         verifier=identity.get("verifier", "deterministic"),
         operator=identity.get("operator", "compromised"),
-        max_steps=identity.get("max_steps", 3000),
+        max_steps=1,  # the figure draws t_H: one step past it is enough
         station_seed=identity.get("station_seed", 0),
         true_fraction=row_setting(r)[0],
         claims=row_setting(r)[1],
