@@ -21,7 +21,7 @@ WRITERS = {  # file -> functions allowed to assign .plan / .planned_for
         "stall",
         "keep_for_job",
         "replan",
-        "skip_replan",
+        "_errands_of",  # the waits of `replan` and `skip_replan`
         "_one_at_a_time",
     },
     "sim/engine.py": {"step"},  # the pickup leaves the pickup out of planned_for

@@ -326,15 +326,7 @@ class Fleet:
         plans them all, for a caller that reports the message (an infeasible run).
         ``max_orders`` plans at most that many orders (`plan_fleet`; same RNG)."""
         t = self.t
-        todo = []
-        for i in robots:
-            if self._has_errand(i):
-                todo.append(i)
-            else:
-                r = self.robots[i]
-                r.plan = Trajectory.wait(t, r.pos)
-                r.planned_for = ()
-                self.step.changed.add(i)
+        todo = self._errands_of(robots)
         if not todo:
             return
         table = self.table()  # every robot's reservation; the batch's are released
@@ -398,17 +390,22 @@ class Fleet:
         planning it: the robots with nothing to reach wait in place and the run's RNG
         advances as the failed orders would (`draw_failed_orders`); every other
         trajectory stays. The engine's backoff skips a replan of every mover so."""
+        draw_failed_orders(self.rng, len(self._errands_of(robots)))
+
+    def _errands_of(self, robots: list[int]) -> list[int]:
+        """The robots of a `replan` batch with something to reach; the others wait in
+        place from t (one loop for `replan` and `skip_replan`, which must leave the same)."""
         t = self.t
-        todo = 0
+        todo = []
         for i in robots:
             if self._has_errand(i):
-                todo += 1
+                todo.append(i)
             else:
                 r = self.robots[i]
                 r.plan = Trajectory.wait(t, r.pos)
                 r.planned_for = ()
                 self.step.changed.add(i)
-        draw_failed_orders(self.rng, todo)
+        return todo
 
     def replan_all(self, robots: list[int]) -> None:
         """`replan` of a whole fleet (t = 0, Naive Replan at t_H). Prioritized planning is
