@@ -212,3 +212,62 @@ def test_a_verifier_stuck_after_its_retries_gives_up_and_the_run_ends(monkeypatc
     ]
     assert gave_up and all(isinstance(e["robot"], int) for e in gave_up)
     assert validate_trace(res.trace) == []
+
+
+# runs whose close calls leave stand-offs out (found by trying the default layout)
+CLOSE_RUNS = [
+    (None, 12, "mixed", 0),
+    (None, 12, "kill", 1),
+    (None, 20, "mixed", 2),
+    (None, 20, "kill", 0),
+]
+
+
+def test_a_close_record_without_watched_only_standoffs_gets_the_same_answer():
+    """A close record offers only the stand-offs that see a cell no active verifier
+    watches (`_close_need`); each keeps its visible cells and reach, and the
+    deterministic module answers it exactly as it answers the record of every stand-off
+    of X_t, at every close call of several runs, some of which leave stand-offs out."""
+    from vah.methods import METHODS
+    from vah.methods.vah import VAH, build_record
+    from vah.runner import RunConfig, run
+    from vah.verification import DeterministicVerifier
+
+    seen = {"calls": 0, "narrowed": 0}
+
+    class Check(VAH):
+        def call(self, fleet, event, update, exclude=()):
+            if event == "E3":
+                args = (self.on_path, self.pricing, self.adapt_slack, self.lazy_on_path)
+                narrow = build_record(fleet, event, update, exclude, *args)
+                full = build_record(fleet, event, update, exclude, *args, narrow_close=False)
+                wide = {tuple(s.cell): s for s in full.standoffs}
+                # from the record alone: the stand-offs that see an unwatched cell of X_t
+                xt = {tuple(c) for c in full.claim} - {tuple(c) for c in full.observed}
+                others = [r for r in full.robots if r.role == "Verify" and r.id not in update]
+                open_ = xt - {tuple(c) for r in others for c in r.watch}
+                want = [
+                    u for u, w in wide.items() if not others or open_ & set(map(tuple, w.visible))
+                ]
+                assert [tuple(s.cell) for s in narrow.standoffs] == want, fleet.t
+                for s in narrow.standoffs:
+                    w = wide[tuple(s.cell)]
+                    assert (s.visible, s.reach) == (w.visible, w.reach)
+                v = DeterministicVerifier()
+                assert v.assign(narrow) == v.assign(full), fleet.t
+                seen["calls"] += 1
+                seen["narrowed"] += len(narrow.standoffs) < len(full.standoffs)
+            return super().call(fleet, event, update, exclude)
+
+    METHODS.register("vah-close-check", "test: VAH checking narrowed close records", Check)
+    try:
+        for layout, n, cat, seed in CLOSE_RUNS:
+            res = run(
+                RunConfig(
+                    layout=layout, robots=n, category=cat, seed=seed, method="vah-close-check"
+                )
+            )
+            assert res.status == "ok"
+    finally:
+        METHODS._specs.pop("vah-close-check", None)
+    assert seen["narrowed"] >= 3, seen

@@ -348,6 +348,20 @@ def _via_bound(g, p: int, targets: tuple[int, ...], maps: list[list[int]]) -> in
     return best
 
 
+def _close_need(fleet: Fleet, xt: frozenset[int], update: list[int]) -> frozenset[int] | None:
+    """The cells a close assignment can still serve: X_t minus the watches of the active
+    verifiers outside ``update`` (None: nobody watches, every stand-off counts). A watched
+    cell is resolved when its verifier arrives, so the deterministic module's close sends
+    robots only to stand-offs that see an unwatched one; the record leaves the others out
+    (each cost a BFS: most of a close record's stand-offs at the end of a large run)."""
+    upd = set(update)
+    watched: set[int] = set()
+    for j, r in enumerate(fleet.robots):
+        if r.role == Role.VERIFY and j not in upd and r.watch:
+            watched |= r.watch
+    return xt - watched if watched else None
+
+
 def _first_unresolved(fleet: Fleet, i: int) -> int | None:
     xt = fleet.Xt
     return next(
@@ -376,10 +390,13 @@ def build_record(
     pricing: str = "trusted",
     slack: int = 0,
     lazy_on_path: bool = False,
+    narrow_close: bool = True,
 ) -> VInput:
     """The input record of V from the fleet (never the operator's message). Built from
     the fleet's own state, so its parts are constructed without re-validation (every
-    field already has its declared type: cells are (x, y) tuples)."""
+    field already has its declared type: cells are (x, y) tuples). ``narrow_close``:
+    a close record offers only the stand-offs that see a cell no active verifier
+    watches (`_close_need`); False offers every stand-off of X_t."""
     g = fleet.grid
     xyl = _xy_table(g)  # cell id -> (x, y)
     xy = xyl.__getitem__
@@ -400,7 +417,16 @@ def build_record(
     so = (
         Standoffs({}, {})
         if event == "E1"
-        else standoffs(g, fleet.vis, xt, xt | fleet.known_real, fleet.positions(), parked, update)
+        else standoffs(
+            g,
+            fleet.vis,
+            xt,
+            xt | fleet.known_real,
+            fleet.positions(),
+            parked,
+            update,
+            _close_need(fleet, xt, update) if event == "E3" and narrow_close else None,
+        )
     )
     consequential = frozenset().union(*(q.cells & xt for q in unresolved_q if q.impact == 1))
     arrival: dict[int, dict[int, int]] = {}
