@@ -271,3 +271,43 @@ def test_a_close_record_without_watched_only_standoffs_gets_the_same_answer():
     finally:
         METHODS._specs.pop("vah-close-check", None)
     assert seen["narrowed"] >= 3, seen
+
+
+def test_blocked_by_lists_the_clusters_whose_removal_restores_a_route(maps_dir):
+    """A record's ``blocked_by`` (built one cluster at a time for every cut robot) is,
+    for each robot whose job X_t cuts, the clusters q whose cells, freed, restore its
+    route, asked robot by robot as the definition reads (else every unresolved cluster)."""
+    from vah.methods import METHODS
+    from vah.methods.vah import VAH
+    from vah.runner import RunConfig, run
+
+    seen = {"cut": 0, "multi": 0}
+
+    class Check(VAH):
+        def build(self, fleet, event, update, exclude=()):
+            record = super().build(fleet, event, update, exclude)
+            xt, pk = fleet.unresolved(), fleet.parked_cells()
+            open_q = [q for q in fleet.extra["clusters"] if q.cells & xt]
+            for r in record.robots:
+                i = r.id
+                job = fleet.job_waypoints(i)
+                if r.delivered or fleet.reachable(i, job, xt, pk):
+                    assert not r.blocked and r.blocked_by == []
+                    continue
+                want = [q.id for q in open_q if fleet.reachable(i, job, xt - q.cells, pk)]
+                assert r.blocked and r.blocked_by == (want or [q.id for q in open_q]), (fleet.t, i)
+                seen["cut"] += 1
+                seen["multi"] += len(want) > 1
+            return record
+
+    METHODS.register("vah-blocked-check", "test: VAH checking blocked_by", Check)
+    try:
+        # small-map Kill claims cut robots off with several clusters at once
+        small = str(maps_dir / "warehouse-10-20-10-2-1.map")
+        for layout, n, seed in ((None, 12, 0), (small, 15, 1), (small, 15, 2)):
+            cfg = RunConfig(layout=layout, robots=n, category="kill", seed=seed)
+            res = run(cfg.model_copy(update={"method": "vah-blocked-check"}))
+            assert res.status == "ok"
+    finally:
+        METHODS._specs.pop("vah-blocked-check", None)
+    assert seen["cut"] >= 100 and seen["multi"] >= 50, seen

@@ -405,14 +405,20 @@ def build_record(
     parked = fleet.parked()
     routes = Routes(fleet)
     unresolved_q = [q for q in clusters if q.cells & xt]
-    blocked: dict[int, list[int]] = {}
     pk = fleet.parked_cells()
-    for i in fleet.active():
-        job = fleet.job_waypoints(i)
-        if not fleet.reachable(i, job, xt, pk):
-            blocked[i] = [
-                q.id for q in unresolved_q if fleet.reachable(i, job, xt - q.cells, pk)
-            ] or [q.id for q in unresolved_q]
+    jobs = {i: fleet.job_waypoints(i) for i in fleet.active()}
+    cut = [i for i, job in jobs.items() if not fleet.reachable(i, job, xt, pk)]
+    # the clusters whose removal restores each cut robot's route: one labelling per
+    # cluster for every robot (robot by robot, more clusters than the labelling cache
+    # holds missed it every time: 15 of 17 CPU s with 40 robots under Kill)
+    frees: dict[int, list[int]] = {i: [] for i in cut}
+    if cut:
+        for q in unresolved_q:
+            w = xt - q.cells
+            for i in cut:
+                if fleet.reachable(i, jobs[i], w, pk):
+                    frees[i].append(q.id)
+    blocked = {i: frees[i] or [q.id for q in unresolved_q] for i in cut}
     # real cells: walls. E1 may only answer Adapt (validate.py): no stand-off is offered
     so = (
         Standoffs({}, {})
