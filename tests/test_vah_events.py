@@ -311,3 +311,67 @@ def test_blocked_by_lists_the_clusters_whose_removal_restores_a_route(maps_dir):
     finally:
         METHODS._specs.pop("vah-blocked-check", None)
     assert seen["cut"] >= 100 and seen["multi"] >= 50, seen
+
+
+def test_a_retry_record_walls_the_other_verifiers_standoffs(maps_dir):
+    """A retry's d_i(u) has the other verifiers' stand-offs as walls besides X_t, the
+    observed real cells and the parked robots (BFS from the robot as the oracle); a
+    stand-off behind one of them is not offered as reachable."""
+    from vah.methods import METHODS
+    from vah.methods.vah import VAH
+    from vah.runner import RunConfig, run
+    from vah.world import INF
+
+    seen = {"retries": 0, "pairs": 0}
+
+    class Check(VAH):
+        def build(self, fleet, event, update, exclude=()):
+            record = super().build(fleet, event, update, exclude)
+            if event != "retry":
+                return record
+            g, (i,) = fleet.grid, update
+            busy = {fleet.robots[j].standoff for j in self.active if j != i} - {None}
+            parked = {fleet.robots[j].pos for j in fleet.parked()} - {fleet.robots[i].pos}
+            walls = frozenset(fleet.unresolved() | fleet.known_real | parked | busy)
+            d = g.distances(fleet.robots[i].pos, walls)
+            for s in record.standoffs:
+                u = g.id(tuple(s.cell))
+                want = d[u] if d[u] < INF else None
+                assert s.reach.get(i) == want, (fleet.t, i, s.cell)
+                seen["pairs"] += 1
+            seen["retries"] += 1
+            return record
+
+    METHODS.register("vah-retry-check", "test: VAH checking retry records", Check)
+    try:
+        layout = str(maps_dir / "warehouse-10-20-10-2-1.map")
+        cfg = RunConfig(layout=layout, robots=100, category="kill", seed=2)
+        assert run(cfg.model_copy(update={"method": "vah-retry-check"})).status == "ok"
+    finally:
+        METHODS._specs.pop("vah-retry-check", None)
+    assert seen["retries"] >= 1 and seen["pairs"] >= 10, seen
+
+
+def test_a_robot_with_no_job_left_rests_off_the_stations_jobs_still_need(maps_dir):
+    """An idle robot the close event sent out whose watch is resolved on another robot's
+    drop-off does not park there for good (that job could never be delivered: this run
+    went to the step limit): it rests on the nearest cell that no job still needs, and
+    every job is delivered."""
+    from vah.runner import RunConfig, run
+
+    layout = str(maps_dir / "warehouse-10-20-10-2-1.map")
+    res = run(RunConfig(layout=layout, robots=50, category="kill", seed=7, method="vah"))
+    assert res.status == "ok" and validate_trace(res.trace) == []
+    tr = res.trace
+    aside = _events(tr, "rest_aside")
+    assert aside, "the run sends no robot aside"
+    done = {e["robot"]: e["t"] for e in _events(tr, "delivered")}
+    assert len(done) == 50
+    for e in aside:
+        i, cell, t = e["robot"], tuple(e["cell"]), e["t"]
+        assert done[i] <= t  # only a robot with no job left rests
+        # no robot still to deliver then has the cell as its drop-off
+        assert all(tuple(tr["dropoffs"][j]) != cell for j, tj in done.items() if tj > t)
+        # it ends there: its last planned cell in the trace
+        last = [s["plans"][str(i)] for s in tr["steps"] if str(i) in s.get("plans", {})]
+        assert last and tuple(last[-1][-1]) == cell

@@ -44,6 +44,21 @@ def test_standoffs_respect_walls_and_parked():
     assert so.dist[0][g.id((0, 0))] == 2
 
 
+def test_held_standoffs_are_walls_for_the_distances_only():
+    """``held`` (a retry's other verifiers' stand-offs) walls in a dead-end pocket: the
+    stand-off behind a held one is infeasible, the held one itself too; without
+    ``held`` both are reachable. The candidate list is the same either way."""
+    g = parse_map("type octile\nheight 4\nwidth 7\nmap\n.......\n@@@.@@@\n@@@.@@@\n@@@.@@@\n")
+    vis = visibility(g, 2)
+    U = {g.id((3, 3))}
+    pos = [g.id((0, 0))]
+    free = standoffs(g, vis, U, frozenset(U), pos, [], [0])
+    held = standoffs(g, vis, U, frozenset(U), pos, [], [0], held=frozenset({g.id((3, 1))}))
+    assert free.visible == held.visible and {g.id((3, 1)), g.id((3, 2))} <= set(held.visible)
+    assert free.dist[0][g.id((3, 2))] == 5 and free.dist[0][g.id((3, 1))] == 4
+    assert g.id((3, 2)) not in held.dist[0] and g.id((3, 1)) not in held.dist[0]
+
+
 @pytest.fixture(scope="module")
 def initial():
     cfg = RunConfig(robots=12, seed=2, category="mixed", method="vah")

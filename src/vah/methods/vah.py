@@ -56,6 +56,7 @@ from vah.verification.roles import Role
 from vah.world import INF
 
 MAX_RETRIES = 3
+ASIDE_TRIES = 64  # cells `VAH.rest` checks for walling nobody in, nearest first
 # adapt_slack without a bound: an Adapt robot keeps gamma_i while any detour can still start
 LAZY = 10**6
 
@@ -362,6 +363,18 @@ def _close_need(fleet: Fleet, xt: frozenset[int], update: list[int]) -> frozense
     return xt - watched if watched else None
 
 
+def needed_stations(fleet: Fleet) -> frozenset[int]:
+    """The stations a job still needs: the drop-off of every undelivered robot, and its
+    pickup while it has not picked up."""
+    out = set()
+    for r, j in zip(fleet.robots, fleet.jobs, strict=True):
+        if not r.delivered:
+            out.add(j.dropoff)
+            if not r.carrying:
+                out.add(j.pickup)
+    return frozenset(out)
+
+
 def _first_unresolved(fleet: Fleet, i: int) -> int | None:
     xt = fleet.Xt
     return next(
@@ -419,7 +432,16 @@ def build_record(
                 if fleet.reachable(i, jobs[i], w, pk):
                     frees[i].append(q.id)
     blocked = {i: frees[i] or [q.id for q in unresolved_q] for i in cut}
-    # real cells: walls. E1 may only answer Adapt (validate.py): no stand-off is offered
+    busy = [
+        u
+        for j in range(fleet.n)
+        if fleet.robots[j].role == Role.VERIFY and j not in update
+        for u in (fleet.robots[j].standoff,)
+        if u is not None
+    ]
+    # real cells: walls. E1 may only answer Adapt (validate.py): no stand-off is offered.
+    # A retry's d_i(u) has the other verifiers' stand-offs as walls: one of them can
+    # close the pocket a stand-off lies in for good (docs/semantics.md, "retry")
     so = (
         Standoffs({}, {})
         if event == "E1"
@@ -432,6 +454,7 @@ def build_record(
             parked,
             update,
             _close_need(fleet, xt, update) if event == "E3" and narrow_close else None,
+            frozenset(busy) if event == "retry" else frozenset(),
         )
     )
     consequential = frozenset().union(*(q.cells & xt for q in unresolved_q if q.impact == 1))
@@ -451,13 +474,6 @@ def build_record(
         us = [u for u in feas if not so.visible[u].isdisjoint(consequential)]
         a, d, x = routes.prices(i, us, [feas[u] for u in us], pricing)
         arrival[i], detour[i], excess[i] = (dict(zip(us, v, strict=True)) for v in (a, d, x))
-    busy = [
-        u
-        for j in range(fleet.n)
-        if fleet.robots[j].role == Role.VERIFY and j not in update
-        for u in (fleet.robots[j].standoff,)
-        if u is not None
-    ]
     upd = set(update)
     robots = []
     # parts that repeat from call to call, built once: records are read, never changed
@@ -673,6 +689,7 @@ class VAH:
         self.retries: dict[int, int] = {}
         self.excluded: dict[int, set[int]] = {}
         self.given_up: set[int] = set()  # cells whose verifier gave its watch up: E3 skips them
+        self.aside: dict[int, int] = {}  # robot -> the cell it rests on instead of a station
 
     # -- V calls -----------------------------------------------------------------
     rules = staticmethod(validate)  # the rules every answer is checked by (vah-plus has its own)
@@ -777,7 +794,8 @@ class VAH:
             elif r.delivered:  # Rest, or Adapt with nothing left: rests where it stands
                 r.belief = UNRESOLVED
                 r.role = Role.REST if Role(a.role) == Role.REST else Role.IDLE
-                fleet.set_target(i, IDLE)
+                if self.rest(fleet, i):
+                    todo.append(i)
             else:
                 r.role = Role.ADAPT
                 r.belief = UNRESOLVED
@@ -916,7 +934,51 @@ class VAH:
         todo = self.apply(fleet, self._call_on(fleet, "initial", update, open_q))
         fleet.plan(self._order(fleet, set(todo) | set(self._movers(fleet))), fresh=todo)
 
+    def rest(self, fleet: Fleet, i: int) -> bool:
+        """Robot i has no job left: it rests where it stands (SPEC), unless that is a
+        station a job still needs (`needed_stations`). Parked there for good, it would
+        keep that job from ever being delivered (Kill claims on the small map: 3 of 16
+        runs with 50 or 100 robots ran to the step limit, each with an idle robot that
+        the close event had sent out resting on the last robot's drop-off). It then goes
+        to the nearest cell it can reach that is no such station, no claimed cell and
+        no other robot's last cell, and from which it walls in no robot that can reach
+        its targets now (ties by cell id; the first `ASIDE_TRIES` such cells are
+        checked, else the nearest), and rests there. True: it moves (replan it)."""
+        r = fleet.robots[i]
+        self.aside.pop(i, None)
+        need = needed_stations(fleet)
+        if r.pos in need:
+            pk = fleet.parked_cells() - {r.pos}
+            avoid = need | fleet.Xt | pk | {o.plan.cells[-1] for o in fleet.robots if o is not r}
+            d = fleet.grid.distances(r.pos, frozenset(fleet.Xt | fleet.known_real | pk))
+            spots = sorted(
+                (d[c], c) for c in range(fleet.grid.size) if d[c] < INF and c not in avoid
+            )
+            if spots:
+                # the robots with a job that can reach it now, with i parked elsewhere
+                others = [j for j in fleet.active() if j != i and fleet.reachable(j, parked=pk)]
+                c = spots[0][1]
+                for _, x in spots[:ASIDE_TRIES]:
+                    if all(fleet.reachable(j, parked=pk | {x}) for j in others):
+                        c = x
+                        break
+                self.aside[i] = c
+                fleet.set_target(i, STANDOFF, (c,))
+                fleet.log("rest_aside", robot=i, cell=list(fleet.grid.cell(c)))
+                return True
+        fleet.set_target(i, IDLE)
+        return False
+
+    def _arrived_aside(self, fleet: Fleet) -> None:
+        """A robot sent aside (`rest`) rests once it stands on its cell."""
+        for i, c in list(self.aside.items()):
+            if fleet.robots[i].pos == c:
+                del self.aside[i]
+                fleet.set_target(i, IDLE)
+
     def update(self, fleet: Fleet, seen: frozenset[int]) -> None:
+        if self.aside:
+            self._arrived_aside(fleet)
         for e in fleet.step.events:
             if e["type"] == "delivered":
                 r = fleet.robots[e["robot"]]

@@ -161,7 +161,8 @@ class VAHPlus(VAH):
                 # a verifier with no job left rests where it stands, as after Adapt
                 if rs[i].purpose != IDLE:
                     rs[i].belief = UNRESOLVED
-                    fleet.set_target(i, IDLE)
+                    if self.rest(fleet, i):  # off a station a job still needs
+                        todo.append(i)
             elif role in (Role.ADAPT, Role.VERIFY) or purpose == STANDOFF:
                 fleet.set_target(i, JOB)  # back to its job on its own belief
                 todo.append(i)
