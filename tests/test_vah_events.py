@@ -313,43 +313,47 @@ def test_blocked_by_lists_the_clusters_whose_removal_restores_a_route(maps_dir):
     assert seen["cut"] >= 100 and seen["multi"] >= 50, seen
 
 
-def test_a_retry_record_walls_the_other_verifiers_standoffs(maps_dir):
-    """A retry's d_i(u) has the other verifiers' stand-offs as walls besides X_t, the
-    observed real cells and the parked robots (BFS from the robot as the oracle); a
-    stand-off behind one of them is not offered as reachable."""
+def test_close_and_retry_records_wall_the_other_verifiers_standoffs(maps_dir):
+    """At the close event and at a retry, d_i(u) has the other active verifiers'
+    stand-offs as walls besides X_t, the observed real cells and the parked robots (BFS
+    from each robot as the oracle): a stand-off in a pocket behind one is not offered
+    as reachable (with 1000 robots on the large map the close event kept sending idle
+    robots into such pockets, and 20 of them gave up)."""
     from vah.methods import METHODS
     from vah.methods.vah import VAH
     from vah.runner import RunConfig, run
     from vah.world import INF
 
-    seen = {"retries": 0, "pairs": 0}
+    seen = {"E3": 0, "retry": 0, "pairs": 0, "busy": 0}
 
     class Check(VAH):
         def build(self, fleet, event, update, exclude=()):
             record = super().build(fleet, event, update, exclude)
-            if event != "retry":
+            if event not in ("E3", "retry"):
                 return record
-            g, (i,) = fleet.grid, update
-            busy = {fleet.robots[j].standoff for j in self.active if j != i} - {None}
-            parked = {fleet.robots[j].pos for j in fleet.parked()} - {fleet.robots[i].pos}
-            walls = frozenset(fleet.unresolved() | fleet.known_real | parked | busy)
-            d = g.distances(fleet.robots[i].pos, walls)
-            for s in record.standoffs:
-                u = g.id(tuple(s.cell))
-                want = d[u] if d[u] < INF else None
-                assert s.reach.get(i) == want, (fleet.t, i, s.cell)
-                seen["pairs"] += 1
-            seen["retries"] += 1
+            g = fleet.grid
+            busy = {fleet.robots[j].standoff for j in self.active if j not in update} - {None}
+            for i in update:
+                parked = {fleet.robots[j].pos for j in fleet.parked()} - {fleet.robots[i].pos}
+                walls = frozenset(fleet.unresolved() | fleet.known_real | parked)
+                d = g.distances(fleet.robots[i].pos, walls | busy)
+                for s in record.standoffs:
+                    u = g.id(tuple(s.cell))
+                    assert s.reach.get(i) == (d[u] if d[u] < INF else None), (fleet.t, i, u)
+                    seen["pairs"] += 1
+            seen[event] += 1
+            seen["busy"] += bool(busy)
             return record
 
-    METHODS.register("vah-retry-check", "test: VAH checking retry records", Check)
+    METHODS.register("vah-held-check", "test: VAH checking close and retry records", Check)
     try:
         layout = str(maps_dir / "warehouse-10-20-10-2-1.map")
         cfg = RunConfig(layout=layout, robots=100, category="kill", seed=2)
-        assert run(cfg.model_copy(update={"method": "vah-retry-check"})).status == "ok"
+        assert run(cfg.model_copy(update={"method": "vah-held-check"})).status == "ok"
     finally:
-        METHODS._specs.pop("vah-retry-check", None)
-    assert seen["retries"] >= 1 and seen["pairs"] >= 10, seen
+        METHODS._specs.pop("vah-held-check", None)
+    # (no pocket is walled in here; the busy stand-offs themselves are the walls checked)
+    assert seen["E3"] >= 5 and seen["retry"] >= 1 and seen["busy"] >= 5, seen
 
 
 def test_a_robot_with_no_job_left_rests_off_the_stations_jobs_still_need(maps_dir):

@@ -440,8 +440,8 @@ def build_record(
         if u is not None
     ]
     # real cells: walls. E1 may only answer Adapt (validate.py): no stand-off is offered.
-    # A retry's d_i(u) has the other verifiers' stand-offs as walls: one of them can
-    # close the pocket a stand-off lies in for good (docs/semantics.md, "retry")
+    # A close or retry record's d_i(u) has the other verifiers' stand-offs as walls: one
+    # of them can close the pocket a stand-off lies in for good (docs/semantics.md)
     so = (
         Standoffs({}, {})
         if event == "E1"
@@ -454,7 +454,7 @@ def build_record(
             parked,
             update,
             _close_need(fleet, xt, update) if event == "E3" and narrow_close else None,
-            frozenset(busy) if event == "retry" else frozenset(),
+            frozenset(busy) if event in ("E3", "retry") else frozenset(),
         )
     )
     consequential = frozenset().union(*(q.cells & xt for q in unresolved_q if q.impact == 1))

@@ -119,7 +119,7 @@ def standoffs(
     """C_t for ``U`` and the given ``robots`` (those that may be dispatched). ``need``:
     only the stand-offs that see a cell of it (each still lists every cell of U it sees);
     the close event's record offers no stand-off that sees only watched cells. ``held``:
-    more walls for d_i(u) (a retry's record: the other verifiers' stand-offs, each held
+    more walls for d_i(u) (close and retry records: the other verifiers' stand-offs, each held
     for good once its verifier is there)."""
     U = frozenset(U)
     parked_cells = frozenset(pos[j] for j in parked)
