@@ -318,7 +318,7 @@ def test_close_and_retry_records_wall_the_other_verifiers_standoffs(maps_dir):
     stand-offs as walls besides X_t, the observed real cells and the parked robots (BFS
     from each robot as the oracle): a stand-off in a pocket behind one is not offered
     as reachable (with 1000 robots on the large map the close event kept sending idle
-    robots into such pockets, and 20 of them gave up)."""
+    robots into such pockets, and 20-23 of them gave up)."""
     from vah.methods import METHODS
     from vah.methods.vah import VAH
     from vah.runner import RunConfig, run
