@@ -349,17 +349,13 @@ def _via_bound(g, p: int, targets: tuple[int, ...], maps: list[list[int]]) -> in
     return best
 
 
-def _close_need(fleet: Fleet, xt: frozenset[int], update: list[int]) -> frozenset[int] | None:
-    """The cells a close assignment can still serve: X_t minus the watches of the active
-    verifiers outside ``update`` (None: nobody watches, every stand-off counts). A watched
-    cell is resolved when its verifier arrives, so the deterministic module's close sends
-    robots only to stand-offs that see an unwatched one; the record leaves the others out
-    (each cost a BFS: most of a close record's stand-offs at the end of a large run)."""
-    upd = set(update)
-    watched: set[int] = set()
-    for j, r in enumerate(fleet.robots):
-        if r.role == Role.VERIFY and j not in upd and r.watch:
-            watched |= r.watch
+def _close_need(xt: frozenset[int], watched: set[int]) -> frozenset[int] | None:
+    """The cells a close assignment can still serve: X_t minus the cells ``watched`` by
+    the active verifiers outside the record's update (None: nobody watches, every
+    stand-off counts). A watched cell is resolved when its verifier arrives, so the
+    deterministic module's close sends robots only to stand-offs that see an unwatched
+    one; the record leaves the others out (each cost a BFS: most of a close record's
+    stand-offs at the end of a large run)."""
     return xt - watched if watched else None
 
 
@@ -432,13 +428,10 @@ def build_record(
                 if fleet.reachable(i, jobs[i], w, pk):
                     frees[i].append(q.id)
     blocked = {i: frees[i] or [q.id for q in unresolved_q] for i in cut}
-    busy = [
-        u
-        for j in range(fleet.n)
-        if fleet.robots[j].role == Role.VERIFY and j not in update
-        for u in (fleet.robots[j].standoff,)
-        if u is not None
-    ]
+    upd = set(update)
+    # the active verifiers outside the update: their stand-offs and watches
+    others = [r for j, r in enumerate(fleet.robots) if r.role == Role.VERIFY and j not in upd]
+    busy = [r.standoff for r in others if r.standoff is not None]
     # real cells: walls. E1 may only answer Adapt (validate.py): no stand-off is offered.
     # A close or retry record's d_i(u) has the other verifiers' stand-offs as walls: one
     # of them can close the pocket a stand-off lies in for good (docs/semantics.md)
@@ -453,7 +446,9 @@ def build_record(
             fleet.positions(),
             parked,
             update,
-            _close_need(fleet, xt, update) if event == "E3" and narrow_close else None,
+            _close_need(xt, set().union(*(r.watch for r in others if r.watch)))
+            if event == "E3" and narrow_close
+            else None,
             frozenset(busy) if event in ("E3", "retry") else frozenset(),
         )
     )
@@ -474,7 +469,6 @@ def build_record(
         us = [u for u in feas if not so.visible[u].isdisjoint(consequential)]
         a, d, x = routes.prices(i, us, [feas[u] for u in us], pricing)
         arrival[i], detour[i], excess[i] = (dict(zip(us, v, strict=True)) for v in (a, d, x))
-    upd = set(update)
     robots = []
     # parts that repeat from call to call, built once: records are read, never changed
     memo = fleet._record_memo
@@ -755,6 +749,7 @@ class VAH:
         g = fleet.grid
         todo = []
         onp = {tuple(s.cell): s.on_path for s in self._record.standoffs}
+        need: frozenset[int] | None = None  # `needed_stations`, once a robot rests
         for a in answer.assignments:
             i = a.robot
             r = fleet.robots[i]
@@ -794,7 +789,9 @@ class VAH:
             elif r.delivered:  # Rest, or Adapt with nothing left: rests where it stands
                 r.belief = UNRESOLVED
                 r.role = Role.REST if Role(a.role) == Role.REST else Role.IDLE
-                if self.rest(fleet, i):
+                if need is None:  # no answer changes a job's progress
+                    need = needed_stations(fleet)
+                if self.rest(fleet, i, need):
                     todo.append(i)
             else:
                 r.role = Role.ADAPT
@@ -934,7 +931,7 @@ class VAH:
         todo = self.apply(fleet, self._call_on(fleet, "initial", update, open_q))
         fleet.plan(self._order(fleet, set(todo) | set(self._movers(fleet))), fresh=todo)
 
-    def rest(self, fleet: Fleet, i: int) -> bool:
+    def rest(self, fleet: Fleet, i: int, need: frozenset[int] | None = None) -> bool:
         """Robot i has no job left: it rests where it stands (SPEC), unless that is a
         station a job still needs (`needed_stations`). Parked there for good, it would
         keep that job from ever being delivered (Kill claims on the small map: 3 of 16
@@ -943,10 +940,12 @@ class VAH:
         to the nearest cell it can reach that is no such station, no claimed cell and
         no other robot's last cell, and from which it walls in no robot that can reach
         its targets now (ties by cell id; the first `ASIDE_TRIES` such cells are
-        checked, else the nearest), and rests there. True: it moves (replan it)."""
+        checked, else the nearest), and rests there. True: it moves (replan it).
+        ``need``: `needed_stations` when the caller has it (one answer rests hundreds)."""
         r = fleet.robots[i]
         self.aside.pop(i, None)
-        need = needed_stations(fleet)
+        if need is None:
+            need = needed_stations(fleet)
         if r.pos in need:
             pk = fleet.parked_cells() - {r.pos}
             avoid = need | fleet.Xt | pk | {o.plan.cells[-1] for o in fleet.robots if o is not r}
@@ -959,7 +958,8 @@ class VAH:
                 others = [j for j in fleet.active() if j != i and fleet.reachable(j, parked=pk)]
                 c = spots[0][1]
                 for _, x in spots[:ASIDE_TRIES]:
-                    if all(fleet.reachable(j, parked=pk | {x}) for j in others):
+                    px = pk | {x}
+                    if all(fleet.reachable(j, parked=px) for j in others):
                         c = x
                         break
                 self.aside[i] = c

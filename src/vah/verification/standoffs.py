@@ -119,14 +119,14 @@ def standoffs(
     """C_t for ``U`` and the given ``robots`` (those that may be dispatched). ``need``:
     only the stand-offs that see a cell of it (each still lists every cell of U it sees);
     the close event's record offers no stand-off that sees only watched cells. ``held``:
-    more walls for d_i(u) (close and retry records: the other verifiers' stand-offs, each held
-    for good once its verifier is there)."""
+    more walls for d_i(u) (close and retry records: the other verifiers' stand-offs,
+    each held for good once its verifier is there)."""
     U = frozenset(U)
     parked_cells = frozenset(pos[j] for j in parked)
     visible = _visible(grid, vis, U, Xt, parked_cells)
     if need is not None:
         visible = {u: v for u, v in visible.items() if not v.isdisjoint(need)}
-    walls_all = Xt | parked_cells | held if held else Xt | parked_cells
+    walls_all = Xt | parked_cells | held
     robots = list(robots)
     us = list(visible)
     ps = [pos[i] for i in robots]
