@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
+
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import vah.planning.astar as astar
 from vah.planning import PlanFailure, Request, ReservationTable, Trajectory, plan_fleet, plan_path
 from vah.world.grid import Grid
 
@@ -65,6 +69,23 @@ def check_traj(g, tr: Trajectory, tab: ReservationTable, walls, start, t0, wps):
     assert tr.last == wps[-1] and k == len(wps) - 1
 
 
+BACKENDS = ["compiled", "python"]
+
+
+@contextlib.contextmanager
+def search_backend(name: str):
+    """plan_path with its compiled loop (`vah.planning._sipp`) or its Python loop."""
+    old = astar._native
+    if name == "python":
+        astar._native = None
+    elif old is None:
+        pytest.skip("the compiled search is not built (VAH_NATIVE=0)")
+    try:
+        yield
+    finally:
+        astar._native = old
+
+
 @st.composite
 def scenarios(draw):
     w = draw(st.integers(3, 7))
@@ -98,11 +119,13 @@ def scenarios(draw):
     return g, tab, s, wps, walls
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @settings(max_examples=300, deadline=None)
 @given(scenarios())
-def test_planner_is_conflict_free_and_as_early_as_brute_force(sc):
+def test_planner_is_conflict_free_and_as_early_as_brute_force(backend, sc):
     g, tab, s, wps, walls = sc
-    tr = plan_path(g, s, 0, wps, tab, walls)
+    with search_backend(backend):
+        tr = plan_path(g, s, 0, wps, tab, walls)
     want = brute(g, s, 0, list(wps), tab, walls, 3 * g.size + tab.horizon_end + 2)
     if want is None:
         assert tr is None
@@ -112,13 +135,15 @@ def test_planner_is_conflict_free_and_as_early_as_brute_force(sc):
     assert (tr.end, tr.moves()) == want
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @settings(max_examples=300, deadline=None)
 @given(scenarios(), st.sampled_from([1.5, 2.0, 3.0]))
-def test_bounded_planner_is_valid_and_within_its_weight_of_brute_force(sc, w):
+def test_bounded_planner_is_valid_and_within_its_weight_of_brute_force(backend, sc, w):
     """The bounded planner (RunConfig.planner): a valid trajectory exactly when one
     exists, arriving at most w times as late as the earliest (weighted A*)."""
     g, tab, s, wps, walls = sc
-    tr = plan_path(g, s, 0, wps, tab, walls, weight=w)
+    with search_backend(backend):
+        tr = plan_path(g, s, 0, wps, tab, walls, weight=w)
     want = brute(g, s, 0, list(wps), tab, walls, 3 * g.size + tab.horizon_end + 2)
     if want is None:
         assert tr is None
@@ -128,14 +153,14 @@ def test_bounded_planner_is_valid_and_within_its_weight_of_brute_force(sc, w):
     assert want[0] <= tr.end <= w * want[0]
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @settings(max_examples=300, deadline=None)
 @given(scenarios(), st.sampled_from([1.0, 2.0]))
-def test_the_early_hold_check_changes_no_answer(sc, w):
+def test_the_early_hold_check_changes_no_answer(backend, sc, w):
     """With the hold checks (`_goal_sealed`, `_holds_allow`) asked at the first and
     second expansion, not after `SEAL_AFTER` and `RELAX_AFTER`, the planner still
     agrees with brute force; and neither check rules out a trajectory brute force
     finds (they are necessary conditions)."""
-    import vah.planning.astar as astar
 
     g, tab, s, wps, walls = sc
     want = brute(g, s, 0, list(wps), tab, walls, 3 * g.size + tab.horizon_end + 2)
@@ -147,7 +172,8 @@ def test_the_early_hold_check_changes_no_answer(sc, w):
     old = astar.SEAL_AFTER, astar.RELAX_AFTER
     astar.SEAL_AFTER, astar.RELAX_AFTER = 1, 2
     try:
-        tr = plan_path(g, s, 0, wps, tab, walls, weight=w)
+        with search_backend(backend):
+            tr = plan_path(g, s, 0, wps, tab, walls, weight=w)
     finally:
         astar.SEAL_AFTER, astar.RELAX_AFTER = old
     assert (tr is None) == (want is None)
@@ -159,7 +185,6 @@ def test_the_hold_check_sees_a_door_held_before_the_robot_can_pass():
     """The sealed room below: held from t = 4 the door cannot be reached in time (the
     check says no); held from t = 9 it can, unless the door is a wall of the robot or
     the robot must first visit (6, 0) (then it reaches the door at t = 10)."""
-    import vah.planning.astar as astar
 
     w, h = 7, 4
     blocked = [False] * w + [c != 3 for c in range(w)] + [False] * w + [False] * w
@@ -177,7 +202,6 @@ def test_the_goal_pocket_check_proves_a_parked_door_and_nothing_else():
     """A corridor 0-1-2-3-4 bound for 4: a robot holds 3 from t = 2, before the robot
     can pass (it reaches 3 at t = 3 at the earliest): sealed. Held from t = 4, it can
     pass; with a pocket larger than `SEAL_CELLS`, or the goal the start, no proof."""
-    import vah.planning.astar as astar
 
     g = Grid(5, 1, [False] * 5)
     for hold_from, sealed in ((2, True), (3, True), (4, False)):

@@ -29,15 +29,27 @@ bounds every search (a failing one included) to t <= horizon_end.
 
 from __future__ import annotations
 
+import os
 from bisect import bisect_left, bisect_right
 from collections import deque
 from heapq import heappop, heappush
+from typing import Any
 
 from vah.planning.reservations import ReservationTable
 from vah.planning.trajectory import Trajectory
 from vah.world.grid import INF, Grid
 
 STATS = {"searches": 0, "expanded": 0}
+
+# The compiled search loop (``_sipp.c``, built at install when a C compiler is there):
+# the same labels, keys, heap order and pruning as the loop below, so the same
+# trajectory (tested). VAH_NATIVE=0 runs the Python loop.
+_native: Any = None
+if os.environ.get("VAH_NATIVE", "1") != "0":
+    try:
+        import vah.planning._sipp as _native
+    except ImportError:  # built without a compiler: the Python loop
+        _native = None
 _M = 1 << 21
 _MM = _M * _M  # key = ((t + h_time) * _M + m + h_moves) * _M + (_M - 1 - t)
 
@@ -339,6 +351,24 @@ def plan_path(
     ht0 = htime(start, t0, leg)
     if ht0 >= INF:
         return None
+
+    if _native is not None:
+        sid0 = (bisect_right(tget(start, ()), t0) * L1 + leg) * n + start
+        kind, cells, exp, fc, fl = _native.search(
+            nbr, n, walls, table.times, ff, lastv, eres, dh, tail_h, wp, E, legd,
+            gb, span, t0, t_last, horizon, wd, wn, start, leg, ht0, h0, sid0, goal,
+            lambda: _goal_sealed(grid, start, t0, goal, ff, walls, dh[-1][start]),
+            lambda: _holds_allow(grid, start, t0, wp, ff, walls),
+            static_rest, SEAL_AFTER, RELAX_AFTER,
+        )  # fmt: skip
+        STATS["expanded"] += exp
+        if kind == 0:
+            return None
+        if kind == 2:
+            rest = static_rest(fc, fl)
+            assert rest is not None  # it was found
+            cells.extend(rest)
+        return Trajectory(t0, tuple(cells))
 
     # Safe-interval search: a label is (cell, arrival time t, moves m, leg) in one
     # safe interval of its cell (between two reserved times); waiting inside the

@@ -1,0 +1,630 @@
+/* The main loop of vah.planning.astar.plan_path, compiled (optional).
+ *
+ * A line-for-line translation of the Python loop in astar.py: the same labels, the
+ * same keys (computed exactly, in 128-bit integers), the same heap order (key, then
+ * label id: a total order, so any binary heap pops the same sequence as heapq) and
+ * the same Pareto pruning. It reads the reservation table's Python objects in place
+ * (no copy per call) and returns the same trajectory; tests compare the two searches
+ * on random instances and on whole runs. The Python search stays the reference and
+ * the fallback (VAH_NATIVE=0, or no C compiler at install time).
+ *
+ * search(nbr, n, walls, times, ff, lastv, eres, dh, tail_h, wp, E, legd, gb, span,
+ *        t0, t_last, horizon, wd, wn, start, leg0, ht0, h0, sid0, goal,
+ *        sealed, holds, static_rest, seal_after, relax_after)
+ *   -> (kind, cells, expanded, cell, leg)
+ * kind 0: no trajectory; 1: a goal label; 2: a label completed by the static rest
+ * (the caller appends static_rest(cell, leg)). cells: start .. the label's cell, waits
+ * included (None when kind is 0).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef long long ll;
+typedef __int128 i128;
+
+#define INF_ ((ll)1 << 30)
+#define M_ ((ll)1 << 21)
+
+/* ---- per-grid buffers kept across calls (generation stamps: no clearing) ---- */
+static PyObject *g_nbr = NULL; /* the neighbours tuple the CSR below was built from */
+static ll g_n = 0;
+static int32_t *g_off = NULL, *g_adj = NULL;
+static uint32_t *g_tstamp = NULL, g_tgen = 0; /* times[c] looked up in this call */
+static PyObject **g_tval = NULL;               /* borrowed: times[c] or NULL */
+static PyObject *g_walls = NULL;               /* the walls g_wall was built from */
+static uint8_t *g_wall = NULL;
+
+static int prepare_grid(PyObject *nbr, ll n) {
+    if (nbr == g_nbr && n == g_n) return 0;
+    if (!PyTuple_Check(nbr) || PyTuple_GET_SIZE(nbr) != n) {
+        PyErr_SetString(PyExc_TypeError, "neighbours must be a tuple of n tuples");
+        return -1;
+    }
+    ll total = 0;
+    for (ll c = 0; c < n; c++) {
+        PyObject *row = PyTuple_GET_ITEM(nbr, c);
+        if (!PyTuple_Check(row)) {
+            PyErr_SetString(PyExc_TypeError, "neighbours[c] must be a tuple");
+            return -1;
+        }
+        total += PyTuple_GET_SIZE(row);
+    }
+    int32_t *off = malloc(sizeof(int32_t) * (n + 1));
+    int32_t *adj = malloc(sizeof(int32_t) * (total > 0 ? total : 1));
+    uint32_t *ts = calloc(n > 0 ? n : 1, sizeof(uint32_t));
+    PyObject **tv = calloc(n > 0 ? n : 1, sizeof(PyObject *));
+    uint8_t *wl = calloc(n > 0 ? n : 1, 1);
+    if (!off || !adj || !ts || !tv || !wl) {
+        free(off), free(adj), free(ts), free(tv), free(wl);
+        PyErr_NoMemory();
+        return -1;
+    }
+    ll k = 0;
+    for (ll c = 0; c < n; c++) {
+        PyObject *row = PyTuple_GET_ITEM(nbr, c);
+        off[c] = (int32_t)k;
+        for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(row); i++)
+            adj[k++] = (int32_t)PyLong_AsLongLong(PyTuple_GET_ITEM(row, i));
+    }
+    off[n] = (int32_t)k;
+    if (PyErr_Occurred()) {
+        free(off), free(adj), free(ts), free(tv), free(wl);
+        return -1;
+    }
+    free(g_off), free(g_adj), free(g_tstamp), free(g_tval), free(g_wall);
+    g_off = off, g_adj = adj, g_tstamp = ts, g_tval = tv, g_wall = wl;
+    g_tgen = 0;
+    Py_XDECREF(g_walls);
+    g_walls = NULL;
+    Py_INCREF(nbr);
+    Py_XDECREF(g_nbr);
+    g_nbr = nbr;
+    g_n = n;
+    return 0;
+}
+
+static int prepare_walls(PyObject *walls) {
+    if (walls == g_walls) return 0; /* a frozenset, kept alive by the reference below */
+    memset(g_wall, 0, (size_t)g_n);
+    PyObject *it = PyObject_GetIter(walls);
+    if (!it) return -1;
+    PyObject *x;
+    while ((x = PyIter_Next(it)) != NULL) {
+        ll v = PyLong_AsLongLong(x);
+        Py_DECREF(x);
+        if (v >= 0 && v < g_n) g_wall[v] = 1;
+    }
+    Py_DECREF(it);
+    if (PyErr_Occurred()) {
+        Py_XDECREF(g_walls);
+        g_walls = NULL;
+        return -1;
+    }
+    Py_XDECREF(g_walls);
+    g_walls = NULL;
+    if (PyFrozenSet_CheckExact(walls)) { /* immutable: the map stays right while it lives */
+        Py_INCREF(walls);
+        g_walls = walls;
+    }
+    return 0;
+}
+
+/* times.get(c): a borrowed list or NULL, looked up once per call and cell */
+static inline PyObject *times_get(PyObject *times, ll c) {
+    if (g_tstamp[c] == g_tgen) return g_tval[c];
+    PyObject *key = PyLong_FromLongLong(c);
+    PyObject *v = key ? PyDict_GetItemWithError(times, key) : NULL;
+    Py_XDECREF(key);
+    g_tstamp[c] = g_tgen;
+    g_tval[c] = v;
+    return v;
+}
+
+#define LI(list, i) PyLong_AsLongLong(PyList_GET_ITEM((list), (i)))
+
+/* bisect_right / bisect_left over a sorted Python list of ints */
+static inline Py_ssize_t bis_right(PyObject *ts, ll x) {
+    Py_ssize_t lo = 0, hi = PyList_GET_SIZE(ts);
+    while (lo < hi) {
+        Py_ssize_t mid = (lo + hi) >> 1;
+        if (x < LI(ts, mid)) hi = mid;
+        else lo = mid + 1;
+    }
+    return lo;
+}
+static inline Py_ssize_t bis_left(PyObject *ts, ll x) {
+    Py_ssize_t lo = 0, hi = PyList_GET_SIZE(ts);
+    while (lo < hi) {
+        Py_ssize_t mid = (lo + hi) >> 1;
+        if (LI(ts, mid) < x) lo = mid + 1;
+        else hi = mid;
+    }
+    return lo;
+}
+
+/* ---- the heap: (key, lid), a total order ---- */
+typedef struct {
+    i128 key;
+    ll lid;
+} HItem;
+
+typedef struct {
+    HItem *a;
+    Py_ssize_t len, cap;
+} Heap;
+
+static inline int hless(const HItem *x, const HItem *y) {
+    return x->key < y->key || (x->key == y->key && x->lid < y->lid);
+}
+
+static int hpush(Heap *h, i128 key, ll lid) {
+    if (h->len == h->cap) {
+        Py_ssize_t nc = h->cap ? h->cap * 2 : 256;
+        HItem *na = realloc(h->a, sizeof(HItem) * nc);
+        if (!na) return -1;
+        h->a = na, h->cap = nc;
+    }
+    Py_ssize_t i = h->len++;
+    HItem it = {key, lid};
+    while (i > 0) {
+        Py_ssize_t p = (i - 1) >> 1;
+        if (!hless(&it, &h->a[p])) break;
+        h->a[i] = h->a[p];
+        i = p;
+    }
+    h->a[i] = it;
+    return 0;
+}
+
+static HItem hpop(Heap *h) {
+    HItem top = h->a[0];
+    HItem last = h->a[--h->len];
+    Py_ssize_t i = 0, n = h->len;
+    for (;;) {
+        Py_ssize_t l = 2 * i + 1;
+        if (l >= n) break;
+        Py_ssize_t r = l + 1, s = (r < n && hless(&h->a[r], &h->a[l])) ? r : l;
+        if (!hless(&h->a[s], &last)) break;
+        h->a[i] = h->a[s];
+        i = s;
+    }
+    if (n > 0) h->a[i] = last;
+    return top;
+}
+
+/* ---- labels: struct arrays; states: open addressing sid -> head of a list ---- */
+typedef struct {
+    ll t, m;
+    int32_t cell, leg, parent, next; /* next: the state's previous label (its Pareto set) */
+    uint8_t alive;
+} Label;
+
+typedef struct {
+    Label *a;
+    Py_ssize_t len, cap;
+} Labels;
+
+static int lpush(Labels *L, int32_t cell, ll t, ll m, int32_t leg, int32_t parent) {
+    if (L->len == L->cap) {
+        Py_ssize_t nc = L->cap ? L->cap * 2 : 256;
+        Label *na = realloc(L->a, sizeof(Label) * nc);
+        if (!na) return -1;
+        L->a = na, L->cap = nc;
+    }
+    Label *x = &L->a[L->len++];
+    x->cell = cell, x->t = t, x->m = m, x->leg = leg, x->parent = parent, x->next = -1;
+    x->alive = 1;
+    return 0;
+}
+
+typedef struct {
+    ll *keys;
+    int32_t *vals;
+    Py_ssize_t cap, used; /* cap: a power of two; key -1 marks an empty slot */
+} Map;
+
+static inline size_t mhash(ll k) {
+    uint64_t x = (uint64_t)k * 0x9E3779B97F4A7C15ULL;
+    return (size_t)(x ^ (x >> 29));
+}
+
+static int minit(Map *m, Py_ssize_t cap) {
+    m->cap = cap, m->used = 0;
+    m->keys = malloc(sizeof(ll) * cap);
+    m->vals = malloc(sizeof(int32_t) * cap);
+    if (!m->keys || !m->vals) return -1;
+    memset(m->keys, 0xff, sizeof(ll) * cap);
+    return 0;
+}
+
+/* the slot of k (found, or the empty slot where it belongs) */
+static inline Py_ssize_t mslot(const Map *m, ll k) {
+    size_t mask = (size_t)m->cap - 1, i = mhash(k) & mask;
+    while (m->keys[i] != -1 && m->keys[i] != k) i = (i + 1) & mask;
+    return (Py_ssize_t)i;
+}
+
+static int mgrow(Map *m) {
+    Map b;
+    if (minit(&b, m->cap * 2) < 0) {
+        free(b.keys), free(b.vals);
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < m->cap; i++)
+        if (m->keys[i] != -1) {
+            Py_ssize_t s = mslot(&b, m->keys[i]);
+            b.keys[s] = m->keys[i];
+            b.vals[s] = m->vals[i];
+        }
+    b.used = m->used;
+    free(m->keys), free(m->vals);
+    *m = b;
+    return 0;
+}
+
+/* ---- the search ---- */
+typedef struct {
+    PyObject *dh, *E, *legd;
+    ll t0, span, gb, L;
+} HT;
+
+/* htime of astar.py: the arrival bound through the remaining legs' free times */
+static inline ll htime(const HT *h, ll c, ll t, ll leg) {
+    ll tau = t + LI(PyList_GET_ITEM(h->dh, leg), c);
+    for (ll k = leg; k < h->L - 1; k++) {
+        ll i = tau - h->t0;
+        if (i < h->span) tau = LI(PyList_GET_ITEM(h->E, k), i);
+        if (tau >= INF_) return INF_;
+        tau += LI(h->legd, k);
+    }
+    return (tau > h->gb ? tau : h->gb) - t;
+}
+
+static int call_bool(PyObject *f, int *out) {
+    PyObject *r = PyObject_CallNoArgs(f);
+    if (!r) return -1;
+    int b = PyObject_IsTrue(r);
+    Py_DECREF(r);
+    if (b < 0) return -1;
+    *out = b;
+    return 0;
+}
+
+/* edge reservation test: key in eres */
+static inline int in_dict(PyObject *d, ll key) {
+    PyObject *k = PyLong_FromLongLong(key);
+    if (!k) return -1;
+    int r = PyDict_Contains(d, k);
+    Py_DECREF(k);
+    return r;
+}
+
+static PyObject *search(PyObject *self, PyObject *args) {
+    PyObject *nbr, *walls, *times, *ff, *lastv, *eres, *dh, *tail_h, *wp, *E, *legd;
+    PyObject *sealed, *holds, *static_rest;
+    ll n, gb, span, t0, t_last, horizon, wd, wn, start, leg0, ht0, h0, sid0, goal;
+    ll seal_after, relax_after;
+    if (!PyArg_ParseTuple(args, "OLOO!O!O!O!O!O!O!O!O!LLLLLLLLLLLLLOOOLL", &nbr, &n, &walls,
+                          &PyDict_Type, &times, &PyList_Type, &ff, &PyList_Type, &lastv,
+                          &PyDict_Type, &eres, &PyList_Type, &dh, &PyList_Type, &tail_h,
+                          &PyList_Type, &wp, &PyList_Type, &E, &PyList_Type, &legd, &gb, &span,
+                          &t0, &t_last, &horizon, &wd, &wn, &start, &leg0, &ht0, &h0, &sid0,
+                          &goal, &sealed, &holds, &static_rest, &seal_after, &relax_after))
+        return NULL;
+    if (PyList_GET_SIZE(dh) != PyList_GET_SIZE(wp) || PyList_GET_SIZE(tail_h) <= PyList_GET_SIZE(wp) ||
+        PyList_GET_SIZE(E) + 1 < PyList_GET_SIZE(wp) || PyList_GET_SIZE(legd) + 1 < PyList_GET_SIZE(wp) ||
+        PyList_GET_SIZE(ff) != n || PyList_GET_SIZE(lastv) != n) {
+        PyErr_SetString(PyExc_ValueError, "search: inconsistent sizes");
+        return NULL;
+    }
+    for (Py_ssize_t i = 0; i < PyList_GET_SIZE(dh); i++)
+        if (!PyList_Check(PyList_GET_ITEM(dh, i)) || PyList_GET_SIZE(PyList_GET_ITEM(dh, i)) != n) {
+            PyErr_SetString(PyExc_TypeError, "search: dh must hold lists of n ints");
+            return NULL;
+        }
+    for (Py_ssize_t i = 0; i < PyList_GET_SIZE(E); i++)
+        if (!PyList_Check(PyList_GET_ITEM(E, i)) || PyList_GET_SIZE(PyList_GET_ITEM(E, i)) < span) {
+            PyErr_SetString(PyExc_TypeError, "search: E must hold lists of span ints");
+            return NULL;
+        }
+    if (prepare_grid(nbr, n) < 0 || prepare_walls(walls) < 0) return NULL;
+    if (++g_tgen == 0) { /* stamps wrapped: clear them */
+        memset(g_tstamp, 0, sizeof(uint32_t) * (size_t)n);
+        g_tgen = 1;
+    }
+    const ll L = PyList_GET_SIZE(wp), L1 = L + 1, nn = n * n, L1n = L1 * n;
+    const i128 M = M_, M1 = M_ - 1, wdM = (i128)wd * M_, wnM = (i128)wn * M_;
+    HT ht = {dh, E, legd, t0, span, gb, L};
+    PyObject **ffv = ((PyListObject *)ff)->ob_item;
+    PyObject **lastvv = ((PyListObject *)lastv)->ob_item;
+    const ll ffgoal = PyLong_AsLongLong(ffv[goal]);
+
+    Heap heap = {NULL, 0, 0};
+    Labels lab = {NULL, 0, 0};
+    Map labels;
+    ll *arr_a = NULL, *arr_j = NULL;
+    Py_ssize_t arr_cap = 0;
+    PyObject *result = NULL;
+    ll expanded = 0, check_at = seal_after, found = -1, static_from = -1;
+    int err = 0;
+    if (minit(&labels, 1024) < 0) goto nomem;
+    if (lpush(&lab, (int32_t)start, t0, 0, (int32_t)leg0, -1) < 0) goto nomem;
+    {
+        Py_ssize_t s = mslot(&labels, sid0);
+        labels.keys[s] = sid0, labels.vals[s] = 0, labels.used = 1;
+    }
+    if (hpush(&heap, ((((i128)t0 * wd + (i128)ht0 * wn) * M + h0) * M + (M1 - t0)), 0) < 0)
+        goto nomem;
+
+    while (heap.len) {
+        HItem top = hpop(&heap);
+        ll lid = top.lid;
+        if (lid < 0) { /* a static completion */
+            if (!(lid & 1)) {
+                static_from = (-2 - lid) >> 1;
+                break;
+            }
+            ll sl = (-1 - lid) >> 1;
+            Label *s = &lab.a[sl];
+            ll c = s->cell, t = s->t, m = s->m, lg = s->leg;
+            PyObject *rest = PyObject_CallFunction(static_rest, "LL", c, lg);
+            if (!rest) goto fail;
+            if (rest == Py_None) {
+                Py_DECREF(rest);
+                continue;
+            }
+            ll rem = (ll)PyObject_Length(rest);
+            Py_DECREF(rest);
+            if (rem < 0) goto fail;
+            if (rem == LI(PyList_GET_ITEM(dh, lg), c) + LI(tail_h, lg)) {
+                static_from = sl;
+                break;
+            }
+            if (t + rem <= horizon &&
+                hpush(&heap, (((i128)(t + rem) * wd * M + m + rem) * M + (M1 - t)), -2 - 2 * sl) < 0)
+                goto nomem;
+            continue;
+        }
+        if (!lab.a[lid].alive) continue;
+        lab.a[lid].alive = 0;
+        const ll c = lab.a[lid].cell, t = lab.a[lid].t, m = lab.a[lid].m, leg = lab.a[lid].leg;
+        if (leg == L) {
+            found = lid;
+            break;
+        }
+        expanded++;
+        if (expanded == check_at) {
+            int b;
+            if (check_at == seal_after) {
+                check_at = relax_after;
+                if (call_bool(sealed, &b) < 0) goto fail;
+                if (b) break;
+            } else {
+                check_at = -1;
+                if (call_bool(holds, &b) < 0) goto fail;
+                if (!b) break;
+            }
+        }
+        PyObject *dl = PyList_GET_ITEM(dh, leg);
+        const ll tl = LI(tail_h, leg);
+        if (t >= t_last) {
+            ll rem = LI(dl, c) + tl;
+            if (rem < INF_ && t + rem <= horizon &&
+                hpush(&heap, (((((i128)t * wd + (i128)rem * wn) * M + m + rem) * M + (M1 - t))),
+                      -1 - 2 * lid) < 0)
+                goto nomem;
+            continue;
+        }
+        if (t >= horizon) continue;
+        PyObject *ts = times_get(times, c);
+        ll e = INF_;
+        if (ts) {
+            Py_ssize_t k = bis_right(ts, t);
+            if (k < PyList_GET_SIZE(ts)) e = LI(ts, k) - 1;
+        }
+        ll ffc = PyLong_AsLongLong(ffv[c]);
+        if (ffc <= e) e = ffc - 1;
+        const ll amax = e < horizon ? e + 1 : horizon;
+        const ll nm = m + 1;
+        const ll wleg = LI(wp, leg);
+        const int last_leg = leg == L - 1, two_left = leg == L - 2;
+        PyObject *E_leg = NULL;
+        ll legd_leg = 0;
+        if (two_left) {
+            E_leg = PyList_GET_ITEM(E, leg);
+            legd_leg = LI(legd, leg);
+        }
+        const ll legn = leg * n;
+        for (int32_t q = g_off[c]; q < g_off[c + 1]; q++) {
+            const ll nx = g_adj[q];
+            if (g_wall[nx]) continue;
+            ll h = 0;
+            if (nx != wleg) {
+                h = LI(dl, nx) + tl;
+                if (h >= INF_) continue;
+            }
+            PyObject *tn = times_get(times, nx);
+            const ll ffn = PyLong_AsLongLong(ffv[nx]);
+            ll a = t + 1;
+            Py_ssize_t na = 0;
+            if (arr_cap == 0) {
+                arr_cap = 64;
+                arr_a = malloc(sizeof(ll) * arr_cap);
+                arr_j = malloc(sizeof(ll) * arr_cap);
+                if (!arr_a || !arr_j) goto nomem;
+            }
+            if (tn == NULL) {
+                if (a > amax || a >= ffn) continue;
+                arr_a[0] = a, arr_j[0] = 0, na = 1;
+            } else {
+                /* the earliest arrival in every safe interval of nx that departures
+                   from c in [t + 1, amax] reach */
+                Py_ssize_t j = bis_left(tn, a), ln = PyList_GET_SIZE(tn);
+                const ll sk = nx * n + c - nn;
+                while (a <= amax && a < ffn) {
+                    if (j < ln && LI(tn, j) == a) {
+                        a++, j++;
+                        continue;
+                    }
+                    ll iend = j < ln ? LI(tn, j) - 1 : INF_;
+                    if (ffn <= iend) iend = ffn - 1;
+                    const ll lim = iend < amax ? iend : amax;
+                    while (a <= lim) {
+                        int r = in_dict(eres, a * nn + sk);
+                        if (r < 0) goto fail;
+                        if (!r) break;
+                        a++;
+                    }
+                    if (a <= lim) {
+                        if (na == arr_cap) {
+                            Py_ssize_t nc = arr_cap * 2;
+                            ll *x = realloc(arr_a, sizeof(ll) * nc);
+                            if (!x) goto nomem;
+                            arr_a = x;
+                            x = realloc(arr_j, sizeof(ll) * nc);
+                            if (!x) goto nomem;
+                            arr_j = x, arr_cap = nc;
+                        }
+                        arr_a[na] = a, arr_j[na] = j, na++;
+                    }
+                    if (j >= ln) break;
+                    a = LI(tn, j);
+                }
+            }
+            for (Py_ssize_t r = 0; r < na; r++) {
+                const ll a = arr_a[r], j = arr_j[r];
+                ll nleg, htv, sid;
+                if (nx == wleg) {
+                    nleg = leg;
+                    while (nleg < L - 1 && nx == LI(wp, nleg)) nleg++;
+                    if (nleg == L - 1 && nx == goal && ffgoal >= INF_ &&
+                        PyLong_AsLongLong(lastvv[goal]) <= a)
+                        nleg = L;
+                    if (nleg == L) {
+                        h = htv = 0;
+                    } else {
+                        h = LI(PyList_GET_ITEM(dh, nleg), nx) + LI(tail_h, nleg);
+                        htv = htime(&ht, nx, a, nleg);
+                    }
+                    if (h >= INF_) continue;
+                    sid = (j * L1 + nleg) * n + nx;
+                } else {
+                    nleg = leg;
+                    if (last_leg) {
+                        htv = a + h >= gb ? h : gb - a;
+                    } else if (two_left) {
+                        ll tau = a + LI(dl, nx);
+                        if (tau - t0 < span) {
+                            tau = LI(E_leg, tau - t0);
+                            if (tau >= INF_) continue;
+                        }
+                        tau += legd_leg;
+                        htv = (tau > gb ? tau : gb) - a;
+                    } else {
+                        htv = htime(&ht, nx, a, leg);
+                    }
+                    sid = j * L1n + legn + nx;
+                }
+                if (htv >= INF_) continue;
+                Py_ssize_t s = mslot(&labels, sid);
+                const int32_t nlab = (int32_t)lab.len;
+                if (labels.keys[s] == -1) {
+                    labels.keys[s] = sid;
+                    labels.vals[s] = nlab;
+                    if (++labels.used * 2 > labels.cap && mgrow(&labels) < 0) goto nomem;
+                    if (lpush(&lab, (int32_t)nx, a, nm, (int32_t)nleg, (int32_t)lid) < 0)
+                        goto nomem;
+                } else {
+                    int dominated = 0;
+                    for (int32_t o = labels.vals[s]; o >= 0; o = lab.a[o].next)
+                        if (lab.a[o].t <= a && lab.a[o].m <= nm) {
+                            dominated = 1;
+                            break;
+                        }
+                    if (dominated) continue;
+                    /* drop the labels the new one dominates, then add it */
+                    int32_t head = -1, tailq = -1;
+                    for (int32_t o = labels.vals[s]; o >= 0;) {
+                        int32_t nxt = lab.a[o].next;
+                        if (a <= lab.a[o].t && nm <= lab.a[o].m) {
+                            lab.a[o].alive = 0;
+                        } else {
+                            if (tailq < 0) head = o;
+                            else lab.a[tailq].next = o;
+                            tailq = o;
+                        }
+                        o = nxt;
+                    }
+                    if (lpush(&lab, (int32_t)nx, a, nm, (int32_t)nleg, (int32_t)lid) < 0)
+                        goto nomem;
+                    if (tailq >= 0) lab.a[tailq].next = nlab;
+                    else head = nlab;
+                    labels.vals[s] = head;
+                }
+                if (hpush(&heap, (((i128)a * wdM + (i128)htv * wnM + nm + h) * M + M1 - a),
+                          nlab) < 0)
+                    goto nomem;
+            }
+        }
+        if (PyErr_Occurred()) goto fail;
+    }
+    if (PyErr_Occurred()) goto fail;
+    {
+        ll kind = 0, fin = -1;
+        if (found >= 0) kind = 1, fin = found;
+        else if (static_from >= 0) kind = 2, fin = static_from;
+        if (kind == 0) {
+            result = Py_BuildValue("(LOLLL)", 0LL, Py_None, expanded, -1LL, -1LL);
+        } else {
+            /* the cells after the start, last first, then reversed */
+            Py_ssize_t cnt = 1;
+            for (ll id = fin; id > 0; id = lab.a[id].parent) {
+                Label *x = &lab.a[id], *p = &lab.a[x->parent];
+                cnt += 1 + (x->t - 1 > p->t ? x->t - 1 - p->t : 0);
+            }
+            PyObject *cells = PyList_New(cnt);
+            if (!cells) goto fail;
+            Py_ssize_t pos = cnt - 1;
+            for (ll id = fin; id > 0; id = lab.a[id].parent) {
+                Label *x = &lab.a[id], *p = &lab.a[x->parent];
+                PyList_SET_ITEM(cells, pos--, PyLong_FromLong(x->cell));
+                for (ll w = x->t - 1 - p->t; w > 0; w--)
+                    PyList_SET_ITEM(cells, pos--, PyLong_FromLong(p->cell));
+            }
+            PyList_SET_ITEM(cells, pos, PyLong_FromLongLong(start));
+            for (Py_ssize_t i = 0; i < cnt; i++)
+                if (!PyList_GET_ITEM(cells, i)) {
+                    Py_DECREF(cells);
+                    goto fail;
+                }
+            result = Py_BuildValue("(LNLLL)", kind, cells, expanded, (ll)lab.a[fin].cell,
+                                   (ll)lab.a[fin].leg);
+        }
+    }
+    goto done;
+nomem:
+    PyErr_NoMemory();
+fail:
+    err = 1;
+done:
+    free(heap.a), free(lab.a), free(labels.keys), free(labels.vals), free(arr_a), free(arr_j);
+    if (err) {
+        Py_XDECREF(result);
+        return NULL;
+    }
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"search", search, METH_VARARGS, "The safe-interval search loop of plan_path."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_sipp",
+                                    "Compiled main loop of vah.planning.astar.plan_path.", -1,
+                                    methods};
+
+PyMODINIT_FUNC PyInit__sipp(void) { return PyModule_Create(&module); }

@@ -1,0 +1,141 @@
+"""The compiled search loop (`vah.planning._sipp`) gives what the Python loop gives.
+
+The Python loop in `vah.planning.astar.plan_path` is the reference (and the brute-force
+tests in test_planner.py run both); here the two are compared on random instances
+larger than brute force can check, and on whole runs, trace for trace.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import vah.planning.astar as astar
+from vah.planning import ReservationTable, Trajectory, plan_path
+from vah.world.grid import Grid
+
+needs_native = pytest.mark.skipif(
+    astar._native is None, reason="the compiled search is not built (VAH_NATIVE=0)"
+)
+
+
+def test_the_compiled_search_is_built_unless_turned_off():
+    """CI builds the extension (gcc is there): a silent fall-back to the Python loop
+    would only show as a slower planner, so it is asserted."""
+    if os.environ.get("VAH_NATIVE", "1") == "0":
+        assert astar._native is None
+    else:
+        assert astar._native is not None, "vah.planning._sipp was not built"
+
+
+@st.composite
+def instances(draw):
+    w, h = draw(st.integers(4, 14)), draw(st.integers(3, 10))
+    bl = draw(st.lists(st.booleans(), min_size=w * h, max_size=w * h))
+    blocked = [b and i % 4 == 1 for i, b in enumerate(bl)]
+    g = Grid(w, h, blocked)
+    free = g.free_ids()
+    tab = ReservationTable(g.size)
+    for _ in range(draw(st.integers(0, 12))):
+        c = draw(st.sampled_from(free))
+        cells = [c]
+        for _ in range(draw(st.integers(0, 20))):
+            c = draw(st.sampled_from((c, c, *g.neighbours[c])))
+            cells.append(c)
+        tab.reserve(Trajectory(draw(st.integers(0, 6)), tuple(cells)), hold=draw(st.booleans()))
+    t0 = draw(st.integers(0, 4))
+    s = draw(st.sampled_from(free))
+    wps = tuple(draw(st.lists(st.sampled_from(free), min_size=1, max_size=3)))
+    walls = frozenset(draw(st.lists(st.sampled_from(free), max_size=6))) - {s}
+    weight = draw(st.sampled_from([1.0, 1.5, 2.0]))
+    return g, tab, s, t0, wps, walls, weight
+
+
+def _both(g, tab, s, t0, wps, walls, weight, horizon=None):
+    out = []
+    for native in (astar._native, None):
+        old = astar._native
+        astar._native = native
+        before = astar.STATS["expanded"]
+        try:
+            tr = plan_path(g, s, t0, wps, tab, walls, horizon=horizon, weight=weight)
+        finally:
+            astar._native = old
+        out.append((None if tr is None else (tr.t0, tr.cells), astar.STATS["expanded"] - before))
+    return out
+
+
+@needs_native
+@settings(max_examples=400, deadline=None)
+@given(instances(), st.sampled_from([None, 6, 25]))
+def test_the_compiled_loop_returns_the_python_loops_trajectory(case, horizon):
+    """Same trajectory (or the same None) and the same number of expansions: the two
+    loops visit the same labels in the same order."""
+    compiled, python = _both(*case, horizon=horizon)
+    assert compiled == python
+
+
+@needs_native
+def test_the_compiled_loop_matches_on_a_crowded_movingai_instance(maps_dir):
+    """100 robots planned one after another on warehouse-10-20-10-2-1, each against
+    the trajectories before it: long queues, static completions and failures."""
+    from vah.world.grid import read_map
+
+    g = read_map(maps_dir / "warehouse-10-20-10-2-1.map")
+    free = g.free_ids()
+    import random
+
+    rng = random.Random(7)
+    tabs = {True: ReservationTable(g.size), False: ReservationTable(g.size)}
+    used: set[int] = set()
+    nfound = 0
+    for _ in range(100):
+        s = rng.choice([c for c in free[:4000] if c not in used])
+        used.add(s)
+        wps = (rng.choice(free[:1500]), rng.choice(free))
+        got = {}
+        for native, tab in tabs.items():
+            old = astar._native
+            astar._native = old if native else None
+            try:
+                got[native] = plan_path(g, s, 0, wps, tab, weight=1.5)
+            finally:
+                astar._native = old
+        a, b = got[True], got[False]
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert a.cells == b.cells
+            nfound += 1
+            tabs[True].reserve(a)
+            tabs[False].reserve(b)
+    assert nfound >= 50  # the instance does exercise the search
+
+
+@needs_native
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["-n", "12", "-c", "kill", "-m", "vah", "-s", "6", "--claims", "3"],
+        ["--layout", "{maps}/warehouse-10-20-10-2-1.map", "-n", "60", "-c", "mixed", "-m", "vah"],
+    ],
+)
+def test_whole_runs_give_the_same_trace_with_either_loop(tmp_path, maps_dir, args):
+    """The CLI under VAH_NATIVE=1 and VAH_NATIVE=0: byte-identical traces."""
+    args = [a.format(maps=maps_dir) for a in args]
+    traces = []
+    for flag in ("1", "0"):
+        out = tmp_path / f"t{flag}.json"
+        env = dict(os.environ, VAH_NATIVE=flag)
+        subprocess.run(
+            [sys.executable, "-m", "vah", "run", *args, "--trace", str(out)],
+            check=True,
+            env=env,
+            capture_output=True,
+        )
+        traces.append(out.read_bytes())
+    assert traces[0] == traces[1]
