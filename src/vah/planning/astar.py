@@ -29,6 +29,7 @@ bounds every search (a failing one included) to t <= horizon_end.
 
 from __future__ import annotations
 
+import importlib
 import os
 from bisect import bisect_left, bisect_right
 from collections import deque
@@ -47,7 +48,7 @@ STATS = {"searches": 0, "expanded": 0}
 _native: Any = None
 if os.environ.get("VAH_NATIVE", "1") != "0":
     try:
-        import vah.planning._sipp as _native
+        _native = importlib.import_module("vah.planning._sipp")
     except ImportError:  # built without a compiler: the Python loop
         _native = None
 _M = 1 << 21
