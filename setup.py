@@ -1,7 +1,8 @@
-"""The optional compiled search (vah.planning._sipp); everything else is in pyproject.toml.
+"""The optional compiled hot loops; everything else is in pyproject.toml.
 
-Without a C compiler the build skips it (``optional=True``) and the planner runs its
-Python search, which gives the same trajectories (docs/semantics.md, "Compiled search").
+vah.planning._sipp is the planner's search loop, vah.world._grid the BFS distance
+maps. Without a C compiler the build skips them (``optional=True``) and the Python
+code runs, which gives the same results (docs/semantics.md, Planner).
 """
 
 from setuptools import Extension, setup
@@ -12,7 +13,15 @@ setup(
             "vah.planning._sipp",
             ["src/vah/planning/_sipp.c"],
             extra_compile_args=["-O2"],
+            depends=["src/vah/world/_csr.h"],
             optional=True,
-        )
+        ),
+        Extension(
+            "vah.world._grid",
+            ["src/vah/world/_grid.c"],
+            extra_compile_args=["-O2"],
+            depends=["src/vah/world/_csr.h"],
+            optional=True,
+        ),
     ]
 )

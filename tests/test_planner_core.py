@@ -3,9 +3,11 @@ repaired from a cached one, the compiled BFS, and the reservation table."""
 
 from __future__ import annotations
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import vah.world.grid as grid_mod
 from vah.world.grid import INF, Grid
 
 
@@ -88,6 +90,46 @@ def test_compiled_bfs_array_is_the_python_bfs(maps_dir, seed, nwalls):
     arr = g._bfs_array(goal, walls)
     assert arr.dtype == np.int32
     assert arr.tolist() == g._bfs_python(goal, walls)
+
+
+@pytest.mark.skipif(grid_mod._native is None, reason="vah.world._grid is not built")
+@settings(max_examples=200, deadline=None)
+@given(_grid_and_walls(), st.booleans())
+def test_the_compiled_bfs_is_the_python_bfs(case, same_walls_object):
+    """`vah.world._grid.bfs`: the list and its int32 bytes are the Python BFS map, on
+    any grid and walls; asked again with the same or an equal walls object (its walls
+    bitmap is kept by identity) and after other walls, the answer stays right."""
+    from array import array
+
+    g, goal, old, new = case
+    for walls in (old, new, old if same_walls_object else frozenset(old)):
+        if g.blocked[goal] or goal in walls:
+            continue
+        lst, raw = grid_mod._native.bfs(g.neighbours, g.size, goal, walls)
+        want = g._bfs_python(goal, walls)
+        assert lst == want
+        assert array("i", raw).tolist() == want
+
+
+@pytest.mark.skipif(grid_mod._native is None, reason="vah.world._grid is not built")
+def test_the_compiled_bfs_on_the_movingai_maps_and_two_grids_in_turn(maps_dir):
+    """Two grids asked in turn (the CSR is rebuilt for each) on the large map's walls."""
+    import random
+
+    from vah.world import read_map
+
+    rng = random.Random(3)
+    grids = [
+        read_map(maps_dir / f) for f in ("warehouse-10-20-10-2-1.map", "warehouse-20-40-10-2-1.map")
+    ]
+    for k in range(6):
+        g = grids[k % 2]
+        free = g.free_ids()
+        walls = frozenset(rng.sample(free, 400))
+        goal = rng.choice([c for c in free if c not in walls])
+        lst, _ = grid_mod._native.bfs(g.neighbours, g.size, goal, walls)
+        assert lst == g._bfs_python(goal, walls)
+        assert g._bfs(goal, walls)[0] == lst  # what Grid uses
 
 
 def _rows_scipy(g: Grid, roots, cols, walls, walls_at):

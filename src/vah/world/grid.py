@@ -7,6 +7,8 @@ column, as in the MovingAI ``.map`` format.
 
 from __future__ import annotations
 
+import importlib
+import os
 from array import array
 from collections import OrderedDict, deque
 from collections.abc import Iterable
@@ -19,6 +21,16 @@ from vah.errors import LayoutError, short_repr
 from vah.files import limit, read_text
 
 Cell = tuple[int, int]
+
+# The compiled BFS (``_grid.c``, built at install when a C compiler is there): the same
+# maps (a BFS distance is unique; tested), built as lists without a per-cell int object.
+# VAH_NATIVE=0 uses scipy's BFS and the Python loop.
+_native: Any = None
+if os.environ.get("VAH_NATIVE", "1") != "0":
+    try:
+        _native = importlib.import_module("vah.world._grid")
+    except ImportError:  # built without a compiler
+        _native = None
 INF = 1 << 30  # fits int32: the compact distance cache stores it as is
 HOT_MAPS = 400  # the hot distance cache holds this many maps, or HOT_FLOOR entries if more,
 HOT_FLOOR = 4_000_000  # (small grids: thousands of maps) ...
@@ -190,7 +202,10 @@ class Grid:
             st.move_to_end(goal)
             return m
         hit = self._dist_cache.get((goal, frozenset()))
-        if hit is None and self.size >= CSGRAPH_FROM and not self.blocked[goal]:
+        if hit is None and self.size >= CSGRAPH_FROM and not self.blocked[goal] and _native:
+            m = array("i")
+            m.frombytes(_native.bfs(self.neighbours, self.size, goal, frozenset())[1])
+        elif hit is None and self.size >= CSGRAPH_FROM and not self.blocked[goal]:
             m = array("i")  # the compiled BFS's int32 array as is (no list in between)
             m.frombytes(self._bfs_array(goal, frozenset()).astype("int32", copy=False).tobytes())
         else:
@@ -391,6 +406,13 @@ class Grid:
         """The BFS map as a list, and its int32 array when the compiled BFS made one."""
         if self.blocked[goal] or goal in walls:
             return [INF] * self.size, None
+        if _native is not None:
+            lst, raw = _native.bfs(self.neighbours, self.size, goal, walls)
+            if self.size < CSGRAPH_FROM:
+                return lst, None  # (as the Python BFS: demoted maps copy the list)
+            arr = array("i")
+            arr.frombytes(raw)
+            return lst, arr
         if self.size >= CSGRAPH_FROM:
             arr = self._bfs_array(goal, walls)
             return arr.tolist(), arr

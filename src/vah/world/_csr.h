@@ -1,0 +1,99 @@
+/* The grid's 4-neighbour lists as a CSR, and a walls bitmap, kept across calls.
+ * Included by the compiled modules (each keeps its own copy). prepare_grid rebuilds
+ * them when the neighbours tuple changes (a new Grid), prepare_walls when the walls
+ * object does (a frozenset is kept alive by the reference held, so its identity
+ * stands for its content). */
+#ifndef VAH_CSR_H
+#define VAH_CSR_H
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef long long ll;
+
+static PyObject *g_nbr = NULL; /* the neighbours tuple the CSR below was built from */
+static ll g_n = 0;
+static int32_t *g_off = NULL, *g_adj = NULL;
+static uint32_t *g_tstamp = NULL, g_tgen = 0; /* the search: times[c] looked up this call */
+static PyObject **g_tval = NULL;               /* the search: borrowed times[c] or NULL */
+static PyObject *g_walls = NULL;               /* the walls g_wall was built from */
+static uint8_t *g_wall = NULL;
+
+static int prepare_grid(PyObject *nbr, ll n) {
+    if (nbr == g_nbr && n == g_n) return 0;
+    if (!PyTuple_Check(nbr) || PyTuple_GET_SIZE(nbr) != n) {
+        PyErr_SetString(PyExc_TypeError, "neighbours must be a tuple of n tuples");
+        return -1;
+    }
+    ll total = 0;
+    for (ll c = 0; c < n; c++) {
+        PyObject *row = PyTuple_GET_ITEM(nbr, c);
+        if (!PyTuple_Check(row)) {
+            PyErr_SetString(PyExc_TypeError, "neighbours[c] must be a tuple");
+            return -1;
+        }
+        total += PyTuple_GET_SIZE(row);
+    }
+    int32_t *off = malloc(sizeof(int32_t) * (n + 1));
+    int32_t *adj = malloc(sizeof(int32_t) * (total > 0 ? total : 1));
+    uint32_t *ts = calloc(n > 0 ? n : 1, sizeof(uint32_t));
+    PyObject **tv = calloc(n > 0 ? n : 1, sizeof(PyObject *));
+    uint8_t *wl = calloc(n > 0 ? n : 1, 1);
+    if (!off || !adj || !ts || !tv || !wl) {
+        free(off), free(adj), free(ts), free(tv), free(wl);
+        PyErr_NoMemory();
+        return -1;
+    }
+    ll k = 0;
+    for (ll c = 0; c < n; c++) {
+        PyObject *row = PyTuple_GET_ITEM(nbr, c);
+        off[c] = (int32_t)k;
+        for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(row); i++)
+            adj[k++] = (int32_t)PyLong_AsLongLong(PyTuple_GET_ITEM(row, i));
+    }
+    off[n] = (int32_t)k;
+    if (PyErr_Occurred()) {
+        free(off), free(adj), free(ts), free(tv), free(wl);
+        return -1;
+    }
+    free(g_off), free(g_adj), free(g_tstamp), free(g_tval), free(g_wall);
+    g_off = off, g_adj = adj, g_tstamp = ts, g_tval = tv, g_wall = wl;
+    g_tgen = 0;
+    Py_XDECREF(g_walls);
+    g_walls = NULL;
+    Py_INCREF(nbr);
+    Py_XDECREF(g_nbr);
+    g_nbr = nbr;
+    g_n = n;
+    return 0;
+}
+
+static int prepare_walls(PyObject *walls) {
+    if (walls == g_walls) return 0; /* a frozenset, kept alive by the reference below */
+    memset(g_wall, 0, (size_t)g_n);
+    PyObject *it = PyObject_GetIter(walls);
+    if (!it) return -1;
+    PyObject *x;
+    while ((x = PyIter_Next(it)) != NULL) {
+        ll v = PyLong_AsLongLong(x);
+        Py_DECREF(x);
+        if (v >= 0 && v < g_n) g_wall[v] = 1;
+    }
+    Py_DECREF(it);
+    if (PyErr_Occurred()) {
+        Py_XDECREF(g_walls);
+        g_walls = NULL;
+        return -1;
+    }
+    Py_XDECREF(g_walls);
+    g_walls = NULL;
+    if (PyFrozenSet_CheckExact(walls)) { /* immutable: the map stays right while it lives */
+        Py_INCREF(walls);
+        g_walls = walls;
+    }
+    return 0;
+}
+
+#endif
