@@ -11,6 +11,7 @@ SRC = Path(__file__).resolve().parent.parent / "src" / "vah"
 ORDER = [
     "errors",
     "files",
+    "native",
     "registry",
     "world",
     "sensing",

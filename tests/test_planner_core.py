@@ -223,29 +223,85 @@ def _model_state(trs, n):
     )
 
 
+@pytest.mark.parametrize("compiled", [True, False])
 @settings(max_examples=150, deadline=None)
-@given(st.lists(_trajectory(), min_size=1, max_size=10), st.data())
-def test_reservation_table_equals_its_definition_after_any_reserve_release(trs, data):
+@given(trs=st.lists(_trajectory(), min_size=1, max_size=10), data=st.data())
+def test_reservation_table_equals_its_definition_after_any_reserve_release(compiled, trs, data):
     """Bulk (disjoint) and counted (overlapping) reserve / release keep the table equal
     to the one its definition gives for what is still reserved; `parked_at(t)` (kept
     between calls) is always the cells held forever from t or earlier, whatever was
-    reserved or released since it was last asked."""
+    reserved or released since it was last asked. With the compiled per-cell loops
+    (`_sipp.reserve_cells` / `release_cells`) and with the Python ones; with both, the
+    dicts' key order too (what a copy or a scan of the table would see)."""
+    import vah.planning.reservations as res
     from vah.planning import ReservationTable
 
-    tab = ReservationTable(_TG.size)
-    live: list[int] = []
-    asked = data.draw(st.lists(st.integers(0, 20), min_size=1, max_size=2))  # the same t's
-    for k, (tr, hold) in enumerate(trs):
-        tab.reserve(tr, hold)
+    if compiled and res._native is None:
+        pytest.skip("vah.planning._sipp is not built")
+    old = res._native
+    res._native = old if compiled else None
+    try:
+        tab = ReservationTable(_TG.size)
+        live: list[int] = []
+        asked = data.draw(st.lists(st.integers(0, 20), min_size=1, max_size=2))  # same t's
+        for k, (tr, hold) in enumerate(trs):
+            tab.reserve(tr, hold)
+            live.append(k)
+            if data.draw(st.booleans()):
+                gone = live.pop(data.draw(st.integers(0, len(live) - 1)))
+                tab.release(*trs[gone])
+            want = _model_state([trs[i] for i in live], _TG.size)
+            assert tab.state() == want
+            held = want[5]
+            for t in asked:
+                assert tab.parked_at(t) == frozenset(c for c, h in held.items() if h <= t)
+    finally:
+        res._native = old
+
+
+def test_compiled_reserve_release_keep_the_python_loops_key_order():
+    """The same reserve / release sequence through both loops: equal dicts with their
+    keys in the same order (what a copy or a scan of the table sees), the same times
+    lists, and the same KeyError for a state that was never reserved."""
+    import random
+
+    import vah.planning.reservations as res
+    from vah.planning import ReservationTable, Trajectory
+
+    if res._native is None:
+        pytest.skip("vah.planning._sipp is not built")
+    rng = random.Random(5)
+    trs = []
+    for _ in range(60):
+        c = rng.choice(_TG.free_ids())
+        cells = [c]
+        for _ in range(rng.randint(0, 30)):
+            c = rng.choice((c, *_TG.neighbours[c]))
+            cells.append(c)
+        trs.append((Trajectory(rng.randint(0, 10), tuple(cells)), rng.random() < 0.5))
+    ops, live = [], []  # ("+", k) reserves trs[k], ("-", k) releases it
+    for k in range(len(trs)):
+        ops.append(("+", k))
         live.append(k)
-        if data.draw(st.booleans()):
-            gone = live.pop(data.draw(st.integers(0, len(live) - 1)))
-            tab.release(*trs[gone])
-        want = _model_state([trs[i] for i in live], _TG.size)
-        assert tab.state() == want
-        held = want[5]
-        for t in asked:
-            assert tab.parked_at(t) == frozenset(c for c, h in held.items() if h <= t)
+        if rng.random() < 0.4:
+            ops.append(("-", live.pop(rng.randrange(len(live)))))
+    tabs = []
+    old = res._native
+    for mod in (old, None):
+        res._native = mod
+        try:
+            tab = ReservationTable(_TG.size)
+            for op, k in ops:
+                (tab.reserve if op == "+" else tab.release)(*trs[k])
+            with pytest.raises(KeyError, match="is not reserved"):
+                tab.release(Trajectory(99, (trs[0][0].cells[0],)))
+            tabs.append(tab)
+        finally:
+            res._native = old
+    a, b = tabs
+    assert a.state() == b.state()
+    for x, y in ((a.vertex, b.vertex), (a.edge, b.edge), (a.times, b.times)):
+        assert list(x.items()) == list(y.items())
 
 
 @settings(max_examples=100, deadline=None)

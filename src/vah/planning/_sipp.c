@@ -535,8 +535,168 @@ done:
     return result;
 }
 
+/* ---- ReservationTable.reserve / release: the per-cell part (reservations.py) ---- */
+
+/* d[key] += delta (delta +1 or -1; a count of 0 is deleted); returns the new count,
+   0 when deleted, -2 when a -1 found no entry, -1 on error */
+static ll bump(PyObject *d, ll key, int delta) {
+    PyObject *k = PyLong_FromLongLong(key);
+    if (!k) return -1;
+    PyObject *v = PyDict_GetItemWithError(d, k);
+    ll cnt;
+    if (!v) {
+        if (PyErr_Occurred() || delta < 0) {
+            Py_DECREF(k);
+            return PyErr_Occurred() ? -1 : -2;
+        }
+        cnt = 1;
+    } else {
+        cnt = PyLong_AsLongLong(v) + delta;
+    }
+    int r;
+    if (cnt > 0) {
+        PyObject *nv = PyLong_FromLongLong(cnt);
+        r = nv ? PyDict_SetItem(d, k, nv) : -1;
+        Py_XDECREF(nv);
+    } else {
+        r = PyDict_DelItem(d, k);
+    }
+    Py_DECREF(k);
+    return r < 0 ? -1 : cnt;
+}
+
+/* reserve_cells(vertex, edge, times, lastv, n, t0, cells): every state and move of
+   the trajectory into the table's dicts, as the loop of ReservationTable.reserve */
+static PyObject *reserve_cells(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *vertex, *edge, *times, *lastv, *cells;
+    ll n, t0;
+    if (!PyArg_ParseTuple(args, "O!O!O!O!LLO!", &PyDict_Type, &vertex, &PyDict_Type, &edge,
+                          &PyDict_Type, &times, &PyList_Type, &lastv, &n, &t0, &PyTuple_Type,
+                          &cells))
+        return NULL;
+    ll prev = -1, t = t0 - 1;
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(cells); i++) {
+        ll c = PyLong_AsLongLong(PyTuple_GET_ITEM(cells, i));
+        if (c < 0 || c >= PyList_GET_SIZE(lastv)) {
+            if (!PyErr_Occurred()) PyErr_SetString(PyExc_IndexError, "reserve: cell out of range");
+            return NULL;
+        }
+        t++;
+        ll cnt = bump(vertex, t * n + c, 1);
+        if (cnt < 0) return NULL;
+        if (cnt == 1) {
+            PyObject *key = PyLong_FromLongLong(c), *tv = PyLong_FromLongLong(t);
+            if (!key || !tv) {
+                Py_XDECREF(key), Py_XDECREF(tv);
+                return NULL;
+            }
+            PyObject *ts = PyDict_GetItemWithError(times, key);
+            int r = 0;
+            if (!ts) {
+                if (PyErr_Occurred()) r = -1;
+                else {
+                    PyObject *nl = PyList_New(1);
+                    if (!nl) r = -1;
+                    else {
+                        Py_INCREF(tv);
+                        PyList_SET_ITEM(nl, 0, tv);
+                        r = PyDict_SetItem(times, key, nl);
+                        Py_DECREF(nl);
+                    }
+                }
+            } else {
+                Py_ssize_t len = PyList_GET_SIZE(ts);
+                if (LI(ts, len - 1) < t) r = PyList_Append(ts, tv);
+                else r = PyList_Insert(ts, bis_right(ts, t), tv); /* insort */
+            }
+            Py_DECREF(key), Py_DECREF(tv);
+            if (r < 0) return NULL;
+            if (t > LI(lastv, c)) {
+                PyObject *nv = PyLong_FromLongLong(t);
+                if (!nv || PyList_SetItem(lastv, c, nv) < 0) return NULL; /* steals nv */
+            }
+        }
+        if (prev != c && prev >= 0 && bump(edge, ((t - 1) * n + prev) * n + c, 1) < 0)
+            return NULL;
+        prev = c;
+    }
+    Py_RETURN_NONE;
+}
+
+/* release_cells(vertex, edge, times, lastv, n, t0, cells): the loop of
+   ReservationTable.release (KeyError when a state was not reserved) */
+static PyObject *release_cells(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *vertex, *edge, *times, *lastv, *cells;
+    ll n, t0;
+    if (!PyArg_ParseTuple(args, "O!O!O!O!LLO!", &PyDict_Type, &vertex, &PyDict_Type, &edge,
+                          &PyDict_Type, &times, &PyList_Type, &lastv, &n, &t0, &PyTuple_Type,
+                          &cells))
+        return NULL;
+    ll prev = -1;
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(cells); i++) {
+        ll c = PyLong_AsLongLong(PyTuple_GET_ITEM(cells, i));
+        if (c < 0 || c >= PyList_GET_SIZE(lastv)) {
+            if (!PyErr_Occurred()) PyErr_SetString(PyExc_IndexError, "release: cell out of range");
+            return NULL;
+        }
+        ll t = t0 + i;
+        ll cnt = bump(vertex, t * n + c, -1);
+        if (cnt == -2) {
+            PyErr_Format(PyExc_KeyError, "release: cell %lld at t=%lld is not reserved", c, t);
+            return NULL;
+        }
+        if (cnt < 0) return NULL;
+        if (cnt == 0) {
+            PyObject *key = PyLong_FromLongLong(c);
+            if (!key) return NULL;
+            PyObject *ts = PyDict_GetItemWithError(times, key);
+            if (!ts) {
+                Py_DECREF(key);
+                if (!PyErr_Occurred()) PyErr_SetString(PyExc_KeyError, "release: no times");
+                return NULL;
+            }
+            Py_ssize_t k = bis_left(ts, t);
+            if (PyList_SetSlice(ts, k, k + 1, NULL) < 0) {
+                Py_DECREF(key);
+                return NULL;
+            }
+            Py_ssize_t len = PyList_GET_SIZE(ts);
+            PyObject *nv;
+            if (len) {
+                nv = PyList_GET_ITEM(ts, len - 1);
+                Py_INCREF(nv);
+            } else {
+                nv = PyLong_FromLong(-1);
+            }
+            if (!nv || PyList_SetItem(lastv, c, nv) < 0) {
+                Py_DECREF(key);
+                return NULL;
+            }
+            if (!len && PyDict_DelItem(times, key) < 0) {
+                Py_DECREF(key);
+                return NULL;
+            }
+            Py_DECREF(key);
+        }
+        if (prev >= 0 && prev != c) {
+            ll e = bump(edge, ((t - 1) * n + prev) * n + c, -1);
+            if (e == -2) {
+                PyErr_Format(PyExc_KeyError, "release: move at t=%lld is not reserved", t - 1);
+                return NULL;
+            }
+            if (e < 0) return NULL;
+        }
+        prev = c;
+    }
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"search", search, METH_VARARGS, "The safe-interval search loop of plan_path."},
+    {"reserve_cells", reserve_cells, METH_VARARGS, "The per-cell loop of reserve."},
+    {"release_cells", release_cells, METH_VARARGS, "The per-cell loop of release."},
     {NULL, NULL, 0, NULL},
 };
 

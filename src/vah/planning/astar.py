@@ -29,28 +29,21 @@ bounds every search (a failing one included) to t <= horizon_end.
 
 from __future__ import annotations
 
-import importlib
-import os
 from bisect import bisect_left, bisect_right
 from collections import deque
 from heapq import heappop, heappush
 from typing import Any
 
+from vah import native
 from vah.planning.reservations import ReservationTable
 from vah.planning.trajectory import Trajectory
 from vah.world.grid import INF, Grid
 
 STATS = {"searches": 0, "expanded": 0}
 
-# The compiled search loop (``_sipp.c``, built at install when a C compiler is there):
-# the same labels, keys, heap order and pruning as the loop below, so the same
-# trajectory (tested). VAH_NATIVE=0 runs the Python loop.
-_native: Any = None
-if os.environ.get("VAH_NATIVE", "1") != "0":
-    try:
-        _native = importlib.import_module("vah.planning._sipp")
-    except ImportError:  # built without a compiler: the Python loop
-        _native = None
+# The compiled search loop (``_sipp.c``): the same labels, keys, heap order and
+# pruning as the loop below, so the same trajectory (tested); None runs the loop below.
+_native: Any = native.load("vah.planning._sipp")
 _M = 1 << 21
 _MM = _M * _M  # key = ((t + h_time) * _M + m + h_moves) * _M + (_M - 1 - t)
 

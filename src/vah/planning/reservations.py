@@ -33,9 +33,15 @@ trajectory (and ``hold``) that was reserved. Counts make overlapping trajectorie
 from __future__ import annotations
 
 from bisect import bisect_left, insort
+from typing import Any
 
+from vah import native
 from vah.planning.trajectory import Trajectory
 from vah.world.grid import INF
+
+# The per-cell loops of reserve and release in C (``_sipp.c``): the same dict and list
+# operations in the same order (tested); None runs the loops below.
+_native: Any = native.load("vah.planning._sipp")
 
 
 class ReservationTable:
@@ -99,29 +105,32 @@ class ReservationTable:
         vertex, edge, lastv, times = self.vertex, self.edge, self.last_vertex, self.times
         prev = -1
         t = t0 - 1
-        for c in cells:
-            t += 1
-            key = t * n + c
-            if key in vertex:
-                vertex[key] += 1
-            else:
-                vertex[key] = 1
-                ts = times.get(c)
-                if ts is None:
-                    times[c] = [t]
-                elif ts[-1] < t:
-                    ts.append(t)
+        if _native is not None and type(cells) is tuple:
+            _native.reserve_cells(vertex, edge, times, lastv, n, t0, cells)
+        else:
+            for c in cells:
+                t += 1
+                key = t * n + c
+                if key in vertex:
+                    vertex[key] += 1
                 else:
-                    insort(ts, t)
-                if t > lastv[c]:
-                    lastv[c] = t
-            if prev != c and prev >= 0:
-                ek = ((t - 1) * n + prev) * n + c
-                if ek in edge:
-                    edge[ek] += 1
-                else:
-                    edge[ek] = 1
-            prev = c
+                    vertex[key] = 1
+                    ts = times.get(c)
+                    if ts is None:
+                        times[c] = [t]
+                    elif ts[-1] < t:
+                        ts.append(t)
+                    else:
+                        insort(ts, t)
+                    if t > lastv[c]:
+                        lastv[c] = t
+                if prev != c and prev >= 0:
+                    ek = ((t - 1) * n + prev) * n + c
+                    if ek in edge:
+                        edge[ek] += 1
+                    else:
+                        edge[ek] = 1
+                prev = c
         end = t0 + len(cells) - 1
         if hold:
             last = cells[-1]
@@ -144,31 +153,34 @@ class ReservationTable:
         n, t0, cells = self.n, traj.t0, traj.cells
         vertex, edge, lastv, times = self.vertex, self.edge, self.last_vertex, self.times
         prev = -1
-        for k, c in enumerate(cells):
-            t = t0 + k
-            key = t * n + c
-            cnt = vertex.get(key)
-            if cnt is None:
-                raise KeyError(f"release: cell {c} at t={t} is not reserved")
-            if cnt > 1:
-                vertex[key] = cnt - 1
-            else:
-                del vertex[key]
-                ts = times[c]
-                del ts[bisect_left(ts, t)]
-                if ts:
-                    lastv[c] = ts[-1]
-                else:
-                    lastv[c] = -1
-                    del times[c]
-            if prev >= 0 and prev != c:
-                ek = ((t - 1) * n + prev) * n + c
-                cnt = edge[ek]
+        if _native is not None and type(cells) is tuple:
+            _native.release_cells(vertex, edge, times, lastv, n, t0, cells)
+        else:
+            for k, c in enumerate(cells):
+                t = t0 + k
+                key = t * n + c
+                cnt = vertex.get(key)
+                if cnt is None:
+                    raise KeyError(f"release: cell {c} at t={t} is not reserved")
                 if cnt > 1:
-                    edge[ek] = cnt - 1
+                    vertex[key] = cnt - 1
                 else:
-                    del edge[ek]
-            prev = c
+                    del vertex[key]
+                    ts = times[c]
+                    del ts[bisect_left(ts, t)]
+                    if ts:
+                        lastv[c] = ts[-1]
+                    else:
+                        lastv[c] = -1
+                        del times[c]
+                if prev >= 0 and prev != c:
+                    ek = ((t - 1) * n + prev) * n + c
+                    cnt = edge[ek]
+                    if cnt > 1:
+                        edge[ek] = cnt - 1
+                    else:
+                        del edge[ek]
+                prev = c
         end = t0 + len(cells) - 1
         if hold:
             last = cells[-1]

@@ -7,8 +7,6 @@ column, as in the MovingAI ``.map`` format.
 
 from __future__ import annotations
 
-import importlib
-import os
 from array import array
 from collections import OrderedDict, deque
 from collections.abc import Iterable
@@ -17,20 +15,15 @@ from operator import itemgetter
 from pathlib import Path
 from typing import Any
 
+from vah import native
 from vah.errors import LayoutError, short_repr
 from vah.files import limit, read_text
 
 Cell = tuple[int, int]
 
-# The compiled BFS (``_grid.c``, built at install when a C compiler is there): the same
-# maps (a BFS distance is unique; tested), built as lists without a per-cell int object.
-# VAH_NATIVE=0 uses scipy's BFS and the Python loop.
-_native: Any = None
-if os.environ.get("VAH_NATIVE", "1") != "0":
-    try:
-        _native = importlib.import_module("vah.world._grid")
-    except ImportError:  # built without a compiler
-        _native = None
+# The compiled BFS (``_grid.c``): the same maps (a BFS distance is unique; tested),
+# built as lists without a per-cell int object; None runs scipy's BFS and the Python one.
+_native: Any = native.load("vah.world._grid")
 INF = 1 << 30  # fits int32: the compact distance cache stores it as is
 HOT_MAPS = 400  # the hot distance cache holds this many maps, or HOT_FLOOR entries if more,
 HOT_FLOOR = 4_000_000  # (small grids: thousands of maps) ...
