@@ -132,6 +132,44 @@ def test_the_compiled_bfs_on_the_movingai_maps_and_two_grids_in_turn(maps_dir):
         assert g._bfs(goal, walls)[0] == lst  # what Grid uses
 
 
+@pytest.mark.skipif(grid_mod._native is None, reason="vah.world._grid is not built")
+def test_as_list_of_an_int32_buffer_is_its_tolist():
+    """`_grid.as_list` (the cold tier's map back as a list): array('i') and int32
+    ndarrays, INF and values past the shared ints included; other buffers refused."""
+    from array import array
+
+    import numpy as np
+
+    vals = [0, 1, 5, 300, INF, 70_000, -1, 2, INF]
+    assert grid_mod._native.as_list(array("i", vals)) == vals
+    assert grid_mod._native.as_list(np.array(vals, dtype=np.int32)) == vals
+    assert grid_mod._native.as_list(array("i")) == []
+    with pytest.raises(TypeError, match="int32"):
+        grid_mod._native.as_list(np.array([1.0]))
+
+
+def test_a_map_back_from_the_cold_tier_is_the_bfs_map(maps_dir):
+    """Maps demoted to the compact tier and asked again (`as_list` or `tolist`) are
+    the BFS maps."""
+    import random
+
+    from vah.world import read_map
+
+    g = read_map(maps_dir / "warehouse-20-40-10-2-1.map")
+    rng = random.Random(11)
+    free = g.free_ids()
+    asked = []
+    for _ in range(grid_mod._hot_maps(g.size) + 5):  # the first ones are demoted
+        walls = frozenset(rng.sample(free, 300))
+        goal = rng.choice([c for c in free if c not in walls])
+        g.distances(goal, walls)
+        asked.append((goal, walls))
+    cold = [k for k in asked[:5] if k in g._cold_cache]
+    assert cold  # the test does reach the cold tier
+    for goal, walls in cold:
+        assert g.distances(goal, walls) == g._bfs_python(goal, walls)
+
+
 def _rows_scipy(g: Grid, roots, cols, walls, walls_at):
     """The reference: scipy's Dijkstra on the graph without the edges into (or out of)
     the walls, blocked ends INF."""

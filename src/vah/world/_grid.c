@@ -94,8 +94,54 @@ static PyObject *bfs(PyObject *self, PyObject *args) {
     return Py_BuildValue("(NN)", lst, raw);
 }
 
+/* as_list(buf): an int32 buffer (array('i'), an int32 ndarray) as a list of the same
+   ints, sharing one object per distance as bfs does (ndarray.tolist / array.tolist
+   make one per cell) */
+static PyObject *as_list(PyObject *self, PyObject *arg) {
+    (void)self;
+    Py_buffer view;
+    if (PyObject_GetBuffer(arg, &view, PyBUF_FORMAT | PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (view.itemsize != 4 || !view.format || (strcmp(view.format, "i") && strcmp(view.format, "<i") &&
+                                               strcmp(view.format, "=i"))) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_TypeError, "as_list: an int32 buffer is needed");
+        return NULL;
+    }
+    Py_ssize_t n = view.len / 4;
+    const int32_t *v = (const int32_t *)view.buf;
+    int32_t vmax = 0;
+    for (Py_ssize_t c = 0; c < n; c++)
+        if (v[c] != (int32_t)INF_ && v[c] > vmax) vmax = v[c];
+    if ((!g_inf && !(g_inf = PyLong_FromLongLong(INF_))) || ensure_ints(vmax) < 0) {
+        PyBuffer_Release(&view);
+        return NULL;
+    }
+    PyObject *lst = PyList_New(n);
+    if (!lst) {
+        PyBuffer_Release(&view);
+        return NULL;
+    }
+    for (Py_ssize_t c = 0; c < n; c++) {
+        PyObject *x;
+        if (v[c] == (int32_t)INF_) x = g_inf;
+        else if (v[c] >= 0) x = g_ints[v[c]];
+        else x = NULL;
+        if (x) {
+            Py_INCREF(x);
+        } else if (!(x = PyLong_FromLong(v[c]))) {
+            Py_DECREF(lst);
+            PyBuffer_Release(&view);
+            return NULL;
+        }
+        PyList_SET_ITEM(lst, c, x);
+    }
+    PyBuffer_Release(&view);
+    return lst;
+}
+
 static PyMethodDef methods[] = {
     {"bfs", bfs, METH_VARARGS, "Exact BFS distances to goal in F minus walls."},
+    {"as_list", as_list, METH_O, "An int32 buffer as a list of shared ints."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -154,7 +154,7 @@ class Grid:
         cold = self._cold_cache
         arr = cold.pop(key, None)
         if arr is not None:
-            dist = arr.tolist()
+            dist = _native.as_list(arr) if _native is not None else arr.tolist()
             self._arrays[key] = arr
         else:
             derived = self._derive(goal, walls)
