@@ -139,3 +139,41 @@ def test_whole_runs_give_the_same_trace_with_either_loop(tmp_path, maps_dir, arg
         )
         traces.append(out.read_bytes())
     assert traces[0] == traces[1]
+
+
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        dict(robots=12, seed=0, category="mixed", method="naive"),
+        dict(
+            robots=100,
+            seed=0,
+            category="mixed",
+            method="vah",
+            layout="{maps}/warehouse-10-20-10-2-1.map",
+        ),
+    ],
+)
+def test_a_batch_planned_in_a_new_table_gives_the_same_run(maps_dir, cfg, monkeypatch):
+    """`Fleet.replan` plans a batch of most of the fleet in a new table of the other
+    trajectories instead of releasing the batch from the fleet's table: the same run
+    either way (forced both ways here; both runs do replan such batches)."""
+    import json
+
+    import vah.methods.base as base
+    from vah.runner import RunConfig, run
+
+    cfg = {k: v.format(maps=maps_dir) if isinstance(v, str) else v for k, v in cfg.items()}
+    real = base._fresh_is_cheaper
+    runs, chosen = [], []
+    for forced in (True, False):
+
+        def pick(fixed, batch, forced=forced):
+            chosen.append(real(fixed, batch))
+            return forced
+
+        monkeypatch.setattr(base, "_fresh_is_cheaper", pick)
+        res = run(RunConfig(**cfg))
+        runs.append(json.dumps(res.trace, sort_keys=True))
+    assert True in chosen  # some batch is most of the fleet
+    assert runs[0] == runs[1]

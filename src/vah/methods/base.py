@@ -77,6 +77,13 @@ def wall_free_legs(grid: Grid, p: int, targets: tuple[int, ...]) -> list[int]:
     return [grid.static_map(b)[a] for a, b in zip(legs, legs[1:], strict=False)]
 
 
+def _fresh_is_cheaper(fixed_cells: int, batch_cells: int) -> bool:
+    """`Fleet.replan`: plan in a new table of the fixed trajectories (``fixed_cells``
+    states) rather than release the batch's (``batch_cells``) from the fleet's table
+    and, on failure, reserve them back. The answer is the same either way (tested)."""
+    return fixed_cells < batch_cells
+
+
 def _shared(a: tuple[int, ...], b: tuple[int, ...]) -> int:
     """Length of the common prefix of two cell sequences."""
     k, m = 0, min(len(a), len(b))
@@ -331,11 +338,27 @@ class Fleet:
             return
         table = self.table()  # every robot's reservation; the batch's are released
         src = self._src
+        # A batch of most of the fleet (the engine's replan of every mover) is planned
+        # in a new table of the others' trajectories, which replaces the fleet's table
+        # only if it succeeds: releasing the batch and reserving it back after a failure
+        # cost more. Both tables answer alike for times >= t (docs/semantics.md).
+        batch = set(todo)
+        fresh = None
+        if _fresh_is_cheaper(
+            sum(len(tr.cells) for j, tr in enumerate(src) if j not in batch and tr is not None),
+            sum(len(tr.cells) for j, tr in enumerate(src) if j in batch and tr is not None),
+        ):
+            fresh = ReservationTable(self.grid.size)
+            for j, tr in enumerate(src):
+                if j not in batch and tr is not None:
+                    fresh.reserve(tr)
+            fresh.set_floor(t)
         reqs = []
         for i in todo:
             held = src[i]
             assert held is not None  # every robot is in the table
-            table.release(held)
+            if fresh is None:
+                table.release(held)
             ref, slack = self._reference(i)
             reqs.append(
                 Request(
@@ -358,17 +381,20 @@ class Fleet:
                 rng=self.rng,
                 ghosted=ghosted,
                 weight=self.plan_weight,
-                table=table,
+                table=table if fresh is None else fresh,
                 stop_when_doomed=not every_order,
                 max_orders=max_orders,
             )
         except PlanFailure:
             self.counters["plan_failures"] += 1
-            for i in todo:
-                held = src[i]
-                assert held is not None
-                table.reserve(held)
+            if fresh is None:
+                for i in todo:
+                    held = src[i]
+                    assert held is not None
+                    table.reserve(held)
             raise
+        if fresh is not None:
+            self._table = fresh  # the others' trajectories and the batch's new ones
         self.counters["replans"] += len(out)
         for rq in reqs:
             i = rq.robot
