@@ -35,40 +35,57 @@ def _grid_and_walls(draw):
 @given(_grid_and_walls())
 def test_a_map_derived_from_a_cached_one_is_the_bfs_map(case):
     """Walls that differ by a few cells (added, freed or both): the repaired map is
-    exactly the pure-Python BFS map, and so is what `distances` returns."""
-    g, goal, old, new = case
-    assert g.distances(goal, old) == _ref(g, goal, old)
-    want = _ref(g, goal, new)
-    if g.blocked[goal] or goal in new or goal in old:
-        assert g._derive(goal, new) is None  # nothing to repair from (or nothing to repair)
-    else:
-        assert g._derive(goal, new) == want
-    assert g.distances(goal, new) == want
+    exactly the pure-Python BFS map, and so is what `distances` returns; with the
+    compiled repair (`_grid.repair`) and with the Python one."""
+    g0, goal, old, new = case
+    want = _ref(g0, goal, new)
+    saved = grid_mod._native
+    for compiled in (True, False) if saved is not None else (False,):
+        grid_mod._native = saved if compiled else None
+        try:
+            g = Grid(g0.width, g0.height, g0.blocked)  # empty caches
+            assert g.distances(goal, old) == _ref(g, goal, old)
+            if g.blocked[goal] or goal in new or goal in old:
+                assert g._derive(goal, new) is None  # nothing to repair from (or to repair)
+            else:
+                assert g._derive(goal, new) == want
+            assert g.distances(goal, new) == want
+        finally:
+            grid_mod._native = saved
 
 
+@pytest.mark.parametrize("compiled", [True, False])
 @settings(max_examples=30, deadline=None)
 @given(st.integers(0, 10_000), st.integers(0, 40), st.integers(0, 40))
-def test_derived_maps_on_the_movingai_map(maps_dir, seed, nadd, nfree):
+def test_derived_maps_on_the_movingai_map(maps_dir, compiled, seed, nadd, nfree):
     """The same on warehouse-10-20-10-2-1 with ~100 walls, a chain of repairs (each map
     derived from the one before), large enough changes to exhaust the budget too."""
     import numpy as np
 
     from vah.world import read_map
 
-    g = read_map(maps_dir / "warehouse-10-20-10-2-1.map")
-    rng = np.random.default_rng(seed)
-    free = [int(c) for c in g.free_ids()]
-    goal = free[int(rng.integers(len(free)))]
-    walls = frozenset(int(c) for c in rng.choice(free, 100, replace=False)) - {goal}
-    g.distances(goal, walls)
-    for _ in range(3):
-        out = [int(c) for c in rng.choice(sorted(walls), min(nfree, len(walls)), replace=False)]
-        inn = [int(c) for c in rng.choice(free, nadd, replace=False)]
-        walls = (walls - frozenset(out) | frozenset(inn)) - {goal}
-        want = g._bfs_python(goal, walls)
-        got = g._derive(goal, walls)
-        assert got is None or got == want
-        assert g.distances(goal, walls) == want
+    if compiled and grid_mod._native is None:
+        pytest.skip("vah.world._grid is not built")
+    saved = grid_mod._native
+    grid_mod._native = saved if compiled else None
+    try:
+        g = read_map(maps_dir / "warehouse-10-20-10-2-1.map")
+        rng = np.random.default_rng(seed)
+        free = [int(c) for c in g.free_ids()]
+        goal = free[int(rng.integers(len(free)))]
+        walls = frozenset(int(c) for c in rng.choice(free, 100, replace=False)) - {goal}
+        g.distances(goal, walls)
+        for _ in range(3):
+            k = min(nfree, len(walls))
+            out = [int(c) for c in rng.choice(sorted(walls), k, replace=False)]
+            inn = [int(c) for c in rng.choice(free, nadd, replace=False)]
+            walls = (walls - frozenset(out) | frozenset(inn)) - {goal}
+            want = g._bfs_python(goal, walls)
+            got = g._derive(goal, walls)
+            assert got is None or got == want
+            assert g.distances(goal, walls) == want
+    finally:
+        grid_mod._native = saved
 
 
 @settings(max_examples=30, deadline=None)

@@ -139,9 +139,261 @@ static PyObject *as_list(PyObject *self, PyObject *arg) {
     return lst;
 }
 
+
+/* ---- repair: a cached map made exact for other walls (Grid._derive) ---- */
+
+/* Marks by generation stamps (no clearing per call): cell c is in set k of this call
+   when g_mk[k][c] == g_gen. 0: old | new walls, 1: new walls, 2: lost, 3: done. */
+static uint32_t *g_mk[4] = {NULL, NULL, NULL, NULL};
+static uint32_t g_gen = 0;
+static ll g_mkn = 0;
+static uint64_t *g_heap = NULL; /* (d << 32) | cell, a binary min-heap */
+static Py_ssize_t g_hlen = 0, g_hcap = 0;
+
+#define IN(k, c) (g_mk[k][c] == g_gen)
+#define PUT(k, c) (g_mk[k][c] = g_gen)
+
+static int hpush(ll d, ll c) {
+    if (g_hlen == g_hcap) {
+        Py_ssize_t nc = g_hcap ? g_hcap * 2 : 4096;
+        uint64_t *a = realloc(g_heap, sizeof(uint64_t) * nc);
+        if (!a) return -1;
+        g_heap = a, g_hcap = nc;
+    }
+    uint64_t x = ((uint64_t)d << 32) | (uint64_t)c;
+    Py_ssize_t i = g_hlen++;
+    while (i > 0) {
+        Py_ssize_t p = (i - 1) >> 1;
+        if (g_heap[p] <= x) break;
+        g_heap[i] = g_heap[p];
+        i = p;
+    }
+    g_heap[i] = x;
+    return 0;
+}
+
+static uint64_t hpop(void) {
+    uint64_t top = g_heap[0], last = g_heap[--g_hlen];
+    Py_ssize_t i = 0, n = g_hlen;
+    for (;;) {
+        Py_ssize_t l = 2 * i + 1;
+        if (l >= n) break;
+        Py_ssize_t r = l + 1, s = (r < n && g_heap[r] < g_heap[l]) ? r : l;
+        if (g_heap[s] >= last) break;
+        g_heap[i] = g_heap[s];
+        i = s;
+    }
+    if (n > 0) g_heap[i] = last;
+    return top;
+}
+
+/* the map being repaired: a list of shared ints, read and written in place */
+static PyObject *g_d = NULL;
+static inline int32_t D(ll c) { return (int32_t)PyLong_AsLong(PyList_GET_ITEM(g_d, c)); }
+static inline void SETD(ll c, int32_t v) {
+    PyObject *x = v == (int32_t)INF_ ? g_inf : g_ints[v], *old = PyList_GET_ITEM(g_d, c);
+    Py_INCREF(x);
+    PyList_SET_ITEM(g_d, c, x);
+    Py_DECREF(old);
+}
+
+/* the cells of a set (a list of ids, or NULL on error) and, with k >= 0, their marks */
+static ll *cells_of(PyObject *set, int k, Py_ssize_t *len, ll n) {
+    Py_ssize_t sz = PyObject_Size(set);
+    if (sz < 0) return NULL;
+    ll *out = malloc(sizeof(ll) * (sz + 1));
+    if (!out) {
+        PyErr_NoMemory();
+        return NULL;
+    }
+    PyObject *it = PyObject_GetIter(set), *x;
+    Py_ssize_t m = 0;
+    if (!it) {
+        free(out);
+        return NULL;
+    }
+    while ((x = PyIter_Next(it)) != NULL) {
+        ll v = PyLong_AsLongLong(x);
+        Py_DECREF(x);
+        if (v >= 0 && v < n && m < sz) {
+            out[m++] = v;
+            if (k >= 0) PUT(k, v);
+        }
+    }
+    Py_DECREF(it);
+    if (PyErr_Occurred()) {
+        free(out);
+        return NULL;
+    }
+    *len = m;
+    return out;
+}
+
+/* settle each cell of cells that is no wall (mark k) from its best open neighbour
+   and push it for the wave */
+static int settle(const ll *cells, Py_ssize_t m, int k) {
+    for (Py_ssize_t q = 0; q < m; q++) {
+        ll c = cells[q];
+        if (IN(k, c)) continue;
+        int32_t best = (int32_t)INF_;
+        for (int32_t e = g_off[c]; e < g_off[c + 1]; e++) {
+            int32_t p = g_adj[e], dp = D(p);
+            if (dp < best && !IN(k, p)) best = dp;
+        }
+        if (best < (int32_t)INF_) {
+            SETD(c, best + 1);
+            if (hpush(best + 1, c) < 0) return -1;
+        }
+    }
+    return 0;
+}
+
+/* unit-step Dijkstra from the heap's tentative distances, never into walls (mark k) */
+static ll g_budget = 0; /* cell updates left to this repair (< 0: give up) */
+
+static int wave(int k) {
+    while (g_hlen && g_budget >= 0) {
+        uint64_t x = hpop();
+        int32_t dc = (int32_t)(x >> 32), c = (int32_t)(x & 0xffffffffu);
+        if (dc > D(c)) continue;
+        for (int32_t e = g_off[c]; e < g_off[c + 1]; e++) {
+            int32_t m = g_adj[e];
+            if (dc + 1 < D(m) && !IN(k, m)) {
+                SETD(m, dc + 1);
+                if (--g_budget < 0) return 0;
+                if (hpush(dc + 1, m) < 0) return -1;
+            }
+        }
+    }
+    return 0;
+}
+
+/* repair(neighbours, n, base, goal, old_walls, new_walls, budget) -> list or None:
+   base (the exact map of goal with old_walls, a list) made exact for new_walls as
+   Grid._derive does in Python (_add_walls, then _free_cells), on a copy of the list;
+   None once it has made more than budget cell updates (a BFS is then cheaper).
+   goal must be open in both. */
+static PyObject *repair(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *nbr, *base, *w_old, *w_new;
+    ll n, goal;
+    if (!PyArg_ParseTuple(args, "OLO!LOOL", &nbr, &n, &PyList_Type, &base, &goal, &w_old, &w_new,
+                          &g_budget))
+        return NULL;
+    if (PyList_GET_SIZE(base) != n || goal < 0 || goal >= n) {
+        PyErr_SetString(PyExc_ValueError, "repair: base must be a map of n cells");
+        return NULL;
+    }
+    if (prepare_grid(nbr, n) < 0) return NULL;
+    if (g_mkn != n) {
+        for (int k = 0; k < 4; k++) {
+            free(g_mk[k]);
+            g_mk[k] = calloc(n > 0 ? n : 1, sizeof(uint32_t));
+            if (!g_mk[k]) {
+                g_mkn = 0;
+                PyErr_NoMemory();
+                return NULL;
+            }
+        }
+        g_mkn = n, g_gen = 0;
+    }
+    if (++g_gen == 0) {
+        for (int k = 0; k < 4; k++) memset(g_mk[k], 0, sizeof(uint32_t) * (size_t)n);
+        g_gen = 1;
+    }
+    if ((!g_inf && !(g_inf = PyLong_FromLongLong(INF_))) || ensure_ints(n) < 0) return NULL;
+    ll *olds = NULL, *news = NULL, *lost = NULL;
+    Py_ssize_t no = 0, nn = 0, nl = 0, cap_l = 0;
+    g_d = PyList_GetSlice(base, 0, n);
+    if (!g_d) return NULL;
+    /* mark 0: old | new walls; mark 1: new walls; mark 3 holds the old walls for now */
+    if (!(olds = cells_of(w_old, 3, &no, n)) || !(news = cells_of(w_new, 1, &nn, n))) goto fail;
+    for (Py_ssize_t q = 0; q < no; q++) PUT(0, olds[q]);
+    for (Py_ssize_t q = 0; q < nn; q++) PUT(0, news[q]);
+    g_hlen = 0;
+    /* added walls (new, not old): distances only grow; find the cells that lose theirs
+       in order of their old distance, then settle them from intact neighbours */
+    for (Py_ssize_t q = 0; q < nn; q++) {
+        ll a = news[q];
+        if (IN(3, a)) continue;
+        int32_t da = D(a);
+        if (da >= (int32_t)INF_ || IN(2, a)) continue;
+        PUT(2, a);
+        if (nl == cap_l) {
+            cap_l = cap_l ? cap_l * 2 : 1024;
+            ll *x = realloc(lost, sizeof(ll) * cap_l);
+            if (!x) goto nomem;
+            lost = x;
+        }
+        lost[nl++] = a;
+        for (int32_t e = g_off[a]; e < g_off[a + 1]; e++)
+            if (D(g_adj[e]) == da + 1 && hpush(da + 1, g_adj[e]) < 0) goto nomem;
+    }
+    /* the old walls' marks (3) end here: mark 3 is "done" from now on */
+    Py_ssize_t freed = 0;
+    for (Py_ssize_t q = 0; q < no; q++) {
+        g_mk[3][olds[q]] = g_gen - 1; /* (any value but g_gen) */
+        if (!IN(1, olds[q])) olds[freed++] = olds[q];
+    }
+    if (nl) {
+        while (g_hlen) {
+            uint64_t x = hpop();
+            int32_t dm = (int32_t)(x >> 32), m = (int32_t)(x & 0xffffffffu);
+            if (IN(3, m) || IN(2, m)) continue;
+            PUT(3, m);
+            int kept = 0;
+            for (int32_t e = g_off[m]; e < g_off[m + 1]; e++) {
+                int32_t p = g_adj[e];
+                if (D(p) == dm - 1 && !IN(2, p)) {
+                    kept = 1;
+                    break;
+                }
+            }
+            if (kept) continue;
+            PUT(2, m);
+            if (--g_budget < 0) break;
+            if (nl == cap_l) {
+                cap_l = cap_l ? cap_l * 2 : 1024;
+                ll *y = realloc(lost, sizeof(ll) * cap_l);
+                if (!y) goto nomem;
+                lost = y;
+            }
+            lost[nl++] = m;
+            for (int32_t e = g_off[m]; e < g_off[m + 1]; e++)
+                if (D(g_adj[e]) == dm + 1 && hpush(dm + 1, g_adj[e]) < 0) goto nomem;
+        }
+        if (g_budget >= 0) {
+            for (Py_ssize_t q = 0; q < nl; q++) SETD(lost[q], (int32_t)INF_);
+            if (settle(lost, nl, 0) < 0 || wave(0) < 0) goto nomem;
+        }
+    }
+    if (freed && g_budget >= 0) { /* then free what the new walls lack: distances only shrink */
+        g_hlen = 0;
+        if (settle(olds, freed, 1) < 0 || wave(1) < 0) goto nomem;
+    }
+    if (PyErr_Occurred()) goto fail;
+    free(olds), free(news), free(lost);
+    if (g_budget < 0) {
+        Py_CLEAR(g_d);
+        Py_RETURN_NONE;
+    }
+    {
+        PyObject *out = g_d;
+        g_d = NULL;
+        return out;
+    }
+nomem:
+    PyErr_NoMemory();
+fail:
+    free(olds), free(news), free(lost);
+    Py_CLEAR(g_d);
+    return NULL;
+}
+
 static PyMethodDef methods[] = {
     {"bfs", bfs, METH_VARARGS, "Exact BFS distances to goal in F minus walls."},
     {"as_list", as_list, METH_O, "An int32 buffer as a list of shared ints."},
+    {"repair", repair, METH_VARARGS, "A cached map made exact for other walls."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -35,6 +35,8 @@ DERIVE_DIFF = 32  # a missing map is repaired from a cached one whose walls diff
 DERIVE_SHARE = 80  # ... or by <= 1/80 of the grid's cells on large grids (a BFS costs more there)
 DERIVE_LOOK = 8  # how many of a goal's newest cached maps a miss compares against
 DERIVE_BUDGET = 600  # cell updates a repair may take before a full BFS is cheaper
+DERIVE_NATIVE = 16  # ... or 1/16 of the grid's cells in the compiled repair (on 321 x 123
+# an update there costs about 8 BFS visits, and the compiled BFS is no cheaper than that)
 
 FREE_CHARS = frozenset(".GS")
 BLOCKED_CHARS = frozenset("@OTW")
@@ -229,6 +231,10 @@ class Grid:
                 best, bd = w, dd
         if best is None:
             return None
+        if _native is not None:  # the same repair in C, where a cell update costs less
+            base = self._dist_cache[(goal, best)]
+            cap = max(DERIVE_BUDGET, self.size // DERIVE_NATIVE)
+            return _native.repair(self.neighbours, self.size, base, goal, best, walls, cap)
         d = self._dist_cache[(goal, best)][:]
         budget = DERIVE_BUDGET
         nb = self.neighbours
