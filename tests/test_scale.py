@@ -193,10 +193,16 @@ def test_compiled_bfs_equals_the_python_loop(maps_dir, walls_every):
         assert g._bfs_csgraph(goal, walls) == g._bfs_python(goal, walls)
 
 
+@pytest.mark.parametrize("compiled", [True, False])
 @settings(max_examples=40, deadline=None)
-@given(st.integers(0, 10_000), st.sampled_from([0, 3, 60, 900]))
-def test_point_distance_equals_the_bfs_map(maps_dir, seed, nwalls):
-    """`Grid.distance` (downhill walk, else A* on the wall-free map) is the BFS map's value."""
+@given(st.integers(0, 10_000), st.sampled_from([0, 3, 60, 900, 3000]))
+def test_point_distance_equals_the_bfs_map(maps_dir, compiled, seed, nwalls):
+    """`Grid.distance` (downhill walk, else A* on the wall-free map; the A* compiled,
+    `_grid.point`, or in Python) is the BFS map's value, INF where walls cut a from b."""
+    import vah.world.grid as grid_mod
+
+    if compiled and grid_mod._native is None:
+        pytest.skip("vah.world._grid is not built")
     g = _map_grid(maps_dir)
     rng = np.random.default_rng(seed)
     free = np.array(g.free_ids())
@@ -205,8 +211,15 @@ def test_point_distance_equals_the_bfs_map(maps_dir, seed, nwalls):
         if nwalls
         else frozenset()
     )
-    for a, b in rng.choice(free, (5, 2)):
-        assert g.distance(int(a), int(b), walls) == g.distances(int(b), walls)[int(a)]
+    saved = grid_mod._native
+    grid_mod._native = saved if compiled else None
+    try:
+        for a, b in rng.choice(free, (5, 2)):
+            a, b = int(a), int(b)
+            want = INF if b in walls else g._bfs_python(b, walls)[a]
+            assert g.distance(a, b, walls) == want
+    finally:
+        grid_mod._native = saved
 
 
 @pytest.mark.parametrize("walls_at", ["roots", "cols"])

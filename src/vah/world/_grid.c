@@ -390,10 +390,83 @@ fail:
     return NULL;
 }
 
+/* point(neighbours, n, a, b, walls, d0) -> int: the length of a shortest path a -> b
+   in F minus walls (INF if none), by A* guided by d0, the wall-free map of b (an int32
+   buffer: exact without walls, hence consistent); Grid.distance's search. a and b
+   must be open. */
+static uint32_t *g_gs_stamp = NULL, g_gs_gen = 0;
+static int32_t *g_gs = NULL;
+static ll g_gsn = 0;
+
+static PyObject *point(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *nbr, *walls, *buf;
+    ll n, a, b;
+    if (!PyArg_ParseTuple(args, "OLLLOO", &nbr, &n, &a, &b, &walls, &buf)) return NULL;
+    if (a < 0 || a >= n || b < 0 || b >= n) {
+        PyErr_SetString(PyExc_ValueError, "point: cell out of range");
+        return NULL;
+    }
+    if (prepare_grid(nbr, n) < 0 || prepare_walls(walls) < 0) return NULL;
+    Py_buffer view;
+    if (PyObject_GetBuffer(buf, &view, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (view.itemsize != 4 || view.len != 4 * n) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_TypeError, "point: d0 must be n int32");
+        return NULL;
+    }
+    const int32_t *d0 = (const int32_t *)view.buf;
+    if (g_gsn != n) {
+        free(g_gs_stamp), free(g_gs);
+        g_gs_stamp = calloc(n > 0 ? n : 1, sizeof(uint32_t));
+        g_gs = malloc(sizeof(int32_t) * (n > 0 ? n : 1));
+        if (!g_gs_stamp || !g_gs) {
+            g_gsn = 0;
+            PyBuffer_Release(&view);
+            return PyErr_NoMemory();
+        }
+        g_gsn = n, g_gs_gen = 0;
+    }
+    if (++g_gs_gen == 0) {
+        memset(g_gs_stamp, 0, sizeof(uint32_t) * (size_t)n);
+        g_gs_gen = 1;
+    }
+    /* heap key: (f << 32) | (INF - g) << 0 ... packed as f, then deeper first, then cell */
+    g_hlen = 0;
+    ll out = INF_;
+#define GS(x) (g_gs_stamp[x] == g_gs_gen ? g_gs[x] : (int32_t)INF_)
+    g_gs_stamp[a] = g_gs_gen, g_gs[a] = 0;
+    if (hpush(d0[a], a) < 0) goto nomem;
+    while (g_hlen) {
+        uint64_t top = hpop();
+        int32_t f = (int32_t)(top >> 32), x = (int32_t)(top & 0xffffffffu);
+        if (x == b) {
+            out = f;
+            break;
+        }
+        int32_t gx = GS(x);
+        if (f > gx + d0[x]) continue; /* a stale entry */
+        int32_t gn = gx + 1;
+        for (int32_t e = g_off[x]; e < g_off[x + 1]; e++) {
+            int32_t y = g_adj[e];
+            if (g_wall[y] || GS(y) <= gn || d0[y] >= (int32_t)INF_) continue;
+            g_gs_stamp[y] = g_gs_gen, g_gs[y] = gn;
+            if (hpush(gn + d0[y], y) < 0) goto nomem;
+        }
+    }
+#undef GS
+    PyBuffer_Release(&view);
+    return PyLong_FromLongLong(out);
+nomem:
+    PyBuffer_Release(&view);
+    return PyErr_NoMemory();
+}
+
 static PyMethodDef methods[] = {
     {"bfs", bfs, METH_VARARGS, "Exact BFS distances to goal in F minus walls."},
     {"as_list", as_list, METH_O, "An int32 buffer as a list of shared ints."},
     {"repair", repair, METH_VARARGS, "A cached map made exact for other walls."},
+    {"point", point, METH_VARARGS, "A shortest path's length by A* on a wall-free map."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -271,6 +271,8 @@ class Grid:
                 break
         if c == b:
             return d0[a]
+        if _native is not None:  # the same search in C (a length: any tie order gives it)
+            return _native.point(nb, self.size, a, b, walls, d0)
         gs = {a: 0}
         q = [(d0[a], 0, a)]
         while q:
