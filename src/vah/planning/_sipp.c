@@ -389,7 +389,10 @@ static PyObject *search(PyObject *self, PyObject *args) {
                     ll iend = j < ln ? LI(tn, j) - 1 : INF_;
                     if (ffn <= iend) iend = ffn - 1;
                     const ll lim = iend < amax ? iend : amax;
-                    while (a <= lim) {
+                    /* a swap nx -> c arriving at a puts a robot on c at a: c is
+                       free on [t + 1, e], so only a = e + 1 can meet one (the table
+                       reserves a state for every move's both ends) */
+                    while (a <= lim && a > e) {
                         int r = in_dict(eres, a * nn + sk);
                         if (r < 0) goto fail;
                         if (!r) break;
