@@ -40,7 +40,7 @@ static inline PyObject *times_get(PyObject *times, ll c) {
     return v;
 }
 
-#define LI(list, i) PyLong_AsLongLong(PyList_GET_ITEM((list), (i)))
+#define LI(list, i) int_of(PyList_GET_ITEM((list), (i)))
 
 /* bisect_right / bisect_left over a sorted Python list of ints */
 static inline Py_ssize_t bis_right(PyObject *ts, ll x) {
@@ -342,7 +342,7 @@ static PyObject *search(PyObject *self, PyObject *args) {
             Py_ssize_t k = bis_right(ts, t);
             if (k < PyList_GET_SIZE(ts)) e = LI(ts, k) - 1;
         }
-        ll ffc = PyLong_AsLongLong(ffv[c]);
+        ll ffc = int_of(ffv[c]);
         if (ffc <= e) e = ffc - 1;
         const ll amax = e < horizon ? e + 1 : horizon;
         const ll nm = m + 1;
@@ -364,7 +364,7 @@ static PyObject *search(PyObject *self, PyObject *args) {
                 if (h >= INF_) continue;
             }
             PyObject *tn = times_get(times, nx);
-            const ll ffn = PyLong_AsLongLong(ffv[nx]);
+            const ll ffn = int_of(ffv[nx]);
             ll a = t + 1;
             Py_ssize_t na = 0;
             if (arr_cap == 0) {
@@ -421,7 +421,7 @@ static PyObject *search(PyObject *self, PyObject *args) {
                     nleg = leg;
                     while (nleg < L - 1 && nx == LI(wp, nleg)) nleg++;
                     if (nleg == L - 1 && nx == goal && ffgoal >= INF_ &&
-                        PyLong_AsLongLong(lastvv[goal]) <= a)
+                        int_of(lastvv[goal]) <= a)
                         nleg = L;
                     if (nleg == L) {
                         h = htv = 0;
@@ -554,7 +554,7 @@ static ll bump(PyObject *d, ll key, int delta) {
         }
         cnt = 1;
     } else {
-        cnt = PyLong_AsLongLong(v) + delta;
+        cnt = int_of(v) + delta;
     }
     int r;
     if (cnt > 0) {
@@ -580,7 +580,7 @@ static PyObject *reserve_cells(PyObject *self, PyObject *args) {
         return NULL;
     ll prev = -1, t = t0 - 1;
     for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(cells); i++) {
-        ll c = PyLong_AsLongLong(PyTuple_GET_ITEM(cells, i));
+        ll c = int_of(PyTuple_GET_ITEM(cells, i));
         if (c < 0 || c >= PyList_GET_SIZE(lastv)) {
             if (!PyErr_Occurred()) PyErr_SetString(PyExc_IndexError, "reserve: cell out of range");
             return NULL;
@@ -639,7 +639,7 @@ static PyObject *release_cells(PyObject *self, PyObject *args) {
         return NULL;
     ll prev = -1;
     for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(cells); i++) {
-        ll c = PyLong_AsLongLong(PyTuple_GET_ITEM(cells, i));
+        ll c = int_of(PyTuple_GET_ITEM(cells, i));
         if (c < 0 || c >= PyList_GET_SIZE(lastv)) {
             if (!PyErr_Occurred()) PyErr_SetString(PyExc_IndexError, "release: cell out of range");
             return NULL;

@@ -13,6 +13,23 @@
 
 typedef long long ll;
 
+/* An int object's value. On CPython 3.11 an int below 2^30 in magnitude is one 30-bit
+   digit (the distances, times and cells read in the hot loops): read it in place, not
+   through a call; everything else, and later Pythons (another layout), take the call. */
+static inline ll int_of(PyObject *v) {
+#if PY_VERSION_HEX >= 0x030B0000 && PY_VERSION_HEX < 0x030C0000 && PYLONG_BITS_IN_DIGIT == 30
+    if (PyLong_CheckExact(v)) {
+        Py_ssize_t size = Py_SIZE(v);
+        const digit *dg = ((PyLongObject *)v)->ob_digit;
+        if (size == 0) return 0;
+        if (size == 1) return (ll)dg[0];
+        if (size == -1) return -(ll)dg[0];
+        if (size == 2) return (ll)dg[0] | ((ll)dg[1] << PyLong_SHIFT);
+    }
+#endif
+    return PyLong_AsLongLong(v);
+}
+
 static PyObject *g_nbr = NULL; /* the neighbours tuple the CSR below was built from */
 static ll g_n = 0;
 static int32_t *g_off = NULL, *g_adj = NULL;

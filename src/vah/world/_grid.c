@@ -189,7 +189,7 @@ static uint64_t hpop(void) {
 
 /* the map being repaired: a list of shared ints, read and written in place */
 static PyObject *g_d = NULL;
-static inline int32_t D(ll c) { return (int32_t)PyLong_AsLong(PyList_GET_ITEM(g_d, c)); }
+static inline int32_t D(ll c) { return (int32_t)int_of(PyList_GET_ITEM(g_d, c)); }
 static inline void SETD(ll c, int32_t v) {
     PyObject *x = v == (int32_t)INF_ ? g_inf : g_ints[v], *old = PyList_GET_ITEM(g_d, c);
     Py_INCREF(x);
