@@ -307,6 +307,9 @@ def test_reservation_table_equals_its_definition_after_any_reserve_release(compi
                 tab.release(*trs[gone])
             want = _model_state([trs[i] for i in live], _TG.size)
             assert tab.state() == want
+            # the counts above 1 that the compiled release relies on
+            assert tab._multi_v == sum(v > 1 for v in tab.vertex.values())
+            assert tab._multi_e == sum(v > 1 for v in tab.edge.values())
             held = want[5]
             for t in asked:
                 assert tab.parked_at(t) == frozenset(c for c, h in held.items() if h <= t)

@@ -568,12 +568,40 @@ static ll bump(PyObject *d, ll key, int delta) {
     return r < 0 ? -1 : cnt;
 }
 
-/* reserve_cells(vertex, edge, times, lastv, n, t0, cells): every state and move of
-   the trajectory into the table's dicts, as the loop of ReservationTable.reserve */
+/* d[key] = 1 for a key known to be absent (one dict operation, not two) */
+static PyObject *g_one = NULL;
+
+static int put_one(PyObject *d, ll key) {
+    if (!g_one && !(g_one = PyLong_FromLong(1))) return -1;
+    PyObject *k = PyLong_FromLongLong(key);
+    if (!k) return -1;
+    int r = PyDict_SetItem(d, k, g_one);
+    Py_DECREF(k);
+    return r;
+}
+
+/* del d[key] for a key whose count is 1 when present: 0, -2 when absent, -1 on error */
+static int del_one(PyObject *d, ll key) {
+    PyObject *k = PyLong_FromLongLong(key);
+    if (!k) return -1;
+    int r = PyDict_DelItem(d, k);
+    Py_DECREF(k);
+    if (r < 0 && PyErr_ExceptionMatches(PyExc_KeyError)) {
+        PyErr_Clear();
+        return -2;
+    }
+    return r;
+}
+
+/* reserve_cells(vertex, edge, times, lastv, n, t0, cells) -> (dv, de): every state and
+   move of the trajectory into the table's dicts, as the loop of
+   ReservationTable.reserve; dv, de: how many vertex / move counts became 2. A state
+   absent from times[c] is absent from vertex, and then so is the move into it (every
+   reserved move has its states reserved): both are put with one dict operation. */
 static PyObject *reserve_cells(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *vertex, *edge, *times, *lastv, *cells;
-    ll n, t0;
+    ll n, t0, dv = 0, de = 0;
     if (!PyArg_ParseTuple(args, "O!O!O!O!LLO!", &PyDict_Type, &vertex, &PyDict_Type, &edge,
                           &PyDict_Type, &times, &PyList_Type, &lastv, &n, &t0, &PyTuple_Type,
                           &cells))
@@ -586,19 +614,27 @@ static PyObject *reserve_cells(PyObject *self, PyObject *args) {
             return NULL;
         }
         t++;
-        ll cnt = bump(vertex, t * n + c, 1);
-        if (cnt < 0) return NULL;
-        if (cnt == 1) {
-            PyObject *key = PyLong_FromLongLong(c), *tv = PyLong_FromLongLong(t);
-            if (!key || !tv) {
-                Py_XDECREF(key), Py_XDECREF(tv);
-                return NULL;
-            }
-            PyObject *ts = PyDict_GetItemWithError(times, key);
-            int r = 0;
-            if (!ts) {
-                if (PyErr_Occurred()) r = -1;
-                else {
+        PyObject *key = PyLong_FromLongLong(c);
+        if (!key) return NULL;
+        PyObject *ts = PyDict_GetItemWithError(times, key);
+        if (!ts && PyErr_Occurred()) {
+            Py_DECREF(key);
+            return NULL;
+        }
+        Py_ssize_t len = ts ? PyList_GET_SIZE(ts) : 0, at = 0;
+        int present = 0;
+        if (ts && LI(ts, len - 1) >= t) {
+            at = bis_left(ts, t);
+            present = at < len && LI(ts, at) == t;
+        } else {
+            at = len;
+        }
+        int fresh = !present; /* (c, t) not yet reserved */
+        if (fresh) {
+            PyObject *tv = PyLong_FromLongLong(t);
+            int r = tv ? put_one(vertex, t * n + c) : -1;
+            if (r == 0) {
+                if (!ts) {
                     PyObject *nl = PyList_New(1);
                     if (!nl) r = -1;
                     else {
@@ -607,35 +643,60 @@ static PyObject *reserve_cells(PyObject *self, PyObject *args) {
                         r = PyDict_SetItem(times, key, nl);
                         Py_DECREF(nl);
                     }
+                } else if (at == len) {
+                    r = PyList_Append(ts, tv);
+                } else {
+                    r = PyList_Insert(ts, at, tv); /* insort: t is not in ts */
                 }
-            } else {
-                Py_ssize_t len = PyList_GET_SIZE(ts);
-                if (LI(ts, len - 1) < t) r = PyList_Append(ts, tv);
-                else r = PyList_Insert(ts, bis_right(ts, t), tv); /* insort */
             }
-            Py_DECREF(key), Py_DECREF(tv);
-            if (r < 0) return NULL;
+            Py_XDECREF(tv);
+            if (r < 0) {
+                Py_DECREF(key);
+                return NULL;
+            }
             if (t > LI(lastv, c)) {
                 PyObject *nv = PyLong_FromLongLong(t);
-                if (!nv || PyList_SetItem(lastv, c, nv) < 0) return NULL; /* steals nv */
+                if (!nv || PyList_SetItem(lastv, c, nv) < 0) { /* steals nv */
+                    Py_DECREF(key);
+                    return NULL;
+                }
+            }
+        } else {
+            ll cnt = bump(vertex, t * n + c, 1);
+            if (cnt < 0) {
+                Py_DECREF(key);
+                return NULL;
+            }
+            dv += cnt == 2;
+        }
+        Py_DECREF(key);
+        if (prev != c && prev >= 0) {
+            ll ek = ((t - 1) * n + prev) * n + c;
+            if (fresh) {
+                if (put_one(edge, ek) < 0) return NULL;
+            } else {
+                ll cnt = bump(edge, ek, 1);
+                if (cnt < 0) return NULL;
+                de += cnt == 2;
             }
         }
-        if (prev != c && prev >= 0 && bump(edge, ((t - 1) * n + prev) * n + c, 1) < 0)
-            return NULL;
         prev = c;
     }
-    Py_RETURN_NONE;
+    return Py_BuildValue("(LL)", dv, de);
 }
 
-/* release_cells(vertex, edge, times, lastv, n, t0, cells): the loop of
-   ReservationTable.release (KeyError when a state was not reserved) */
+/* release_cells(vertex, edge, times, lastv, n, t0, cells, multi_v, multi_e) -> (dv, de):
+   the loop of ReservationTable.release (KeyError when a state was not reserved); dv,
+   de: how many vertex / move counts went from 2 to 1. multi_v (multi_e): how many
+   vertex (move) counts are above 1; with none, a count is 1 and is deleted with one
+   dict operation. */
 static PyObject *release_cells(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *vertex, *edge, *times, *lastv, *cells;
-    ll n, t0;
-    if (!PyArg_ParseTuple(args, "O!O!O!O!LLO!", &PyDict_Type, &vertex, &PyDict_Type, &edge,
+    ll n, t0, multi_v, multi_e, dv = 0, de = 0;
+    if (!PyArg_ParseTuple(args, "O!O!O!O!LLO!LL", &PyDict_Type, &vertex, &PyDict_Type, &edge,
                           &PyDict_Type, &times, &PyList_Type, &lastv, &n, &t0, &PyTuple_Type,
-                          &cells))
+                          &cells, &multi_v, &multi_e))
         return NULL;
     ll prev = -1;
     for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(cells); i++) {
@@ -644,8 +705,14 @@ static PyObject *release_cells(PyObject *self, PyObject *args) {
             if (!PyErr_Occurred()) PyErr_SetString(PyExc_IndexError, "release: cell out of range");
             return NULL;
         }
-        ll t = t0 + i;
-        ll cnt = bump(vertex, t * n + c, -1);
+        ll t = t0 + i, cnt;
+        if (multi_v == 0) {
+            int r = del_one(vertex, t * n + c);
+            cnt = r == 0 ? 0 : r;
+        } else {
+            cnt = bump(vertex, t * n + c, -1);
+            dv += cnt == 1;
+        }
         if (cnt == -2) {
             PyErr_Format(PyExc_KeyError, "release: cell %lld at t=%lld is not reserved", c, t);
             return NULL;
@@ -684,7 +751,13 @@ static PyObject *release_cells(PyObject *self, PyObject *args) {
             Py_DECREF(key);
         }
         if (prev >= 0 && prev != c) {
-            ll e = bump(edge, ((t - 1) * n + prev) * n + c, -1);
+            ll ek = ((t - 1) * n + prev) * n + c, e;
+            if (multi_e == 0) {
+                e = del_one(edge, ek);
+            } else {
+                e = bump(edge, ek, -1);
+                de += e == 1;
+            }
             if (e == -2) {
                 PyErr_Format(PyExc_KeyError, "release: move at t=%lld is not reserved", t - 1);
                 return NULL;
@@ -693,7 +766,7 @@ static PyObject *release_cells(PyObject *self, PyObject *args) {
         }
         prev = c;
     }
-    Py_RETURN_NONE;
+    return Py_BuildValue("(LL)", dv, de);
 }
 
 static PyMethodDef methods[] = {

@@ -58,6 +58,8 @@ class ReservationTable:
         "horizon_end",
         "floor",
         "_parked",
+        "_multi_v",
+        "_multi_e",
     )
 
     def __init__(self, ncells: int) -> None:
@@ -73,6 +75,10 @@ class ReservationTable:
         self.horizon_end = 0  # latest time at which the table still changes
         self.floor = 0  # horizon_end is at least this while anything is reserved
         self._parked: tuple[int, frozenset[int]] | None = None  # `parked_at`'s last answer
+        # how many counts of vertex / edge are above 1 (none: the compiled release
+        # deletes each key with one dict operation)
+        self._multi_v = 0
+        self._multi_e = 0
 
     def copy(self) -> ReservationTable:
         t = ReservationTable.__new__(ReservationTable)
@@ -88,6 +94,7 @@ class ReservationTable:
         t.horizon_end = self.horizon_end
         t.floor = self.floor
         t._parked = self._parked
+        t._multi_v, t._multi_e = self._multi_v, self._multi_e
         return t
 
     def set_floor(self, t: int) -> None:
@@ -106,12 +113,16 @@ class ReservationTable:
         prev = -1
         t = t0 - 1
         if _native is not None and type(cells) is tuple:
-            _native.reserve_cells(vertex, edge, times, lastv, n, t0, cells)
+            dv, de = _native.reserve_cells(vertex, edge, times, lastv, n, t0, cells)
+            self._multi_v += dv
+            self._multi_e += de
         else:
             for c in cells:
                 t += 1
                 key = t * n + c
                 if key in vertex:
+                    if vertex[key] == 1:
+                        self._multi_v += 1
                     vertex[key] += 1
                 else:
                     vertex[key] = 1
@@ -127,6 +138,8 @@ class ReservationTable:
                 if prev != c and prev >= 0:
                     ek = ((t - 1) * n + prev) * n + c
                     if ek in edge:
+                        if edge[ek] == 1:
+                            self._multi_e += 1
                         edge[ek] += 1
                     else:
                         edge[ek] = 1
@@ -154,7 +167,11 @@ class ReservationTable:
         vertex, edge, lastv, times = self.vertex, self.edge, self.last_vertex, self.times
         prev = -1
         if _native is not None and type(cells) is tuple:
-            _native.release_cells(vertex, edge, times, lastv, n, t0, cells)
+            dv, de = _native.release_cells(
+                vertex, edge, times, lastv, n, t0, cells, self._multi_v, self._multi_e
+            )
+            self._multi_v -= dv
+            self._multi_e -= de
         else:
             for k, c in enumerate(cells):
                 t = t0 + k
@@ -164,6 +181,8 @@ class ReservationTable:
                     raise KeyError(f"release: cell {c} at t={t} is not reserved")
                 if cnt > 1:
                     vertex[key] = cnt - 1
+                    if cnt == 2:
+                        self._multi_v -= 1
                 else:
                     del vertex[key]
                     ts = times[c]
@@ -178,6 +197,8 @@ class ReservationTable:
                     cnt = edge[ek]
                     if cnt > 1:
                         edge[ek] = cnt - 1
+                        if cnt == 2:
+                            self._multi_e -= 1
                     else:
                         del edge[ek]
                 prev = c
