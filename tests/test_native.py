@@ -24,13 +24,20 @@ needs_native = pytest.mark.skipif(
 )
 
 
-def test_the_compiled_search_is_built_unless_turned_off():
-    """CI builds the extension (gcc is there): a silent fall-back to the Python loop
-    would only show as a slower planner, so it is asserted."""
+def test_the_compiled_loops_are_built_where_a_compiler_is():
+    """With a C compiler on the machine the install builds both modules: a silent
+    fall-back to the Python loops would only show as a slower run, so it is asserted
+    (CI has gcc). Without one, or with VAH_NATIVE=0, the Python loops run."""
+    import shutil
+
+    import vah.planning.reservations as res
+    import vah.world.grid as grid_mod
+
+    mods = (astar._native, res._native, grid_mod._native)
     if os.environ.get("VAH_NATIVE", "1") == "0":
-        assert astar._native is None
-    else:
-        assert astar._native is not None, "vah.planning._sipp was not built"
+        assert mods == (None, None, None)
+    elif any(shutil.which(cc) for cc in ("cc", "gcc", "clang")):
+        assert None not in mods, "vah.planning._sipp or vah.world._grid was not built"
 
 
 @st.composite
