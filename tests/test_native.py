@@ -184,3 +184,21 @@ def test_a_batch_planned_in_a_new_table_gives_the_same_run(maps_dir, cfg, monkey
         runs.append(json.dumps(res.trace, sort_keys=True))
     assert True in chosen  # some batch is most of the fleet
     assert runs[0] == runs[1]
+
+
+@needs_native
+@settings(max_examples=300, deadline=None)
+@given(instances())
+def test_the_compiled_hold_check_answers_as_the_python_one(case):
+    """`_sipp.holds_allow` against `astar._holds_allow`'s Python BFS, also from a later
+    start time (more cells closed by then) and with the waypoints reversed."""
+    g, tab, s, t0, wps, walls, _ = case
+    for t, w in ((t0, list(wps)), (t0 + 5, list(reversed(wps)))):
+        got = astar._holds_allow(g, s, t, w, tab.forever_from, walls)
+        old = astar._native
+        astar._native = None
+        try:
+            want = astar._holds_allow(g, s, t, w, tab.forever_from, walls)
+        finally:
+            astar._native = old
+        assert got == want

@@ -769,10 +769,79 @@ static PyObject *release_cells(PyObject *self, PyObject *args) {
     return Py_BuildValue("(LL)", dv, de);
 }
 
+/* holds_allow(neighbours, n, start, t0, waypoints, forever_from, walls) -> bool:
+   astar._holds_allow (its docstring): the waypoints reached in order by a BFS of
+   earliest arrivals in which cell x closes from forever_from[x] on */
+static uint32_t *g_seen = NULL, g_seen_gen = 0;
+static int32_t *g_arr = NULL, *g_q = NULL;
+static ll g_seen_n = 0;
+
+static PyObject *holds_allow(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *nbr, *wp, *ff, *walls;
+    ll n, start, t0;
+    if (!PyArg_ParseTuple(args, "OLLLO!O!O", &nbr, &n, &start, &t0, &PyList_Type, &wp,
+                          &PyList_Type, &ff, &walls))
+        return NULL;
+    if (PyList_GET_SIZE(ff) != n || start < 0 || start >= n) {
+        PyErr_SetString(PyExc_ValueError, "holds_allow: inconsistent sizes");
+        return NULL;
+    }
+    if (prepare_grid(nbr, n) < 0 || prepare_walls(walls) < 0) return NULL;
+    if (g_seen_n != n) {
+        free(g_seen), free(g_arr), free(g_q);
+        g_seen = calloc(n > 0 ? n : 1, sizeof(uint32_t));
+        g_arr = malloc(sizeof(int32_t) * (n > 0 ? n : 1));
+        g_q = malloc(sizeof(int32_t) * (n > 0 ? n : 1));
+        if (!g_seen || !g_arr || !g_q) {
+            g_seen_n = 0;
+            return PyErr_NoMemory();
+        }
+        g_seen_n = n, g_seen_gen = 0;
+    }
+    PyObject **ffv = ((PyListObject *)ff)->ob_item;
+    ll cur = start, t = t0;
+    for (Py_ssize_t k = 0; k < PyList_GET_SIZE(wp); k++) {
+        ll g = int_of(PyList_GET_ITEM(wp, k));
+        if (g < 0 || g >= n) {
+            if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "holds_allow: waypoint");
+            return NULL;
+        }
+        if (cur == g) continue;
+        if (++g_seen_gen == 0) {
+            memset(g_seen, 0, sizeof(uint32_t) * (size_t)n);
+            g_seen_gen = 1;
+        }
+        ll head = 0, tail = 0;
+        g_seen[cur] = g_seen_gen, g_arr[cur] = (int32_t)t;
+        g_q[tail++] = (int32_t)cur;
+        int reached = 0;
+        while (head < tail && !reached) {
+            int32_t c = g_q[head++];
+            ll a = (ll)g_arr[c] + 1;
+            for (int32_t e = g_off[c]; e < g_off[c + 1]; e++) {
+                int32_t x = g_adj[e];
+                if (g_seen[x] == g_seen_gen || g_wall[x] || a >= int_of(ffv[x])) continue;
+                g_seen[x] = g_seen_gen, g_arr[x] = (int32_t)a;
+                if (x == g) {
+                    reached = 1;
+                    break;
+                }
+                g_q[tail++] = x;
+            }
+        }
+        if (PyErr_Occurred()) return NULL;
+        if (!reached) Py_RETURN_FALSE;
+        cur = g, t = g_arr[g];
+    }
+    Py_RETURN_TRUE;
+}
+
 static PyMethodDef methods[] = {
     {"search", search, METH_VARARGS, "The safe-interval search loop of plan_path."},
     {"reserve_cells", reserve_cells, METH_VARARGS, "The per-cell loop of reserve."},
     {"release_cells", release_cells, METH_VARARGS, "The per-cell loop of release."},
+    {"holds_allow", holds_allow, METH_VARARGS, "astar._holds_allow, compiled."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -113,6 +113,10 @@ def _holds_allow(
     holds as the only reservations arriving earlier is never worse (a cell only closes),
     so every trajectory arrives at each cell no earlier than this BFS labels it. False
     means no trajectory exists; True proves nothing."""
+    if _native is not None:  # the same BFS in C (reached or not: the order is free)
+        return _native.holds_allow(
+            grid.neighbours, grid.size, start, t0, list(waypoints), forever_from, walls
+        )
     nb = grid.neighbours
     cur, t = start, t0
     for g in waypoints:
