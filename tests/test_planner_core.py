@@ -207,20 +207,23 @@ def _rows_scipy(g: Grid, roots, cols, walls, walls_at):
 @settings(max_examples=150, deadline=None)
 @given(_grid_and_walls(), st.data(), st.sampled_from(["roots", "cols"]), st.booleans())
 def test_distance_rows_equal_the_walled_graph_search(case, data, walls_at, compiled):
-    """Rows from the cached maps, or (``compiled``: the path of large grids) from the
-    compiled BFS on the walled graph, equal a shortest-path search on that graph, for
-    any ends: walled, blocked or repeated roots and cols."""
-    import vah.world.grid as grid_mod
-
+    """Rows from the cached maps, or (``compiled``: the path of large grids) from a
+    BFS per root -- `_grid.bfs_at`, or scipy's on the walled graph -- equal a
+    shortest-path search on that graph, for any ends: walled, blocked or repeated roots
+    and cols."""
     g, _, walls, _ = case
     if compiled:
-        g = Grid(g.width, g.height, list(g.blocked))
-        g.distances(0, walls)  # a hot map to be read for an open root 0
+        saved = grid_mod._native
         old, grid_mod.CSGRAPH_FROM = grid_mod.CSGRAPH_FROM, 0
         try:
-            _check_rows(g, walls, data, walls_at)
+            for mod in (saved, None) if saved is not None else (None,):
+                grid_mod._native = mod
+                g = Grid(g.width, g.height, list(g.blocked))
+                g.distances(0, walls)  # a hot map to be read for an open root 0
+                _check_rows(g, walls, data, walls_at)
         finally:
             grid_mod.CSGRAPH_FROM = old
+            grid_mod._native = saved
         return
     _check_rows(g, walls, data, walls_at)
 

@@ -462,11 +462,75 @@ nomem:
     return PyErr_NoMemory();
 }
 
+/* bfs_at(neighbours, n, root, walls, at_roots, cols) -> bytes: the BFS distances from
+   root read at cols (an int32 buffer), as int64 (INF where unreached): Grid's
+   distance_rows on a large grid. at_roots: no edge into a wall (a walled root still
+   leaves); else no edge out of one (a wall is entered last, a walled root never left). */
+static PyObject *bfs_at(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *nbr, *walls, *cols;
+    ll n, root;
+    int at_roots;
+    if (!PyArg_ParseTuple(args, "OLLOpO", &nbr, &n, &root, &walls, &at_roots, &cols)) return NULL;
+    if (root < 0 || root >= n) {
+        PyErr_SetString(PyExc_ValueError, "bfs_at: root out of range");
+        return NULL;
+    }
+    if (prepare_grid(nbr, n) < 0 || prepare_walls(walls) < 0) return NULL;
+    if (g_bufn != n) {
+        int32_t *d = realloc(g_dist, sizeof(int32_t) * (n > 0 ? n : 1));
+        if (d) g_dist = d;
+        int32_t *q = realloc(g_queue, sizeof(int32_t) * (n > 0 ? n : 1));
+        if (q) g_queue = q;
+        if (!d || !q) {
+            g_bufn = 0;
+            return PyErr_NoMemory();
+        }
+        g_bufn = n;
+    }
+    Py_buffer view;
+    if (PyObject_GetBuffer(cols, &view, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (view.itemsize != 4) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_TypeError, "bfs_at: cols must be int32");
+        return NULL;
+    }
+    int32_t *dist = g_dist, *q = g_queue;
+    for (ll c = 0; c < n; c++) dist[c] = (int32_t)INF_;
+    ll head = 0, tail = 0;
+    dist[root] = 0;
+    if (at_roots || !g_wall[root]) q[tail++] = (int32_t)root;
+    while (head < tail) {
+        int32_t c = q[head++], dn = dist[c] + 1;
+        for (int32_t k = g_off[c]; k < g_off[c + 1]; k++) {
+            int32_t x = g_adj[k];
+            if (dist[x] != (int32_t)INF_) continue;
+            if (g_wall[x]) {
+                if (!at_roots) dist[x] = dn; /* entered, never left */
+                continue;
+            }
+            dist[x] = dn;
+            q[tail++] = x;
+        }
+    }
+    Py_ssize_t m = view.len / 4;
+    PyObject *out = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)sizeof(int64_t) * m);
+    if (out) {
+        int64_t *o = (int64_t *)PyBytes_AS_STRING(out);
+        const int32_t *cs = (const int32_t *)view.buf;
+        for (Py_ssize_t k = 0; k < m; k++)
+            o[k] = (cs[k] >= 0 && cs[k] < n) ? (int64_t)dist[cs[k]] : (int64_t)INF_;
+    }
+    PyBuffer_Release(&view);
+    return out;
+}
+
 static PyMethodDef methods[] = {
     {"bfs", bfs, METH_VARARGS, "Exact BFS distances to goal in F minus walls."},
     {"as_list", as_list, METH_O, "An int32 buffer as a list of shared ints."},
     {"repair", repair, METH_VARARGS, "A cached map made exact for other walls."},
     {"point", point, METH_VARARGS, "A shortest path's length by A* on a wall-free map."},
+    {"bfs_at", bfs_at, METH_VARARGS, "BFS distances from a root, read at cols."},
     {NULL, NULL, 0, NULL},
 };
 

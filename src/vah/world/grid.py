@@ -349,7 +349,11 @@ class Grid:
         """`distance_rows` on a large grid (its docstring): hot maps, else compiled BFS."""
         import numpy as np
 
-        graph = self._walled_graph(walls, into=at_roots, out=not at_roots)
+        if _native is not None:  # the same BFS in C, read at cols (no walled graph)
+            graph = None
+            c32 = np.asarray(cols, dtype=np.int32)
+        else:
+            graph = self._walled_graph(walls, into=at_roots, out=not at_roots)
         cidx = np.asarray(cols, dtype=np.int64)
         out = np.empty((len(roots), len(cols)), dtype=np.int64)
         blocked, hot = self.blocked, self._dist_cache
@@ -362,7 +366,13 @@ class Grid:
                 out[k] = INF
                 continue
             d = hot.get((r, walls)) if use_hot and r not in walls else None
-            out[k] = pick(d) if d is not None else _bfs_depths(graph, r)[cidx]
+            if d is not None:
+                out[k] = pick(d)
+            elif graph is None:
+                row = _native.bfs_at(self.neighbours, self.size, r, walls, at_roots, c32)
+                out[k] = np.frombuffer(row, dtype=np.int64)
+            else:
+                out[k] = _bfs_depths(graph, r)[cidx]
         return out
 
     def _graph(self):
