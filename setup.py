@@ -1,8 +1,9 @@
 """The optional compiled hot loops; everything else is in pyproject.toml.
 
-vah.planning._sipp is the planner's search loop, vah.world._grid the BFS distance
-maps. Without a C compiler the build skips them (``optional=True``) and the Python
-code runs, which gives the same results (docs/semantics.md, Planner).
+vah.planning._sipp holds the planner's search loop, its hold check and the
+reservation table's per-cell loops; vah.world._grid the distance maps (BFS, repair,
+point A*, BFS rows). Without a C compiler the build skips them (``optional=True``)
+and the Python code runs, which gives the same results (docs/semantics.md, Planner).
 """
 
 from setuptools import Extension, setup

@@ -197,7 +197,8 @@ class Grid:
             st.move_to_end(goal)
             return m
         hit = self._dist_cache.get((goal, frozenset()))
-        if hit is None and self.size >= CSGRAPH_FROM and not self.blocked[goal] and _native:
+        compiled = _native is not None
+        if hit is None and self.size >= CSGRAPH_FROM and not self.blocked[goal] and compiled:
             m = array("i")
             m.frombytes(_native.bfs(self.neighbours, self.size, goal, frozenset())[1])
         elif hit is None and self.size >= CSGRAPH_FROM and not self.blocked[goal]:
