@@ -11,18 +11,15 @@ from setuptools import Extension, setup
 setup(
     ext_modules=[
         Extension(
-            "vah.planning._sipp",
-            ["src/vah/planning/_sipp.c"],
+            name,
+            [source],
             extra_compile_args=["-O2"],
             depends=["src/vah/world/_csr.h"],
             optional=True,
-        ),
-        Extension(
-            "vah.world._grid",
-            ["src/vah/world/_grid.c"],
-            extra_compile_args=["-O2"],
-            depends=["src/vah/world/_csr.h"],
-            optional=True,
-        ),
+        )
+        for name, source in (
+            ("vah.planning._sipp", "src/vah/planning/_sipp.c"),
+            ("vah.world._grid", "src/vah/world/_grid.c"),
+        )
     ]
 )

@@ -38,6 +38,45 @@ static int ensure_ints(ll upto) {
     return 0;
 }
 
+/* The BFS from root into g_dist (INF where unreached) over the grid prepared by
+   prepare_grid / prepare_walls; its largest distance in *dmax. at_roots: no edge into a
+   wall (root expanded even if a wall); else no edge out of one (a wall gets its
+   distance but is never expanded, nor is a walled root). -1: out of memory. */
+static int traverse(ll n, ll root, int at_roots, int32_t *dmax) {
+    if (g_bufn != n) {
+        int32_t *d = realloc(g_dist, sizeof(int32_t) * (n > 0 ? n : 1));
+        if (d) g_dist = d;
+        int32_t *q = realloc(g_queue, sizeof(int32_t) * (n > 0 ? n : 1));
+        if (q) g_queue = q;
+        if (!d || !q) {
+            g_bufn = 0;
+            PyErr_NoMemory();
+            return -1;
+        }
+        g_bufn = n;
+    }
+    int32_t *dist = g_dist, *q = g_queue, top = 0;
+    for (ll c = 0; c < n; c++) dist[c] = (int32_t)INF_;
+    ll head = 0, tail = 0;
+    dist[root] = 0;
+    if (at_roots || !g_wall[root]) q[tail++] = (int32_t)root;
+    while (head < tail) {
+        int32_t c = q[head++], dn = dist[c] + 1;
+        for (int32_t k = g_off[c]; k < g_off[c + 1]; k++) {
+            int32_t x = g_adj[k];
+            if (dist[x] != (int32_t)INF_) continue;
+            if (g_wall[x]) {
+                if (!at_roots) dist[x] = top = dn; /* entered, never left */
+                continue;
+            }
+            dist[x] = top = dn;
+            q[tail++] = x;
+        }
+    }
+    *dmax = top;
+    return 0;
+}
+
 static PyObject *bfs(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *nbr, *walls;
@@ -48,36 +87,10 @@ static PyObject *bfs(PyObject *self, PyObject *args) {
         return NULL;
     }
     if (prepare_grid(nbr, n) < 0 || prepare_walls(walls) < 0) return NULL;
-    if (g_bufn != n) {
-        int32_t *d = realloc(g_dist, sizeof(int32_t) * (n > 0 ? n : 1));
-        if (d) g_dist = d;
-        int32_t *q = realloc(g_queue, sizeof(int32_t) * (n > 0 ? n : 1));
-        if (q) g_queue = q;
-        if (!d || !q) {
-            g_bufn = 0;
-            PyErr_NoMemory();
-            return NULL;
-        }
-        g_bufn = n;
-    }
     if (!g_inf && !(g_inf = PyLong_FromLongLong(INF_))) return NULL;
-    int32_t *dist = g_dist, *q = g_queue;
-    for (ll c = 0; c < n; c++) dist[c] = (int32_t)INF_;
-    ll head = 0, tail = 0;
-    dist[goal] = 0;
-    q[tail++] = (int32_t)goal;
-    int32_t dmax = 0;
-    while (head < tail) {
-        int32_t c = q[head++], dn = dist[c] + 1;
-        for (int32_t k = g_off[c]; k < g_off[c + 1]; k++) {
-            int32_t x = g_adj[k];
-            if (dist[x] == (int32_t)INF_ && !g_wall[x]) {
-                dist[x] = dn;
-                q[tail++] = x;
-                dmax = dn;
-            }
-        }
-    }
+    int32_t dmax;
+    if (traverse(n, goal, 1, &dmax) < 0) return NULL; /* the goal is no wall */
+    const int32_t *dist = g_dist;
     if (ensure_ints(dmax) < 0) return NULL;
     PyObject *lst = PyList_New(n);
     if (!lst) return NULL;
@@ -477,17 +490,6 @@ static PyObject *bfs_at(PyObject *self, PyObject *args) {
         return NULL;
     }
     if (prepare_grid(nbr, n) < 0 || prepare_walls(walls) < 0) return NULL;
-    if (g_bufn != n) {
-        int32_t *d = realloc(g_dist, sizeof(int32_t) * (n > 0 ? n : 1));
-        if (d) g_dist = d;
-        int32_t *q = realloc(g_queue, sizeof(int32_t) * (n > 0 ? n : 1));
-        if (q) g_queue = q;
-        if (!d || !q) {
-            g_bufn = 0;
-            return PyErr_NoMemory();
-        }
-        g_bufn = n;
-    }
     Py_buffer view;
     if (PyObject_GetBuffer(cols, &view, PyBUF_C_CONTIGUOUS) < 0) return NULL;
     if (view.itemsize != 4) {
@@ -495,24 +497,12 @@ static PyObject *bfs_at(PyObject *self, PyObject *args) {
         PyErr_SetString(PyExc_TypeError, "bfs_at: cols must be int32");
         return NULL;
     }
-    int32_t *dist = g_dist, *q = g_queue;
-    for (ll c = 0; c < n; c++) dist[c] = (int32_t)INF_;
-    ll head = 0, tail = 0;
-    dist[root] = 0;
-    if (at_roots || !g_wall[root]) q[tail++] = (int32_t)root;
-    while (head < tail) {
-        int32_t c = q[head++], dn = dist[c] + 1;
-        for (int32_t k = g_off[c]; k < g_off[c + 1]; k++) {
-            int32_t x = g_adj[k];
-            if (dist[x] != (int32_t)INF_) continue;
-            if (g_wall[x]) {
-                if (!at_roots) dist[x] = dn; /* entered, never left */
-                continue;
-            }
-            dist[x] = dn;
-            q[tail++] = x;
-        }
+    int32_t dmax;
+    if (traverse(n, root, at_roots, &dmax) < 0) {
+        PyBuffer_Release(&view);
+        return NULL;
     }
+    const int32_t *dist = g_dist;
     Py_ssize_t m = view.len / 4;
     PyObject *out = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)sizeof(int64_t) * m);
     if (out) {
