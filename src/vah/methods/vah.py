@@ -70,6 +70,14 @@ def _K(fleet: Fleet, i: int) -> int | None:
     return None
 
 
+def _first_in(cells: tuple[int, ...], k: int, xt: frozenset[int]) -> int | None:
+    """``_K`` on ``cells[k:]`` (the suffix from t starts at index k)."""
+    for j in range(k, len(cells)):
+        if cells[j] in xt:
+            return j - k
+    return None
+
+
 class Routes:
     """The distances one record of V needs, with its walls built once: X_t and parked
     robots (``walls``). Every BFS is rooted at a robot, a job cell or a stand-off and
@@ -472,18 +480,28 @@ def build_record(
     robots = []
     # parts that repeat from call to call, built once: records are read, never changed
     memo = fleet._record_memo
-    # robot -> (plan, t, X_t, gamma_i from t as (x, y), K_i)
+    # robot -> (plan, its cells as (x, y), its cells as a set): gamma_i from t is a
+    # slice of the first, and K_i needs no scan when X_t misses the second
     traj_memo = memo.setdefault("trajectory", {})
+    t = fleet.t
     for i in range(fleet.n):
         j = fleet.jobs[i]
         plan = fleet.robots[i].plan
         tm = traj_memo.get(i)
-        if tm is None or tm[0] is not plan or tm[1] != fleet.t:
-            cells = [xyl[c] for c in plan.suffix(fleet.t).cells]
-            tm = traj_memo[i] = (plan, fleet.t, xt, cells, _K(fleet, i))
-        elif tm[2] is not xt:
-            tm = traj_memo[i] = (plan, fleet.t, xt, tm[3], _K(fleet, i))
-        K = None if fleet.robots[i].delivered else tm[4]
+        if tm is None or tm[0] is not plan:
+            tm = traj_memo[i] = (plan, [xyl[c] for c in plan.cells], frozenset(plan.cells))
+        k = t - plan.t0  # as Trajectory.suffix: the whole plan before t0, its last cell after
+        n_cells = len(tm[1])
+        if k <= 0:
+            k, traj = 0, tm[1]
+        elif k < n_cells:
+            traj = tm[1][k:]
+        else:
+            k, traj = n_cells - 1, tm[1][-1:]
+        if fleet.robots[i].delivered or xt.isdisjoint(tm[2]):
+            K = None
+        else:
+            K = _first_in(plan.cells, k, xt)
         robots.append(
             RobotInfo.trusted(
                 id=i,
@@ -495,7 +513,7 @@ def build_record(
                 role=fleet.robots[i].role,
                 standoff=xy(own) if (own := fleet.robots[i].standoff) is not None else None,
                 watch=[xy(c) for c in sorted(w)] if (w := fleet.robots[i].watch) else [],
-                trajectory=tm[3],
+                trajectory=traj,
                 K=K,
                 blocked=i in blocked,
                 blocked_by=blocked.get(i, []),
