@@ -3,6 +3,8 @@ record a run builds must equal one built from scratch, with no memo, at the same
 
 from __future__ import annotations
 
+import hashlib
+
 import pytest
 
 import vah.methods.vah as vah_mod
@@ -13,14 +15,24 @@ from vah.verification.standoffs import Standoffs
 
 
 @pytest.mark.parametrize(
-    ("robots", "seed", "category", "method"),
-    [(12, 3, "high", "vah"), (20, 4, "mixed", "vah"), (16, 5, "mixed", "vah-plus")],
+    ("robots", "seed", "category", "method", "extra"),
+    [
+        (12, 3, "high", "vah", {}),
+        (20, 4, "mixed", "vah", {"record_inputs": "digest"}),
+        (16, 5, "mixed", "vah-plus", {}),
+        # repeated claims: X_t grows as well as shrinks (K_i's memo starts a new epoch)
+        (12, 6, "kill", "vah", {"claims": 3, "record_inputs": "digest"}),
+    ],
 )
 def test_every_record_equals_one_built_without_the_memo(
-    monkeypatch, robots, seed, category, method
+    monkeypatch, robots, seed, category, method, extra
 ):
+    """Each record equals one built from scratch; each robot's K_i is the first step of
+    its trajectory in X_t = X minus X_t^obs (read from the record alone); a digest run's
+    SHA-256 is that of the record's whole JSON (its spliced bytes, `dump_json_spliced`)."""
     built = vah_mod.build_record
     checked = []
+    grew = []
 
     def both(fleet, *args, **kw):
         rec = built(fleet, *args, **kw)
@@ -31,14 +43,31 @@ def test_every_record_equals_one_built_without_the_memo(
         finally:
             fleet._record_memo = memo
         assert rec.model_dump(mode="json") == fresh.model_dump(mode="json")
+        xt = set(rec.claim) - set(rec.observed)
+        for ri in rec.robots:
+            hit = [k for k, c in enumerate(ri.trajectory) if c in xt]
+            want = None if ri.delivered or not hit else hit[0]
+            got = ri.K
+            assert got == want
+        if not fleet.full_inputs and method == "vah":
+            raw = rec.model_dump_json().encode()
+            entry = vah_mod._input_entry(fleet, rec)
+            assert entry == {
+                "input_digest": hashlib.sha256(raw).hexdigest(),
+                "input_bytes": len(raw),
+            }
+        grew.append(len(rec.claim))
         checked.append(args[0])
         return rec
 
     monkeypatch.setattr(vah_mod, "build_record", both)
     monkeypatch.setattr(plus_mod, "build_record", both)
-    res = run(RunConfig(robots=robots, seed=seed, category=category, method=method))
+    cfg = RunConfig(robots=robots, seed=seed, category=category, method=method, **extra)
+    res = run(cfg)
     assert res.status == "ok"
     assert len(checked) >= 2 and "initial" in checked
+    if extra.get("claims", 1) > 1:
+        assert max(grew) > min(grew)  # a later claim added cells to X
 
 
 def test_by_standoff_is_the_inverse_of_dist_in_robot_order():

@@ -244,15 +244,22 @@ def _map_grid(maps_dir):
     return read_map(maps_dir / "warehouse-10-20-10-2-1.map")
 
 
-def test_digest_inputs_keep_the_run_and_name_each_record():
+@pytest.mark.parametrize(
+    ("method", "category", "seed"),
+    [("vah", "mixed", 1), ("vah", "kill", 6), ("vah-plus", "low", 1), ("vah", "high", 3)],
+)
+def test_digest_inputs_keep_the_run_and_name_each_record(method, category, seed):
     """record_inputs="digest": the same run and answers, each call's input replaced by the
-    SHA-256 of the record's JSON (the full record's, recomputed from a full trace)."""
+    SHA-256 of the record's JSON (the full record's, recomputed from a full trace). The
+    digest run splices its JSON from trajectories made once per plan
+    (`dump_json_spliced`); vah-plus's extended records take the whole dump."""
     import hashlib
 
     from vah.api import RunConfig, run, validate_trace
     from vah.verification import VInput
+    from vah.verification.plus import PlusInput
 
-    cfg = RunConfig(robots=12, seed=1, method="vah", category="mixed", record_plans=False)
+    cfg = RunConfig(robots=12, seed=seed, method=method, category=category, record_plans=False)
     assert cfg.full_inputs() and not cfg.model_copy(update={"robots": 200}).full_inputs()
     full = run(cfg)
     dig = run(cfg.model_copy(update={"record_inputs": "digest"}))
@@ -262,7 +269,8 @@ def test_digest_inputs_keep_the_run_and_name_each_record():
     assert len(a) == len(b) > 0
     for x, y in zip(a, b, strict=True):
         assert "input" not in y and x["answer"] == y["answer"]
-        raw = VInput.model_validate(x["input"]).model_dump_json().encode()
+        kind = PlusInput if method == "vah-plus" else VInput
+        raw = kind.model_validate(x["input"]).model_dump_json().encode()
         assert y["input_digest"] == hashlib.sha256(raw).hexdigest() and y["input_bytes"] == len(raw)
 
 

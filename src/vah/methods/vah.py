@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import hashlib
 from collections import Counter
+from itertools import islice
 from operator import itemgetter
 
 import numpy as np
@@ -52,6 +53,7 @@ from vah.verification import (
     standoffs,
     validate,
 )
+from vah.verification.record import dump_json_spliced
 from vah.verification.roles import Role
 from vah.world import INF
 
@@ -67,14 +69,6 @@ def _K(fleet: Fleet, i: int) -> int | None:
     for k, c in enumerate(fleet.robots[i].plan.suffix(fleet.t).cells):
         if c in xt:
             return k
-    return None
-
-
-def _first_in(cells: tuple[int, ...], k: int, xt: frozenset[int]) -> int | None:
-    """``_K`` on ``cells[k:]`` (the suffix from t starts at index k)."""
-    for j in range(k, len(cells)):
-        if cells[j] in xt:
-            return j - k
     return None
 
 
@@ -398,6 +392,42 @@ def _xy_table(g) -> list[tuple[int, int]]:
 _XY: dict[tuple[int, int], list[tuple[int, int]]] = {}
 
 
+def _cell_json(g) -> tuple[list[bytes], list[int]]:
+    """Every cell id's JSON ``[x,y]`` and its length plus one (the comma after it)."""
+    key = (g.width, g.height)
+    tab = _CJ.get(key)
+    if tab is None:
+        js = [b"[%d,%d]" % xy for xy in _xy_table(g)]
+        tab = _CJ[key] = (js, [len(j) + 1 for j in js])
+    return tab
+
+
+_CJ: dict[tuple[int, int], tuple[list[bytes], list[int]]] = {}
+
+
+def _plan_json(g, cells: tuple[int, ...]) -> list:
+    """A plan's cells as a JSON list of [x, y], with an index k and where element k
+    starts in it (k = 0 first): the JSON of gamma_i from t is ``b"[" + js[start:]``
+    (`dump_json_spliced`). Records come a few steps apart, so `_json_from` moves the
+    start on by those steps' cells instead of summing every cell again."""
+    cj, _ = _cell_json(g)
+    return [b"[" + b",".join(map(cj.__getitem__, cells)) + b"]", 0, 1]
+
+
+def _json_from(g, cells: tuple[int, ...], pj: list, k: int) -> bytes:
+    """The JSON of ``cells[k:]`` from the plan's `_plan_json` ``pj`` (updated in place)."""
+    if k == 0:
+        return pj[0]
+    _, step = _cell_json(g)
+    k0 = pj[1]
+    if k > k0:
+        pj[2] += sum(map(step.__getitem__, islice(cells, k0, k)))
+    elif k < k0:
+        pj[2] = 1 + sum(map(step.__getitem__, islice(cells, k)))
+    pj[1] = k
+    return b"[" + pj[0][pj[2] :]
+
+
 def build_record(
     fleet: Fleet,
     event: str,
@@ -480,16 +510,34 @@ def build_record(
     robots = []
     # parts that repeat from call to call, built once: records are read, never changed
     memo = fleet._record_memo
-    # robot -> (plan, its cells as (x, y), its cells as a set): gamma_i from t is a
-    # slice of the first, and K_i needs no scan when X_t misses the second
+    # robot -> (plan, its cells as (x, y), the indices of its cells in X_t, the X_t and
+    # epoch of those): gamma_i from t is a slice of the first, K_i the first index from
+    # t of the third. X_t only shrinks within an epoch, so the indices are filtered,
+    # not found again
     traj_memo = memo.setdefault("trajectory", {})
+    last_xt, epoch = memo.get("xt", (None, 0))
+    if xt is not last_xt:
+        if last_xt is None or not xt <= last_xt:
+            epoch += 1
+        memo["xt"] = (xt, epoch)
     t = fleet.t
-    for i in range(fleet.n):
-        j = fleet.jobs[i]
-        plan = fleet.robots[i].plan
+    make = RobotInfo.of
+    digest = not fleet.full_inputs  # the trace keeps the SHA-256 of the record's JSON
+    tj: list[bytes] = []  # each robot's trajectory as JSON, for `dump_json_spliced`
+    for i, (r, j) in enumerate(zip(fleet.robots, fleet.jobs, strict=True)):
+        plan = r.plan
         tm = traj_memo.get(i)
         if tm is None or tm[0] is not plan:
-            tm = traj_memo[i] = (plan, [xyl[c] for c in plan.cells], frozenset(plan.cells))
+            cells = plan.cells
+            hits = [] if xt.isdisjoint(cells) else [k for k, c in enumerate(cells) if c in xt]
+            pj = _plan_json(g, cells) if digest else None
+            tm = traj_memo[i] = (plan, [xyl[c] for c in cells], hits, xt, epoch, pj)
+        elif tm[3] is not xt:
+            if tm[4] == epoch:
+                hits = [k for k in tm[2] if plan.cells[k] in xt] if tm[2] else tm[2]
+            else:
+                hits = [k for k, c in enumerate(plan.cells) if c in xt]
+            tm = traj_memo[i] = (plan, tm[1], hits, xt, epoch, tm[5])
         k = t - plan.t0  # as Trajectory.suffix: the whole plan before t0, its last cell after
         n_cells = len(tm[1])
         if k <= 0:
@@ -498,35 +546,45 @@ def build_record(
             traj = tm[1][k:]
         else:
             k, traj = n_cells - 1, tm[1][-1:]
-        if fleet.robots[i].delivered or xt.isdisjoint(tm[2]):
-            K = None
+        if digest:
+            pj = tm[5]
+            if pj is None:  # memo made by a record of a small fleet
+                pj = _plan_json(g, plan.cells)
+                tm = traj_memo[i] = (*tm[:5], pj)
+            tj.append(_json_from(g, plan.cells, pj, k))
+        delivered = r.delivered
+        K = None
+        if tm[2] and not delivered:
+            for h in tm[2]:
+                if h >= k:
+                    K = h - k
+                    break
+        if i in upd:  # adapt_cost first, then lazy_adapt: the order Routes caches in
+            cost = routes.adapt_cost(i)
+            sees, by = (None, None) if delivered else lazy_adapt(fleet, routes, i, K, slack)
         else:
-            K = _first_in(plan.cells, k, xt)
+            cost = sees = by = None
+        own, w = r.standoff, r.watch
         robots.append(
-            RobotInfo.trusted(
-                id=i,
-                position=xy(fleet.robots[i].pos),
-                pickup=xy(j.pickup),
-                dropoff=xy(j.dropoff),
-                carrying=fleet.robots[i].carrying,
-                delivered=fleet.robots[i].delivered,
-                role=fleet.robots[i].role,
-                standoff=xy(own) if (own := fleet.robots[i].standoff) is not None else None,
-                watch=[xy(c) for c in sorted(w)] if (w := fleet.robots[i].watch) else [],
-                trajectory=traj,
-                K=K,
-                blocked=i in blocked,
-                blocked_by=blocked.get(i, []),
-                adapt_cost=routes.adapt_cost(i) if i in upd else None,
-                **dict(
-                    zip(
-                        ("sees_first", "detour_by"),
-                        lazy_adapt(fleet, routes, i, K, slack)
-                        if i in upd and not fleet.robots[i].delivered
-                        else (None, None),
-                        strict=True,
-                    )
-                ),
+            make(
+                {
+                    "id": i,
+                    "position": xyl[r.pos],
+                    "pickup": xyl[j.pickup],
+                    "dropoff": xyl[j.dropoff],
+                    "carrying": r.carrying,
+                    "delivered": delivered,
+                    "role": r.role,
+                    "standoff": xyl[own] if own is not None else None,
+                    "watch": [xyl[c] for c in sorted(w)] if w else [],
+                    "trajectory": traj,
+                    "K": K,
+                    "blocked": i in blocked,
+                    "blocked_by": blocked.get(i, []),
+                    "adapt_cost": cost,
+                    "sees_first": sees,
+                    "detour_by": by,
+                }
             )
         )
 
@@ -602,7 +660,7 @@ def build_record(
             got = vis_memo[key] = [xy(c) for c in sorted(so.visible[u])]
         return got
 
-    return VInput.trusted(
+    record = VInput.trusted(
         t=fleet.t,
         event=event,
         rho=fleet.vis.rho,
@@ -628,14 +686,21 @@ def build_record(
         busy_standoffs=[xy(c) for c in busy],
         exclude=[xy(c) for c in exclude],
     )
+    memo["trajectory_json"] = (record, tj) if digest else None
+    return record
 
 
 def _input_entry(fleet: Fleet, record: VInput) -> dict:
     """The trace's copy of V's input record: whole, or for large fleets (``Fleet.full_inputs``
-    false) the SHA-256 of ``record.model_dump_json()`` and its size (docs/trace-format.md)."""
+    false) the SHA-256 of ``record.model_dump_json()`` and its size (docs/trace-format.md).
+    The bytes are spliced from the trajectories' JSON when this record is the one
+    `build_record` made last (`dump_json_spliced`: the same bytes)."""
     if fleet.full_inputs:
         return {"input": record.model_dump(mode="json")}
-    raw = record.model_dump_json().encode()
+    made = fleet._record_memo.get("trajectory_json")
+    raw = dump_json_spliced(record, made[1]) if made and made[0] is record else None
+    if raw is None:
+        raw = record.model_dump_json().encode()
     return {"input_digest": hashlib.sha256(raw).hexdigest(), "input_bytes": len(raw)}
 
 

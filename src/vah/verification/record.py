@@ -27,6 +27,12 @@ class _Frozen(BaseModel):
         ``model_construct`` makes, minus its per-field alias and default handling, which
         a record of a thousand robots called once per robot and stand-off. Every field
         must be given (a programming error otherwise)."""
+        return cls.of(values)
+
+    @classmethod
+    def of(cls, values: dict[str, Any]) -> Self:
+        """``trusted`` from a dict of every field, which the instance keeps (the hot
+        loops of a record build it once per robot: no keyword arguments in between)."""
         if len(values) != len(cls.__pydantic_fields__):
             missing = sorted(set(cls.__pydantic_fields__) - set(values))
             raise TypeError(f"{cls.__name__}.trusted needs every field; missing {missing}")
@@ -163,6 +169,29 @@ class VInput(_Frozen):
 
     def to_json(self) -> str:
         return json.dumps(self.model_dump(mode="json"), separators=(",", ":"))
+
+
+_K_KEY = b',"K":'  # RobotInfo's key after its trajectory; no other model has a key "K"
+_NO_TRAJECTORY = {"robots": {"__all__": {"trajectory"}}}
+
+
+def dump_json_spliced(record: VInput, trajectories: list[bytes]) -> bytes | None:
+    """``record.model_dump_json().encode()``, the same bytes, from the record's JSON
+    without its robots' trajectories and each robot's ``trajectory`` as JSON (robot
+    order): a large fleet's trace keeps only the SHA-256 of these bytes, and the
+    trajectories, most of them, are slices of JSON made once per plan (`build_record`).
+    Each robot's JSON has its one ``"K"`` key right after ``trajectory`` (field order),
+    and no other part of the record has that key; None when the count disagrees (the
+    caller then dumps the whole record)."""
+    if type(record) is not VInput:  # an extended record has other fields
+        return None
+    parts = record.model_dump_json(exclude=_NO_TRAJECTORY).encode().split(_K_KEY)
+    if len(parts) != len(trajectories) + 1 or len(trajectories) != len(record.robots):
+        return None
+    out = [parts[0]]
+    for tj, part in zip(trajectories, parts[1:], strict=True):
+        out += (b',"trajectory":', tj, _K_KEY, part)
+    return b"".join(out)
 
 
 class Assignment(_Frozen):
