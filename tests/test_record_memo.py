@@ -12,6 +12,7 @@ import vah.methods.vah_plus as plus_mod
 from vah.runner import RunConfig, run
 from vah.verification import standoffs
 from vah.verification.standoffs import Standoffs
+from vah.world import INF
 
 
 @pytest.mark.parametrize(
@@ -80,8 +81,12 @@ def test_by_standoff_is_the_inverse_of_dist_in_robot_order():
     free = [c for c in range(g.size) if not g.blocked[c]]
     U = frozenset(free[100:106])
     pos = [free[0], free[40], free[300], free[500]]
-    for robots in ([0, 1, 2, 3], [3, 1]):
-        so = standoffs(g, vis, U, U, pos, [], robots)
+    # robot 3 walled in by held cells: it reaches no stand-off, the others every one
+    pen = frozenset(g.neighbours[pos[3]])
+    infeasible = False
+    for robots, held in (([0, 1, 2, 3], frozenset()), ([3, 1], frozenset()), ([0, 3, 2], pen)):
+        so = standoffs(g, vis, U, U, pos, [], robots, held=held)
+        infeasible |= any(u not in so.dist[i] for i in robots for u in so.visible)
         want: dict[int, dict[int, int]] = {}
         for i in robots:
             for u, d in so.dist[i].items():
@@ -94,3 +99,11 @@ def test_by_standoff_is_the_inverse_of_dist_in_robot_order():
                 u: sorted(r.items()) for u, r in want.items()
             }
             assert all(list(r) == [i for i in order if i in r] for r in got.values())
+        # the array of d_i(u) the initial call prices from: with columns kept or not
+        us = so.cells()[::2]
+        m = so.matrix(robots, us)
+        assert m.shape == (len(robots), len(us))
+        assert (m == Standoffs(so.visible, so.dist).matrix(robots, us)).all()
+        for r, i in enumerate(robots):
+            assert m[r].tolist() == [so.dist[i].get(u, INF) for u in us]
+    assert infeasible  # the arrays and inverses had infeasible pairs to leave out

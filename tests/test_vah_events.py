@@ -159,6 +159,50 @@ def test_vectorised_prices_equal_via_route(pricing):
     assert len(pairs) > 500
 
 
+@pytest.mark.parametrize("pricing", ["trusted", "legacy"])
+def test_initial_record_prices_every_consequential_pair_as_via_route(pricing):
+    """The initial record's ``arrival``, ``detour`` and ``excess`` (`_price_initial`: rows
+    priced per robot, read back per stand-off) hold exactly the feasible pairs whose
+    stand-off sees a cell of an I(q) = 1 cluster, each with `via_route`'s numbers, and
+    list robots in update order."""
+    from vah.methods import METHODS
+    from vah.methods.vah import VAH, Routes, via_route
+    from vah.runner import RunConfig, run
+
+    seen = []
+
+    class Check(VAH):
+        def __init__(self, *args, **kw):
+            super().__init__(*args, **kw)
+            self.pricing = pricing
+
+        def begin(self, fleet):
+            rec = self.build(fleet, "initial", list(range(fleet.n)))
+            g, routes = fleet.grid, Routes(fleet)
+            conseq = {tuple(c) for q in rec.clusters if q.impact == 1 for c in q.unresolved}
+            for s in rec.standoffs:
+                u = g.id(s.cell)
+                want = {}
+                if conseq & {tuple(c) for c in s.visible}:
+                    for i, d in s.reach.items():
+                        a, det, _, x = via_route(fleet, i, u, d, routes, self.pricing)
+                        want[i] = (a, det, x)
+                got = {i: (s.arrival[i], s.detour[i], s.excess[i]) for i in s.arrival}
+                assert got == want, s.cell
+                assert list(s.arrival) == sorted(s.arrival) == list(s.excess)
+                seen.append(len(want))
+            super().begin(fleet)
+
+    METHODS.register("vah-initial-check", "test: VAH checking the initial prices", Check)
+    try:
+        for cat, seed in (("low", 1), ("high", 9), ("mixed", 4)):
+            cfg = RunConfig(robots=12, category=cat, seed=seed, method="vah-initial-check")
+            assert run(cfg).status == "ok"
+    finally:
+        METHODS._specs.pop("vah-initial-check", None)
+    assert sum(seen) > 100 and 0 in seen  # priced pairs, and stand-offs left unpriced
+
+
 def test_a_verifier_walled_in_by_parked_robots_counts_as_stuck_a_claim_does_not():
     """`VAH._parked_in`: a verifier whose stand-off robots parked around since V chose it
     goes back to V (after a few steps, like a stale one); one behind unresolved claimed

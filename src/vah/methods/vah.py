@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import hashlib
 from collections import Counter
-from itertools import islice
+from itertools import compress, islice
 from operator import itemgetter
 
 import numpy as np
@@ -491,22 +491,16 @@ def build_record(
         )
     )
     consequential = frozenset().union(*(q.cells & xt for q in unresolved_q if q.impact == 1))
-    arrival: dict[int, dict[int, int]] = {}
-    detour: dict[int, dict[int, int]] = {}
-    excess: dict[int, dict[int, int]] = {}
     onp: dict[int, dict[int, int]] = {}
     for i in update:
-        arrival[i], detour[i], excess[i] = {}, {}, {}
         feas = so.feasible(i)
         onp[i] = (
             on_path_standoffs(fleet, i, feas, lazy_on_path) if on_path and event != "E1" else {}
         )
-        if event != "initial":  # E1 answers Adapt; close and retry go by reach: nothing to price
-            continue
-        # only I(q) = 1 clusters are staffed now: nothing to price elsewhere
-        us = [u for u in feas if not so.visible[u].isdisjoint(consequential)]
-        a, d, x = routes.prices(i, us, [feas[u] for u in us], pricing)
-        arrival[i], detour[i], excess[i] = (dict(zip(us, v, strict=True)) for v in (a, d, x))
+    # E1 answers Adapt; close and retry go by reach: only the initial call prices
+    priced = (
+        _price_initial(so, routes, update, consequential, pricing) if event == "initial" else {}
+    )
     robots = []
     # parts that repeat from call to call, built once: records are read, never changed
     memo = fleet._record_memo
@@ -596,16 +590,8 @@ def build_record(
                 inv.setdefault(u, {})[i] = v
         return inv
 
-    inv = {
-        k: invert(d)
-        for k, d in (
-            ("arrival", arrival),
-            ("detour", detour),
-            ("excess", excess),
-            ("on_path", onp),
-        )
-        if d
-    }
+    inv = {"on_path": invert(onp)} if onp else {}
+    inv.update(priced)
     inv["reach"] = so.by_standoff(update)
 
     def per(k: str, u: int) -> dict[int, int]:
@@ -688,6 +674,49 @@ def build_record(
     )
     memo["trajectory_json"] = (record, tj) if digest else None
     return record
+
+
+def _price_initial(
+    so: Standoffs,
+    routes: Routes,
+    update: list[int],
+    consequential: frozenset[int],
+    pricing: str,
+) -> dict[str, dict[int, dict[int, int]]]:
+    """The initial call's ``arrival``, ``detour`` and ``excess`` as u -> {i: value} (robots
+    in update order) over the feasible pairs whose stand-off sees a cell of an I(q) = 1
+    cluster (only those are staffed now): each robot's row priced by `Routes.prices`,
+    the rows laid into one array per kind and read back a stand-off at a time (a large
+    fleet's initial call has millions of pairs: one dict insertion each, not a
+    ``setdefault``)."""
+    if not update:
+        return {}
+    us = [u for u in so.visible if not so.visible[u].isdisjoint(consequential)]
+    dm = so.matrix(update, us)
+    ok = dm < INF
+    vals = np.zeros((3, len(update), len(us)), dtype=np.int64)
+    for r, i in enumerate(update):
+        at = np.flatnonzero(ok[r])
+        sel = at.tolist()
+        for kind, v in enumerate(
+            routes.prices(i, [us[j] for j in sel], dm[r, at].tolist(), pricing)
+        ):
+            vals[kind, r, at] = v
+    okt = ok.T
+    every, keep = okt.all(axis=1).tolist(), okt.tolist()
+    out: dict[str, dict[int, dict[int, int]]] = {}
+    for kind, name in enumerate(("arrival", "detour", "excess")):
+        inv: dict[int, dict[int, int]] = {}
+        for u, col, all_ok, m in zip(us, vals[kind].T.tolist(), every, keep, strict=True):
+            row = (
+                dict(zip(update, col, strict=True))
+                if all_ok
+                else dict(compress(zip(update, col, strict=True), m))
+            )
+            if row:
+                inv[u] = row
+        out[name] = inv
+    return out
 
 
 def _input_entry(fleet: Fleet, record: VInput) -> dict:

@@ -12,6 +12,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
+from itertools import compress
+from typing import Any
+
+import numpy as np
 
 from vah.sensing import Visibility
 from vah.world import INF, Grid
@@ -74,9 +78,10 @@ class Standoffs:
 
     visible: dict[int, frozenset[int]]
     dist: Mapping[int, Mapping[int, int]]
-    # the robots in order and, per stand-off in ``visible`` order, d_i(u) of each (INF:
-    # infeasible): what `by_standoff` reads without inverting ``dist``
-    _columns: tuple[tuple[int, ...], list[int], list[tuple[int, ...]]] | None = None
+    # the robots in order, the stand-offs in ``visible`` order and d_i(u) as an array
+    # of a row per stand-off, a column per robot (INF: infeasible): what `by_standoff`
+    # reads without inverting ``dist``
+    _columns: tuple[tuple[int, ...], list[int], Any] | None = None
 
     def feasible(self, robot: int) -> Mapping[int, int]:
         return self.dist.get(robot, {})
@@ -84,18 +89,33 @@ class Standoffs:
     def cells(self) -> list[int]:
         return sorted(self.visible)
 
+    def matrix(self, robots: list[int], us: list[int]) -> Any:
+        """d_i(u) with a row per robot of ``robots`` and a column per stand-off of ``us``
+        (INF: infeasible), an int64 array: a record prices every (robot, stand-off) pair
+        of the initial call at once (`vah.methods.vah.build_record`)."""
+        cols = self._columns
+        if cols is not None and cols[0] == tuple(robots):
+            at = {u: j for j, u in enumerate(cols[1])}
+            return np.ascontiguousarray(cols[2][[at[u] for u in us]].T, dtype=np.int64)
+        rows = [[self.feasible(i).get(u, INF) for u in us] for i in robots]
+        return np.array(rows, dtype=np.int64).reshape(len(robots), len(us))
+
     def by_standoff(self, robots: list[int]) -> dict[int, dict[int, int]]:
         """u -> {i: d_i(u)} over the feasible pairs of ``robots``, in their order (the
         stand-offs no robot reaches are absent)."""
         cols = self._columns
         inv: dict[int, dict[int, int]] = {}
         if cols is not None and cols[0] == tuple(robots):
-            rs = cols[0]
-            for u, col in zip(cols[1], cols[2], strict=True):
-                if INF in col:
-                    row = {i: d for i, d in zip(rs, col, strict=True) if d < INF}
-                else:  # every robot reaches u (distances are exact or INF)
-                    row = dict(zip(rs, col, strict=True))
+            rs, us, m = cols
+            ok = m < INF
+            every = ok.all(axis=1).tolist()
+            for u, col, all_ok, keep in zip(us, m.tolist(), every, ok.tolist(), strict=True):
+                # every robot reaches u (distances are exact or INF), or the ones that do
+                row = (
+                    dict(zip(rs, col, strict=True))
+                    if all_ok
+                    else dict(compress(zip(rs, col, strict=True), keep))
+                )
                 if row:
                     inv[u] = row
             return inv
@@ -137,7 +157,7 @@ def standoffs(
         mat = grid.distance_rows(ps, us, walls_all, walls_at="roots")
     else:
         mat = grid.distance_rows(us, ps, walls_all, walls_at="cols").T
-    columns = (tuple(robots), us, [tuple(c) for c in mat.T.tolist()])
+    columns = (tuple(robots), us, mat.T)
     return Standoffs(visible, _Rows(robots, us, mat.tolist()), columns)
 
 
