@@ -58,6 +58,7 @@ class Grid:
         "_dist_cache",
         "_cold_cache",
         "_by_goal",
+        "_cold_by_goal",
         "_arrays",
         "_csr",
         "_walled",
@@ -98,6 +99,7 @@ class Grid:
         # goal -> the walls of its maps in the hot tier (newest last): a miss derives its
         # map from the nearest of them when the walls differ by a few cells
         self._by_goal: dict[int, list[frozenset[int]]] = {}
+        self._cold_by_goal: dict[int, list[frozenset[int]]] = {}  # the same for the cold tier
         # key -> the compact int32 copy a full BFS made anyway: demoting it then costs
         # nothing (building one from a list costs more than the BFS)
         self._arrays: dict[tuple[int, frozenset[int]], Any] = {}
@@ -156,6 +158,7 @@ class Grid:
         cold = self._cold_cache
         arr = cold.pop(key, None)
         if arr is not None:
+            _unlist(self._cold_by_goal, key)
             dist = _native.as_list(arr) if _native is not None else arr.tolist()
             self._arrays[key] = arr
         else:
@@ -172,17 +175,15 @@ class Grid:
             # demote the least recently used map to the compact tier (on a large grid a
             # derived map, which has no int32 copy, is dropped: deriving it is as cheap)
             k, lst = cache.popitem(last=False)
-            ws = self._by_goal[k[0]]
-            ws.remove(k[1])
-            if not ws:
-                del self._by_goal[k[0]]
+            _unlist(self._by_goal, k)
             a = self._arrays.pop(k, None)
             if a is None and self.size < CSGRAPH_FROM:
                 a = array("i", lst)  # small grids: cheap, and no BFS made an array
             if a is not None:
                 cold[k] = a
+                self._cold_by_goal.setdefault(k[0], []).append(k[1])
                 if len(cold) > max(16, COLD_CELLS // self.size):
-                    cold.popitem(last=False)
+                    _unlist(self._cold_by_goal, cold.popitem(last=False)[0])
         return dist
 
     def static_map(self, goal: int) -> array:
@@ -218,25 +219,32 @@ class Grid:
         cheaper). Added walls: the cells whose every shortest path met one are found in
         order of distance and re-settled from their intact neighbours; freed cells:
         a wave of improvements from them. Both are exact (tested against the BFS)."""
-        ws = self._by_goal.get(goal)
-        if not ws or self.blocked[goal] or goal in walls:
+        if self.blocked[goal] or goal in walls:
             return None
         best: frozenset[int] | None = None
         bd = max(DERIVE_DIFF, self.size // DERIVE_SHARE) + 1
         nw = len(walls)
-        for w in reversed(ws[-DERIVE_LOOK:]):
-            if abs(len(w) - nw) >= bd or goal in w:  # (a walled goal's map is all INF)
-                continue
-            dd = len(w ^ walls)
-            if dd < bd:
-                best, bd = w, dd
+        # the hot maps of the goal first; with none near enough, its cold ones (an int32
+        # copy back as a list costs a fraction of a BFS)
+        for tier in (self._by_goal, self._cold_by_goal):
+            for w in reversed(tier.get(goal, [])[-DERIVE_LOOK:]):
+                if abs(len(w) - nw) >= bd or goal in w:  # (a walled goal's map is all INF)
+                    continue
+                dd = len(w ^ walls)
+                if dd < bd:
+                    best, bd = w, dd
+            if best is not None:
+                break
         if best is None:
             return None
+        base = self._dist_cache.get((goal, best))
+        if base is None:
+            arr = self._cold_cache[(goal, best)]
+            base = _native.as_list(arr) if _native is not None else arr.tolist()
         if _native is not None:  # the same repair in C, where a cell update costs less
-            base = self._dist_cache[(goal, best)]
             cap = max(DERIVE_BUDGET, self.size // DERIVE_NATIVE)
             return _native.repair(self.neighbours, self.size, base, goal, best, walls, cap)
-        d = self._dist_cache[(goal, best)][:]
+        d = base[:]
         budget = DERIVE_BUDGET
         nb = self.neighbours
         added = walls - best
@@ -471,6 +479,14 @@ class Grid:
         """Cells 4-connected to ``start`` in F minus ``walls``."""
         d = self.distances(start, walls)
         return {c for c in range(self.size) if d[c] < INF}
+
+
+def _unlist(by_goal: dict[int, list[frozenset[int]]], key: tuple[int, frozenset[int]]) -> None:
+    """Drop ``key``'s walls from its goal's list (`Grid._by_goal`, `Grid._cold_by_goal`)."""
+    ws = by_goal[key[0]]
+    ws.remove(key[1])
+    if not ws:
+        del by_goal[key[0]]
 
 
 def _hot_maps(size: int) -> int:
