@@ -181,6 +181,32 @@ def _fleet_at_t_H(seed: int, n: int, cat: str) -> Fleet | None:
     return f
 
 
+def test_scan_sees_what_every_robot_view_sees():
+    """`scan` looks only at robots on cells that see a cell of X_t (found once per X_t):
+    S_t is still the union of every robot's view met with X_t, as X_t shrinks and
+    robots move."""
+    done = 0
+    for seed in range(40, 52):
+        f = _fleet_at_t_H(seed, 10, "mixed")
+        if f is None or not f.Xt:
+            continue
+        rng = np.random.default_rng(seed)
+        free = [c for c in range(f.grid.size) if not f.grid.blocked[c]]
+        near = sorted({p for c in f.Xt for p in f.vis.seen_by[c]})
+        for k in range(6):
+            if k == 3:  # a new claim: X_t grows (as `vah.sim.engine` injects one)
+                f.Xt |= {int(c) for c in rng.choice(free, 30)}
+                f._xt_frozen = None
+                near = sorted({p for c in f.Xt for p in f.vis.seen_by[c]})
+            for r in f.robots:  # half of them where they see a claimed cell
+                r.pos = int(rng.choice(near if rng.random() < 0.5 else free))
+            xt = set(f.Xt)
+            want = set().union(*(f.vis.seen_sets[r.pos] & xt for r in f.robots))
+            assert scan(f) == want and f.Xt == xt - want
+            done += bool(want)
+    assert done >= 5
+
+
 def _records(seeds, cats=("low", "high", "mixed", "kill")):
     for seed in seeds:
         rng = np.random.default_rng(seed)

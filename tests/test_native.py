@@ -202,3 +202,28 @@ def test_the_compiled_hold_check_answers_as_the_python_one(case):
         finally:
             astar._native = old
         assert got == want
+
+
+def test_compiled_maps_are_left_out_of_the_cyclic_gc(maps_dir):
+    """The compiled BFS, repair and cold-tier copy return lists of ints only, untracked
+    by the cyclic GC (no cycle can run through one; walking tens of thousands of maps
+    was a GC cost); the maps are still the Python BFS's."""
+    import gc
+    from array import array
+
+    import vah.world.grid as grid_mod
+    from vah.world import read_map
+
+    native = grid_mod._native
+    if native is None:
+        pytest.skip("vah.world._grid is not built")
+    g = read_map(maps_dir / "warehouse-10-20-10-2-1.map")
+    free = g.free_ids()
+    goal, walls = free[7], frozenset(free[100:160])
+    lst, raw = native.bfs(g.neighbours, g.size, goal, walls)
+    again = native.as_list(array("i", raw))
+    fixed = native.repair(g.neighbours, g.size, lst, goal, walls, walls - {free[120]}, 600)
+    assert fixed is not None
+    for m, w in ((lst, walls), (again, walls), (fixed, walls - {free[120]})):
+        assert not gc.is_tracked(m)
+        assert m == g._bfs_python(goal, w)

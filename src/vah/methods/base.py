@@ -204,6 +204,8 @@ class Fleet:
     _src: list[Trajectory | None] = field(default_factory=list)
     # parts of V's input records that repeat from call to call (`vah.methods.vah.build_record`)
     _record_memo: dict = field(default_factory=dict)
+    # (X_t, the cells that see a cell of it): `vah.sim.engine.scan` looks only there
+    _seers: tuple[frozenset[int], frozenset[int]] | None = None
 
     def __post_init__(self) -> None:
         for k in ("guard_waits", "replans", "plan_calls", "plan_failures"):

@@ -63,12 +63,22 @@ def scan(fleet: Fleet) -> frozenset[int]:
     if not fleet.Xt:
         return frozenset()
     xt = fleet.Xt
-    seen_sets = fleet.vis.seen_sets
+    vis = fleet.vis
+    seen_sets = vis.seen_sets
+    # only a robot on a cell that sees a cell of X_t sees one: those cells are found
+    # once per X_t (its cells' seen_by), not by a scan of every robot's view each step
+    xf = fleet.unresolved()
+    memo = fleet._seers
+    if memo is None or memo[0] is not xf:
+        seers: set[int] = set()
+        for c in xf:
+            seers.update(vis.seen_by[c])
+        memo = fleet._seers = (xf, frozenset(seers))
+    seers_f = memo[1]
     seen: set[int] = set()
     for r in fleet.robots:
-        s = seen_sets[r.pos]
-        if not s.isdisjoint(xt):
-            seen |= s & xt
+        if r.pos in seers_f:
+            seen |= seen_sets[r.pos] & xt
     fleet.resolve(seen)
     return frozenset(seen)
 

@@ -77,6 +77,13 @@ static int traverse(ll n, ll root, int at_roots, int32_t *dmax) {
     return 0;
 }
 
+/* A map holds ints only, so it can be in no reference cycle: the cyclic GC need not
+   walk its cells (a run makes tens of thousands of maps, each walked once otherwise).
+   Every list returned here stays ints only: the grid's callers only read and copy it. */
+static void untrack(PyObject *lst) {
+    if (PyObject_GC_IsTracked(lst)) PyObject_GC_UnTrack(lst);
+}
+
 static PyObject *bfs(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *nbr, *walls;
@@ -104,6 +111,7 @@ static PyObject *bfs(PyObject *self, PyObject *args) {
         Py_DECREF(lst);
         return NULL;
     }
+    untrack(lst);
     return Py_BuildValue("(NN)", lst, raw);
 }
 
@@ -149,6 +157,7 @@ static PyObject *as_list(PyObject *self, PyObject *arg) {
         PyList_SET_ITEM(lst, c, x);
     }
     PyBuffer_Release(&view);
+    untrack(lst);
     return lst;
 }
 
@@ -393,6 +402,7 @@ static PyObject *repair(PyObject *self, PyObject *args) {
     {
         PyObject *out = g_d;
         g_d = NULL;
+        untrack(out);
         return out;
     }
 nomem:
