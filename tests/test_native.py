@@ -222,8 +222,11 @@ def test_compiled_maps_are_left_out_of_the_cyclic_gc(maps_dir):
     goal, walls = free[7], frozenset(free[100:160])
     lst, raw = native.bfs(g.neighbours, g.size, goal, walls)
     again = native.as_list(array("i", raw))
-    fixed = native.repair(g.neighbours, g.size, lst, goal, walls, walls - {free[120]}, 600)
-    assert fixed is not None
-    for m, w in ((lst, walls), (again, walls), (fixed, walls - {free[120]})):
+    fewer = walls - {free[120]}
+    fixed = native.repair(g.neighbours, g.size, lst, goal, walls, fewer, 600)
+    assert fixed is not None and fixed is not lst  # on a copy
+    own = native.as_list(array("i", raw))  # a fresh list: repaired in place (the cold tier)
+    assert native.repair(g.neighbours, g.size, own, goal, walls, fewer, 600, True) is own
+    for m, w in ((lst, walls), (again, walls), (fixed, fewer), (own, fewer)):
         assert not gc.is_tracked(m)
         assert m == g._bfs_python(goal, w)

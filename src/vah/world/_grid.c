@@ -290,17 +290,18 @@ static int wave(int k) {
     return 0;
 }
 
-/* repair(neighbours, n, base, goal, old_walls, new_walls, budget) -> list or None:
-   base (the exact map of goal with old_walls, a list) made exact for new_walls as
-   Grid._derive does in Python (_add_walls, then _free_cells), on a copy of the list;
-   None once it has made more than budget cell updates (a BFS is then cheaper).
-   goal must be open in both. */
+/* repair(neighbours, n, base, goal, old_walls, new_walls, budget[, inplace]) -> list or
+   None: base (the exact map of goal with old_walls, a list) made exact for new_walls as
+   Grid._derive does in Python (_add_walls, then _free_cells), on a copy of the list
+   (inplace: on base itself, a fresh list of the caller's); None once it has made more
+   than budget cell updates (a BFS is then cheaper). goal must be open in both. */
 static PyObject *repair(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *nbr, *base, *w_old, *w_new;
     ll n, goal;
-    if (!PyArg_ParseTuple(args, "OLO!LOOL", &nbr, &n, &PyList_Type, &base, &goal, &w_old, &w_new,
-                          &g_budget))
+    int inplace = 0; /* 1: repair base itself (a fresh list nobody else holds), no copy */
+    if (!PyArg_ParseTuple(args, "OLO!LOOL|p", &nbr, &n, &PyList_Type, &base, &goal, &w_old,
+                          &w_new, &g_budget, &inplace))
         return NULL;
     if (PyList_GET_SIZE(base) != n || goal < 0 || goal >= n) {
         PyErr_SetString(PyExc_ValueError, "repair: base must be a map of n cells");
@@ -326,8 +327,12 @@ static PyObject *repair(PyObject *self, PyObject *args) {
     if ((!g_inf && !(g_inf = PyLong_FromLongLong(INF_))) || ensure_ints(n) < 0) return NULL;
     ll *olds = NULL, *news = NULL, *lost = NULL;
     Py_ssize_t no = 0, nn = 0, nl = 0, cap_l = 0;
-    g_d = PyList_GetSlice(base, 0, n);
-    if (!g_d) return NULL;
+    if (inplace) {
+        Py_INCREF(base);
+        g_d = base;
+    } else if (!(g_d = PyList_GetSlice(base, 0, n))) {
+        return NULL;
+    }
     /* mark 0: old | new walls; mark 1: new walls; mark 3 holds the old walls for now */
     if (!(olds = cells_of(w_old, 3, &no, n)) || !(news = cells_of(w_new, 1, &nn, n))) goto fail;
     for (Py_ssize_t q = 0; q < no; q++) PUT(0, olds[q]);

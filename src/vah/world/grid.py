@@ -238,13 +238,15 @@ class Grid:
         if best is None:
             return None
         base = self._dist_cache.get((goal, best))
-        if base is None:
+        fresh = base is None  # a cold map back as a new list: repaired in place, no copy
+        if fresh:
             arr = self._cold_cache[(goal, best)]
             base = _native.as_list(arr) if _native is not None else arr.tolist()
         if _native is not None:  # the same repair in C, where a cell update costs less
             cap = max(DERIVE_BUDGET, self.size // DERIVE_NATIVE)
-            return _native.repair(self.neighbours, self.size, base, goal, best, walls, cap)
-        d = base[:]
+            nb, n = self.neighbours, self.size
+            return _native.repair(nb, n, base, goal, best, walls, cap, fresh)
+        d = base if fresh else base[:]
         budget = DERIVE_BUDGET
         nb = self.neighbours
         added = walls - best
