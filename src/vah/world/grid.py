@@ -237,11 +237,13 @@ class Grid:
                 break
         if best is None:
             return None
-        base = self._dist_cache.get((goal, best))
-        fresh = base is None  # a cold map back as a new list: repaired in place, no copy
-        if fresh:
+        hot = self._dist_cache.get((goal, best))
+        fresh = hot is None  # a cold map back as a new list: repaired in place, no copy
+        if hot is None:
             arr = self._cold_cache[(goal, best)]
-            base = _native.as_list(arr) if _native is not None else arr.tolist()
+            base: list[int] = _native.as_list(arr) if _native is not None else arr.tolist()
+        else:
+            base = hot
         if _native is not None:  # the same repair in C, where a cell update costs less
             cap = max(DERIVE_BUDGET, self.size // DERIVE_NATIVE)
             nb, n = self.neighbours, self.size
