@@ -11,6 +11,7 @@ import vah.methods.vah as vah_mod
 import vah.methods.vah_plus as plus_mod
 from vah.runner import RunConfig, run
 from vah.verification import standoffs
+from vah.verification.record import dump_json_spliced
 from vah.verification.standoffs import Standoffs
 from vah.world import INF
 
@@ -52,6 +53,8 @@ def test_every_record_equals_one_built_without_the_memo(
             assert got == want
         if not fleet.full_inputs and method == "vah":
             raw = rec.model_dump_json().encode()
+            made = fleet._record_memo["trajectory_json"]
+            assert made[0] is rec and dump_json_spliced(rec, made[1]) == raw  # the fast path
             entry = vah_mod._input_entry(fleet, rec)
             assert entry == {
                 "input_digest": hashlib.sha256(raw).hexdigest(),
