@@ -213,8 +213,9 @@ class Grid:
         return m
 
     def _derive(self, goal: int, walls: frozenset[int]) -> list[int] | None:
-        """The exact BFS map of (goal, walls) repaired from a hot map of the same goal
-        whose walls differ by a few cells (X_t shrinks, robots park and leave), or None
+        """The exact BFS map of (goal, walls) repaired from a hot map of the same goal, or
+        else a cold one, whose walls differ by a few cells (X_t shrinks, robots park and
+        leave), or None
         when there is none or the repair touches too many cells (then a full BFS is
         cheaper). Added walls: the cells whose every shortest path met one are found in
         order of distance and re-settled from their intact neighbours; freed cells:
