@@ -198,39 +198,34 @@ def test_a_map_repaired_from_the_cold_tier_is_the_bfs_map(maps_dir, compiled, mo
 
     if compiled and grid_mod._native is None:
         pytest.skip("vah.world._grid is not built")
-    saved = grid_mod._native
-    grid_mod._native = saved if compiled else None
-    try:
-        g = read_map(maps_dir / "warehouse-20-40-10-2-1.map")
-        rng = random.Random(5)
-        free = g.free_ids()
-        goal = rng.choice(free)
-        walls = frozenset(rng.sample(free, 300)) - {goal}
-        g.distances(goal, walls)
-        for _ in range(grid_mod._hot_maps(g.size) + 3):  # demotes the goal's map
-            w = frozenset(rng.sample(free, 300))
-            g.distances(rng.choice([c for c in free if c not in w and c != goal]), w)
-        assert (goal, walls) in g._cold_cache and goal not in g._by_goal
-        out = rng.sample(sorted(walls), 2)  # (within the Python repair's budget too)
-        new = (walls - frozenset(out) | frozenset(rng.sample(free, 2))) - {goal}
-        got = g._derive(goal, new)
-        assert got is not None and got == g._bfs_python(goal, new)
-        assert g.distances(goal, new) == got
-        assert g.distances(goal, walls) == g._bfs_python(goal, walls)  # a cold hit
-        monkeypatch.setattr(grid_mod, "COLD_CELLS", 0)  # 16 cold maps: some are evicted
-        for _ in range(24):
-            w = frozenset(rng.sample(free, 300))
-            g.distances(rng.choice([c for c in free if c not in w]), w)
-        assert len(g._cold_cache) == 16
-        index: dict = {}
-        for k in g._cold_cache:
-            index.setdefault(k[0], []).append(k[1])
-        assert {k: set(v) for k, v in g._cold_by_goal.items()} == {
-            k: set(v) for k, v in index.items()
-        }
-        assert sum(map(len, g._cold_by_goal.values())) == len(g._cold_cache)
-    finally:
-        grid_mod._native = saved
+    if not compiled:
+        monkeypatch.setattr(grid_mod, "_native", None)
+    g = read_map(maps_dir / "warehouse-20-40-10-2-1.map")
+    rng = random.Random(5)
+    free = g.free_ids()
+    goal = rng.choice(free)
+    walls = frozenset(rng.sample(free, 300)) - {goal}
+    g.distances(goal, walls)
+    for _ in range(grid_mod._hot_maps(g.size) + 3):  # demotes the goal's map
+        w = frozenset(rng.sample(free, 300))
+        g.distances(rng.choice([c for c in free if c not in w and c != goal]), w)
+    assert (goal, walls) in g._cold_cache and goal not in g._by_goal
+    out = rng.sample(sorted(walls), 2)  # (within the Python repair's budget too)
+    new = (walls - frozenset(out) | frozenset(rng.sample(free, 2))) - {goal}
+    got = g._derive(goal, new)
+    assert got is not None and got == g._bfs_python(goal, new)
+    assert g.distances(goal, new) == got
+    assert g.distances(goal, walls) == g._bfs_python(goal, walls)  # a cold hit
+    monkeypatch.setattr(grid_mod, "COLD_CELLS", 0)  # 16 cold maps: some are evicted
+    for _ in range(24):
+        w = frozenset(rng.sample(free, 300))
+        g.distances(rng.choice([c for c in free if c not in w]), w)
+    assert len(g._cold_cache) == 16
+    index: dict = {}
+    for k in g._cold_cache:
+        index.setdefault(k[0], []).append(k[1])
+    assert {k: set(v) for k, v in g._cold_by_goal.items()} == {k: set(v) for k, v in index.items()}
+    assert sum(map(len, g._cold_by_goal.values())) == len(g._cold_cache)
 
 
 def _rows_scipy(g: Grid, roots, cols, walls, walls_at):

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import hashlib
 from collections import Counter
-from itertools import compress, islice
+from itertools import islice
 from operator import itemgetter
 
 import numpy as np
@@ -55,6 +55,7 @@ from vah.verification import (
 )
 from vah.verification.record import dump_json_spliced
 from vah.verification.roles import Role
+from vah.verification.standoffs import by_column
 from vah.world import INF
 
 MAX_RETRIES = 3
@@ -703,20 +704,10 @@ def _price_initial(
         ):
             vals[kind, r, at] = v
     okt = ok.T
-    every, keep = okt.all(axis=1).tolist(), okt.tolist()
-    out: dict[str, dict[int, dict[int, int]]] = {}
-    for kind, name in enumerate(("arrival", "detour", "excess")):
-        inv: dict[int, dict[int, int]] = {}
-        for u, col, all_ok, m in zip(us, vals[kind].T.tolist(), every, keep, strict=True):
-            row = (
-                dict(zip(update, col, strict=True))
-                if all_ok
-                else dict(compress(zip(update, col, strict=True), m))
-            )
-            if row:
-                inv[u] = row
-        out[name] = inv
-    return out
+    return {
+        name: by_column(update, us, vals[kind].T, okt)
+        for kind, name in enumerate(("arrival", "detour", "excess"))
+    }
 
 
 def _input_entry(fleet: Fleet, record: VInput) -> dict:

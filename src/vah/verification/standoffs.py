@@ -10,7 +10,7 @@ prompt all use this one computation.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from itertools import compress
 from typing import Any
@@ -107,22 +107,31 @@ class Standoffs:
         inv: dict[int, dict[int, int]] = {}
         if cols is not None and cols[0] == tuple(robots):
             rs, us, m = cols
-            ok = m < INF
-            every = ok.all(axis=1).tolist()
-            for u, col, all_ok, keep in zip(us, m.tolist(), every, ok.tolist(), strict=True):
-                # every robot reaches u (distances are exact or INF), or the ones that do
-                row = (
-                    dict(zip(rs, col, strict=True))
-                    if all_ok
-                    else dict(compress(zip(rs, col, strict=True), keep))
-                )
-                if row:
-                    inv[u] = row
-            return inv
+            return by_column(rs, us, m, m < INF)  # distances are exact or INF
         for i in robots:
             for u, d in self.dist.get(i, {}).items():
                 inv.setdefault(u, {})[i] = d
         return inv
+
+
+def by_column(
+    robots: Sequence[int], us: list[int], values: Any, ok: Any
+) -> dict[int, dict[int, int]]:
+    """u -> {i: value} from arrays with a row per stand-off of ``us`` and a column per
+    robot of ``robots``, over the pairs ``ok`` marks, robots in order; stand-offs with
+    no such pair are absent. One ``zip`` per stand-off (``compress`` where some pair is
+    left out), not one insertion call per pair: records of large fleets hold millions."""
+    inv: dict[int, dict[int, int]] = {}
+    every = ok.all(axis=1).tolist()
+    for u, col, all_ok, keep in zip(us, values.tolist(), every, ok.tolist(), strict=True):
+        row = (
+            dict(zip(robots, col, strict=True))
+            if all_ok
+            else dict(compress(zip(robots, col, strict=True), keep))
+        )
+        if row:
+            inv[u] = row
+    return inv
 
 
 def standoffs(
