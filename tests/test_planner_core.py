@@ -352,7 +352,8 @@ def test_reservation_table_equals_its_definition_after_any_reserve_release(compi
             want = _model_state([trs[i] for i in live], _TG.size)
             assert tab.state() == want
             # the counts above 1 that the compiled release relies on
-            assert tab._multi_v == sum(v > 1 for v in tab.vertex.values())
+            assert tab._multi_v == sum(v > 1 for v in tab.vertex.values()) == len(tab.shared)
+            assert all(v > 1 for v in tab.shared.values())  # one occupant: no entry
             assert tab._multi_e == sum(v > 1 for v in tab.edge.values())
             held = want[5]
             for t in asked:
@@ -402,7 +403,7 @@ def test_compiled_reserve_release_keep_the_python_loops_key_order():
             res._native = old
     a, b = tabs
     assert a.state() == b.state()
-    for x, y in ((a.vertex, b.vertex), (a.edge, b.edge), (a.times, b.times)):
+    for x, y in ((a.shared, b.shared), (a.edge, b.edge), (a.times, b.times)):
         assert list(x.items()) == list(y.items())
 
 

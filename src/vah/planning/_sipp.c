@@ -593,16 +593,45 @@ static int del_one(PyObject *d, ll key) {
     return r;
 }
 
-/* reserve_cells(vertex, edge, times, lastv, n, t0, cells) -> (dv, de): every state and
+/* shared[key]: the count of a state held by two or more trajectories; absent: one or
+   none (times[c] says which). bump_shared(d, key, +1) for a state already held once or
+   more: returns the new count; bump_shared(d, key, -1): the new count, 0 when the key
+   was absent (the state was held once), -1 on error. */
+static ll bump_shared(PyObject *d, ll key, int delta) {
+    PyObject *k = PyLong_FromLongLong(key);
+    if (!k) return -1;
+    PyObject *v = PyDict_GetItemWithError(d, k);
+    if (!v && PyErr_Occurred()) {
+        Py_DECREF(k);
+        return -1;
+    }
+    if (!v && delta < 0) {
+        Py_DECREF(k);
+        return 0;
+    }
+    ll cnt = (v ? int_of(v) : 1) + delta;
+    int r;
+    if (cnt > 1) {
+        PyObject *nv = PyLong_FromLongLong(cnt);
+        r = nv ? PyDict_SetItem(d, k, nv) : -1;
+        Py_XDECREF(nv);
+    } else {
+        r = PyDict_DelItem(d, k);
+    }
+    Py_DECREF(k);
+    return r < 0 ? -1 : cnt;
+}
+
+/* reserve_cells(shared, edge, times, lastv, n, t0, cells) -> (dv, de): every state and
    move of the trajectory into the table's dicts, as the loop of
    ReservationTable.reserve; dv, de: how many vertex / move counts became 2. A state
-   absent from times[c] is absent from vertex, and then so is the move into it (every
-   reserved move has its states reserved): both are put with one dict operation. */
+   absent from times[c] is free, and then so is the move into it (every reserved move
+   has its states reserved): it is put with one list and one dict operation. */
 static PyObject *reserve_cells(PyObject *self, PyObject *args) {
     (void)self;
-    PyObject *vertex, *edge, *times, *lastv, *cells;
+    PyObject *shared, *edge, *times, *lastv, *cells;
     ll n, t0, dv = 0, de = 0;
-    if (!PyArg_ParseTuple(args, "O!O!O!O!LLO!", &PyDict_Type, &vertex, &PyDict_Type, &edge,
+    if (!PyArg_ParseTuple(args, "O!O!O!O!LLO!", &PyDict_Type, &shared, &PyDict_Type, &edge,
                           &PyDict_Type, &times, &PyList_Type, &lastv, &n, &t0, &PyTuple_Type,
                           &cells))
         return NULL;
@@ -632,7 +661,7 @@ static PyObject *reserve_cells(PyObject *self, PyObject *args) {
         int fresh = !present; /* (c, t) not yet reserved */
         if (fresh) {
             PyObject *tv = PyLong_FromLongLong(t);
-            int r = tv ? put_one(vertex, t * n + c) : -1;
+            int r = tv ? 0 : -1;
             if (r == 0) {
                 if (!ts) {
                     PyObject *nl = PyList_New(1);
@@ -649,20 +678,17 @@ static PyObject *reserve_cells(PyObject *self, PyObject *args) {
                     r = PyList_Insert(ts, at, tv); /* insort: t is not in ts */
                 }
             }
+            if (r == 0 && t > LI(lastv, c)) {
+                Py_INCREF(tv);
+                if (PyList_SetItem(lastv, c, tv) < 0) r = -1; /* steals the reference */
+            }
             Py_XDECREF(tv);
             if (r < 0) {
                 Py_DECREF(key);
                 return NULL;
             }
-            if (t > LI(lastv, c)) {
-                PyObject *nv = PyLong_FromLongLong(t);
-                if (!nv || PyList_SetItem(lastv, c, nv) < 0) { /* steals nv */
-                    Py_DECREF(key);
-                    return NULL;
-                }
-            }
         } else {
-            ll cnt = bump(vertex, t * n + c, 1);
+            ll cnt = bump_shared(shared, t * n + c, 1);
             if (cnt < 0) {
                 Py_DECREF(key);
                 return NULL;
@@ -685,16 +711,16 @@ static PyObject *reserve_cells(PyObject *self, PyObject *args) {
     return Py_BuildValue("(LL)", dv, de);
 }
 
-/* release_cells(vertex, edge, times, lastv, n, t0, cells, multi_v, multi_e) -> (dv, de):
+/* release_cells(shared, edge, times, lastv, n, t0, cells, multi_v, multi_e) -> (dv, de):
    the loop of ReservationTable.release (KeyError when a state was not reserved); dv,
    de: how many vertex / move counts went from 2 to 1. multi_v (multi_e): how many
-   vertex (move) counts are above 1; with none, a count is 1 and is deleted with one
-   dict operation. */
+   vertex (move) counts are above 1; with none, no state is shared (shared is not
+   looked at) and a move's count is 1, deleted with one dict operation. */
 static PyObject *release_cells(PyObject *self, PyObject *args) {
     (void)self;
-    PyObject *vertex, *edge, *times, *lastv, *cells;
+    PyObject *shared, *edge, *times, *lastv, *cells;
     ll n, t0, multi_v, multi_e, dv = 0, de = 0;
-    if (!PyArg_ParseTuple(args, "O!O!O!O!LLO!LL", &PyDict_Type, &vertex, &PyDict_Type, &edge,
+    if (!PyArg_ParseTuple(args, "O!O!O!O!LLO!LL", &PyDict_Type, &shared, &PyDict_Type, &edge,
                           &PyDict_Type, &times, &PyList_Type, &lastv, &n, &t0, &PyTuple_Type,
                           &cells, &multi_v, &multi_e))
         return NULL;
@@ -705,29 +731,28 @@ static PyObject *release_cells(PyObject *self, PyObject *args) {
             if (!PyErr_Occurred()) PyErr_SetString(PyExc_IndexError, "release: cell out of range");
             return NULL;
         }
-        ll t = t0 + i, cnt;
-        if (multi_v == 0) {
-            int r = del_one(vertex, t * n + c);
-            cnt = r == 0 ? 0 : r;
-        } else {
-            cnt = bump(vertex, t * n + c, -1);
+        ll t = t0 + i, cnt = 0;
+        if (multi_v > 0) { /* still held by another trajectory: one count less */
+            cnt = bump_shared(shared, t * n + c, -1);
+            if (cnt < 0) return NULL;
             dv += cnt == 1;
         }
-        if (cnt == -2) {
-            PyErr_Format(PyExc_KeyError, "release: cell %lld at t=%lld is not reserved", c, t);
-            return NULL;
-        }
-        if (cnt < 0) return NULL;
         if (cnt == 0) {
             PyObject *key = PyLong_FromLongLong(c);
             if (!key) return NULL;
             PyObject *ts = PyDict_GetItemWithError(times, key);
-            if (!ts) {
+            if (!ts && PyErr_Occurred()) {
                 Py_DECREF(key);
-                if (!PyErr_Occurred()) PyErr_SetString(PyExc_KeyError, "release: no times");
                 return NULL;
             }
-            Py_ssize_t k = bis_left(ts, t);
+            Py_ssize_t k = ts ? bis_left(ts, t) : 0;
+            if (!ts || k >= PyList_GET_SIZE(ts) || LI(ts, k) != t) {
+                Py_DECREF(key);
+                if (!PyErr_Occurred())
+                    PyErr_Format(PyExc_KeyError, "release: cell %lld at t=%lld is not reserved", c,
+                                 t);
+                return NULL;
+            }
             if (PyList_SetSlice(ts, k, k + 1, NULL) < 0) {
                 Py_DECREF(key);
                 return NULL;

@@ -8,12 +8,14 @@ table equals one built from scratch from the trajectories still reserved (tested
 
 Layout of the data, all read by the planner's hot loop:
 
-- ``vertex``: ``t * n + cell`` -> how many reserved trajectories occupy cell at t
-  (``key in vertex`` is the vertex test);
-- ``edge``: ``(t * n + a) * n + b`` -> count, for a move a -> b between t and t + 1;
 - ``times``: cell -> the sorted distinct times at which it is reserved (cells
-  never reserved are absent); the safe intervals of safe-interval path planning
-  lie between these times;
+  never reserved are absent): the vertex test; the safe intervals of safe-interval
+  path planning lie between these times;
+- ``shared``: ``t * n + cell`` -> how many reserved trajectories occupy cell at t,
+  for the states two or more occupy (an absent state reserved in ``times`` has
+  one), so that a consistent set of trajectories costs no dict entry per state;
+  ``vertex`` gives every state's count;
+- ``edge``: ``(t * n + a) * n + b`` -> count, for a move a -> b between t and t + 1;
 - ``forever_from[cell]``: the earliest end time of a held trajectory ending on
   cell (``INF`` if none): a finished or parked robot holds its last cell from then
   on; ``held`` is the same as a dict over held cells only;
@@ -32,7 +34,7 @@ trajectory (and ``hold``) that was reserved. Counts make overlapping trajectorie
 
 from __future__ import annotations
 
-from bisect import bisect_left, insort
+from bisect import bisect_left
 from typing import Any
 
 from vah import native
@@ -47,7 +49,7 @@ _native: Any = native.load("vah.planning._sipp")
 class ReservationTable:
     __slots__ = (
         "n",
-        "vertex",
+        "shared",
         "edge",
         "times",
         "forever_from",
@@ -64,7 +66,7 @@ class ReservationTable:
 
     def __init__(self, ncells: int) -> None:
         self.n = ncells
-        self.vertex: dict[int, int] = {}
+        self.shared: dict[int, int] = {}
         self.edge: dict[int, int] = {}
         self.times: dict[int, list[int]] = {}
         self.forever_from: list[int] = [INF] * ncells
@@ -75,15 +77,15 @@ class ReservationTable:
         self.horizon_end = 0  # latest time at which the table still changes
         self.floor = 0  # horizon_end is at least this while anything is reserved
         self._parked: tuple[int, frozenset[int]] | None = None  # `parked_at`'s last answer
-        # how many counts of vertex / edge are above 1 (none: the compiled release
-        # deletes each key with one dict operation)
+        # how many counts of vertex / edge are above 1 (len(shared); none: the compiled
+        # release looks at no count and deletes each move with one dict operation)
         self._multi_v = 0
         self._multi_e = 0
 
     def copy(self) -> ReservationTable:
         t = ReservationTable.__new__(ReservationTable)
         t.n = self.n
-        t.vertex = dict(self.vertex)
+        t.shared = dict(self.shared)
         t.edge = dict(self.edge)
         t.times = {c: ts[:] for c, ts in self.times.items()}
         t.forever_from = list(self.forever_from)
@@ -109,32 +111,35 @@ class ReservationTable:
         """Reserve every state and transition of ``traj``; with ``hold`` its last cell
         stays reserved for all later times (a finished or parked robot)."""
         n, t0, cells = self.n, traj.t0, traj.cells
-        vertex, edge, lastv, times = self.vertex, self.edge, self.last_vertex, self.times
+        shared, edge, lastv, times = self.shared, self.edge, self.last_vertex, self.times
         prev = -1
         t = t0 - 1
         if _native is not None and type(cells) is tuple:
-            dv, de = _native.reserve_cells(vertex, edge, times, lastv, n, t0, cells)
+            dv, de = _native.reserve_cells(shared, edge, times, lastv, n, t0, cells)
             self._multi_v += dv
             self._multi_e += de
         else:
             for c in cells:
                 t += 1
-                key = t * n + c
-                if key in vertex:
-                    if vertex[key] == 1:
-                        self._multi_v += 1
-                    vertex[key] += 1
+                ts = times.get(c)
+                present = False
+                if ts is None:
+                    times[c] = [t]
+                elif ts[-1] < t:
+                    ts.append(t)
                 else:
-                    vertex[key] = 1
-                    ts = times.get(c)
-                    if ts is None:
-                        times[c] = [t]
-                    elif ts[-1] < t:
-                        ts.append(t)
-                    else:
-                        insort(ts, t)
-                    if t > lastv[c]:
-                        lastv[c] = t
+                    i = bisect_left(ts, t)
+                    present = i < len(ts) and ts[i] == t
+                    if not present:
+                        ts.insert(i, t)
+                if present:
+                    key = t * n + c
+                    cnt = shared.get(key, 1) + 1
+                    shared[key] = cnt
+                    if cnt == 2:
+                        self._multi_v += 1
+                elif t > lastv[c]:
+                    lastv[c] = t
                 if prev != c and prev >= 0:
                     ek = ((t - 1) * n + prev) * n + c
                     if ek in edge:
@@ -164,11 +169,11 @@ class ReservationTable:
         """Remove a trajectory reserved earlier with ``reserve(traj, hold)``: the table
         is then what it would be had ``traj`` never been reserved. O(len(traj))."""
         n, t0, cells = self.n, traj.t0, traj.cells
-        vertex, edge, lastv, times = self.vertex, self.edge, self.last_vertex, self.times
+        shared, edge, lastv, times = self.shared, self.edge, self.last_vertex, self.times
         prev = -1
         if _native is not None and type(cells) is tuple:
             dv, de = _native.release_cells(
-                vertex, edge, times, lastv, n, t0, cells, self._multi_v, self._multi_e
+                shared, edge, times, lastv, n, t0, cells, self._multi_v, self._multi_e
             )
             self._multi_v -= dv
             self._multi_e -= de
@@ -176,17 +181,19 @@ class ReservationTable:
             for k, c in enumerate(cells):
                 t = t0 + k
                 key = t * n + c
-                cnt = vertex.get(key)
-                if cnt is None:
-                    raise KeyError(f"release: cell {c} at t={t} is not reserved")
-                if cnt > 1:
-                    vertex[key] = cnt - 1
-                    if cnt == 2:
+                cnt = shared.get(key) if shared else None
+                if cnt is not None:  # another trajectory still occupies (c, t)
+                    if cnt > 2:
+                        shared[key] = cnt - 1
+                    else:
+                        del shared[key]
                         self._multi_v -= 1
                 else:
-                    del vertex[key]
-                    ts = times[c]
-                    del ts[bisect_left(ts, t)]
+                    ts = times.get(c)
+                    i = bisect_left(ts, t) if ts else 0
+                    if not ts or i == len(ts) or ts[i] != t:
+                        raise KeyError(f"release: cell {c} at t={t} is not reserved")
+                    del ts[i]
                     if ts:
                         lastv[c] = ts[-1]
                     else:
@@ -241,8 +248,21 @@ class ReservationTable:
         self._parked = (t, s)
         return s
 
+    @property
+    def vertex(self) -> dict[int, int]:
+        """``t * n + cell`` -> how many reserved trajectories occupy cell at t, for every
+        reserved state (built from ``times`` and ``shared``: for tests and checks)."""
+        n, shared = self.n, self.shared
+        return {t * n + c: shared.get(t * n + c, 1) for c, ts in self.times.items() for t in ts}
+
     def vertex_free(self, c: int, t: int) -> bool:
-        return self.forever_from[c] > t and (t * self.n + c) not in self.vertex
+        if self.forever_from[c] <= t:
+            return False
+        ts = self.times.get(c)
+        if not ts or ts[-1] < t:
+            return True
+        i = bisect_left(ts, t)
+        return ts[i] != t
 
     def move_free(self, a: int, b: int, t: int) -> bool:
         """May a robot move a -> b between t and t + 1 (vertex at t + 1, no swap)?"""
