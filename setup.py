@@ -2,7 +2,7 @@
 
 vah.planning._sipp holds the planner's search loop, its hold check and the
 reservation table's per-cell loops; vah.world._grid the distance maps (BFS, repair,
-point A*, BFS rows). Without a C compiler the build skips them (``optional=True``)
+point A*, BFS rows); vah.verification._dump the JSON of V's large input records. Without a C compiler the build skips them (``optional=True``)
 and the Python code runs, which gives the same results (docs/semantics.md, Planner).
 """
 
@@ -20,6 +20,7 @@ setup(
         for name, source in (
             ("vah.planning._sipp", "src/vah/planning/_sipp.c"),
             ("vah.world._grid", "src/vah/world/_grid.c"),
+            ("vah.verification._dump", "src/vah/verification/_dump.c"),
         )
     ]
 )

@@ -31,13 +31,14 @@ def test_the_compiled_loops_are_built_where_a_compiler_is():
     import shutil
 
     import vah.planning.reservations as res
+    import vah.verification.record as record_mod
     import vah.world.grid as grid_mod
 
-    mods = (astar._native, res._native, grid_mod._native)
+    mods = (astar._native, res._native, grid_mod._native, record_mod._native)
     if os.environ.get("VAH_NATIVE", "1") == "0":
-        assert mods == (None, None, None)
+        assert mods == (None, None, None, None)
     elif any(shutil.which(cc) for cc in ("cc", "gcc", "clang")):
-        assert None not in mods, "vah.planning._sipp or vah.world._grid was not built"
+        assert None not in mods, "a compiled module (setup.py) was not built"
 
 
 @st.composite

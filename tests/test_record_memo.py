@@ -9,6 +9,7 @@ import pytest
 
 import vah.methods.vah as vah_mod
 import vah.methods.vah_plus as plus_mod
+import vah.verification.record as record_mod
 from vah.runner import RunConfig, run
 from vah.verification import standoffs
 from vah.verification.record import dump_json_spliced
@@ -55,6 +56,9 @@ def test_every_record_equals_one_built_without_the_memo(
             raw = rec.model_dump_json().encode()
             made = fleet._record_memo["trajectory_json"]
             assert made[0] is rec and dump_json_spliced(rec, made[1]) == raw  # the fast path
+            if record_mod._native is not None and rec.standoffs:  # stand-offs from C
+                so = record_mod._standoffs_json(rec.standoffs)
+                assert so is not None and b',"standoffs":' + b"".join(so) + b',"update":[' in raw
             entry = vah_mod._input_entry(fleet, rec)
             assert entry == {
                 "input_digest": hashlib.sha256(raw).hexdigest(),

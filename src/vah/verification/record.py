@@ -12,6 +12,11 @@ from typing import Any, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from vah import native
+
+# compact JSON of the stand-offs' int dicts in C (`_dump.c`); None: pydantic dumps them
+_native: Any = native.load("vah.verification._dump")
+
 Cell = tuple[int, int]
 AnswerRole = Literal["Verify", "Adapt", "Hold", "Rest"]  # what V may answer (a subset of Role)
 Event = Literal["initial", "E1", "E3", "retry"]
@@ -173,6 +178,40 @@ class VInput(_Frozen):
 
 _K_KEY = b',"K":'  # RobotInfo's key after its trajectory; no other model has a key "K"
 _NO_TRAJECTORY = {"robots": {"__all__": {"trajectory"}}}
+_NO_TRAJECTORY_NOR_STANDOFFS = {"robots": {"__all__": {"trajectory"}}, "standoffs": True}
+_UPDATE_KEY = b',"update":['  # VInput's field after standoffs
+# StandoffInfo's fields in order, with the JSON before each value
+_STANDOFF_KEYS = tuple(
+    (name, (b"{" if k == 0 else b",") + json.dumps(name).encode() + b":")
+    for k, name in enumerate(("cell", "visible", "reach", "arrival", "detour", "excess", "on_path"))
+)
+
+
+def _standoffs_json(standoffs: list[StandoffInfo]) -> list[bytes] | None:
+    """``standoffs`` as pydantic writes them (the pieces to join), from the compiled
+    encoder: their int dicts (a thousand robots' reach, arrival, detour, excess per
+    stand-off) are most of a large record's bytes. None without the encoder or for
+    anything but plain StandoffInfo values of ints, cells and int dicts."""
+    if _native is None:
+        return None
+    if tuple(StandoffInfo.model_fields) != tuple(k for k, _ in _STANDOFF_KEYS):
+        return None  # a field was added: only pydantic knows the order
+    dumps = _native.dumps
+    out: list[bytes] = [b"["]
+    for s in standoffs:
+        if type(s) is not StandoffInfo:
+            return None
+        d = s.__dict__
+        for name, key in _STANDOFF_KEYS:
+            v = dumps(d[name])
+            if v is None:
+                return None
+            out += (key, v)
+        out.append(b"},")
+    if len(out) > 1:
+        out[-1] = b"}"
+    out.append(b"]")
+    return out
 
 
 def dump_json_spliced(record: VInput, trajectories: list[bytes]) -> bytes | None:
@@ -182,15 +221,27 @@ def dump_json_spliced(record: VInput, trajectories: list[bytes]) -> bytes | None
     trajectories, most of them, are slices of JSON made once per plan (`build_record`).
     Each robot's JSON has its one ``"K"`` key right after ``trajectory`` (field order),
     and no other part of the record has that key; None when the count disagrees (the
-    caller then dumps the whole record)."""
+    caller then dumps the whole record). The stand-offs are written by the compiled
+    encoder where it is built (`_standoffs_json`), before VInput's last ``update`` key:
+    only cells, without keys, follow it."""
     if type(record) is not VInput:  # an extended record has other fields
         return None
-    parts = record.model_dump_json(exclude=_NO_TRAJECTORY).encode().split(_K_KEY)
+    so = _standoffs_json(record.standoffs)
+    head = record.model_dump_json(
+        exclude=_NO_TRAJECTORY if so is None else _NO_TRAJECTORY_NOR_STANDOFFS
+    ).encode()
+    parts = head.split(_K_KEY)
     if len(parts) != len(trajectories) + 1 or len(trajectories) != len(record.robots):
         return None
     out = [parts[0]]
     for tj, part in zip(trajectories, parts[1:], strict=True):
         out += (b',"trajectory":', tj, _K_KEY, part)
+    if so is not None:  # into the last part; one join in all, so the bytes are copied once
+        last = out.pop()
+        at = last.rfind(_UPDATE_KEY)
+        if at < 0:
+            return None
+        out += (last[:at], b',"standoffs":', *so, last[at:])
     return b"".join(out)
 
 
