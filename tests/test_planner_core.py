@@ -403,7 +403,8 @@ def test_compiled_reserve_release_keep_the_python_loops_key_order():
             res._native = old
     a, b = tabs
     assert a.state() == b.state()
-    for x, y in ((a.shared, b.shared), (a.edge, b.edge), (a.times, b.times)):
+    assert a.times == b.times
+    for x, y in ((a.shared, b.shared), (a.edge, b.edge)):
         assert list(x.items()) == list(y.items())
 
 

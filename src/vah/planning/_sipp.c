@@ -29,15 +29,10 @@ typedef __int128 i128;
 #define INF_ ((ll)1 << 30)
 #define M_ ((ll)1 << 21)
 
-/* times.get(c): a borrowed list or NULL, looked up once per call and cell */
+/* times[c]: a borrowed list, or NULL for a cell not reserved now (None) */
 static inline PyObject *times_get(PyObject *times, ll c) {
-    if (g_tstamp[c] == g_tgen) return g_tval[c];
-    PyObject *key = PyLong_FromLongLong(c);
-    PyObject *v = key ? PyDict_GetItemWithError(times, key) : NULL;
-    Py_XDECREF(key);
-    g_tstamp[c] = g_tgen;
-    g_tval[c] = v;
-    return v;
+    PyObject *v = PyList_GET_ITEM(times, c);
+    return PyList_CheckExact(v) ? v : NULL;
 }
 
 #define LI(list, i) int_of(PyList_GET_ITEM((list), (i)))
@@ -225,7 +220,7 @@ static PyObject *search(PyObject *self, PyObject *args) {
     ll n, gb, span, t0, t_last, horizon, wd, wn, start, leg0, ht0, h0, sid0, goal;
     ll seal_after, relax_after;
     if (!PyArg_ParseTuple(args, "OLOO!O!O!O!O!O!O!O!O!LLLLLLLLLLLLLOOOLL", &nbr, &n, &walls,
-                          &PyDict_Type, &times, &PyList_Type, &ff, &PyList_Type, &lastv,
+                          &PyList_Type, &times, &PyList_Type, &ff, &PyList_Type, &lastv,
                           &PyDict_Type, &eres, &PyList_Type, &dh, &PyList_Type, &tail_h,
                           &PyList_Type, &wp, &PyList_Type, &E, &PyList_Type, &legd, &gb, &span,
                           &t0, &t_last, &horizon, &wd, &wn, &start, &leg0, &ht0, &h0, &sid0,
@@ -233,7 +228,7 @@ static PyObject *search(PyObject *self, PyObject *args) {
         return NULL;
     if (PyList_GET_SIZE(dh) != PyList_GET_SIZE(wp) || PyList_GET_SIZE(tail_h) <= PyList_GET_SIZE(wp) ||
         PyList_GET_SIZE(E) + 1 < PyList_GET_SIZE(wp) || PyList_GET_SIZE(legd) + 1 < PyList_GET_SIZE(wp) ||
-        PyList_GET_SIZE(ff) != n || PyList_GET_SIZE(lastv) != n) {
+        PyList_GET_SIZE(ff) != n || PyList_GET_SIZE(lastv) != n || PyList_GET_SIZE(times) != n) {
         PyErr_SetString(PyExc_ValueError, "search: inconsistent sizes");
         return NULL;
     }
@@ -248,10 +243,6 @@ static PyObject *search(PyObject *self, PyObject *args) {
             return NULL;
         }
     if (prepare_grid(nbr, n) < 0 || prepare_walls(walls) < 0) return NULL;
-    if (++g_tgen == 0) { /* stamps wrapped: clear them */
-        memset(g_tstamp, 0, sizeof(uint32_t) * (size_t)n);
-        g_tgen = 1;
-    }
     const ll L = PyList_GET_SIZE(wp), L1 = L + 1, nn = n * n, L1n = L1 * n;
     const i128 M = M_, M1 = M_ - 1, wdM = (i128)wd * M_, wnM = (i128)wn * M_;
     HT ht = {dh, E, legd, t0, span, gb, L};
@@ -632,9 +623,13 @@ static PyObject *reserve_cells(PyObject *self, PyObject *args) {
     PyObject *shared, *edge, *times, *lastv, *cells;
     ll n, t0, dv = 0, de = 0;
     if (!PyArg_ParseTuple(args, "O!O!O!O!LLO!", &PyDict_Type, &shared, &PyDict_Type, &edge,
-                          &PyDict_Type, &times, &PyList_Type, &lastv, &n, &t0, &PyTuple_Type,
+                          &PyList_Type, &times, &PyList_Type, &lastv, &n, &t0, &PyTuple_Type,
                           &cells))
         return NULL;
+    if (PyList_GET_SIZE(times) != PyList_GET_SIZE(lastv)) {
+        PyErr_SetString(PyExc_ValueError, "reserve: inconsistent sizes");
+        return NULL;
+    }
     ll prev = -1, t = t0 - 1;
     for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(cells); i++) {
         ll c = int_of(PyTuple_GET_ITEM(cells, i));
@@ -643,16 +638,10 @@ static PyObject *reserve_cells(PyObject *self, PyObject *args) {
             return NULL;
         }
         t++;
-        PyObject *key = PyLong_FromLongLong(c);
-        if (!key) return NULL;
-        PyObject *ts = PyDict_GetItemWithError(times, key);
-        if (!ts && PyErr_Occurred()) {
-            Py_DECREF(key);
-            return NULL;
-        }
+        PyObject *ts = times_get(times, c);
         Py_ssize_t len = ts ? PyList_GET_SIZE(ts) : 0, at = 0;
         int present = 0;
-        if (ts && LI(ts, len - 1) >= t) {
+        if (len && LI(ts, len - 1) >= t) {
             at = bis_left(ts, t);
             present = at < len && LI(ts, at) == t;
         } else {
@@ -661,41 +650,32 @@ static PyObject *reserve_cells(PyObject *self, PyObject *args) {
         int fresh = !present; /* (c, t) not yet reserved */
         if (fresh) {
             PyObject *tv = PyLong_FromLongLong(t);
-            int r = tv ? 0 : -1;
-            if (r == 0) {
-                if (!ts) {
-                    PyObject *nl = PyList_New(1);
-                    if (!nl) r = -1;
-                    else {
-                        Py_INCREF(tv);
-                        PyList_SET_ITEM(nl, 0, tv);
-                        r = PyDict_SetItem(times, key, nl);
-                        Py_DECREF(nl);
-                    }
-                } else if (at == len) {
-                    r = PyList_Append(ts, tv);
-                } else {
-                    r = PyList_Insert(ts, at, tv); /* insort: t is not in ts */
+            if (!tv) return NULL;
+            int r;
+            if (!ts) {
+                PyObject *nl = PyList_New(1);
+                if (!nl) r = -1;
+                else {
+                    Py_INCREF(tv);
+                    PyList_SET_ITEM(nl, 0, tv);
+                    r = PyList_SetItem(times, c, nl); /* steals nl, drops the None */
                 }
+            } else if (at == len) {
+                r = PyList_Append(ts, tv);
+            } else {
+                r = PyList_Insert(ts, at, tv); /* insort: t is not in ts */
             }
             if (r == 0 && t > LI(lastv, c)) {
                 Py_INCREF(tv);
                 if (PyList_SetItem(lastv, c, tv) < 0) r = -1; /* steals the reference */
             }
-            Py_XDECREF(tv);
-            if (r < 0) {
-                Py_DECREF(key);
-                return NULL;
-            }
+            Py_DECREF(tv);
+            if (r < 0) return NULL;
         } else {
             ll cnt = bump_shared(shared, t * n + c, 1);
-            if (cnt < 0) {
-                Py_DECREF(key);
-                return NULL;
-            }
+            if (cnt < 0) return NULL;
             dv += cnt == 2;
         }
-        Py_DECREF(key);
         if (prev != c && prev >= 0) {
             ll ek = ((t - 1) * n + prev) * n + c;
             if (fresh) {
@@ -721,9 +701,13 @@ static PyObject *release_cells(PyObject *self, PyObject *args) {
     PyObject *shared, *edge, *times, *lastv, *cells;
     ll n, t0, multi_v, multi_e, dv = 0, de = 0;
     if (!PyArg_ParseTuple(args, "O!O!O!O!LLO!LL", &PyDict_Type, &shared, &PyDict_Type, &edge,
-                          &PyDict_Type, &times, &PyList_Type, &lastv, &n, &t0, &PyTuple_Type,
+                          &PyList_Type, &times, &PyList_Type, &lastv, &n, &t0, &PyTuple_Type,
                           &cells, &multi_v, &multi_e))
         return NULL;
+    if (PyList_GET_SIZE(times) != PyList_GET_SIZE(lastv)) {
+        PyErr_SetString(PyExc_ValueError, "release: inconsistent sizes");
+        return NULL;
+    }
     ll prev = -1;
     for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(cells); i++) {
         ll c = int_of(PyTuple_GET_ITEM(cells, i));
@@ -738,25 +722,15 @@ static PyObject *release_cells(PyObject *self, PyObject *args) {
             dv += cnt == 1;
         }
         if (cnt == 0) {
-            PyObject *key = PyLong_FromLongLong(c);
-            if (!key) return NULL;
-            PyObject *ts = PyDict_GetItemWithError(times, key);
-            if (!ts && PyErr_Occurred()) {
-                Py_DECREF(key);
-                return NULL;
-            }
+            PyObject *ts = times_get(times, c);
             Py_ssize_t k = ts ? bis_left(ts, t) : 0;
             if (!ts || k >= PyList_GET_SIZE(ts) || LI(ts, k) != t) {
-                Py_DECREF(key);
                 if (!PyErr_Occurred())
                     PyErr_Format(PyExc_KeyError, "release: cell %lld at t=%lld is not reserved", c,
                                  t);
                 return NULL;
             }
-            if (PyList_SetSlice(ts, k, k + 1, NULL) < 0) {
-                Py_DECREF(key);
-                return NULL;
-            }
+            if (PyList_SetSlice(ts, k, k + 1, NULL) < 0) return NULL;
             Py_ssize_t len = PyList_GET_SIZE(ts);
             PyObject *nv;
             if (len) {
@@ -765,15 +739,11 @@ static PyObject *release_cells(PyObject *self, PyObject *args) {
             } else {
                 nv = PyLong_FromLong(-1);
             }
-            if (!nv || PyList_SetItem(lastv, c, nv) < 0) {
-                Py_DECREF(key);
-                return NULL;
+            if (!nv || PyList_SetItem(lastv, c, nv) < 0) return NULL;
+            if (!len) { /* no time left: None again (drops the empty list) */
+                Py_INCREF(Py_None);
+                if (PyList_SetItem(times, c, Py_None) < 0) return NULL;
             }
-            if (!len && PyDict_DelItem(times, key) < 0) {
-                Py_DECREF(key);
-                return NULL;
-            }
-            Py_DECREF(key);
         }
         if (prev >= 0 && prev != c) {
             ll ek = ((t - 1) * n + prev) * n + c, e;

@@ -299,7 +299,7 @@ def plan_path(
     # E[k][i]: the earliest time >= t0 + i at which wp[k] is free (INF once it is held
     # for good, or t0 + span past the window): built from the cell's reserved times only
     span = max(0, t_last + 2 - t0)
-    tget = table.times.get
+    times = table.times  # cell -> its reserved times, or None
     E: list[list[int]] = []
     for k in range(L - 1):
         c = wp[k]
@@ -310,7 +310,7 @@ def plan_path(
         arr = list(range(t0, t0 + hi))
         if hi < span:
             arr.extend([INF] * (span - hi))
-        rts = tget(c)
+        rts = times[c]
         if rts:
             nxt0 = t0 + span if hi == span else INF  # past the window: free (or held)
             for q in range(bisect_left(rts, t0 + hi) - 1, bisect_left(rts, t0) - 1, -1):
@@ -351,9 +351,9 @@ def plan_path(
         return None
 
     if _native is not None:
-        sid0 = (bisect_right(tget(start, ()), t0) * L1 + leg) * n + start
+        sid0 = (bisect_right(times[start] or (), t0) * L1 + leg) * n + start
         kind, cells, exp, fc, fl = _native.search(
-            nbr, n, walls, table.times, ff, lastv, eres, dh, tail_h, wp, E, legd,
+            nbr, n, walls, times, ff, lastv, eres, dh, tail_h, wp, E, legd,
             gb, span, t0, t_last, horizon, wd, wn, start, leg, ht0, h0, sid0, goal,
             lambda: _goal_sealed(grid, start, t0, goal, ff, walls, dh[-1][start]),
             lambda: _holds_allow(grid, start, t0, wp, ff, walls),
@@ -375,7 +375,7 @@ def plan_path(
     # so the search stays exact for (arrival, moves), not only for arrival.
     lab = [(start, t0, 0, leg, -1)]  # (cell, arrival, moves, leg, parent label)
     alive = [True]
-    iid0 = bisect_right(tget(start, ()), t0)
+    iid0 = bisect_right(times[start] or (), t0)
     labels: dict[int, list[int]] = {(iid0 * L1 + leg) * n + start: [0]}
     heap: list[tuple[int, int]] = [(((t0 * wd + ht0 * wn) * _M + h0) * _M + (_M - 1 - t0), 0)]
     expanded = 0
@@ -432,7 +432,7 @@ def plan_path(
         if t >= horizon:
             continue
         # last time the robot may stay on c: before its next reservation
-        ts = tget(c, ())
+        ts = times[c] or ()
         k = bisect_right(ts, t)
         e = ts[k] - 1 if k < len(ts) else INF
         if ff[c] <= e:
@@ -455,7 +455,7 @@ def plan_path(
                 h = dl[nx] + tl
                 if h >= INF:
                     continue
-            tn = tget(nx)
+            tn = times[nx]
             ffn = ff[nx]
             a = t + 1
             if tn is None:  # nx never reserved: one interval, no swap possible

@@ -8,8 +8,9 @@ table equals one built from scratch from the trajectories still reserved (tested
 
 Layout of the data, all read by the planner's hot loop:
 
-- ``times``: cell -> the sorted distinct times at which it is reserved (cells
-  never reserved are absent): the vertex test; the safe intervals of safe-interval
+- ``times[cell]``: the sorted distinct times at which cell is reserved (None for a
+  cell not reserved now; a list, not a dict, so the per-cell loops index it): the
+  vertex test; the safe intervals of safe-interval
   path planning lie between these times;
 - ``shared``: ``t * n + cell`` -> how many reserved trajectories occupy cell at t,
   for the states two or more occupy (an absent state reserved in ``times`` has
@@ -68,7 +69,7 @@ class ReservationTable:
         self.n = ncells
         self.shared: dict[int, int] = {}
         self.edge: dict[int, int] = {}
-        self.times: dict[int, list[int]] = {}
+        self.times: list[list[int] | None] = [None] * ncells
         self.forever_from: list[int] = [INF] * ncells
         self.last_vertex: list[int] = [-1] * ncells
         self.held: dict[int, int] = {}  # cell -> time from which it is held forever
@@ -87,7 +88,7 @@ class ReservationTable:
         t.n = self.n
         t.shared = dict(self.shared)
         t.edge = dict(self.edge)
-        t.times = {c: ts[:] for c, ts in self.times.items()}
+        t.times = [ts[:] if ts is not None else None for ts in self.times]
         t.forever_from = list(self.forever_from)
         t.last_vertex = list(self.last_vertex)
         t.held = dict(self.held)
@@ -121,7 +122,7 @@ class ReservationTable:
         else:
             for c in cells:
                 t += 1
-                ts = times.get(c)
+                ts = times[c]
                 present = False
                 if ts is None:
                     times[c] = [t]
@@ -189,7 +190,7 @@ class ReservationTable:
                         del shared[key]
                         self._multi_v -= 1
                 else:
-                    ts = times.get(c)
+                    ts = times[c]
                     i = bisect_left(ts, t) if ts else 0
                     if not ts or i == len(ts) or ts[i] != t:
                         raise KeyError(f"release: cell {c} at t={t} is not reserved")
@@ -198,7 +199,7 @@ class ReservationTable:
                         lastv[c] = ts[-1]
                     else:
                         lastv[c] = -1
-                        del times[c]
+                        times[c] = None
                 if prev >= 0 and prev != c:
                     ek = ((t - 1) * n + prev) * n + c
                     cnt = edge[ek]
@@ -253,12 +254,14 @@ class ReservationTable:
         """``t * n + cell`` -> how many reserved trajectories occupy cell at t, for every
         reserved state (built from ``times`` and ``shared``: for tests and checks)."""
         n, shared = self.n, self.shared
-        return {t * n + c: shared.get(t * n + c, 1) for c, ts in self.times.items() for t in ts}
+        return {
+            t * n + c: shared.get(t * n + c, 1) for c, ts in enumerate(self.times) if ts for t in ts
+        }
 
     def vertex_free(self, c: int, t: int) -> bool:
         if self.forever_from[c] <= t:
             return False
-        ts = self.times.get(c)
+        ts = self.times[c]
         if not ts or ts[-1] < t:
             return True
         i = bisect_left(ts, t)
@@ -288,7 +291,7 @@ class ReservationTable:
         return (
             self.vertex,
             self.edge,
-            self.times,
+            {c: ts for c, ts in enumerate(self.times) if ts is not None},
             self.forever_from,
             self.last_vertex,
             self.held,

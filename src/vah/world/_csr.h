@@ -33,9 +33,7 @@ static inline ll int_of(PyObject *v) {
 static PyObject *g_nbr = NULL; /* the neighbours tuple the CSR below was built from */
 static ll g_n = 0;
 static int32_t *g_off = NULL, *g_adj = NULL;
-static uint32_t *g_tstamp = NULL, g_tgen = 0; /* the search: times[c] looked up this call */
-static PyObject **g_tval = NULL;               /* the search: borrowed times[c] or NULL */
-static PyObject *g_walls = NULL;               /* the walls g_wall was built from */
+static PyObject *g_walls = NULL; /* the walls g_wall was built from */
 static uint8_t *g_wall = NULL;
 
 static int prepare_grid(PyObject *nbr, ll n) {
@@ -55,11 +53,9 @@ static int prepare_grid(PyObject *nbr, ll n) {
     }
     int32_t *off = malloc(sizeof(int32_t) * (n + 1));
     int32_t *adj = malloc(sizeof(int32_t) * (total > 0 ? total : 1));
-    uint32_t *ts = calloc(n > 0 ? n : 1, sizeof(uint32_t));
-    PyObject **tv = calloc(n > 0 ? n : 1, sizeof(PyObject *));
     uint8_t *wl = calloc(n > 0 ? n : 1, 1);
-    if (!off || !adj || !ts || !tv || !wl) {
-        free(off), free(adj), free(ts), free(tv), free(wl);
+    if (!off || !adj || !wl) {
+        free(off), free(adj), free(wl);
         PyErr_NoMemory();
         return -1;
     }
@@ -72,12 +68,11 @@ static int prepare_grid(PyObject *nbr, ll n) {
     }
     off[n] = (int32_t)k;
     if (PyErr_Occurred()) {
-        free(off), free(adj), free(ts), free(tv), free(wl);
+        free(off), free(adj), free(wl);
         return -1;
     }
-    free(g_off), free(g_adj), free(g_tstamp), free(g_tval), free(g_wall);
-    g_off = off, g_adj = adj, g_tstamp = ts, g_tval = tv, g_wall = wl;
-    g_tgen = 0;
+    free(g_off), free(g_adj), free(g_wall);
+    g_off = off, g_adj = adj, g_wall = wl;
     Py_XDECREF(g_walls);
     g_walls = NULL;
     Py_INCREF(nbr);
