@@ -177,8 +177,8 @@ class VInput(_Frozen):
 
 
 _K_KEY = b',"K":'  # RobotInfo's key after its trajectory; no other model has a key "K"
-_NO_TRAJECTORY = {"robots": {"__all__": {"trajectory"}}}
-_NO_TRAJECTORY_NOR_STANDOFFS = {"robots": {"__all__": {"trajectory"}}, "standoffs": True}
+_NO_TRAJECTORY: dict[str, Any] = {"robots": {"__all__": {"trajectory"}}}
+_NO_TRAJECTORY_NOR_STANDOFFS: dict[str, Any] = {**_NO_TRAJECTORY, "standoffs": True}
 _UPDATE_KEY = b',"update":['  # VInput's field after standoffs
 # StandoffInfo's fields in order, with the JSON before each value
 _STANDOFF_KEYS = tuple(
