@@ -423,3 +423,32 @@ def test_a_robot_with_no_job_left_rests_off_the_stations_jobs_still_need(maps_di
         # it ends there: its last planned cell in the trace
         last = [s["plans"][str(i)] for s in tr["steps"] if str(i) in s.get("plans", {})]
         assert last and tuple(last[-1][-1]) == cell
+
+
+def test_moves_left_is_the_suffix_moves_in_a_run(monkeypatch):
+    """`Fleet.moves_left` (running move counts, one per plan) answers what
+    ``plan.suffix(t).moves()`` does, at every call of a local-replans run (where
+    `VAH._concerned` asks it of every mover at each scan)."""
+    from vah.methods.base import Fleet
+    from vah.runner import run
+
+    asked = []
+    real = Fleet.moves_left
+
+    def checked(self, i):
+        got = real(self, i)
+        assert got == self.robots[i].plan.suffix(self.t).moves()
+        plan = self.robots[i].plan
+        asked.append((self.t - plan.t0) / len(plan.cells))
+        t = self.t
+        try:  # the same plan (its memo) before it starts and once it has ended
+            for self.t in (plan.t0 - 2, plan.t0, plan.end, plan.end + 3):
+                assert real(self, i) == plan.suffix(self.t).moves()
+        finally:
+            self.t = t
+        return got
+
+    monkeypatch.setattr(Fleet, "moves_left", checked)
+    res = run(RunConfig(robots=20, seed=4, category="mixed", method="vah", replans="local"))
+    assert res.status == "ok"
+    assert len(asked) > 50 and 0 < max(asked) < 1  # movers: inside their plans

@@ -15,6 +15,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from enum import StrEnum
+from itertools import accumulate
+from operator import ne
 from typing import Protocol
 
 import numpy as np
@@ -206,6 +208,8 @@ class Fleet:
     _record_memo: dict = field(default_factory=dict)
     # (X_t, the cells that see a cell of it): `vah.sim.engine.scan` looks only there
     _seers: tuple[frozenset[int], frozenset[int]] | None = None
+    # robot -> (its plan, the plan's running count of moves): `moves_left`
+    _moves_memo: dict[int, tuple[Trajectory, list[int]]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for k in ("guard_waits", "replans", "plan_calls", "plan_failures"):
@@ -472,6 +476,20 @@ class Fleet:
                 cache.pop(next(iter(cache)))
             cache[walls] = lab
         return lab
+
+    def moves_left(self, i: int) -> int:
+        """``robots[i].plan.suffix(t).moves()`` at the fleet's t, from the plan's running
+        count of moves, made once per plan (VAH asks it of every mover at every scan)."""
+        plan = self.robots[i].plan
+        m = self._moves_memo.get(i)
+        if m is None or m[0] is not plan:
+            c = plan.cells
+            m = self._moves_memo[i] = (plan, list(accumulate(map(ne, c, c[1:]), initial=0)))
+        cum = m[1]
+        k = self.t - plan.t0
+        if k <= 0:
+            return cum[-1]
+        return cum[-1] - cum[k] if k < len(cum) else 0
 
     def parked_cells(self) -> frozenset[int]:
         # asked once per robot per step (reachability): the same object while the parked

@@ -954,15 +954,17 @@ class VAH:
             if r.planned_for != r.targets:
                 out.add(i)
                 continue
-            cur = r.plan.suffix(t)
-            if not seen.isdisjoint(cur.cells) or (
+            # the cells of the plan's suffix from t (`Trajectory.suffix`), no Trajectory
+            plan = r.plan
+            k = min(max(t - plan.t0, 0), len(plan.cells) - 1)
+            if not seen.isdisjoint(plan.cells[k:]) or (
                 fleet.trusted
                 and not seen.isdisjoint(fleet.trusted[i].suffix(t).cells)
-                and fleet._reference(i, cur)[1]  # lazy: its replans follow gamma_i
+                and fleet._reference(i, plan.suffix(t))[1]  # lazy: its replans follow gamma_i
             ):
                 out.add(i)
                 continue
-            moves = cur.moves()
+            moves = fleet.moves_left(i)
             if _via_bound(g, r.pos, r.targets, maps) < moves:
                 check.append((i, (r.pos, *r.targets), moves))
             # else no route through a seen cell is shorter than the trajectory
@@ -1148,11 +1150,12 @@ class VAH:
             fleet.extra["clusters"] = every
 
     @staticmethod
-    def _parked_in(fleet: Fleet, i: int) -> bool:
+    def _parked_in(fleet: Fleet, i: int, parked: frozenset[int] | None = None) -> bool:
         """Does robot i wait because robots parked since its targets were chosen wall
-        them in (reachable with its walls alone, not with parked robots too)?"""
+        them in (reachable with its walls alone, not with parked robots too)?
+        ``parked``: `Fleet.parked_cells()`, when the caller has it."""
         r = fleet.robots[i]
-        if not r.targets or fleet.reachable(i):
+        if not r.targets or fleet.reachable(i, parked=parked):
             return False
         lab = fleet.regions(fleet.walls(i))
         a = lab[r.pos]
@@ -1165,8 +1168,11 @@ class VAH:
         retries are spent gives its watch up: it goes on as an Adapt robot (its cells
         stay unresolved), so the run can end."""
         out = []
+        pk = None  # the parked cells, until an answer is applied (it may park a robot)
         for i in sorted(self.active):
-            if i in fleet.stale or self._parked_in(fleet, i):
+            if i not in fleet.stale and pk is None:
+                pk = fleet.parked_cells()
+            if i in fleet.stale or self._parked_in(fleet, i, pk):
                 self.stale_steps[i] = self.stale_steps.get(i, 0) + 1
             else:
                 self.stale_steps[i] = 0
@@ -1180,6 +1186,7 @@ class VAH:
                 out.extend(
                     self.apply(fleet, VAnswer(assignments=[Assignment(robot=i, role="Adapt")]))
                 )
+                pk = None
             else:
                 self.retries[i] = self.retries.get(i, 0) + 1
                 ex = self.excluded.setdefault(i, set())
@@ -1187,6 +1194,7 @@ class VAH:
                     ex.add(failed)
                 fleet.counters["verifier_retries"] = fleet.counters.get("verifier_retries", 0) + 1
                 out.extend(self.apply(fleet, self.call(fleet, "retry", [i], tuple(sorted(ex)))))
+                pk = None
         return out
 
     def finished(self, fleet: Fleet) -> bool:
