@@ -246,7 +246,7 @@ def test_a_verifier_stuck_after_its_retries_gives_up_and_the_run_ends(monkeypatc
     from vah.trace import validate_trace
 
     # every verifier counts as walled in, every step
-    monkeypatch.setattr(vah_mod.VAH, "_parked_in", lambda self, fleet, i: True)
+    monkeypatch.setattr(vah_mod.VAH, "_parked_in", lambda self, fleet, i, parked=None: True)
     res = run(RunConfig(robots=12, seed=0, category="mixed", method="vah"))
     assert res.status == "ok"
     assert res.counters.get("verifier_giveups", 0) >= 1
