@@ -10,7 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vah import native
-from vah.verification.record import StandoffInfo, _standoffs_json
+from vah.verification.record import RobotInfo, StandoffInfo, _robots_json, _standoffs_json
+from vah.verification.roles import Role
 
 _dump = native.load("vah.verification._dump")
 pytestmark = pytest.mark.skipif(_dump is None, reason="vah.verification._dump is not built")
@@ -75,6 +76,8 @@ def test_standoffs_json_is_pydantics(rows):
     want = TypeAdapter(list[StandoffInfo]).dump_json(made)
     assert b"".join(_standoffs_json(made)) == want
     assert b"".join(_standoffs_json([StandoffInfo(**r) for r in rows])) == want
+    other = [StandoffInfo.trusted(**dict(reversed(r.items()))) for r in rows]
+    assert _standoffs_json(other) is None or not rows  # another field order: pydantic's
 
 
 def test_standoffs_json_falls_back_on_other_values():
@@ -82,3 +85,59 @@ def test_standoffs_json_falls_back_on_other_values():
         cell=(1, 2), visible=[], reach={1: 2.5}, arrival={}, detour={}, excess={}, on_path={}
     )
     assert _standoffs_json([s]) is None
+
+
+cells = st.tuples(st.integers(0, 400), st.integers(0, 400))
+small = st.integers(-3, 10**6)
+robot_rows = st.fixed_dictionaries(
+    {
+        "id": st.integers(0, 5000),
+        "position": cells,
+        "pickup": cells,
+        "dropoff": cells,
+        "carrying": st.booleans(),
+        "delivered": st.booleans(),
+        "role": st.none() | st.sampled_from(list(Role)) | st.sampled_from(["Verify", "Hold"]),
+        "standoff": st.none() | cells,
+        "watch": st.lists(cells, max_size=3),
+        "trajectory": st.lists(cells, min_size=1, max_size=6),
+        "K": st.none() | small,
+        "blocked": st.booleans(),
+        "blocked_by": st.lists(st.integers(0, 50), max_size=3),
+        "adapt_cost": st.none() | small,
+        "sees_first": st.none() | small,
+        "detour_by": st.none() | small,
+    }
+)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(robot_rows, max_size=6))
+def test_robots_json_is_pydantics(rows):
+    """The robots' JSON from the encoder (each trajectory given as JSON) is pydantic's
+    for the same list of RobotInfo, StrEnum roles included."""
+    from pydantic import TypeAdapter
+
+    tjs = [json.dumps(r["trajectory"], separators=(",", ":")).encode() for r in rows]
+    made = [RobotInfo.trusted(**{k: r[k] for k in RobotInfo.model_fields}) for r in rows]
+    assert _robots_json(made, tjs) == TypeAdapter(list[RobotInfo]).dump_json(made)
+    # pydantic writes an unvalidated model's fields in its dict's order: another order
+    # is left to pydantic
+    other = [RobotInfo.trusted(**dict(reversed(r.items()))) for r in rows]
+    assert _robots_json(other, tjs) is None or not rows
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("carrying", 1), ("K", True), ("role", "Vérify"), ("role", 'a"b'), ("id", 1.0)],
+)
+def test_robots_json_refuses_values_pydantic_may_write_otherwise(field, value):
+    row = {
+        "id": 0, "position": (0, 0), "pickup": (1, 1), "dropoff": (2, 2), "carrying": False,
+        "delivered": False, "role": None, "standoff": None, "watch": [], "trajectory": [(0, 0)],
+        "K": None, "blocked": False, "blocked_by": [], "adapt_cost": None, "sees_first": None,
+        "detour_by": None,
+    }  # fmt: skip
+    assert _robots_json([RobotInfo.trusted(**row)], [b"[[0,0]]"]) is not None
+    row[field] = value
+    assert _robots_json([RobotInfo.trusted(**row)], [b"[[0,0]]"]) is None

@@ -7,6 +7,10 @@
  * strings, in insertion order, no spaces. V's input records of a large fleet hold
  * millions of such dict entries (each stand-off's reach, arrival, detour, excess);
  * record.py splices their JSON into the record's (`dump_json_spliced`).
+ *
+ * rows(dicts, names, kinds, keys, slot, given) -> bytes or None: a list of models (V's
+ * RobotInfo entries) from their field dicts, with bools and plain ASCII strings where
+ * the caller's kinds say so (see the function).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -104,8 +108,118 @@ static PyObject *dumps(PyObject *self, PyObject *obj) {
     return res;
 }
 
+/* 1: an ASCII str with nothing to escape written quoted (a StrEnum gives its value);
+   0: anything else */
+static int put_str(Out *o, PyObject *v) {
+    if (!PyUnicode_Check(v) || !PyUnicode_IS_ASCII(v)) return 0;
+    Py_ssize_t n = PyUnicode_GET_LENGTH(v);
+    const char *s = (const char *)PyUnicode_DATA(v);
+    for (Py_ssize_t i = 0; i < n; i++)
+        if (s[i] < 0x20 || s[i] == '"' || s[i] == '\\' || s[i] == 0x7f) return 0;
+    if (grow(o, n + 2) < 0) return -1;
+    o->buf[o->len++] = '"';
+    memcpy(o->buf + o->len, s, (size_t)n);
+    o->len += n;
+    o->buf[o->len++] = '"';
+    return 1;
+}
+
+/* rows(dicts, names, kinds, keys, slot, given) -> bytes or None: the JSON list of
+   models from their field dicts: for field k, keys[k] (the JSON before its value:
+   '{"id":', ',"position":', ...) and then the value of dicts[j][names[k]], written by
+   kind: b'b' a bool, b's' a str or None, anything else as dumps does; the field at
+   index slot (-1: none) is given[j] (bytes, its JSON made by the caller). None when
+   a value is of another kind or a dict's fields are not names, in that order (pydantic
+   writes a model's fields in its dict's order). */
+static PyObject *rows(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *dicts, *names, *kinds, *keys, *given;
+    Py_ssize_t slot;
+    if (!PyArg_ParseTuple(args, "O!O!O!O!nO!", &PyList_Type, &dicts, &PyTuple_Type, &names,
+                          &PyBytes_Type, &kinds, &PyTuple_Type, &keys, &slot, &PyList_Type,
+                          &given))
+        return NULL;
+    Py_ssize_t nf = PyTuple_GET_SIZE(names), nr = PyList_GET_SIZE(dicts);
+    if (PyTuple_GET_SIZE(keys) != nf || PyBytes_GET_SIZE(kinds) != nf ||
+        (slot >= 0 && PyList_GET_SIZE(given) != nr) || slot >= nf) {
+        PyErr_SetString(PyExc_ValueError, "rows: inconsistent sizes");
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < nf; k++)
+        if (!PyBytes_Check(PyTuple_GET_ITEM(keys, k)) || !PyUnicode_Check(PyTuple_GET_ITEM(names, k))) {
+            PyErr_SetString(PyExc_TypeError, "rows: keys are bytes, names str");
+            return NULL;
+        }
+    const char *kd = PyBytes_AS_STRING(kinds);
+    Out o = {NULL, 0, 0};
+    /* one allocation in the usual case: the given JSON plus a few hundred bytes a row */
+    Py_ssize_t need = 2 + nr * 320;
+    for (Py_ssize_t j = 0; slot >= 0 && j < nr; j++) {
+        PyObject *g = PyList_GET_ITEM(given, j);
+        if (PyBytes_Check(g)) need += PyBytes_GET_SIZE(g);
+    }
+    int r = grow(&o, need) < 0 ? -1 : 1;
+    if (r > 0 && put(&o, "[", 1) < 0) r = -1;
+    for (Py_ssize_t j = 0; j < nr && r > 0; j++) {
+        PyObject *d = PyList_GET_ITEM(dicts, j);
+        if (!PyDict_CheckExact(d)) {
+            r = 0;
+            break;
+        }
+        if (j && put(&o, ",", 1) < 0) {
+            r = -1;
+            break;
+        }
+        if (PyDict_GET_SIZE(d) != nf) { /* pydantic writes the dict's fields, in its order */
+            r = 0;
+            break;
+        }
+        Py_ssize_t pos = 0;
+        for (Py_ssize_t k = 0; k < nf && r > 0; k++) {
+            PyObject *name, *v;
+            if (!PyDict_Next(d, &pos, &name, &v)) {
+                r = 0;
+                break;
+            }
+            PyObject *want = PyTuple_GET_ITEM(names, k);
+            if (name != want && (!PyUnicode_Check(name) || PyUnicode_Compare(name, want) != 0)) {
+                r = PyErr_Occurred() ? -1 : 0; /* another order: only pydantic knows */
+                break;
+            }
+            PyObject *key = PyTuple_GET_ITEM(keys, k);
+            if (put(&o, PyBytes_AS_STRING(key), PyBytes_GET_SIZE(key)) < 0) {
+                r = -1;
+                break;
+            }
+            if (k == slot) {
+                PyObject *g = PyList_GET_ITEM(given, j);
+                if (!PyBytes_Check(g)) r = 0;
+                else if (put(&o, PyBytes_AS_STRING(g), PyBytes_GET_SIZE(g)) < 0) r = -1;
+                continue;
+            }
+            if (kd[k] == 'b') {
+                if (v == Py_True) r = put(&o, "true", 4) < 0 ? -1 : 1;
+                else if (v == Py_False) r = put(&o, "false", 5) < 0 ? -1 : 1;
+                else r = 0;
+            } else if (kd[k] == 's') {
+                r = v == Py_None ? (put(&o, "null", 4) < 0 ? -1 : 1) : put_str(&o, v);
+            } else {
+                r = put_obj(&o, v, 0);
+            }
+        }
+        if (r > 0 && put(&o, "}", 1) < 0) r = -1;
+    }
+    if (r > 0 && put(&o, "]", 1) < 0) r = -1;
+    PyObject *res = NULL;
+    if (r > 0) res = PyBytes_FromStringAndSize(o.buf, o.len);
+    else if (r == 0) res = Py_NewRef(Py_None);
+    PyMem_Free(o.buf);
+    return res;
+}
+
 static PyMethodDef methods[] = {
     {"dumps", dumps, METH_O, "Compact JSON bytes of ints, lists, tuples, int-keyed dicts."},
+    {"rows", rows, METH_VARARGS, "The JSON list of models from their field dicts."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -178,7 +178,6 @@ class VInput(_Frozen):
 
 _K_KEY = b',"K":'  # RobotInfo's key after its trajectory; no other model has a key "K"
 _NO_TRAJECTORY: dict[str, Any] = {"robots": {"__all__": {"trajectory"}}}
-_NO_TRAJECTORY_NOR_STANDOFFS: dict[str, Any] = {**_NO_TRAJECTORY, "standoffs": True}
 _UPDATE_KEY = b',"update":['  # VInput's field after standoffs
 # StandoffInfo's fields in order, with the JSON before each value
 _STANDOFF_KEYS = tuple(
@@ -198,10 +197,13 @@ def _standoffs_json(standoffs: list[StandoffInfo]) -> list[bytes] | None:
         return None  # a field was added: only pydantic knows the order
     dumps = _native.dumps
     out: list[bytes] = [b"["]
+    names = [k for k, _ in _STANDOFF_KEYS]
     for s in standoffs:
         if type(s) is not StandoffInfo:
             return None
         d = s.__dict__
+        if list(d) != names:  # pydantic writes the fields in the dict's order
+            return None
         for name, key in _STANDOFF_KEYS:
             v = dumps(d[name])
             if v is None:
@@ -214,28 +216,71 @@ def _standoffs_json(standoffs: list[StandoffInfo]) -> list[bytes] | None:
     return out
 
 
+# RobotInfo's fields in order, how the compiled encoder writes each (b: a bool, s: a str
+# or None, j: ints, cells, lists, None), and the JSON before each value
+_ROBOT_NAMES = (
+    "id", "position", "pickup", "dropoff", "carrying", "delivered", "role", "standoff",
+    "watch", "trajectory", "K", "blocked", "blocked_by", "adapt_cost", "sees_first", "detour_by",
+)  # fmt: skip
+_ROBOT_KINDS = bytes(
+    b"b"[0] if n in ("carrying", "delivered", "blocked") else b"s"[0] if n == "role" else b"j"[0]
+    for n in _ROBOT_NAMES
+)
+_ROBOT_KEYS = tuple(
+    (b"{" if k == 0 else b",") + json.dumps(n).encode() + b":" for k, n in enumerate(_ROBOT_NAMES)
+)
+_SCANS_KEY = b',"scans":['  # VInput's field after robots
+
+
+def _robots_json(robots: list[RobotInfo], trajectories: list[bytes]) -> bytes | None:
+    """``robots`` as pydantic writes them, each ``trajectory`` the given JSON, from the
+    compiled encoder (one call for the whole list); None without it, for another
+    model or field order, or for a value the encoder does not write as pydantic does."""
+    if _native is None or tuple(RobotInfo.model_fields) != _ROBOT_NAMES:
+        return None
+    if not all(type(r) is RobotInfo for r in robots):
+        return None
+    dicts = [r.__dict__ for r in robots]
+    slot = _ROBOT_NAMES.index("trajectory")
+    out: bytes | None = _native.rows(
+        dicts, _ROBOT_NAMES, _ROBOT_KINDS, _ROBOT_KEYS, slot, trajectories
+    )
+    return out
+
+
 def dump_json_spliced(record: VInput, trajectories: list[bytes]) -> bytes | None:
     """``record.model_dump_json().encode()``, the same bytes, from the record's JSON
-    without its robots' trajectories and each robot's ``trajectory`` as JSON (robot
-    order): a large fleet's trace keeps only the SHA-256 of these bytes, and the
-    trajectories, most of them, are slices of JSON made once per plan (`build_record`).
-    Each robot's JSON has its one ``"K"`` key right after ``trajectory`` (field order),
-    and no other part of the record has that key; None when the count disagrees (the
-    caller then dumps the whole record). The stand-offs are written by the compiled
-    encoder where it is built (`_standoffs_json`), before VInput's last ``update`` key:
-    only cells, without keys, follow it."""
+    without its robots and stand-offs and theirs: a large fleet's trace keeps only the
+    SHA-256 of these bytes. ``trajectories``: each robot's ``trajectory`` as JSON (robot
+    order), most of them slices of JSON made once per plan (`build_record`). Where the
+    compiled encoder is built, it writes the robots (`_robots_json`, inserted before
+    VInput's ``scans`` key) and the stand-offs (`_standoffs_json`, before its last
+    ``update`` key: only cells, without keys, follow it). Otherwise pydantic writes
+    the robots without their trajectories, and each robot's JSON has its one ``"K"``
+    key right after ``trajectory`` (field order), which no other part of the record
+    has. None when a count disagrees (the caller then dumps the whole record)."""
     if type(record) is not VInput:  # an extended record has other fields
         return None
-    so = _standoffs_json(record.standoffs)
-    head = record.model_dump_json(
-        exclude=_NO_TRAJECTORY if so is None else _NO_TRAJECTORY_NOR_STANDOFFS
-    ).encode()
-    parts = head.split(_K_KEY)
-    if len(parts) != len(trajectories) + 1 or len(trajectories) != len(record.robots):
+    if len(trajectories) != len(record.robots):
         return None
-    out = [parts[0]]
-    for tj, part in zip(trajectories, parts[1:], strict=True):
-        out += (b',"trajectory":', tj, _K_KEY, part)
+    so = _standoffs_json(record.standoffs)
+    rj = _robots_json(record.robots, trajectories)
+    exclude: dict[str, Any] = {"robots": True} if rj is not None else dict(_NO_TRAJECTORY)
+    if so is not None:
+        exclude["standoffs"] = True
+    head = record.model_dump_json(exclude=exclude).encode()
+    if rj is not None:
+        at = head.find(_SCANS_KEY)
+        if at < 0 or head.count(_SCANS_KEY) != 1:
+            return None
+        out = [head[:at], b',"robots":', rj, head[at:]]
+    else:
+        parts = head.split(_K_KEY)
+        if len(parts) != len(trajectories) + 1:
+            return None
+        out = [parts[0]]
+        for tj, part in zip(trajectories, parts[1:], strict=True):
+            out += (b',"trajectory":', tj, _K_KEY, part)
     if so is not None:  # into the last part; one join in all, so the bytes are copied once
         last = out.pop()
         at = last.rfind(_UPDATE_KEY)
