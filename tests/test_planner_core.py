@@ -427,3 +427,28 @@ def test_static_maps_on_the_movingai_map_equal_the_bfs(maps_dir):
     g = read_map(maps_dir / "warehouse-10-20-10-2-1.map")  # compiled BFS (csgraph)
     for goal in g.free_ids()[::1500] + [0]:
         assert list(g.static_map(goal)) == _ref(g, goal, frozenset())
+
+
+def test_the_compiled_planner_shares_its_int_objects():
+    """Cells of a compiled search's trajectory and the times the compiled table reserves
+    are shared int objects (`_sipp.new_int`), equal to plain ints; E's rows come from one
+    shared list (`astar._ints`), equal to ``list(range(a, b))``, also past its end."""
+    import vah.planning.astar as astar_mod
+    from vah.planning import ReservationTable, plan_path
+
+    assert astar_mod._ints(3, 9) == list(range(3, 9))
+    far = len(astar_mod._INTS) + 10
+    assert astar_mod._ints(far - 5, far) == list(range(far - 5, far))
+    if astar_mod._native is None:
+        pytest.skip("vah.planning._sipp is not built")
+    nat = astar_mod._native
+    assert nat.new_int(300) is nat.new_int(300) == 300
+    assert nat.new_int(-4) == -4 and nat.new_int(1 << 40) == 1 << 40
+    g = Grid(30, 20, [False] * 600)  # cell ids above 256: not CPython's cached ints
+    tab = ReservationTable(g.size)
+    a = plan_path(g, 0, 0, [599], tab)
+    b = plan_path(g, 0, 300, [599], tab)
+    assert a is not None and b is not None and a.cells == b.cells
+    assert all(x is y for x, y in zip(a.cells, b.cells, strict=True))
+    tab.reserve(b)
+    assert tab.times[b.cells[-1]][-1] is nat.new_int(b.end)

@@ -37,6 +37,36 @@ static inline PyObject *times_get(PyObject *times, ll c) {
 
 #define LI(list, i) int_of(PyList_GET_ITEM((list), (i)))
 
+/* One shared int object per value in [0, INTERN_MAX): the cells of returned
+   trajectories and the times the table reserves (each would otherwise be an object
+   of its own, made and freed per cell; shared, they also stay in cache). */
+#define INTERN_MAX ((ll)1 << 21)
+static PyObject **g_int = NULL;
+static ll g_int_n = 0;
+
+static PyObject *new_int(ll v) {
+    if (v >= 0 && v < g_int_n) {
+        Py_INCREF(g_int[v]);
+        return g_int[v];
+    }
+    if (v < 0 || v >= INTERN_MAX) return PyLong_FromLongLong(v);
+    ll m = g_int_n ? g_int_n : 1024;
+    while (m <= v) m *= 2;
+    if (m > INTERN_MAX) m = INTERN_MAX;
+    PyObject **a = PyMem_Realloc(g_int, sizeof(PyObject *) * (size_t)m);
+    if (!a) return PyErr_NoMemory();
+    for (ll k = g_int_n; k < m; k++) {
+        a[k] = PyLong_FromLongLong(k);
+        if (!a[k]) {
+            g_int = a, g_int_n = k;
+            return NULL;
+        }
+    }
+    g_int = a, g_int_n = m;
+    Py_INCREF(g_int[v]);
+    return g_int[v];
+}
+
 /* bisect_right / bisect_left over a sorted Python list of ints */
 static inline Py_ssize_t bis_right(PyObject *ts, ll x) {
     Py_ssize_t lo = 0, hi = PyList_GET_SIZE(ts);
@@ -501,11 +531,11 @@ static PyObject *search(PyObject *self, PyObject *args) {
             Py_ssize_t pos = cnt - 1;
             for (ll id = fin; id > 0; id = lab.a[id].parent) {
                 Label *x = &lab.a[id], *p = &lab.a[x->parent];
-                PyList_SET_ITEM(cells, pos--, PyLong_FromLong(x->cell));
+                PyList_SET_ITEM(cells, pos--, new_int(x->cell));
                 for (ll w = x->t - 1 - p->t; w > 0; w--)
-                    PyList_SET_ITEM(cells, pos--, PyLong_FromLong(p->cell));
+                    PyList_SET_ITEM(cells, pos--, new_int(p->cell));
             }
-            PyList_SET_ITEM(cells, pos, PyLong_FromLongLong(start));
+            PyList_SET_ITEM(cells, pos, new_int(start));
             for (Py_ssize_t i = 0; i < cnt; i++)
                 if (!PyList_GET_ITEM(cells, i)) {
                     Py_DECREF(cells);
@@ -649,7 +679,7 @@ static PyObject *reserve_cells(PyObject *self, PyObject *args) {
         }
         int fresh = !present; /* (c, t) not yet reserved */
         if (fresh) {
-            PyObject *tv = PyLong_FromLongLong(t);
+            PyObject *tv = new_int(t);
             if (!tv) return NULL;
             int r;
             if (!ts) {
@@ -832,9 +862,17 @@ static PyObject *holds_allow(PyObject *self, PyObject *args) {
     Py_RETURN_TRUE;
 }
 
+static PyObject *py_new_int(PyObject *self, PyObject *v) {
+    (void)self;
+    ll x = PyLong_AsLongLong(v);
+    if (x == -1 && PyErr_Occurred()) return NULL;
+    return new_int(x);
+}
+
 static PyMethodDef methods[] = {
     {"search", search, METH_VARARGS, "The safe-interval search loop of plan_path."},
     {"reserve_cells", reserve_cells, METH_VARARGS, "The per-cell loop of reserve."},
+    {"new_int", py_new_int, METH_O, "The shared int object of a value (tests)."},
     {"release_cells", release_cells, METH_VARARGS, "The per-cell loop of release."},
     {"holds_allow", holds_allow, METH_VARARGS, "astar._holds_allow, compiled."},
     {NULL, NULL, 0, NULL},

@@ -177,6 +177,18 @@ def _static_path(
     return out
 
 
+_INTS: list[int] = list(range(4096))  # shared int objects for times (E's rows)
+
+
+def _ints(a: int, b: int) -> list[int]:
+    """``list(range(a, b))`` for 0 <= a, from one shared list: a search's time bounds
+    are rows of a few hundred times, which would otherwise be new int objects each."""
+    global _INTS
+    if b > len(_INTS):
+        _INTS = list(range(max(b, 2 * len(_INTS))))
+    return _INTS[a:b]
+
+
 def plan_path(
     grid: Grid,
     start: int,
@@ -307,7 +319,7 @@ def plan_path(
         hi = fc - t0 if fc - t0 < span else span  # times t0 + i < fc, for i < hi
         if hi < 0:
             hi = 0
-        arr = list(range(t0, t0 + hi))
+        arr = _ints(t0, t0 + hi)
         if hi < span:
             arr.extend([INF] * (span - hi))
         rts = times[c]
