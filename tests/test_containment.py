@@ -439,6 +439,11 @@ def test_a_follower_shortens_a_lazy_prefix_unless_the_detour_is_planned_on_the_s
     assert deepest == 3  # alone, it walks to (2, 2), next to the cell, before it must turn back
     # the follower (reserved) blocks the way back: without ghost the detour starts at the top
     assert shared == (3 if ghost else 1)
+    if ghost:  # its probes ran against the shared empty table, and left it empty
+        from vah.planning.prefer import _empty
+
+        assert _empty(g.size) is _empty(g.size)
+        assert _empty(g.size).state() == ReservationTable(g.size).state()
 
 
 def _high9_rep1_extra(robot: int, **kw) -> int:

@@ -20,6 +20,17 @@ from vah.planning.reservations import ReservationTable
 from vah.planning.trajectory import Trajectory
 from vah.world.grid import INF, Grid
 
+_EMPTY: dict[int, ReservationTable] = {}
+
+
+def _empty(size: int) -> ReservationTable:
+    """An empty table of ``size`` cells, shared: the probes of a ghost only read it
+    (`plan_path` reserves nothing), and a new one is three lists of ``size`` items."""
+    tb = _EMPTY.get(size)
+    if tb is None or tb._ends:  # (never reserved into: checked anyway)
+        tb = _EMPTY[size] = ReservationTable(size)
+    return tb
+
 
 def keep_prefix(
     grid: Grid,
@@ -83,7 +94,7 @@ def keep_prefix(
             total, c = total + d, wp[j]
         return total
 
-    static = ReservationTable(grid.size) if ghost else table
+    static = _empty(grid.size) if ghost else table
 
     def attempt(k: int) -> Trajectory | None:
         lb = lower(k)
