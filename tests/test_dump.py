@@ -141,3 +141,54 @@ def test_robots_json_refuses_values_pydantic_may_write_otherwise(field, value):
     assert _robots_json([RobotInfo.trusted(**row)], [b"[[0,0]]"]) is not None
     row[field] = value
     assert _robots_json([RobotInfo.trusted(**row)], [b"[[0,0]]"]) is None
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.integers(0, 5),
+    st.integers(0, 6),
+    st.sampled_from(["int64", "int32"]),
+    st.booleans(),
+    st.data(),
+)
+def test_by_column_in_c_is_the_python_loop(nu, nr, dtype, transposed, data):
+    """`standoffs.by_column` from the compiled loop equals the Python loop: robots in
+    order, stand-offs without a marked pair absent, over strided (transposed) arrays."""
+    import importlib
+
+    import numpy as np
+
+    so_mod = importlib.import_module("vah.verification.standoffs")  # (not the function)
+
+    vals = np.array(
+        data.draw(st.lists(st.integers(-5, 2**30), min_size=nu * nr, max_size=nu * nr)),
+        dtype=dtype,
+    ).reshape(nu, nr)
+    ok = np.array(
+        data.draw(st.lists(st.booleans(), min_size=nu * nr, max_size=nu * nr)), dtype=bool
+    ).reshape(nu, nr)
+    if transposed:  # the caller's views: a row per stand-off of a robot-major array
+        vals, ok = np.ascontiguousarray(vals.T).T, np.ascontiguousarray(ok.T).T
+    robots = data.draw(st.permutations(range(100, 100 + nr)))
+    us = [7 * k + 3 for k in range(nu)]
+    got = _dump.by_column(robots, us, vals, ok)
+    old = so_mod._native
+    so_mod._native = None
+    try:
+        want = so_mod.by_column(robots, us, vals, ok)
+    finally:
+        so_mod._native = old
+    assert got == want
+    assert [list(r) for r in got.values()] == [list(r) for r in want.values()]  # order
+    assert list(got) == list(want)
+
+
+def test_by_column_in_c_leaves_other_arrays_to_python():
+    import numpy as np
+
+    assert _dump.by_column([1], [2], np.zeros((1, 1)), np.ones((1, 1), dtype=bool)) is None
+    assert _dump.by_column([1], [2], np.zeros((1, 1), dtype=np.int64), np.ones((1, 1))) is None
+    assert (
+        _dump.by_column([1, 2], [2], np.zeros((1, 1), dtype=np.int64), np.ones((1, 1), dtype=bool))
+        is None
+    )

@@ -11,9 +11,13 @@
  * rows(dicts, names, kinds, keys, slot, given) -> bytes or None: a list of models (V's
  * RobotInfo entries) from their field dicts, with bools and plain ASCII strings where
  * the caller's kinds say so (see the function).
+ *
+ * by_column(robots, us, values, ok) -> dict or None: the dicts of those records'
+ * stand-offs (reach, arrival, ...) from their arrays (standoffs.by_column).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <stdint.h>
 #include <string.h>
 
 typedef struct {
@@ -217,9 +221,86 @@ static PyObject *rows(PyObject *self, PyObject *args) {
     return res;
 }
 
+/* by_column(robots, us, values, ok) -> dict or None: standoffs.by_column's loop (its
+   docstring): u -> {robot: value} over the pairs ok marks, robots in order, stand-offs
+   with none absent. values: a 2-D buffer of int32 or int64 (any strides), a row per u
+   and a column per robot; ok: the same shape of bools. None for another buffer. */
+static PyObject *by_column(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *robots, *usq, *values, *ok;
+    if (!PyArg_ParseTuple(args, "OOOO", &robots, &usq, &values, &ok)) return NULL;
+    PyObject *rs = PySequence_Fast(robots, "by_column: robots must be a sequence");
+    if (!rs) return NULL;
+    PyObject *us = PySequence_Fast(usq, "by_column: us must be a sequence");
+    if (!us) {
+        Py_DECREF(rs);
+        return NULL;
+    }
+    Py_buffer vb, ob;
+    if (PyObject_GetBuffer(values, &vb, PyBUF_STRIDES | PyBUF_FORMAT) < 0) {
+        Py_DECREF(rs), Py_DECREF(us);
+        PyErr_Clear();
+        Py_RETURN_NONE;
+    }
+    if (PyObject_GetBuffer(ok, &ob, PyBUF_STRIDES | PyBUF_FORMAT) < 0) {
+        PyBuffer_Release(&vb);
+        Py_DECREF(rs), Py_DECREF(us);
+        PyErr_Clear();
+        Py_RETURN_NONE;
+    }
+    PyObject *out = NULL;
+    Py_ssize_t nu = PySequence_Fast_GET_SIZE(us), nr = PySequence_Fast_GET_SIZE(rs);
+    const char *vf = vb.format ? vb.format : "B", *of = ob.format ? ob.format : "B";
+    int vsz = (int)vb.itemsize;
+    int fmt_ok = vb.ndim == 2 && ob.ndim == 2 && vb.shape[0] == nu && vb.shape[1] == nr &&
+                 ob.shape[0] == nu && ob.shape[1] == nr && ob.itemsize == 1 &&
+                 strcmp(of, "?") == 0 &&
+                 ((vsz == 8 && (strcmp(vf, "l") == 0 || strcmp(vf, "q") == 0)) ||
+                  (vsz == 4 && strcmp(vf, "i") == 0));
+    if (!fmt_ok) {
+        out = Py_NewRef(Py_None);
+        goto done;
+    }
+    out = PyDict_New();
+    if (!out) goto done;
+    PyObject **ritems = PySequence_Fast_ITEMS(rs);
+    for (Py_ssize_t u = 0; u < nu; u++) {
+        PyObject *row = NULL;
+        const char *vrow = (const char *)vb.buf + u * vb.strides[0];
+        const char *orow = (const char *)ob.buf + u * ob.strides[0];
+        for (Py_ssize_t j = 0; j < nr; j++) {
+            if (!orow[j * ob.strides[1]]) continue;
+            const char *p = vrow + j * vb.strides[1];
+            long long x = vsz == 8 ? *(const int64_t *)p : (long long)*(const int32_t *)p;
+            if (!row && !(row = PyDict_New())) goto fail;
+            PyObject *xv = PyLong_FromLongLong(x);
+            if (!xv || PyDict_SetItem(row, ritems[j], xv) < 0) {
+                Py_XDECREF(xv);
+                Py_DECREF(row);
+                goto fail;
+            }
+            Py_DECREF(xv);
+        }
+        if (row) {
+            int r = PyDict_SetItem(out, PySequence_Fast_GET_ITEM(us, u), row);
+            Py_DECREF(row);
+            if (r < 0) goto fail;
+        }
+    }
+    goto done;
+fail:
+    Py_CLEAR(out);
+done:
+    PyBuffer_Release(&vb);
+    PyBuffer_Release(&ob);
+    Py_DECREF(rs), Py_DECREF(us);
+    return out;
+}
+
 static PyMethodDef methods[] = {
     {"dumps", dumps, METH_O, "Compact JSON bytes of ints, lists, tuples, int-keyed dicts."},
     {"rows", rows, METH_VARARGS, "The JSON list of models from their field dicts."},
+    {"by_column", by_column, METH_VARARGS, "standoffs.by_column's loop over 2-D buffers."},
     {NULL, NULL, 0, NULL},
 };
 

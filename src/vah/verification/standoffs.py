@@ -17,8 +17,12 @@ from typing import Any
 
 import numpy as np
 
+from vah import native
 from vah.sensing import Visibility
 from vah.world import INF, Grid
+
+# by_column's loop in C (`_dump.c`); None runs the Python loop
+_native: Any = native.load("vah.verification._dump")
 
 
 class _Row(Mapping[int, int]):
@@ -121,6 +125,10 @@ def by_column(
     robot of ``robots``, over the pairs ``ok`` marks, robots in order; stand-offs with
     no such pair are absent. One ``zip`` per stand-off (``compress`` where some pair is
     left out), not one insertion call per pair: records of large fleets hold millions."""
+    if _native is not None:  # the same loop in C (`_dump.c`); None for other arrays
+        got = _native.by_column(robots, us, values, ok)
+        if got is not None:
+            return got
     inv: dict[int, dict[int, int]] = {}
     every = ok.all(axis=1).tolist()
     for u, col, all_ok, keep in zip(us, values.tolist(), every, ok.tolist(), strict=True):
