@@ -103,22 +103,23 @@ def _guarded_moves(fleet: Fleet) -> tuple[list[int], dict[int, str]]:
                 why[i] = "blocked in its belief"
         if i in why:
             want[i] = c
+    at = {c: i for i, c in enumerate(pos)}
     while True:
-        holder: dict[int, int] = {}
         bad: set[int] = set()
-        for i, nx in enumerate(want):
-            j = holder.get(nx)
-            if j is None:
-                holder[nx] = i
-                continue
-            # two robots on one cell at t + 1: whoever moves there waits
-            for k in (i, j):
-                if want[k] != pos[k]:
-                    bad.add(k)
-        at = {c: i for i, c in enumerate(pos)}
-        for i, nx in enumerate(want):
-            j = at.get(nx)
-            if j is not None and j != i and want[j] == pos[i] and nx != pos[i]:
+        if len(set(want)) < len(want):  # (most steps: no two robots want one cell)
+            holder: dict[int, int] = {}
+            for i, nx in enumerate(want):
+                j = holder.get(nx)
+                if j is None:
+                    holder[nx] = i
+                    continue
+                # two robots on one cell at t + 1: whoever moves there waits
+                for k in (i, j):
+                    if want[k] != pos[k]:
+                        bad.add(k)
+        for i in [i for i, (nx, c) in enumerate(zip(want, pos, strict=True)) if nx != c]:
+            j = at.get(want[i])
+            if j is not None and j != i and want[j] == pos[i]:
                 bad.update((i, j))  # a swap
         if not bad:
             return want, why
