@@ -74,8 +74,8 @@ def test_standoffs_json_is_pydantics(rows):
 
     made = [StandoffInfo.trusted(**r) for r in rows]
     want = TypeAdapter(list[StandoffInfo]).dump_json(made)
-    assert b"".join(_standoffs_json(made)) == want
-    assert b"".join(_standoffs_json([StandoffInfo(**r) for r in rows])) == want
+    assert _standoffs_json(made) == want
+    assert _standoffs_json([StandoffInfo(**r) for r in rows]) == want
     other = [StandoffInfo.trusted(**dict(reversed(r.items()))) for r in rows]
     assert _standoffs_json(other) is None or not rows  # another field order: pydantic's
 

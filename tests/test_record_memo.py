@@ -60,7 +60,7 @@ def test_every_record_equals_one_built_without_the_memo(
                 assert record_mod._robots_json(rec.robots, made[1]) is not None
             if record_mod._native is not None and rec.standoffs:  # stand-offs from C
                 so = record_mod._standoffs_json(rec.standoffs)
-                assert so is not None and b',"standoffs":' + b"".join(so) + b',"update":[' in raw
+                assert so is not None and b',"standoffs":' + so + b',"update":[' in raw
             entry = vah_mod._input_entry(fleet, rec)
             assert entry == {
                 "input_digest": hashlib.sha256(raw).hexdigest(),

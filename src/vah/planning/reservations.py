@@ -10,8 +10,7 @@ Layout of the data, all read by the planner's hot loop:
 
 - ``times[cell]``: the sorted distinct times at which cell is reserved (None for a
   cell not reserved now; a list, not a dict, so the per-cell loops index it): the
-  vertex test; the safe intervals of safe-interval
-  path planning lie between these times;
+  vertex test; the safe intervals of safe-interval path planning lie between them;
 - ``shared``: ``t * n + cell`` -> how many reserved trajectories occupy cell at t,
   for the states two or more occupy (an absent state reserved in ``times`` has
   one), so that a consistent set of trajectories costs no dict entry per state;

@@ -6,7 +6,9 @@
  * lists and dict[int, int] (and json.dumps with separators=(",", ":")): dict keys as
  * strings, in insertion order, no spaces. V's input records of a large fleet hold
  * millions of such dict entries (each stand-off's reach, arrival, detour, excess);
- * record.py splices their JSON into the record's (`dump_json_spliced`).
+ * record.py splices their JSON into the record's (`dump_json_spliced`) through rows,
+ * which writes values with the same code (dumps, one value, is what tests compare
+ * with json.dumps).
  *
  * rows(dicts, names, kinds, keys, slot, given) -> bytes or None: a list of models (V's
  * RobotInfo entries) from their field dicts, with bools and plain ASCII strings where

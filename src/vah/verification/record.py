@@ -14,7 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from vah import native
 
-# compact JSON of the stand-offs' int dicts in C (`_dump.c`); None: pydantic dumps them
+# compact JSON of the records' robots and stand-offs in C (`_dump.c`); None: pydantic
 _native: Any = native.load("vah.verification._dump")
 
 Cell = tuple[int, int]
@@ -179,45 +179,20 @@ class VInput(_Frozen):
 _K_KEY = b',"K":'  # RobotInfo's key after its trajectory; no other model has a key "K"
 _NO_TRAJECTORY: dict[str, Any] = {"robots": {"__all__": {"trajectory"}}}
 _UPDATE_KEY = b',"update":['  # VInput's field after standoffs
-# StandoffInfo's fields in order, with the JSON before each value
-_STANDOFF_KEYS = tuple(
-    (name, (b"{" if k == 0 else b",") + json.dumps(name).encode() + b":")
-    for k, name in enumerate(("cell", "visible", "reach", "arrival", "detour", "excess", "on_path"))
-)
+_SCANS_KEY = b',"scans":['  # VInput's field after robots
 
 
-def _standoffs_json(standoffs: list[StandoffInfo]) -> list[bytes] | None:
-    """``standoffs`` as pydantic writes them (the pieces to join), from the compiled
-    encoder: their int dicts (a thousand robots' reach, arrival, detour, excess per
-    stand-off) are most of a large record's bytes. None without the encoder or for
-    anything but plain StandoffInfo values of ints, cells and int dicts."""
-    if _native is None:
-        return None
-    if tuple(StandoffInfo.model_fields) != tuple(k for k, _ in _STANDOFF_KEYS):
-        return None  # a field was added: only pydantic knows the order
-    dumps = _native.dumps
-    out: list[bytes] = [b"["]
-    names = [k for k, _ in _STANDOFF_KEYS]
-    for s in standoffs:
-        if type(s) is not StandoffInfo:
-            return None
-        d = s.__dict__
-        if list(d) != names:  # pydantic writes the fields in the dict's order
-            return None
-        for name, key in _STANDOFF_KEYS:
-            v = dumps(d[name])
-            if v is None:
-                return None
-            out += (key, v)
-        out.append(b"},")
-    if len(out) > 1:
-        out[-1] = b"}"
-    out.append(b"]")
-    return out
+def _keys(names: tuple[str, ...]) -> tuple[bytes, ...]:
+    """The JSON before each field's value in a model's object: '{"a":', ',"b":', ..."""
+    return tuple(
+        (b"{" if k == 0 else b",") + json.dumps(n).encode() + b":" for k, n in enumerate(names)
+    )
 
 
-# RobotInfo's fields in order, how the compiled encoder writes each (b: a bool, s: a str
-# or None, j: ints, cells, lists, None), and the JSON before each value
+# the models' fields in order and how the compiled encoder writes each value (b: a bool,
+# s: a str or None, j: ints, cells, lists, int-keyed dicts, None)
+_STANDOFF_NAMES = ("cell", "visible", "reach", "arrival", "detour", "excess", "on_path")
+_STANDOFF_KEYS = _keys(_STANDOFF_NAMES)
 _ROBOT_NAMES = (
     "id", "position", "pickup", "dropoff", "carrying", "delivered", "role", "standoff",
     "watch", "trajectory", "K", "blocked", "blocked_by", "adapt_cost", "sees_first", "detour_by",
@@ -226,26 +201,45 @@ _ROBOT_KINDS = bytes(
     b"b"[0] if n in ("carrying", "delivered", "blocked") else b"s"[0] if n == "role" else b"j"[0]
     for n in _ROBOT_NAMES
 )
-_ROBOT_KEYS = tuple(
-    (b"{" if k == 0 else b",") + json.dumps(n).encode() + b":" for k, n in enumerate(_ROBOT_NAMES)
-)
-_SCANS_KEY = b',"scans":['  # VInput's field after robots
+_ROBOT_KEYS = _keys(_ROBOT_NAMES)
+
+
+def _rows_json(
+    model: type[_Frozen],
+    items: list[Any],
+    names: tuple[str, ...],
+    kinds: bytes,
+    keys: tuple[bytes, ...],
+    slot: int = -1,
+    given: list[bytes] | None = None,
+) -> bytes | None:
+    """A list of ``model`` instances as pydantic writes it, from the compiled encoder
+    (one call for the list; the field at ``slot`` is ``given``'s JSON); None without
+    the encoder, for another model or field order (an unvalidated model's JSON follows
+    its dict: the encoder checks each), or a value it does not write as pydantic does."""
+    if _native is None or tuple(model.model_fields) != names:
+        return None
+    if not all(type(x) is model for x in items):
+        return None
+    out: bytes | None = _native.rows(
+        [x.__dict__ for x in items], names, kinds, keys, slot, given or []
+    )
+    return out
+
+
+def _standoffs_json(standoffs: list[StandoffInfo]) -> bytes | None:
+    """The stand-offs' JSON (`_rows_json`): their int dicts (a thousand robots' reach,
+    arrival, detour, excess per stand-off) are most of a large record's bytes."""
+    kinds = b"j" * len(_STANDOFF_NAMES)
+    return _rows_json(StandoffInfo, standoffs, _STANDOFF_NAMES, kinds, _STANDOFF_KEYS)
 
 
 def _robots_json(robots: list[RobotInfo], trajectories: list[bytes]) -> bytes | None:
-    """``robots`` as pydantic writes them, each ``trajectory`` the given JSON, from the
-    compiled encoder (one call for the whole list); None without it, for another
-    model or field order, or for a value the encoder does not write as pydantic does."""
-    if _native is None or tuple(RobotInfo.model_fields) != _ROBOT_NAMES:
-        return None
-    if not all(type(r) is RobotInfo for r in robots):
-        return None
-    dicts = [r.__dict__ for r in robots]
+    """The robots' JSON (`_rows_json`), each ``trajectory`` given as JSON."""
     slot = _ROBOT_NAMES.index("trajectory")
-    out: bytes | None = _native.rows(
-        dicts, _ROBOT_NAMES, _ROBOT_KINDS, _ROBOT_KEYS, slot, trajectories
+    return _rows_json(
+        RobotInfo, robots, _ROBOT_NAMES, _ROBOT_KINDS, _ROBOT_KEYS, slot, trajectories
     )
-    return out
 
 
 def dump_json_spliced(record: VInput, trajectories: list[bytes]) -> bytes | None:
@@ -281,12 +275,12 @@ def dump_json_spliced(record: VInput, trajectories: list[bytes]) -> bytes | None
         out = [parts[0]]
         for tj, part in zip(trajectories, parts[1:], strict=True):
             out += (b',"trajectory":', tj, _K_KEY, part)
-    if so is not None:  # into the last part; one join in all, so the bytes are copied once
+    if so is not None:  # into the last part
         last = out.pop()
         at = last.rfind(_UPDATE_KEY)
         if at < 0:
             return None
-        out += (last[:at], b',"standoffs":', *so, last[at:])
+        out += (last[:at], b',"standoffs":', so, last[at:])
     return b"".join(out)
 
 
