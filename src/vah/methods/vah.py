@@ -53,7 +53,7 @@ from vah.verification import (
     standoffs,
     validate,
 )
-from vah.verification.record import dump_json_spliced
+from vah.verification.record import json_parts_spliced
 from vah.verification.roles import Role
 from vah.verification.standoffs import by_column
 from vah.world import INF
@@ -714,14 +714,17 @@ def _input_entry(fleet: Fleet, record: VInput) -> dict:
     """The trace's copy of V's input record: whole, or for large fleets (``Fleet.full_inputs``
     false) the SHA-256 of ``record.model_dump_json()`` and its size (docs/trace-format.md).
     The bytes are spliced from the trajectories' JSON when this record is the one
-    `build_record` made last (`dump_json_spliced`: the same bytes)."""
+    `build_record` made last (`json_parts_spliced`: the same bytes, hashed piece by piece)."""
     if fleet.full_inputs:
         return {"input": record.model_dump(mode="json")}
     made = fleet._record_memo.get("trajectory_json")
-    raw = dump_json_spliced(record, made[1]) if made and made[0] is record else None
-    if raw is None:
-        raw = record.model_dump_json().encode()
-    return {"input_digest": hashlib.sha256(raw).hexdigest(), "input_bytes": len(raw)}
+    parts = json_parts_spliced(record, made[1]) if made and made[0] is record else None
+    if parts is None:
+        parts = [record.model_dump_json().encode()]
+    h = hashlib.sha256()
+    for p in parts:
+        h.update(p)
+    return {"input_digest": h.hexdigest(), "input_bytes": sum(map(len, parts))}
 
 
 class VAH:

@@ -22,7 +22,9 @@
 #include <stdint.h>
 #include <string.h>
 
+/* the output, written into a bytes object grown in place (no copy at the end) */
 typedef struct {
+    PyObject *obj;
     char *buf;
     Py_ssize_t len, cap;
 } Out;
@@ -31,13 +33,22 @@ static int grow(Out *o, Py_ssize_t need) {
     if (o->len + need <= o->cap) return 0;
     Py_ssize_t cap = o->cap ? o->cap : 4096;
     while (cap < o->len + need) cap *= 2;
-    char *b = PyMem_Realloc(o->buf, (size_t)cap);
-    if (!b) {
-        PyErr_NoMemory();
-        return -1;
+    if (!o->obj) {
+        if (!(o->obj = PyBytes_FromStringAndSize(NULL, cap))) return -1;
+    } else if (_PyBytes_Resize(&o->obj, cap) < 0) {
+        return -1; /* o->obj is NULL now */
     }
-    o->buf = b, o->cap = cap;
+    o->buf = PyBytes_AS_STRING(o->obj), o->cap = cap;
     return 0;
+}
+
+/* the bytes written (r > 0), None (r == 0: a value it does not write) or NULL (r < 0) */
+static PyObject *finish(Out *o, int r) {
+    if (r > 0 && !o->obj && grow(o, 1) < 0) r = -1;
+    if (r > 0 && _PyBytes_Resize(&o->obj, o->len) < 0) return NULL;
+    if (r > 0) return o->obj;
+    Py_CLEAR(o->obj);
+    return r == 0 ? Py_NewRef(Py_None) : NULL;
 }
 
 static int put(Out *o, const char *s, Py_ssize_t n) {
@@ -105,13 +116,8 @@ static int put_obj(Out *o, PyObject *v, int depth) {
 
 static PyObject *dumps(PyObject *self, PyObject *obj) {
     (void)self;
-    Out o = {NULL, 0, 0};
-    int r = put_obj(&o, obj, 0);
-    PyObject *res = NULL;
-    if (r > 0) res = PyBytes_FromStringAndSize(o.buf, o.len);
-    else if (r == 0) res = Py_NewRef(Py_None);
-    PyMem_Free(o.buf);
-    return res;
+    Out o = {NULL, NULL, 0, 0};
+    return finish(&o, put_obj(&o, obj, 0));
 }
 
 /* 1: an ASCII str with nothing to escape written quoted (a StrEnum gives its value);
@@ -157,7 +163,7 @@ static PyObject *rows(PyObject *self, PyObject *args) {
             return NULL;
         }
     const char *kd = PyBytes_AS_STRING(kinds);
-    Out o = {NULL, 0, 0};
+    Out o = {NULL, NULL, 0, 0};
     /* one allocation in the usual case: the given JSON plus a few hundred bytes a row */
     Py_ssize_t need = 2 + nr * 320;
     for (Py_ssize_t j = 0; slot >= 0 && j < nr; j++) {
@@ -216,11 +222,7 @@ static PyObject *rows(PyObject *self, PyObject *args) {
         if (r > 0 && put(&o, "}", 1) < 0) r = -1;
     }
     if (r > 0 && put(&o, "]", 1) < 0) r = -1;
-    PyObject *res = NULL;
-    if (r > 0) res = PyBytes_FromStringAndSize(o.buf, o.len);
-    else if (r == 0) res = Py_NewRef(Py_None);
-    PyMem_Free(o.buf);
-    return res;
+    return finish(&o, r);
 }
 
 /* by_column(robots, us, values, ok) -> dict or None: standoffs.by_column's loop (its

@@ -243,7 +243,14 @@ def _robots_json(robots: list[RobotInfo], trajectories: list[bytes]) -> bytes | 
 
 
 def dump_json_spliced(record: VInput, trajectories: list[bytes]) -> bytes | None:
-    """``record.model_dump_json().encode()``, the same bytes, from the record's JSON
+    """`json_parts_spliced` joined: ``record.model_dump_json().encode()``, or None."""
+    parts = json_parts_spliced(record, trajectories)
+    return None if parts is None else b"".join(parts)
+
+
+def json_parts_spliced(record: VInput, trajectories: list[bytes]) -> list[bytes] | None:
+    """``record.model_dump_json().encode()`` in pieces (their join: the same bytes; a
+    digest hashes them one by one, with no copy), from the record's JSON
     without its robots and stand-offs and theirs: a large fleet's trace keeps only the
     SHA-256 of these bytes. ``trajectories``: each robot's ``trajectory`` as JSON (robot
     order), most of them slices of JSON made once per plan (`build_record`). Where the
@@ -281,7 +288,7 @@ def dump_json_spliced(record: VInput, trajectories: list[bytes]) -> bytes | None
         if at < 0:
             return None
         out += (last[:at], b',"standoffs":', so, last[at:])
-    return b"".join(out)
+    return out
 
 
 class Assignment(_Frozen):
