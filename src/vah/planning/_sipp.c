@@ -561,24 +561,21 @@ done:
 
 /* ---- ReservationTable.reserve / release: the per-cell part (reservations.py) ---- */
 
-/* d[key] += delta (delta +1 or -1; a count of 0 is deleted); returns the new count,
-   0 when deleted, -2 when a -1 found no entry, -1 on error */
-static ll bump(PyObject *d, ll key, int delta) {
+/* d[key] += delta (delta +1 or -1) for a dict of counts in which an absent key stands
+   for the count ``absent`` and no entry is ``absent`` or less: returns the new count;
+   -2 when a -1 found no entry and absent is 0 (nothing to take away), -1 on error.
+   The edge dict counts from 0 (`bump`), `shared` from 1 (`bump_shared`). */
+static ll bump_from(PyObject *d, ll key, int delta, ll absent) {
     PyObject *k = PyLong_FromLongLong(key);
     if (!k) return -1;
     PyObject *v = PyDict_GetItemWithError(d, k);
-    ll cnt;
-    if (!v) {
-        if (PyErr_Occurred() || delta < 0) {
-            Py_DECREF(k);
-            return PyErr_Occurred() ? -1 : -2;
-        }
-        cnt = 1;
-    } else {
-        cnt = int_of(v) + delta;
+    if (!v && (PyErr_Occurred() || delta < 0)) {
+        Py_DECREF(k);
+        return PyErr_Occurred() ? -1 : absent > 0 ? absent + delta : -2;
     }
+    ll cnt = (v ? int_of(v) : absent) + delta;
     int r;
-    if (cnt > 0) {
+    if (cnt > absent) {
         PyObject *nv = PyLong_FromLongLong(cnt);
         r = nv ? PyDict_SetItem(d, k, nv) : -1;
         Py_XDECREF(nv);
@@ -588,6 +585,10 @@ static ll bump(PyObject *d, ll key, int delta) {
     Py_DECREF(k);
     return r < 0 ? -1 : cnt;
 }
+
+/* d[key] += delta in a dict of counts (a count of 0 is deleted): the new count, 0 when
+   deleted, -2 when a -1 found no entry, -1 on error */
+static ll bump(PyObject *d, ll key, int delta) { return bump_from(d, key, delta, 0); }
 
 /* d[key] = 1 for a key known to be absent (one dict operation, not two) */
 static PyObject *g_one = NULL;
@@ -618,30 +619,7 @@ static int del_one(PyObject *d, ll key) {
    none (times[c] says which). bump_shared(d, key, +1) for a state already held once or
    more: returns the new count; bump_shared(d, key, -1): the new count, 0 when the key
    was absent (the state was held once), -1 on error. */
-static ll bump_shared(PyObject *d, ll key, int delta) {
-    PyObject *k = PyLong_FromLongLong(key);
-    if (!k) return -1;
-    PyObject *v = PyDict_GetItemWithError(d, k);
-    if (!v && PyErr_Occurred()) {
-        Py_DECREF(k);
-        return -1;
-    }
-    if (!v && delta < 0) {
-        Py_DECREF(k);
-        return 0;
-    }
-    ll cnt = (v ? int_of(v) : 1) + delta;
-    int r;
-    if (cnt > 1) {
-        PyObject *nv = PyLong_FromLongLong(cnt);
-        r = nv ? PyDict_SetItem(d, k, nv) : -1;
-        Py_XDECREF(nv);
-    } else {
-        r = PyDict_DelItem(d, k);
-    }
-    Py_DECREF(k);
-    return r < 0 ? -1 : cnt;
-}
+static ll bump_shared(PyObject *d, ll key, int delta) { return bump_from(d, key, delta, 1); }
 
 /* reserve_cells(shared, edge, times, lastv, n, t0, cells) -> (dv, de): every state and
    move of the trajectory into the table's dicts, as the loop of
