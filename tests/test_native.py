@@ -205,29 +205,51 @@ def test_the_compiled_hold_check_answers_as_the_python_one(case):
         assert got == want
 
 
-def test_compiled_maps_are_left_out_of_the_cyclic_gc(maps_dir):
-    """The compiled BFS, repair and cold-tier copy return lists of ints only, untracked
-    by the cyclic GC (no cycle can run through one; walking tens of thousands of maps
-    was a GC cost); the maps are still the Python BFS's."""
+def test_distance_maps_are_left_out_of_the_cyclic_gc(maps_dir):
+    """A distance map (a BFS's or a repair's) is an int32 array: the cyclic GC finds no
+    object in it to walk (walking the cells of tens of thousands of maps was a GC cost
+    when they were lists); the maps are still the Python BFS's."""
     import gc
-    from array import array
 
-    import vah.world.grid as grid_mod
     from vah.world import read_map
 
-    native = grid_mod._native
-    if native is None:
-        pytest.skip("vah.world._grid is not built")
     g = read_map(maps_dir / "warehouse-10-20-10-2-1.map")
     free = g.free_ids()
     goal, walls = free[7], frozenset(free[100:160])
-    lst, raw = native.bfs(g.neighbours, g.size, goal, walls)
-    again = native.as_list(array("i", raw))
     fewer = walls - {free[120]}
-    fixed = native.repair(g.neighbours, g.size, lst, goal, walls, fewer, 600)
-    assert fixed is not None and fixed is not lst  # on a copy
-    own = native.as_list(array("i", raw))  # a fresh list: repaired in place (the cold tier)
-    assert native.repair(g.neighbours, g.size, own, goal, walls, fewer, 600, True) is own
-    for m, w in ((lst, walls), (again, walls), (fixed, fewer), (own, fewer)):
-        assert not gc.is_tracked(m)
-        assert m == g._bfs_python(goal, w)
+    for w in (walls, fewer):  # a BFS, then a repair of it
+        m = g.distances(goal, w)
+        assert not [x for x in gc.get_referents(m) if not isinstance(x, type)]
+        assert m.tolist() == g._bfs_python(goal, w)
+
+
+@needs_native
+@settings(max_examples=200, deadline=None)
+@given(st.integers(2, 9), st.integers(2, 9), st.data())
+def test_the_compiled_descent_is_the_python_walk(w, h, data):
+    """`_sipp.descend` (the static path's walk down a map) gives the Python walk's cells,
+    or None with it, for maps exact for some walls walked with others (the planner's
+    case: the map lacks the held cells), the goal walled in included."""
+    from array import array
+
+    blocked = data.draw(st.lists(st.booleans(), min_size=w * h, max_size=w * h))
+    g = Grid(w, h, [b and data.draw(st.booleans()) for b in blocked])
+    free = g.free_ids()
+    if not free:
+        return
+    cells = st.sampled_from(free)
+    goal, start = data.draw(cells), data.draw(cells)
+    map_walls = frozenset(data.draw(st.lists(cells, max_size=4))) - {goal}
+    walk_walls = map_walls | frozenset(data.draw(st.lists(cells, max_size=6)))
+    d = g.distances(goal, map_walls)
+    if d[start] >= (1 << 30):
+        return
+    saved = astar._native
+    try:
+        astar._native = None
+        want = astar._static_path(g, start, goal, d, walk_walls)
+    finally:
+        astar._native = saved
+    got = astar._native.descend(g.neighbours, g.size, start, goal, d, walk_walls)
+    assert got == want
+    assert astar._static_path(g, start, goal, array("i", d), walk_walls) == want

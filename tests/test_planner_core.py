@@ -3,6 +3,8 @@ repaired from a cached one, the compiled BFS, and the reservation table."""
 
 from __future__ import annotations
 
+from array import array
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -11,11 +13,12 @@ import vah.world.grid as grid_mod
 from vah.world.grid import INF, Grid
 
 
-def _ref(g: Grid, goal: int, walls: frozenset[int]) -> list[int]:
-    """The plain BFS map (all INF when the goal itself is walled or blocked)."""
+def _ref(g: Grid, goal: int, walls: frozenset[int]) -> array:
+    """The plain BFS map (all INF when the goal itself is walled or blocked), as the
+    int32 array `Grid.distances` gives."""
     if g.blocked[goal] or goal in walls:
-        return [INF] * g.size
-    return g._bfs_python(goal, walls)
+        return array("i", [INF] * g.size)
+    return array("i", g._bfs_python(goal, walls))
 
 
 @st.composite
@@ -80,7 +83,7 @@ def test_derived_maps_on_the_movingai_map(maps_dir, compiled, seed, nadd, nfree)
             out = [int(c) for c in rng.choice(sorted(walls), k, replace=False)]
             inn = [int(c) for c in rng.choice(free, nadd, replace=False)]
             walls = (walls - frozenset(out) | frozenset(inn)) - {goal}
-            want = g._bfs_python(goal, walls)
+            want = array("i", g._bfs_python(goal, walls))
             got = g._derive(goal, walls)
             assert got is None or got == want
             assert g.distances(goal, walls) == want
@@ -102,7 +105,7 @@ def test_compiled_bfs_array_is_the_python_bfs(maps_dir, seed, nwalls):
     walls = frozenset(int(c) for c in rng.choice(free, nwalls, replace=False))
     goal = int(rng.choice(free))
     if goal in walls:
-        assert g._bfs(goal, walls)[0] == [INF] * g.size
+        assert g._bfs(goal, walls) == array("i", [INF] * g.size)
         return
     arr = g._bfs_array(goal, walls)
     assert arr.dtype == np.int32
@@ -113,19 +116,17 @@ def test_compiled_bfs_array_is_the_python_bfs(maps_dir, seed, nwalls):
 @settings(max_examples=200, deadline=None)
 @given(_grid_and_walls(), st.booleans())
 def test_the_compiled_bfs_is_the_python_bfs(case, same_walls_object):
-    """`vah.world._grid.bfs`: the list and its int32 bytes are the Python BFS map, on
-    any grid and walls; asked again with the same or an equal walls object (its walls
-    bitmap is kept by identity) and after other walls, the answer stays right."""
-    from array import array
-
+    """`vah.world._grid.bfs`: its int32 bytes are the Python BFS map, on any grid and
+    walls; asked again with the same or an equal walls object (its walls bitmap is kept
+    by identity) and after other walls, the answer stays right."""
     g, goal, old, new = case
     for walls in (old, new, old if same_walls_object else frozenset(old)):
         if g.blocked[goal] or goal in walls:
             continue
-        lst, raw = grid_mod._native.bfs(g.neighbours, g.size, goal, walls)
-        want = g._bfs_python(goal, walls)
-        assert lst == want
-        assert array("i", raw).tolist() == want
+        raw = grid_mod._native.bfs(g.neighbours, g.size, goal, walls)
+        got = array("i")
+        got.frombytes(raw)
+        assert got.tolist() == g._bfs_python(goal, walls)
 
 
 @pytest.mark.skipif(grid_mod._native is None, reason="vah.world._grid is not built")
@@ -144,54 +145,35 @@ def test_the_compiled_bfs_on_the_movingai_maps_and_two_grids_in_turn(maps_dir):
         free = g.free_ids()
         walls = frozenset(rng.sample(free, 400))
         goal = rng.choice([c for c in free if c not in walls])
-        lst, _ = grid_mod._native.bfs(g.neighbours, g.size, goal, walls)
-        assert lst == g._bfs_python(goal, walls)
-        assert g._bfs(goal, walls)[0] == lst  # what Grid uses
+        got = array("i")
+        got.frombytes(grid_mod._native.bfs(g.neighbours, g.size, goal, walls))
+        assert got.tolist() == g._bfs_python(goal, walls)
+        assert g._bfs(goal, walls) == got  # what Grid uses
 
 
-@pytest.mark.skipif(grid_mod._native is None, reason="vah.world._grid is not built")
-def test_as_list_of_an_int32_buffer_is_its_tolist():
-    """`_grid.as_list` (the cold tier's map back as a list): array('i') and int32
-    ndarrays, INF and values past the shared ints included; other buffers refused."""
-    from array import array
-
-    import numpy as np
-
-    vals = [0, 1, 5, 300, INF, 70_000, -1, 2, INF]
-    assert grid_mod._native.as_list(array("i", vals)) == vals
-    assert grid_mod._native.as_list(np.array(vals, dtype=np.int32)) == vals
-    assert grid_mod._native.as_list(array("i")) == []
-    with pytest.raises(TypeError, match="int32"):
-        grid_mod._native.as_list(np.array([1.0]))
-
-
-def test_a_map_back_from_the_cold_tier_is_the_bfs_map(maps_dir):
-    """Maps demoted to the compact tier and asked again (`as_list` or `tolist`) are
-    the BFS maps."""
+def test_distance_maps_are_int32_arrays_the_compiled_search_reads(maps_dir):
+    """Every map `Grid.distances` gives is an int32 array of the grid's cells (what the
+    compiled search and repair read in place), from a BFS and from a repair alike."""
     import random
 
     from vah.world import read_map
 
-    g = read_map(maps_dir / "warehouse-20-40-10-2-1.map")
-    rng = random.Random(11)
+    g = read_map(maps_dir / "warehouse-10-20-10-2-1.map")
+    rng = random.Random(2)
     free = g.free_ids()
-    asked = []
-    for _ in range(grid_mod._hot_maps(g.size) + 5):  # the first ones are demoted
-        walls = frozenset(rng.sample(free, 300))
-        goal = rng.choice([c for c in free if c not in walls])
-        g.distances(goal, walls)
-        asked.append((goal, walls))
-    cold = [k for k in asked[:5] if k in g._cold_cache]
-    assert cold  # the test does reach the cold tier
-    for goal, walls in cold:
-        assert g.distances(goal, walls) == g._bfs_python(goal, walls)
+    goal = rng.choice(free)
+    walls = frozenset(rng.sample(free, 50)) - {goal}
+    for w in (walls, walls | {rng.choice(free)} - {goal}, frozenset()):
+        d = g.distances(goal, w)
+        assert isinstance(d, array) and d.typecode == "i" and d.itemsize == 4
+        assert len(d) == g.size and d.tolist() == g._bfs_python(goal, w)
 
 
 @pytest.mark.parametrize("compiled", [True, False])
-def test_a_map_repaired_from_the_cold_tier_is_the_bfs_map(maps_dir, compiled, monkeypatch):
-    """A miss whose goal has no hot map near enough is repaired from a cold one (its
-    int32 copy back as a list), and is the BFS map; the cold tier's index by goal
-    names exactly the cold maps, after demotions, hits and evictions."""
+def test_the_cache_index_names_exactly_the_cached_maps(maps_dir, compiled, monkeypatch):
+    """Past the cache's bound the least recently used maps are evicted; the index by goal
+    (`Grid._by_goal`, what a miss repairs from) names exactly the cached maps, and a map
+    repaired after evictions, and one asked again after its eviction, is the BFS map."""
     import random
 
     from vah.world import read_map
@@ -200,32 +182,52 @@ def test_a_map_repaired_from_the_cold_tier_is_the_bfs_map(maps_dir, compiled, mo
         pytest.skip("vah.world._grid is not built")
     if not compiled:
         monkeypatch.setattr(grid_mod, "_native", None)
+    monkeypatch.setattr(grid_mod, "MAP_CELLS", 0)  # MAP_FLOOR maps
     g = read_map(maps_dir / "warehouse-20-40-10-2-1.map")
-    rng = random.Random(5)
+    rng = random.Random(6)  # (a change within both repairs' budgets)
     free = g.free_ids()
     goal = rng.choice(free)
     walls = frozenset(rng.sample(free, 300)) - {goal}
     g.distances(goal, walls)
-    for _ in range(grid_mod._hot_maps(g.size) + 3):  # demotes the goal's map
-        w = frozenset(rng.sample(free, 300))
-        g.distances(rng.choice([c for c in free if c not in w and c != goal]), w)
-    assert (goal, walls) in g._cold_cache and goal not in g._by_goal
     out = rng.sample(sorted(walls), 2)  # (within the Python repair's budget too)
     new = (walls - frozenset(out) | frozenset(rng.sample(free, 2))) - {goal}
     got = g._derive(goal, new)
-    assert got is not None and got == g._bfs_python(goal, new)
+    assert got is not None and got.tolist() == g._bfs_python(goal, new)
     assert g.distances(goal, new) == got
-    assert g.distances(goal, walls) == g._bfs_python(goal, walls)  # a cold hit
-    monkeypatch.setattr(grid_mod, "COLD_CELLS", 0)  # 16 cold maps: some are evicted
-    for _ in range(24):
+    for _ in range(grid_mod.MAP_FLOOR + 8):
         w = frozenset(rng.sample(free, 300))
-        g.distances(rng.choice([c for c in free if c not in w]), w)
-    assert len(g._cold_cache) == 16
+        g.distances(rng.choice([c for c in free if c not in w and c != goal]), w)
+    assert len(g._dist_cache) == grid_mod.MAP_FLOOR
+    assert (goal, walls) not in g._dist_cache and goal not in g._by_goal  # evicted
     index: dict = {}
-    for k in g._cold_cache:
+    for k in g._dist_cache:
         index.setdefault(k[0], []).append(k[1])
-    assert {k: set(v) for k, v in g._cold_by_goal.items()} == {k: set(v) for k, v in index.items()}
-    assert sum(map(len, g._cold_by_goal.values())) == len(g._cold_cache)
+    assert {k: set(v) for k, v in g._by_goal.items()} == {k: set(v) for k, v in index.items()}
+    assert sum(map(len, g._by_goal.values())) == len(g._dist_cache)
+    assert g.distances(goal, walls).tolist() == g._bfs_python(goal, walls)  # a BFS again
+
+
+@pytest.mark.skipif(grid_mod._native is None, reason="vah.world._grid is not built")
+def test_the_compiled_repair_works_in_place_and_refuses_other_buffers(maps_dir):
+    """`_grid.repair` repairs the int32 map it is given in place (True), says False when
+    its budget runs out, and refuses a list or a map of another size or type."""
+    import numpy as np
+
+    from vah.world import read_map
+
+    g = read_map(maps_dir / "warehouse-10-20-10-2-1.map")
+    free = g.free_ids()
+    goal, walls = free[0], frozenset(free[100:160])
+    fewer = frozenset(free[100:150])
+    base = g._bfs(goal, walls)
+    d = base[:]
+    assert grid_mod._native.repair(g.neighbours, g.size, d, goal, walls, fewer, 10_000) is True
+    assert d.tolist() == g._bfs_python(goal, fewer) and base == g._bfs(goal, walls)
+    d = base[:]
+    assert grid_mod._native.repair(g.neighbours, g.size, d, goal, walls, fewer, 0) is False
+    for bad in (base.tolist(), base[:-1], np.zeros(g.size, dtype=np.int64)):
+        with pytest.raises((TypeError, ValueError)):
+            grid_mod._native.repair(g.neighbours, g.size, bad, goal, walls, fewer, 600)
 
 
 def _rows_scipy(g: Grid, roots, cols, walls, walls_at):
@@ -412,13 +414,13 @@ def test_compiled_reserve_release_keep_the_python_loops_key_order():
 @given(_grid_and_walls())
 def test_the_static_map_is_the_wall_free_bfs_map(case):
     """`Grid.static_map` (the wall-free maps kept apart, int32) holds the same numbers
-    as the plain BFS, a blocked goal's all INF, whether or not a hot list exists."""
+    as the plain BFS, a blocked goal's all INF, whether or not a cached map exists."""
     g, goal, _, _ = case
     want = _ref(g, goal, frozenset())
-    assert list(g.static_map(goal)) == want
+    assert g.static_map(goal) == want
     g._static.clear()
-    g.distances(goal)  # now from the hot list
-    assert list(g.static_map(goal)) == want
+    g.distances(goal)  # now the cached map
+    assert g.static_map(goal) == want
 
 
 def test_static_maps_on_the_movingai_map_equal_the_bfs(maps_dir):
@@ -426,7 +428,7 @@ def test_static_maps_on_the_movingai_map_equal_the_bfs(maps_dir):
 
     g = read_map(maps_dir / "warehouse-10-20-10-2-1.map")  # compiled BFS (csgraph)
     for goal in g.free_ids()[::1500] + [0]:
-        assert list(g.static_map(goal)) == _ref(g, goal, frozenset())
+        assert g.static_map(goal) == _ref(g, goal, frozenset())
 
 
 def test_the_compiled_planner_shares_its_int_objects():

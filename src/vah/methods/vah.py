@@ -29,9 +29,10 @@ stand-off past such cells keeps it the same way. V is told both (``sees_first``,
 from __future__ import annotations
 
 import hashlib
+from array import array
 from collections import Counter
+from collections.abc import Sequence
 from itertools import islice
-from operator import itemgetter
 
 import numpy as np
 
@@ -83,8 +84,8 @@ class Routes:
         self.xt = fleet.unresolved()
         self.parked = fleet.parked_cells()
         self.walls = self.xt | self.parked | fleet.known_real  # observed real cells: walls too
-        self._after: dict[tuple[int, int], list[int]] = {}
-        self._dist: dict[tuple[int, int], list[int]] = {}
+        self._after: dict[tuple[int, int], array] = {}
+        self._dist: dict[tuple[int, int], array] = {}
         self._moves: dict[int, int] = {}
         self._terms: dict[int, tuple] = {}
 
@@ -92,7 +93,7 @@ class Routes:
         p = self.fleet.robots[i].pos
         return self.walls - {p} if p in self.walls else self.walls
 
-    def dist(self, root: int, i: int) -> list[int]:
+    def dist(self, root: int, i: int) -> array:
         """Distances to ``root`` with robot i's walls (X_t and the other parked robots)."""
         p = self.fleet.robots[i].pos
         key = (root, p if p in self.walls else -1)  # the walls depend on i only through that
@@ -101,7 +102,7 @@ class Routes:
             d = self._dist[key] = self.fleet.grid.distances(root, self.walls_of(i))
         return d
 
-    def after(self, g: int, i: int) -> list[int]:
+    def after(self, g: int, i: int) -> array:
         """Distances to job cell g once robot i has verified: the claim is expected to be
         resolved by then (every consequential cluster has a verifier on its way), so
         only parked robots are walls. Rooted at g: shared by every stand-off."""
@@ -135,19 +136,23 @@ class Routes:
         if not job or not us:
             return list(dus), list(dus), list(dus)
         first_leg, tail, base, trusted = self.terms(i, job)
-        pick = itemgetter(*us) if len(us) > 1 else (lambda d: (d[us[0]],))
+        at = np.asarray(us, dtype=np.intp)
+
+        def pick(d: array) -> np.ndarray:  # d at every u of us, as int64
+            return np.frombuffer(d, dtype=np.int32)[at].astype(np.int64)
+
         du = np.array(dus, dtype=np.int64)
-        fl = np.array(pick(first_leg), dtype=np.int64)
+        fl = pick(first_leg)
         opts = []  # (valid, excess, detour, arrival), in via_route's order
         if base < INF:
             free_tail = sum(self.after(b, i)[a] for a, b in zip(job, job[1:], strict=False))
             first = fl + tail
-            x = np.maximum(0, du + np.array(pick(self.after(job[0], i))) + free_tail - trusted)
+            x = np.maximum(0, du + pick(self.after(job[0], i)) + free_tail - trusted)
             opts.append((first < INF, x, du + first - base, du))
             if len(job) == 2:  # not carrying: p -> pickup -> u -> drop-off
                 arrive = first_leg[self.fleet.robots[i].pos] + fl
-                rest = np.array(pick(self.dist(job[1], i)), dtype=np.int64)
-                x2 = np.maximum(0, arrive + np.array(pick(self.after(job[1], i))) - trusted)
+                rest = pick(self.dist(job[1], i))
+                x2 = np.maximum(0, arrive + pick(self.after(job[1], i)) - trusted)
                 opts.append(((arrive < INF) & (rest < INF), x2, arrive + rest - base, arrive))
         a, d, x = du.copy(), du.copy(), du.copy()  # no option: the trajectory ends on u
         have = np.zeros(len(us), dtype=bool)
@@ -315,7 +320,7 @@ HUB_LEGS = 8  # `VAH._concerned`: legs ending on one cell that share a BFS map o
 
 
 def _route_lengths(
-    g, legs: tuple[int, ...], before: frozenset[int], maps: list[list[int]], hubs: set[int]
+    g, legs: tuple[int, ...], before: frozenset[int], maps: list[Sequence[int]], hubs: set[int]
 ) -> tuple[int, int]:
     """The shortest route through ``legs`` in order with ``before`` as walls, and with
     ``before`` minus the seen cells whose maps are ``maps`` (walled by the rest): per
@@ -336,7 +341,7 @@ def _route_lengths(
     return fb, fn
 
 
-def _via_bound(g, p: int, targets: tuple[int, ...], maps: list[list[int]]) -> int:
+def _via_bound(g, p: int, targets: tuple[int, ...], maps: list[Sequence[int]]) -> int:
     """A lower bound on the moves of any route from p through ``targets`` in order that
     passes one of the cells whose distance maps are ``maps`` (on some leg; the maps'
     walls must be a subset of the route's)."""
@@ -946,7 +951,7 @@ class VAH:
         fleets")."""
         g, t = fleet.grid, fleet.t
         walls = fleet.unresolved() | fleet.known_real  # every mover's walls (UNRESOLVED)
-        maps = [g.distances(c, walls) for c in sorted(seen) if c not in walls]
+        maps: list[Sequence[int]] = [g.distances(c, walls) for c in sorted(seen) if c not in walls]
         if not maps:
             maps = [[INF] * g.size]  # no route passes a seen cell
         before = walls | seen
@@ -1058,14 +1063,17 @@ class VAH:
             pk = fleet.parked_cells() - {r.pos}
             avoid = need | fleet.Xt | pk | {o.plan.cells[-1] for o in fleet.robots if o is not r}
             d = fleet.grid.distances(r.pos, frozenset(fleet.Xt | fleet.known_real | pk))
-            spots = sorted(
-                (d[c], c) for c in range(fleet.grid.size) if d[c] < INF and c not in avoid
-            )
+            # the cells it can reach, not in avoid, nearest first (ties by cell id: stable)
+            dn = np.frombuffer(d, dtype=np.int32)
+            ok = dn < INF
+            ok[np.fromiter(avoid, dtype=np.int64, count=len(avoid))] = False
+            cand = np.flatnonzero(ok)
+            spots = cand[np.argsort(dn[cand], kind="stable")[:ASIDE_TRIES]].tolist()
             if spots:
                 # the robots with a job that can reach it now, with i parked elsewhere
                 others = [j for j in fleet.active() if j != i and fleet.reachable(j, parked=pk)]
-                c = spots[0][1]
-                for _, x in spots[:ASIDE_TRIES]:
+                c = spots[0]
+                for x in spots:
                     px = pk | {x}
                     if all(fleet.reachable(j, parked=px) for j in others):
                         c = x

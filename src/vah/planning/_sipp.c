@@ -209,13 +209,14 @@ static int mgrow(Map *m) {
 
 /* ---- the search ---- */
 typedef struct {
-    PyObject *dh, *E, *legd;
+    const int32_t *const *dh;
+    PyObject *E, *legd;
     ll t0, span, gb, L;
 } HT;
 
 /* htime of astar.py: the arrival bound through the remaining legs' free times */
 static inline ll htime(const HT *h, ll c, ll t, ll leg) {
-    ll tau = t + LI(PyList_GET_ITEM(h->dh, leg), c);
+    ll tau = t + h->dh[leg][c];
     for (ll k = leg; k < h->L - 1; k++) {
         ll i = tau - h->t0;
         if (i < h->span) tau = LI(PyList_GET_ITEM(h->E, k), i);
@@ -262,32 +263,51 @@ static PyObject *search(PyObject *self, PyObject *args) {
         PyErr_SetString(PyExc_ValueError, "search: inconsistent sizes");
         return NULL;
     }
-    for (Py_ssize_t i = 0; i < PyList_GET_SIZE(dh); i++)
-        if (!PyList_Check(PyList_GET_ITEM(dh, i)) || PyList_GET_SIZE(PyList_GET_ITEM(dh, i)) != n) {
-            PyErr_SetString(PyExc_TypeError, "search: dh must hold lists of n ints");
-            return NULL;
+    /* the heuristic maps, read in place: Grid's int32 arrays */
+    const Py_ssize_t ndh = PyList_GET_SIZE(dh);
+    Py_buffer *views = calloc(ndh > 0 ? ndh : 1, sizeof(Py_buffer));
+    const int32_t **dhp = calloc(ndh > 0 ? ndh : 1, sizeof(int32_t *));
+    Py_ssize_t nviews = 0;
+    if (!views || !dhp) {
+        free(views), free(dhp);
+        return PyErr_NoMemory();
+    }
+    for (; nviews < ndh; nviews++) {
+        Py_buffer *v = &views[nviews];
+        if (PyObject_GetBuffer(PyList_GET_ITEM(dh, nviews), v, PyBUF_FORMAT | PyBUF_C_CONTIGUOUS) < 0)
+            break;
+        if (v->itemsize != 4 || v->len != 4 * n || !v->format || !strchr(v->format, 'i')) {
+            PyBuffer_Release(v);
+            PyErr_SetString(PyExc_TypeError, "search: dh must hold int32 maps of n cells");
+            break;
         }
-    for (Py_ssize_t i = 0; i < PyList_GET_SIZE(E); i++)
-        if (!PyList_Check(PyList_GET_ITEM(E, i)) || PyList_GET_SIZE(PyList_GET_ITEM(E, i)) < span) {
-            PyErr_SetString(PyExc_TypeError, "search: E must hold lists of span ints");
-            return NULL;
-        }
-    if (prepare_grid(nbr, n) < 0 || prepare_walls(walls) < 0) return NULL;
-    const ll L = PyList_GET_SIZE(wp), L1 = L + 1, nn = n * n, L1n = L1 * n;
-    const i128 M = M_, M1 = M_ - 1, wdM = (i128)wd * M_, wnM = (i128)wn * M_;
-    HT ht = {dh, E, legd, t0, span, gb, L};
-    PyObject **ffv = ((PyListObject *)ff)->ob_item;
-    PyObject **lastvv = ((PyListObject *)lastv)->ob_item;
-    const ll ffgoal = PyLong_AsLongLong(ffv[goal]);
-
+        dhp[nviews] = (const int32_t *)v->buf;
+    }
+    if (nviews < ndh) {
+        for (Py_ssize_t i = 0; i < nviews; i++) PyBuffer_Release(&views[i]);
+        free(views), free(dhp);
+        return NULL;
+    }
     Heap heap = {NULL, 0, 0};
     Labels lab = {NULL, 0, 0};
-    Map labels;
+    Map labels = {NULL, NULL, 0, 0};
     ll *arr_a = NULL, *arr_j = NULL;
     Py_ssize_t arr_cap = 0;
     PyObject *result = NULL;
     ll expanded = 0, check_at = seal_after, found = -1, static_from = -1;
     int err = 0;
+    for (Py_ssize_t i = 0; i < PyList_GET_SIZE(E); i++)
+        if (!PyList_Check(PyList_GET_ITEM(E, i)) || PyList_GET_SIZE(PyList_GET_ITEM(E, i)) < span) {
+            PyErr_SetString(PyExc_TypeError, "search: E must hold lists of span ints");
+            goto fail;
+        }
+    if (prepare_grid(nbr, n) < 0 || prepare_walls(walls) < 0) goto fail;
+    const ll L = PyList_GET_SIZE(wp), L1 = L + 1, nn = n * n, L1n = L1 * n;
+    const i128 M = M_, M1 = M_ - 1, wdM = (i128)wd * M_, wnM = (i128)wn * M_;
+    HT ht = {dhp, E, legd, t0, span, gb, L};
+    PyObject **ffv = ((PyListObject *)ff)->ob_item;
+    PyObject **lastvv = ((PyListObject *)lastv)->ob_item;
+    const ll ffgoal = PyLong_AsLongLong(ffv[goal]);
     if (minit(&labels, 1024) < 0) goto nomem;
     if (lpush(&lab, (int32_t)start, t0, 0, (int32_t)leg0, -1) < 0) goto nomem;
     {
@@ -317,7 +337,7 @@ static PyObject *search(PyObject *self, PyObject *args) {
             ll rem = (ll)PyObject_Length(rest);
             Py_DECREF(rest);
             if (rem < 0) goto fail;
-            if (rem == LI(PyList_GET_ITEM(dh, lg), c) + LI(tail_h, lg)) {
+            if (rem == dhp[lg][c] + LI(tail_h, lg)) {
                 static_from = sl;
                 break;
             }
@@ -346,10 +366,10 @@ static PyObject *search(PyObject *self, PyObject *args) {
                 if (!b) break;
             }
         }
-        PyObject *dl = PyList_GET_ITEM(dh, leg);
+        const int32_t *dl = dhp[leg];
         const ll tl = LI(tail_h, leg);
         if (t >= t_last) {
-            ll rem = LI(dl, c) + tl;
+            ll rem = dl[c] + tl;
             if (rem < INF_ && t + rem <= horizon &&
                 hpush(&heap, (((((i128)t * wd + (i128)rem * wn) * M + m + rem) * M + (M1 - t))),
                       -1 - 2 * lid) < 0)
@@ -381,7 +401,7 @@ static PyObject *search(PyObject *self, PyObject *args) {
             if (g_wall[nx]) continue;
             ll h = 0;
             if (nx != wleg) {
-                h = LI(dl, nx) + tl;
+                h = dl[nx] + tl;
                 if (h >= INF_) continue;
             }
             PyObject *tn = times_get(times, nx);
@@ -447,7 +467,7 @@ static PyObject *search(PyObject *self, PyObject *args) {
                     if (nleg == L) {
                         h = htv = 0;
                     } else {
-                        h = LI(PyList_GET_ITEM(dh, nleg), nx) + LI(tail_h, nleg);
+                        h = dhp[nleg][nx] + LI(tail_h, nleg);
                         htv = htime(&ht, nx, a, nleg);
                     }
                     if (h >= INF_) continue;
@@ -457,7 +477,7 @@ static PyObject *search(PyObject *self, PyObject *args) {
                     if (last_leg) {
                         htv = a + h >= gb ? h : gb - a;
                     } else if (two_left) {
-                        ll tau = a + LI(dl, nx);
+                        ll tau = a + dl[nx];
                         if (tau - t0 < span) {
                             tau = LI(E_leg, tau - t0);
                             if (tau >= INF_) continue;
@@ -552,6 +572,8 @@ fail:
     err = 1;
 done:
     free(heap.a), free(lab.a), free(labels.keys), free(labels.vals), free(arr_a), free(arr_j);
+    for (Py_ssize_t i = 0; i < nviews; i++) PyBuffer_Release(&views[i]);
+    free(views), free(dhp);
     if (err) {
         Py_XDECREF(result);
         return NULL;
@@ -840,6 +862,71 @@ static PyObject *holds_allow(PyObject *self, PyObject *args) {
     Py_RETURN_TRUE;
 }
 
+/* descend(nbr, n, c, goal, d, walls) -> list or None: astar._static_path, compiled: the
+   walk down the int32 map d from c to goal (the first neighbour in the grid's order one
+   step nearer that is no wall, each step), the cells after c; None when every downhill
+   step of some cell is walled (or d has no way down). */
+static PyObject *descend(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *nbr, *dmap, *walls;
+    ll n, c, goal;
+    if (!PyArg_ParseTuple(args, "OLLLOO", &nbr, &n, &c, &goal, &dmap, &walls)) return NULL;
+    if (c < 0 || c >= n || goal < 0 || goal >= n) {
+        PyErr_SetString(PyExc_ValueError, "descend: cell out of range");
+        return NULL;
+    }
+    if (!PyAnySet_Check(walls)) {
+        PyErr_SetString(PyExc_TypeError, "descend: walls must be a set");
+        return NULL;
+    }
+    if (prepare_grid(nbr, n) < 0) return NULL;
+    Py_buffer view;
+    if (PyObject_GetBuffer(dmap, &view, PyBUF_FORMAT | PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (view.itemsize != 4 || view.len != 4 * n || !view.format || !strchr(view.format, 'i')) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_TypeError, "descend: d must be an int32 map of n cells");
+        return NULL;
+    }
+    const int32_t *d = (const int32_t *)view.buf;
+    PyObject *out = PyList_New(0);
+    if (!out) goto fail;
+    for (ll steps = 0; c != goal; steps++) {
+        int32_t dc = d[c] - 1;
+        ll next = -1;
+        if (steps >= n) break; /* (a map that is no distance map: no way down) */
+        for (int32_t e = g_off[c]; e < g_off[c + 1]; e++) {
+            int32_t x = g_adj[e];
+            if (d[x] != dc) continue;
+            PyObject *key = new_int(x);
+            if (!key) goto fail;
+            int in = PySet_Contains(walls, key);
+            Py_DECREF(key);
+            if (in < 0) goto fail;
+            if (!in) {
+                next = x;
+                break;
+            }
+        }
+        if (next < 0) break;
+        c = next;
+        PyObject *v = new_int(c);
+        if (!v) goto fail;
+        int r = PyList_Append(out, v);
+        Py_DECREF(v);
+        if (r < 0) goto fail;
+    }
+    PyBuffer_Release(&view);
+    if (c != goal) {
+        Py_DECREF(out);
+        Py_RETURN_NONE;
+    }
+    return out;
+fail:
+    PyBuffer_Release(&view);
+    Py_XDECREF(out);
+    return NULL;
+}
+
 static PyObject *py_new_int(PyObject *self, PyObject *v) {
     (void)self;
     ll x = PyLong_AsLongLong(v);
@@ -853,6 +940,7 @@ static PyMethodDef methods[] = {
     {"new_int", py_new_int, METH_O, "The shared int object of a value (tests)."},
     {"release_cells", release_cells, METH_VARARGS, "The per-cell loop of release."},
     {"holds_allow", holds_allow, METH_VARARGS, "astar._holds_allow, compiled."},
+    {"descend", descend, METH_VARARGS, "astar._static_path, compiled."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from bisect import bisect_left, bisect_right
 from collections import deque
+from collections.abc import Sequence
 from heapq import heappop, heappush
 from typing import Any
 
@@ -158,11 +159,13 @@ def _union(walls: frozenset[int], parked: frozenset[int]) -> frozenset[int]:
 
 
 def _static_path(
-    grid: Grid, c: int, goal: int, d: list[int], walls: frozenset[int]
+    grid: Grid, c: int, goal: int, d: Sequence[int], walls: frozenset[int]
 ) -> list[int] | None:
     """Walk down the distance map d from c to goal avoiding ``walls``: a shortest path
     (the cells after c) when d is exact for these walls or the walk never meets one
     of the extra walls; None when every downhill step is walled."""
+    if _native is not None:  # the same walk in C (a Python read of an int32 map boxes an int)
+        return _native.descend(grid.neighbours, grid.size, c, goal, d, walls)
     out = []
     nb = grid.neighbours
     while c != goal:
@@ -224,7 +227,7 @@ def plan_path(
     hwalls = _union(walls, parked) if parked else walls
     dh = [grid.distances(g, hwalls) for g in wp]
 
-    def tails(d: list[list[int]]) -> list[int]:
+    def tails(d: Sequence[Sequence[int]]) -> list[int]:
         out = [0] * (L + 1)
         for k in range(L - 2, -1, -1):
             a = d[k + 1][wp[k]]

@@ -1,11 +1,10 @@
 /* Breadth-first distance maps of vah.world.grid.Grid, compiled (optional).
  *
- * bfs(neighbours, n, goal, walls) -> (list, bytes): the exact BFS distance from every
- * cell to goal in F minus walls (INF where unreached), as the list the planner
- * indexes and as int32 bytes (the compact cache tier's copy). A BFS distance is
- * unique, so this is the map Grid._bfs_python and the scipy BFS give (tested). The
- * list holds shared int objects (one per distance, made once), so building it costs
- * no allocation per cell, unlike ndarray.tolist. goal must be free and not a wall.
+ * bfs(neighbours, n, goal, walls) -> bytes: the exact BFS distance from every cell to
+ * goal in F minus walls (INF where unreached), as n int32 (the map Grid keeps as an
+ * array('i'), which the compiled search reads in place). A BFS distance is unique, so
+ * this is the map Grid._bfs_python and the scipy BFS give (tested). goal must be free
+ * and not a wall.
  */
 #include "_csr.h"
 
@@ -13,31 +12,6 @@
 
 static int32_t *g_dist = NULL, *g_queue = NULL;
 static ll g_bufn = 0;
-static PyObject **g_ints = NULL; /* g_ints[d]: the int d, for d < g_nints; and INF */
-static ll g_nints = 0;
-static PyObject *g_inf = NULL;
-
-static int ensure_ints(ll upto) {
-    if (upto < g_nints) return 0;
-    ll nn = g_nints ? g_nints : 1024;
-    while (nn <= upto) nn *= 2;
-    PyObject **a = realloc(g_ints, sizeof(PyObject *) * nn);
-    if (!a) {
-        PyErr_NoMemory();
-        return -1;
-    }
-    g_ints = a;
-    for (ll d = g_nints; d < nn; d++) {
-        a[d] = PyLong_FromLongLong(d);
-        if (!a[d]) {
-            g_nints = d;
-            return -1;
-        }
-    }
-    g_nints = nn;
-    return 0;
-}
-
 /* The BFS from root into g_dist (INF where unreached) over the grid prepared by
    prepare_grid / prepare_walls; its largest distance in *dmax. at_roots: no edge into a
    wall (root expanded even if a wall); else no edge out of one (a wall gets its
@@ -77,13 +51,6 @@ static int traverse(ll n, ll root, int at_roots, int32_t *dmax) {
     return 0;
 }
 
-/* A map holds ints only, so it can be in no reference cycle: the cyclic GC need not
-   walk its cells (a run makes tens of thousands of maps, each walked once otherwise).
-   Every list returned here stays ints only: the grid's callers only read and copy it. */
-static void untrack(PyObject *lst) {
-    if (PyObject_GC_IsTracked(lst)) PyObject_GC_UnTrack(lst);
-}
-
 static PyObject *bfs(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *nbr, *walls;
@@ -94,73 +61,10 @@ static PyObject *bfs(PyObject *self, PyObject *args) {
         return NULL;
     }
     if (prepare_grid(nbr, n) < 0 || prepare_walls(walls) < 0) return NULL;
-    if (!g_inf && !(g_inf = PyLong_FromLongLong(INF_))) return NULL;
     int32_t dmax;
     if (traverse(n, goal, 1, &dmax) < 0) return NULL; /* the goal is no wall */
-    const int32_t *dist = g_dist;
-    if (ensure_ints(dmax) < 0) return NULL;
-    PyObject *lst = PyList_New(n);
-    if (!lst) return NULL;
-    for (ll c = 0; c < n; c++) {
-        PyObject *v = dist[c] == (int32_t)INF_ ? g_inf : g_ints[dist[c]];
-        Py_INCREF(v);
-        PyList_SET_ITEM(lst, c, v);
-    }
-    PyObject *raw = PyBytes_FromStringAndSize((const char *)dist, sizeof(int32_t) * n);
-    if (!raw) {
-        Py_DECREF(lst);
-        return NULL;
-    }
-    untrack(lst);
-    return Py_BuildValue("(NN)", lst, raw);
+    return PyBytes_FromStringAndSize((const char *)g_dist, sizeof(int32_t) * n);
 }
-
-/* as_list(buf): an int32 buffer (array('i'), an int32 ndarray) as a list of the same
-   ints, sharing one object per distance as bfs does (ndarray.tolist / array.tolist
-   make one per cell) */
-static PyObject *as_list(PyObject *self, PyObject *arg) {
-    (void)self;
-    Py_buffer view;
-    if (PyObject_GetBuffer(arg, &view, PyBUF_FORMAT | PyBUF_C_CONTIGUOUS) < 0) return NULL;
-    if (view.itemsize != 4 || !view.format || (strcmp(view.format, "i") && strcmp(view.format, "<i") &&
-                                               strcmp(view.format, "=i"))) {
-        PyBuffer_Release(&view);
-        PyErr_SetString(PyExc_TypeError, "as_list: an int32 buffer is needed");
-        return NULL;
-    }
-    Py_ssize_t n = view.len / 4;
-    const int32_t *v = (const int32_t *)view.buf;
-    int32_t vmax = 0;
-    for (Py_ssize_t c = 0; c < n; c++)
-        if (v[c] != (int32_t)INF_ && v[c] > vmax) vmax = v[c];
-    if ((!g_inf && !(g_inf = PyLong_FromLongLong(INF_))) || ensure_ints(vmax) < 0) {
-        PyBuffer_Release(&view);
-        return NULL;
-    }
-    PyObject *lst = PyList_New(n);
-    if (!lst) {
-        PyBuffer_Release(&view);
-        return NULL;
-    }
-    for (Py_ssize_t c = 0; c < n; c++) {
-        PyObject *x;
-        if (v[c] == (int32_t)INF_) x = g_inf;
-        else if (v[c] >= 0) x = g_ints[v[c]];
-        else x = NULL;
-        if (x) {
-            Py_INCREF(x);
-        } else if (!(x = PyLong_FromLong(v[c]))) {
-            Py_DECREF(lst);
-            PyBuffer_Release(&view);
-            return NULL;
-        }
-        PyList_SET_ITEM(lst, c, x);
-    }
-    PyBuffer_Release(&view);
-    untrack(lst);
-    return lst;
-}
-
 
 /* ---- repair: a cached map made exact for other walls (Grid._derive) ---- */
 
@@ -209,15 +113,10 @@ static uint64_t hpop(void) {
     return top;
 }
 
-/* the map being repaired: a list of shared ints, read and written in place */
-static PyObject *g_d = NULL;
-static inline int32_t D(ll c) { return (int32_t)int_of(PyList_GET_ITEM(g_d, c)); }
-static inline void SETD(ll c, int32_t v) {
-    PyObject *x = v == (int32_t)INF_ ? g_inf : g_ints[v], *old = PyList_GET_ITEM(g_d, c);
-    Py_INCREF(x);
-    PyList_SET_ITEM(g_d, c, x);
-    Py_DECREF(old);
-}
+/* the map being repaired: n int32, read and written in place */
+static int32_t *g_d = NULL;
+#define D(c) (g_d[(c)])
+#define SETD(c, v) (g_d[(c)] = (v))
 
 /* the cells of a set (a list of ids, or NULL on error) and, with k >= 0, their marks */
 static ll *cells_of(PyObject *set, int k, Py_ssize_t *len, ll n) {
@@ -290,32 +189,38 @@ static int wave(int k) {
     return 0;
 }
 
-/* repair(neighbours, n, base, goal, old_walls, new_walls, budget[, inplace]) -> list or
-   None: base (the exact map of goal with old_walls, a list) made exact for new_walls as
-   Grid._derive does in Python (_add_walls, then _free_cells), on a copy of the list
-   (inplace: on base itself, a fresh list of the caller's); None once it has made more
-   than budget cell updates (a BFS is then cheaper). goal must be open in both. */
+/* repair(neighbours, n, map, goal, old_walls, new_walls, budget) -> bool: map (n int32,
+   writable: the exact map of goal with old_walls) made exact for new_walls in place, as
+   Grid._derive does in Python (_add_walls, then _free_cells); False once it has made
+   more than budget cell updates (a BFS is then cheaper; map is then half repaired: the
+   caller repairs a copy and drops it). goal must be open in both. */
 static PyObject *repair(PyObject *self, PyObject *args) {
     (void)self;
-    PyObject *nbr, *base, *w_old, *w_new;
+    PyObject *nbr, *buf, *w_old, *w_new;
     ll n, goal;
-    int inplace = 0; /* 1: repair base itself (a fresh list nobody else holds), no copy */
-    if (!PyArg_ParseTuple(args, "OLO!LOOL|p", &nbr, &n, &PyList_Type, &base, &goal, &w_old,
-                          &w_new, &g_budget, &inplace))
+    if (!PyArg_ParseTuple(args, "OLOLOOL", &nbr, &n, &buf, &goal, &w_old, &w_new, &g_budget))
         return NULL;
-    if (PyList_GET_SIZE(base) != n || goal < 0 || goal >= n) {
-        PyErr_SetString(PyExc_ValueError, "repair: base must be a map of n cells");
+    Py_buffer view;
+    if (PyObject_GetBuffer(buf, &view, PyBUF_WRITABLE | PyBUF_FORMAT | PyBUF_C_CONTIGUOUS) < 0)
+        return NULL;
+    if (view.itemsize != 4 || view.len != 4 * n || !view.format || strchr(view.format, 'i') == NULL ||
+        goal < 0 || goal >= n) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_ValueError, "repair: map must be n int32 and goal a cell");
         return NULL;
     }
-    if (prepare_grid(nbr, n) < 0) return NULL;
+    if (prepare_grid(nbr, n) < 0) {
+        PyBuffer_Release(&view);
+        return NULL;
+    }
     if (g_mkn != n) {
         for (int k = 0; k < 4; k++) {
             free(g_mk[k]);
             g_mk[k] = calloc(n > 0 ? n : 1, sizeof(uint32_t));
             if (!g_mk[k]) {
                 g_mkn = 0;
-                PyErr_NoMemory();
-                return NULL;
+                PyBuffer_Release(&view);
+                return PyErr_NoMemory();
             }
         }
         g_mkn = n, g_gen = 0;
@@ -324,15 +229,9 @@ static PyObject *repair(PyObject *self, PyObject *args) {
         for (int k = 0; k < 4; k++) memset(g_mk[k], 0, sizeof(uint32_t) * (size_t)n);
         g_gen = 1;
     }
-    if ((!g_inf && !(g_inf = PyLong_FromLongLong(INF_))) || ensure_ints(n) < 0) return NULL;
     ll *olds = NULL, *news = NULL, *lost = NULL;
     Py_ssize_t no = 0, nn = 0, nl = 0, cap_l = 0;
-    if (inplace) {
-        Py_INCREF(base);
-        g_d = base;
-    } else if (!(g_d = PyList_GetSlice(base, 0, n))) {
-        return NULL;
-    }
+    g_d = (int32_t *)view.buf;
     /* mark 0: old | new walls; mark 1: new walls; mark 3 holds the old walls for now */
     if (!(olds = cells_of(w_old, 3, &no, n)) || !(news = cells_of(w_new, 1, &nn, n))) goto fail;
     for (Py_ssize_t q = 0; q < no; q++) PUT(0, olds[q]);
@@ -400,21 +299,15 @@ static PyObject *repair(PyObject *self, PyObject *args) {
     }
     if (PyErr_Occurred()) goto fail;
     free(olds), free(news), free(lost);
-    if (g_budget < 0) {
-        Py_CLEAR(g_d);
-        Py_RETURN_NONE;
-    }
-    {
-        PyObject *out = g_d;
-        g_d = NULL;
-        untrack(out);
-        return out;
-    }
+    g_d = NULL;
+    PyBuffer_Release(&view);
+    return PyBool_FromLong(g_budget >= 0);
 nomem:
     PyErr_NoMemory();
 fail:
     free(olds), free(news), free(lost);
-    Py_CLEAR(g_d);
+    g_d = NULL;
+    PyBuffer_Release(&view);
     return NULL;
 }
 
@@ -532,8 +425,7 @@ static PyObject *bfs_at(PyObject *self, PyObject *args) {
 
 static PyMethodDef methods[] = {
     {"bfs", bfs, METH_VARARGS, "Exact BFS distances to goal in F minus walls."},
-    {"as_list", as_list, METH_O, "An int32 buffer as a list of shared ints."},
-    {"repair", repair, METH_VARARGS, "A cached map made exact for other walls."},
+    {"repair", repair, METH_VARARGS, "A cached map made exact for other walls, in place."},
     {"point", point, METH_VARARGS, "A shortest path's length by A* on a wall-free map."},
     {"bfs_at", bfs_at, METH_VARARGS, "BFS distances from a root, read at cols."},
     {NULL, NULL, 0, NULL},

@@ -21,14 +21,13 @@ from vah.files import limit, read_text
 
 Cell = tuple[int, int]
 
-# The compiled BFS (``_grid.c``): the same maps (a BFS distance is unique; tested),
-# built as lists without a per-cell int object; None runs scipy's BFS and the Python one.
+# The compiled BFS (``_grid.c``): the same maps (a BFS distance is unique; tested), as
+# int32 bytes; None runs scipy's BFS and the Python one.
 _native: Any = native.load("vah.world._grid")
-INF = 1 << 30  # fits int32: the compact distance cache stores it as is
-HOT_MAPS = 400  # the hot distance cache holds this many maps, or HOT_FLOOR entries if more,
-HOT_FLOOR = 4_000_000  # (small grids: thousands of maps) ...
-HOT_CELLS = 32_000_000  # ... but never more than this many list entries (256 MB + ints)
-COLD_CELLS = 64_000_000  # int32 entries in the compact distance cache (256 MB)
+INF = 1 << 30  # fits int32: distance maps are int32 arrays
+_INF_BYTES = array("i", [INF]).tobytes()
+MAP_CELLS = 96_000_000  # int32 entries in the distance cache (384 MB), at least MAP_FLOOR maps
+MAP_FLOOR = 16
 STATIC_CELLS = 48_000_000  # int32 entries of the wall-free maps (`Grid.static_map`, 192 MB)
 CSGRAPH_FROM = 2_000  # grids of this many cells or more use scipy's BFS
 DERIVE_DIFF = 32  # a missing map is repaired from a cached one whose walls differ by <= this
@@ -56,10 +55,7 @@ class Grid:
         "neighbours",
         "name",
         "_dist_cache",
-        "_cold_cache",
         "_by_goal",
-        "_cold_by_goal",
-        "_arrays",
         "_csr",
         "_walled",
         "_static",
@@ -95,14 +91,9 @@ class Grid:
             nb.append(tuple(out))
         self.neighbours: tuple[tuple[int, ...], ...] = tuple(nb)
         self._dist_cache: OrderedDict = OrderedDict()
-        self._cold_cache: OrderedDict = OrderedDict()
-        # goal -> the walls of its maps in the hot tier (newest last): a miss derives its
-        # map from the nearest of them when the walls differ by a few cells
+        # goal -> the walls of its cached maps (newest last): a miss derives its map from
+        # the nearest of them when the walls differ by a few cells
         self._by_goal: dict[int, list[frozenset[int]]] = {}
-        self._cold_by_goal: dict[int, list[frozenset[int]]] = {}  # the same for the cold tier
-        # key -> the compact int32 copy a full BFS made anyway: demoting it then costs
-        # nothing (building one from a list costs more than the BFS)
-        self._arrays: dict[tuple[int, frozenset[int]], Any] = {}
         self._csr = None  # the 4-neighbour graph for scipy, built on first use
         # (walls, into, out) -> graph: one planner call asks a map per waypoint with the
         # same walls, a claim check one per robot
@@ -133,21 +124,18 @@ class Grid:
         return [self.cell(c) for c in range(self.size) if self.blocked[c]]
 
     # -- distances ---------------------------------------------------------------
-    def distances(self, goal: int, walls: frozenset[int] = frozenset()) -> list[int]:
+    def distances(self, goal: int, walls: frozenset[int] = frozenset()) -> array:
         """Exact BFS distance from every cell to ``goal`` in F minus ``walls`` (cached).
 
         Used as the planner's consistent heuristic and as the geometric A* distance
         d_i(u) of the stand-off machinery. Unreachable cells get ``INF``. The grid is
         undirected, so this is also the distance *from* ``goal`` to every cell.
 
-        Two cache tiers, both bounded by cells, so the bound holds on any grid: a hot
-        LRU of Python lists (what the search indexes fastest; `_hot_maps` says how
-        many) over a compact LRU of int32 arrays (4 bytes a cell, about ``COLD_CELLS``
-        cells, 256 MB) that takes what the hot tier evicts. The
-        hot tier holds as many maps on 321 x 123 as on 161 x 63: with a few hundred
-        robots, fewer (100 maps on the large map before) were evicted before their
-        robot's next replan, and a miss then cost a full BFS instead of a repair. A
-        cold hit costs one ``tolist`` (about 1 ms on 321 x 123), not a BFS.
+        A map is an int32 ``array('i')`` of ``size`` cells, read only (the compiled
+        search reads it in place; copying or repairing one is a memcpy and integer
+        work, with no int object per cell). One LRU of about ``MAP_CELLS`` cells
+        (384 MB, whatever the grid) holds them; a miss is repaired from a cached map
+        of the same goal whose walls differ by a few cells (`_derive`), else a BFS.
         """
         key = (goal, walls)
         cache = self._dist_cache
@@ -155,103 +143,61 @@ class Grid:
         if hit is not None:
             cache.move_to_end(key)
             return hit
-        cold = self._cold_cache
-        arr = cold.pop(key, None)
-        if arr is not None:
-            _unlist(self._cold_by_goal, key)
-            dist = _native.as_list(arr) if _native is not None else arr.tolist()
-            self._arrays[key] = arr
-        else:
-            derived = self._derive(goal, walls)
-            if derived is None:
-                dist, arr = self._bfs(goal, walls)
-                if arr is not None:
-                    self._arrays[key] = arr
-            else:
-                dist = derived
+        dist = self._derive(goal, walls)
+        if dist is None:
+            dist = self._bfs(goal, walls)
         cache[key] = dist
         self._by_goal.setdefault(goal, []).append(walls)
-        if len(cache) > _hot_maps(self.size):
-            # demote the least recently used map to the compact tier (on a large grid a
-            # derived map, which has no int32 copy, is dropped: deriving it is as cheap)
-            k, lst = cache.popitem(last=False)
-            _unlist(self._by_goal, k)
-            a = self._arrays.pop(k, None)
-            if a is None and self.size < CSGRAPH_FROM:
-                a = array("i", lst)  # small grids: cheap, and no BFS made an array
-            if a is not None:
-                cold[k] = a
-                self._cold_by_goal.setdefault(k[0], []).append(k[1])
-                if len(cold) > max(16, COLD_CELLS // self.size):
-                    _unlist(self._cold_by_goal, cold.popitem(last=False)[0])
+        if len(cache) > _max_maps(self.size):
+            _unlist(self._by_goal, cache.popitem(last=False)[0])
         return dist
 
     def static_map(self, goal: int) -> array:
-        """``distances(goal)`` (no walls) as an int32 array, for point lookups: lower
-        bounds of routes (`vah.methods.base.wall_free_legs`), asked for every robot's
-        targets each step. Kept apart from the walled maps, so a fleet's hundreds of
-        stations do not evict them (a lookup then never costs a BFS or a ``tolist``);
-        bounded by ``STATIC_CELLS`` (least recently used out)."""
+        """``distances(goal)`` (no walls) for point lookups: lower bounds of routes
+        (`vah.methods.base.wall_free_legs`), asked for every robot's targets each step.
+        Kept apart from the walled maps, so a fleet's hundreds of stations do not evict
+        them (a lookup then never costs a BFS); bounded by ``STATIC_CELLS`` (least
+        recently used out)."""
         st = self._static
         m = st.get(goal)
         if m is not None:
             st.move_to_end(goal)
             return m
-        hit = self._dist_cache.get((goal, frozenset()))
-        compiled = _native is not None
-        if hit is None and self.size >= CSGRAPH_FROM and not self.blocked[goal] and compiled:
-            m = array("i")
-            m.frombytes(_native.bfs(self.neighbours, self.size, goal, frozenset())[1])
-        elif hit is None and self.size >= CSGRAPH_FROM and not self.blocked[goal]:
-            m = array("i")  # the compiled BFS's int32 array as is (no list in between)
-            m.frombytes(self._bfs_array(goal, frozenset()).astype("int32", copy=False).tobytes())
-        else:
-            m = array("i", hit if hit is not None else self._bfs(goal, frozenset())[0])
+        m = self._dist_cache.get((goal, frozenset()))
+        if m is None:
+            m = self._bfs(goal, frozenset())
         st[goal] = m
         if len(st) > max(64, STATIC_CELLS // max(1, self.size)):
             st.popitem(last=False)
         return m
 
-    def _derive(self, goal: int, walls: frozenset[int]) -> list[int] | None:
-        """The exact BFS map of (goal, walls) repaired from a hot map of the same goal, or
-        else a cold one, whose walls differ by a few cells (X_t shrinks, robots park and
-        leave), or None
-        when there is none or the repair touches too many cells (then a full BFS is
-        cheaper). Added walls: the cells whose every shortest path met one are found in
-        order of distance and re-settled from their intact neighbours; freed cells:
-        a wave of improvements from them. Both are exact (tested against the BFS)."""
+    def _derive(self, goal: int, walls: frozenset[int]) -> array | None:
+        """The exact BFS map of (goal, walls) repaired from a copy of a cached map of the
+        same goal whose walls differ by a few cells (X_t shrinks, robots park and
+        leave), or None when there is none or the repair touches too many cells (then
+        a full BFS is cheaper). Added walls: the cells whose every shortest path met
+        one are found in order of distance and re-settled from their intact
+        neighbours; freed cells: a wave of improvements from them. Both are exact
+        (tested against the BFS)."""
         if self.blocked[goal] or goal in walls:
             return None
         best: frozenset[int] | None = None
         bd = max(DERIVE_DIFF, self.size // DERIVE_SHARE) + 1
         nw = len(walls)
-        # the hot maps of the goal first; with none near enough, its cold ones (an int32
-        # copy back as a list costs a fraction of a BFS)
-        for tier in (self._by_goal, self._cold_by_goal):
-            for w in reversed(tier.get(goal, [])[-DERIVE_LOOK:]):
-                if abs(len(w) - nw) >= bd or goal in w:  # (a walled goal's map is all INF)
-                    continue
-                dd = len(w ^ walls)
-                if dd < bd:
-                    best, bd = w, dd
-            if best is not None:
-                break
+        for w in reversed(self._by_goal.get(goal, [])[-DERIVE_LOOK:]):
+            if abs(len(w) - nw) >= bd or goal in w:  # (a walled goal's map is all INF)
+                continue
+            dd = len(w ^ walls)
+            if dd < bd:
+                best, bd = w, dd
         if best is None:
             return None
-        hot = self._dist_cache.get((goal, best))
-        fresh = hot is None  # a cold map back as a new list: repaired in place, no copy
-        if hot is None:
-            arr = self._cold_cache[(goal, best)]
-            base: list[int] = _native.as_list(arr) if _native is not None else arr.tolist()
-        else:
-            base = hot
+        d = self._dist_cache[(goal, best)][:]  # (an array's copy: one memcpy)
+        nb = self.neighbours
         if _native is not None:  # the same repair in C, where a cell update costs less
             cap = max(DERIVE_BUDGET, self.size // DERIVE_NATIVE)
-            nb, n = self.neighbours, self.size
-            return _native.repair(nb, n, base, goal, best, walls, cap, fresh)
-        d = base if fresh else base[:]
+            return d if _native.repair(nb, self.size, d, goal, best, walls, cap) else None
         budget = DERIVE_BUDGET
-        nb = self.neighbours
         added = walls - best
         if added:  # first to the walls best | added, then free what walls lacks
             budget = _add_walls(d, nb, added, best | added, budget)
@@ -371,7 +317,6 @@ class Grid:
         cidx = np.asarray(cols, dtype=np.int64)
         out = np.empty((len(roots), len(cols)), dtype=np.int64)
         blocked, hot = self.blocked, self._dist_cache
-        pick = itemgetter(*cols) if len(cols) > 1 else lambda d: (d[cols[0]],)
         # a hot map is distances(r, walls): the row itself for an open root, unless a
         # walled col must be entered last (the map has INF there)
         use_hot = at_roots or walls.isdisjoint(cols)
@@ -381,7 +326,7 @@ class Grid:
                 continue
             d = hot.get((r, walls)) if use_hot and r not in walls else None
             if d is not None:
-                out[k] = pick(d)
+                out[k] = np.frombuffer(d, dtype=np.int32)[cidx]
             elif graph is None:
                 row = _native.bfs_at(self.neighbours, self.size, r, walls, at_roots, c32)
                 out[k] = np.frombuffer(row, dtype=np.int64)
@@ -427,21 +372,19 @@ class Grid:
             self._walled.popitem(last=False)
         return graph
 
-    def _bfs(self, goal: int, walls: frozenset[int]) -> tuple[list[int], Any]:
-        """The BFS map as a list, and its int32 array when the compiled BFS made one."""
+    def _bfs(self, goal: int, walls: frozenset[int]) -> array:
+        """The BFS map as an int32 array: compiled, else scipy's (large grids) or
+        Python's."""
+        out = array("i")
         if self.blocked[goal] or goal in walls:
-            return [INF] * self.size, None
-        if _native is not None:
-            lst, raw = _native.bfs(self.neighbours, self.size, goal, walls)
-            if self.size < CSGRAPH_FROM:
-                return lst, None  # (as the Python BFS: demoted maps copy the list)
-            arr = array("i")
-            arr.frombytes(raw)
-            return lst, arr
-        if self.size >= CSGRAPH_FROM:
-            arr = self._bfs_array(goal, walls)
-            return arr.tolist(), arr
-        return self._bfs_python(goal, walls), None
+            out.frombytes(_INF_BYTES * self.size)
+        elif _native is not None:
+            out.frombytes(_native.bfs(self.neighbours, self.size, goal, walls))
+        elif self.size >= CSGRAPH_FROM:
+            out.frombytes(self._bfs_array(goal, walls).astype("int32", copy=False).tobytes())
+        else:
+            return array("i", self._bfs_python(goal, walls))
+        return out
 
     def _bfs_csgraph(self, goal: int, walls: frozenset[int]) -> list[int]:
         """scipy's compiled BFS on the 4-neighbour graph (`_bfs_array`) as a list."""
@@ -482,21 +425,23 @@ class Grid:
 
     def component(self, start: int, walls: frozenset[int] = frozenset()) -> set[int]:
         """Cells 4-connected to ``start`` in F minus ``walls``."""
-        d = self.distances(start, walls)
-        return {c for c in range(self.size) if d[c] < INF}
+        import numpy as np
+
+        d = np.frombuffer(self.distances(start, walls), dtype=np.int32)
+        return set(np.flatnonzero(d < INF).tolist())
 
 
 def _unlist(by_goal: dict[int, list[frozenset[int]]], key: tuple[int, frozenset[int]]) -> None:
-    """Drop ``key``'s walls from its goal's list (`Grid._by_goal`, `Grid._cold_by_goal`)."""
+    """Drop ``key``'s walls from its goal's list (`Grid._by_goal`)."""
     ws = by_goal[key[0]]
     ws.remove(key[1])
     if not ws:
         del by_goal[key[0]]
 
 
-def _hot_maps(size: int) -> int:
-    """How many maps the hot tier of a grid of ``size`` cells holds."""
-    return max(8, min(max(HOT_MAPS, HOT_FLOOR // size), HOT_CELLS // size))
+def _max_maps(size: int) -> int:
+    """How many maps the distance cache of a grid of ``size`` cells holds."""
+    return max(MAP_FLOOR, MAP_CELLS // max(1, size))
 
 
 def _bfs_depths(graph: Any, root: int) -> Any:
