@@ -36,6 +36,8 @@ def test_every_record_equals_one_built_without_the_memo(
     built = vah_mod.build_record
     checked = []
     grew = []
+    reused = []  # entries shared with the record before (`build_record`'s robot_entries)
+    last: dict[int, object] = {}
 
     def both(fleet, *args, **kw):
         rec = built(fleet, *args, **kw)
@@ -68,6 +70,8 @@ def test_every_record_equals_one_built_without_the_memo(
             }
         grew.append(len(rec.claim))
         checked.append(args[0])
+        reused.append(sum(last.get(ri.id) is ri for ri in rec.robots))
+        last.update((ri.id, ri) for ri in rec.robots)
         return rec
 
     monkeypatch.setattr(vah_mod, "build_record", both)
@@ -76,6 +80,7 @@ def test_every_record_equals_one_built_without_the_memo(
     res = run(cfg)
     assert res.status == "ok"
     assert len(checked) >= 2 and "initial" in checked
+    assert sum(reused) > 0  # the reuse path is taken (and equals the fresh record above)
     if extra.get("claims", 1) > 1:
         assert max(grew) > min(grew)  # a later claim added cells to X
 

@@ -522,6 +522,7 @@ def build_record(
         memo["xt"] = (xt, epoch)
     t = fleet.t
     make = RobotInfo.of
+    entries = memo.setdefault("robot_entries", {})  # robot -> (plan, key, RobotInfo)
     digest = not fleet.full_inputs  # the trace keeps the SHA-256 of the record's JSON
     tj: list[bytes] = []  # each robot's trajectory as JSON, for `dump_json_spliced`
     for i, (r, j) in enumerate(zip(fleet.robots, fleet.jobs, strict=True)):
@@ -541,11 +542,9 @@ def build_record(
         k = t - plan.t0  # as Trajectory.suffix: the whole plan before t0, its last cell after
         n_cells = len(tm[1])
         if k <= 0:
-            k, traj = 0, tm[1]
-        elif k < n_cells:
-            traj = tm[1][k:]
-        else:
-            k, traj = n_cells - 1, tm[1][-1:]
+            k = 0
+        elif k >= n_cells:
+            k = n_cells - 1
         if digest:
             pj = tm[5]
             if pj is None:  # memo made by a record of a small fleet
@@ -565,28 +564,40 @@ def build_record(
         else:
             cost = sees = by = None
         own, w = r.standoff, r.watch
-        robots.append(
-            make(
-                {
-                    "id": i,
-                    "position": xyl[r.pos],
-                    "pickup": xyl[j.pickup],
-                    "dropoff": xyl[j.dropoff],
-                    "carrying": r.carrying,
-                    "delivered": delivered,
-                    "role": r.role,
-                    "standoff": xyl[own] if own is not None else None,
-                    "watch": [xyl[c] for c in sorted(w)] if w else [],
-                    "trajectory": traj,
-                    "K": K,
-                    "blocked": i in blocked,
-                    "blocked_by": blocked.get(i, []),
-                    "adapt_cost": cost,
-                    "sees_first": sees,
-                    "detour_by": by,
-                }
-            )
+        bl = blocked.get(i)
+        # every value the entry is made of: an equal key gives an equal entry, so the
+        # last record's is reused (an E1 call's record differs from the one before it by
+        # a robot or two; parked robots' entries stay the same for hundreds of steps)
+        key = (
+            k, r.pos, j.pickup, j.dropoff, r.carrying, delivered, r.role, own, w, K, bl,
+            cost, sees, by,
+        )  # fmt: skip
+        got = entries.get(i)
+        if got is not None and got[0] is plan and got[1] == key:
+            robots.append(got[2])
+            continue
+        info = make(
+            {
+                "id": i,
+                "position": xyl[r.pos],
+                "pickup": xyl[j.pickup],
+                "dropoff": xyl[j.dropoff],
+                "carrying": r.carrying,
+                "delivered": delivered,
+                "role": r.role,
+                "standoff": xyl[own] if own is not None else None,
+                "watch": [xyl[c] for c in sorted(w)] if w else [],
+                "trajectory": tm[1][k:] if k else tm[1],
+                "K": K,
+                "blocked": bl is not None,
+                "blocked_by": bl if bl is not None else [],
+                "adapt_cost": cost,
+                "sees_first": sees,
+                "detour_by": by,
+            }
         )
+        entries[i] = (plan, key, info)
+        robots.append(info)
 
     def invert(d: dict[int, dict[int, int]]) -> dict[int, dict[int, int]]:
         # u -> {i: value} in update order, once, not one scan of every robot per stand-off
