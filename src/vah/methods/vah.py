@@ -39,6 +39,7 @@ import numpy as np
 from vah.errors import VerificationError
 from vah.methods.base import IDLE, JOB, STANDOFF, TRUTH, UNRESOLVED, Fleet, wall_free_legs
 from vah.methods.registry import METHODS
+from vah.planning import Trajectory
 from vah.verification import (
     VERIFIERS,
     Assignment,
@@ -317,6 +318,21 @@ def on_path_standoffs(fleet: Fleet, i: int, candidates, lazy: bool = False) -> d
 
 
 HUB_LEGS = 8  # `VAH._concerned`: legs ending on one cell that share a BFS map of it
+
+
+def _meets(plan: Trajectory, t: int, cells: frozenset[int]) -> bool:
+    """Does ``plan.suffix(t)`` pass a cell of ``cells`` (a few cells)? Without the
+    suffix: a scan asks it of every mover, and a slice of each plan cost more."""
+    seq = plan.cells
+    k = min(max(t - plan.t0, 0), len(seq) - 1)
+    for c in cells:
+        if c in seq:
+            try:
+                seq.index(c, k)
+            except ValueError:  # only before k
+                continue
+            return True
+    return False
 
 
 def _route_lengths(
@@ -973,13 +989,10 @@ class VAH:
             if r.planned_for != r.targets:
                 out.add(i)
                 continue
-            # the cells of the plan's suffix from t (`Trajectory.suffix`), no Trajectory
-            plan = r.plan
-            k = min(max(t - plan.t0, 0), len(plan.cells) - 1)
-            if not seen.isdisjoint(plan.cells[k:]) or (
+            if _meets(r.plan, t, seen) or (
                 fleet.trusted
-                and not seen.isdisjoint(fleet.trusted[i].suffix(t).cells)
-                and fleet._reference(i, plan.suffix(t))[1]  # lazy: its replans follow gamma_i
+                and _meets(fleet.trusted[i], t, seen)
+                and fleet._reference(i, r.plan.suffix(t))[1]  # lazy: its replans follow gamma_i
             ):
                 out.add(i)
                 continue
