@@ -344,7 +344,8 @@ def test_reservation_table_equals_its_definition_after_any_reserve_release(compi
     try:
         tab = ReservationTable(_TG.size)
         live: list[int] = []
-        asked = data.draw(st.lists(st.integers(0, 20), min_size=1, max_size=2))  # same t's
+        # the same t's each time: `parked_at` keeps an answer per t until a hold changes
+        asked = data.draw(st.lists(st.integers(0, 20), min_size=1, max_size=4))
         for k, (tr, hold) in enumerate(trs):
             tab.reserve(tr, hold)
             live.append(k)
@@ -360,6 +361,7 @@ def test_reservation_table_equals_its_definition_after_any_reserve_release(compi
             held = want[5]
             for t in asked:
                 assert tab.parked_at(t) == frozenset(c for c, h in held.items() if h <= t)
+                assert tab.copy().parked_at(t) == tab.parked_at(t)
     finally:
         res._native = old
 

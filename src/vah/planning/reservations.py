@@ -41,6 +41,8 @@ from vah import native
 from vah.planning.trajectory import Trajectory
 from vah.world.grid import INF
 
+PARKED_TIMES = 64  # `ReservationTable.parked_at` keeps its answers for this many times
+
 # The per-cell loops of reserve and release in C (``_sipp.c``): the same dict and list
 # operations in the same order (tested); None runs the loops below.
 _native: Any = native.load("vah.planning._sipp")
@@ -60,6 +62,7 @@ class ReservationTable:
         "horizon_end",
         "floor",
         "_parked",
+        "_parked_last",
         "_multi_v",
         "_multi_e",
     )
@@ -76,7 +79,8 @@ class ReservationTable:
         self._ends: dict[int, int] = {}  # end time -> number of trajectories ending then
         self.horizon_end = 0  # latest time at which the table still changes
         self.floor = 0  # horizon_end is at least this while anything is reserved
-        self._parked: tuple[int, frozenset[int]] | None = None  # `parked_at`'s last answer
+        self._parked: dict[int, frozenset[int]] = {}  # `parked_at`'s answers by t
+        self._parked_last: frozenset[int] | None = None  # its last answer
         # how many counts of vertex / edge are above 1 (len(shared); none: the compiled
         # release looks at no count and deletes each move with one dict operation)
         self._multi_v = 0
@@ -95,7 +99,8 @@ class ReservationTable:
         t._ends = dict(self._ends)
         t.horizon_end = self.horizon_end
         t.floor = self.floor
-        t._parked = self._parked
+        t._parked = dict(self._parked)
+        t._parked_last = self._parked_last
         t._multi_v, t._multi_e = self._multi_v, self._multi_e
         return t
 
@@ -156,9 +161,7 @@ class ReservationTable:
             if end < self.forever_from[last]:
                 self.forever_from[last] = end
                 self.held[last] = end
-                pm = self._parked
-                if pm is not None and end <= pm[0]:
-                    self._parked = None
+                self._forget_parked(end)
         self._ends[end] = self._ends.get(end, 0) + 1
         if end > self.horizon_end:
             self.horizon_end = end
@@ -221,9 +224,8 @@ class ReservationTable:
                 del self._held_ends[last]
                 del self.held[last]
                 self.forever_from[last] = new = INF
-            pm = self._parked
-            if pm is not None and new != old and min(old, new) <= pm[0]:
-                self._parked = None
+            if new != old:
+                self._forget_parked(min(old, new))
         cnt = self._ends[end]
         if cnt > 1:
             self._ends[end] = cnt - 1
@@ -235,18 +237,30 @@ class ReservationTable:
                 self.horizon_end = max(max(self._ends), self.floor)
 
     def parked_at(self, t: int) -> frozenset[int]:
-        """The cells held forever from t or earlier (robots parked by then). Kept until a
-        hold at or before that t changes (a fleet's replans ask it once per robot with
-        the same t), and the same object while its cells are, so the caches downstream
-        (heuristic walls, distance maps) hit by identity."""
+        """The cells held forever from t or earlier (robots parked by then). Kept for each
+        t until a hold at or before it changes (a fleet's replans ask it once per robot
+        with the same t, and `keep_prefix`'s probes at t + k for a few k), and the same
+        object while its cells are, so the caches downstream (heuristic walls, distance
+        maps) hit by identity."""
         pm = self._parked
-        if pm is not None and pm[0] == t:
-            return pm[1]
+        s = pm.get(t)
+        if s is not None:
+            return s
         s = frozenset([c for c, h in self.held.items() if h <= t])
-        if pm is not None and s == pm[1]:
-            s = pm[1]
-        self._parked = (t, s)
+        last = self._parked_last
+        if last is not None and s == last:
+            s = last
+        if len(pm) >= PARKED_TIMES:
+            pm.clear()
+        pm[t] = self._parked_last = s
         return s
+
+    def _forget_parked(self, h: int) -> None:
+        """A hold from time h changed: the answers of `parked_at` for t >= h are stale."""
+        pm = self._parked
+        if pm:
+            for t in [t for t in pm if t >= h]:
+                del pm[t]
 
     @property
     def vertex(self) -> dict[int, int]:
