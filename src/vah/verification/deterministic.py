@@ -257,11 +257,29 @@ class DeterministicVerifier:
         # those options are events; every option's travel time is a bound
         events: dict[int, list[tuple[int, int, tuple]]] = {}
         bounds: set[int] = set()
+        col = {r: b for b, r in enumerate(robots)}
         for a, (_, allowed, _) in enumerate(tasks):
-            for b, r in enumerate(robots):
-                opts = sorted(
-                    (so[u].travel(r), so[u].cost(r), u) for u in allowed if r in so[u].reach
-                )
+            # each robot's options (travel, cost, u), from each stand-off's reach: the
+            # pairs `travel` and `cost` price, with the dicts read once per stand-off
+            per: dict[int, list] = {}
+            for u in allowed:
+                s = so[u]
+                onp, arr, exc, det = s.on_path, s.arrival, s.excess, s.detour
+                for r, d_u in s.reach.items():
+                    b = col.get(r)
+                    if b is None:
+                        continue
+                    if r in onp:
+                        opt = (onp[r], 0, u)
+                    else:
+                        opt = (arr.get(r, d_u), exc.get(r, det.get(r, d_u)), u)
+                    got_b = per.get(b)
+                    if got_b is None:
+                        per[b] = [opt]
+                    else:
+                        got_b.append(opt)
+            for b in sorted(per):
+                opts = sorted(per[b])
                 cur = None
                 for d, c, u in opts:
                     key = (c, d, u)
