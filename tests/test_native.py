@@ -252,4 +252,5 @@ def test_the_compiled_descent_is_the_python_walk(w, h, data):
         astar._native = saved
     got = astar._native.descend(g.neighbours, g.size, start, goal, d, walk_walls)
     assert got == want
+    assert astar._native.descend(g.neighbours, g.size, start, goal, d, tuple(walk_walls)) == want
     assert astar._static_path(g, start, goal, array("i", d), walk_walls) == want

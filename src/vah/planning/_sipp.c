@@ -14,7 +14,10 @@
  *   -> (kind, cells, expanded, cell, leg)
  * kind 0: no trajectory; 1: a goal label; 2: a label completed by the static rest
  * (the caller appends static_rest(cell, leg)). cells: start .. the label's cell, waits
- * included (None when kind is 0).
+ * included (None when kind is 0). dh: the waypoints' distance maps, int32 arrays of n
+ * cells (Grid.distances), read in place.
+ *
+ * descend(nbr, n, c, goal, d, walls): astar._static_path's walk down a map, compiled.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -875,10 +878,7 @@ static PyObject *descend(PyObject *self, PyObject *args) {
         PyErr_SetString(PyExc_ValueError, "descend: cell out of range");
         return NULL;
     }
-    if (!PyAnySet_Check(walls)) {
-        PyErr_SetString(PyExc_TypeError, "descend: walls must be a set");
-        return NULL;
-    }
+    const int is_set = PyAnySet_Check(walls); /* else any container (`in`, as Python's) */
     if (prepare_grid(nbr, n) < 0) return NULL;
     Py_buffer view;
     if (PyObject_GetBuffer(dmap, &view, PyBUF_FORMAT | PyBUF_C_CONTIGUOUS) < 0) return NULL;
@@ -899,7 +899,7 @@ static PyObject *descend(PyObject *self, PyObject *args) {
             if (d[x] != dc) continue;
             PyObject *key = new_int(x);
             if (!key) goto fail;
-            int in = PySet_Contains(walls, key);
+            int in = is_set ? PySet_Contains(walls, key) : PySequence_Contains(walls, key);
             Py_DECREF(key);
             if (in < 0) goto fail;
             if (!in) {
