@@ -5,10 +5,15 @@ Each run is its own process (``python -m vah ARGS``, output discarded); its CPU 
 the finished child. One warm-up run is not counted (it writes the bytecode caches).
 With ``--vs SRC`` the command also runs on the source tree ``SRC`` (put first on
 ``PYTHONPATH``), the two alternating A B B A ..., and the ratio of medians is printed.
+With ``--together`` each pair is started at once, one process a core (2 cores), and
+every pair's ratio is printed: on a machine whose speed drifts within minutes, runs
+one after the other did not compare (issue 12, stop 22).
 
     python benchmarks/bench_command.py -n 5 -- run \\
         --layout ../shared/maps/warehouse-10-20-10-2-1.map -n 100 -c mixed -m vah
     python benchmarks/bench_command.py -n 7 --vs /tmp/old -- run -n 12 -c mixed -m vah
+    python benchmarks/bench_command.py -n 3 --vs /tmp/old --together -- run \
+        --layout ../shared/maps/warehouse-20-40-10-2-1.map -n 1000 -c mixed -m vah
 
 Shared machines are noisy: quote medians, and compare only interleaved runs.
 """
@@ -39,10 +44,36 @@ def once(src: Path, args: list[str]) -> tuple[float, float]:
     return cpu, after.ru_maxrss / 1024  # ru_maxrss: the largest child so far, in KiB
 
 
+def together(srcs: list[Path], args: list[str]) -> list[tuple[float, float]]:
+    """(CPU seconds, peak RSS in MB) of ``python -m vah ARGS`` on each of ``srcs``, all
+    started at once (each child's own accounting, from ``wait4``)."""
+    procs = []
+    for src in srcs:
+        env = dict(os.environ, PYTHONPATH=str(src))
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        procs.append(
+            subprocess.Popen(
+                [sys.executable, "-m", "vah", *args], env=env, stdout=subprocess.DEVNULL
+            )
+        )
+    out: dict[int, tuple[float, float]] = {}
+    while len(out) < len(procs):
+        pid, status, ru = os.wait4(-1, 0)
+        if os.waitstatus_to_exitcode(status) != 0:
+            raise SystemExit(f"a run failed (exit {os.waitstatus_to_exitcode(status)})")
+        out[pid] = (ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024)
+    return [out[p.pid] for p in procs]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-n", "--runs", type=int, default=5, help="counted runs of each tree")
     ap.add_argument("--vs", type=Path, default=None, help="a second source tree (its src/)")
+    ap.add_argument(
+        "--together",
+        action="store_true",
+        help="with --vs: start each pair at once, print each ratio",
+    )
     ap.add_argument("args", nargs=argparse.REMAINDER, help="-- then the vah arguments")
     ns = ap.parse_args()
     args = ns.args[1:] if ns.args[:1] == ["--"] else ns.args
@@ -52,11 +83,20 @@ def main() -> None:
     if ns.vs is not None:
         other = ns.vs / "src" if (ns.vs / "src" / "vah").is_dir() else ns.vs
         trees.append((str(ns.vs), other))
+    if ns.together and len(trees) != 2:
+        ap.error("--together needs --vs")
     for _, src in trees:
         once(src, args)  # warm-up
     cpu: dict[str, list[float]] = {name: [] for name, _ in trees}
     peak = 0.0
-    for k in range(ns.runs):
+    if ns.together:
+        for _ in range(ns.runs):
+            (a, ma), (b, mb) = together([src for _, src in trees], args)
+            cpu[trees[0][0]].append(a)
+            cpu[trees[1][0]].append(b)
+            peak = max(peak, ma, mb)
+            print(f"pair: this tree {a:.2f}, {trees[1][0]} {b:.2f} CPU s, ratio {a / b:.3f}")
+    for k in range(0 if ns.together else ns.runs):
         for name, src in trees if k % 2 == 0 else trees[::-1]:
             c, m = once(src, args)
             cpu[name].append(c)
