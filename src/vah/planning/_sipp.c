@@ -276,15 +276,9 @@ static PyObject *search(PyObject *self, PyObject *args) {
         return PyErr_NoMemory();
     }
     for (; nviews < ndh; nviews++) {
-        Py_buffer *v = &views[nviews];
-        if (PyObject_GetBuffer(PyList_GET_ITEM(dh, nviews), v, PyBUF_FORMAT | PyBUF_C_CONTIGUOUS) < 0)
+        if (map_view(PyList_GET_ITEM(dh, nviews), &views[nviews], n, 0, "search: each of dh") < 0)
             break;
-        if (v->itemsize != 4 || v->len != 4 * n || !v->format || !strchr(v->format, 'i')) {
-            PyBuffer_Release(v);
-            PyErr_SetString(PyExc_TypeError, "search: dh must hold int32 maps of n cells");
-            break;
-        }
-        dhp[nviews] = (const int32_t *)v->buf;
+        dhp[nviews] = (const int32_t *)views[nviews].buf;
     }
     if (nviews < ndh) {
         for (Py_ssize_t i = 0; i < nviews; i++) PyBuffer_Release(&views[i]);
@@ -881,12 +875,7 @@ static PyObject *descend(PyObject *self, PyObject *args) {
     const int is_set = PyAnySet_Check(walls); /* else any container (`in`, as Python's) */
     if (prepare_grid(nbr, n) < 0) return NULL;
     Py_buffer view;
-    if (PyObject_GetBuffer(dmap, &view, PyBUF_FORMAT | PyBUF_C_CONTIGUOUS) < 0) return NULL;
-    if (view.itemsize != 4 || view.len != 4 * n || !view.format || !strchr(view.format, 'i')) {
-        PyBuffer_Release(&view);
-        PyErr_SetString(PyExc_TypeError, "descend: d must be an int32 map of n cells");
-        return NULL;
-    }
+    if (map_view(dmap, &view, n, 0, "descend: d") < 0) return NULL;
     const int32_t *d = (const int32_t *)view.buf;
     PyObject *out = PyList_New(0);
     if (!out) goto fail;

@@ -108,4 +108,17 @@ static int prepare_walls(PyObject *walls) {
     return 0;
 }
 
+/* A distance map of n cells (Grid.distances: an int32 array('i')) as a buffer view:
+   0 with *view held (the caller releases it), or -1 with a TypeError naming what. */
+static int map_view(PyObject *obj, Py_buffer *view, ll n, int writable, const char *what) {
+    int flags = PyBUF_FORMAT | PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) < 0) return -1;
+    if (view->itemsize != 4 || view->len != 4 * n || !view->format || !strchr(view->format, 'i')) {
+        PyBuffer_Release(view);
+        PyErr_Format(PyExc_TypeError, "%s must be an int32 map of n cells", what);
+        return -1;
+    }
+    return 0;
+}
+
 #endif

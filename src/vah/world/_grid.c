@@ -200,15 +200,12 @@ static PyObject *repair(PyObject *self, PyObject *args) {
     ll n, goal;
     if (!PyArg_ParseTuple(args, "OLOLOOL", &nbr, &n, &buf, &goal, &w_old, &w_new, &g_budget))
         return NULL;
-    Py_buffer view;
-    if (PyObject_GetBuffer(buf, &view, PyBUF_WRITABLE | PyBUF_FORMAT | PyBUF_C_CONTIGUOUS) < 0)
-        return NULL;
-    if (view.itemsize != 4 || view.len != 4 * n || !view.format || strchr(view.format, 'i') == NULL ||
-        goal < 0 || goal >= n) {
-        PyBuffer_Release(&view);
-        PyErr_SetString(PyExc_ValueError, "repair: map must be n int32 and goal a cell");
+    if (goal < 0 || goal >= n) {
+        PyErr_SetString(PyExc_ValueError, "repair: goal out of range");
         return NULL;
     }
+    Py_buffer view;
+    if (map_view(buf, &view, n, 1, "repair: the map") < 0) return NULL;
     if (prepare_grid(nbr, n) < 0) {
         PyBuffer_Release(&view);
         return NULL;
