@@ -132,9 +132,35 @@ def test_morph_equals_scipy_ndimage(h, w, p, seed):
     b, m = morph.label(free)
     assert n == m
     assert (a == b).all()
+    assert b.dtype == np.int32 and b.flags.writeable
+    if morph._native is not None:  # the scipy.sparse path, used without the compiled one
+        keep, morph._native = morph._native, None
+        try:
+            b, m = morph.label(free)
+        finally:
+            morph._native = keep
+        assert n == m and (a == b).all()
     zero = rng.random((h, w)) < p / 3
     want = ndimage.distance_transform_cdt((~zero).astype(np.int8), metric="taxicab")
     assert (morph.manhattan(zero) == want).all()
+
+
+def test_start_up_imports_no_scipy_sparse():
+    """The CLI and a component labelling import no scipy.sparse (0.4 s of a process's
+    start) when the compiled flood fill is built."""
+    import subprocess
+    import sys
+
+    from vah.world import morph
+
+    if morph._native is None:
+        pytest.skip("built without the compiled modules: labels come from scipy.sparse")
+    code = (
+        "import sys, numpy as np, vah.cli; from vah.world import morph; "
+        "morph.label(np.ones((3, 4), dtype=bool)); print('scipy.sparse' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False"]
 
 
 def test_lsap_is_scipys_solver_without_scipy_optimize():

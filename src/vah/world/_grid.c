@@ -420,11 +420,60 @@ static PyObject *bfs_at(PyObject *self, PyObject *args) {
     return out;
 }
 
+/* label(free, h, w) -> (bytes, k): the 4-connected components of the h x w cells whose
+   byte in free is nonzero, as h * w int32 labels 1..k numbered in raster order of each
+   component's first cell (0 off free): scipy.ndimage.label's answer (morph.label; tested
+   against it). A flood fill from each unlabelled free cell, in raster order. */
+static PyObject *label(PyObject *self, PyObject *args) {
+    (void)self;
+    Py_buffer view;
+    ll h, w;
+    if (!PyArg_ParseTuple(args, "y*LL", &view, &h, &w)) return NULL;
+    if (h < 0 || w < 0 || view.len != h * w) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_ValueError, "label: free must have h * w bytes");
+        return NULL;
+    }
+    ll n = h * w;
+    const unsigned char *free_ = (const unsigned char *)view.buf;
+    PyObject *out = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)sizeof(int32_t) * (n > 0 ? n : 0));
+    int32_t *q = out ? malloc(sizeof(int32_t) * (n > 0 ? n : 1)) : NULL;
+    if (!out || !q) {
+        Py_XDECREF(out);
+        PyBuffer_Release(&view);
+        return PyErr_NoMemory();
+    }
+    int32_t *lab = (int32_t *)PyBytes_AS_STRING(out), k = 0;
+    memset(lab, 0, sizeof(int32_t) * n);
+    for (ll s = 0; s < n; s++) {
+        if (!free_[s] || lab[s]) continue;
+        ll head = 0, tail = 0;
+        lab[s] = ++k;
+        q[tail++] = (int32_t)s;
+        while (head < tail) {
+            int32_t c = q[head++];
+            ll y = c / w, x = c % w;
+            int32_t nb[4];
+            int m = 0;
+            if (x > 0) nb[m++] = c - 1;
+            if (x + 1 < w) nb[m++] = c + 1;
+            if (y > 0) nb[m++] = c - (int32_t)w;
+            if (y + 1 < h) nb[m++] = c + (int32_t)w;
+            for (int j = 0; j < m; j++)
+                if (free_[nb[j]] && !lab[nb[j]]) lab[nb[j]] = k, q[tail++] = nb[j];
+        }
+    }
+    free(q);
+    PyBuffer_Release(&view);
+    return Py_BuildValue("(Ni)", out, (int)k);
+}
+
 static PyMethodDef methods[] = {
     {"bfs", bfs, METH_VARARGS, "Exact BFS distances to goal in F minus walls."},
     {"repair", repair, METH_VARARGS, "A cached map made exact for other walls, in place."},
     {"point", point, METH_VARARGS, "A shortest path's length by A* on a wall-free map."},
     {"bfs_at", bfs_at, METH_VARARGS, "BFS distances from a root, read at cols."},
+    {"label", label, METH_VARARGS, "4-connected component labels in raster order."},
     {NULL, NULL, 0, NULL},
 };
 

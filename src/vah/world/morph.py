@@ -1,14 +1,20 @@
 """Component labels and Manhattan distance transforms of a grid's cells, the two
 ``scipy.ndimage`` operations the claim draw and reachability use, without importing
 ``scipy.ndimage`` (about 0.5 s of every process's start: it pulls in scipy.special
-and scipy.fft). The answers are exactly ndimage's (tested against it).
+and scipy.fft). The answers are exactly ndimage's (tested against it). Labels come
+from the compiled flood fill (``_grid.label``); without it, from scipy.sparse.csgraph,
+imported only then (another 0.4 s of a process's start).
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
+
+from vah import native
+
+_native: Any = native.load("vah.world._grid")
 
 _EDGES: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 
@@ -30,6 +36,12 @@ def label(free: np.ndarray) -> tuple[np.ndarray, int]:
     1..k numbered in raster order of each component's first cell, 0 off ``free``;
     returns (labels of the same shape, k)."""
     h, w = free.shape
+    if _native is not None:
+        buf, k = _native.label(np.ascontiguousarray(free, dtype=np.bool_).tobytes(), h, w)
+        return np.frombuffer(buf, dtype=np.int32).reshape(h, w).copy(), k
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
     flat = free.ravel()
     idx = np.flatnonzero(flat)
     out = np.zeros(h * w, dtype=np.int32)
