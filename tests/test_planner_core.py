@@ -330,10 +330,11 @@ def _model_state(trs, n):
 def test_reservation_table_equals_its_definition_after_any_reserve_release(compiled, trs, data):
     """Bulk (disjoint) and counted (overlapping) reserve / release keep the table equal
     to the one its definition gives for what is still reserved; `parked_at(t)` (kept
-    between calls) is always the cells held forever from t or earlier, whatever was
-    reserved or released since it was last asked. With the compiled per-cell loops
-    (`_sipp.reserve_cells` / `release_cells`) and with the Python ones; with both, the
-    dicts' key order too (what a copy or a scan of the table would see)."""
+    between calls, by t and by how many holds t has) is always the cells held forever
+    from t or earlier, whatever was reserved or released since it was last asked. With
+    the compiled per-cell loops (`_sipp.reserve_cells` / `release_cells`) and with the
+    Python ones; with both, the dicts' key order too (what a copy or a scan of the
+    table would see)."""
     import vah.planning.reservations as res
     from vah.planning import ReservationTable
 
@@ -359,7 +360,14 @@ def test_reservation_table_equals_its_definition_after_any_reserve_release(compi
             assert all(v > 1 for v in tab.shared.values())  # one occupant: no entry
             assert tab._multi_e == sum(v > 1 for v in tab.edge.values())
             held = want[5]
-            for t in asked:
+            # the sorted index of holds its answers are prefixes of
+            assert tab._hold_h == sorted(tab._hold_h)
+            assert sorted(zip(tab._hold_h, tab._hold_c, strict=True)) == sorted(
+                (h, c) for c, h in held.items()
+            )
+            # and other t's too, answered by how many holds they have
+            more = data.draw(st.lists(st.integers(0, 20), max_size=3))
+            for t in asked + more:
                 assert tab.parked_at(t) == frozenset(c for c, h in held.items() if h <= t)
                 assert tab.copy().parked_at(t) == tab.parked_at(t)
     finally:

@@ -529,6 +529,36 @@ def test_local_replans_route_lengths_are_exact(maps_dir, seed, nwalls, legs, hub
     assert min(fn, INF) == bfs(walls)
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.lists(st.integers(0, 12), min_size=1, max_size=12), min_size=1, max_size=5),
+    st.lists(
+        st.tuples(st.integers(0, 4), st.integers(-3, 16), st.sets(st.integers(0, 12))), max_size=20
+    ),
+    st.integers(1, 3),
+)
+def test_local_replans_meets_is_the_suffix_test(plans, asks, bound):
+    """`_meets` (the scan screen) answers as ``plan.suffix(t)`` passing a cell does,
+    whatever its set cache holds: plans asked again, a cache cleared when full, and a
+    plan made again with the same cells."""
+    import vah.methods.vah as vm
+
+    keep = vm.CELL_SETS
+    vm.CELL_SETS = bound
+    try:
+        sets: dict = {}
+        trs = [Trajectory(t0, tuple(cells)) for t0, cells in enumerate(plans)]
+        for k, t, cells in asks:
+            tr = trs[k % len(trs)]
+            if k == 4:  # a plan made again: a new tuple, same cells
+                tr = trs[0] = Trajectory(tr.t0, tuple(list(tr.cells)))
+            want = not frozenset(cells).isdisjoint(tr.suffix(t).cells)
+            assert vm._meets(tr, t, frozenset(cells), sets) == want
+            assert len(sets) <= bound
+    finally:
+        vm.CELL_SETS = keep
+
+
 def _doomed_instance(seed, robots):
     """Robots between parked ones on a grid with shelves: some goals are parked on
     (those robots fail in every order), some robots block each other."""

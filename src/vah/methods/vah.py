@@ -318,15 +318,30 @@ def on_path_standoffs(fleet: Fleet, i: int, candidates, lazy: bool = False) -> d
 
 
 HUB_LEGS = 8  # `VAH._concerned`: legs ending on one cell that share a BFS map of it
+CELL_SETS = 8192  # plans whose cells `_meets` keeps as sets (all dropped past this)
 
 
-def _meets(plan: Trajectory, t: int, cells: frozenset[int]) -> bool:
-    """Does ``plan.suffix(t)`` pass a cell of ``cells`` (a few cells)? Without the
-    suffix: a scan asks it of every mover, and a slice of each plan cost more."""
+def _meets(
+    plan: Trajectory,
+    t: int,
+    cells: frozenset[int],
+    sets: dict[int, tuple[tuple[int, ...], frozenset[int]]],
+) -> bool:
+    """Does ``plan.suffix(t)`` pass a cell of ``cells`` (a few cells)? A scan asks it of
+    every mover, and a plan is asked again at many scans (with 1000 robots 243625 asks
+    of 5427 plans, 343 cells long): ``sets`` keeps each plan's cells as a set (by the
+    identity of its cells), so most asks are a few set lookups, not a scan."""
     seq = plan.cells
+    e = sets.get(id(seq))
+    if e is None:  # (an entry holds its tuple: its id is not reused while kept)
+        if len(sets) >= CELL_SETS:
+            sets.clear()
+        e = sets[id(seq)] = (seq, frozenset(seq))
+    if e[1].isdisjoint(cells):
+        return False
     k = min(max(t - plan.t0, 0), len(seq) - 1)
     for c in cells:
-        if c in seq:
+        if c in e[1]:
             try:
                 seq.index(c, k)
             except ValueError:  # only before k
@@ -822,6 +837,7 @@ class VAH:
         self.excluded: dict[int, set[int]] = {}
         self.given_up: set[int] = set()  # cells whose verifier gave its watch up: E3 skips them
         self.aside: dict[int, int] = {}  # robot -> the cell it rests on instead of a station
+        self._cell_sets: dict[int, tuple[tuple[int, ...], frozenset[int]]] = {}  # `_meets`
 
     # -- V calls -----------------------------------------------------------------
     rules = staticmethod(validate)  # the rules every answer is checked by (vah-plus has its own)
@@ -984,14 +1000,15 @@ class VAH:
         before = walls | seen
         out = set()
         check = []
+        sets = self._cell_sets
         for i in movers:
             r = fleet.robots[i]
             if r.planned_for != r.targets:
                 out.add(i)
                 continue
-            if _meets(r.plan, t, seen) or (
+            if _meets(r.plan, t, seen, sets) or (
                 fleet.trusted
-                and _meets(fleet.trusted[i], t, seen)
+                and _meets(fleet.trusted[i], t, seen, sets)
                 and fleet._reference(i, r.plan.suffix(t))[1]  # lazy: its replans follow gamma_i
             ):
                 out.add(i)

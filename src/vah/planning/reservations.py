@@ -34,7 +34,7 @@ trajectory (and ``hold``) that was reserved. Counts make overlapping trajectorie
 
 from __future__ import annotations
 
-from bisect import bisect_left
+from bisect import bisect_left, bisect_right
 from typing import Any
 
 from vah import native
@@ -63,6 +63,9 @@ class ReservationTable:
         "floor",
         "_parked",
         "_parked_last",
+        "_hold_h",
+        "_hold_c",
+        "_parked_k",
         "_multi_v",
         "_multi_e",
     )
@@ -81,6 +84,12 @@ class ReservationTable:
         self.floor = 0  # horizon_end is at least this while anything is reserved
         self._parked: dict[int, frozenset[int]] = {}  # `parked_at`'s answers by t
         self._parked_last: frozenset[int] | None = None  # its last answer
+        # ``held`` sorted by time: the times, and the cells in the same order; the
+        # cells held by t are then a prefix, and `parked_at`'s answers are also kept
+        # by its length until a hold changes
+        self._hold_h: list[int] = []
+        self._hold_c: list[int] = []
+        self._parked_k: dict[int, frozenset[int]] = {}
         # how many counts of vertex / edge are above 1 (len(shared); none: the compiled
         # release looks at no count and deletes each move with one dict operation)
         self._multi_v = 0
@@ -101,6 +110,8 @@ class ReservationTable:
         t.floor = self.floor
         t._parked = dict(self._parked)
         t._parked_last = self._parked_last
+        t._hold_h, t._hold_c = self._hold_h[:], self._hold_c[:]
+        t._parked_k = dict(self._parked_k)
         t._multi_v, t._multi_e = self._multi_v, self._multi_e
         return t
 
@@ -158,10 +169,11 @@ class ReservationTable:
         if hold:
             last = cells[-1]
             self._held_ends.setdefault(last, []).append(end)
-            if end < self.forever_from[last]:
+            old = self.forever_from[last]
+            if end < old:
                 self.forever_from[last] = end
                 self.held[last] = end
-                self._forget_parked(end)
+                self._move_hold(last, old, end)
         self._ends[end] = self._ends.get(end, 0) + 1
         if end > self.horizon_end:
             self.horizon_end = end
@@ -225,7 +237,7 @@ class ReservationTable:
                 del self.held[last]
                 self.forever_from[last] = new = INF
             if new != old:
-                self._forget_parked(min(old, new))
+                self._move_hold(last, old, new)
         cnt = self._ends[end]
         if cnt > 1:
             self._ends[end] = cnt - 1
@@ -239,24 +251,42 @@ class ReservationTable:
     def parked_at(self, t: int) -> frozenset[int]:
         """The cells held forever from t or earlier (robots parked by then). Kept for each
         t until a hold at or before it changes (a fleet's replans ask it once per robot
-        with the same t, and `keep_prefix`'s probes at t + k for a few k), and the same
-        object while its cells are, so the caches downstream (heuristic walls, distance
-        maps) hit by identity."""
+        with the same t, and `keep_prefix`'s probes at t + k for a few k), and by how
+        many holds it has until any hold changes (probes at other t's with the same
+        holds); the same object while its cells are, so the caches downstream
+        (heuristic walls, distance maps) hit by identity."""
         pm = self._parked
         s = pm.get(t)
         if s is not None:
             return s
-        s = frozenset([c for c, h in self.held.items() if h <= t])
-        last = self._parked_last
-        if last is not None and s == last:
-            s = last
+        k = bisect_right(self._hold_h, t)
+        s = self._parked_k.get(k)
+        if s is None:
+            s = frozenset(self._hold_c[:k])
+            last = self._parked_last
+            if last is not None and s == last:
+                s = last
+            self._parked_k[k] = s
         if len(pm) >= PARKED_TIMES:
             pm.clear()
         pm[t] = self._parked_last = s
         return s
 
-    def _forget_parked(self, h: int) -> None:
-        """A hold from time h changed: the answers of `parked_at` for t >= h are stale."""
+    def _move_hold(self, c: int, old: int, new: int) -> None:
+        """Cell c's hold moved from time ``old`` to ``new`` (INF: none): the sorted index
+        follows, and the answers of `parked_at` for t >= min(old, new) are stale."""
+        hh, hc = self._hold_h, self._hold_c
+        if old < INF:
+            i = bisect_left(hh, old)
+            while hc[i] != c:  # (other cells held from the same time)
+                i += 1
+            del hh[i], hc[i]
+        if new < INF:
+            i = bisect_right(hh, new)
+            hh.insert(i, new)
+            hc.insert(i, c)
+        self._parked_k.clear()
+        h = min(old, new)
         pm = self._parked
         if pm:
             for t in [t for t in pm if t >= h]:
