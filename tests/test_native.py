@@ -254,3 +254,23 @@ def test_the_compiled_descent_is_the_python_walk(w, h, data):
     assert got == want
     assert astar._native.descend(g.neighbours, g.size, start, goal, d, tuple(walk_walls)) == want
     assert astar._static_path(g, start, goal, array("i", d), walk_walls) == want
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.frozensets(st.integers(0, 60), max_size=40),
+    st.frozensets(st.integers(0, 60), max_size=40),
+    st.integers(0, 90),
+)
+def test_the_compiled_set_difference_count_is_bounded_len_xor(a, b, bound):
+    """`_grid.differ` (the choice of a map to repair) is min(|a ^ b|, bound) for sets and
+    frozensets either way round, and refuses what is not a set."""
+    from vah.world import grid as g
+
+    if g._native is None:
+        pytest.skip("vah.world._grid is not built")
+    want = min(len(a ^ b), bound)
+    assert g._native.differ(a, b, bound) == want
+    assert g._native.differ(set(b), a, bound) == want
+    with pytest.raises(TypeError):
+        g._native.differ(list(a), b, bound)

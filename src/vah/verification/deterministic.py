@@ -466,23 +466,32 @@ class DeterministicVerifier:
         pick: dict[tuple[int, int], tuple] = {}
         # once per stand-off, not per (target, robot, stand-off)
         vis = [_cells(s.visible) for s in so]
+        col_of: dict[int, list[int]] = {}  # robot -> its columns (one, unless listed twice)
+        for b, r in enumerate(upd):
+            col_of.setdefault(r, []).append(b)
         for a, q in enumerate(targets):
             cells = _cells(q.unresolved) - watched_by_others
             sees = [
                 (s, n) for s, n in ((s, len(v & cells)) for s, v in zip(so, vis, strict=True)) if n
             ]
-            for b, r in enumerate(upd):
-                best = None
-                for s, seen in sees:
-                    d = s.reach.get(r)
-                    if d is None:
+            # per robot the least (-seen, d, cell) over the stand-offs that see the
+            # target, read from each stand-off's reach (a close updates most of a
+            # large fleet: one pass over each stand-off, not over every robot per one)
+            best: dict[int, tuple] = {}
+            for s, seen in sees:
+                u = tuple(s.cell)
+                for r, d in s.reach.items():
+                    if d is None or r not in col_of:
                         continue
-                    key = (-seen, d, tuple(s.cell))
-                    if best is None or key < best:
-                        best = key
-                if best is not None:
-                    cost[a, b] = best[0] * 10_000 + best[1]
-                    pick[(a, b)] = best[2]
+                    key = (-seen, d, u)
+                    old = best.get(r)
+                    if old is None or key < old:
+                        best[r] = key
+            row = cost[a]
+            for r, key in best.items():
+                for b in col_of[r]:
+                    row[b] = key[0] * 10_000 + key[1]
+                    pick[(a, b)] = key[2]
         out: dict[int, Assignment] = {}
         used: set[tuple] = set()
         if targets and upd:

@@ -468,11 +468,53 @@ static PyObject *label(PyObject *self, PyObject *args) {
     return Py_BuildValue("(Ni)", out, (int)k);
 }
 
+/* differ(a, b, bound) -> int: |a ^ b| for two sets if it is below bound, else bound
+   (Grid._derive's choice of a cached map to repair: a count over the smaller set, no
+   new set, stopped once the bound is reached). */
+static PyObject *differ(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *a, *b;
+    Py_ssize_t bound;
+    if (!PyArg_ParseTuple(args, "OOn", &a, &b, &bound)) return NULL;
+    if (!PyAnySet_Check(a) || !PyAnySet_Check(b)) {
+        PyErr_SetString(PyExc_TypeError, "differ: a and b must be sets");
+        return NULL;
+    }
+    Py_ssize_t na = PySet_GET_SIZE(a), nb = PySet_GET_SIZE(b);
+    if (na > nb) {
+        PyObject *x = a;
+        a = b, b = x;
+        Py_ssize_t y = na;
+        na = nb, nb = y;
+    }
+    /* |a ^ b| = na + nb - 2 |a & b| = nb - na + 2 * (cells of a not in b) */
+    Py_ssize_t d = nb - na;
+    if (d >= bound) return PyLong_FromSsize_t(bound);
+    PyObject *it = PyObject_GetIter(a), *x;
+    if (!it) return NULL;
+    while ((x = PyIter_Next(it))) {
+        int in = PySet_Contains(b, x);
+        Py_DECREF(x);
+        if (in < 0) {
+            Py_DECREF(it);
+            return NULL;
+        }
+        if (!in && (d += 2) >= bound) {
+            d = bound;
+            break;
+        }
+    }
+    Py_DECREF(it);
+    if (PyErr_Occurred()) return NULL;
+    return PyLong_FromSsize_t(d);
+}
+
 static PyMethodDef methods[] = {
     {"bfs", bfs, METH_VARARGS, "Exact BFS distances to goal in F minus walls."},
     {"repair", repair, METH_VARARGS, "A cached map made exact for other walls, in place."},
     {"point", point, METH_VARARGS, "A shortest path's length by A* on a wall-free map."},
     {"bfs_at", bfs_at, METH_VARARGS, "BFS distances from a root, read at cols."},
+    {"differ", differ, METH_VARARGS, "|a ^ b| of two sets, or bound if not below it."},
     {"label", label, METH_VARARGS, "4-connected component labels in raster order."},
     {NULL, NULL, 0, NULL},
 };

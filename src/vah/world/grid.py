@@ -184,10 +184,11 @@ class Grid:
         best: frozenset[int] | None = None
         bd = max(DERIVE_DIFF, self.size // DERIVE_SHARE) + 1
         nw = len(walls)
+        differ = _native.differ if _native is not None else None
         for w in reversed(self._by_goal.get(goal, [])[-DERIVE_LOOK:]):
             if abs(len(w) - nw) >= bd or goal in w:  # (a walled goal's map is all INF)
                 continue
-            dd = len(w ^ walls)
+            dd = differ(w, walls, bd) if differ is not None else len(w ^ walls)
             if dd < bd:
                 best, bd = w, dd
         if best is None:
