@@ -7,12 +7,18 @@ With ``--vs SRC`` the command also runs on the source tree ``SRC`` (put first on
 ``PYTHONPATH``), the two alternating A B B A ..., and the ratio of medians is printed.
 With ``--together`` each pair is started at once, one process a core (2 cores), and
 every pair's ratio is printed: on a machine whose speed drifts within minutes, runs
-one after the other did not compare (issue 12, stop 22).
+one after the other did not compare (issue 12, stop 22). With ``--pin`` as well, the
+two processes of a pair are pinned one to each core, swapped from pair to pair, and
+the geometric mean of the ratios is printed: on this machine one core ran the same
+command in 187 CPU s and the other in 116 s (stop 23), so an unpinned pair's ratio
+depended on where the scheduler put each process. Give an even ``-n``.
 
     python benchmarks/bench_command.py -n 5 -- run \\
         --layout ../shared/maps/warehouse-10-20-10-2-1.map -n 100 -c mixed -m vah
     python benchmarks/bench_command.py -n 7 --vs /tmp/old -- run -n 12 -c mixed -m vah
     python benchmarks/bench_command.py -n 3 --vs /tmp/old --together -- run \
+        --layout ../shared/maps/warehouse-20-40-10-2-1.map -n 1000 -c mixed -m vah
+    python benchmarks/bench_command.py -n 2 --vs /tmp/old --together --pin -- run \
         --layout ../shared/maps/warehouse-20-40-10-2-1.map -n 1000 -c mixed -m vah
 
 Shared machines are noisy: quote medians, and compare only interleaved runs.
@@ -44,16 +50,28 @@ def once(src: Path, args: list[str]) -> tuple[float, float]:
     return cpu, after.ru_maxrss / 1024  # ru_maxrss: the largest child so far, in KiB
 
 
-def together(srcs: list[Path], args: list[str]) -> list[tuple[float, float]]:
+def together(
+    srcs: list[Path], args: list[str], cpus: list[int] | None = None
+) -> list[tuple[float, float]]:
     """(CPU seconds, peak RSS in MB) of ``python -m vah ARGS`` on each of ``srcs``, all
-    started at once (each child's own accounting, from ``wait4``)."""
+    started at once (each child's own accounting, from ``wait4``); with ``cpus`` the
+    k-th is pinned to core ``cpus[k]``."""
     procs = []
-    for src in srcs:
+    for k, src in enumerate(srcs):
         env = dict(os.environ, PYTHONPATH=str(src))
         env.pop("PYTHONDONTWRITEBYTECODE", None)
+        pin = None
+        if cpus is not None:
+
+            def pin(core: int = cpus[k]) -> None:  # in the child, before the exec
+                os.sched_setaffinity(0, {core})
+
         procs.append(
             subprocess.Popen(
-                [sys.executable, "-m", "vah", *args], env=env, stdout=subprocess.DEVNULL
+                [sys.executable, "-m", "vah", *args],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                preexec_fn=pin,
             )
         )
     out: dict[int, tuple[float, float]] = {}
@@ -74,6 +92,11 @@ def main() -> None:
         action="store_true",
         help="with --vs: start each pair at once, print each ratio",
     )
+    ap.add_argument(
+        "--pin",
+        action="store_true",
+        help="with --together: one process a core, swapped each pair; geometric mean",
+    )
     ap.add_argument("args", nargs=argparse.REMAINDER, help="-- then the vah arguments")
     ns = ap.parse_args()
     args = ns.args[1:] if ns.args[:1] == ["--"] else ns.args
@@ -85,17 +108,26 @@ def main() -> None:
         trees.append((str(ns.vs), other))
     if ns.together and len(trees) != 2:
         ap.error("--together needs --vs")
+    if ns.pin and not ns.together:
+        ap.error("--pin needs --together")
+    if ns.pin and len(os.sched_getaffinity(0)) < 2:
+        ap.error("--pin needs two cores")
+    cores = sorted(os.sched_getaffinity(0))[:2] if ns.pin else []
     for _, src in trees:
         once(src, args)  # warm-up
     cpu: dict[str, list[float]] = {name: [] for name, _ in trees}
     peak = 0.0
+    ratios: list[float] = []
     if ns.together:
-        for _ in range(ns.runs):
-            (a, ma), (b, mb) = together([src for _, src in trees], args)
+        for k in range(ns.runs):
+            cpus = (cores if k % 2 == 0 else cores[::-1]) if ns.pin else None
+            (a, ma), (b, mb) = together([src for _, src in trees], args, cpus)
             cpu[trees[0][0]].append(a)
             cpu[trees[1][0]].append(b)
+            ratios.append(a / b)
             peak = max(peak, ma, mb)
-            print(f"pair: this tree {a:.2f}, {trees[1][0]} {b:.2f} CPU s, ratio {a / b:.3f}")
+            where = f" (this tree on core {cpus[0]}, the other on {cpus[1]})" if cpus else ""
+            print(f"pair: this tree {a:.2f}, {trees[1][0]} {b:.2f} CPU s, ratio {a / b:.3f}{where}")
     for k in range(0 if ns.together else ns.runs):
         for name, src in trees if k % 2 == 0 else trees[::-1]:
             c, m = once(src, args)
@@ -112,6 +144,10 @@ def main() -> None:
     if len(trees) == 2:
         a, b = (statistics.median(cpu[name]) for name, _ in trees)
         print(f"ratio this tree / {trees[1][0]}: {a / b:.3f}")
+    if ns.pin:
+        print(
+            f"geometric mean of the pinned pairs' ratios: {statistics.geometric_mean(ratios):.3f}"
+        )
 
 
 if __name__ == "__main__":
