@@ -274,3 +274,38 @@ def test_the_compiled_set_difference_count_is_bounded_len_xor(a, b, bound):
     assert g._native.differ(set(b), a, bound) == want
     with pytest.raises(TypeError):
         g._native.differ(list(a), b, bound)
+
+
+@needs_native
+@settings(max_examples=300, deadline=None)
+@given(instances(), st.data())
+def test_the_compiled_prefix_walk_and_free_along_answer_as_the_python_loops(case, data):
+    """`_sipp.prefix` (keep_prefix's walk along its reference) gives `prefer._walk`'s
+    waypoint indices and moves, and `_sipp.free_along` the Python `free_along`'s
+    answer, for random walks (waits, blocked and walled cells, reserved states and
+    swaps) on random tables, from several start times."""
+    from vah.planning import prefer
+    from vah.planning import reservations as res
+
+    g, tab, s, t0, wps, walls, _ = case
+    c, ref = s, [s]
+    for _ in range(data.draw(st.integers(0, 25))):
+        c = data.draw(st.sampled_from((c, *g.neighbours[c], *g.free_ids()[:2])))
+        ref.append(c)
+    ref_t = tuple(ref)
+    wp = list(wps)
+    leg = data.draw(st.integers(0, len(wp) - 1))
+    limit = data.draw(st.integers(0, len(ref_t)))
+    got = res._native.prefix(
+        ref_t, limit, t0, wp, leg, walls, g.blocked, tab.forever_from, tab.times, tab.edge, g.size
+    )
+    assert got == prefer._walk(g, ref_t, limit, t0, wp, leg, walls, tab)
+    assert got[0][0] == leg and len(got[0]) == len(got[1]) >= 1
+    tr = Trajectory(t0, ref_t)
+    old = res._native
+    res._native = None
+    try:
+        want_free = tab.free_along(tr)
+    finally:
+        res._native = old
+    assert tab.free_along(tr) == want_free

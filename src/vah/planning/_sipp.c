@@ -18,6 +18,8 @@
  * cells (Grid.distances), read in place.
  *
  * descend(nbr, n, c, goal, d, walls): astar._static_path's walk down a map, compiled.
+ * prefix(...): keep_prefix's walk along its reference; free_along(...):
+ * ReservationTable.free_along (both below, tested against the Python loops).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -923,6 +925,136 @@ static PyObject *py_new_int(PyObject *self, PyObject *v) {
     return new_int(x);
 }
 
+/* ---- keep_prefix's walk along its reference, and free_along (prefer.py, reservations.py) ---- */
+
+/* ReservationTable.vertex_free(c, t): 1 free, 0 not */
+static inline int vfree(PyObject *ff, PyObject *times, ll c, ll t) {
+    if (LI(ff, c) <= t) return 0;
+    PyObject *ts = times_get(times, c);
+    Py_ssize_t m = ts ? PyList_GET_SIZE(ts) : 0;
+    if (m == 0 || LI(ts, m - 1) < t) return 1;
+    return LI(ts, bis_left(ts, t)) != t;
+}
+
+/* ReservationTable.move_free(a, b, t): 1 free, 0 not, -1 error */
+static inline int mfree(PyObject *ff, PyObject *times, PyObject *eres, ll n, ll a, ll b, ll t) {
+    if (!vfree(ff, times, b, t + 1)) return 0;
+    int in = in_dict(eres, (t * n + b) * n + a);
+    return in < 0 ? -1 : !in;
+}
+
+/* prefix(reference, limit, t0, wp, leg0, walls, blocked, ff, times, eres, n)
+     -> (legs, moves): keep_prefix's walk (prefer.py), the same lists: from k = 1 while
+   k < limit and the reference's step k - 1 -> k is admissible (no wall, free in the
+   table) and does not reach the last waypoint, the waypoint index and the moves after
+   step k. reference: a tuple of cells; wp: a list. */
+static PyObject *prefix(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *ref, *wp, *walls, *blocked, *ff, *times, *eres;
+    ll limit, t0, leg, n;
+    if (!PyArg_ParseTuple(args, "O!LLO!LOO!O!O!O!L", &PyTuple_Type, &ref, &limit, &t0,
+                          &PyList_Type, &wp, &leg, &walls, &PyBytes_Type, &blocked,
+                          &PyList_Type, &ff, &PyList_Type, &times, &PyDict_Type, &eres, &n))
+        return NULL;
+    Py_ssize_t L = PyList_GET_SIZE(wp), R = PyTuple_GET_SIZE(ref);
+    if (!PyAnySet_Check(walls) || L < 1 || limit > R || PyList_GET_SIZE(ff) != n ||
+        PyList_GET_SIZE(times) != n || PyBytes_GET_SIZE(blocked) != n) {
+        PyErr_SetString(PyExc_ValueError, "prefix: inconsistent arguments");
+        return NULL;
+    }
+    const char *bl = PyBytes_AS_STRING(blocked);
+    ll goal = LI(wp, L - 1), mv = 0;
+    PyObject *legs = PyList_New(0), *moves = PyList_New(0);
+    if (!legs || !moves) goto fail;
+    PyObject *x = new_int(leg);
+    if (!x || PyList_Append(legs, x) < 0) {
+        Py_XDECREF(x);
+        goto fail;
+    }
+    Py_DECREF(x);
+    x = new_int(0);
+    if (!x || PyList_Append(moves, x) < 0) {
+        Py_XDECREF(x);
+        goto fail;
+    }
+    Py_DECREF(x);
+    for (ll k = 1; k < limit; k++) {
+        ll a = int_of(PyTuple_GET_ITEM(ref, k - 1)), b = int_of(PyTuple_GET_ITEM(ref, k));
+        ll t = t0 + k - 1;
+        if (b < 0 || b >= n || a < 0 || a >= n) {
+            PyErr_SetString(PyExc_ValueError, "prefix: a cell out of range");
+            goto fail;
+        }
+        if (a == b) {
+            if (!vfree(ff, times, b, t + 1)) break;
+        } else {
+            if (bl[b]) break;
+            int w = PySet_Contains(walls, PyTuple_GET_ITEM(ref, k));
+            if (w < 0) goto fail;
+            if (w) break;
+            int f = mfree(ff, times, eres, n, a, b, t);
+            if (f < 0) goto fail;
+            if (!f) break;
+        }
+        if (leg == L - 1 && b == goal) break; /* the continuation must still reach the goal */
+        while (leg < L - 1 && b == LI(wp, leg)) leg++;
+        mv += (a != b);
+        x = new_int(leg);
+        if (!x || PyList_Append(legs, x) < 0) {
+            Py_XDECREF(x);
+            goto fail;
+        }
+        Py_DECREF(x);
+        x = new_int(mv);
+        if (!x || PyList_Append(moves, x) < 0) {
+            Py_XDECREF(x);
+            goto fail;
+        }
+        Py_DECREF(x);
+    }
+    return Py_BuildValue("(NN)", legs, moves);
+fail:
+    Py_XDECREF(legs);
+    Py_XDECREF(moves);
+    return NULL;
+}
+
+/* free_along(cells, t0, ff, times, eres, lastv, n) -> bool: ReservationTable.free_along
+   of the trajectory (t0, cells) (every state and move free, and it may end where it
+   ends). cells: a tuple. */
+static PyObject *free_along(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *cells, *ff, *times, *eres, *lastv;
+    ll t0, n;
+    if (!PyArg_ParseTuple(args, "O!LO!O!O!O!L", &PyTuple_Type, &cells, &t0, &PyList_Type, &ff,
+                          &PyList_Type, &times, &PyDict_Type, &eres, &PyList_Type, &lastv, &n))
+        return NULL;
+    Py_ssize_t m = PyTuple_GET_SIZE(cells);
+    if (m < 1 || PyList_GET_SIZE(ff) != n || PyList_GET_SIZE(times) != n ||
+        PyList_GET_SIZE(lastv) != n) {
+        PyErr_SetString(PyExc_ValueError, "free_along: inconsistent arguments");
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < m; k++) {
+        ll c = int_of(PyTuple_GET_ITEM(cells, k));
+        if (c < 0 || c >= n) {
+            PyErr_SetString(PyExc_ValueError, "free_along: a cell out of range");
+            return NULL;
+        }
+    }
+    if (!vfree(ff, times, int_of(PyTuple_GET_ITEM(cells, 0)), t0)) Py_RETURN_FALSE;
+    for (Py_ssize_t k = 1; k < m; k++) {
+        int f = mfree(ff, times, eres, n, int_of(PyTuple_GET_ITEM(cells, k - 1)),
+                      int_of(PyTuple_GET_ITEM(cells, k)), t0 + k - 1);
+        if (f < 0) return NULL;
+        if (!f) Py_RETURN_FALSE;
+    }
+    ll last = int_of(PyTuple_GET_ITEM(cells, m - 1)), end = t0 + m - 1;
+    /* can_end: nobody holds it forever, nobody uses it later */
+    if (LI(ff, last) >= INF_ && LI(lastv, last) <= end) Py_RETURN_TRUE;
+    Py_RETURN_FALSE;
+}
+
 static PyMethodDef methods[] = {
     {"search", search, METH_VARARGS, "The safe-interval search loop of plan_path."},
     {"reserve_cells", reserve_cells, METH_VARARGS, "The per-cell loop of reserve."},
@@ -930,6 +1062,8 @@ static PyMethodDef methods[] = {
     {"release_cells", release_cells, METH_VARARGS, "The per-cell loop of release."},
     {"holds_allow", holds_allow, METH_VARARGS, "astar._holds_allow, compiled."},
     {"descend", descend, METH_VARARGS, "astar._static_path, compiled."},
+    {"prefix", prefix, METH_VARARGS, "keep_prefix's walk along its reference, compiled."},
+    {"free_along", free_along, METH_VARARGS, "ReservationTable.free_along, compiled."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -15,12 +15,16 @@ longest such k is found by bisection, one search per probe.
 
 from __future__ import annotations
 
+from typing import Any
+
+from vah import native
 from vah.planning.astar import plan_path
 from vah.planning.reservations import ReservationTable
 from vah.planning.trajectory import Trajectory
 from vah.world.grid import INF, Grid
 
 _EMPTY: dict[int, ReservationTable] = {}
+_native: Any = native.load("vah.planning._sipp")  # the reference walk in C (`_sipp.prefix`)
 
 
 def _empty(size: int) -> ReservationTable:
@@ -30,6 +34,40 @@ def _empty(size: int) -> ReservationTable:
     if tb is None or tb._ends:  # (never reserved into: checked anyway)
         tb = _EMPTY[size] = ReservationTable(size)
     return tb
+
+
+def _walk(
+    grid: Grid,
+    reference: tuple[int, ...],
+    limit: int,
+    t0: int,
+    wp: list[int],
+    leg: int,
+    walls: frozenset[int],
+    table: ReservationTable,
+) -> tuple[list[int], list[int]]:
+    """The reference's prefix that is still admissible (walls, reservations) and ends
+    before its last waypoint, as the waypoint index and the moves after each step k
+    (from k = 0, at waypoint index ``leg``; k < ``limit``): `keep_prefix`'s walk
+    (`_sipp.prefix` in C)."""
+    legs = [leg]
+    moves = [0]
+    blocked = grid.blocked
+    for k in range(1, limit):
+        a, b = reference[k - 1], reference[k]
+        t = t0 + k - 1
+        if a == b:
+            if not table.vertex_free(b, t + 1):
+                break
+        elif b in walls or blocked[b] or not table.move_free(a, b, t):
+            break
+        if leg == len(wp) - 1 and b == wp[-1]:
+            break  # the continuation must still reach the goal
+        while leg < len(wp) - 1 and b == wp[leg]:
+            leg += 1
+        legs.append(leg)
+        moves.append(moves[-1] + (a != b))
+    return legs, moves
 
 
 def keep_prefix(
@@ -56,27 +94,18 @@ def keep_prefix(
     # the reference's prefix that is still admissible (walls, reservations) and ends
     # before its last waypoint; remaining waypoints and moves after each step
     wp = list(waypoints)
-    legs = [0]
-    moves = [0]
     leg = 0
     while leg < len(wp) - 1 and reference[0] == wp[leg]:
         leg += 1
-    legs[0] = leg
-    blocked = grid.blocked
-    for k in range(1, min(len(reference), len(best.cells))):
-        a, b = reference[k - 1], reference[k]
-        t = t0 + k - 1
-        if a == b:
-            if not table.vertex_free(b, t + 1):
-                break
-        elif b in walls or blocked[b] or not table.move_free(a, b, t):
-            break
-        if leg == len(wp) - 1 and b == wp[-1]:
-            break  # the continuation must still reach the goal
-        while leg < len(wp) - 1 and b == wp[leg]:
-            leg += 1
-        legs.append(leg)
-        moves.append(moves[-1] + (a != b))
+    limit = min(len(reference), len(best.cells))
+    if _native is not None and type(reference) is tuple and type(walls) in (frozenset, set):
+        # the same walk in C (a reference is hundreds of steps, walked per replan)
+        legs, moves = _native.prefix(
+            reference, limit, t0, wp, leg, walls, grid.blocked, table.forever_from,
+            table.times, table.edge, table.n,
+        )  # fmt: skip
+    else:
+        legs, moves = _walk(grid, reference, limit, t0, wp, leg, walls, table)
     kmax = len(legs) - 1
     if kmax == 0 or tuple(best.cells[: kmax + 1]) == tuple(reference[: kmax + 1]):
         return best

@@ -318,6 +318,10 @@ class ReservationTable:
     def free_along(self, traj: Trajectory) -> bool:
         """Is every state and move of ``traj`` free, and may it end where it ends?"""
         cells, t0 = traj.cells, traj.t0
+        if _native is not None and type(cells) is tuple:  # the same loop in C
+            return _native.free_along(
+                cells, t0, self.forever_from, self.times, self.edge, self.last_vertex, self.n
+            )
         if not self.vertex_free(cells[0], t0):
             return False
         for k in range(1, len(cells)):
