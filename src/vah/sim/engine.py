@@ -86,7 +86,12 @@ def scan(fleet: Fleet) -> frozenset[int]:
 def _guarded_moves(fleet: Fleet) -> tuple[list[int], dict[int, str]]:
     t, grid, robots = fleet.t, fleet.grid, fleet.robots
     pos = [r.pos for r in robots]
-    want = [r.plan.at(t + 1) for r in robots]
+    want = []  # p_i's plan at t + 1 (`Trajectory.at`, inlined: every robot, every step)
+    t1 = t + 1
+    for r in robots:
+        plan = r.plan
+        cells, k = plan.cells, t1 - plan.t0
+        want.append(cells[0] if k <= 0 else cells[-1] if k >= len(cells) else cells[k])
     why: dict[int, str] = {}
     for i, nx in enumerate(want):
         c = pos[i]
