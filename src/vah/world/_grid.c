@@ -490,6 +490,7 @@ static PyObject *differ(PyObject *self, PyObject *args) {
     /* |a ^ b| = na + nb - 2 |a & b| = nb - na + 2 * (cells of a not in b) */
     Py_ssize_t d = nb - na;
     if (d >= bound) return PyLong_FromSsize_t(bound);
+#if PY_VERSION_HEX < 0x030D0000 /* _PySet_NextEntry: public until 3.12 (no iterator) */
     Py_ssize_t pos = 0;
     PyObject *x;
     Py_hash_t h;
@@ -501,6 +502,24 @@ static PyObject *differ(PyObject *self, PyObject *args) {
             break;
         }
     }
+#else
+    PyObject *it = PyObject_GetIter(a), *x;
+    if (!it) return NULL;
+    while ((x = PyIter_Next(it))) {
+        int in = PySet_Contains(b, x);
+        Py_DECREF(x);
+        if (in < 0) {
+            Py_DECREF(it);
+            return NULL;
+        }
+        if (!in && (d += 2) >= bound) {
+            d = bound;
+            break;
+        }
+    }
+    Py_DECREF(it);
+    if (PyErr_Occurred()) return NULL;
+#endif
     return PyLong_FromSsize_t(d);
 }
 
