@@ -72,6 +72,15 @@ static PyObject *new_int(ll v) {
     return g_int[v];
 }
 
+/* list.append(v) of the shared int of v: 0, or -1 with the error set */
+static int append_int(PyObject *list, ll v) {
+    PyObject *x = new_int(v);
+    if (!x) return -1;
+    int r = PyList_Append(list, x);
+    Py_DECREF(x);
+    return r;
+}
+
 /* bisect_right / bisect_left over a sorted Python list of ints */
 static inline Py_ssize_t bis_right(PyObject *ts, ll x) {
     Py_ssize_t lo = 0, hi = PyList_GET_SIZE(ts);
@@ -900,11 +909,7 @@ static PyObject *descend(PyObject *self, PyObject *args) {
         }
         if (next < 0) break;
         c = next;
-        PyObject *v = new_int(c);
-        if (!v) goto fail;
-        int r = PyList_Append(out, v);
-        Py_DECREF(v);
-        if (r < 0) goto fail;
+        if (append_int(out, c) < 0) goto fail;
     }
     PyBuffer_Release(&view);
     if (c != goal) {
@@ -965,19 +970,7 @@ static PyObject *prefix(PyObject *self, PyObject *args) {
     const char *bl = PyBytes_AS_STRING(blocked);
     ll goal = LI(wp, L - 1), mv = 0;
     PyObject *legs = PyList_New(0), *moves = PyList_New(0);
-    if (!legs || !moves) goto fail;
-    PyObject *x = new_int(leg);
-    if (!x || PyList_Append(legs, x) < 0) {
-        Py_XDECREF(x);
-        goto fail;
-    }
-    Py_DECREF(x);
-    x = new_int(0);
-    if (!x || PyList_Append(moves, x) < 0) {
-        Py_XDECREF(x);
-        goto fail;
-    }
-    Py_DECREF(x);
+    if (!legs || !moves || append_int(legs, leg) < 0 || append_int(moves, 0) < 0) goto fail;
     for (ll k = 1; k < limit; k++) {
         ll a = int_of(PyTuple_GET_ITEM(ref, k - 1)), b = int_of(PyTuple_GET_ITEM(ref, k));
         ll t = t0 + k - 1;
@@ -999,18 +992,7 @@ static PyObject *prefix(PyObject *self, PyObject *args) {
         if (leg == L - 1 && b == goal) break; /* the continuation must still reach the goal */
         while (leg < L - 1 && b == LI(wp, leg)) leg++;
         mv += (a != b);
-        x = new_int(leg);
-        if (!x || PyList_Append(legs, x) < 0) {
-            Py_XDECREF(x);
-            goto fail;
-        }
-        Py_DECREF(x);
-        x = new_int(mv);
-        if (!x || PyList_Append(moves, x) < 0) {
-            Py_XDECREF(x);
-            goto fail;
-        }
-        Py_DECREF(x);
+        if (append_int(legs, leg) < 0 || append_int(moves, mv) < 0) goto fail;
     }
     return Py_BuildValue("(NN)", legs, moves);
 fail:
@@ -1035,21 +1017,19 @@ static PyObject *free_along(PyObject *self, PyObject *args) {
         PyErr_SetString(PyExc_ValueError, "free_along: inconsistent arguments");
         return NULL;
     }
-    for (Py_ssize_t k = 0; k < m; k++) {
+    ll prev = -1;
+    for (Py_ssize_t k = 0; k < m; k++) { /* each cell checked as the loop reaches it */
         ll c = int_of(PyTuple_GET_ITEM(cells, k));
         if (c < 0 || c >= n) {
             PyErr_SetString(PyExc_ValueError, "free_along: a cell out of range");
             return NULL;
         }
-    }
-    if (!vfree(ff, times, int_of(PyTuple_GET_ITEM(cells, 0)), t0)) Py_RETURN_FALSE;
-    for (Py_ssize_t k = 1; k < m; k++) {
-        int f = mfree(ff, times, eres, n, int_of(PyTuple_GET_ITEM(cells, k - 1)),
-                      int_of(PyTuple_GET_ITEM(cells, k)), t0 + k - 1);
+        int f = k == 0 ? vfree(ff, times, c, t0) : mfree(ff, times, eres, n, prev, c, t0 + k - 1);
         if (f < 0) return NULL;
         if (!f) Py_RETURN_FALSE;
+        prev = c;
     }
-    ll last = int_of(PyTuple_GET_ITEM(cells, m - 1)), end = t0 + m - 1;
+    ll last = prev, end = t0 + m - 1;
     /* can_end: nobody holds it forever, nobody uses it later */
     if (LI(ff, last) >= INF_ && LI(lastv, last) <= end) Py_RETURN_TRUE;
     Py_RETURN_FALSE;
