@@ -166,3 +166,37 @@ def test_message_never_reaches_a_method():
     assert msg not in json.dumps(rest)
     for call in res.trace["verifier_calls"]:
         assert msg not in json.dumps(call["input"])
+
+
+def test_mixed_pair_reads_mixed_pairs_without_the_list():
+    from vah.claims.generators import _mixed_pair, _mixed_pair_count
+
+    for n in list(range(1, 40)) + [999, 1000]:
+        pairs = mixed_pairs(n)
+        assert _mixed_pair_count(n) == len(pairs)
+        assert [_mixed_pair(n, k) for k in range(len(pairs))] == pairs
+        with pytest.raises(IndexError):
+            _mixed_pair(n, len(pairs))
+
+
+@pytest.mark.parametrize("category", ["low", "high", "mixed", "kill"])
+def test_draws_from_one_state_equal_draws_from_fresh_states(category):
+    """What a state keeps between draws (`ClaimState._memo`: pools, eligibility) is the
+    state's alone: redrawing from one state gives each seed's claim of a fresh state."""
+    from vah.claims.generators import CATEGORIES
+
+    gen = CATEGORIES.spec(category).factory
+    warm = _state(12, 1)
+    for seed in range(12):
+        fresh = _state(12, 1)
+        got = [], []
+        for st, out in ((warm, got[0]), (fresh, got[1])):
+            rng = np.random.default_rng(seed)
+            for _ in range(3):  # several draws, each after the last one's claimed cells
+                try:
+                    cells, detail = gen(st, rng)
+                    out.append((sorted(cells), detail))
+                except Exception as why:  # a Redraw: its cause
+                    out.append(str(why))
+        assert got[0] == got[1]
+    assert warm._memo  # the warm state kept its parts

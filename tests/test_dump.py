@@ -4,6 +4,7 @@ json.dumps (and pydantic, for the record's fields) writes, and refuses anything 
 from __future__ import annotations
 
 import json
+from enum import IntEnum, StrEnum
 
 import pytest
 from hypothesis import given, settings
@@ -192,3 +193,94 @@ def test_by_column_in_c_leaves_other_arrays_to_python():
         _dump.by_column([1, 2], [2], np.zeros((1, 1), dtype=np.int64), np.ones((1, 1), dtype=bool))
         is None
     )
+
+
+# -- the trace file's writer: json.dumps(obj, separators=(",", ":"), sort_keys=True) --
+
+
+class _Name(StrEnum):
+    A = "Verify"
+
+
+class _Num(IntEnum):
+    X = 3
+
+
+def _sorted_ref(v) -> str:
+    return json.dumps(v, separators=(",", ":"), sort_keys=True)
+
+
+scalars = (
+    st.none()
+    | st.booleans()
+    | ints
+    | st.floats(allow_nan=True, allow_infinity=True)
+    | st.text(max_size=8)
+    | st.sampled_from([_Name.A, _Num.X])
+)
+trace_values = st.recursive(
+    scalars,
+    lambda kids: (
+        st.lists(kids, max_size=5)
+        | st.tuples(kids, kids)
+        | st.dictionaries(st.text(max_size=4), kids, max_size=5)
+        | st.dictionaries(ints, kids, max_size=5)
+    ),
+    max_leaves=40,
+)
+
+
+@settings(max_examples=400, deadline=None)
+@given(trace_values)
+def test_sorted_json_is_the_trace_files_json(v):
+    assert _dump.sorted_json(v) == _sorted_ref(v)
+
+
+@pytest.mark.parametrize(
+    "v",
+    [
+        'a"b\\c\n\t\r\b\f\x00\x1f\x7f é 中 \U0001f600',
+        1e16,
+        -0.0,
+        5e-324,
+        float("nan"),
+        -float("inf"),
+        {3: 1, 1: 2, 10: 3, -1: 4},
+        {"10": [], "2": {}, "b": None},
+        [_Name.A, _Num.X, True, False],
+    ],
+)
+def test_sorted_json_writes_the_edge_values_as_json(v):
+    assert _dump.sorted_json(v) == _sorted_ref(v)
+
+
+class _List(list):
+    pass
+
+
+@pytest.mark.parametrize(
+    "v", [2**64, {1: 2, "a": 3}, {True: 1}, {1.5: 2}, {None: 1}, [object()], {1}, _List([1])]
+)
+def test_sorted_json_declines_what_json_writes_otherwise(v):
+    assert _dump.sorted_json(v) is None
+
+
+def test_sorted_json_declines_deep_and_cyclic_values():
+    deep: list = []
+    for _ in range(300):
+        deep = [deep]
+    assert _dump.sorted_json(deep) is None
+    cyc: list = []
+    cyc.append(cyc)
+    assert _dump.sorted_json(cyc) is None
+
+
+def test_trace_dumps_falls_back_to_json(monkeypatch):
+    from vah.trace import io
+
+    trace = {"b": [1, 2.5, "x"], "a": {"2": None, "10": True}}
+    assert io.dumps(trace) == _sorted_ref(trace)
+    monkeypatch.setattr(io, "_native", None)
+    assert io.dumps(trace) == _sorted_ref(trace)
+    with pytest.raises(TypeError):
+        io.dumps({"a": {1, 2}})

@@ -39,7 +39,18 @@ def test_every_record_equals_one_built_without_the_memo(
     reused = []  # entries shared with the record before (`build_record`'s robot_entries)
     last: dict[int, object] = {}
 
+    plans: dict[int, object] = {}
+    same_cells = []  # robots with a new plan of the cells of their plan at the record before
+
     def both(fleet, *args, **kw):
+        same_cells.append(
+            sum(
+                1
+                for i, r in enumerate(fleet.robots)
+                if i in plans and r.plan is not plans[i] and r.plan.cells == plans[i].cells
+            )
+        )
+        plans.update(enumerate(r.plan for r in fleet.robots))
         rec = built(fleet, *args, **kw)
         memo = fleet._record_memo
         fleet._record_memo = {}
@@ -81,6 +92,8 @@ def test_every_record_equals_one_built_without_the_memo(
     assert res.status == "ok"
     assert len(checked) >= 2 and "initial" in checked
     assert sum(reused) > 0  # the reuse path is taken (and equals the fresh record above)
+    # robots given a new plan of the same cells (a rest where they wait) keep their parts
+    assert sum(same_cells) > 0 or category == "high"
     if extra.get("claims", 1) > 1:
         assert max(grew) > min(grew)  # a later claim added cells to X
 
@@ -121,3 +134,27 @@ def test_by_standoff_is_the_inverse_of_dist_in_robot_order():
         for r, i in enumerate(robots):
             assert m[r].tolist() == [so.dist[i].get(u, INF) for u in us]
     assert infeasible  # the arrays and inverses had infeasible pairs to leave out
+
+
+def test_unreachable_is_reachable_asked_robot_by_robot():
+    """`Fleet.unreachable` (one labelling for every robot) answers as `Fleet.reachable` does,
+    robots on a parked cell and robots with nothing to reach included."""
+    import random
+
+    from vah.runner.scenario import get_layout, get_scenario, new_fleet
+
+    sc = get_scenario(get_layout(None, 20), 20)
+    fleet = new_fleet(sc, sc.T_nom // 3)
+    rng = random.Random(0)
+    free = [c for c in range(fleet.grid.size) if not fleet.grid.blocked[c]]
+    seen_false = seen_parked = 0
+    for trial in range(30):
+        walls = frozenset(rng.sample(free, 40 * (trial % 4)))
+        parked = frozenset(rng.sample([r.pos for r in fleet.robots], trial % 6))
+        asks = [(i, fleet.job_waypoints(i)) for i in range(fleet.n)]
+        asks.append((0, ()))
+        want = [i for i, tg in asks if not fleet.reachable(i, tg, walls, parked)]
+        assert fleet.unreachable(asks, walls, parked) == want
+        seen_false += bool(want)
+        seen_parked += any(fleet.robots[i].pos in parked for i, _ in asks)
+    assert seen_false and seen_parked

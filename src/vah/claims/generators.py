@@ -73,6 +73,10 @@ class ClaimDraw:
 
 
 def _eligible(st: ClaimState, kill: bool = False) -> Callable[[int], bool]:
+    key = ("eligible_fn", kill)  # one test per state (its robots' cells made into a set once)
+    hit = st._memo.get(key)
+    if hit is not None:
+        return hit
     bl = st.grid.blocked
     occupied = set(st.pos)
 
@@ -83,17 +87,27 @@ def _eligible(st: ClaimState, kill: bool = False) -> Callable[[int], bool]:
             return False
         return kill or c not in st.dropoffs
 
+    st._memo[key] = ok
     return ok
 
 
 def _robots_with_path(st: ClaimState) -> list[int]:
-    ok = _eligible(st)
-    return [i for i in range(st.n) if any(ok(c) for c in st.remaining(i))]
+    hit = st._memo.get("with_path")  # the same for every draw of a state
+    if hit is None:
+        ok = _eligible(st)
+        hit = st._memo["with_path"] = [
+            i for i in range(st.n) if any(ok(c) for c in st.remaining(i))
+        ]
+    return list(hit)
 
 
 def _single(st: ClaimState, i: int, rng: np.random.Generator, taken: set[int]) -> int:
-    ok = _eligible(st)
-    cells = sorted({c for c in st.remaining(i) if ok(c) and c not in taken})
+    memo = st._memo.setdefault("single", {})  # robot -> its eligible cells, ascending
+    pool = memo.get(i)
+    if pool is None:
+        ok = _eligible(st)
+        pool = memo[i] = sorted({c for c in st.remaining(i) if ok(c)})
+    cells = [c for c in pool if c not in taken]
     if not cells:
         raise Redraw("robot has no eligible cell on its remaining trajectory")
     return cells[int(rng.integers(len(cells)))]
@@ -135,6 +149,21 @@ def _stick(st: ClaimState, i: int, length: int, rng: np.random.Generator) -> lis
     runs sorted as cell tuples, i.e. by first cell, a horizontal run before a vertical
     one from the same cell."""
     g = st.grid
+    w = g.width
+    memo = st._memo.setdefault("sticks", {})  # (robot, length) -> its pool (state only)
+    pool = memo.get((i, length))
+    if pool is None:
+        pool = memo[(i, length)] = _stick_pool(st, i, length)
+    if not len(pool):
+        raise Redraw("no room for a stick on a remaining trajectory")
+    k = int(pool[int(rng.integers(len(pool)))])
+    s0, step = k >> 1, (1 if k & 1 == 0 else w)
+    return [s0 + d * step for d in range(length)]
+
+
+def _stick_pool(st: ClaimState, i: int, length: int) -> np.ndarray:
+    """`_stick`'s pool: the runs as sorted keys (first cell * 2, + 1 for a vertical run)."""
+    g = st.grid
     w, h = g.width, g.height
     path = np.asarray(st.trusted[i].cells, dtype=np.int64)
     c, prev = path[1:], path[:-1]
@@ -165,11 +194,7 @@ def _stick(st: ClaimState, i: int, length: int, rng: np.random.Generator) -> lis
     pool = np.unique(np.concatenate(across)) if across else np.empty(0, dtype=np.int64)
     if not len(pool):
         pool = np.unique(np.concatenate(along)) if along else pool
-    if not len(pool):
-        raise Redraw("no room for a stick on a remaining trajectory")
-    k = int(pool[int(rng.integers(len(pool)))])
-    s0, step = k >> 1, (1 if k & 1 == 0 else w)
-    return [s0 + d * step for d in range(length)]
+    return pool
 
 
 def low(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
@@ -199,41 +224,21 @@ def high(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
     return out, {"lengths": lengths}
 
 
-def mixed_pairs(n: int) -> list[tuple[int, int]]:
-    """Admissible (k_s, k_m): 0 <= k_s, k_m <= ceil(N/2) and 1 <= k_s + k_m <= N."""
-    c = math.ceil(n / 2)
-    return [(a, b) for a in range(c + 1) for b in range(c + 1) if 1 <= a + b <= n]
-
-
-def mixed(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
-    """k_s single cells and k_m sticks on trajectories, m_n near-path and m_f far cells."""
-    pairs = mixed_pairs(st.n)
-    ks, km = pairs[int(rng.integers(len(pairs)))]
-    c = math.ceil(st.n / 2)
-    mn = int(rng.integers(1, c + 1))
-    mf = int(rng.integers(0, c + 1))
-    robots = _robots_with_path(st)
-    if len(robots) < ks + km:
-        raise Redraw("fewer robots with a remaining trajectory than k_s + k_m")
-    chosen = [int(r) for r in rng.choice(robots, size=ks + km, replace=False)]
-    out: set[int] = set()
-    for i in chosen[:ks]:
-        out.add(_single(st, i, rng, out))
-    for i in chosen[ks:]:
-        out.update(_stick(st, i, int(rng.integers(2, 6)), rng))
+def _near_far(st: ClaimState) -> tuple[list[int], list[int]]:
+    """The mixed category's candidate pools of a state, ascending (a draw drops the cells it
+    has claimed already): eligible cells off every trajectory with a neighbour on one, and
+    eligible wall-adjacent cells farther than rho + 1 (Manhattan) from every trajectory.
+    Made once per state: a large fleet's state is redrawn from many times."""
+    hit = st._memo.get("near_far")
+    if hit is not None:
+        return hit
     g, ok = st.grid, _eligible(st)
     on_path = st.trajectory_cells()
-    near = sorted(
+    near = [
         x
         for x in range(g.size)
-        if ok(x)
-        and x not in on_path
-        and x not in out
-        and any(nb in on_path for nb in g.neighbours[x])
-    )
-    if len(near) < mn:
-        raise Redraw("too few near-path cells")
-    out.update(int(x) for x in rng.choice(near, size=mn, replace=False))
+        if ok(x) and x not in on_path and any(nb in on_path for nb in g.neighbours[x])
+    ]
     w = g.width
     lim = st.rho + 1
     # Manhattan distance of every cell to the nearest trajectory cell, in one pass
@@ -246,7 +251,7 @@ def mixed(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
         manhattan = np.full(g.size, lim + 1, dtype=np.int64)
 
     def far_ok(x: int) -> bool:
-        if not ok(x) or x in out:
+        if not ok(x):
             return False
         cx, cy = x % w, x // w
         if len(g.neighbours[x]) == 4 and 0 < cx < w - 1 and 0 < cy < g.height - 1:
@@ -254,6 +259,53 @@ def mixed(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
         return bool(manhattan[x] > lim)
 
     far = [x for x in range(g.size) if far_ok(x)]
+    hit = st._memo["near_far"] = (near, far)
+    return hit
+
+
+def mixed_pairs(n: int) -> list[tuple[int, int]]:
+    """Admissible (k_s, k_m): 0 <= k_s, k_m <= ceil(N/2) and 1 <= k_s + k_m <= N."""
+    c = math.ceil(n / 2)
+    return [(a, b) for a in range(c + 1) for b in range(c + 1) if 1 <= a + b <= n]
+
+
+def _mixed_pair_count(n: int) -> int:
+    """``len(mixed_pairs(n))``: the (c + 1)^2 pairs but (0, 0), and (c, c) when 2c > n."""
+    c = math.ceil(n / 2)
+    return (c + 1) ** 2 - 1 - (1 if 2 * c > n else 0)
+
+
+def _mixed_pair(n: int, k: int) -> tuple[int, int]:
+    """``mixed_pairs(n)[k]`` without the list (a quarter of a million pairs at N = 1000):
+    the pairs are the grid in row order after (0, 0); the one other excluded pair, (c, c),
+    is the grid's last."""
+    if not 0 <= k < _mixed_pair_count(n):
+        raise IndexError(k)
+    a, b = divmod(k + 1, math.ceil(n / 2) + 1)
+    return a, b
+
+
+def mixed(st: ClaimState, rng: np.random.Generator) -> tuple[set[int], dict]:
+    """k_s single cells and k_m sticks on trajectories, m_n near-path and m_f far cells."""
+    ks, km = _mixed_pair(st.n, int(rng.integers(_mixed_pair_count(st.n))))
+    c = math.ceil(st.n / 2)
+    mn = int(rng.integers(1, c + 1))
+    mf = int(rng.integers(0, c + 1))
+    robots = _robots_with_path(st)
+    if len(robots) < ks + km:
+        raise Redraw("fewer robots with a remaining trajectory than k_s + k_m")
+    chosen = [int(r) for r in rng.choice(robots, size=ks + km, replace=False)]
+    out: set[int] = set()
+    for i in chosen[:ks]:
+        out.add(_single(st, i, rng, out))
+    for i in chosen[ks:]:
+        out.update(_stick(st, i, int(rng.integers(2, 6)), rng))
+    near_all, far_all = _near_far(st)
+    near = [x for x in near_all if x not in out]
+    if len(near) < mn:
+        raise Redraw("too few near-path cells")
+    out.update(int(x) for x in rng.choice(near, size=mn, replace=False))
+    far = [x for x in far_all if x not in out]
     if len(far) < mf:
         raise Redraw("too few far wall-adjacent cells")
     if mf:

@@ -540,6 +540,34 @@ class Fleet:
             at = g
         return True
 
+    def unreachable(
+        self,
+        asks: Iterable[tuple[int, tuple[int, ...]]],
+        walls: frozenset[int],
+        parked: frozenset[int] | None = None,
+    ) -> list[int]:
+        """The robots i of ``asks`` ((i, targets) pairs) for which `reachable` (i, targets,
+        ``walls``, ``parked``) is false, in order: one labelling read for all of them (VAH
+        asks it of every active robot at every step)."""
+        pk = self.parked_cells() if parked is None else parked
+        robots = self.robots
+        lab = None
+        out = []
+        for i, targets in asks:
+            if not targets:
+                continue
+            at = robots[i].pos
+            if at in pk:
+                if not self.reachable(i, targets, walls, pk):
+                    out.append(i)
+                continue
+            if lab is None:
+                lab = self.regions(self._with_parked(walls, pk))
+            r = lab[at]
+            if not r or any(lab[g] != r for g in targets):
+                out.append(i)
+        return out
+
     def plan(self, robots: list[int], fresh: Iterable[int] = ()) -> list[int]:
         """The planning service every method and the engine use (docs/semantics.md,
         "Planning"); this docstring is its contract. Returns the robots that wait

@@ -56,7 +56,7 @@ from vah.verification import (
     validate,
 )
 from vah.verification.record import json_parts_spliced
-from vah.verification.roles import Role
+from vah.verification.roles import ROLE, Role
 from vah.verification.standoffs import by_column
 from vah.world import INF
 
@@ -491,7 +491,7 @@ def build_record(
     unresolved_q = [q for q in clusters if q.cells & xt]
     pk = fleet.parked_cells()
     jobs = {i: fleet.job_waypoints(i) for i in fleet.active()}
-    cut = [i for i, job in jobs.items() if not fleet.reachable(i, job, xt, pk)]
+    cut = fleet.unreachable(jobs.items(), xt, pk)
     # the clusters whose removal restores each cut robot's route: one labelling per
     # cluster for every robot (robot by robot, more clusters than the labelling cache
     # holds missed it every time: 15 of 17 CPU s with 40 robots under Kill)
@@ -559,6 +559,10 @@ def build_record(
     for i, (r, j) in enumerate(zip(fleet.robots, fleet.jobs, strict=True)):
         plan = r.plan
         tm = traj_memo.get(i)
+        if tm is not None and tm[0] is not plan:
+            cells = tm[0].cells  # a new plan of the same cells (a rest where it waits): kept
+            if len(cells) == len(plan.cells) and cells == plan.cells:
+                tm = traj_memo[i] = (plan, *tm[1:])
         if tm is None or tm[0] is not plan:
             cells = plan.cells
             hits = [] if xt.isdisjoint(cells) else [k for k, c in enumerate(cells) if c in xt]
@@ -604,9 +608,15 @@ def build_record(
             cost, sees, by,
         )  # fmt: skip
         got = entries.get(i)
-        if got is not None and got[0] is plan and got[1] == key:
-            robots.append(got[2])
-            continue
+        if got is not None and got[1] == key:
+            if got[0] is plan:
+                robots.append(got[2])
+                continue
+            cells = got[0].cells  # the entry reads the plan's cells from k only (the key)
+            if len(cells) == len(plan.cells) and cells == plan.cells:
+                entries[i] = (plan, key, got[2])
+                robots.append(got[2])
+                continue
         info = make(
             {
                 "id": i,
@@ -912,7 +922,7 @@ class VAH:
             self.active.pop(i, None)
             self.walking.discard(i)
             fleet.lazy.discard(i)
-            if Role(a.role) == Role.VERIFY:
+            if ROLE[a.role] == Role.VERIFY:
                 # validated: a Verify names its stand-off; Cell fields are tuples (pydantic)
                 assert a.standoff is not None
                 u = g.id(a.standoff)
@@ -937,12 +947,12 @@ class VAH:
                 _, _, wps, _ = via_route(fleet, i, u, pricing=self.pricing)
                 r.purpose, r.targets = STANDOFF, wps
                 todo.append(i)
-            elif Role(a.role) == Role.HOLD:
+            elif ROLE[a.role] == Role.HOLD:
                 r.belief = TRUTH
                 r.role = Role.IDLE if r.delivered else Role.HOLD
             elif r.delivered:  # Rest, or Adapt with nothing left: rests where it stands
                 r.belief = UNRESOLVED
-                r.role = Role.REST if Role(a.role) == Role.REST else Role.IDLE
+                r.role = Role.REST if ROLE[a.role] == Role.REST else Role.IDLE
                 if need is None:  # no answer changes a job's progress
                     need = needed_stations(fleet)
                 if self.rest(fleet, i, need):
@@ -1171,7 +1181,7 @@ class VAH:
         xt = fleet.unresolved()
         jobs = fleet.active()
         pk = fleet.parked_cells()
-        blocked = [i for i in jobs if not fleet.reachable(i, fleet.job_waypoints(i), xt, pk)]
+        blocked = fleet.unreachable(((i, fleet.job_waypoints(i)) for i in jobs), xt, pk)
         if jobs and not blocked:
             return []
         idle = [i for i, r in enumerate(fleet.robots) if r.purpose == IDLE and i not in self.active]
@@ -1188,7 +1198,7 @@ class VAH:
         self.close_done.add(key)
         fleet.log("E3", robots=upd, blocked=blocked)
         answer = self._call_on(fleet, "E3", upd, targets)
-        if not any(Role(a.role) == Role.VERIFY for a in answer.assignments) and not self.active:
+        if not any(ROLE[a.role] == Role.VERIFY for a in answer.assignments) and not self.active:
             self.exhausted = True
         return self.apply(fleet, answer)
 

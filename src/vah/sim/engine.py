@@ -93,13 +93,18 @@ def _guarded_moves(fleet: Fleet) -> tuple[list[int], dict[int, str]]:
         cells, k = plan.cells, t1 - plan.t0
         want.append(cells[0] if k <= 0 else cells[-1] if k >= len(cells) else cells[k])
     why: dict[int, str] = {}
+    nbs = grid.neighbours
+    # `Fleet.guard_blocked` can hold only on a claimed or real cell (every belief's walls
+    # lie in X and the real cells): the others are not asked
+    X, Xt, real, kr = fleet.X, fleet.Xt, fleet.real, fleet.known_real
+    movers = []
     for i, nx in enumerate(want):
         c = pos[i]
         if nx == c:
             continue
-        if nx not in grid.neighbours[c]:
+        if nx not in nbs[c]:
             why[i] = "not a 4-connected move"
-        elif fleet.guard_blocked(i, nx):
+        elif (nx in X or nx in Xt or nx in real or nx in kr) and fleet.guard_blocked(i, nx):
             if nx in fleet.Xt and (fleet.guard_claims or nx not in fleet.real):
                 why[i] = "unresolved claimed cell"
             elif nx in fleet.real and nx not in fleet.walls(i):
@@ -108,6 +113,8 @@ def _guarded_moves(fleet: Fleet) -> tuple[list[int], dict[int, str]]:
                 why[i] = "blocked in its belief"
         if i in why:
             want[i] = c
+        else:
+            movers.append(i)
     at = {c: i for i, c in enumerate(pos)}
     while True:
         bad: set[int] = set()
@@ -122,7 +129,8 @@ def _guarded_moves(fleet: Fleet) -> tuple[list[int], dict[int, str]]:
                 for k in (i, j):
                     if want[k] != pos[k]:
                         bad.add(k)
-        for i in [i for i, (nx, c) in enumerate(zip(want, pos, strict=True)) if nx != c]:
+        movers = [i for i in movers if want[i] != pos[i]]  # ascending, as a scan of all
+        for i in movers:
             j = at.get(want[i])
             if j is not None and j != i and want[j] == pos[i]:
                 bad.update((i, j))  # a swap

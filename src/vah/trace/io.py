@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 from typing import Any, TypeGuard
 
+from vah import native
 from vah.errors import TraceError, short_repr
 from vah.files import limit, loads_json, read_text
 from vah.files import write_text_atomic as _write_text_atomic
@@ -34,7 +35,17 @@ REQUIRED = (
 )
 
 
+_native: Any = native.load("vah.verification._dump")
+
+
 def dumps(trace: dict) -> str:
+    """The trace file's text: compact JSON with sorted keys. The compiled writer gives the
+    same text (a 1000-robot trace: about 60 MB, 5 CPU s through json); json writes what
+    it declines (a value of another type) and raises json's errors."""
+    if _native is not None:
+        out = _native.sorted_json(trace)
+        if out is not None:
+            return out
     return json.dumps(trace, separators=(",", ":"), sort_keys=True)
 
 

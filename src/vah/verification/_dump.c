@@ -20,6 +20,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <stdint.h>
+#include <math.h>
 #include <string.h>
 
 /* the output, written into a bytes object grown in place (no copy at the end) */
@@ -301,10 +302,193 @@ done:
     return out;
 }
 
+
+/* ---- json.dumps(obj, separators=(",", ":"), sort_keys=True), compiled (trace files) ----
+
+   sorted_json(obj) -> str or None: the same text as that call (ensure_ascii, allow_nan:
+   the json module's defaults) for None, bools, ints within 64 bits, floats, strs, lists,
+   tuples and dicts whose keys are all strs or all ints (and the subclasses of these,
+   written as json writes them: an int or str enum by its value). None for anything else
+   (a deeper nesting than 200, another key or value type): the caller then runs json,
+   which gives its result or its error. A 1000-robot trace is about 60 MB of JSON. */
+
+static const char HEX[] = "0123456789abcdef";
+
+/* json's ascii_escape_unicode: printable ASCII but '"' and '\\' as they are, short
+   escapes for \b \f \n \r \t, the rest as \uXXXX (lower-case hex, surrogate pairs) */
+static int put_jstr(Out *o, PyObject *v) {
+    Py_ssize_t n = PyUnicode_GET_LENGTH(v);
+    int kind = PyUnicode_KIND(v);
+    const void *data = PyUnicode_DATA(v);
+    if (grow(o, n + 2) < 0) return -1;
+    o->buf[o->len++] = '"';
+    for (Py_ssize_t i = 0; i < n; i++) {
+        Py_UCS4 c = PyUnicode_READ(kind, data, i);
+        if (c >= ' ' && c <= '~' && c != '\\' && c != '"') {
+            if (grow(o, 2) < 0) return -1;
+            o->buf[o->len++] = (char)c;
+            continue;
+        }
+        if (grow(o, 13) < 0) return -1;
+        char *b = o->buf + o->len;
+        int k = 0;
+        b[k++] = '\\';
+        switch (c) {
+        case '\\': b[k++] = '\\'; break;
+        case '"': b[k++] = '"'; break;
+        case '\b': b[k++] = 'b'; break;
+        case '\f': b[k++] = 'f'; break;
+        case '\n': b[k++] = 'n'; break;
+        case '\r': b[k++] = 'r'; break;
+        case '\t': b[k++] = 't'; break;
+        default:
+            if (c >= 0x10000) {
+                Py_UCS4 hi = Py_UNICODE_HIGH_SURROGATE(c);
+                b[k++] = 'u';
+                b[k++] = HEX[(hi >> 12) & 0xf], b[k++] = HEX[(hi >> 8) & 0xf];
+                b[k++] = HEX[(hi >> 4) & 0xf], b[k++] = HEX[hi & 0xf];
+                c = Py_UNICODE_LOW_SURROGATE(c);
+                b[k++] = '\\';
+            }
+            b[k++] = 'u';
+            b[k++] = HEX[(c >> 12) & 0xf], b[k++] = HEX[(c >> 8) & 0xf];
+            b[k++] = HEX[(c >> 4) & 0xf], b[k++] = HEX[c & 0xf];
+        }
+        o->len += k;
+    }
+    if (grow(o, 1) < 0) return -1;
+    o->buf[o->len++] = '"';
+    return 1;
+}
+
+/* an int (or int subclass: int.__repr__, as json) within 64 bits; 0 when outside */
+static int put_anyint(Out *o, PyObject *v, int quoted) {
+    int overflow = 0;
+    long long x = PyLong_AsLongLongAndOverflow(v, &overflow);
+    if (overflow) return 0;
+    if (x == -1 && PyErr_Occurred()) return -1;
+    char tmp[24];
+    int k = 24;
+    unsigned long long u = x < 0 ? 0ULL - (unsigned long long)x : (unsigned long long)x;
+    do {
+        tmp[--k] = (char)('0' + u % 10);
+        u /= 10;
+    } while (u);
+    if (x < 0) tmp[--k] = '-';
+    if (grow(o, 26) < 0) return -1;
+    if (quoted) o->buf[o->len++] = '"';
+    memcpy(o->buf + o->len, tmp + k, (size_t)(24 - k));
+    o->len += 24 - k;
+    if (quoted) o->buf[o->len++] = '"';
+    return 1;
+}
+
+/* json's float: float.__repr__, or NaN / Infinity / -Infinity */
+static int put_float(Out *o, PyObject *v) {
+    double d = PyFloat_AS_DOUBLE(v);
+    if (!isfinite(d)) {
+        const char *s = isnan(d) ? "NaN" : d > 0 ? "Infinity" : "-Infinity";
+        return put(o, s, (Py_ssize_t)strlen(s)) < 0 ? -1 : 1;
+    }
+    PyObject *r = PyFloat_Type.tp_repr(v);
+    if (!r) return -1;
+    Py_ssize_t n;
+    const char *s = PyUnicode_AsUTF8AndSize(r, &n);
+    int out = !s ? -1 : put(o, s, n) < 0 ? -1 : 1;
+    Py_DECREF(r);
+    return out;
+}
+
+static int put_sorted(Out *o, PyObject *v, int depth);
+
+/* a dict's items by sorted key (json's sort_keys); 0 when a key is neither a str nor an
+   int, or the keys do not sort (mixed kinds: json raises then) */
+static int put_sorted_dict(Out *o, PyObject *v, int depth) {
+    if (PyDict_GET_SIZE(v) == 0) return put(o, "{}", 2) < 0 ? -1 : 1;
+    PyObject *keys = PyDict_Keys(v);
+    if (!keys) return -1;
+    int r = 1;
+    Py_ssize_t n = PyList_GET_SIZE(keys);
+    for (Py_ssize_t i = 0; i < n && r > 0; i++) {
+        PyObject *k = PyList_GET_ITEM(keys, i);
+        if (PyBool_Check(k) || !(PyUnicode_Check(k) || PyLong_Check(k))) r = 0;
+    }
+    if (r > 0 && PyList_Sort(keys) < 0) {
+        if (PyErr_ExceptionMatches(PyExc_TypeError)) {
+            PyErr_Clear();
+            r = 0;
+        } else {
+            r = -1;
+        }
+    }
+    if (r > 0 && put(o, "{", 1) < 0) r = -1;
+    for (Py_ssize_t i = 0; i < n && r > 0; i++) {
+        PyObject *k = PyList_GET_ITEM(keys, i);
+        if (i && put(o, ",", 1) < 0) {
+            r = -1;
+            break;
+        }
+        r = PyUnicode_Check(k) ? put_jstr(o, k) : put_anyint(o, k, 1);
+        if (r <= 0) break;
+        if (put(o, ":", 1) < 0) {
+            r = -1;
+            break;
+        }
+        PyObject *x = PyDict_GetItemWithError(v, k); /* borrowed */
+        if (!x) {
+            if (!PyErr_Occurred()) r = 0; /* (changed while written) */
+            else r = -1;
+            break;
+        }
+        Py_INCREF(x);
+        r = put_sorted(o, x, depth + 1);
+        Py_DECREF(x);
+    }
+    Py_DECREF(keys);
+    return r > 0 ? (put(o, "}", 1) < 0 ? -1 : 1) : r;
+}
+
+static int put_sorted(Out *o, PyObject *v, int depth) {
+    if (depth > 200) return 0;
+    if (v == Py_None) return put(o, "null", 4) < 0 ? -1 : 1;
+    if (v == Py_True) return put(o, "true", 4) < 0 ? -1 : 1;
+    if (v == Py_False) return put(o, "false", 5) < 0 ? -1 : 1;
+    if (PyUnicode_Check(v)) return put_jstr(o, v);
+    if (PyLong_Check(v)) return put_anyint(o, v, 0);
+    if (PyFloat_Check(v)) return put_float(o, v);
+    /* exact containers only: json reads a subclass's items through its methods */
+    if (PyList_CheckExact(v) || PyTuple_CheckExact(v)) {
+        if (put(o, "[", 1) < 0) return -1;
+        /* by index, as json (a list cannot shrink under us: nothing here runs Python) */
+        for (Py_ssize_t i = 0; i < PySequence_Fast_GET_SIZE(v); i++) {
+            if (i && put(o, ",", 1) < 0) return -1;
+            PyObject *x = PySequence_Fast_GET_ITEM(v, i);
+            Py_INCREF(x);
+            int r = put_sorted(o, x, depth + 1);
+            Py_DECREF(x);
+            if (r <= 0) return r;
+        }
+        return put(o, "]", 1) < 0 ? -1 : 1;
+    }
+    if (PyDict_CheckExact(v)) return put_sorted_dict(o, v, depth);
+    return 0;
+}
+
+static PyObject *sorted_json(PyObject *self, PyObject *obj) {
+    (void)self;
+    Out o = {NULL, NULL, 0, 0};
+    PyObject *b = finish(&o, put_sorted(&o, obj, 0));
+    if (!b || b == Py_None) return b;
+    PyObject *s = PyUnicode_DecodeASCII(PyBytes_AS_STRING(b), PyBytes_GET_SIZE(b), NULL);
+    Py_DECREF(b);
+    return s;
+}
+
 static PyMethodDef methods[] = {
     {"dumps", dumps, METH_O, "Compact JSON bytes of ints, lists, tuples, int-keyed dicts."},
     {"rows", rows, METH_VARARGS, "The JSON list of models from their field dicts."},
     {"by_column", by_column, METH_VARARGS, "standoffs.by_column's loop over 2-D buffers."},
+    {"sorted_json", sorted_json, METH_O, "json.dumps(obj, separators=(',', ':'), sort_keys=True)."},
     {NULL, NULL, 0, NULL},
 };
 

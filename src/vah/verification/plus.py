@@ -40,7 +40,7 @@ from pydantic import Field
 
 from vah.verification.deterministic import DeterministicVerifier
 from vah.verification.record import Assignment, RobotInfo, StandoffInfo, VAnswer, VInput
-from vah.verification.roles import Role
+from vah.verification.roles import ROLE, Role
 from vah.verification.validate import Violation, validate
 
 #: VAH's codes that vah-plus replaces by its own per-cluster rules
@@ -105,7 +105,7 @@ def watch_times(record: VInput, answer: VAnswer) -> dict[tuple, int]:
             for c in r.watch:
                 out[tuple(c)] = min(out.get(tuple(c), 10**9), 0 if r.standoff is None else _eta(r))
     for a in answer.assignments:
-        if Role(a.role) != Role.VERIFY or a.standoff is None:
+        if ROLE[a.role] != Role.VERIFY or a.standoff is None:
             continue
         s = so.get(tuple(a.standoff))
         if s is None or a.robot not in s.reach:
@@ -157,7 +157,7 @@ def validate_plus(record: VInput, answer: VAnswer) -> list[Violation]:
                     "a verifier whose watch resolved resumes as Adapt or Hold",
                 )
             )
-        if Role(a.role) == Role.HOLD and not hold_ok(r, wt):
+        if ROLE[a.role] == Role.HOLD and not hold_ok(r, wt):
             assert r.K is not None  # hold_ok is true without a K
             v.append(
                 Violation(
@@ -169,7 +169,7 @@ def validate_plus(record: VInput, answer: VAnswer) -> list[Violation]:
             )
     if record.event in ("initial", "real"):
         verifiers = [
-            a for a in answer.assignments if Role(a.role) == Role.VERIFY and a.robot in upd
+            a for a in answer.assignments if ROLE[a.role] == Role.VERIFY and a.robot in upd
         ]
         # a PlusInput's event may be "real" too (record types VInput's narrower events)
         if str(record.event) == "real":

@@ -22,3 +22,8 @@ class Role(StrEnum):
     WAIT = "Wait"  # Verify-Min / Verify-All: waits for the verifiers
     IDLE = "Idle"  # delivered, parked
     RESUME = "Resume"  # Verify-Min / Verify-All: goes on after verification
+
+
+# a role's member from its value (an answer's ``role``, a Literal string): a dict read,
+# where Role(value) is an enum call (a close answer has a role for every idle robot)
+ROLE: dict[str, Role] = {r.value: r for r in Role}

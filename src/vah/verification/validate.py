@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vah.verification.record import VAnswer, VInput
-from vah.verification.roles import Role
+from vah.verification.roles import ROLE, Role
 
 
 @dataclass(frozen=True)
@@ -36,7 +36,7 @@ def travel_time(record: VInput, answer: VAnswer) -> int:
     so = {tuple(s.cell): s for s in record.standoffs}
     T = 0
     for a in answer.assignments:
-        if Role(a.role) == Role.VERIFY and a.standoff is not None:
+        if ROLE[a.role] == Role.VERIFY and a.standoff is not None:
             s = so.get(tuple(a.standoff))
             if s is not None and a.robot in s.reach:
                 T = max(T, s.travel(a.robot))
@@ -68,17 +68,17 @@ def validate(record: VInput, answer: VAnswer) -> list[Violation]:
         if a.robot not in upd:
             continue
         r = robots[a.robot]
-        if Role(a.role) == Role.REST and not close:
+        if ROLE[a.role] == Role.REST and not close:
             v.append(
                 Violation(
                     "rest_outside_close", a.robot, "Rest is available only at the close event"
                 )
             )
-        if Role(a.role) == Role.REST and not r.delivered:
+        if ROLE[a.role] == Role.REST and not r.delivered:
             v.append(
                 Violation("job_robot_rest", a.robot, "a robot with an undelivered job cannot Rest")
             )
-        if Role(a.role) != Role.VERIFY:
+        if ROLE[a.role] != Role.VERIFY:
             if a.standoff is not None or a.watch:
                 v.append(
                     Violation(
@@ -143,7 +143,7 @@ def validate(record: VInput, answer: VAnswer) -> list[Violation]:
         _initial_rules(record, answer, verifiers, watched, v)
     elif record.event == "E1":
         for a in answer.assignments:
-            if a.robot in upd and Role(a.role) != Role.ADAPT:
+            if a.robot in upd and ROLE[a.role] != Role.ADAPT:
                 v.append(
                     Violation(
                         "e1_not_adapt", a.robot, "a verifier whose watch resolved resumes as Adapt"
@@ -228,7 +228,7 @@ def _initial_rules(
         if r.delivered:
             continue
         K = r.K
-        if Role(a.role) == Role.HOLD:
+        if ROLE[a.role] == Role.HOLD:
             if K is not None and K <= T:
                 v.append(
                     Violation(
