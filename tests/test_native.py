@@ -31,12 +31,21 @@ def test_the_compiled_loops_are_built_where_a_compiler_is():
     import shutil
 
     import vah.planning.reservations as res
+    import vah.sim.engine as engine
+    import vah.trace.io as trace_io
     import vah.verification.record as record_mod
     import vah.world.grid as grid_mod
 
-    mods = (astar._native, res._native, grid_mod._native, record_mod._native)
+    mods = (
+        astar._native,
+        res._native,
+        grid_mod._native,
+        record_mod._native,
+        engine._native,
+        trace_io._native,
+    )
     if os.environ.get("VAH_NATIVE", "1") == "0":
-        assert mods == (None, None, None, None)
+        assert mods == (None,) * len(mods)
     elif any(shutil.which(cc) for cc in ("cc", "gcc", "clang")):
         assert None not in mods, "a compiled module (setup.py) was not built"
 
@@ -309,3 +318,101 @@ def test_the_compiled_prefix_walk_and_free_along_answer_as_the_python_loops(case
     finally:
         res._native = old
     assert tab.free_along(tr) == want_free
+
+
+def test_the_compiled_guard_stops_the_robots_the_python_one_stops(monkeypatch):
+    """`_guarded_moves` with the compiled loops (`vah.sim._step`) and without: the same
+    cells and reasons, on random plans that cross claimed and real cells, skip cells
+    (not 4-connected), collide and swap."""
+    import random
+
+    import vah.sim.engine as engine
+    from vah.runner.scenario import get_layout, get_scenario, new_fleet
+
+    if engine._native is None:
+        pytest.skip("vah.sim._step is not built")
+    sc = get_scenario(get_layout(None, 20), 20)
+    fleet = new_fleet(sc, 5)
+    g = fleet.grid
+    rng = random.Random(1)
+    free = g.free_ids()
+    seen = {"conflict": 0, "not a 4-connected move": 0, "unresolved claimed cell": 0}
+    for trial in range(200):
+        cells = rng.sample(free, len(fleet.robots))
+        for r, c in zip(fleet.robots, cells, strict=True):
+            r.pos = c
+        for r in fleet.robots:
+            # next cells: a neighbour, a neighbour's neighbour (a jump), or a robot's cell
+            c = r.pos
+            pick = rng.random()
+            if pick < 0.5:
+                nx = rng.choice(g.neighbours[c] or (c,))
+            elif pick < 0.6:
+                nx = rng.choice(free)
+            elif pick < 0.8:
+                nx = rng.choice(cells)
+            else:
+                nx = c
+            r.plan = Trajectory(fleet.t - rng.randint(0, 3), (c,) * rng.randint(0, 3) + (nx,) * 2)
+            r.plan = Trajectory(fleet.t, (c, nx)) if rng.random() < 0.7 else r.plan
+        X = frozenset(rng.sample(free, 30))
+        fleet.X, fleet.Xt = X, set(list(X)[:20])
+        fleet.real = frozenset(list(X)[25:]) if trial % 2 else frozenset()
+        fleet.known_real = frozenset(list(X)[28:]) if trial % 4 == 1 else frozenset()
+        fleet._xt_frozen = None
+        compiled = engine._guarded_moves(fleet)
+        monkeypatch.setattr(engine, "_native", None)
+        python = engine._guarded_moves(fleet)
+        monkeypatch.undo()
+        assert compiled[0] == python[0]
+        assert compiled[1] == python[1]
+        for y in compiled[1].values():
+            if y in seen:
+                seen[y] += 1
+    assert all(seen.values()), seen  # every kind of stop was met
+
+
+def test_settle_leaves_no_conflict_and_checks_its_input():
+    from vah.sim import engine
+
+    if engine._native is None:
+        pytest.skip("vah.sim._step is not built")
+    settle = engine._native.settle
+    want, pos = [1, 0, 5, 5, 7], [0, 1, 4, 6, 7]  # a swap, two onto 5, one waiting
+    assert settle(want, pos, 8) == [0, 1, 2, 3]
+    assert want == pos
+    want = [2, 2]
+    assert settle(want, [1, 3], 4) == [0, 1] and want == [1, 3]
+    with pytest.raises(ValueError):
+        settle([9], [0], 4)
+    with pytest.raises(ValueError):
+        settle([0, 1], [0], 4)
+    assert settle([1, 2], [0, 1], 4) == []  # a follower is no conflict (the leader moves on)
+
+
+def test_the_recorders_columns_are_the_python_ones(monkeypatch):
+    import vah.sim.record as record
+    from vah.runner.scenario import get_layout, get_scenario, new_fleet
+    from vah.verification.roles import Role
+
+    if record._native is None:
+        pytest.skip("vah.sim._step is not built")
+    sc = get_scenario(get_layout(None, 12), 12)
+    fleet = new_fleet(sc, 7)
+    rec = record.Recorder(fleet)
+    steps = [rec.record(fleet)]
+    fleet.robots[3].role, fleet.robots[5].standoff = Role.VERIFY, fleet.robots[0].pos
+    fleet.Xt = {fleet.robots[1].pos, 17}
+    steps.append(rec.record(fleet))
+    monkeypatch.setattr(record, "_native", None)
+    rec2 = record.Recorder(fleet)
+    fleet.robots[3].role, fleet.robots[5].standoff = None, None
+    fleet.Xt = set()
+    want = [rec2.record(fleet)]
+    fleet.robots[3].role, fleet.robots[5].standoff = Role.VERIFY, fleet.robots[0].pos
+    fleet.Xt = {fleet.robots[1].pos, 17}
+    want.append(rec2.record(fleet))
+    assert steps == want
+    assert steps[0]["roles"] is None and steps[1]["roles"][3] == Role.VERIFY
+    assert steps[1]["standoffs"][5] == list(fleet.grid.cell(fleet.robots[0].pos))
+    assert steps[1]["unresolved"] and not steps[0]["unresolved"]

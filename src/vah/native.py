@@ -1,5 +1,5 @@
 """The compiled hot loops (``setup.py``: ``vah.planning._sipp``, ``vah.world._grid``,
-``vah.verification._dump``).
+``vah.verification._dump``, ``vah.sim._step``).
 
 Each returns exactly what the Python code it stands in for returns (tests compare
 them), only faster. `load` gives None when ``VAH_NATIVE=0`` is set in the environment

@@ -15,12 +15,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
+from vah import native
 from vah.claims.clusters import Cluster
 from vah.errors import PlanningError
 from vah.methods.base import IDLE, Controller, Fleet, StepScratch
 
 StepHook = Callable[[Fleet], object]  # what it returns is ignored
+_native: Any = native.load("vah.sim._step")
+
 REAL_OBSTACLE = "real obstacle"
 
 
@@ -83,8 +87,38 @@ def scan(fleet: Fleet) -> frozenset[int]:
     return frozenset(seen)
 
 
+def _stopped_by_guard(fleet: Fleet, i: int, c: int, nx: int) -> str | None:
+    """Why the guard keeps robot i on c instead of moving to nx (None: it may move)."""
+    if nx not in fleet.grid.neighbours[c]:
+        return "not a 4-connected move"
+    if fleet.guard_blocked(i, nx):
+        if nx in fleet.Xt and (fleet.guard_claims or nx not in fleet.real):
+            return "unresolved claimed cell"
+        if nx in fleet.real and nx not in fleet.walls(i):
+            return REAL_OBSTACLE  # truly occupied, not yet observed by it
+        return "blocked in its belief"
+    return None
+
+
 def _guarded_moves(fleet: Fleet) -> tuple[list[int], dict[int, str]]:
+    """Every robot's cell at t + 1: its plan's, unless the guard stops it (a move that is
+    not 4-connected, into a cell blocked for it, onto a cell another robot takes, or a
+    swap: it waits). Returns the cells and why each stopped robot waits."""
     t, grid, robots = fleet.t, fleet.grid, fleet.robots
+    # `Fleet.guard_blocked` can hold only on a claimed or real cell (every belief's walls
+    # lie in X and the real cells): the others are not asked
+    X, Xt, real, kr = fleet.X, fleet.Xt, fleet.real, fleet.known_real
+    why: dict[int, str] = {}
+    if _native is not None:  # the same loops in C (`_step.c`)
+        pos, want, odd = _native.plan_moves(robots, t + 1, grid.neighbours, (X, Xt, real, kr))
+        for i in odd:
+            y = _stopped_by_guard(fleet, i, pos[i], want[i])
+            if y is not None:
+                why[i] = y
+                want[i] = pos[i]
+        for k in _native.settle(want, pos, grid.size):
+            why[k] = "conflict"
+        return want, why
     pos = [r.pos for r in robots]
     want = []  # p_i's plan at t + 1 (`Trajectory.at`, inlined: every robot, every step)
     t1 = t + 1
@@ -92,29 +126,19 @@ def _guarded_moves(fleet: Fleet) -> tuple[list[int], dict[int, str]]:
         plan = r.plan
         cells, k = plan.cells, t1 - plan.t0
         want.append(cells[0] if k <= 0 else cells[-1] if k >= len(cells) else cells[k])
-    why: dict[int, str] = {}
     nbs = grid.neighbours
-    # `Fleet.guard_blocked` can hold only on a claimed or real cell (every belief's walls
-    # lie in X and the real cells): the others are not asked
-    X, Xt, real, kr = fleet.X, fleet.Xt, fleet.real, fleet.known_real
     movers = []
     for i, nx in enumerate(want):
         c = pos[i]
         if nx == c:
             continue
-        if nx not in nbs[c]:
-            why[i] = "not a 4-connected move"
-        elif (nx in X or nx in Xt or nx in real or nx in kr) and fleet.guard_blocked(i, nx):
-            if nx in fleet.Xt and (fleet.guard_claims or nx not in fleet.real):
-                why[i] = "unresolved claimed cell"
-            elif nx in fleet.real and nx not in fleet.walls(i):
-                why[i] = REAL_OBSTACLE  # truly occupied, not yet observed by it
-            else:
-                why[i] = "blocked in its belief"
-        if i in why:
-            want[i] = c
-        else:
-            movers.append(i)
+        if nx not in nbs[c] or nx in X or nx in Xt or nx in real or nx in kr:
+            y = _stopped_by_guard(fleet, i, c, nx)
+            if y is not None:
+                why[i] = y
+                want[i] = c
+                continue
+        movers.append(i)
     at = {c: i for i, c in enumerate(pos)}
     while True:
         bad: set[int] = set()

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+from typing import Any
+
+from vah import native
 from vah.methods.base import Fleet
+
+_native: Any = native.load("vah.sim._step")
 
 
 class Recorder:
@@ -11,24 +16,34 @@ class Recorder:
         self.xy = [[c % g.width, c // g.width] for c in range(g.size)]
         self.steps: list[dict] = []
         self.plans = plans
+        self._xt: tuple[frozenset[int], list[list[int]]] | None = None
 
     def record(self, fleet: Fleet, all_plans: bool = False) -> dict:
         """The trace step of ``fleet`` now: its robots' state and the step's scratch (events,
         and the plans of the robots whose plan changed, or of every robot)."""
         xy = self.xy
         rs = fleet.robots
-        roles = [r.role for r in rs]
-        standoffs = [r.standoff for r in rs]
+        if _native is not None:  # the same lists from C (`vah.sim._step`)
+            positions, carrying, delivered, roles, sos = _native.columns(rs, xy)
+        else:
+            positions = [xy[r.pos] for r in rs]
+            carrying = [r.carrying for r in rs]
+            delivered = [r.delivered for r in rs]
+            roles = [r.role for r in rs]
+            roles = roles if any(r is not None for r in roles) else None
+            sos = [xy[r.standoff] if r.standoff is not None else None for r in rs]
+            sos = sos if any(s is not None for s in sos) else None
+        xt = fleet.unresolved()  # sorted once per X_t (it changes at scans only)
+        if self._xt is None or self._xt[0] is not xt or len(xt) != len(fleet.Xt):
+            self._xt = (xt, [xy[c] for c in sorted(fleet.Xt)])
         step = {
             "t": fleet.t,
-            "positions": [xy[r.pos] for r in rs],
-            "carrying": [r.carrying for r in rs],
-            "delivered": [r.delivered for r in rs],
-            "unresolved": [xy[c] for c in sorted(fleet.Xt)],
-            "roles": roles if any(r is not None for r in roles) else None,
-            "standoffs": [xy[s] if s is not None else None for s in standoffs]
-            if any(s is not None for s in standoffs)
-            else None,
+            "positions": positions,
+            "carrying": carrying,
+            "delivered": delivered,
+            "unresolved": list(self._xt[1]),
+            "roles": roles,
+            "standoffs": sos,
             "events": list(fleet.step.events),
         }
         if self.plans:
