@@ -416,3 +416,14 @@ def test_the_recorders_columns_are_the_python_ones(monkeypatch):
     assert steps[0]["roles"] is None and steps[1]["roles"][3] == Role.VERIFY
     assert steps[1]["standoffs"][5] == list(fleet.grid.cell(fleet.robots[0].pos))
     assert steps[1]["unresolved"] and not steps[0]["unresolved"]
+
+
+@needs_native
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.sampled_from([0, 1, 7, 300, 300, 2**70, 2**70 + 1]), max_size=30))
+def test_the_compiled_move_count_is_trajectory_moves(cells):
+    from operator import ne
+
+    tr = Trajectory(0, tuple(cells) or (0,))
+    c = tr.cells
+    assert astar._native.count_moves(c) == sum(map(ne, c, c[1:])) == tr.moves()

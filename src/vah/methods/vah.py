@@ -170,8 +170,7 @@ class Routes:
     def trusted_moves(self, i: int) -> int:
         m = self._moves.get(i)
         if m is None:  # once per robot and record, not per (robot, stand-off) pair
-            f = self.fleet
-            m = self._moves[i] = f.robots[i].plan.suffix(f.t).moves()
+            m = self._moves[i] = self.fleet.moves_left(i)  # plan.suffix(t).moves()
         return m
 
     def adapt_cost(self, i: int) -> int | None:

@@ -1035,6 +1035,35 @@ static PyObject *free_along(PyObject *self, PyObject *args) {
     Py_RETURN_FALSE;
 }
 
+/* count_moves(cells) -> int: Trajectory.moves, the steps of a tuple that change cell
+   (sum(map(ne, c, c[1:])); ints compared by value, anything else by !=) */
+static PyObject *count_moves(PyObject *self, PyObject *cells) {
+    (void)self;
+    if (!PyTuple_Check(cells)) {
+        PyErr_SetString(PyExc_TypeError, "count_moves: cells must be a tuple");
+        return NULL;
+    }
+    Py_ssize_t n = PyTuple_GET_SIZE(cells), m = 0;
+    for (Py_ssize_t i = 1; i < n; i++) {
+        PyObject *a = PyTuple_GET_ITEM(cells, i - 1), *b = PyTuple_GET_ITEM(cells, i);
+        if (a == b) continue;
+        if (PyLong_CheckExact(a) && PyLong_CheckExact(b)) {
+            int ov_a = 0, ov_b = 0;
+            long long x = PyLong_AsLongLongAndOverflow(a, &ov_a);
+            long long y = PyLong_AsLongLongAndOverflow(b, &ov_b);
+            if (!ov_a && !ov_b) {
+                if (x != y) m++;
+                continue;
+            }
+            PyErr_Clear();
+        }
+        int ne = PyObject_RichCompareBool(a, b, Py_NE);
+        if (ne < 0) return NULL;
+        m += ne;
+    }
+    return PyLong_FromSsize_t(m);
+}
+
 static PyMethodDef methods[] = {
     {"search", search, METH_VARARGS, "The safe-interval search loop of plan_path."},
     {"reserve_cells", reserve_cells, METH_VARARGS, "The per-cell loop of reserve."},
@@ -1044,6 +1073,7 @@ static PyMethodDef methods[] = {
     {"descend", descend, METH_VARARGS, "astar._static_path, compiled."},
     {"prefix", prefix, METH_VARARGS, "keep_prefix's walk along its reference, compiled."},
     {"free_along", free_along, METH_VARARGS, "ReservationTable.free_along, compiled."},
+    {"count_moves", count_moves, METH_O, "Trajectory.moves, compiled."},
     {NULL, NULL, 0, NULL},
 };
 

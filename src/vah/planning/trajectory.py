@@ -4,6 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from operator import ne
+from typing import Any
+
+from vah import native
+
+_native: Any = native.load("vah.planning._sipp")
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,6 +47,8 @@ class Trajectory:
         return Trajectory(t, self.cells[k:])
 
     def moves(self) -> int:
+        if _native is not None:  # the same count in C (the planner asks it of every replan)
+            return int(_native.count_moves(self.cells))
         c = self.cells
         return sum(map(ne, c, c[1:]))  # steps that change cell (True counts 1)
 

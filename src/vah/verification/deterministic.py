@@ -304,6 +304,16 @@ class DeterministicVerifier:
                 for r in robots
             ]
         )
+        # forced(r, T, watched) is positive only for the robots of ``owed``, where it is
+        # their value once K_r <= T or their first unresolved cell is unwatched: each
+        # answer's score sums those, not forced() over every robot
+        owed = []
+        for r in robots:
+            v = forced(r, 1 << 60, frozenset())
+            if v:
+                ri = info[r]
+                assert ri.K is not None  # (forced is 0 without one)
+                owed.append((r, ri.K, tuple(ri.trajectory[ri.K]), v))
         scored: set[tuple] = set()
         part = np.zeros((len(tasks), len(robots)))  # c of each available pair
         avail = np.zeros((len(tasks), len(robots)), dtype=bool)
@@ -330,7 +340,9 @@ class DeterministicVerifier:
             watched = frozenset().union(*(tasks[a][2] for a in got)) if got else frozenset()
             t_act = max((so[u].travel(r) for r, u in got.values()), default=0)
             total = sum(so[u].cost(r) for r, u in got.values())
-            total += sum(forced(r, t_act, watched) for r in robots if r not in verifiers)
+            total += sum(
+                v for r, k, c, v in owed if r not in verifiers and (k <= t_act or c not in watched)
+            )
             key = (-len(got), total, t_act)
             if best_key is None or key < best_key:
                 best_key, best_got = key, got
