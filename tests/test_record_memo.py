@@ -69,8 +69,10 @@ def test_every_record_equals_one_built_without_the_memo(
             raw = rec.model_dump_json().encode()
             made = fleet._record_memo["trajectory_json"]
             assert made[0] is rec and dump_json_spliced(rec, made[1]) == raw  # the fast path
-            if record_mod._native is not None:  # robots from C
+            if record_mod._native is not None:  # robots, scans, claim and clusters from C
                 assert record_mod._robots_json(rec.robots, made[1]) is not None
+                assert record_mod._scans_json(rec.scans) is not None
+                assert record_mod._head_json(rec) is not None
             if record_mod._native is not None and rec.standoffs:  # stand-offs from C
                 so = record_mod._standoffs_json(rec.standoffs)
                 assert so is not None and b',"standoffs":' + so + b',"update":[' in raw

@@ -8,6 +8,7 @@ module's prompt. It never contains the operator's message. Cells are [x, y].
 from __future__ import annotations
 
 import json
+from operator import attrgetter
 from typing import Any, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -204,6 +205,9 @@ _ROBOT_KINDS = bytes(
 _ROBOT_KEYS = _keys(_ROBOT_NAMES)
 
 
+_DICT = attrgetter("__dict__")  # a model's field dict (the encoder reads it)
+
+
 def _rows_json(
     model: type[_Frozen],
     items: list[Any],
@@ -219,11 +223,9 @@ def _rows_json(
     its dict: the encoder checks each), or a value it does not write as pydantic does."""
     if _native is None or tuple(model.model_fields) != names:
         return None
-    if not all(type(x) is model for x in items):
+    if not set(map(type, items)) <= {model}:
         return None
-    out: bytes | None = _native.rows(
-        [x.__dict__ for x in items], names, kinds, keys, slot, given or []
-    )
+    out: bytes | None = _native.rows(list(map(_DICT, items)), names, kinds, keys, slot, given or [])
     return out
 
 
@@ -232,6 +234,33 @@ def _standoffs_json(standoffs: list[StandoffInfo]) -> bytes | None:
     arrival, detour, excess per stand-off) are most of a large record's bytes."""
     kinds = b"j" * len(_STANDOFF_NAMES)
     return _rows_json(StandoffInfo, standoffs, _STANDOFF_NAMES, kinds, _STANDOFF_KEYS)
+
+
+_SCAN_NAMES = ("robot", "position", "claimed_seen")
+_SCAN_KEYS = _keys(_SCAN_NAMES)
+_STANDOFFS_KEY = b',"standoffs":['  # VInput's field after scans
+
+
+_CLUSTER_NAMES = ("id", "impact", "cells", "unresolved")
+_CLUSTER_KEYS = _keys(_CLUSTER_NAMES)
+
+
+def _head_json(record: VInput) -> list[bytes] | None:
+    """The JSON of the record's claim, observed and clusters fields (each key and value),
+    from the compiled encoder, or None (V's records repeat X in all three)."""
+    if _native is None:
+        return None
+    cj = _native.dumps(record.claim)
+    oj = _native.dumps(record.observed)
+    qj = _rows_json(ClusterInfo, record.clusters, _CLUSTER_NAMES, b"jjjj", _CLUSTER_KEYS)
+    if cj is None or oj is None or qj is None:
+        return None
+    return [b',"claim":', cj, b',"observed":', oj, b',"clusters":', qj]
+
+
+def _scans_json(scans: list[ScanInfo]) -> bytes | None:
+    """The scans' JSON (`_rows_json`): one per robot, in every record."""
+    return _rows_json(ScanInfo, scans, _SCAN_NAMES, b"jjj", _SCAN_KEYS)
 
 
 def _robots_json(robots: list[RobotInfo], trajectories: list[bytes]) -> bytes | None:
@@ -254,8 +283,10 @@ def json_parts_spliced(record: VInput, trajectories: list[bytes]) -> list[bytes]
     without its robots and stand-offs and theirs: a large fleet's trace keeps only the
     SHA-256 of these bytes. ``trajectories``: each robot's ``trajectory`` as JSON (robot
     order), most of them slices of JSON made once per plan (`build_record`). Where the
-    compiled encoder is built, it writes the robots (`_robots_json`, inserted before
-    VInput's ``scans`` key) and the stand-offs (`_standoffs_json`, before its last
+    compiled encoder is built, it writes the claim, observed and clusters fields
+    (`_head_json`), the robots (`_robots_json`) and the scans (`_scans_json`), inserted
+    in that order before the next key pydantic wrote (``standoffs`` or ``update``), and
+    the stand-offs (`_standoffs_json`, before its last
     ``update`` key: only cells, without keys, follow it). Otherwise pydantic writes
     the robots without their trajectories, and each robot's JSON has its one ``"K"``
     key right after ``trajectory`` (field order), which no other part of the record
@@ -266,11 +297,24 @@ def json_parts_spliced(record: VInput, trajectories: list[bytes]) -> list[bytes]
         return None
     so = _standoffs_json(record.standoffs)
     rj = _robots_json(record.robots, trajectories)
+    sj = _scans_json(record.scans) if rj is not None else None
     exclude: dict[str, Any] = {"robots": True} if rj is not None else dict(_NO_TRAJECTORY)
+    hj = _head_json(record) if sj is not None else None
+    if sj is not None:
+        exclude["scans"] = True
+    if hj is not None:
+        exclude.update(claim=True, observed=True, clusters=True)
     if so is not None:
         exclude["standoffs"] = True
     head = record.model_dump_json(exclude=exclude).encode()
-    if rj is not None:
+    out: list[bytes]
+    if sj is not None and rj is not None:  # robots, scans before the next field: standoffs, update
+        key = _UPDATE_KEY if so is not None else _STANDOFFS_KEY
+        at = head.find(key)
+        if at < 0 or head.count(key) != 1:
+            return None
+        out = [head[:at], *(hj or ()), b',"robots":', rj, b',"scans":', sj, head[at:]]
+    elif rj is not None:
         at = head.find(_SCANS_KEY)
         if at < 0 or head.count(_SCANS_KEY) != 1:
             return None
