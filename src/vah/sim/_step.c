@@ -53,7 +53,8 @@ static PyObject *plan_moves(PyObject *self, PyObject *args) {
         if (!t0o || !cells || !PyTuple_Check(cells) || PyTuple_GET_SIZE(cells) == 0) {
             Py_XDECREF(t0o), Py_XDECREF(cells);
             if (!PyErr_Occurred())
-                PyErr_SetString(PyExc_TypeError, "plan_moves: a plan's cells must be a tuple");
+                PyErr_SetString(PyExc_TypeError,
+                                "plan_moves: a plan's cells must be a non-empty tuple");
             goto fail;
         }
         long long t0 = PyLong_AsLongLong(t0o);

@@ -33,15 +33,15 @@ class Recorder:
             roles = roles if any(r is not None for r in roles) else None
             sos = [xy[r.standoff] if r.standoff is not None else None for r in rs]
             sos = sos if any(s is not None for s in sos) else None
-        xt = fleet.unresolved()  # sorted once per X_t (it changes at scans only)
-        if self._xt is None or self._xt[0] is not xt or len(xt) != len(fleet.Xt):
-            self._xt = (xt, [xy[c] for c in sorted(fleet.Xt)])
+        xt = self._xt  # X_t sorted once per X_t (it changes at scans only)
+        if xt is None or xt[0] != fleet.Xt:
+            xt = self._xt = (frozenset(fleet.Xt), [xy[c] for c in sorted(fleet.Xt)])
         step = {
             "t": fleet.t,
             "positions": positions,
             "carrying": carrying,
             "delivered": delivered,
-            "unresolved": list(self._xt[1]),
+            "unresolved": list(xt[1]),
             "roles": roles,
             "standoffs": sos,
             "events": list(fleet.step.events),
