@@ -20,11 +20,6 @@
 
 static PyObject *s_pos, *s_plan, *s_t0, *s_cells;
 
-static long cell_of(PyObject *v) {
-    long x = PyLong_AsLong(v);
-    return x;
-}
-
 static PyObject *plan_moves(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *robots, *nbr, *sets;
@@ -69,7 +64,7 @@ static PyObject *plan_moves(PyObject *self, PyObject *args) {
         Py_INCREF(nx);
         Py_DECREF(cells);
         PyList_SET_ITEM(want, i, nx);
-        long c = cell_of(p), x = cell_of(nx);
+        long c = PyLong_AsLong(p), x = PyLong_AsLong(nx);
         if ((c == -1 || x == -1) && PyErr_Occurred()) goto fail;
         if (x == c) continue;
         int flag = 1; /* not a 4-connected move unless x is among c's neighbours */
@@ -80,7 +75,7 @@ static PyObject *plan_moves(PyObject *self, PyObject *args) {
                 goto fail;
             }
             for (Py_ssize_t e = 0; e < PyTuple_GET_SIZE(row) && flag; e++) {
-                long y = cell_of(PyTuple_GET_ITEM(row, e));
+                long y = PyLong_AsLong(PyTuple_GET_ITEM(row, e));
                 if (y == -1 && PyErr_Occurred()) goto fail;
                 if (y == x) flag = 0;
             }
@@ -148,8 +143,8 @@ static PyObject *settle(PyObject *self, PyObject *args) {
         goto done;
     }
     for (i = 0; i < m; i++) {
-        P[i] = cell_of(PyList_GET_ITEM(pos, i));
-        W[i] = cell_of(PyList_GET_ITEM(want, i));
+        P[i] = PyLong_AsLong(PyList_GET_ITEM(pos, i));
+        W[i] = PyLong_AsLong(PyList_GET_ITEM(want, i));
         if (PyErr_Occurred()) goto done;
         if (P[i] < 0 || P[i] >= n || W[i] < 0 || W[i] >= n) {
             PyErr_SetString(PyExc_ValueError, "settle: a cell out of range");
@@ -204,11 +199,24 @@ done: /* (the scratch arrays are all -1 again on every path) */
    entry is None. */
 static PyObject *s_carrying, *s_delivered, *s_role, *s_standoff;
 
+/* xy[c] for the cell c that v holds (a new reference), or NULL with the error set;
+   releases v */
+static PyObject *xy_of(PyObject *xy, PyObject *v, const char *what) {
+    Py_ssize_t c = PyLong_AsSsize_t(v);
+    Py_DECREF(v);
+    if (c == -1 && PyErr_Occurred()) return NULL;
+    if (c < 0 || c >= PyList_GET_SIZE(xy)) {
+        PyErr_Format(PyExc_IndexError, "columns: a %s out of range", what);
+        return NULL;
+    }
+    return Py_NewRef(PyList_GET_ITEM(xy, c));
+}
+
 static PyObject *columns(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *robots, *xy;
     if (!PyArg_ParseTuple(args, "O!O!", &PyList_Type, &robots, &PyList_Type, &xy)) return NULL;
-    Py_ssize_t m = PyList_GET_SIZE(robots), nxy = PyList_GET_SIZE(xy);
+    Py_ssize_t m = PyList_GET_SIZE(robots);
     PyObject *cols[5] = {NULL, NULL, NULL, NULL, NULL};
     PyObject *names[4] = {s_pos, s_carrying, s_delivered, s_role};
     int any_role = 0, any_so = 0;
@@ -219,32 +227,14 @@ static PyObject *columns(PyObject *self, PyObject *args) {
         for (int k = 0; k < 4; k++) {
             PyObject *v = PyObject_GetAttr(r, names[k]);
             if (!v) goto fail;
-            if (k == 0) { /* xy[pos] */
-                Py_ssize_t c = PyLong_AsSsize_t(v);
-                Py_DECREF(v);
-                if (c == -1 && PyErr_Occurred()) goto fail;
-                if (c < 0 || c >= nxy) {
-                    PyErr_SetString(PyExc_IndexError, "columns: a position out of range");
-                    goto fail;
-                }
-                v = PyList_GET_ITEM(xy, c);
-                Py_INCREF(v);
-            }
+            if (k == 0 && !(v = xy_of(xy, v, "position"))) goto fail; /* xy[pos] */
             if (k == 3 && v != Py_None) any_role = 1;
             PyList_SET_ITEM(cols[k], i, v);
         }
         PyObject *so = PyObject_GetAttr(r, s_standoff);
         if (!so) goto fail;
         if (so != Py_None) {
-            Py_ssize_t c = PyLong_AsSsize_t(so);
-            Py_DECREF(so);
-            if (c == -1 && PyErr_Occurred()) goto fail;
-            if (c < 0 || c >= nxy) {
-                PyErr_SetString(PyExc_IndexError, "columns: a stand-off out of range");
-                goto fail;
-            }
-            so = PyList_GET_ITEM(xy, c);
-            Py_INCREF(so);
+            if (!(so = xy_of(xy, so, "stand-off"))) goto fail;
             any_so = 1;
         }
         PyList_SET_ITEM(cols[4], i, so);

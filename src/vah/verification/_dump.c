@@ -59,9 +59,9 @@ static int put(Out *o, const char *s, Py_ssize_t n) {
     return 0;
 }
 
-/* 1: written, 0: not an exact int in 64 bits (nothing written), -1: error */
-static int put_int(Out *o, PyObject *v, int quoted) {
-    if (!PyLong_CheckExact(v)) return 0;
+/* an int (or int subclass: int.__repr__, as json) within 64 bits, quoted or not;
+   1: written, 0: outside 64 bits (nothing written), -1: error */
+static int put_long(Out *o, PyObject *v, int quoted) {
     int overflow = 0;
     long long x = PyLong_AsLongLongAndOverflow(v, &overflow);
     if (overflow) return 0;
@@ -80,6 +80,11 @@ static int put_int(Out *o, PyObject *v, int quoted) {
     o->len += 24 - k;
     if (quoted) o->buf[o->len++] = '"';
     return 1;
+}
+
+/* 1: written, 0: not an exact int in 64 bits (nothing written), -1: error */
+static int put_int(Out *o, PyObject *v, int quoted) {
+    return PyLong_CheckExact(v) ? put_long(o, v, quoted) : 0;
 }
 
 /* 1: written, 0: unsupported value somewhere (the output is then discarded), -1: error */
@@ -361,28 +366,6 @@ static int put_jstr(Out *o, PyObject *v) {
     return 1;
 }
 
-/* an int (or int subclass: int.__repr__, as json) within 64 bits; 0 when outside */
-static int put_anyint(Out *o, PyObject *v, int quoted) {
-    int overflow = 0;
-    long long x = PyLong_AsLongLongAndOverflow(v, &overflow);
-    if (overflow) return 0;
-    if (x == -1 && PyErr_Occurred()) return -1;
-    char tmp[24];
-    int k = 24;
-    unsigned long long u = x < 0 ? 0ULL - (unsigned long long)x : (unsigned long long)x;
-    do {
-        tmp[--k] = (char)('0' + u % 10);
-        u /= 10;
-    } while (u);
-    if (x < 0) tmp[--k] = '-';
-    if (grow(o, 26) < 0) return -1;
-    if (quoted) o->buf[o->len++] = '"';
-    memcpy(o->buf + o->len, tmp + k, (size_t)(24 - k));
-    o->len += 24 - k;
-    if (quoted) o->buf[o->len++] = '"';
-    return 1;
-}
-
 /* json's float: float.__repr__, or NaN / Infinity / -Infinity */
 static int put_float(Out *o, PyObject *v) {
     double d = PyFloat_AS_DOUBLE(v);
@@ -428,7 +411,7 @@ static int put_sorted_dict(Out *o, PyObject *v, int depth) {
             r = -1;
             break;
         }
-        r = PyUnicode_Check(k) ? put_jstr(o, k) : put_anyint(o, k, 1);
+        r = PyUnicode_Check(k) ? put_jstr(o, k) : put_long(o, k, 1);
         if (r <= 0) break;
         if (put(o, ":", 1) < 0) {
             r = -1;
@@ -454,7 +437,7 @@ static int put_sorted(Out *o, PyObject *v, int depth) {
     if (v == Py_True) return put(o, "true", 4) < 0 ? -1 : 1;
     if (v == Py_False) return put(o, "false", 5) < 0 ? -1 : 1;
     if (PyUnicode_Check(v)) return put_jstr(o, v);
-    if (PyLong_Check(v)) return put_anyint(o, v, 0);
+    if (PyLong_Check(v)) return put_long(o, v, 0);
     if (PyFloat_Check(v)) return put_float(o, v);
     /* exact containers only: json reads a subclass's items through its methods */
     if (PyList_CheckExact(v) || PyTuple_CheckExact(v)) {
