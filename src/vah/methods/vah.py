@@ -464,6 +464,12 @@ def _json_from(g, cells: tuple[int, ...], pj: list, k: int) -> bytes:
     return b"[" + pj[0][pj[2] :]
 
 
+def _same_cells(a: Trajectory, b: Trajectory) -> bool:
+    """Do two plans hold the same cells (an idle robot told to rest where it waits gets a
+    new plan of its one cell)? Lengths first: most new plans differ in length."""
+    return len(a.cells) == len(b.cells) and a.cells == b.cells
+
+
 def build_record(
     fleet: Fleet,
     event: str,
@@ -558,10 +564,8 @@ def build_record(
     for i, (r, j) in enumerate(zip(fleet.robots, fleet.jobs, strict=True)):
         plan = r.plan
         tm = traj_memo.get(i)
-        if tm is not None and tm[0] is not plan:
-            cells = tm[0].cells  # a new plan of the same cells (a rest where it waits): kept
-            if len(cells) == len(plan.cells) and cells == plan.cells:
-                tm = traj_memo[i] = (plan, *tm[1:])
+        if tm is not None and tm[0] is not plan and _same_cells(tm[0], plan):
+            tm = traj_memo[i] = (plan, *tm[1:])  # a new plan of the same cells: kept
         if tm is None or tm[0] is not plan:
             cells = plan.cells
             hits = [] if xt.isdisjoint(cells) else [k for k, c in enumerate(cells) if c in xt]
@@ -611,8 +615,7 @@ def build_record(
             if got[0] is plan:
                 robots.append(got[2])
                 continue
-            cells = got[0].cells  # the entry reads the plan's cells from k only (the key)
-            if len(cells) == len(plan.cells) and cells == plan.cells:
+            if _same_cells(got[0], plan):  # the entry reads the cells from k only (the key)
                 entries[i] = (plan, key, got[2])
                 robots.append(got[2])
                 continue
