@@ -487,3 +487,42 @@ def test_a_robot_that_missed_its_pickup_is_not_on_its_trusted_trajectory():
     assert not fleet.on_trusted(i)
     fleet.t, fleet.robots[i].pos = 0, tr.cells[0]
     assert fleet.on_trusted(i)
+
+
+@pytest.mark.parametrize(
+    "args", [(12, 1, "high"), (12, 1, "low"), (20, 2, "mixed"), (20, 3, "high")]
+)
+def test_a_lazy_replan_known_to_be_kept_skips_keep_prefix_and_changes_nothing(args, monkeypatch):
+    # `_one_at_a_time` keeps a lazy robot's trajectory without keep_prefix's probes when
+    # it follows gamma_i up to gamma_i's first wall: the same trace as with the probes
+    import vah.methods.base as base
+
+    n, seed, cat = args
+    calls = [0]
+    probe = base.keep_prefix
+
+    def counted(*a, **k):
+        calls[0] += 1
+        return probe(*a, **k)
+
+    monkeypatch.setattr(base, "keep_prefix", counted)
+    out = []
+    for shortcut in (True, False):
+        if not shortcut:  # no prefix reaches past len(ref): the probes always run
+            monkeypatch.setattr(base, "_first_wall", lambda ref, walls, blocked: len(ref) + 1)
+        calls[0] = 0
+        _, (res,) = run_methods(RunConfig(robots=n, seed=seed, category=cat, method="vah"), ["vah"])
+        assert res.status == "ok" and validate_trace(res.trace) == []
+        out.append((calls[0], dumps(res.trace)))
+    assert out[0][1] == out[1][1]
+    assert out[0][0] < out[1][0]
+
+
+def test_first_wall_is_the_first_walled_or_blocked_cell_after_the_start():
+    from vah.methods.base import _first_wall
+
+    blocked = [0, 0, 1, 0, 0, 0]
+    assert _first_wall((3, 4, 5), frozenset(), blocked) == 3
+    assert _first_wall((3, 4, 2, 5), frozenset(), blocked) == 2
+    assert _first_wall((5, 4, 3), frozenset({4}), blocked) == 1
+    assert _first_wall((4, 3), frozenset({4}), blocked) == 2  # the start is never counted

@@ -12,7 +12,7 @@ executes the fleet step by step and owns the per-step scratch (`StepScratch`).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from itertools import accumulate
@@ -92,6 +92,17 @@ def _shared(a: tuple[int, ...], b: tuple[int, ...]) -> int:
     while k < m and a[k] == b[k]:
         k += 1
     return k
+
+
+def _first_wall(ref: tuple[int, ...], walls: frozenset[int], blocked: Sequence[int]) -> int:
+    """The index of the first cell of ``ref`` after its start that is a wall or blocked
+    (``len(ref)`` if none): a trajectory from the same start that avoids the walls
+    shares no longer prefix with ``ref``."""
+    for k in range(1, len(ref)):
+        c = ref[k]
+        if c in walls or blocked[c]:
+            return k
+    return len(ref)
 
 
 def _waypoints(job: Job, carrying: bool, delivered: bool) -> tuple[int, ...]:
@@ -696,6 +707,13 @@ class Fleet:
                 if not better and not (slack and self.lazy_deeper):
                     table.reserve(held)
                     continue  # never make a safe robot worse: keep its trajectory
+                if not better and _shared(cur.cells, ref) >= _first_wall(
+                    ref, walls, self.grid.blocked
+                ):
+                    # cur (safe) follows gamma_i up to its first wall: what keep_prefix
+                    # gives avoids the walls too, so it would not follow it longer
+                    table.reserve(held)
+                    continue
                 g = self._ghost_of(i, ref, slack)
                 tr = keep_prefix(
                     self.grid,
