@@ -60,12 +60,13 @@ def allocate(layout: Layout, robots: int) -> Allocation:
     # row s: d(pickup s, c) for every cell c, unreachable = big
     dist = np.array([g.distances(p) for p in pickups], dtype=np.float64)
     dist[dist >= INF] = big
-    cost = dist[np.array(slots, dtype=np.intp)][:, np.array(starts, dtype=np.intp)].T
+    # columns first: rows first would copy a (robots x cells) matrix
+    cost = dist[:, np.array(starts, dtype=np.intp)][np.array(slots, dtype=np.intp)].T
     rows, cols = linear_sum_assignment(cost)
     station_of = [0] * robots
     for r, c in zip(rows, cols, strict=True):
         station_of[r] = slots[c]
-    cost2 = dist[np.array(station_of, dtype=np.intp)][:, np.array(drops, dtype=np.intp)]
+    cost2 = dist[:, np.array(drops, dtype=np.intp)][np.array(station_of, dtype=np.intp)]
     rows2, cols2 = linear_sum_assignment(cost2)
     drop_of = [0] * robots
     for r, c in zip(rows2, cols2, strict=True):
