@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from vah.claims import clusters
@@ -9,6 +10,7 @@ from vah.runner import Injection, RunConfig
 from vah.runner.run import claim_state, run_method
 from vah.runner.scenario import get_layout, get_scenario
 from vah.trace import validate_trace
+from vah.world import INF
 
 N, TH = 3, 4
 
@@ -139,6 +141,13 @@ def test_vectorised_prices_equal_via_route(pricing):
             so = standoffs(
                 fleet.grid, fleet.vis, xt, xt, fleet.positions(), fleet.parked(), range(fleet.n)
             )
+            # every robot at once, as the initial call prices them (infeasible pairs too)
+            robots = list(range(fleet.n))
+            cols = sorted(set().union(*(so.feasible(i) for i in robots)))
+            dm = np.array(
+                [[so.feasible(i).get(u, INF) for u in cols] for i in robots], dtype=np.int64
+            )
+            rows = routes.price_rows(robots, cols, dm, dm < INF, pricing)
             for i in range(fleet.n):
                 feas = so.feasible(i)
                 us = list(feas)
@@ -146,6 +155,7 @@ def test_vectorised_prices_equal_via_route(pricing):
                 for k, u in enumerate(us):
                     a, d, _, x = via_route(fleet, i, u, feas[u], routes, pricing)
                     assert (got[0][k], got[1][k], got[2][k]) == (a, d, x), (i, u)
+                    assert tuple(rows[:, i, cols.index(u)]) == (a, d, x), (i, u)
                     pairs.append((i, u))
             super().begin(fleet)
 

@@ -131,41 +131,74 @@ class Routes:
         self, i: int, us: list[int], dus: list[int], pricing: str = "trusted"
     ) -> tuple[list[int], list[int], list[int]]:
         """`via_route`'s (arrival, detour, excess) for robot i and every stand-off of ``us``
-        (``dus``: d_i(u)), the same numbers as one call per pair, in one array pass: the
-        initial call of a large fleet prices millions of pairs."""
-        job = self.fleet.job_waypoints(i)
-        if not job or not us:
-            return list(dus), list(dus), list(dus)
-        first_leg, tail, base, trusted = self.terms(i, job)
-        at = np.asarray(us, dtype=np.intp)
+        (``dus``: d_i(u)), the same numbers as one call per pair: `price_rows`' row."""
+        if not us:
+            return [], [], []
+        dm = np.array([dus], dtype=np.int64)
+        a, d, x = self.price_rows([i], us, dm, np.ones(dm.shape, dtype=bool), pricing)[:, 0]
+        return a.tolist(), d.tolist(), x.tolist()
 
-        def pick(d: array) -> np.ndarray:  # d at every u of us, as int64
+    def price_rows(
+        self, robots: list[int], us: list[int], dm: np.ndarray, ok: np.ndarray, pricing: str
+    ) -> np.ndarray:
+        """`prices` of every robot of ``robots`` (rows) at every stand-off of ``us``
+        (columns; ``dm``: d_i(u), ``ok``: the feasible pairs), as one (3, rows, columns)
+        array of arrival, detour and excess: the same numbers at every feasible pair
+        (elementwise the same sums; other pairs hold d_i(u)), with each robot's maps
+        gathered into one row of a matrix instead of one pass of array calls per robot.
+        ``robots`` is not empty."""
+        nr, nu = dm.shape
+        at = np.asarray(us, dtype=np.intp)
+        zero = np.zeros(nu, dtype=np.int64)
+        fl, af0, rest, af1 = ([zero] * nr for _ in range(4))
+        scal = np.zeros((5, nr), dtype=np.int64)  # tail, base, trusted, free tail, arrive
+        opt1 = np.zeros(nr, dtype=bool)  # the robot has option 1 (p -> u -> job)
+        opt2 = np.zeros(nr, dtype=bool)  # and option 2 (p -> pickup -> u -> drop-off)
+
+        def pick(d: array) -> np.ndarray:
             return np.frombuffer(d, dtype=np.int32)[at].astype(np.int64)
 
-        du = np.array(dus, dtype=np.int64)
-        fl = pick(first_leg)
-        opts = []  # (valid, excess, detour, arrival), in via_route's order
-        if base < INF:
+        for r, i in enumerate(robots):
+            if not ok[r].any():
+                continue  # (`prices` of no stand-off: nothing)
+            job = self.fleet.job_waypoints(i)
+            if not job:
+                continue
+            first_leg, tail, base, trusted = self.terms(i, job)
+            if base >= INF:
+                continue
             free_tail = sum(self.after(b, i)[a] for a, b in zip(job, job[1:], strict=False))
-            first = fl + tail
-            x = np.maximum(0, du + pick(self.after(job[0], i)) + free_tail - trusted)
-            opts.append((first < INF, x, du + first - base, du))
-            if len(job) == 2:  # not carrying: p -> pickup -> u -> drop-off
-                arrive = first_leg[self.fleet.robots[i].pos] + fl
-                rest = pick(self.dist(job[1], i))
-                x2 = np.maximum(0, arrive + pick(self.after(job[1], i)) - trusted)
-                opts.append(((arrive < INF) & (rest < INF), x2, arrive + rest - base, arrive))
-        a, d, x = du.copy(), du.copy(), du.copy()  # no option: the trajectory ends on u
-        have = np.zeros(len(us), dtype=bool)
-        for ok, ox, od, oa in opts:
+            fl[r] = pick(first_leg)
+            af0[r] = pick(self.after(job[0], i))
+            scal[:4, r] = tail, base, trusted, free_tail
+            opt1[r] = True
+            if len(job) == 2:
+                scal[4, r] = first_leg[self.fleet.robots[i].pos]
+                rest[r] = pick(self.dist(job[1], i))
+                af1[r] = pick(self.after(job[1], i))
+                opt2[r] = True
+        tail_, base_, trusted_, free_, arrive_ = (v[:, None] for v in scal)
+        FL = np.stack(fl)
+        first = FL + tail_
+        x1 = np.maximum(0, dm + np.stack(af0) + free_ - trusted_)
+        arrive = arrive_ + FL
+        R = np.stack(rest)
+        x2 = np.maximum(0, arrive + np.stack(af1) - trusted_)
+        opts = (
+            (opt1[:, None] & (first < INF), x1, dm + first - base_, dm),
+            (opt2[:, None] & (arrive < INF) & (R < INF), x2, arrive + R - base_, arrive),
+        )
+        a, d, x = dm, dm, dm  # no option: the trajectory ends on u
+        have = np.zeros(dm.shape, dtype=bool)
+        for okk, ox, od, oa in opts:
             if pricing == "legacy":
                 better = (od < d) | ((od == d) & (oa < a))
             else:
                 better = (ox < x) | ((ox == x) & ((oa < a) | ((oa == a) & (od < d))))
-            take = ok & (~have | better)  # the first option wins ties, as min() does
+            take = okk & (~have | better)  # the first option wins ties, as min() does
             a, d, x = np.where(take, oa, a), np.where(take, od, d), np.where(take, ox, x)
-            have |= ok
-        return a.tolist(), d.tolist(), x.tolist()
+            have |= okk
+        return np.stack((a, d, x))
 
     def trusted_moves(self, i: int) -> int:
         m = self._moves.get(i)
@@ -754,14 +787,7 @@ def _price_initial(
     us = [u for u in so.visible if not so.visible[u].isdisjoint(consequential)]
     dm = so.matrix(update, us)
     ok = dm < INF
-    vals = np.zeros((3, len(update), len(us)), dtype=np.int64)
-    for r, i in enumerate(update):
-        at = np.flatnonzero(ok[r])
-        sel = at.tolist()
-        for kind, v in enumerate(
-            routes.prices(i, [us[j] for j in sel], dm[r, at].tolist(), pricing)
-        ):
-            vals[kind, r, at] = v
+    vals = routes.price_rows(update, us, dm, ok, pricing)
     okt = ok.T
     return {
         name: by_column(update, us, vals[kind].T, okt)
