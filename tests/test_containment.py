@@ -526,3 +526,45 @@ def test_first_wall_is_the_first_walled_or_blocked_cell_after_the_start():
     assert _first_wall((3, 4, 2, 5), frozenset(), blocked) == 2
     assert _first_wall((5, 4, 3), frozenset({4}), blocked) == 1
     assert _first_wall((4, 3), frozenset({4}), blocked) == 2  # the start is never counted
+
+
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 10_000), ghost=st.booleans())
+def test_keep_prefix_bounds_with_held_cells_change_no_answer(seed, ghost):
+    # keep_prefix screens its probes with distances that also wall the cells held for
+    # good at t0 (the maps of best's own search): the same answers as with the walls alone
+    import vah.planning.prefer as prefer
+
+    rng = np.random.default_rng(seed)
+    w, h = 9, 7
+    blocked = rng.random(w * h) < 0.15
+    g = parse_map(
+        f"type octile\nheight {h}\nwidth {w}\nmap\n"
+        + "\n".join("".join("@" if blocked[y * w + x] else "." for x in range(w)) for y in range(h))
+        + "\n"
+    )
+    free = g.free_ids()
+    if len(free) < 8:
+        return
+    a, b, *parks = (int(x) for x in rng.choice(free, 2 + int(rng.integers(1, 7)), replace=False))
+    table = ReservationTable(g.size)
+    for p in parks:  # robots parked for good from t = 0
+        table.reserve(Trajectory(0, (p,)))
+    walls = frozenset(int(x) for x in rng.choice(free, 2, replace=False)) - {a, b}
+    ref = plan_path(g, a, 0, (b,), ReservationTable(g.size))
+    best = plan_path(g, a, 0, (b,), table, walls)
+    if best is None or ref is None:
+        return
+    got = [
+        keep_prefix(g, ref.cells, 0, (b,), table, walls, best, s, ghost=ghost) for s in (0, 2, 9)
+    ]
+    real = prefer._union
+    try:
+        prefer._union = lambda walls, parked: walls  # the bound of the walls alone
+        want = [
+            keep_prefix(g, ref.cells, 0, (b,), table, walls, best, s, ghost=ghost)
+            for s in (0, 2, 9)
+        ]
+    finally:
+        prefer._union = real
+    assert got == want

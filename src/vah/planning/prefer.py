@@ -18,7 +18,7 @@ from __future__ import annotations
 from typing import Any
 
 from vah import native
-from vah.planning.astar import plan_path
+from vah.planning.astar import _union, plan_path
 from vah.planning.reservations import ReservationTable
 from vah.planning.trajectory import Trajectory
 from vah.world.grid import INF, Grid
@@ -110,9 +110,14 @@ def keep_prefix(
     if kmax == 0 or tuple(best.cells[: kmax + 1]) == tuple(reference[: kmax + 1]):
         return best
 
-    # exact distances through the remaining waypoints with the static walls: a lower
-    # bound on any continuation, so most failing probes need no search
-    dist = [grid.distances(g, walls) for g in wp]
+    # exact distances through the remaining waypoints with the static walls and, unless
+    # the probes plan on the empty table (ghost), the cells held for good at t0 (a probe
+    # starts at t0 + k > t0, when they are still held): a lower bound on any
+    # continuation, so most failing probes need no search. The same maps as best's
+    # search had (its heuristic): no BFS.
+    parked = frozenset() if ghost else table.parked_at(t0)
+    lw = _union(walls, parked) if parked else walls
+    dist = [grid.distances(g, lw) for g in wp]
 
     def lower(k: int) -> int:
         c, total = reference[k], 0
