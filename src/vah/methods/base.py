@@ -210,6 +210,7 @@ class Fleet:
     known_real: frozenset[int] = frozenset()
     _xt_frozen: frozenset[int] | None = None
     _regions: dict = field(default_factory=dict)
+    _region_lists: dict = field(default_factory=dict)  # walls -> (labels, labels as a list)
     _parked_memo: tuple | None = None
     _wpk_memo: tuple | None = None
     # the reservation table kept across steps (`table`): robot j holds _src[j] in it
@@ -573,11 +574,28 @@ class Fleet:
                     out.append(i)
                 continue
             if lab is None:
-                lab = self.regions(self._with_parked(walls, pk))
+                lab = self._region_list(self._with_parked(walls, pk))
             r = lab[at]
-            if not r or any(lab[g] != r for g in targets):
+            if not r:
                 out.append(i)
+                continue
+            for g in targets:
+                if lab[g] != r:
+                    out.append(i)
+                    break
         return out
+
+    def _region_list(self, walls: frozenset[int]) -> list[int]:
+        """`regions` (walls) as a list, kept beside it: `unreachable` reads a label per
+        robot and target, and a list item costs less than an array's."""
+        arr = self.regions(walls)
+        cache = self._region_lists
+        got = cache.get(walls)
+        if got is None or got[0] is not arr:
+            if len(cache) >= 16:
+                cache.pop(next(iter(cache)))
+            got = cache[walls] = (arr, arr.tolist())
+        return got[1]
 
     def plan(self, robots: list[int], fresh: Iterable[int] = ()) -> list[int]:
         """The planning service every method and the engine use (docs/semantics.md,

@@ -475,26 +475,32 @@ _CJ: dict[tuple[int, int], tuple[list[bytes], list[int]]] = {}
 
 
 def _plan_json(g, cells: tuple[int, ...]) -> list:
-    """A plan's cells as a JSON list of [x, y], with an index k and where element k
-    starts in it (k = 0 first): the JSON of gamma_i from t is ``b"[" + js[start:]``
-    (`dump_json_spliced`). Records come a few steps apart, so `_json_from` moves the
-    start on by those steps' cells instead of summing every cell again."""
+    """A plan's cells as a JSON list of [x, y], with an index k, where element k starts
+    in it and the JSON from k (k = 0 first): the JSON of gamma_i from t is
+    ``b"[" + js[start:]`` (`dump_json_spliced`). Records come a few steps apart, so
+    `_json_from` moves the start on by those steps' cells instead of summing every cell
+    again, and the records of one step share the bytes."""
     cj, _ = _cell_json(g)
-    return [b"[" + b",".join(map(cj.__getitem__, cells)) + b"]", 0, 1]
+    js = b"[" + b",".join(map(cj.__getitem__, cells)) + b"]"
+    return [js, 0, 1, js]
 
 
 def _json_from(g, cells: tuple[int, ...], pj: list, k: int) -> bytes:
-    """The JSON of ``cells[k:]`` from the plan's `_plan_json` ``pj`` (updated in place)."""
+    """The JSON of ``cells[k:]`` from the plan's `_plan_json` ``pj`` (updated in place;
+    the last one made is kept: a step's records ask for the same k)."""
+    k0 = pj[1]
+    if k == k0:
+        return pj[3]
     if k == 0:
         return pj[0]
     _, step = _cell_json(g)
-    k0 = pj[1]
     if k > k0:
         pj[2] += sum(map(step.__getitem__, islice(cells, k0, k)))
-    elif k < k0:
+    else:
         pj[2] = 1 + sum(map(step.__getitem__, islice(cells, k)))
     pj[1] = k
-    return b"[" + pj[0][pj[2] :]
+    pj[3] = out = b"[" + pj[0][pj[2] :]
+    return out
 
 
 def _same_cells(a: Trajectory, b: Trajectory) -> bool:
