@@ -154,6 +154,15 @@ def validate(record: VInput, answer: VAnswer) -> list[Violation]:
     return v
 
 
+def _visible(s, seen: dict[tuple, set]) -> set:
+    """A stand-off's visible cells as a set of (x, y), made once per record (``seen``)."""
+    key = tuple(s.cell)
+    got = seen.get(key)
+    if got is None:
+        got = seen[key] = {tuple(c) for c in s.visible}
+    return got
+
+
 def _initial_rules(
     record: VInput, answer: VAnswer, verifiers, watched: set, v: list[Violation]
 ) -> None:
@@ -161,13 +170,13 @@ def _initial_rules(
     so = {tuple(s.cell): s for s in record.standoffs}
     split = set(answer.split_clusters)
     verifying = {a.robot for a in verifiers}
-    free = {
-        r.id for r in record.robots if r.id in set(record.update) and not r.delivered
-    } - verifying
+    upd = set(record.update)
+    free = {r.id for r in record.robots if r.id in upd and not r.delivered} - verifying
     used = {tuple(a.standoff) for a in verifiers if a.standoff is not None} | {
         tuple(c) for c in record.busy_standoffs
     }
     used |= {tuple(c) for c in record.exclude}
+    seen: dict[tuple, set] = {}  # a stand-off's visible cells, made once for every cluster
     for q in record.clusters:
         cells = {tuple(c) for c in q.unresolved}
         if q.impact == 0:
@@ -181,8 +190,8 @@ def _initial_rules(
                         )
                     )
             continue
-        reach = [s for s in so.values() if s.reach and cells & {tuple(c) for c in s.visible}]
-        whole = [s for s in reach if cells <= {tuple(c) for c in s.visible}]
+        reach = [s for s in so.values() if s.reach and cells & _visible(s, seen)]
+        whole = [s for s in reach if cells <= _visible(s, seen)]
         if q.id in split and whole:
             v.append(
                 Violation(
@@ -198,11 +207,7 @@ def _initial_rules(
         # unused stand-off that sees it whole (or, when split, one of its unwatched cells)
         if q.id in split:
             left = cells - watched
-            helps = [
-                s
-                for s in reach
-                if tuple(s.cell) not in used and left & {tuple(c) for c in s.visible}
-            ]
+            helps = [s for s in reach if tuple(s.cell) not in used and left & _visible(s, seen)]
             if left and any(r in free for s in helps for r in s.reach):
                 v.append(
                     Violation(
@@ -269,10 +274,12 @@ def _close_rules(record: VInput, verifiers, v: list[Violation]) -> None:
                     f"cluster {q.id} (I(q)=0) got {n} robots; at most one at close",
                 )
             )
-    blocked = [r for r in record.robots if r.blocked and not r.delivered]
-    active = [r for r in record.robots if r.role == Role.VERIFY and r.id not in set(record.update)]
-    reachable = any(s.reach for s in record.standoffs)
-    if blocked and not verifiers and not active and reachable:
+    blocked = any(r.blocked and not r.delivered for r in record.robots)
+    if not blocked or verifiers:
+        return
+    upd = set(record.update)
+    active = any(r.role == Role.VERIFY and r.id not in upd for r in record.robots)
+    if not active and any(s.reach for s in record.standoffs):
         v.append(
             Violation(
                 "close_no_verifier",
