@@ -290,17 +290,22 @@ def test_excess_module_never_prices_above_the_time_first_module():
     assert better > 0
 
 
-@settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 10_000))
-def test_keep_prefix_is_a_tie_break_only(seed):
-    rng = np.random.default_rng(seed)
-    w, h = 9, 7
-    blocked = rng.random(w * h) < 0.18
-    g = parse_map(
+def _random_grid(rng: np.random.Generator, share: float, w: int = 9, h: int = 7):
+    """A w x h MovingAI grid whose cells are blocked with probability ``share`` (one
+    ``rng.random`` draw per cell, row by row)."""
+    blocked = rng.random(w * h) < share
+    return parse_map(
         f"type octile\nheight {h}\nwidth {w}\nmap\n"
         + "\n".join("".join("@" if blocked[y * w + x] else "." for x in range(w)) for y in range(h))
         + "\n"
     )
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_keep_prefix_is_a_tie_break_only(seed):
+    rng = np.random.default_rng(seed)
+    g = _random_grid(rng, 0.18)
     free = g.free_ids()
     if len(free) < 6:
         return
@@ -536,13 +541,7 @@ def test_keep_prefix_bounds_with_held_cells_change_no_answer(seed, ghost):
     import vah.planning.prefer as prefer
 
     rng = np.random.default_rng(seed)
-    w, h = 9, 7
-    blocked = rng.random(w * h) < 0.15
-    g = parse_map(
-        f"type octile\nheight {h}\nwidth {w}\nmap\n"
-        + "\n".join("".join("@" if blocked[y * w + x] else "." for x in range(w)) for y in range(h))
-        + "\n"
-    )
+    g = _random_grid(rng, 0.15)
     free = g.free_ids()
     if len(free) < 8:
         return
