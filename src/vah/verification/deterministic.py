@@ -55,19 +55,27 @@ class DeterministicVerifier:
         self.objective = objective
         # price an Adapt robot at 0 when it sees its first cell before its detour must start
         self.lazy = lazy
+        # Assignment(robot, role) without stand-off: the same frozen value in every answer
+        self._plains: dict[tuple[int, str], Assignment] = {}
         self.name = {
             "excess": "deterministic",
             "time": "deterministic-min-time",
             "detour": "deterministic-detour",
         }[objective]
 
+    def _plain(self, robot: int, role: Role) -> Assignment:
+        """``Assignment(robot=robot, role=role)``, made once per robot and role (a close
+        answers every idle robot of a large fleet, a call after call)."""
+        got = self._plains.get((robot, role))
+        if got is None:
+            got = self._plains[(robot, role)] = Assignment(robot=robot, role=role)
+        return got
+
     def assign(self, record: VInput) -> VAnswer:
         if record.event == "initial":
             return self._initial(record)
         if record.event == "E1":
-            return VAnswer(
-                assignments=[Assignment(robot=r, role=Role.ADAPT) for r in record.update]
-            )
+            return VAnswer(assignments=[self._plain(r, Role.ADAPT) for r in record.update])
         if record.event == "E3":
             return self._close(record)
         return self._retry(record)
@@ -396,9 +404,9 @@ class DeterministicVerifier:
             info = robots[r]
             K = info.K
             if info.delivered or K is None or (K > T and tuple(info.trajectory[K]) in watched):
-                out[r] = Assignment(robot=r, role=Role.HOLD)
+                out[r] = self._plain(r, Role.HOLD)
             else:
-                out[r] = Assignment(robot=r, role=Role.ADAPT)
+                out[r] = self._plain(r, Role.ADAPT)
         return VAnswer(
             assignments=[out[r] for r in upd], notes=notes, split_clusters=sorted(set(split))
         )
@@ -475,35 +483,40 @@ class DeterministicVerifier:
         busy = _cells(record.busy_standoffs)
         so = [s for s in record.standoffs if tuple(s.cell) not in busy]
         cost = np.full((len(targets), len(upd)), _BIG)
-        pick: dict[tuple[int, int], tuple] = {}
+        # pick[a, b]: the index in so of the stand-off target a's robot b would go to
+        pick = np.full((len(targets), len(upd)), -1, dtype=np.int64)
         # once per stand-off, not per (target, robot, stand-off)
         vis = [_cells(s.visible) for s in so]
-        col_of: dict[int, list[int]] = {}  # robot -> its columns (one, unless listed twice)
-        for b, r in enumerate(upd):
-            col_of.setdefault(r, []).append(b)
+        # the update's robots as indices 0..m-1 (a robot listed twice has two columns)
+        index = {r: k for k, r in enumerate(dict.fromkeys(upd))}
+        col = np.array([index[r] for r in upd], dtype=np.int64)
+        reach = _ReachArrays(so, index)
         for a, q in enumerate(targets):
             cells = _cells(q.unresolved) - watched_by_others
-            sees = [
-                (s, n) for s, n in ((s, len(v & cells)) for s, v in zip(so, vis, strict=True)) if n
-            ]
-            # per robot the least (-seen, d, cell) over the stand-offs that see the
-            # target, read from each stand-off's reach (a close updates most of a
-            # large fleet: one pass over each stand-off, not over every robot per one)
-            best: dict[int, tuple] = {}
-            for s, seen in sees:
-                u = tuple(s.cell)
-                for r, d in s.reach.items():
-                    if d is None or r not in col_of:
-                        continue
-                    key = (-seen, d, u)
-                    old = best.get(r)
-                    if old is None or key < old:
-                        best[r] = key
-            row = cost[a]
-            for r, key in best.items():
-                for b in col_of[r]:
-                    row[b] = key[0] * 10_000 + key[1]
-                    pick[(a, b)] = key[2]
+            # per robot the least (-seen, d, u) over the stand-offs that see the target:
+            # the stand-offs in order of u, a robot's entry replaced only by one that
+            # sees strictly more or as much from strictly nearer (the first least u)
+            sees = sorted(
+                (tuple(s.cell), n, j)
+                for j, n in enumerate(len(v & cells) for v in vis)
+                if n
+                for s in (so[j],)
+            )
+            m = len(index)
+            seen = np.zeros(m, dtype=np.int64)
+            dist = np.full(m, np.inf)
+            at = np.full(m, -1, dtype=np.int64)
+            for _, n, j in sees:
+                ri, d = reach[j]
+                s_old, d_old = seen[ri], dist[ri]
+                better = (n > s_old) | ((n == s_old) & (d < d_old))
+                ri = ri[better]
+                seen[ri] = n
+                dist[ri] = d[better]
+                at[ri] = j
+            row = np.where(at >= 0, -seen * 10_000 + dist, _BIG)
+            cost[a] = row[col]
+            pick[a] = at[col]
         out: dict[int, Assignment] = {}
         used: set[tuple] = set()
         if targets and upd:
@@ -511,7 +524,7 @@ class DeterministicVerifier:
             for a, b in sorted(zip(rows, cols, strict=True)):
                 if cost[a, b] >= _BIG:
                     continue
-                r, u = upd[int(b)], pick[(int(a), int(b))]
+                r, u = upd[int(b)], tuple(so[int(pick[a, b])].cell)
                 if u in used:
                     continue
                 used.add(u)
@@ -522,7 +535,7 @@ class DeterministicVerifier:
                 )
         for r in upd:
             if r not in out:
-                out[r] = Assignment(robot=r, role=Role.REST if robots[r].delivered else Role.ADAPT)
+                out[r] = self._plain(r, Role.REST if robots[r].delivered else Role.ADAPT)
         return VAnswer(assignments=[out[r] for r in upd])
 
     # -- planning failure ------------------------------------------------------------
@@ -559,3 +572,30 @@ class DeterministicVerifier:
                     )
                 )
         return VAnswer(assignments=out)
+
+
+class _ReachArrays:
+    """Each stand-off's reach over a close call's robots, as arrays (robot index, d_i(u)),
+    made when first asked: a close record prices every stand-off for most of a large
+    fleet, and its targets ask a stand-off's reach once each."""
+
+    def __init__(self, so: list, index: dict[int, int]) -> None:
+        self.so = so
+        top = max(index, default=-1) + 1
+        self.lookup = np.full(top, -1, dtype=np.int64)
+        for r, k in index.items():
+            if r >= 0:
+                self.lookup[r] = k
+        self.made: dict[int, tuple] = {}
+
+    def __getitem__(self, j: int) -> tuple:
+        got = self.made.get(j)
+        if got is None:
+            reach = self.so[j].reach
+            ids = np.fromiter(reach.keys(), dtype=np.int64, count=len(reach))
+            d = np.array(list(reach.values()), dtype=np.float64)  # (a None: nan, dropped)
+            ok = (ids >= 0) & (ids < len(self.lookup)) & ~np.isnan(d)
+            ri = self.lookup[ids[ok]]
+            mine = ri >= 0
+            got = self.made[j] = (ri[mine], d[ok][mine])
+        return got
