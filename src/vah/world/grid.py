@@ -32,6 +32,7 @@ STATIC_CELLS = 48_000_000  # int32 entries of the wall-free maps (`Grid.static_m
 CSGRAPH_FROM = 2_000  # grids of this many cells or more use scipy's BFS
 DERIVE_DIFF = 32  # a missing map is repaired from a cached one whose walls differ by <= this
 DERIVE_SHARE = 80  # ... or by <= 1/80 of the grid's cells on large grids (a BFS costs more there)
+CANON_WALLS = 256  # walls objects `Grid.canonical` remembers (then it starts again)
 DERIVE_LOOK = 8  # how many of a goal's newest cached maps a miss compares against
 DERIVE_BUDGET = 600  # cell updates a repair may take before a full BFS is cheaper
 DERIVE_NATIVE = 16  # ... or 1/16 of the grid's cells in the compiled repair (on 321 x 123
@@ -59,6 +60,8 @@ class Grid:
         "_csr",
         "_walled",
         "_static",
+        "_canon_id",
+        "_canon",
     )
 
     def __init__(
@@ -94,6 +97,12 @@ class Grid:
         # goal -> the walls of its cached maps (newest last): a miss derives its map from
         # the nearest of them when the walls differ by a few cells
         self._by_goal: dict[int, list[frozenset[int]]] = {}
+        # walls -> the first equal walls object asked for (and id -> (object, that one)):
+        # the cache's keys then match by identity. An equal but distinct frozenset
+        # (callers build X_t | known_real, walls | seen anew) costs an element-by-element
+        # comparison per lookup, about 15 us for 800 walls
+        self._canon: dict[frozenset[int], frozenset[int]] = {}
+        self._canon_id: dict[int, tuple[frozenset[int], frozenset[int]]] = {}
         self._csr = None  # the 4-neighbour graph for scipy, built on first use
         # (walls, into, out) -> graph: one planner call asks a map per waypoint with the
         # same walls, a claim check one per robot
@@ -137,6 +146,8 @@ class Grid:
         (384 MB, whatever the grid) holds them; a miss is repaired from a cached map
         of the same goal whose walls differ by a few cells (`_derive`), else a BFS.
         """
+        if walls:
+            walls = self.canonical(walls)
         key = (goal, walls)
         cache = self._dist_cache
         hit = cache.get(key)
@@ -151,6 +162,24 @@ class Grid:
         if len(cache) > _max_maps(self.size):
             _unlist(self._by_goal, cache.popitem(last=False)[0])
         return dist
+
+    def canonical(self, walls: frozenset[int]) -> frozenset[int]:
+        """The walls object the distance cache keys ``walls``' content by: the first equal
+        one asked (the cache is then matched by identity, not element by element)."""
+        got = self._canon_id.get(id(walls))
+        if got is not None and got[0] is walls:
+            return got[1]
+        canon = self._canon
+        c = canon.get(walls)
+        if c is None:
+            if len(canon) >= CANON_WALLS:
+                canon.clear()
+            c = canon[walls] = walls
+        ids = self._canon_id
+        if len(ids) >= CANON_WALLS:
+            ids.clear()
+        ids[id(walls)] = (walls, c)  # (the entry keeps walls alive: its id stays its own)
+        return c
 
     def static_map(self, goal: int) -> array:
         """``distances(goal)`` (no walls) for point lookups: lower bounds of routes
@@ -309,6 +338,9 @@ class Grid:
     ):
         """`distance_rows` on a large grid (its docstring): hot maps, else compiled BFS."""
         import numpy as np
+
+        if walls:
+            walls = self.canonical(walls)
 
         if _native is not None:  # the same BFS in C, read at cols (no walled graph)
             graph = None
