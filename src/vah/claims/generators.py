@@ -174,23 +174,23 @@ def _stick_pool(st: ClaimState, i: int, length: int) -> np.ndarray:
     hor, ver = _runs(st, length)
     across: list[np.ndarray] = []
     along: list[np.ndarray] = []
+    off = np.arange(length, dtype=np.int64)[:, None]  # every offset at once: (length, cells)
     for horizontal in (True, False):
-        for off in range(length):
-            if horizontal:
-                x0 = x - off
-                v = (x0 >= 0) & (x0 + length <= w)
-                v[v] = hor[y[v], x0[v]]
-                start = y * w + x0
-            else:
-                y0 = y - off
-                v = (y0 >= 0) & (y0 + length <= h)
-                v[v] = ver[y0[v], x[v]]
-                start = y0 * w + x
-            # sorts as the cell tuples do (a run of one cell is the same either way)
-            key = start * 2 + (0 if horizontal or length == 1 else 1)
-            is_across = travel_h != horizontal
-            across.append(key[v & is_across])
-            along.append(key[v & ~is_across])
+        if horizontal:
+            x0 = x[None, :] - off
+            v = (x0 >= 0) & (x0 + length <= w)
+            start = y[None, :] * w + x0
+            v[v] = hor.ravel()[(y[None, :] * hor.shape[1] + x0)[v]]
+        else:
+            y0 = y[None, :] - off
+            v = (y0 >= 0) & (y0 + length <= h)
+            start = y0 * w + x[None, :]
+            v[v] = ver.ravel()[start[v]]  # (ver has the grid's width)
+        # sorts as the cell tuples do (a run of one cell is the same either way)
+        key = start * 2 + (0 if horizontal or length == 1 else 1)
+        is_across = (travel_h != horizontal)[None, :]
+        across.append(key[v & is_across])
+        along.append(key[v & ~is_across])
     pool = np.unique(np.concatenate(across)) if across else np.empty(0, dtype=np.int64)
     if not len(pool):
         pool = np.unique(np.concatenate(along)) if along else pool
