@@ -464,3 +464,24 @@ def test_the_compiled_planner_shares_its_int_objects():
     assert all(x is y for x, y in zip(a.cells, b.cells, strict=True))
     tab.reserve(b)
     assert tab.times[b.cells[-1]][-1] is nat.new_int(b.end)
+
+
+def test_equal_walls_objects_share_one_cached_map():
+    """`Grid.canonical`: a walls set equal to one asked before (a distinct object) keys
+    the same cache entry and gets the same map object; another content its own; and the
+    canonical table starting again never changes an answer."""
+    g = Grid(6, 4, [False] * 24)
+    a = frozenset({7, 8, 9})
+    b = frozenset([9, 8, 7])
+    assert a == b and a is not b
+    m = g.distances(0, a)
+    assert g.canonical(b) is a
+    assert g.distances(0, b) is m
+    assert list(m) == list(_ref(g, 0, a))
+    c = frozenset({7, 8})
+    assert g.canonical(c) is c and g.distances(0, c) is not m
+    assert list(g.distances(0, c)) == list(_ref(g, 0, c))
+    assert all(k[1] is a or k[1] is c or not k[1] for k in g._dist_cache)
+    for k in range(grid_mod.CANON_WALLS + 5):  # past its bound: the table starts again
+        g.canonical(frozenset({k % 24, (k + 1) % 24, 23}))
+    assert list(g.distances(0, frozenset([9, 8, 7]))) == list(_ref(g, 0, a))
