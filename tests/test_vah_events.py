@@ -462,3 +462,42 @@ def test_moves_left_is_the_suffix_moves_in_a_run(monkeypatch):
     res = run(RunConfig(robots=20, seed=4, category="mixed", method="vah", replans="local"))
     assert res.status == "ok"
     assert len(asked) > 50 and 0 < max(asked) < 1  # movers: inside their plans
+
+
+@pytest.mark.parametrize(
+    ("layout", "n", "cat", "seed"),
+    [(None, 20, "mixed", 2), ("warehouse-10-20-10-2-1.map", 60, "kill", 1)],
+)
+def test_a_record_from_the_robots_fast_path_equals_a_fresh_one(maps_dir, layout, n, cat, seed):
+    """`build_record` reuses a robot's entry and trajectory JSON when its plan, X_t, k and
+    state are those it was last made of: at every call of two runs the record (and its
+    digest) equals one built with that memo emptied, and the fast path is taken."""
+    from vah.methods import METHODS
+    from vah.methods.vah import VAH, _input_entry
+    from vah.runner import RunConfig, run
+
+    seen = {"calls": 0, "held": 0}
+
+    class Check(VAH):
+        def build(self, fleet, event, update, exclude=()):
+            memo = fleet._record_memo
+            seen["held"] += len(memo.get("robot_fast", {}))  # entries the fast path may take
+            rec = super().build(fleet, event, update, exclude)
+            digest = _input_entry(fleet, rec)
+            memo["robot_fast"] = {}
+            fresh = super().build(fleet, event, update, exclude)
+            assert fresh == rec, (event, fleet.t)
+            assert _input_entry(fleet, fresh) == digest, (event, fleet.t)
+            seen["calls"] += 1
+            return rec
+
+    METHODS.register("vah-fast-check", "test: VAH checking the record's fast path", Check)
+    try:
+        path = str(maps_dir / layout) if layout else None
+        res = run(
+            RunConfig(layout=path, robots=n, category=cat, seed=seed, method="vah-fast-check")
+        )
+        assert res.status == "ok"
+    finally:
+        METHODS._specs.pop("vah-fast-check", None)
+    assert seen["calls"] >= 3 and seen["held"] >= n, seen

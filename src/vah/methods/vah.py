@@ -600,8 +600,37 @@ def build_record(
     entries = memo.setdefault("robot_entries", {})  # robot -> (plan, key, RobotInfo)
     digest = not fleet.full_inputs  # the trace keeps the SHA-256 of the record's JSON
     tj: list[bytes] = []  # each robot's trajectory as JSON, for `dump_json_spliced`
+    # robot -> what its entry was last made of outside the update, the entry and its
+    # trajectory's JSON: with the same plan and X_t objects, the same k (a robot past its
+    # plan's end stays at its last cell: most of a large fleet late in a run) and the same
+    # state, the steps below give that entry and JSON again (several calls of one step,
+    # parked robots call after call)
+    fast = memo.setdefault("robot_fast", {})
     for i, (r, j) in enumerate(zip(fleet.robots, fleet.jobs, strict=True)):
         plan = r.plan
+        f = fast.get(i)
+        if f is not None and f[0] is plan and f[1] is xt:
+            k = t - plan.t0
+            if k <= 0:
+                k = 0
+            elif k >= len(plan.cells):
+                k = len(plan.cells) - 1
+            if (
+                k == f[2]
+                and r.pos == f[3]
+                and r.role == f[4]
+                and r.delivered == f[5]
+                and r.carrying == f[6]
+                and r.standoff == f[7]
+                and r.watch == f[8]
+                and j is f[9]
+                and i not in upd
+                and blocked.get(i) == f[10]
+            ):
+                robots.append(f[11])
+                if digest:
+                    tj.append(f[12])
+                continue
         tm = traj_memo.get(i)
         if tm is not None and tm[0] is not plan and _same_cells(tm[0], plan):
             tm = traj_memo[i] = (plan, *tm[1:])  # a new plan of the same cells: kept
@@ -650,36 +679,53 @@ def build_record(
             cost, sees, by,
         )  # fmt: skip
         got = entries.get(i)
-        if got is not None and got[1] == key:
-            if got[0] is plan:
-                robots.append(got[2])
-                continue
-            if _same_cells(got[0], plan):  # the entry reads the cells from k only (the key)
+        # (a new plan of the same cells: the entry reads the cells from k only, the key)
+        if got is not None and got[1] == key and (got[0] is plan or _same_cells(got[0], plan)):
+            if got[0] is not plan:
                 entries[i] = (plan, key, got[2])
-                robots.append(got[2])
-                continue
-        info = make(
-            {
-                "id": i,
-                "position": xyl[r.pos],
-                "pickup": xyl[j.pickup],
-                "dropoff": xyl[j.dropoff],
-                "carrying": r.carrying,
-                "delivered": delivered,
-                "role": r.role,
-                "standoff": xyl[own] if own is not None else None,
-                "watch": [xyl[c] for c in sorted(w)] if w else [],
-                "trajectory": tm[1][k:] if k else tm[1],
-                "K": K,
-                "blocked": bl is not None,
-                "blocked_by": bl if bl is not None else [],
-                "adapt_cost": cost,
-                "sees_first": sees,
-                "detour_by": by,
-            }
-        )
-        entries[i] = (plan, key, info)
+            info = got[2]
+        else:
+            info = make(
+                {
+                    "id": i,
+                    "position": xyl[r.pos],
+                    "pickup": xyl[j.pickup],
+                    "dropoff": xyl[j.dropoff],
+                    "carrying": r.carrying,
+                    "delivered": delivered,
+                    "role": r.role,
+                    "standoff": xyl[own] if own is not None else None,
+                    "watch": [xyl[c] for c in sorted(w)] if w else [],
+                    "trajectory": tm[1][k:] if k else tm[1],
+                    "K": K,
+                    "blocked": bl is not None,
+                    "blocked_by": bl if bl is not None else [],
+                    "adapt_cost": cost,
+                    "sees_first": sees,
+                    "detour_by": by,
+                }
+            )
+            entries[i] = (plan, key, info)
         robots.append(info)
+        if cost is None and sees is None and by is None and i not in upd:
+            piece = tj[-1] if digest else None
+            fast[i] = (
+                plan,
+                xt,
+                k,
+                r.pos,
+                r.role,
+                delivered,
+                r.carrying,
+                own,
+                w,
+                j,
+                bl,
+                info,
+                piece,
+            )
+        else:
+            fast.pop(i, None)
 
     def invert(d: dict[int, dict[int, int]]) -> dict[int, dict[int, int]]:
         # u -> {i: value} in update order, once, not one scan of every robot per stand-off
