@@ -209,8 +209,7 @@ class Fleet:
     real: frozenset[int] = frozenset()
     known_real: frozenset[int] = frozenset()
     _xt_frozen: frozenset[int] | None = None
-    _regions: dict = field(default_factory=dict)
-    _region_lists: dict = field(default_factory=dict)  # walls -> (labels, labels as a list)
+    _regions: dict = field(default_factory=dict)  # walls -> [labels, labels as a list or None]
     _parked_memo: tuple | None = None
     _wpk_memo: tuple | None = None
     # the reservation table kept across steps (`table`): robot j holds _src[j] in it
@@ -475,9 +474,13 @@ class Fleet:
     def regions(self, walls: frozenset[int]) -> np.ndarray:
         """4-connected component labels of F minus ``walls`` (0 on walls), one labelling
         shared by every reachability question with the same walls."""
+        return self._region_entry(walls)[0]
+
+    def _region_entry(self, walls: frozenset[int]) -> list:
+        """``walls``' cache entry: [labels, the labels as a list once `_region_list` asks]."""
         cache = self._regions
-        lab = cache.get(walls)
-        if lab is None:
+        got = cache.get(walls)
+        if got is None:
             g = self.grid
             free = np.frombuffer(g.blocked, dtype=np.uint8) == 0
             if walls:
@@ -486,8 +489,8 @@ class Fleet:
             lab = morph.label(free.reshape(g.height, g.width))[0].ravel()
             if len(cache) >= 16:
                 cache.pop(next(iter(cache)))
-            cache[walls] = lab
-        return lab
+            got = cache[walls] = [lab, None]
+        return got
 
     def moves_left(self, i: int) -> int:
         """``robots[i].plan.suffix(t).moves()`` at the fleet's t, from the plan's running
@@ -586,15 +589,11 @@ class Fleet:
         return out
 
     def _region_list(self, walls: frozenset[int]) -> list[int]:
-        """`regions` (walls) as a list, kept beside it: `unreachable` reads a label per
-        robot and target, and a list item costs less than an array's."""
-        arr = self.regions(walls)
-        cache = self._region_lists
-        got = cache.get(walls)
-        if got is None or got[0] is not arr:
-            if len(cache) >= 16:
-                cache.pop(next(iter(cache)))
-            got = cache[walls] = (arr, arr.tolist())
+        """`regions` (walls) as a list, kept in its cache entry: `unreachable` reads a label
+        per robot and target, and a list item costs less than an array's."""
+        got = self._region_entry(walls)
+        if got[1] is None:
+            got[1] = got[0].tolist()
         return got[1]
 
     def plan(self, robots: list[int], fresh: Iterable[int] = ()) -> list[int]:

@@ -707,7 +707,7 @@ def build_record(
             )
             entries[i] = (plan, key, info)
         robots.append(info)
-        if cost is None and sees is None and by is None and i not in upd:
+        if i not in upd:  # (then cost, sees and by are None)
             piece = tj[-1] if digest else None
             fast[i] = (
                 plan,

@@ -497,10 +497,7 @@ class DeterministicVerifier:
             # the stand-offs in order of u, a robot's entry replaced only by one that
             # sees strictly more or as much from strictly nearer (the first least u)
             sees = sorted(
-                (tuple(s.cell), n, j)
-                for j, n in enumerate(len(v & cells) for v in vis)
-                if n
-                for s in (so[j],)
+                (tuple(so[j].cell), n, j) for j, n in enumerate(len(v & cells) for v in vis) if n
             )
             m = len(index)
             seen = np.zeros(m, dtype=np.int64)
