@@ -333,8 +333,7 @@ def test_reservation_table_equals_its_definition_after_any_reserve_release(compi
     between calls, by t and by how many holds t has) is always the cells held forever
     from t or earlier, whatever was reserved or released since it was last asked. With
     the compiled per-cell loops (`_sipp.reserve_cells` / `release_cells`) and with the
-    Python ones; with both, the dicts' key order too (what a copy or a scan of the
-    table would see)."""
+    Python ones (the compiled count maps are `_sipp.Counts`, the Python ones dicts)."""
     import vah.planning.reservations as res
     from vah.planning import ReservationTable
 
@@ -374,10 +373,11 @@ def test_reservation_table_equals_its_definition_after_any_reserve_release(compi
         res._native = old
 
 
-def test_compiled_reserve_release_keep_the_python_loops_key_order():
-    """The same reserve / release sequence through both loops: equal dicts with their
-    keys in the same order (what a copy or a scan of the table sees), the same times
-    lists, and the same KeyError for a state that was never reserved."""
+def test_compiled_reserve_release_equal_the_python_loops():
+    """The same reserve / release sequence through both loops: the compiled count maps
+    (`_sipp.Counts`) hold what the Python loops' dicts hold (their key order is their
+    slot order, which only a scan of the whole table sees), the same times lists, and
+    the same KeyError for a state that was never reserved."""
     import random
 
     import vah.planning.reservations as res
@@ -416,8 +416,9 @@ def test_compiled_reserve_release_keep_the_python_loops_key_order():
     a, b = tabs
     assert a.state() == b.state()
     assert a.times == b.times
+    assert type(a.edge) is res._native.Counts and type(b.edge) is dict
     for x, y in ((a.shared, b.shared), (a.edge, b.edge)):
-        assert list(x.items()) == list(y.items())
+        assert dict(x.items()) == y and x == y and len(x) == len(y)
 
 
 @settings(max_examples=100, deadline=None)

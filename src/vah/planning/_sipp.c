@@ -250,8 +250,335 @@ static int call_bool(PyObject *f, int *out) {
     return 0;
 }
 
+/* ---- Counts: the reservation table's count dicts (``edge``, ``shared``) in C ----
+
+   A hash map int64 key >= 0 -> int64 count, open addressing with linear probing and
+   backward-shift deletion (no tombstones), Fibonacci hashing, at most half full. The
+   table's hot loops (reserve, release, the search's swap test) then make no int object
+   per key and follow no pointer per probe. From Python it is a dict of ints as far as
+   the table and its tests use one: len, in, [], get, del, items / keys / values, copy,
+   iteration over the keys and == with a dict or another Counts. Its key order is the
+   slot order, which nothing but a scan of the whole table sees (tests compare contents). */
+typedef struct {
+    int64_t k, v;
+} CSlot;
+
+typedef struct {
+    PyObject_HEAD
+    CSlot *s;
+    Py_ssize_t cap, len; /* cap: a power of two, or 0 before the first insertion */
+    int shift;           /* 64 - log2(cap) */
+} Counts;
+
+static PyTypeObject CountsType;
+#define IS_COUNTS(o) (Py_TYPE(o) == &CountsType)
+#define C_EMPTY ((int64_t)-1)
+
+static inline size_t c_home(const Counts *c, int64_t key) {
+    return (size_t)(((uint64_t)key * UINT64_C(0x9E3779B97F4A7C15)) >> c->shift);
+}
+
+/* the slot of key, or -1 */
+static inline Py_ssize_t c_find(const Counts *c, int64_t key) {
+    if (!c->cap) return -1;
+    size_t mask = (size_t)c->cap - 1, i = c_home(c, key);
+    for (;;) {
+        int64_t k = c->s[i].k;
+        if (k == key) return (Py_ssize_t)i;
+        if (k == C_EMPTY) return -1;
+        i = (i + 1) & mask;
+    }
+}
+
+static int c_resize(Counts *c, Py_ssize_t cap) {
+    CSlot *ns = malloc(sizeof(CSlot) * (size_t)cap);
+    if (!ns) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < cap; i++) ns[i].k = C_EMPTY;
+    int shift = 64;
+    for (Py_ssize_t x = cap; x > 1; x >>= 1) shift--;
+    CSlot *old = c->s;
+    Py_ssize_t oc = c->cap;
+    c->s = ns, c->cap = cap, c->shift = shift;
+    size_t mask = (size_t)cap - 1;
+    for (Py_ssize_t j = 0; j < oc; j++) {
+        if (old[j].k == C_EMPTY) continue;
+        size_t i = c_home(c, old[j].k);
+        while (ns[i].k != C_EMPTY) i = (i + 1) & mask;
+        ns[i] = old[j];
+    }
+    free(old);
+    return 0;
+}
+
+/* c[key] = v: 0, or -1 with the error set */
+static int c_put(Counts *c, int64_t key, int64_t v) {
+    if ((c->len + 1) * 2 > c->cap && c_resize(c, c->cap ? c->cap * 2 : 64) < 0) return -1;
+    size_t mask = (size_t)c->cap - 1, i = c_home(c, key);
+    for (;;) {
+        int64_t k = c->s[i].k;
+        if (k == key) {
+            c->s[i].v = v;
+            return 0;
+        }
+        if (k == C_EMPTY) {
+            c->s[i].k = key, c->s[i].v = v, c->len++;
+            return 0;
+        }
+        i = (i + 1) & mask;
+    }
+}
+
+/* empties slot i, shifting back the entries after it that may move (no tombstone) */
+static void c_del_at(Counts *c, size_t i) {
+    size_t mask = (size_t)c->cap - 1, j = i;
+    for (;;) {
+        j = (j + 1) & mask;
+        int64_t k = c->s[j].k;
+        if (k == C_EMPTY) break;
+        size_t h = c_home(c, k);
+        if (((j - h) & mask) >= ((j - i) & mask)) { /* its home is not in (i, j] */
+            c->s[i] = c->s[j];
+            i = j;
+        }
+    }
+    c->s[i].k = C_EMPTY;
+    c->len--;
+}
+
+/* a Python int as a key: 0, or -1 with the error set (TypeError / OverflowError) */
+static int c_key(PyObject *o, int64_t *out) {
+    if (!PyLong_Check(o)) {
+        PyErr_SetString(PyExc_TypeError, "Counts: keys are ints");
+        return -1;
+    }
+    ll k = PyLong_AsLongLong(o);
+    if (k == -1 && PyErr_Occurred()) return -1;
+    if (k < 0) {
+        PyErr_SetString(PyExc_OverflowError, "Counts: keys are >= 0");
+        return -1;
+    }
+    *out = k;
+    return 0;
+}
+
+static PyObject *counts_new(PyTypeObject *type, PyObject *args, PyObject *kw) {
+    if (!_PyArg_NoKeywords("Counts", kw) || !PyArg_ParseTuple(args, ":Counts")) return NULL;
+    Counts *c = (Counts *)type->tp_alloc(type, 0);
+    if (!c) return NULL;
+    c->s = NULL, c->cap = 0, c->len = 0, c->shift = 64;
+    return (PyObject *)c;
+}
+
+static void counts_dealloc(Counts *c) {
+    free(c->s);
+    Py_TYPE(c)->tp_free((PyObject *)c);
+}
+
+static Py_ssize_t counts_len(Counts *c) { return c->len; }
+
+static int counts_contains(Counts *c, PyObject *o) {
+    int64_t k;
+    if (!PyLong_Check(o)) return 0;
+    if (c_key(o, &k) < 0) {
+        PyErr_Clear(); /* a negative or huge int is no key */
+        return 0;
+    }
+    return c_find(c, k) >= 0;
+}
+
+static PyObject *counts_getitem(Counts *c, PyObject *o) {
+    int64_t k;
+    Py_ssize_t i = -1;
+    if (PyLong_Check(o)) {
+        if (c_key(o, &k) < 0) PyErr_Clear();
+        else i = c_find(c, k);
+    }
+    if (i < 0) {
+        PyErr_SetObject(PyExc_KeyError, o);
+        return NULL;
+    }
+    return PyLong_FromLongLong(c->s[i].v);
+}
+
+static int counts_setitem(Counts *c, PyObject *o, PyObject *v) {
+    int64_t k;
+    if (c_key(o, &k) < 0) return -1;
+    if (v == NULL) {
+        Py_ssize_t i = c_find(c, k);
+        if (i < 0) {
+            PyErr_SetObject(PyExc_KeyError, o);
+            return -1;
+        }
+        c_del_at(c, (size_t)i);
+        return 0;
+    }
+    ll x = PyLong_AsLongLong(v);
+    if (x == -1 && PyErr_Occurred()) return -1;
+    return c_put(c, k, x);
+}
+
+static PyObject *counts_get(Counts *c, PyObject *args) {
+    PyObject *o, *dflt = Py_None;
+    if (!PyArg_ParseTuple(args, "O|O:get", &o, &dflt)) return NULL;
+    int64_t k;
+    Py_ssize_t i = -1;
+    if (PyLong_Check(o)) {
+        if (c_key(o, &k) < 0) PyErr_Clear();
+        else i = c_find(c, k);
+    }
+    if (i < 0) {
+        Py_INCREF(dflt);
+        return dflt;
+    }
+    return PyLong_FromLongLong(c->s[i].v);
+}
+
+/* what: 0 keys, 1 values, 2 (key, value) pairs; a list in slot order */
+static PyObject *counts_list(Counts *c, int what) {
+    PyObject *out = PyList_New(c->len);
+    if (!out) return NULL;
+    Py_ssize_t m = 0;
+    for (Py_ssize_t i = 0; i < c->cap; i++) {
+        if (c->s[i].k == C_EMPTY) continue;
+        PyObject *x = what == 0   ? PyLong_FromLongLong(c->s[i].k)
+                      : what == 1 ? PyLong_FromLongLong(c->s[i].v)
+                                  : Py_BuildValue("(LL)", (ll)c->s[i].k, (ll)c->s[i].v);
+        if (!x) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, m++, x);
+    }
+    return out;
+}
+
+static PyObject *counts_keys(Counts *c, PyObject *Py_UNUSED(a)) { return counts_list(c, 0); }
+static PyObject *counts_values(Counts *c, PyObject *Py_UNUSED(a)) { return counts_list(c, 1); }
+static PyObject *counts_items(Counts *c, PyObject *Py_UNUSED(a)) { return counts_list(c, 2); }
+
+static PyObject *counts_iter(Counts *c) {
+    PyObject *ks = counts_list(c, 0);
+    if (!ks) return NULL;
+    PyObject *it = PyObject_GetIter(ks);
+    Py_DECREF(ks);
+    return it;
+}
+
+static PyObject *counts_copy(Counts *c, PyObject *Py_UNUSED(a)) {
+    Counts *d = (Counts *)CountsType.tp_alloc(&CountsType, 0);
+    if (!d) return NULL;
+    d->s = NULL, d->cap = 0, d->len = 0, d->shift = 64;
+    if (c->cap) {
+        d->s = malloc(sizeof(CSlot) * (size_t)c->cap);
+        if (!d->s) {
+            Py_DECREF(d);
+            return PyErr_NoMemory();
+        }
+        memcpy(d->s, c->s, sizeof(CSlot) * (size_t)c->cap);
+        d->cap = c->cap, d->len = c->len, d->shift = c->shift;
+    }
+    return (PyObject *)d;
+}
+
+/* the contents as a dict (== with a dict, repr) */
+static PyObject *counts_dict(Counts *c) {
+    PyObject *d = PyDict_New();
+    if (!d) return NULL;
+    for (Py_ssize_t i = 0; i < c->cap; i++) {
+        if (c->s[i].k == C_EMPTY) continue;
+        PyObject *k = PyLong_FromLongLong(c->s[i].k), *v = PyLong_FromLongLong(c->s[i].v);
+        int r = (k && v) ? PyDict_SetItem(d, k, v) : -1;
+        Py_XDECREF(k);
+        Py_XDECREF(v);
+        if (r < 0) {
+            Py_DECREF(d);
+            return NULL;
+        }
+    }
+    return d;
+}
+
+static PyObject *counts_richcompare(PyObject *a, PyObject *b, int op) {
+    if ((op != Py_EQ && op != Py_NE) || !IS_COUNTS(a) || !(IS_COUNTS(b) || PyDict_Check(b)))
+        Py_RETURN_NOTIMPLEMENTED;
+    Counts *x = (Counts *)a;
+    int eq;
+    if (IS_COUNTS(b)) {
+        Counts *y = (Counts *)b;
+        eq = x->len == y->len;
+        for (Py_ssize_t i = 0; eq && i < x->cap; i++) {
+            if (x->s[i].k == C_EMPTY) continue;
+            Py_ssize_t j = c_find(y, x->s[i].k);
+            eq = j >= 0 && y->s[j].v == x->s[i].v;
+        }
+    } else {
+        PyObject *d = counts_dict(x);
+        if (!d) return NULL;
+        eq = PyObject_RichCompareBool(d, b, Py_EQ);
+        Py_DECREF(d);
+        if (eq < 0) return NULL;
+    }
+    if (op == Py_NE) eq = !eq;
+    return PyBool_FromLong(eq);
+}
+
+static PyObject *counts_repr(Counts *c) {
+    PyObject *d = counts_dict(c);
+    if (!d) return NULL;
+    PyObject *r = PyUnicode_FromFormat("Counts(%R)", d);
+    Py_DECREF(d);
+    return r;
+}
+
+static PyMappingMethods counts_as_mapping = {
+    (lenfunc)counts_len, (binaryfunc)counts_getitem, (objobjargproc)counts_setitem};
+static PySequenceMethods counts_as_sequence = {.sq_contains = (objobjproc)counts_contains};
+
+static PyMethodDef counts_methods[] = {
+    {"get", (PyCFunction)counts_get, METH_VARARGS, "c.get(key, default=None), as a dict's."},
+    {"keys", (PyCFunction)counts_keys, METH_NOARGS, "The keys, as a list (slot order)."},
+    {"values", (PyCFunction)counts_values, METH_NOARGS, "The counts, as a list (slot order)."},
+    {"items", (PyCFunction)counts_items, METH_NOARGS, "(key, count) pairs, as a list."},
+    {"copy", (PyCFunction)counts_copy, METH_NOARGS, "A copy (one memcpy)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyTypeObject CountsType = {
+    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "vah.planning._sipp.Counts",
+    .tp_basicsize = sizeof(Counts),
+    .tp_dealloc = (destructor)counts_dealloc,
+    .tp_repr = (reprfunc)counts_repr,
+    .tp_as_sequence = &counts_as_sequence,
+    .tp_as_mapping = &counts_as_mapping,
+    .tp_hash = PyObject_HashNotImplemented,
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_doc = "int key >= 0 -> int count: the reservation table's edge and shared counts.",
+    .tp_richcompare = counts_richcompare,
+    .tp_iter = (getiterfunc)counts_iter,
+    .tp_methods = counts_methods,
+    .tp_new = counts_new,
+};
+
+/* a table's count map: a Counts (the table's own) or a dict (tables built without the
+   compiled loops): 0, or -1 with a TypeError naming the argument */
+static int counts_or_dict(PyObject *o, const char *what) {
+    if (IS_COUNTS(o) || PyDict_Check(o)) return 0;
+    PyErr_Format(PyExc_TypeError, "%s must be a Counts or a dict, not %.80s", what,
+                 Py_TYPE(o)->tp_name);
+    return -1;
+}
+
+static int neg_key(void) {
+    PyErr_SetString(PyExc_ValueError, "reservation key < 0 (a time before 0?)");
+    return -1;
+}
+
 /* edge reservation test: key in eres */
 static inline int in_dict(PyObject *d, ll key) {
+    if (IS_COUNTS(d)) return key >= 0 ? c_find((Counts *)d, key) >= 0 : 0;
     PyObject *k = PyLong_FromLongLong(key);
     if (!k) return -1;
     int r = PyDict_Contains(d, k);
@@ -264,12 +591,13 @@ static PyObject *search(PyObject *self, PyObject *args) {
     PyObject *sealed, *holds, *static_rest;
     ll n, gb, span, t0, t_last, horizon, wd, wn, start, leg0, ht0, h0, sid0, goal;
     ll seal_after, relax_after;
-    if (!PyArg_ParseTuple(args, "OLOO!O!O!O!O!O!O!O!O!LLLLLLLLLLLLLOOOLL", &nbr, &n, &walls,
-                          &PyList_Type, &times, &PyList_Type, &ff, &PyList_Type, &lastv,
-                          &PyDict_Type, &eres, &PyList_Type, &dh, &PyList_Type, &tail_h,
-                          &PyList_Type, &wp, &PyList_Type, &E, &PyList_Type, &legd, &gb, &span,
-                          &t0, &t_last, &horizon, &wd, &wn, &start, &leg0, &ht0, &h0, &sid0,
-                          &goal, &sealed, &holds, &static_rest, &seal_after, &relax_after))
+    if (!PyArg_ParseTuple(args, "OLOO!O!O!OO!O!O!O!O!LLLLLLLLLLLLLOOOLL", &nbr, &n, &walls,
+                          &PyList_Type, &times, &PyList_Type, &ff, &PyList_Type, &lastv, &eres,
+                          &PyList_Type, &dh, &PyList_Type, &tail_h, &PyList_Type, &wp,
+                          &PyList_Type, &E, &PyList_Type, &legd, &gb, &span, &t0, &t_last,
+                          &horizon, &wd, &wn, &start, &leg0, &ht0, &h0, &sid0, &goal, &sealed,
+                          &holds, &static_rest, &seal_after, &relax_after) ||
+        counts_or_dict(eres, "search: eres") < 0)
         return NULL;
     if (PyList_GET_SIZE(dh) != PyList_GET_SIZE(wp) || PyList_GET_SIZE(tail_h) <= PyList_GET_SIZE(wp) ||
         PyList_GET_SIZE(E) + 1 < PyList_GET_SIZE(wp) || PyList_GET_SIZE(legd) + 1 < PyList_GET_SIZE(wp) ||
@@ -596,6 +924,20 @@ done:
    -2 when a -1 found no entry and absent is 0 (nothing to take away), -1 on error.
    The edge dict counts from 0 (`bump`), `shared` from 1 (`bump_shared`). */
 static ll bump_from(PyObject *d, ll key, int delta, ll absent) {
+    if (IS_COUNTS(d)) {
+        Counts *c = (Counts *)d;
+        if (key < 0) return neg_key();
+        Py_ssize_t i = c_find(c, key);
+        if (i < 0 && delta < 0) return absent > 0 ? absent + delta : -2;
+        ll cnt = (i >= 0 ? c->s[i].v : absent) + delta;
+        if (cnt > absent) {
+            if (i >= 0) c->s[i].v = cnt;
+            else if (c_put(c, key, cnt) < 0) return -1;
+        } else {
+            c_del_at(c, (size_t)i); /* (found: a count above absent goes down to it) */
+        }
+        return cnt;
+    }
     PyObject *k = PyLong_FromLongLong(key);
     if (!k) return -1;
     PyObject *v = PyDict_GetItemWithError(d, k);
@@ -624,6 +966,7 @@ static ll bump(PyObject *d, ll key, int delta) { return bump_from(d, key, delta,
 static PyObject *g_one = NULL;
 
 static int put_one(PyObject *d, ll key) {
+    if (IS_COUNTS(d)) return key >= 0 ? c_put((Counts *)d, key, 1) : neg_key();
     if (!g_one && !(g_one = PyLong_FromLong(1))) return -1;
     PyObject *k = PyLong_FromLongLong(key);
     if (!k) return -1;
@@ -634,6 +977,12 @@ static int put_one(PyObject *d, ll key) {
 
 /* del d[key] for a key whose count is 1 when present: 0, -2 when absent, -1 on error */
 static int del_one(PyObject *d, ll key) {
+    if (IS_COUNTS(d)) {
+        Py_ssize_t i = key >= 0 ? c_find((Counts *)d, key) : -1;
+        if (i < 0) return -2;
+        c_del_at((Counts *)d, (size_t)i);
+        return 0;
+    }
     PyObject *k = PyLong_FromLongLong(key);
     if (!k) return -1;
     int r = PyDict_DelItem(d, k);
@@ -660,9 +1009,9 @@ static PyObject *reserve_cells(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *shared, *edge, *times, *lastv, *cells;
     ll n, t0, dv = 0, de = 0;
-    if (!PyArg_ParseTuple(args, "O!O!O!O!LLO!", &PyDict_Type, &shared, &PyDict_Type, &edge,
-                          &PyList_Type, &times, &PyList_Type, &lastv, &n, &t0, &PyTuple_Type,
-                          &cells))
+    if (!PyArg_ParseTuple(args, "OOO!O!LLO!", &shared, &edge, &PyList_Type, &times,
+                          &PyList_Type, &lastv, &n, &t0, &PyTuple_Type, &cells) ||
+        counts_or_dict(shared, "reserve: shared") < 0 || counts_or_dict(edge, "reserve: edge") < 0)
         return NULL;
     if (PyList_GET_SIZE(times) != PyList_GET_SIZE(lastv)) {
         PyErr_SetString(PyExc_ValueError, "reserve: inconsistent sizes");
@@ -738,9 +1087,10 @@ static PyObject *release_cells(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *shared, *edge, *times, *lastv, *cells;
     ll n, t0, multi_v, multi_e, dv = 0, de = 0;
-    if (!PyArg_ParseTuple(args, "O!O!O!O!LLO!LL", &PyDict_Type, &shared, &PyDict_Type, &edge,
-                          &PyList_Type, &times, &PyList_Type, &lastv, &n, &t0, &PyTuple_Type,
-                          &cells, &multi_v, &multi_e))
+    if (!PyArg_ParseTuple(args, "OOO!O!LLO!LL", &shared, &edge, &PyList_Type, &times,
+                          &PyList_Type, &lastv, &n, &t0, &PyTuple_Type, &cells, &multi_v,
+                          &multi_e) ||
+        counts_or_dict(shared, "release: shared") < 0 || counts_or_dict(edge, "release: edge") < 0)
         return NULL;
     if (PyList_GET_SIZE(times) != PyList_GET_SIZE(lastv)) {
         PyErr_SetString(PyExc_ValueError, "release: inconsistent sizes");
@@ -957,9 +1307,10 @@ static PyObject *prefix(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *ref, *wp, *walls, *blocked, *ff, *times, *eres;
     ll limit, t0, leg, n;
-    if (!PyArg_ParseTuple(args, "O!LLO!LOO!O!O!O!L", &PyTuple_Type, &ref, &limit, &t0,
+    if (!PyArg_ParseTuple(args, "O!LLO!LOO!O!O!OL", &PyTuple_Type, &ref, &limit, &t0,
                           &PyList_Type, &wp, &leg, &walls, &PyBytes_Type, &blocked,
-                          &PyList_Type, &ff, &PyList_Type, &times, &PyDict_Type, &eres, &n))
+                          &PyList_Type, &ff, &PyList_Type, &times, &eres, &n) ||
+        counts_or_dict(eres, "prefix: eres") < 0)
         return NULL;
     Py_ssize_t L = PyList_GET_SIZE(wp), R = PyTuple_GET_SIZE(ref);
     if (!PyAnySet_Check(walls) || L < 1 || limit > R || PyList_GET_SIZE(ff) != n ||
@@ -1008,8 +1359,9 @@ static PyObject *free_along(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *cells, *ff, *times, *eres, *lastv;
     ll t0, n;
-    if (!PyArg_ParseTuple(args, "O!LO!O!O!O!L", &PyTuple_Type, &cells, &t0, &PyList_Type, &ff,
-                          &PyList_Type, &times, &PyDict_Type, &eres, &PyList_Type, &lastv, &n))
+    if (!PyArg_ParseTuple(args, "O!LO!O!OO!L", &PyTuple_Type, &cells, &t0, &PyList_Type, &ff,
+                          &PyList_Type, &times, &eres, &PyList_Type, &lastv, &n) ||
+        counts_or_dict(eres, "free_along: eres") < 0)
         return NULL;
     Py_ssize_t m = PyTuple_GET_SIZE(cells);
     if (m < 1 || PyList_GET_SIZE(ff) != n || PyList_GET_SIZE(times) != n ||
@@ -1081,4 +1433,15 @@ static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_sipp",
                                     "Compiled main loop of vah.planning.astar.plan_path.", -1,
                                     methods};
 
-PyMODINIT_FUNC PyInit__sipp(void) { return PyModule_Create(&module); }
+PyMODINIT_FUNC PyInit__sipp(void) {
+    if (PyType_Ready(&CountsType) < 0) return NULL;
+    PyObject *m = PyModule_Create(&module);
+    if (!m) return NULL;
+    Py_INCREF(&CountsType);
+    if (PyModule_AddObject(m, "Counts", (PyObject *)&CountsType) < 0) {
+        Py_DECREF(&CountsType);
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

@@ -48,6 +48,12 @@ PARKED_TIMES = 64  # `ReservationTable.parked_at` keeps its answers for this man
 _native: Any = native.load("vah.planning._sipp")
 
 
+def _counts() -> Any:
+    """An empty count map: the compiled ``Counts`` (no int object per key; the planner's
+    hot loops read it in place), or a dict without the compiled loops."""
+    return _native.Counts() if _native is not None else {}
+
+
 class ReservationTable:
     __slots__ = (
         "n",
@@ -72,8 +78,9 @@ class ReservationTable:
 
     def __init__(self, ncells: int) -> None:
         self.n = ncells
-        self.shared: dict[int, int] = {}
-        self.edge: dict[int, int] = {}
+        # count maps: the compiled Counts (a dict of ints in C) where it is built
+        self.shared: dict[int, int] = _counts()
+        self.edge: dict[int, int] = _counts()
         self.times: list[list[int] | None] = [None] * ncells
         self.forever_from: list[int] = [INF] * ncells
         self.last_vertex: list[int] = [-1] * ncells
@@ -98,8 +105,8 @@ class ReservationTable:
     def copy(self) -> ReservationTable:
         t = ReservationTable.__new__(ReservationTable)
         t.n = self.n
-        t.shared = dict(self.shared)
-        t.edge = dict(self.edge)
+        t.shared = self.shared.copy()
+        t.edge = self.edge.copy()
         t.times = [ts[:] if ts is not None else None for ts in self.times]
         t.forever_from = list(self.forever_from)
         t.last_vertex = list(self.last_vertex)
@@ -337,7 +344,7 @@ class ReservationTable:
         """Everything that defines the table, for equality checks (tests)."""
         return (
             self.vertex,
-            self.edge,
+            dict(self.edge.items()),
             {c: ts for c, ts in enumerate(self.times) if ts is not None},
             self.forever_from,
             self.last_vertex,
