@@ -601,7 +601,8 @@ def build_record(
     digest = not fleet.full_inputs  # the trace keeps the SHA-256 of the record's JSON
     tj: list[bytes] = []  # each robot's trajectory as JSON, for `dump_json_spliced`
     # robot -> what its entry was last made of outside the update, the entry and its
-    # trajectory's JSON: with the same plan and X_t objects, the same k (a robot past its
+    # trajectory's JSON: with the same plan and X_t (or, for a plan that met none of
+    # X_t's cells, an X_t of the same epoch), the same k (a robot past its
     # plan's end stays at its last cell: most of a large fleet late in a run) and the same
     # state, the steps below give that entry and JSON again (several calls of one step,
     # parked robots call after call)
@@ -609,7 +610,14 @@ def build_record(
     for i, (r, j) in enumerate(zip(fleet.robots, fleet.jobs, strict=True)):
         plan = r.plan
         f = fast.get(i)
-        if f is not None and f[0] is plan and f[1] is xt:
+        # (another X_t of the same epoch: a plan that met none of the old one's cells
+        # meets none of the new one's, K stays None)
+        # (a new plan of the same cells: a parked robot told again to rest where it is)
+        if (
+            f is not None
+            and (f[0] is plan or _same_cells(f[0], plan))
+            and (f[1] is xt or (f[13] == epoch and not f[14]))
+        ):
             k = t - plan.t0
             if k <= 0:
                 k = 0
@@ -630,6 +638,8 @@ def build_record(
                 robots.append(f[11])
                 if digest:
                     tj.append(f[12])
+                if f[0] is not plan:
+                    fast[i] = (plan, *f[1:])
                 continue
         tm = traj_memo.get(i)
         if tm is not None and tm[0] is not plan and _same_cells(tm[0], plan):
@@ -723,9 +733,12 @@ def build_record(
                 bl,
                 info,
                 piece,
+                epoch,
+                bool(tm[2]),
             )
-        else:
-            fast.pop(i, None)
+        # (a robot in the update keeps its entry from outside it: every value that entry
+        # is made of is checked above, so it serves again once the robot is outside the
+        # update in the same state -- after an E3 call that updates most of the fleet)
 
     def invert(d: dict[int, dict[int, int]]) -> dict[int, dict[int, int]]:
         # u -> {i: value} in update order, once, not one scan of every robot per stand-off

@@ -34,6 +34,7 @@ DERIVE_DIFF = 32  # a missing map is repaired from a cached one whose walls diff
 DERIVE_SHARE = 80  # ... or by <= 1/80 of the grid's cells on large grids (a BFS costs more there)
 CANON_WALLS = 256  # walls objects `Grid.canonical` remembers (then it starts again)
 DERIVE_LOOK = 8  # how many of a goal's newest cached maps a miss compares against
+DIFFER_PAIRS = 8192  # (cached walls, asked walls) pairs whose difference `_derive` keeps
 DERIVE_BUDGET = 600  # cell updates a repair may take before a full BFS is cheaper
 DERIVE_NATIVE = 16  # ... or 1/16 of the grid's cells in the compiled repair (on 321 x 123
 # an update there costs about 8 BFS visits, and the compiled BFS is no cheaper than that)
@@ -62,6 +63,7 @@ class Grid:
         "_static",
         "_canon_id",
         "_canon",
+        "_differ",
     )
 
     def __init__(
@@ -103,6 +105,11 @@ class Grid:
         # comparison per lookup, about 15 us for 800 walls
         self._canon: dict[frozenset[int], frozenset[int]] = {}
         self._canon_id: dict[int, tuple[frozenset[int], frozenset[int]]] = {}
+        # (id(a), id(b)) -> (a, b, |a ^ b| or a lower bound, exact?): `_derive` compares
+        # a new walls set with the same cached ones for every goal it is asked for
+        # (a robot parks: one new set, hundreds of goals). The entry keeps a and b
+        # alive, so their ids stay theirs while it exists
+        self._differ: dict[tuple[int, int], tuple] = {}
         self._csr = None  # the 4-neighbour graph for scipy, built on first use
         # (walls, into, out) -> graph: one planner call asks a map per waypoint with the
         # same walls, a claim check one per robot
@@ -214,10 +221,23 @@ class Grid:
         bd = max(DERIVE_DIFF, self.size // DERIVE_SHARE) + 1
         nw = len(walls)
         differ = _native.differ if _native is not None else None
+        known = self._differ
+        if len(known) > DIFFER_PAIRS:
+            known.clear()
+        iw = id(walls)
         for w in reversed(self._by_goal.get(goal, [])[-DERIVE_LOOK:]):
             if abs(len(w) - nw) >= bd or goal in w:  # (a walled goal's map is all INF)
                 continue
-            dd = differ(w, walls, bd) if differ is not None else len(w ^ walls)
+            key = (id(w), iw)
+            got = known.get(key)
+            if got is not None and got[0] is w and got[1] is walls and (got[3] or got[2] >= bd):
+                dd = got[2]  # exact, or at least bd: no new count
+            elif differ is not None:
+                dd = differ(w, walls, bd)
+                known[key] = (w, walls, dd, dd < bd)  # (bd: a lower bound only)
+            else:
+                dd = len(w ^ walls)
+                known[key] = (w, walls, dd, True)
             if dd < bd:
                 best, bd = w, dd
         if best is None:

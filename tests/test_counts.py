@@ -1,0 +1,71 @@
+"""`_sipp.Counts`, the reservation table's compiled count maps, against a dict."""
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vah import native
+
+_sipp = native.load("vah.planning._sipp")
+pytestmark = pytest.mark.skipif(_sipp is None, reason="vah.planning._sipp is not built")
+
+# few distinct keys (many collisions and deletions in one probe run), some of them huge
+_keys = st.one_of(st.integers(0, 40), st.integers(0, 2**62).map(lambda k: k - k % 7))
+_ops = st.lists(
+    st.tuples(st.sampled_from(["set", "del", "bump", "get"]), _keys, st.integers(-3, 9)),
+    max_size=300,
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(_ops)
+def test_counts_behave_as_a_dict_of_ints(ops):
+    """Any sequence of insertions, updates and deletions (backward-shift deletion, growth)
+    leaves the same contents as a dict; a copy is independent of its original."""
+    c, d = _sipp.Counts(), {}
+    snap = None
+    for k, (op, key, v) in enumerate(ops):
+        if op == "set":
+            c[key] = v
+            d[key] = v
+        elif op == "del":
+            if key in d:
+                del c[key]
+                del d[key]
+            else:
+                with pytest.raises(KeyError):
+                    del c[key]
+        elif op == "bump":
+            c[key] = c.get(key, 0) + 1
+            d[key] = d.get(key, 0) + 1
+        assert (key in c) == (key in d)
+        assert c.get(key, "none") == d.get(key, "none")
+        assert len(c) == len(d)
+        if k == len(ops) // 2:
+            snap, want = c.copy(), dict(d)
+    assert c == d and not (c != d)
+    assert dict(c.items()) == d and sorted(c.keys()) == sorted(d)
+    assert sorted(c.values()) == sorted(d.values()) and sorted(c) == sorted(d)
+    assert all(c[k] == v for k, v in d.items())
+    if snap is not None:
+        assert snap == want  # the later operations on c left it as it was
+
+
+def test_counts_errors_name_what_is_wrong():
+    c = _sipp.Counts()
+    with pytest.raises(KeyError):
+        c[5]
+    with pytest.raises(TypeError, match="keys are ints"):
+        c["a"] = 1
+    with pytest.raises(OverflowError, match=">= 0"):
+        c[-1] = 1
+    assert -1 not in c and "a" not in c and c.get(-1) is None
+    c[3] = 2
+    assert c == {3: 2} and c != {3: 1} and repr(c) == "Counts({3: 2})"
+    assert bool(c) and not bool(_sipp.Counts())
+
+
+def test_the_compiled_loops_refuse_other_maps():
+    """The table's compiled loops take a Counts or a dict and name anything else."""
+    with pytest.raises(TypeError, match="reserve: edge must be a Counts or a dict"):
+        _sipp.reserve_cells(_sipp.Counts(), [], [None], [-1], 1, 0, (0,))
