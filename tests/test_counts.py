@@ -10,10 +10,10 @@ _sipp = native.load("vah.planning._sipp")
 pytestmark = pytest.mark.skipif(_sipp is None, reason="vah.planning._sipp is not built")
 
 # few distinct keys (many collisions and deletions in one probe run), some of them huge
-_keys = st.one_of(st.integers(0, 40), st.integers(0, 2**62).map(lambda k: k - k % 7))
+_keys = st.one_of(st.integers(0, 200), st.integers(0, 2**62).map(lambda k: k - k % 7))
 _ops = st.lists(
     st.tuples(st.sampled_from(["set", "del", "bump", "get"]), _keys, st.integers(-3, 9)),
-    max_size=300,
+    max_size=600,
 )
 
 
@@ -32,6 +32,8 @@ def test_counts_behave_as_a_dict_of_ints(ops):
             if key in d:
                 del c[key]
                 del d[key]
+                # the entries shifted back are all still found
+                assert all(x in c and c[x] == y for x, y in d.items())
             else:
                 with pytest.raises(KeyError):
                     del c[key]
@@ -43,7 +45,8 @@ def test_counts_behave_as_a_dict_of_ints(ops):
         assert len(c) == len(d)
         if k == len(ops) // 2:
             snap, want = c.copy(), dict(d)
-    assert c == d and not (c != d)
+    assert c == d
+    assert (c != d) is False  # ne too (the compiled comparison)
     assert dict(c.items()) == d and sorted(c.keys()) == sorted(d)
     assert sorted(c.values()) == sorted(d.values()) and sorted(c) == sorted(d)
     assert all(c[k] == v for k, v in d.items())
@@ -69,3 +72,21 @@ def test_the_compiled_loops_refuse_other_maps():
     """The table's compiled loops take a Counts or a dict and name anything else."""
     with pytest.raises(TypeError, match="reserve: edge must be a Counts or a dict"):
         _sipp.reserve_cells(_sipp.Counts(), [], [None], [-1], 1, 0, (0,))
+
+
+def test_counts_under_load_find_every_key_after_any_deletion():
+    """Many keys at up to half load (long probe runs, keys sharing a home slot): after
+    every deletion each remaining key is still found with its count."""
+    import random
+
+    rng = random.Random(1)
+    c, d = _sipp.Counts(), {}
+    for _ in range(20_000):
+        k = rng.randrange(300) * 1_000_003
+        if rng.random() < 0.6:
+            c[k] = d[k] = rng.randrange(1, 5)
+        elif k in d:
+            del c[k], d[k]
+        assert len(c) == len(d)
+    for k in range(0, 300 * 1_000_003, 1_000_003):
+        assert c.get(k) == d.get(k)
