@@ -285,6 +285,15 @@ class Fleet:
         j = self.jobs[i]
         return (j.dropoff,) if r.carrying else (j.pickup, j.dropoff)
 
+    def job_table(self) -> dict[int, tuple[int, ...]]:
+        """{i: `job_waypoints` (i)} for every active robot (i in `active`), in one pass
+        (V's record asks it at every call)."""
+        return {
+            i: (j.dropoff,) if r.carrying else (j.pickup, j.dropoff)
+            for i, (r, j) in enumerate(zip(self.robots, self.jobs, strict=True))
+            if not r.delivered
+        }
+
     def active(self) -> list[int]:
         """Robots whose job is not yet delivered (J_t)."""
         return [i for i, r in enumerate(self.robots) if not r.delivered]

@@ -534,7 +534,7 @@ def build_record(
     routes = Routes(fleet)
     unresolved_q = [q for q in clusters if q.cells & xt]
     pk = fleet.parked_cells()
-    jobs = {i: fleet.job_waypoints(i) for i in fleet.active()}
+    jobs = fleet.job_table()
     cut = fleet.unreachable(jobs.items(), xt, pk)
     # the clusters whose removal restores each cut robot's route: one labelling per
     # cluster for every robot (robot by robot, more clusters than the labelling cache
@@ -549,7 +549,8 @@ def build_record(
     blocked = {i: frees[i] or [q.id for q in unresolved_q] for i in cut}
     upd = set(update)
     # the active verifiers outside the update: their stand-offs and watches
-    others = [r for j, r in enumerate(fleet.robots) if r.role == Role.VERIFY and j not in upd]
+    ver = Role.VERIFY
+    others = [r for j, r in enumerate(fleet.robots) if r.role == ver and j not in upd]
     busy = [r.standoff for r in others if r.standoff is not None]
     # real cells: walls. E1 may only answer Adapt (validate.py): no stand-off is offered.
     # A close or retry record's d_i(u) has the other verifiers' stand-offs as walls: one
@@ -797,6 +798,17 @@ def build_record(
             )
         cinfo.append(ci)
 
+    # X and X \ X_t as (x, y) lists: they change only with X and X_t
+    got_x = memo.get("claim_xy")
+    if got_x is None or got_x[0] is not X or got_x[1] is not xt:
+        got_x = memo["claim_xy"] = (
+            X,
+            xt,
+            [xy(c) for c in sorted(X)],
+            [xy(c) for c in sorted(X - xt)],
+        )
+    claim_xy, observed_xy = got_x[2], got_x[3]
+
     def visible_xy(u: int) -> list[tuple[int, int]]:
         key = (u, so.visible[u])
         got = vis_memo.get(key)
@@ -808,8 +820,8 @@ def build_record(
         t=fleet.t,
         event=event,
         rho=fleet.vis.rho,
-        claim=[xy(c) for c in sorted(fleet.X)],
-        observed=[xy(c) for c in sorted(fleet.X - xt)],
+        claim=claim_xy,
+        observed=observed_xy,
         clusters=cinfo,
         robots=robots,
         scans=scans,
