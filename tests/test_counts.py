@@ -71,7 +71,7 @@ def test_counts_errors_name_what_is_wrong():
 def test_the_compiled_loops_refuse_other_maps():
     """The table's compiled loops take a Counts or a dict and name anything else."""
     with pytest.raises(TypeError, match="reserve: edge must be a Counts or a dict"):
-        _sipp.reserve_cells(_sipp.Counts(), [], [None], [-1], 1, 0, (0,))
+        _sipp.reserve_cells(_sipp.Counts(), [], _sipp.Times(1), [-1], 1, 0, (0,))
 
 
 def test_counts_under_load_find_every_key_after_any_deletion():
@@ -90,3 +90,30 @@ def test_counts_under_load_find_every_key_after_any_deletion():
         assert len(c) == len(d)
     for k in range(0, 300 * 1_000_003, 1_000_003):
         assert c.get(k) == d.get(k)
+
+
+def test_times_read_as_the_python_tables_list_of_lists():
+    """`_sipp.Times` (the compiled table's ``times``), filled by the table's compiled
+    reserve / release, reads as the Python loops' list of sorted lists (None for none):
+    indexing, iteration, ==, `between` and `bisect_right`; a copy is its own."""
+    from vah.planning import ReservationTable, Trajectory
+
+    tab = ReservationTable(6)
+    assert type(tab.times) is _sipp.Times
+    a, b = Trajectory(2, (0, 1, 1, 2)), Trajectory(0, (1, 1, 3))
+    tab.reserve(a)
+    tab.reserve(b)
+    want = [[2], [0, 1, 3, 4], [5], [2], None, None]
+    assert tab.times == want and list(tab.times) == want and len(tab.times) == 6
+    assert [tab.times[c] for c in range(6)] == want
+    assert tab.times.between(1, 1, 4) == [1, 3] and tab.times.between(4, 0, 9) == []
+    assert tab.times_between(1, 1, 4) == [1, 3] and tab.times_upto(1, 3) == 3
+    assert [tab.times.bisect_right(1, t) for t in (-1, 0, 2, 4, 9)] == [0, 1, 2, 4, 4]
+    snap = tab.times.copy()
+    tab.release(a)
+    assert tab.times == [None, [0, 1], None, [2], None, None] and snap == want
+    assert snap != tab.times and tab.last_vertex[1] == 1 and tab.last_vertex[2] == -1
+    with pytest.raises(IndexError, match="out of range"):
+        tab.times[6]
+    with pytest.raises(KeyError, match="is not reserved"):
+        tab.release(a)

@@ -34,11 +34,6 @@ typedef __int128 i128;
 #define INF_ ((ll)1 << 30)
 #define M_ ((ll)1 << 21)
 
-/* times[c]: a borrowed list, or NULL for a cell not reserved now (None) */
-static inline PyObject *times_get(PyObject *times, ll c) {
-    PyObject *v = PyList_GET_ITEM(times, c);
-    return PyList_CheckExact(v) ? v : NULL;
-}
 
 #define LI(list, i) int_of(PyList_GET_ITEM((list), (i)))
 
@@ -562,6 +557,289 @@ static PyTypeObject CountsType = {
     .tp_new = counts_new,
 };
 
+/* ---- Times: the reservation table's ``times`` (each cell's reserved times) in C ----
+
+   Per cell a sorted int32 array of the distinct times at which it is reserved; none
+   for a cell not reserved now. The table's compiled loops insert and remove times
+   in place and the search bisects them with no int object per time. From Python,
+   times[c] is a new list of those times (the shared int objects, `new_int`), or None
+   for none, as in the list of lists the Python loops keep; iteration gives every
+   cell's, == compares with such a list or another Times. */
+typedef struct {
+    int32_t *a;
+    int32_t len, cap;
+} TCell;
+
+typedef struct {
+    PyObject_HEAD
+    TCell *c;
+    Py_ssize_t n;
+} Times;
+
+static PyTypeObject TimesType;
+#define IS_TIMES(o) (Py_TYPE(o) == &TimesType)
+
+static Times *times_alloc(Py_ssize_t n) {
+    Times *t = (Times *)TimesType.tp_alloc(&TimesType, 0);
+    if (!t) return NULL;
+    t->n = n;
+    t->c = calloc(n > 0 ? (size_t)n : 1, sizeof(TCell));
+    if (!t->c) {
+        Py_DECREF(t);
+        return (Times *)PyErr_NoMemory();
+    }
+    return t;
+}
+
+static PyObject *times_new(PyTypeObject *type, PyObject *args, PyObject *kw) {
+    (void)type;
+    Py_ssize_t n;
+    if (!_PyArg_NoKeywords("Times", kw) || !PyArg_ParseTuple(args, "n:Times", &n)) return NULL;
+    if (n < 0) {
+        PyErr_SetString(PyExc_ValueError, "Times: the number of cells is >= 0");
+        return NULL;
+    }
+    return (PyObject *)times_alloc(n);
+}
+
+static void times_dealloc(Times *t) {
+    if (t->c)
+        for (Py_ssize_t i = 0; i < t->n; i++) free(t->c[i].a);
+    free(t->c);
+    Py_TYPE(t)->tp_free((PyObject *)t);
+}
+
+static Py_ssize_t times_len(Times *t) { return t->n; }
+
+/* cell c's times as a new list (None when none): c is in range */
+static PyObject *times_cell(Times *t, Py_ssize_t c) {
+    TCell *tc = &t->c[c];
+    if (!tc->len) Py_RETURN_NONE;
+    PyObject *out = PyList_New(tc->len);
+    if (!out) return NULL;
+    for (int32_t k = 0; k < tc->len; k++) {
+        PyObject *x = new_int(tc->a[k]);
+        if (!x) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, k, x);
+    }
+    return out;
+}
+
+static PyObject *times_item(Times *t, Py_ssize_t c) {
+    if (c < 0 || c >= t->n) {
+        PyErr_SetString(PyExc_IndexError, "Times: cell out of range");
+        return NULL;
+    }
+    return times_cell(t, c);
+}
+
+static PyObject *times_all(Times *t) {
+    PyObject *out = PyList_New(t->n);
+    if (!out) return NULL;
+    for (Py_ssize_t c = 0; c < t->n; c++) {
+        PyObject *x = times_cell(t, c);
+        if (!x) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, c, x);
+    }
+    return out;
+}
+
+static PyObject *times_iter(Times *t) {
+    PyObject *all = times_all(t);
+    if (!all) return NULL;
+    PyObject *it = PyObject_GetIter(all);
+    Py_DECREF(all);
+    return it;
+}
+
+static PyObject *times_copy(Times *t, PyObject *Py_UNUSED(a)) {
+    Times *d = times_alloc(t->n);
+    if (!d) return NULL;
+    for (Py_ssize_t c = 0; c < t->n; c++) {
+        TCell *s = &t->c[c];
+        if (!s->len) continue;
+        d->c[c].a = malloc(sizeof(int32_t) * (size_t)s->len);
+        if (!d->c[c].a) {
+            Py_DECREF(d);
+            return PyErr_NoMemory();
+        }
+        memcpy(d->c[c].a, s->a, sizeof(int32_t) * (size_t)s->len);
+        d->c[c].len = d->c[c].cap = s->len;
+    }
+    return (PyObject *)d;
+}
+
+static inline Py_ssize_t i32_left(const int32_t *a, Py_ssize_t n, ll x) {
+    Py_ssize_t lo = 0, hi = n;
+    while (lo < hi) {
+        Py_ssize_t mid = (lo + hi) >> 1;
+        if (a[mid] < x) lo = mid + 1;
+        else hi = mid;
+    }
+    return lo;
+}
+static inline Py_ssize_t i32_right(const int32_t *a, Py_ssize_t n, ll x) {
+    Py_ssize_t lo = 0, hi = n;
+    while (lo < hi) {
+        Py_ssize_t mid = (lo + hi) >> 1;
+        if (x < a[mid]) hi = mid;
+        else lo = mid + 1;
+    }
+    return lo;
+}
+
+static PyObject *times_bisect_right(Times *t, PyObject *args) {
+    Py_ssize_t c;
+    ll x;
+    if (!PyArg_ParseTuple(args, "nL:bisect_right", &c, &x)) return NULL;
+    if (c < 0 || c >= t->n) {
+        PyErr_SetString(PyExc_IndexError, "Times: cell out of range");
+        return NULL;
+    }
+    return PyLong_FromSsize_t(i32_right(t->c[c].a, t->c[c].len, x));
+}
+
+static PyObject *times_between(Times *t, PyObject *args) {
+    Py_ssize_t c;
+    ll lo, hi;
+    if (!PyArg_ParseTuple(args, "nLL:between", &c, &lo, &hi)) return NULL;
+    if (c < 0 || c >= t->n) {
+        PyErr_SetString(PyExc_IndexError, "Times: cell out of range");
+        return NULL;
+    }
+    const TCell *tc = &t->c[c];
+    Py_ssize_t a = i32_left(tc->a, tc->len, lo), b = i32_left(tc->a, tc->len, hi);
+    if (b < a) b = a;
+    PyObject *out = PyList_New(b - a);
+    if (!out) return NULL;
+    for (Py_ssize_t k = a; k < b; k++) {
+        PyObject *x = new_int(tc->a[k]);
+        if (!x) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, k - a, x);
+    }
+    return out;
+}
+
+static PyObject *times_richcompare(PyObject *a, PyObject *b, int op) {
+    if ((op != Py_EQ && op != Py_NE) || !IS_TIMES(a) || !(IS_TIMES(b) || PyList_Check(b)))
+        Py_RETURN_NOTIMPLEMENTED;
+    Times *x = (Times *)a;
+    int eq;
+    if (IS_TIMES(b)) {
+        Times *y = (Times *)b;
+        eq = x->n == y->n;
+        for (Py_ssize_t c = 0; eq && c < x->n; c++)
+            eq = x->c[c].len == y->c[c].len &&
+                 !memcmp(x->c[c].a, y->c[c].a, sizeof(int32_t) * (size_t)x->c[c].len);
+    } else {
+        PyObject *all = times_all(x);
+        if (!all) return NULL;
+        eq = PyObject_RichCompareBool(all, b, Py_EQ);
+        Py_DECREF(all);
+        if (eq < 0) return NULL;
+    }
+    if (op == Py_NE) eq = !eq;
+    return PyBool_FromLong(eq);
+}
+
+/* insert t into cell c's times at position at (t not there): 0, or -1 (no memory) */
+static int tc_insert(TCell *tc, Py_ssize_t at, ll t) {
+    if (tc->len == tc->cap) {
+        int32_t nc = tc->cap ? tc->cap * 2 : 4;
+        int32_t *na = realloc(tc->a, sizeof(int32_t) * (size_t)nc);
+        if (!na) {
+            PyErr_NoMemory();
+            return -1;
+        }
+        tc->a = na, tc->cap = nc;
+    }
+    memmove(tc->a + at + 1, tc->a + at, sizeof(int32_t) * (size_t)(tc->len - at));
+    tc->a[at] = (int32_t)t;
+    tc->len++;
+    return 0;
+}
+
+static PySequenceMethods times_as_sequence = {
+    .sq_length = (lenfunc)times_len, .sq_item = (ssizeargfunc)times_item};
+
+static PyMethodDef times_methods[] = {
+    {"copy", (PyCFunction)times_copy, METH_NOARGS, "A copy."},
+    {"bisect_right", (PyCFunction)times_bisect_right, METH_VARARGS,
+     "bisect_right(c, t): how many of cell c's times are <= t."},
+    {"between", (PyCFunction)times_between, METH_VARARGS,
+     "between(c, lo, hi): cell c's times t with lo <= t < hi, ascending."},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyTypeObject TimesType = {
+    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "vah.planning._sipp.Times",
+    .tp_basicsize = sizeof(Times),
+    .tp_dealloc = (destructor)times_dealloc,
+    .tp_as_sequence = &times_as_sequence,
+    .tp_hash = PyObject_HashNotImplemented,
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_doc = "Each cell's sorted reserved times: the reservation table's times.",
+    .tp_richcompare = times_richcompare,
+    .tp_iter = (getiterfunc)times_iter,
+    .tp_methods = times_methods,
+    .tp_new = times_new,
+};
+
+/* a read view of cell c's times in a Times or a list of lists / None */
+typedef struct {
+    const int32_t *a; /* a Times' array, or NULL */
+    PyObject *l;      /* or the list (borrowed) */
+    Py_ssize_t n;     /* 0: none */
+} TV;
+
+static inline TV tv_of(PyObject *times, int is_t, ll c) {
+    TV v;
+    if (is_t) {
+        const TCell *tc = &((Times *)times)->c[c];
+        v.a = tc->a, v.l = NULL, v.n = tc->len;
+    } else {
+        PyObject *x = PyList_GET_ITEM(times, c);
+        v.a = NULL;
+        if (PyList_CheckExact(x)) v.l = x, v.n = PyList_GET_SIZE(x);
+        else v.l = NULL, v.n = 0;
+    }
+    return v;
+}
+static inline ll tv_at(const TV *v, Py_ssize_t i) {
+    return v->a ? (ll)v->a[i] : LI(v->l, i);
+}
+static inline Py_ssize_t tv_left(const TV *v, ll x) {
+    if (v->a) return i32_left(v->a, v->n, x);
+    return v->n ? bis_left(v->l, x) : 0;
+}
+static inline Py_ssize_t tv_right(const TV *v, ll x) {
+    if (v->a) return i32_right(v->a, v->n, x);
+    return v->n ? bis_right(v->l, x) : 0;
+}
+
+/* times: a Times or a list of n cells' lists; 1 for a Times, 0 a list, -1 error */
+static int times_kind(PyObject *times, ll n, const char *what) {
+    if (IS_TIMES(times)) {
+        if (((Times *)times)->n == n) return 1;
+    } else if (PyList_CheckExact(times)) {
+        if (PyList_GET_SIZE(times) == n) return 0;
+    } else {
+        PyErr_Format(PyExc_TypeError, "%s: times must be a Times or a list", what);
+        return -1;
+    }
+    PyErr_Format(PyExc_ValueError, "%s: times holds another number of cells", what);
+    return -1;
+}
+
 /* a table's count map: a Counts (the table's own) or a dict (tables built without the
    compiled loops): 0, or -1 with a TypeError naming the argument */
 static int counts_or_dict(PyObject *o, const char *what) {
@@ -591,17 +869,19 @@ static PyObject *search(PyObject *self, PyObject *args) {
     PyObject *sealed, *holds, *static_rest;
     ll n, gb, span, t0, t_last, horizon, wd, wn, start, leg0, ht0, h0, sid0, goal;
     ll seal_after, relax_after;
-    if (!PyArg_ParseTuple(args, "OLOO!O!O!OO!O!O!O!O!LLLLLLLLLLLLLOOOLL", &nbr, &n, &walls,
-                          &PyList_Type, &times, &PyList_Type, &ff, &PyList_Type, &lastv, &eres,
+    if (!PyArg_ParseTuple(args, "OLOOO!O!OO!O!O!O!O!LLLLLLLLLLLLLOOOLL", &nbr, &n, &walls,
+                          &times, &PyList_Type, &ff, &PyList_Type, &lastv, &eres,
                           &PyList_Type, &dh, &PyList_Type, &tail_h, &PyList_Type, &wp,
                           &PyList_Type, &E, &PyList_Type, &legd, &gb, &span, &t0, &t_last,
                           &horizon, &wd, &wn, &start, &leg0, &ht0, &h0, &sid0, &goal, &sealed,
                           &holds, &static_rest, &seal_after, &relax_after) ||
         counts_or_dict(eres, "search: eres") < 0)
         return NULL;
+    const int is_t = times_kind(times, n, "search");
+    if (is_t < 0) return NULL;
     if (PyList_GET_SIZE(dh) != PyList_GET_SIZE(wp) || PyList_GET_SIZE(tail_h) <= PyList_GET_SIZE(wp) ||
         PyList_GET_SIZE(E) + 1 < PyList_GET_SIZE(wp) || PyList_GET_SIZE(legd) + 1 < PyList_GET_SIZE(wp) ||
-        PyList_GET_SIZE(ff) != n || PyList_GET_SIZE(lastv) != n || PyList_GET_SIZE(times) != n) {
+        PyList_GET_SIZE(ff) != n || PyList_GET_SIZE(lastv) != n) {
         PyErr_SetString(PyExc_ValueError, "search: inconsistent sizes");
         return NULL;
     }
@@ -713,11 +993,11 @@ static PyObject *search(PyObject *self, PyObject *args) {
             continue;
         }
         if (t >= horizon) continue;
-        PyObject *ts = times_get(times, c);
+        const TV ts = tv_of(times, is_t, c);
         ll e = INF_;
-        if (ts) {
-            Py_ssize_t k = bis_right(ts, t);
-            if (k < PyList_GET_SIZE(ts)) e = LI(ts, k) - 1;
+        if (ts.n) {
+            Py_ssize_t k = tv_right(&ts, t);
+            if (k < ts.n) e = tv_at(&ts, k) - 1;
         }
         ll ffc = int_of(ffv[c]);
         if (ffc <= e) e = ffc - 1;
@@ -740,7 +1020,7 @@ static PyObject *search(PyObject *self, PyObject *args) {
                 h = dl[nx] + tl;
                 if (h >= INF_) continue;
             }
-            PyObject *tn = times_get(times, nx);
+            const TV tn = tv_of(times, is_t, nx);
             const ll ffn = int_of(ffv[nx]);
             ll a = t + 1;
             Py_ssize_t na = 0;
@@ -750,20 +1030,20 @@ static PyObject *search(PyObject *self, PyObject *args) {
                 arr_j = malloc(sizeof(ll) * arr_cap);
                 if (!arr_a || !arr_j) goto nomem;
             }
-            if (tn == NULL) {
+            if (tn.n == 0) {
                 if (a > amax || a >= ffn) continue;
                 arr_a[0] = a, arr_j[0] = 0, na = 1;
             } else {
                 /* the earliest arrival in every safe interval of nx that departures
                    from c in [t + 1, amax] reach */
-                Py_ssize_t j = bis_left(tn, a), ln = PyList_GET_SIZE(tn);
+                Py_ssize_t j = tv_left(&tn, a), ln = tn.n;
                 const ll sk = nx * n + c - nn;
                 while (a <= amax && a < ffn) {
-                    if (j < ln && LI(tn, j) == a) {
+                    if (j < ln && tv_at(&tn, j) == a) {
                         a++, j++;
                         continue;
                     }
-                    ll iend = j < ln ? LI(tn, j) - 1 : INF_;
+                    ll iend = j < ln ? tv_at(&tn, j) - 1 : INF_;
                     if (ffn <= iend) iend = ffn - 1;
                     const ll lim = iend < amax ? iend : amax;
                     /* a swap nx -> c arriving at a puts a robot on c at a: c is
@@ -788,7 +1068,7 @@ static PyObject *search(PyObject *self, PyObject *args) {
                         arr_a[na] = a, arr_j[na] = j, na++;
                     }
                     if (j >= ln) break;
-                    a = LI(tn, j);
+                    a = tv_at(&tn, j);
                 }
             }
             for (Py_ssize_t r = 0; r < na; r++) {
@@ -1001,63 +1281,49 @@ static int del_one(PyObject *d, ll key) {
 static ll bump_shared(PyObject *d, ll key, int delta) { return bump_from(d, key, delta, 1); }
 
 /* reserve_cells(shared, edge, times, lastv, n, t0, cells) -> (dv, de): every state and
-   move of the trajectory into the table's dicts, as the loop of
+   move of the trajectory into the table's maps (times: a Times), as the loop of
    ReservationTable.reserve; dv, de: how many vertex / move counts became 2. A state
    absent from times[c] is free, and then so is the move into it (every reserved move
-   has its states reserved): it is put with one list and one dict operation. */
+   has its states reserved): it is put with one insertion and one map operation. */
 static PyObject *reserve_cells(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *shared, *edge, *times, *lastv, *cells;
     ll n, t0, dv = 0, de = 0;
-    if (!PyArg_ParseTuple(args, "OOO!O!LLO!", &shared, &edge, &PyList_Type, &times,
+    if (!PyArg_ParseTuple(args, "OOO!O!LLO!", &shared, &edge, &TimesType, &times,
                           &PyList_Type, &lastv, &n, &t0, &PyTuple_Type, &cells) ||
         counts_or_dict(shared, "reserve: shared") < 0 || counts_or_dict(edge, "reserve: edge") < 0)
         return NULL;
-    if (PyList_GET_SIZE(times) != PyList_GET_SIZE(lastv)) {
+    Times *T = (Times *)times;
+    if (T->n != PyList_GET_SIZE(lastv)) {
         PyErr_SetString(PyExc_ValueError, "reserve: inconsistent sizes");
+        return NULL;
+    }
+    if (t0 < 0 || t0 + PyTuple_GET_SIZE(cells) > INT32_MAX) {
+        PyErr_SetString(PyExc_OverflowError, "reserve: times out of range");
         return NULL;
     }
     ll prev = -1, t = t0 - 1;
     for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(cells); i++) {
         ll c = int_of(PyTuple_GET_ITEM(cells, i));
-        if (c < 0 || c >= PyList_GET_SIZE(lastv)) {
+        if (c < 0 || c >= T->n) {
             if (!PyErr_Occurred()) PyErr_SetString(PyExc_IndexError, "reserve: cell out of range");
             return NULL;
         }
         t++;
-        PyObject *ts = times_get(times, c);
-        Py_ssize_t len = ts ? PyList_GET_SIZE(ts) : 0, at = 0;
+        TCell *tc = &T->c[c];
+        Py_ssize_t len = tc->len, at = len;
         int present = 0;
-        if (len && LI(ts, len - 1) >= t) {
-            at = bis_left(ts, t);
-            present = at < len && LI(ts, at) == t;
-        } else {
-            at = len;
+        if (len && tc->a[len - 1] >= t) {
+            at = i32_left(tc->a, len, t);
+            present = at < len && tc->a[at] == t;
         }
         int fresh = !present; /* (c, t) not yet reserved */
         if (fresh) {
-            PyObject *tv = new_int(t);
-            if (!tv) return NULL;
-            int r;
-            if (!ts) {
-                PyObject *nl = PyList_New(1);
-                if (!nl) r = -1;
-                else {
-                    Py_INCREF(tv);
-                    PyList_SET_ITEM(nl, 0, tv);
-                    r = PyList_SetItem(times, c, nl); /* steals nl, drops the None */
-                }
-            } else if (at == len) {
-                r = PyList_Append(ts, tv);
-            } else {
-                r = PyList_Insert(ts, at, tv); /* insort: t is not in ts */
+            if (tc_insert(tc, at, t) < 0) return NULL;
+            if (t > LI(lastv, c)) {
+                PyObject *tv = new_int(t);
+                if (!tv || PyList_SetItem(lastv, c, tv) < 0) return NULL; /* steals tv */
             }
-            if (r == 0 && t > LI(lastv, c)) {
-                Py_INCREF(tv);
-                if (PyList_SetItem(lastv, c, tv) < 0) r = -1; /* steals the reference */
-            }
-            Py_DECREF(tv);
-            if (r < 0) return NULL;
         } else {
             ll cnt = bump_shared(shared, t * n + c, 1);
             if (cnt < 0) return NULL;
@@ -1079,27 +1345,28 @@ static PyObject *reserve_cells(PyObject *self, PyObject *args) {
 }
 
 /* release_cells(shared, edge, times, lastv, n, t0, cells, multi_v, multi_e) -> (dv, de):
-   the loop of ReservationTable.release (KeyError when a state was not reserved); dv,
-   de: how many vertex / move counts went from 2 to 1. multi_v (multi_e): how many
-   vertex (move) counts are above 1; with none, no state is shared (shared is not
-   looked at) and a move's count is 1, deleted with one dict operation. */
+   the loop of ReservationTable.release (times: a Times; KeyError when a state was not
+   reserved); dv, de: how many vertex / move counts went from 2 to 1. multi_v (multi_e):
+   how many vertex (move) counts are above 1; with none, no state is shared (shared is
+   not looked at) and a move's count is 1, deleted with one map operation. */
 static PyObject *release_cells(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *shared, *edge, *times, *lastv, *cells;
     ll n, t0, multi_v, multi_e, dv = 0, de = 0;
-    if (!PyArg_ParseTuple(args, "OOO!O!LLO!LL", &shared, &edge, &PyList_Type, &times,
+    if (!PyArg_ParseTuple(args, "OOO!O!LLO!LL", &shared, &edge, &TimesType, &times,
                           &PyList_Type, &lastv, &n, &t0, &PyTuple_Type, &cells, &multi_v,
                           &multi_e) ||
         counts_or_dict(shared, "release: shared") < 0 || counts_or_dict(edge, "release: edge") < 0)
         return NULL;
-    if (PyList_GET_SIZE(times) != PyList_GET_SIZE(lastv)) {
+    Times *T = (Times *)times;
+    if (T->n != PyList_GET_SIZE(lastv)) {
         PyErr_SetString(PyExc_ValueError, "release: inconsistent sizes");
         return NULL;
     }
     ll prev = -1;
     for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(cells); i++) {
         ll c = int_of(PyTuple_GET_ITEM(cells, i));
-        if (c < 0 || c >= PyList_GET_SIZE(lastv)) {
+        if (c < 0 || c >= T->n) {
             if (!PyErr_Occurred()) PyErr_SetString(PyExc_IndexError, "release: cell out of range");
             return NULL;
         }
@@ -1110,28 +1377,18 @@ static PyObject *release_cells(PyObject *self, PyObject *args) {
             dv += cnt == 1;
         }
         if (cnt == 0) {
-            PyObject *ts = times_get(times, c);
-            Py_ssize_t k = ts ? bis_left(ts, t) : 0;
-            if (!ts || k >= PyList_GET_SIZE(ts) || LI(ts, k) != t) {
+            TCell *tc = &T->c[c];
+            Py_ssize_t k = i32_left(tc->a, tc->len, t);
+            if (k >= tc->len || tc->a[k] != t) {
                 if (!PyErr_Occurred())
                     PyErr_Format(PyExc_KeyError, "release: cell %lld at t=%lld is not reserved", c,
                                  t);
                 return NULL;
             }
-            if (PyList_SetSlice(ts, k, k + 1, NULL) < 0) return NULL;
-            Py_ssize_t len = PyList_GET_SIZE(ts);
-            PyObject *nv;
-            if (len) {
-                nv = PyList_GET_ITEM(ts, len - 1);
-                Py_INCREF(nv);
-            } else {
-                nv = PyLong_FromLong(-1);
-            }
+            memmove(tc->a + k, tc->a + k + 1, sizeof(int32_t) * (size_t)(tc->len - k - 1));
+            tc->len--;
+            PyObject *nv = new_int(tc->len ? (ll)tc->a[tc->len - 1] : -1);
             if (!nv || PyList_SetItem(lastv, c, nv) < 0) return NULL;
-            if (!len) { /* no time left: None again (drops the empty list) */
-                Py_INCREF(Py_None);
-                if (PyList_SetItem(times, c, Py_None) < 0) return NULL;
-            }
         }
         if (prev >= 0 && prev != c) {
             ll ek = ((t - 1) * n + prev) * n + c, e;
@@ -1285,10 +1542,9 @@ static PyObject *py_new_int(PyObject *self, PyObject *v) {
 /* ReservationTable.vertex_free(c, t): 1 free, 0 not */
 static inline int vfree(PyObject *ff, PyObject *times, ll c, ll t) {
     if (LI(ff, c) <= t) return 0;
-    PyObject *ts = times_get(times, c);
-    Py_ssize_t m = ts ? PyList_GET_SIZE(ts) : 0;
-    if (m == 0 || LI(ts, m - 1) < t) return 1;
-    return LI(ts, bis_left(ts, t)) != t;
+    const TV ts = tv_of(times, IS_TIMES(times), c);
+    if (ts.n == 0 || tv_at(&ts, ts.n - 1) < t) return 1;
+    return tv_at(&ts, tv_left(&ts, t)) != t;
 }
 
 /* ReservationTable.move_free(a, b, t): 1 free, 0 not, -1 error */
@@ -1307,14 +1563,14 @@ static PyObject *prefix(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *ref, *wp, *walls, *blocked, *ff, *times, *eres;
     ll limit, t0, leg, n;
-    if (!PyArg_ParseTuple(args, "O!LLO!LOO!O!O!OL", &PyTuple_Type, &ref, &limit, &t0,
+    if (!PyArg_ParseTuple(args, "O!LLO!LOO!O!OOL", &PyTuple_Type, &ref, &limit, &t0,
                           &PyList_Type, &wp, &leg, &walls, &PyBytes_Type, &blocked,
-                          &PyList_Type, &ff, &PyList_Type, &times, &eres, &n) ||
-        counts_or_dict(eres, "prefix: eres") < 0)
+                          &PyList_Type, &ff, &times, &eres, &n) ||
+        counts_or_dict(eres, "prefix: eres") < 0 || times_kind(times, n, "prefix") < 0)
         return NULL;
     Py_ssize_t L = PyList_GET_SIZE(wp), R = PyTuple_GET_SIZE(ref);
     if (!PyAnySet_Check(walls) || L < 1 || limit > R || PyList_GET_SIZE(ff) != n ||
-        PyList_GET_SIZE(times) != n || PyBytes_GET_SIZE(blocked) != n) {
+        PyBytes_GET_SIZE(blocked) != n) {
         PyErr_SetString(PyExc_ValueError, "prefix: inconsistent arguments");
         return NULL;
     }
@@ -1359,12 +1615,12 @@ static PyObject *free_along(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *cells, *ff, *times, *eres, *lastv;
     ll t0, n;
-    if (!PyArg_ParseTuple(args, "O!LO!O!OO!L", &PyTuple_Type, &cells, &t0, &PyList_Type, &ff,
-                          &PyList_Type, &times, &eres, &PyList_Type, &lastv, &n) ||
-        counts_or_dict(eres, "free_along: eres") < 0)
+    if (!PyArg_ParseTuple(args, "O!LO!OOO!L", &PyTuple_Type, &cells, &t0, &PyList_Type, &ff,
+                          &times, &eres, &PyList_Type, &lastv, &n) ||
+        counts_or_dict(eres, "free_along: eres") < 0 || times_kind(times, n, "free_along") < 0)
         return NULL;
     Py_ssize_t m = PyTuple_GET_SIZE(cells);
-    if (m < 1 || PyList_GET_SIZE(ff) != n || PyList_GET_SIZE(times) != n ||
+    if (m < 1 || PyList_GET_SIZE(ff) != n ||
         PyList_GET_SIZE(lastv) != n) {
         PyErr_SetString(PyExc_ValueError, "free_along: inconsistent arguments");
         return NULL;
@@ -1434,12 +1690,18 @@ static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_sipp",
                                     methods};
 
 PyMODINIT_FUNC PyInit__sipp(void) {
-    if (PyType_Ready(&CountsType) < 0) return NULL;
+    if (PyType_Ready(&CountsType) < 0 || PyType_Ready(&TimesType) < 0) return NULL;
     PyObject *m = PyModule_Create(&module);
     if (!m) return NULL;
     Py_INCREF(&CountsType);
     if (PyModule_AddObject(m, "Counts", (PyObject *)&CountsType) < 0) {
         Py_DECREF(&CountsType);
+        Py_DECREF(m);
+        return NULL;
+    }
+    Py_INCREF(&TimesType);
+    if (PyModule_AddObject(m, "Times", (PyObject *)&TimesType) < 0) {
+        Py_DECREF(&TimesType);
         Py_DECREF(m);
         return NULL;
     }

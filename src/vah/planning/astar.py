@@ -325,11 +325,11 @@ def plan_path(
         arr = _ints(t0, t0 + hi)
         if hi < span:
             arr.extend([INF] * (span - hi))
-        rts = times[c]
+        rts = table.times_between(c, t0, t0 + hi)
         if rts:
             nxt0 = t0 + span if hi == span else INF  # past the window: free (or held)
-            for q in range(bisect_left(rts, t0 + hi) - 1, bisect_left(rts, t0) - 1, -1):
-                i = rts[q] - t0  # reserved: the next time's answer (latest first)
+            for x in reversed(rts):
+                i = x - t0  # reserved: the next time's answer (latest first)
                 arr[i] = arr[i + 1] if i + 1 < hi else nxt0
         E.append(arr)
     gb = table.last_vertex[goal] + 1
@@ -366,7 +366,7 @@ def plan_path(
         return None
 
     if _native is not None:
-        sid0 = (bisect_right(times[start] or (), t0) * L1 + leg) * n + start
+        sid0 = (table.times_upto(start, t0) * L1 + leg) * n + start
         kind, cells, exp, fc, fl = _native.search(
             nbr, n, walls, times, ff, lastv, eres, dh, tail_h, wp, E, legd,
             gb, span, t0, t_last, horizon, wd, wn, start, leg, ht0, h0, sid0, goal,
@@ -390,7 +390,7 @@ def plan_path(
     # so the search stays exact for (arrival, moves), not only for arrival.
     lab = [(start, t0, 0, leg, -1)]  # (cell, arrival, moves, leg, parent label)
     alive = [True]
-    iid0 = bisect_right(times[start] or (), t0)
+    iid0 = table.times_upto(start, t0)
     labels: dict[int, list[int]] = {(iid0 * L1 + leg) * n + start: [0]}
     heap: list[tuple[int, int]] = [(((t0 * wd + ht0 * wn) * _M + h0) * _M + (_M - 1 - t0), 0)]
     expanded = 0

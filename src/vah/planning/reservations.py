@@ -16,6 +16,10 @@ Layout of the data, all read by the planner's hot loop:
   one), so that a consistent set of trajectories costs no dict entry per state;
   ``vertex`` gives every state's count;
 - ``edge``: ``(t * n + a) * n + b`` -> count, for a move a -> b between t and t + 1;
+- with the compiled loops (``_sipp``) ``times`` is a ``Times`` (each cell's times as
+  an int32 array; ``times[cell]`` reads as the list above) and ``shared`` and ``edge``
+  are ``Counts`` (int64 hash maps that read as dicts): the loops then make no int
+  object per key or time. A table keeps the kind it was made with (``_nat``);
 - ``forever_from[cell]``: the earliest end time of a held trajectory ending on
   cell (``INF`` if none): a finished or parked robot holds its last cell from then
   on; ``held`` is the same as a dict over held cells only;
@@ -57,6 +61,7 @@ def _counts() -> Any:
 class ReservationTable:
     __slots__ = (
         "n",
+        "_nat",
         "shared",
         "edge",
         "times",
@@ -81,7 +86,10 @@ class ReservationTable:
         # count maps: the compiled Counts (a dict of ints in C) where it is built
         self.shared: dict[int, int] = _counts()
         self.edge: dict[int, int] = _counts()
-        self.times: list[list[int] | None] = [None] * ncells
+        # the compiled loops, or None: chosen once, for the table's life (its maps' types)
+        self._nat = _native
+        # cell -> its reserved times: the compiled Times, or a list of lists / None
+        self.times: Any = _native.Times(ncells) if _native is not None else [None] * ncells
         self.forever_from: list[int] = [INF] * ncells
         self.last_vertex: list[int] = [-1] * ncells
         self.held: dict[int, int] = {}  # cell -> time from which it is held forever
@@ -107,7 +115,11 @@ class ReservationTable:
         t.n = self.n
         t.shared = self.shared.copy()
         t.edge = self.edge.copy()
-        t.times = [ts[:] if ts is not None else None for ts in self.times]
+        t._nat = self._nat
+        if self._nat is not None:
+            t.times = self.times.copy()
+        else:
+            t.times = [ts[:] if ts is not None else None for ts in self.times]
         t.forever_from = list(self.forever_from)
         t.last_vertex = list(self.last_vertex)
         t.held = dict(self.held)
@@ -137,8 +149,11 @@ class ReservationTable:
         shared, edge, lastv, times = self.shared, self.edge, self.last_vertex, self.times
         prev = -1
         t = t0 - 1
-        if _native is not None and type(cells) is tuple:
-            dv, de = _native.reserve_cells(shared, edge, times, lastv, n, t0, cells)
+        nat = self._nat
+        if nat is not None:  # (the compiled maps take only the compiled loops)
+            if type(cells) is not tuple:
+                cells = tuple(cells)
+            dv, de = nat.reserve_cells(shared, edge, times, lastv, n, t0, cells)
             self._multi_v += dv
             self._multi_e += de
         else:
@@ -193,8 +208,11 @@ class ReservationTable:
         n, t0, cells = self.n, traj.t0, traj.cells
         shared, edge, lastv, times = self.shared, self.edge, self.last_vertex, self.times
         prev = -1
-        if _native is not None and type(cells) is tuple:
-            dv, de = _native.release_cells(
+        nat = self._nat
+        if nat is not None:
+            if type(cells) is not tuple:
+                cells = tuple(cells)
+            dv, de = nat.release_cells(
                 shared, edge, times, lastv, n, t0, cells, self._multi_v, self._multi_e
             )
             self._multi_v -= dv
@@ -307,6 +325,19 @@ class ReservationTable:
         return {
             t * n + c: shared.get(t * n + c, 1) for c, ts in enumerate(self.times) if ts for t in ts
         }
+
+    def times_between(self, c: int, lo: int, hi: int) -> list[int]:
+        """Cell c's reserved times t with lo <= t < hi, ascending."""
+        if self._nat is not None:
+            return self.times.between(c, lo, hi)
+        ts = self.times[c]
+        return ts[bisect_left(ts, lo) : bisect_left(ts, hi)] if ts else []
+
+    def times_upto(self, c: int, t: int) -> int:
+        """How many of cell c's reserved times are <= t (the safe interval t is in)."""
+        if self._nat is not None:
+            return self.times.bisect_right(c, t)
+        return bisect_right(self.times[c] or (), t)
 
     def vertex_free(self, c: int, t: int) -> bool:
         if self.forever_from[c] <= t:
