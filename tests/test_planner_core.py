@@ -295,6 +295,9 @@ def _trajectory(draw):
     return Trajectory(draw(st.integers(0, 6)), tuple(cells)), draw(st.booleans())
 
 
+_HW = frozenset({0, 5, 11})  # walls `held_with` is asked with
+
+
 def _model_state(trs, n):
     """The table's state straight from its definition (module docstring)."""
     from collections import Counter
@@ -366,6 +369,9 @@ def test_reservation_table_equals_its_definition_after_any_reserve_release(compi
             )
             # and other t's too, answered by how many holds they have
             more = data.draw(st.lists(st.integers(0, 20), max_size=3))
+            # walls | every held cell, kept per walls object until a hold changes
+            assert tab.held_with(_HW) == _HW | held.keys()
+            assert tab.copy().held_with(_HW) == _HW | held.keys()
             for t in asked + more:
                 assert tab.parked_at(t) == frozenset(c for c, h in held.items() if h <= t)
                 assert tab.copy().parked_at(t) == tab.parked_at(t)

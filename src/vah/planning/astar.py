@@ -256,8 +256,7 @@ def plan_path(
         if key in segs:
             return segs[key]
         if swalls is None:
-            held = table.held
-            swalls = walls.union(held) if held else walls
+            swalls = table.held_with(walls)
             same_walls = swalls == hwalls
         hk = dh[k]
         g_ = wp[k]

@@ -46,6 +46,7 @@ from vah.planning.trajectory import Trajectory
 from vah.world.grid import INF
 
 PARKED_TIMES = 64  # `ReservationTable.parked_at` keeps its answers for this many times
+HELD_WALLS = 64  # `ReservationTable.held_with` keeps its answers for this many walls objects
 
 # The per-cell loops of reserve and release in C (``_sipp.c``): the same dict and list
 # operations in the same order (tested); None runs the loops below.
@@ -79,6 +80,7 @@ class ReservationTable:
         "_parked_k",
         "_multi_v",
         "_multi_e",
+        "_held_with",
     )
 
     def __init__(self, ncells: int) -> None:
@@ -109,6 +111,7 @@ class ReservationTable:
         # release looks at no count and deletes each move with one dict operation)
         self._multi_v = 0
         self._multi_e = 0
+        self._held_with: dict[int, tuple[frozenset[int], frozenset[int]]] = {}  # `held_with`
 
     def copy(self) -> ReservationTable:
         t = ReservationTable.__new__(ReservationTable)
@@ -132,6 +135,7 @@ class ReservationTable:
         t._hold_h, t._hold_c = self._hold_h[:], self._hold_c[:]
         t._parked_k = dict(self._parked_k)
         t._multi_v, t._multi_e = self._multi_v, self._multi_e
+        t._held_with = {}
         return t
 
     def set_floor(self, t: int) -> None:
@@ -297,6 +301,21 @@ class ReservationTable:
         pm[t] = self._parked_last = s
         return s
 
+    def held_with(self, walls: frozenset[int]) -> frozenset[int]:
+        """``walls`` | every cell held forever (at any time): the planner's walls past the
+        table's end. Kept for each walls object until a hold changes (a fleet's replans
+        ask it with the same walls, robot after robot)."""
+        m = self._held_with
+        got = m.get(id(walls))
+        if got is not None and got[0] is walls:
+            return got[1]
+        held = self.held
+        out = walls.union(held) if held else walls
+        if len(m) >= HELD_WALLS:
+            m.clear()
+        m[id(walls)] = (walls, out)  # (the entry keeps walls alive: its id stays its own)
+        return out
+
     def _move_hold(self, c: int, old: int, new: int) -> None:
         """Cell c's hold moved from time ``old`` to ``new`` (INF: none): the sorted index
         follows, and the answers of `parked_at` for t >= min(old, new) are stale."""
@@ -311,6 +330,7 @@ class ReservationTable:
             hh.insert(i, new)
             hc.insert(i, c)
         self._parked_k.clear()
+        self._held_with.clear()
         h = min(old, new)
         pm = self._parked
         if pm:
