@@ -3,8 +3,9 @@
  * A line-for-line translation of the Python loop in astar.py: the same labels, the
  * same keys (computed exactly, in 128-bit integers), the same heap order (key, then
  * label id: a total order, so any binary heap pops the same sequence as heapq) and
- * the same Pareto pruning. It reads the reservation table's Python objects in place
- * (no copy per call) and returns the same trajectory; tests compare the two searches
+ * the same Pareto pruning. It reads the reservation table in place (no copy per
+ * call): its compiled maps (Counts, Times below) or the Python loops' dicts and lists,
+ * and returns the same trajectory; tests compare the two searches
  * on random instances and on whole runs. The Python search stays the reference and
  * the fallback (VAH_NATIVE=0, or no C compiler at install time).
  *
@@ -20,6 +21,8 @@
  * descend(nbr, n, c, goal, d, walls): astar._static_path's walk down a map, compiled.
  * prefix(...): keep_prefix's walk along its reference; free_along(...):
  * ReservationTable.free_along (both below, tested against the Python loops).
+ * Counts and Times: the table's count maps and reserved times as C data (below);
+ * reserve_cells / release_cells: reserve's and release's per-cell loops on them.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>

@@ -48,8 +48,8 @@ from vah.world.grid import INF
 PARKED_TIMES = 64  # `ReservationTable.parked_at` keeps its answers for this many times
 HELD_WALLS = 64  # `ReservationTable.held_with` keeps its answers for this many walls objects
 
-# The per-cell loops of reserve and release in C (``_sipp.c``): the same dict and list
-# operations in the same order (tested); None runs the loops below.
+# The per-cell loops of reserve and release in C (``_sipp.c``), on its Counts and Times:
+# the same contents as the loops below give in dicts and lists (tested); None runs those.
 _native: Any = native.load("vah.planning._sipp")
 
 
