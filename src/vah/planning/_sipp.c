@@ -363,7 +363,10 @@ static int c_key(PyObject *o, int64_t *out) {
 }
 
 static PyObject *counts_new(PyTypeObject *type, PyObject *args, PyObject *kw) {
-    if (!_PyArg_NoKeywords("Counts", kw) || !PyArg_ParseTuple(args, ":Counts")) return NULL;
+    if ((kw && PyDict_GET_SIZE(kw)) || !PyArg_ParseTuple(args, ":Counts")) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "Counts() takes no arguments");
+        return NULL;
+    }
     Counts *c = (Counts *)type->tp_alloc(type, 0);
     if (!c) return NULL;
     c->s = NULL, c->cap = 0, c->len = 0, c->shift = 64;
@@ -597,7 +600,10 @@ static Times *times_alloc(Py_ssize_t n) {
 static PyObject *times_new(PyTypeObject *type, PyObject *args, PyObject *kw) {
     (void)type;
     Py_ssize_t n;
-    if (!_PyArg_NoKeywords("Times", kw) || !PyArg_ParseTuple(args, "n:Times", &n)) return NULL;
+    if ((kw && PyDict_GET_SIZE(kw)) || !PyArg_ParseTuple(args, "n:Times", &n)) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "Times(n) takes no keywords");
+        return NULL;
+    }
     if (n < 0) {
         PyErr_SetString(PyExc_ValueError, "Times: the number of cells is >= 0");
         return NULL;
