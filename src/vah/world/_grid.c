@@ -118,8 +118,27 @@ static int32_t *g_d = NULL;
 #define D(c) (g_d[(c)])
 #define SETD(c, v) (g_d[(c)] = (v))
 
-/* the cells of a set (a list of ids, or NULL on error) and, with k >= 0, their marks */
+/* the cells of a set, or of its cells as int32 bytes (Grid._cells32), as a list of
+   ids (NULL on error) and, with k >= 0, their marks */
 static ll *cells_of(PyObject *set, int k, Py_ssize_t *len, ll n) {
+    if (PyBytes_CheckExact(set)) {
+        Py_ssize_t sz = PyBytes_GET_SIZE(set) / 4, m = 0;
+        const int32_t *a = (const int32_t *)PyBytes_AS_STRING(set);
+        ll *out = malloc(sizeof(ll) * (sz + 1));
+        if (!out) {
+            PyErr_NoMemory();
+            return NULL;
+        }
+        for (Py_ssize_t q = 0; q < sz; q++) {
+            ll v = a[q];
+            if (v >= 0 && v < n) {
+                out[m++] = v;
+                if (k >= 0) PUT(k, v);
+            }
+        }
+        *len = m;
+        return out;
+    }
     Py_ssize_t sz = PyObject_Size(set);
     if (sz < 0) return NULL;
     ll *out = malloc(sizeof(ll) * (sz + 1));
@@ -471,11 +490,67 @@ static PyObject *label(PyObject *self, PyObject *args) {
 /* differ(a, b, bound) -> int: |a ^ b| for two sets if it is below bound, else bound
    (Grid._derive's choice of a cached map to repair: a count over the smaller set, no
    new set, stopped once the bound is reached). */
+static int cmp_i32(const void *a, const void *b) {
+    int32_t x = *(const int32_t *)a, y = *(const int32_t *)b;
+    return (x > y) - (x < y);
+}
+
+/* cells32(set) -> bytes: the set's ints (cell ids in int32) sorted, as int32 bytes
+   (Grid._cells32: what repair and differ read instead of iterating the set) */
+static PyObject *cells32(PyObject *self, PyObject *set) {
+    (void)self;
+    Py_ssize_t sz = PyObject_Size(set);
+    if (sz < 0) return NULL;
+    PyObject *out = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)sizeof(int32_t) * sz);
+    if (!out) return NULL;
+    int32_t *a = (int32_t *)PyBytes_AS_STRING(out);
+    PyObject *it = PyObject_GetIter(set), *x;
+    if (!it) {
+        Py_DECREF(out);
+        return NULL;
+    }
+    Py_ssize_t m = 0;
+    while ((x = PyIter_Next(it)) != NULL) {
+        ll v = PyLong_AsLongLong(x);
+        Py_DECREF(x);
+        if (m < sz && v >= INT32_MIN && v <= INT32_MAX) a[m++] = (int32_t)v;
+        else if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "cells32: a cell id out of range");
+        if (PyErr_Occurred()) break;
+    }
+    Py_DECREF(it);
+    if (PyErr_Occurred() || m != sz) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_RuntimeError, "cells32: the set changed size");
+        Py_DECREF(out);
+        return NULL;
+    }
+    qsort(a, (size_t)m, sizeof(int32_t), cmp_i32);
+    return out;
+}
+
 static PyObject *differ(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *a, *b;
     Py_ssize_t bound;
     if (!PyArg_ParseTuple(args, "OOn", &a, &b, &bound)) return NULL;
+    if (PyBytes_CheckExact(a) && PyBytes_CheckExact(b)) {
+        /* two sets' cells as sorted int32 bytes (Grid._cells32): one merge */
+        const int32_t *x = (const int32_t *)PyBytes_AS_STRING(a);
+        const int32_t *y = (const int32_t *)PyBytes_AS_STRING(b);
+        Py_ssize_t nx = PyBytes_GET_SIZE(a) / 4, ny = PyBytes_GET_SIZE(b) / 4, i = 0, j = 0;
+        Py_ssize_t d = nx > ny ? nx - ny : ny - nx;
+        if (d >= bound) return PyLong_FromSsize_t(bound);
+        d = 0;
+        while (i < nx && j < ny) {
+            if (x[i] == y[j]) i++, j++;
+            else {
+                if (x[i] < y[j]) i++;
+                else j++;
+                if (++d >= bound) return PyLong_FromSsize_t(bound);
+            }
+        }
+        d += (nx - i) + (ny - j);
+        return PyLong_FromSsize_t(d < bound ? d : bound);
+    }
     if (!PyAnySet_Check(a) || !PyAnySet_Check(b)) {
         PyErr_SetString(PyExc_TypeError, "differ: a and b must be sets");
         return NULL;
@@ -529,6 +604,7 @@ static PyMethodDef methods[] = {
     {"point", point, METH_VARARGS, "A shortest path's length by A* on a wall-free map."},
     {"bfs_at", bfs_at, METH_VARARGS, "BFS distances from a root, read at cols."},
     {"differ", differ, METH_VARARGS, "|a ^ b| of two sets, or bound if not below it."},
+    {"cells32", cells32, METH_O, "A set's ints sorted, as int32 bytes."},
     {"label", label, METH_VARARGS, "4-connected component labels in raster order."},
     {NULL, NULL, 0, NULL},
 };

@@ -35,6 +35,7 @@ DERIVE_SHARE = 80  # ... or by <= 1/80 of the grid's cells on large grids (a BFS
 CANON_WALLS = 256  # walls objects `Grid.canonical` remembers (then it starts again)
 DERIVE_LOOK = 8  # how many of a goal's newest cached maps a miss compares against
 DIFFER_PAIRS = 8192  # (cached walls, asked walls) pairs whose difference `_derive` keeps
+CELLS_KEPT = 1024  # walls objects whose cells `Grid._cells32` keeps as int32 bytes
 DERIVE_BUDGET = 600  # cell updates a repair may take before a full BFS is cheaper
 DERIVE_NATIVE = 16  # ... or 1/16 of the grid's cells in the compiled repair (on 321 x 123
 # an update there costs about 8 BFS visits, and the compiled BFS is no cheaper than that)
@@ -64,6 +65,7 @@ class Grid:
         "_canon_id",
         "_canon",
         "_differ",
+        "_cells",
     )
 
     def __init__(
@@ -110,6 +112,9 @@ class Grid:
         # (a robot parks: one new set, hundreds of goals). The entry keeps a and b
         # alive, so their ids stay theirs while it exists
         self._differ: dict[tuple[int, int], tuple] = {}
+        # id(walls) -> (walls, its cells as sorted int32 bytes): what the compiled repair
+        # and differ read, made once per walls object, not a set iteration per call
+        self._cells: dict[int, tuple[frozenset[int], bytes]] = {}
         self._csr = None  # the 4-neighbour graph for scipy, built on first use
         # (walls, into, out) -> graph: one planner call asks a map per waypoint with the
         # same walls, a claim check one per robot
@@ -207,6 +212,18 @@ class Grid:
             st.popitem(last=False)
         return m
 
+    def _cells32(self, walls: frozenset[int]) -> bytes:
+        """``walls``' cells as sorted int32 bytes, kept per walls object."""
+        got = self._cells.get(id(walls))
+        if got is not None and got[0] is walls:
+            return got[1]
+        nat = _native
+        out = nat.cells32(walls) if nat is not None else array("i", sorted(walls)).tobytes()
+        if len(self._cells) >= CELLS_KEPT:
+            self._cells.clear()
+        self._cells[id(walls)] = (walls, out)  # (the entry keeps walls alive: its id stays its own)
+        return out
+
     def _derive(self, goal: int, walls: frozenset[int]) -> array | None:
         """The exact BFS map of (goal, walls) repaired from a copy of a cached map of the
         same goal whose walls differ by a few cells (X_t shrinks, robots park and
@@ -233,7 +250,7 @@ class Grid:
             if got is not None and got[0] is w and got[1] is walls and (got[3] or got[2] >= bd):
                 dd = got[2]  # exact, or at least bd: no new count
             elif differ is not None:
-                dd = differ(w, walls, bd)
+                dd = differ(self._cells32(w), self._cells32(walls), bd)
                 known[key] = (w, walls, dd, dd < bd)  # (bd: a lower bound only)
             else:
                 dd = len(w ^ walls)
@@ -246,7 +263,8 @@ class Grid:
         nb = self.neighbours
         if _native is not None:  # the same repair in C, where a cell update costs less
             cap = max(DERIVE_BUDGET, self.size // DERIVE_NATIVE)
-            return d if _native.repair(nb, self.size, d, goal, best, walls, cap) else None
+            old, new = self._cells32(best), self._cells32(walls)
+            return d if _native.repair(nb, self.size, d, goal, old, new, cap) else None
         budget = DERIVE_BUDGET
         added = walls - best
         if added:  # first to the walls best | added, then free what walls lacks
