@@ -117,3 +117,24 @@ def test_times_read_as_the_python_tables_list_of_lists():
         tab.times[6]
     with pytest.raises(KeyError, match="is not reserved"):
         tab.release(a)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    a=st.frozensets(st.integers(0, 400), max_size=80),
+    b=st.frozensets(st.integers(0, 400), max_size=80),
+    bound=st.integers(1, 200),
+)
+def test_differ_on_kept_cells_is_the_sets_difference(a, b, bound):
+    """`_grid.cells32` (a walls set's cells as sorted int32 bytes, kept by `Grid`) and
+    `_grid.differ` on two of them: |a ^ b|, or the bound if it is not below it -- the
+    same as on the sets."""
+    from array import array
+
+    _grid = native.load("vah.world._grid")
+    if _grid is None:
+        pytest.skip("vah.world._grid is not built")
+    ca, cb = _grid.cells32(a), _grid.cells32(b)
+    assert ca == array("i", sorted(a)).tobytes()
+    want = min(len(a ^ b), bound)
+    assert _grid.differ(ca, cb, bound) == _grid.differ(a, b, bound) == want
