@@ -502,28 +502,28 @@ static PyObject *counts_dict(Counts *c) {
     return d;
 }
 
+/* == / != of a compiled map with a Python one: mine (a new reference, NULL on error)
+   is its contents as the Python type, compared with b */
+static PyObject *eq_contents(PyObject *mine, PyObject *b, int op) {
+    if (!mine) return NULL;
+    int eq = PyObject_RichCompareBool(mine, b, Py_EQ);
+    Py_DECREF(mine);
+    if (eq < 0) return NULL;
+    return PyBool_FromLong(op == Py_NE ? !eq : eq);
+}
+
 static PyObject *counts_richcompare(PyObject *a, PyObject *b, int op) {
     if ((op != Py_EQ && op != Py_NE) || !IS_COUNTS(a) || !(IS_COUNTS(b) || PyDict_Check(b)))
         Py_RETURN_NOTIMPLEMENTED;
-    Counts *x = (Counts *)a;
-    int eq;
-    if (IS_COUNTS(b)) {
-        Counts *y = (Counts *)b;
-        eq = x->len == y->len;
-        for (Py_ssize_t i = 0; eq && i < x->cap; i++) {
-            if (x->s[i].k == C_EMPTY) continue;
-            Py_ssize_t j = c_find(y, x->s[i].k);
-            eq = j >= 0 && y->s[j].v == x->s[i].v;
-        }
-    } else {
-        PyObject *d = counts_dict(x);
-        if (!d) return NULL;
-        eq = PyObject_RichCompareBool(d, b, Py_EQ);
-        Py_DECREF(d);
-        if (eq < 0) return NULL;
+    Counts *x = (Counts *)a, *y = (Counts *)b;
+    if (!IS_COUNTS(b)) return eq_contents(counts_dict(x), b, op);
+    int eq = x->len == y->len;
+    for (Py_ssize_t i = 0; eq && i < x->cap; i++) {
+        if (x->s[i].k == C_EMPTY) continue;
+        Py_ssize_t j = c_find(y, x->s[i].k);
+        eq = j >= 0 && y->s[j].v == x->s[i].v;
     }
-    if (op == Py_NE) eq = !eq;
-    return PyBool_FromLong(eq);
+    return PyBool_FromLong(op == Py_NE ? !eq : eq);
 }
 
 static PyObject *counts_repr(Counts *c) {
@@ -741,23 +741,13 @@ static PyObject *times_between(Times *t, PyObject *args) {
 static PyObject *times_richcompare(PyObject *a, PyObject *b, int op) {
     if ((op != Py_EQ && op != Py_NE) || !IS_TIMES(a) || !(IS_TIMES(b) || PyList_Check(b)))
         Py_RETURN_NOTIMPLEMENTED;
-    Times *x = (Times *)a;
-    int eq;
-    if (IS_TIMES(b)) {
-        Times *y = (Times *)b;
-        eq = x->n == y->n;
-        for (Py_ssize_t c = 0; eq && c < x->n; c++)
-            eq = x->c[c].len == y->c[c].len &&
-                 !memcmp(x->c[c].a, y->c[c].a, sizeof(int32_t) * (size_t)x->c[c].len);
-    } else {
-        PyObject *all = times_all(x);
-        if (!all) return NULL;
-        eq = PyObject_RichCompareBool(all, b, Py_EQ);
-        Py_DECREF(all);
-        if (eq < 0) return NULL;
-    }
-    if (op == Py_NE) eq = !eq;
-    return PyBool_FromLong(eq);
+    Times *x = (Times *)a, *y = (Times *)b;
+    if (!IS_TIMES(b)) return eq_contents(times_all(x), b, op);
+    int eq = x->n == y->n;
+    for (Py_ssize_t c = 0; eq && c < x->n; c++)
+        eq = x->c[c].len == y->c[c].len &&
+             !memcmp(x->c[c].a, y->c[c].a, sizeof(int32_t) * (size_t)x->c[c].len);
+    return PyBool_FromLong(op == Py_NE ? !eq : eq);
 }
 
 /* insert t into cell c's times at position at (t not there): 0, or -1 (no memory) */

@@ -487,9 +487,6 @@ static PyObject *label(PyObject *self, PyObject *args) {
     return Py_BuildValue("(Ni)", out, (int)k);
 }
 
-/* differ(a, b, bound) -> int: |a ^ b| for two sets if it is below bound, else bound
-   (Grid._derive's choice of a cached map to repair: a count over the smaller set, no
-   new set, stopped once the bound is reached). */
 static int cmp_i32(const void *a, const void *b) {
     int32_t x = *(const int32_t *)a, y = *(const int32_t *)b;
     return (x > y) - (x < y);
@@ -527,6 +524,9 @@ static PyObject *cells32(PyObject *self, PyObject *set) {
     return out;
 }
 
+/* differ(a, b, bound) -> int: |a ^ b| for two sets, or for two sets' cells as sorted
+   int32 bytes (cells32: one merge), if it is below bound, else bound (Grid._derive's
+   choice of a cached map to repair: no new set, stopped once the bound is reached). */
 static PyObject *differ(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *a, *b;
