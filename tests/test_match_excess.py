@@ -7,9 +7,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from vah.runner import RunConfig, run
-from vah.verification.deterministic import DeterministicVerifier
+from vah.verification.deterministic import DeterministicVerifier, _excess_events, _least_cost
+from vah.verification.record import StandoffInfo
 from vah.world.lsap import linear_sum_assignment
 
 
@@ -81,3 +84,82 @@ def test_excess_matching_equals_the_plain_loop(monkeypatch, robots, seed, catego
     res = run(RunConfig(robots=robots, seed=seed, category=category, method="vah"))
     assert res.status == "ok"
     assert calls and max(calls) >= 1  # some call staffed a task
+
+
+def loop_events(so, tasks, robots):
+    """The options loop `_excess_events` replaced: bound -> [(task, column, c, u)]."""
+    events: dict[int, list] = {}
+    bounds: set[int] = set()
+    col = {r: b for b, r in enumerate(robots)}
+    for a, (_, allowed, _) in enumerate(tasks):
+        per: dict[int, list] = {}
+        for u in allowed:
+            s = so[u]
+            for r, d_u in s.reach.items():
+                b = col.get(r)
+                if b is None:
+                    continue
+                if r in s.on_path:
+                    opt = (s.on_path[r], 0, u)
+                else:
+                    opt = (s.arrival.get(r, d_u), s.excess.get(r, s.detour.get(r, d_u)), u)
+                per.setdefault(b, []).append(opt)
+        for b in sorted(per):
+            cur = None
+            for d, c, u in sorted(per[b]):
+                if cur is None or (c, d, u) < cur:
+                    cur = (c, d, u)
+                    events.setdefault(d, []).append((a, b, c, u))
+                bounds.add(d)
+    return sorted(bounds), events
+
+
+small = st.integers(0, 6)
+standoff = st.builds(
+    lambda cell, reach, arr, det, exc, onp: StandoffInfo(
+        cell=cell,
+        visible=[],
+        reach=reach,
+        arrival={r: v for r, v in arr.items() if r in reach},
+        detour=det,
+        excess=exc,
+        on_path={r: v for r, v in onp.items() if r in reach},
+    ),
+    st.tuples(st.integers(0, 5), st.integers(0, 5)),
+    *(st.dictionaries(st.integers(0, 7), small, max_size=6) for _ in range(5)),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(standoff, min_size=1, max_size=5, unique_by=lambda s: s.cell),
+    st.lists(st.integers(0, 7), min_size=1, max_size=6, unique=True),
+    st.data(),
+)
+def test_excess_events_equal_the_options_loop(sos, robots, data):
+    so = {tuple(s.cell): s for s in sos}
+    cells = list(so)
+    tasks = [
+        (q, data.draw(st.lists(st.sampled_from(cells), min_size=1, unique=True)), frozenset())
+        for q in range(data.draw(st.integers(1, 3)))
+    ]
+    bounds, events = loop_events(so, tasks, robots)
+    got = _excess_events(so, tasks, robots)
+    if not events:
+        assert got is None
+        return
+    assert got is not None
+    b, at, ea, eb, ec, eu, us = got
+    assert b == bounds
+    for k, T in enumerate(b):
+        mine = [
+            (int(ea[x]), int(eb[x]), int(ec[x]), us[int(eu[x])]) for x in range(at[k], at[k + 1])
+        ]
+        assert mine == events.get(T, [])
+
+
+@settings(max_examples=200, deadline=None)
+@given(standoff, st.sets(st.integers(0, 7)))
+def test_least_cost_is_the_cheapest_robots_cost(s, rs):
+    want = min((s.cost(r) for r in s.reach if r in rs), default=None)
+    assert _least_cost(s, rs) == want

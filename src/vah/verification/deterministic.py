@@ -38,6 +38,102 @@ def _cells(cs) -> frozenset[tuple]:
     return frozenset(tuple(c) for c in cs)
 
 
+def _excess_events(so: dict, tasks, robots: list[int]):
+    """The events of `DeterministicVerifier._match_excess`, as arrays: each (task a,
+    robot column b) pair's options (travel d, cost c, stand-off u) -- (k, 0, u) when u is
+    on the robot's way, else (``arrival``, ``excess`` else ``detour``, u), over the robots
+    u's ``reach`` holds -- ordered by (d, c, u); an option is an event when its key
+    (c, d, u) is below every earlier option's of its pair, i.e. its c is below theirs
+    (the same running best the loop over options keeps). Returns None without options,
+    else (sorted distinct travels of every option, start of each bound's events in the
+    arrays below plus their end, task, column, cost and index in ``cells`` of each event,
+    ``cells``: the stand-offs sorted). At most one event per pair and bound: a later
+    option of the same d has no smaller c."""
+    cells = sorted({u for _, allowed, _ in tasks for u in allowed})
+    rank = {u: k for k, u in enumerate(cells)}
+    n = max(robots) + 1
+    col = np.full(n, -1, dtype=np.int64)
+    col[np.asarray(robots, dtype=np.int64)] = np.arange(len(robots))
+    per_u: dict[tuple, tuple] = {}  # u -> (column, d, c) of its options
+
+    def scatter(base: np.ndarray, m: dict) -> None:
+        if m:
+            k = np.fromiter(m.keys(), np.int64, len(m))
+            keep = k < n
+            base[k[keep]] = np.fromiter(m.values(), np.int64, len(m))[keep]
+
+    def options(u: tuple) -> tuple:
+        got = per_u.get(u)
+        if got is None:
+            s = so[u]
+            reach = s.reach
+            r = np.fromiter(reach.keys(), np.int64, len(reach))
+            d_u = np.fromiter(reach.values(), np.int64, len(reach))
+            inn = r < n
+            r, d_u = r[inn], d_u[inn]
+            b = col[r]
+            mine = b >= 0
+            r, d_u, b = r[mine], d_u[mine], b[mine]
+            full = np.zeros(n, dtype=np.int64)
+            full[r] = d_u
+            d, c = full.copy(), full.copy()
+            scatter(d, s.arrival)
+            scatter(c, s.detour)
+            scatter(c, s.excess)
+            if s.on_path:
+                scatter(d, s.on_path)
+                on = np.zeros(n, dtype=bool)
+                scatter_keys = np.fromiter(s.on_path.keys(), np.int64, len(s.on_path))
+                on[scatter_keys[scatter_keys < n]] = True
+                c[on] = 0
+            got = per_u[u] = (b, d[r], c[r])
+        return got
+
+    parts = []
+    for a, (_, allowed, _) in enumerate(tasks):
+        got = [(options(u), rank[u]) for u in allowed]
+        got = [(o, k) for o, k in got if len(o[0])]
+        if not got:
+            continue
+        b = np.concatenate([o[0] for o, _ in got])
+        d = np.concatenate([o[1] for o, _ in got])
+        c = np.concatenate([o[2] for o, _ in got])
+        uk = np.concatenate([np.full(len(o[0]), k, dtype=np.int64) for o, k in got])
+        order = np.lexsort((uk, c, d, b))
+        b, d, c, uk = b[order], d[order], c[order], uk[order]
+        # the running min of c within each column's run: c shifted below every earlier
+        # column's values, so one running min over the whole array restarts at each
+        span = int(c.max() - c.min()) + 1
+        v = (c - c.min()) - b * span
+        before = np.minimum.accumulate(v)
+        new = np.empty(len(v), dtype=bool)
+        new[0] = True
+        new[1:] = v[1:] < before[:-1]
+        parts.append((d, d[new], np.full(int(new.sum()), a), b[new], c[new], uk[new]))
+    if not parts:
+        return None
+    bounds = np.unique(np.concatenate([p[0] for p in parts]))
+    ed, ea, eb, ec, eu = (np.concatenate([p[k] for p in parts]) for k in range(1, 6))
+    order = np.argsort(ed, kind="stable")
+    ed, ea, eb, ec, eu = ed[order], ea[order], eb[order], ec[order], eu[order]
+    at = np.searchsorted(ed, bounds, side="left").tolist() + [len(ed)]
+    return bounds.tolist(), at, ea, eb, ec, eu, cells
+
+
+def _least_cost(s, rs: set[int]) -> int | None:
+    """min of ``s.cost(r)`` over the robots of ``rs`` in ``s.reach`` (None: none): 0
+    when one of them passes u on its way, else the least ``excess`` (else ``detour``,
+    else d_i(u)), with the dicts read once."""
+    onp = s.on_path
+    if onp and any(r in rs and r in s.reach for r in onp):
+        return 0
+    exc, det = s.excess, s.detour
+    return min(
+        (exc.get(r, det.get(r, d)) for r, d in s.reach.items() if r in rs),
+        default=None,
+    )
+
+
 class DeterministicVerifier:
     """``objective``: "excess" minimises the fleet's expected excess moves over its
     trusted plan (the default); "time" minimises T first, then the total detour;
@@ -98,6 +194,7 @@ class DeterministicVerifier:
         ]
         vis = {tuple(s.cell): _cells(s.visible) for s in so}
         tasks = []
+        least: dict[tuple, int | None] = {}  # `_cheap_cover`'s stand-off prices, per call
         for q in clusters:
             targets = _cells(q.unresolved)
             whole = [u for u, v in vis.items() if targets <= v]
@@ -111,7 +208,9 @@ class DeterministicVerifier:
                 notes.append(f"cluster {q.id}: no reachable stand-off sees any of its cells")
                 continue
             cover = (
-                self._cheap_cover(so, vis, seeable, robots) if self.objective == "excess" else None
+                self._cheap_cover(so, vis, seeable, robots, least)
+                if self.objective == "excess"
+                else None
             )
             cover = cover or self._min_cover(vis, seeable)
             split.append(q.id)
@@ -133,18 +232,27 @@ class DeterministicVerifier:
 
     @staticmethod
     def _cheap_cover(
-        so, vis: dict[tuple, frozenset], targets: frozenset, robots: list[int]
+        so,
+        vis: dict[tuple, frozenset],
+        targets: frozenset,
+        robots: list[int],
+        least: dict[tuple, int | None],
     ) -> list[tuple] | None:
         """A cover of a split cluster by 2 or 3 stand-offs of least total cost, each
-        priced by its cheapest robot (its expected excess, 0 on the way)."""
+        priced by its cheapest robot (its expected excess, 0 on the way). ``least``:
+        each stand-off's price (None: no robot of ``robots``), kept across the clusters
+        of one call (the same robots)."""
         rs = set(robots)
         weight = {}
         for s in so:
             u = tuple(s.cell)
             if vis[u] & targets:
-                costs = [s.cost(r) for r in s.reach if r in rs]
-                if costs:
-                    weight[u] = min(costs)
+                if u in least:
+                    w = least[u]
+                else:
+                    w = least[u] = _least_cost(s, rs)
+                if w is not None:
+                    weight[u] = w
         useful = sorted(weight, key=lambda u: (weight[u], -len(vis[u] & targets), u))[:30]
         best = None
         for k in (2, 3):
@@ -263,40 +371,10 @@ class DeterministicVerifier:
         # per (task, robot): its options by travel; the pair's entry (its best option so
         # far as (cost, travel, u)) changes only where that running best does, so only
         # those options are events; every option's travel time is a bound
-        events: dict[int, list[tuple[int, int, tuple]]] = {}
-        bounds: set[int] = set()
-        col = {r: b for b, r in enumerate(robots)}
-        for a, (_, allowed, _) in enumerate(tasks):
-            # each robot's options (travel, cost, u), from each stand-off's reach: the
-            # pairs `travel` and `cost` price, with the dicts read once per stand-off
-            per: dict[int, list] = {}
-            for u in allowed:
-                s = so[u]
-                onp, arr, exc, det = s.on_path, s.arrival, s.excess, s.detour
-                for r, d_u in s.reach.items():
-                    b = col.get(r)
-                    if b is None:
-                        continue
-                    if r in onp:
-                        opt = (onp[r], 0, u)
-                    else:
-                        opt = (arr.get(r, d_u), exc.get(r, det.get(r, d_u)), u)
-                    got_b = per.get(b)
-                    if got_b is None:
-                        per[b] = [opt]
-                    else:
-                        got_b.append(opt)
-            for b in sorted(per):
-                opts = sorted(per[b])
-                cur = None
-                for d, c, u in opts:
-                    key = (c, d, u)
-                    if cur is None or key < cur:
-                        cur = key
-                        events.setdefault(d, []).append((a, b, cur))
-                    bounds.add(d)
-        if not events:
+        ev = _excess_events(so, tasks, robots)
+        if ev is None:
             return {}
+        bounds, ev_at, ev_a, ev_b, ev_c, ev_u, cells = ev
         large = 1e7  # staffing a task outweighs any cost
         best_key, best_got = None, {}
         # The matrices of the per-T loop, built incrementally (the same numbers: a pair's
@@ -325,19 +403,25 @@ class DeterministicVerifier:
         scored: set[tuple] = set()
         part = np.zeros((len(tasks), len(robots)))  # c of each available pair
         avail = np.zeros((len(tasks), len(robots)), dtype=bool)
-        pick: dict[tuple[int, int], tuple] = {}
-        for T in sorted(bounds):
-            for a, b, (c, _, u) in events.get(T, ()):
-                part[a, b] = c
-                avail[a, b] = True
-                pick[(a, b)] = u
+        pick = np.zeros((len(tasks), len(robots)), dtype=np.intp)  # u of each, by index
+        for k, T in enumerate(bounds):
+            at = slice(ev_at[k], ev_at[k + 1])  # (one event per pair and bound)
+            ea, eb = ev_a[at], ev_b[at]
+            part[ea, eb] = ev_c[at]
+            avail[ea, eb] = True
+            pick[ea, eb] = ev_u[at]
             f = np.where(k_at <= T, f_past, f_below)
             cost = np.where(avail, part - f[None, :] - large, 0.0)
             rows, cols = linear_sum_assignment(cost)
+            taken = avail[rows, cols]
             got = {
-                int(a): (robots[int(b)], pick[(int(a), int(b))])
-                for a, b in zip(rows, cols, strict=True)
-                if (int(a), int(b)) in pick
+                a: (robots[b], cells[u])
+                for a, b, u in zip(
+                    rows[taken].tolist(),
+                    cols[taken].tolist(),
+                    pick[rows[taken], cols[taken]].tolist(),
+                    strict=True,
+                )
             }
             got = self._distinct(so, tasks, got, lambda s, r: s.cost(r))
             sig = tuple(sorted(got.items()))
