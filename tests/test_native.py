@@ -265,6 +265,42 @@ def test_the_compiled_descent_is_the_python_walk(w, h, data):
     assert astar._static_path(g, start, goal, array("i", d), walk_walls) == want
 
 
+@needs_native
+@settings(max_examples=200, deadline=None)
+@given(st.integers(2, 16), st.integers(2, 16), st.data())
+def test_the_compiled_segment_search_is_the_python_a_star(w, h, data):
+    """`_sipp.seg_search` (the static rest's A* when the walk down its map is walled in)
+    gives the Python A*'s path, or when the goal cannot be reached the same cells given
+    a g, for maps exact for some walls searched with more (the planner's case)."""
+    blocked = data.draw(st.lists(st.booleans(), min_size=w * h, max_size=w * h))
+    g = Grid(w, h, [b and data.draw(st.booleans()) for b in blocked])
+    free = g.free_ids()
+    if not free:
+        return
+    cells = st.sampled_from(free)
+    goal, start = data.draw(cells), data.draw(cells)
+    map_walls = frozenset(data.draw(st.lists(cells, max_size=4))) - {goal}
+    walls = (map_walls | frozenset(data.draw(st.lists(cells, max_size=24)))) - {goal}
+    d = g.distances(goal, map_walls)
+    if d[start] >= (1 << 30):
+        return
+    saved = astar._native
+    try:
+        astar._native = None
+        want_path, want_reached = astar._seg_search(g, start, goal, d, walls)
+    finally:
+        astar._native = saved
+    path, reached = astar._native.seg_search(g.neighbours, g.size, start, goal, d, walls)
+    assert path == want_path
+    if want_path is None:
+        assert sorted(reached) == sorted(want_reached)
+    else:
+        assert reached is None
+        assert not set(path) & walls and (path[-1] == goal if path else start == goal)
+    # any container of walls, as the Python search's ``in``
+    assert astar._native.seg_search(g.neighbours, g.size, start, goal, d, tuple(walls))[0] == path
+
+
 @settings(max_examples=300, deadline=None)
 @given(
     st.frozensets(st.integers(0, 60), max_size=40),

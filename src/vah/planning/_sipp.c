@@ -18,7 +18,8 @@
  * included (None when kind is 0). dh: the waypoints' distance maps, int32 arrays of n
  * cells (Grid.distances), read in place.
  *
- * descend(nbr, n, c, goal, d, walls): astar._static_path's walk down a map, compiled.
+ * descend(nbr, n, c, goal, d, walls): astar._static_path's walk down a map, compiled;
+ * seg_search(...): astar._seg_search, the A* when that walk is walled in.
  * prefix(...): keep_prefix's walk along its reference; free_along(...):
  * ReservationTable.free_along (both below, tested against the Python loops).
  * Counts and Times: the table's count maps and reserved times as C data (below);
@@ -1476,6 +1477,150 @@ static PyObject *holds_allow(PyObject *self, PyObject *args) {
     Py_RETURN_TRUE;
 }
 
+/* seg_search(nbr, n, a, goal, d, walls) -> (path, None) or (None, reached):
+   astar._seg_search, compiled: the point-to-point A* from a to goal in the grid minus
+   walls guided by the int32 map d (cells with d >= INF never entered), the heap ordered
+   by (g + d, -g, cell) as the Python tuples are -- every entry distinct, so any heap
+   pops them in the same order and the same path comes out. path: the cells after a;
+   reached: every cell given a g (the start included) when goal is not reached. */
+static uint32_t *g_sa_stamp = NULL, g_sa_gen = 0;
+static int32_t *g_sa_g = NULL, *g_sa_par = NULL;
+static ll g_sa_n = 0;
+static uint64_t *g_sa_heap = NULL;
+static Py_ssize_t g_sa_cap = 0;
+
+#define SA_M ((uint64_t)1 << 21)
+
+static int sa_push(Py_ssize_t *len, uint64_t x) {
+    if (*len == g_sa_cap) {
+        Py_ssize_t nc = g_sa_cap ? 2 * g_sa_cap : 1024;
+        uint64_t *h = realloc(g_sa_heap, sizeof(uint64_t) * (size_t)nc);
+        if (!h) return -1;
+        g_sa_heap = h, g_sa_cap = nc;
+    }
+    Py_ssize_t i = (*len)++;
+    while (i > 0) {
+        Py_ssize_t p = (i - 1) >> 1;
+        if (g_sa_heap[p] <= x) break;
+        g_sa_heap[i] = g_sa_heap[p];
+        i = p;
+    }
+    g_sa_heap[i] = x;
+    return 0;
+}
+
+static uint64_t sa_pop(Py_ssize_t *len) {
+    uint64_t top = g_sa_heap[0], last = g_sa_heap[--(*len)];
+    Py_ssize_t i = 0, n = *len;
+    for (;;) {
+        Py_ssize_t l = 2 * i + 1;
+        if (l >= n) break;
+        Py_ssize_t r = l + 1, m = (r < n && g_sa_heap[r] < g_sa_heap[l]) ? r : l;
+        if (g_sa_heap[m] >= last) break;
+        g_sa_heap[i] = g_sa_heap[m];
+        i = m;
+    }
+    if (n > 0) g_sa_heap[i] = last;
+    return top;
+}
+
+static PyObject *seg_search(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *nbr, *dmap, *walls;
+    ll n, a, goal;
+    if (!PyArg_ParseTuple(args, "OLLLOO", &nbr, &n, &a, &goal, &dmap, &walls)) return NULL;
+    if (a < 0 || a >= n || goal < 0 || goal >= n || n >= (ll)SA_M / 2) {
+        /* (n < 2^20: g, cell and f = g + d < 2n fit their fields of the key) */
+        PyErr_SetString(PyExc_ValueError, "seg_search: cell out of range, or n >= 2^20");
+        return NULL;
+    }
+    const int is_set = PyAnySet_Check(walls);
+    if (prepare_grid(nbr, n) < 0) return NULL;
+    if (g_sa_n != n) {
+        uint32_t *st = realloc(g_sa_stamp, sizeof(uint32_t) * (size_t)n);
+        if (st) g_sa_stamp = st;
+        int32_t *gg = realloc(g_sa_g, sizeof(int32_t) * (size_t)n);
+        if (gg) g_sa_g = gg;
+        int32_t *pp = realloc(g_sa_par, sizeof(int32_t) * (size_t)n);
+        if (pp) g_sa_par = pp;
+        if (!st || !gg || !pp) {
+            g_sa_n = 0;
+            return PyErr_NoMemory();
+        }
+        memset(g_sa_stamp, 0, sizeof(uint32_t) * (size_t)n);
+        g_sa_n = n, g_sa_gen = 0;
+    }
+    if (++g_sa_gen == 0) { /* (wrapped: clear the stamps once) */
+        memset(g_sa_stamp, 0, sizeof(uint32_t) * (size_t)n);
+        g_sa_gen = 1;
+    }
+    const uint32_t gen = g_sa_gen;
+    Py_buffer view;
+    if (map_view(dmap, &view, n, 0, "seg_search: d") < 0) return NULL;
+    const int32_t *d = (const int32_t *)view.buf;
+    PyObject *reached = NULL, *path = NULL;
+    Py_ssize_t len = 0;
+    /* key: f << 42 | (M - 1 - g) << 21 | cell: (f, -g, cell) ascending */
+#define SA_KEY(f, g, c) (((uint64_t)(f) << 42) | ((SA_M - 1 - (uint64_t)(g)) << 21) | (uint64_t)(c))
+    g_sa_stamp[a] = gen, g_sa_g[a] = 0, g_sa_par[a] = -1;
+    if (sa_push(&len, SA_KEY(d[a], 0, a)) < 0) goto nomem;
+    int found = 0;
+    while (len > 0) {
+        uint64_t k = sa_pop(&len);
+        int32_t x = (int32_t)(k & (SA_M - 1));
+        int32_t gx = (int32_t)(SA_M - 1 - ((k >> 21) & (SA_M - 1)));
+        if (x == goal) {
+            found = 1;
+            break;
+        }
+        if (gx > g_sa_g[x]) continue;
+        int32_t gn = gx + 1;
+        for (int32_t e = g_off[x]; e < g_off[x + 1]; e++) {
+            int32_t y = g_adj[e];
+            if (d[y] >= (int32_t)INF_) continue;
+            if (g_sa_stamp[y] == gen && g_sa_g[y] <= gn) continue;
+            PyObject *key = new_int(y);
+            if (!key) goto fail;
+            int in = is_set ? PySet_Contains(walls, key) : PySequence_Contains(walls, key);
+            Py_DECREF(key);
+            if (in < 0) goto fail;
+            if (in) continue;
+            g_sa_stamp[y] = gen, g_sa_g[y] = gn, g_sa_par[y] = x;
+            if ((uint64_t)gn >= SA_M - 1 || sa_push(&len, SA_KEY(gn + d[y], gn, y)) < 0) goto nomem;
+        }
+    }
+#undef SA_KEY
+    if (found) {
+        ll m = 0;
+        for (ll x = goal; x != a; x = g_sa_par[x]) m++;
+        path = PyList_New((Py_ssize_t)m);
+        if (!path) goto fail;
+        ll x = goal;
+        for (ll i = m - 1; i >= 0; i--) {
+            PyObject *v = new_int(x);
+            if (!v) goto fail;
+            PyList_SET_ITEM(path, (Py_ssize_t)i, v);
+            x = g_sa_par[x];
+        }
+        PyBuffer_Release(&view);
+        PyObject *out = Py_BuildValue("(NO)", path, Py_None);
+        return out;
+    }
+    reached = PyList_New(0);
+    if (!reached) goto fail;
+    for (ll c = 0; c < n; c++)
+        if (g_sa_stamp[c] == gen && append_int(reached, c) < 0) goto fail;
+    PyBuffer_Release(&view);
+    return Py_BuildValue("(ON)", Py_None, reached);
+nomem:
+    PyErr_NoMemory();
+fail:
+    PyBuffer_Release(&view);
+    Py_XDECREF(path);
+    Py_XDECREF(reached);
+    return NULL;
+}
+
 /* descend(nbr, n, c, goal, d, walls) -> list or None: astar._static_path, compiled: the
    walk down the int32 map d from c to goal (the first neighbour in the grid's order one
    step nearer that is no wall, each step), the cells after c; None when every downhill
@@ -1678,6 +1823,7 @@ static PyMethodDef methods[] = {
     {"release_cells", release_cells, METH_VARARGS, "The per-cell loop of release."},
     {"holds_allow", holds_allow, METH_VARARGS, "astar._holds_allow, compiled."},
     {"descend", descend, METH_VARARGS, "astar._static_path, compiled."},
+    {"seg_search", seg_search, METH_VARARGS, "astar._seg_search, compiled."},
     {"prefix", prefix, METH_VARARGS, "keep_prefix's walk along its reference, compiled."},
     {"free_along", free_along, METH_VARARGS, "ReservationTable.free_along, compiled."},
     {"count_moves", count_moves, METH_O, "Trajectory.moves, compiled."},

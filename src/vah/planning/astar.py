@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from bisect import bisect_left, bisect_right
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from heapq import heappop, heappush
 from typing import Any
 
@@ -180,6 +180,54 @@ def _static_path(
     return out
 
 
+def _seg_search(
+    grid: Grid, a: int, goal: int, d: Sequence[int], walls: frozenset[int]
+) -> tuple[list[int] | None, Iterable[int] | None]:
+    """A shortest path a -> goal in F minus ``walls`` by A* guided by d (exact on fewer
+    walls, hence admissible; cells with d >= INF are never entered), the heap ordered by
+    (g + d, -g, cell): (the cells after a, None), or (None, every cell given a g) when
+    goal cannot be reached."""
+    if _native is not None and grid.size < 1 << 20:  # the same search in C
+        return _native.seg_search(grid.neighbours, grid.size, a, goal, d, walls)
+    nbs = grid.neighbours
+    gs = {a: 0}
+    par = {a: -1}
+    q = [(d[a], 0, a)]
+    while q:
+        _, ng, x = heappop(q)
+        if x == goal:
+            out = []
+            while x != a:
+                out.append(x)
+                x = par[x]
+            out.reverse()
+            return out, None
+        gx = -ng
+        if gx > gs[x]:
+            continue
+        gn = gx + 1
+        for y in nbs[x]:
+            if y in walls or d[y] >= INF or gs.get(y, INF) <= gn:
+                continue
+            gs[y] = gn
+            par[y] = x
+            heappush(q, (gn + d[y], -gn, y))
+    return None, gs
+
+
+_SAME: list = [None, None, False]  # the last pair `_same_sets` compared, and its answer
+
+
+def _same_sets(a: frozenset[int], b: frozenset[int]) -> bool:
+    """a == b, remembered for the last pair of objects: robot after robot asks with the
+    same two sets of thousands of cells (the static rest's walls and the heuristic's)."""
+    m = _SAME
+    if m[0] is a and m[1] is b:
+        return m[2]
+    m[0], m[1], m[2] = a, b, a == b
+    return m[2]
+
+
 _INTS: list[int] = list(range(4096))  # shared int objects for times (E's rows)
 
 
@@ -247,7 +295,6 @@ def plan_path(
     # per waypoint, cells a failed A* reached: none of them reaches it either (with the
     # goal walled in by parked robots every label would otherwise search the region)
     dead: list[set[int]] = [set() for _ in range(L)]
-    nbs = grid.neighbours
 
     def seg(a: int, k: int) -> list[int] | None:
         """Shortest path a -> wp[k] in F minus swalls (the cells after a), or None."""
@@ -257,7 +304,7 @@ def plan_path(
             return segs[key]
         if swalls is None:
             swalls = table.held_with(walls)
-            same_walls = swalls == hwalls
+            same_walls = _same_sets(swalls, hwalls)
         hk = dh[k]
         g_ = wp[k]
         if hk[a] >= INF or g_ in swalls:
@@ -266,30 +313,10 @@ def plan_path(
         # downhill on dh first: exact whenever it is not walled in by held cells
         out = _static_path(grid, a, g_, hk, swalls)
         if out is None and not same_walls and a not in dead[k]:
-            gs = {a: 0}
-            par = {a: -1}
-            q = [(hk[a], 0, a)]
-            while q:
-                _, ng, x = heappop(q)
-                if x == g_:
-                    out = []
-                    while x != a:
-                        out.append(x)
-                        x = par[x]
-                    out.reverse()
-                    break
-                gx = -ng
-                if gx > gs[x]:
-                    continue
-                gn = gx + 1
-                for y in nbs[x]:
-                    if y in swalls or hk[y] >= INF or gs.get(y, INF) <= gn:
-                        continue
-                    gs[y] = gn
-                    par[y] = x
-                    heappush(q, (gn + hk[y], -gn, y))
+            out, reached = _seg_search(grid, a, g_, hk, swalls)
             if out is None:
-                dead[k].update(gs)
+                assert reached is not None  # (every cell the failed search gave a g)
+                dead[k].update(reached)
         segs[key] = out
         return out
 
