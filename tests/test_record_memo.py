@@ -160,3 +160,64 @@ def test_unreachable_is_reachable_asked_robot_by_robot():
         seen_false += bool(want)
         seen_parked += any(fleet.robots[i].pos in parked for i, _ in asks)
     assert seen_false and seen_parked
+
+
+def _lazy_adapt_by_legs(fleet, routes, i, K, slack):
+    """`vah.methods.vah.lazy_adapt` as first written: each step's remaining route summed
+    leg by leg."""
+    if K is None or K == 0:
+        return None, None
+    cells = fleet.robots[i].plan.suffix(fleet.t).cells
+    target = cells[K]
+    seen = fleet.vis.seen_sets
+    sees = next((k for k in range(K) if target in seen[cells[k]]), None)
+    wp = list(fleet.job_waypoints(i))
+    if not wp:
+        return sees, None
+    dist = [routes.dist(g, i) for g in wp]
+    walls = routes.walls_of(i)
+
+    def rest(k, leg):
+        c, total = cells[k], 0
+        for j in range(leg, len(wp)):
+            d = dist[j][c]
+            if d >= INF:
+                return INF
+            total, c = total + d, wp[j]
+        return total
+
+    leg, moves, best, by = 0, 0, None, None
+    for k in range(K):
+        c = cells[k]
+        if k and (c in walls):
+            break
+        if k and c != cells[k - 1]:
+            moves += 1
+        while leg < len(wp) - 1 and c == wp[leg]:
+            leg += 1
+        r = rest(k, leg)
+        if r >= INF:
+            continue
+        if best is None:
+            best = moves + r
+        if moves + r <= best + slack:
+            by = k
+    return sees, by
+
+
+@pytest.mark.parametrize(("robots", "seed", "category"), [(12, 3, "high"), (20, 4, "mixed")])
+def test_lazy_adapt_is_the_leg_by_leg_sum(monkeypatch, robots, seed, category):
+    """`lazy_adapt` (one tail sum per leg) answers as the leg-by-leg sum per step did."""
+    real = vah_mod.lazy_adapt
+    answers = []
+
+    def both(fleet, routes, i, K, slack):
+        got = real(fleet, routes, i, K, slack)
+        assert got == _lazy_adapt_by_legs(fleet, routes, i, K, slack)
+        answers.append(got)
+        return got
+
+    monkeypatch.setattr(vah_mod, "lazy_adapt", both)
+    res = run(RunConfig(robots=robots, seed=seed, category=category, method="vah"))
+    assert res.status == "ok"
+    assert any(by is not None for _, by in answers)  # some robot has a detour step

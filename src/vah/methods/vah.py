@@ -84,7 +84,15 @@ class Routes:
         self.fleet = fleet
         self.xt = fleet.unresolved()
         self.parked = fleet.parked_cells()
-        self.walls = self.xt | self.parked | fleet.known_real  # observed real cells: walls too
+        # X_t | parked | observed real cells (walls too): the same object while the three
+        # are (records come step after step with the same ones)
+        m = fleet._record_memo.get("route_walls")
+        real = fleet.known_real
+        if m is not None and m[0] is self.xt and m[1] is self.parked and m[2] is real:
+            self.walls = m[3]
+        else:
+            self.walls = self.xt | self.parked | real
+            fleet._record_memo["route_walls"] = (self.xt, self.parked, real, self.walls)
         self._after: dict[tuple[int, int], array] = {}
         self._dist: dict[tuple[int, int], array] = {}
         self._moves: dict[int, int] = {}
@@ -241,27 +249,27 @@ def lazy_adapt(
     dist = [routes.dist(g, i) for g in wp]
     walls = routes.walls_of(i)
 
-    def rest(k: int, leg: int) -> int:
-        c, total = cells[k], 0
-        for j in range(leg, len(wp)):
-            d = dist[j][c]
-            if d >= INF:
-                return INF
-            total, c = total + d, wp[j]
-        return total
+    # the route's length from cells[k] on leg ``leg``: dist[leg][c] plus the legs after
+    # it, tail[leg] (INF when one is unreachable), summed once
+    tail = [0] * len(wp)
+    for j in range(len(wp) - 2, -1, -1):
+        d = dist[j + 1][wp[j]]
+        tail[j] = tail[j + 1] + d if d < INF and tail[j + 1] < INF else INF
 
     leg, moves, best, by = 0, 0, None, None
+    last = len(wp) - 1
     for k in range(K):
         c = cells[k]
         if k and (c in walls):
             break
         if k and c != cells[k - 1]:
             moves += 1
-        while leg < len(wp) - 1 and c == wp[leg]:
+        while leg < last and c == wp[leg]:
             leg += 1
-        r = rest(k, leg)
-        if r >= INF:
+        d = dist[leg][c]
+        if d >= INF or tail[leg] >= INF:
             continue
+        r = d + tail[leg]
         if best is None:
             best = moves + r
         if moves + r <= best + slack:
