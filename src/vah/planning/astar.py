@@ -215,17 +215,21 @@ def _seg_search(
     return None, gs
 
 
-_SAME: list = [None, None, False]  # the last pair `_same_sets` compared, and its answer
+# the last pair `_same_sets` compared and its answer, one tuple (rebound whole: a
+# thread reading it sees one pair's answer)
+_SAME: tuple[Any, Any, bool] = (None, None, False)
 
 
 def _same_sets(a: frozenset[int], b: frozenset[int]) -> bool:
     """a == b, remembered for the last pair of objects: robot after robot asks with the
     same two sets of thousands of cells (the static rest's walls and the heuristic's)."""
+    global _SAME
     m = _SAME
     if m[0] is a and m[1] is b:
         return m[2]
-    m[0], m[1], m[2] = a, b, a == b
-    return m[2]
+    same = a == b
+    _SAME = (a, b, same)
+    return same
 
 
 _INTS: list[int] = list(range(4096))  # shared int objects for times (E's rows)

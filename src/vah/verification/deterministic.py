@@ -59,7 +59,7 @@ def _excess_events(so: dict, tasks, robots: list[int]):
     def scatter(base: np.ndarray, m: dict) -> None:
         if m:
             k = np.fromiter(m.keys(), np.int64, len(m))
-            keep = k < n
+            keep = (k >= 0) & (k < n)  # (other ids are no robot of the matching)
             base[k[keep]] = np.fromiter(m.values(), np.int64, len(m))[keep]
 
     def options(u: tuple) -> tuple:
@@ -69,7 +69,7 @@ def _excess_events(so: dict, tasks, robots: list[int]):
             reach = s.reach
             r = np.fromiter(reach.keys(), np.int64, len(reach))
             d_u = np.fromiter(reach.values(), np.int64, len(reach))
-            inn = r < n
+            inn = (r >= 0) & (r < n)
             r, d_u = r[inn], d_u[inn]
             b = col[r]
             mine = b >= 0
@@ -84,7 +84,7 @@ def _excess_events(so: dict, tasks, robots: list[int]):
                 scatter(d, s.on_path)
                 on = np.zeros(n, dtype=bool)
                 scatter_keys = np.fromiter(s.on_path.keys(), np.int64, len(s.on_path))
-                on[scatter_keys[scatter_keys < n]] = True
+                on[scatter_keys[(scatter_keys >= 0) & (scatter_keys < n)]] = True
                 c[on] = 0
             got = per_u[u] = (b, d[r], c[r])
         return got
