@@ -1486,43 +1486,7 @@ static PyObject *holds_allow(PyObject *self, PyObject *args) {
 static uint32_t *g_sa_stamp = NULL, g_sa_gen = 0;
 static int32_t *g_sa_g = NULL, *g_sa_par = NULL;
 static ll g_sa_n = 0;
-static uint64_t *g_sa_heap = NULL;
-static Py_ssize_t g_sa_cap = 0;
-
 #define SA_M ((uint64_t)1 << 21)
-
-static int sa_push(Py_ssize_t *len, uint64_t x) {
-    if (*len == g_sa_cap) {
-        Py_ssize_t nc = g_sa_cap ? 2 * g_sa_cap : 1024;
-        uint64_t *h = realloc(g_sa_heap, sizeof(uint64_t) * (size_t)nc);
-        if (!h) return -1;
-        g_sa_heap = h, g_sa_cap = nc;
-    }
-    Py_ssize_t i = (*len)++;
-    while (i > 0) {
-        Py_ssize_t p = (i - 1) >> 1;
-        if (g_sa_heap[p] <= x) break;
-        g_sa_heap[i] = g_sa_heap[p];
-        i = p;
-    }
-    g_sa_heap[i] = x;
-    return 0;
-}
-
-static uint64_t sa_pop(Py_ssize_t *len) {
-    uint64_t top = g_sa_heap[0], last = g_sa_heap[--(*len)];
-    Py_ssize_t i = 0, n = *len;
-    for (;;) {
-        Py_ssize_t l = 2 * i + 1;
-        if (l >= n) break;
-        Py_ssize_t r = l + 1, m = (r < n && g_sa_heap[r] < g_sa_heap[l]) ? r : l;
-        if (g_sa_heap[m] >= last) break;
-        g_sa_heap[i] = g_sa_heap[m];
-        i = m;
-    }
-    if (n > 0) g_sa_heap[i] = last;
-    return top;
-}
 
 static PyObject *seg_search(PyObject *self, PyObject *args) {
     (void)self;
@@ -1559,14 +1523,14 @@ static PyObject *seg_search(PyObject *self, PyObject *args) {
     if (map_view(dmap, &view, n, 0, "seg_search: d") < 0) return NULL;
     const int32_t *d = (const int32_t *)view.buf;
     PyObject *reached = NULL, *path = NULL;
-    Py_ssize_t len = 0;
+    g_hlen = 0; /* the shared heap (`_csr.h`) */
     /* key: f << 42 | (M - 1 - g) << 21 | cell: (f, -g, cell) ascending */
 #define SA_KEY(f, g, c) (((uint64_t)(f) << 42) | ((SA_M - 1 - (uint64_t)(g)) << 21) | (uint64_t)(c))
     g_sa_stamp[a] = gen, g_sa_g[a] = 0, g_sa_par[a] = -1;
-    if (sa_push(&len, SA_KEY(d[a], 0, a)) < 0) goto nomem;
+    if (heap_push(SA_KEY(d[a], 0, a)) < 0) goto nomem;
     int found = 0;
-    while (len > 0) {
-        uint64_t k = sa_pop(&len);
+    while (g_hlen > 0) {
+        uint64_t k = heap_pop();
         int32_t x = (int32_t)(k & (SA_M - 1));
         int32_t gx = (int32_t)(SA_M - 1 - ((k >> 21) & (SA_M - 1)));
         if (x == goal) {
@@ -1586,7 +1550,7 @@ static PyObject *seg_search(PyObject *self, PyObject *args) {
             if (in < 0) goto fail;
             if (in) continue;
             g_sa_stamp[y] = gen, g_sa_g[y] = gn, g_sa_par[y] = x;
-            if ((uint64_t)gn >= SA_M - 1 || sa_push(&len, SA_KEY(gn + d[y], gn, y)) < 0) goto nomem;
+            if ((uint64_t)gn >= SA_M - 1 || heap_push(SA_KEY(gn + d[y], gn, y)) < 0) goto nomem;
         }
     }
 #undef SA_KEY

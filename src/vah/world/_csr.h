@@ -121,4 +121,44 @@ static int map_view(PyObject *obj, Py_buffer *view, ll n, int writable, const ch
     return 0;
 }
 
+/* A binary min-heap of uint64 keys, kept across calls (each module its own): the
+   compiled searches pack their order into one key (distance, tie-breaks, cell).
+   g_hlen = 0 empties it. heap_push: 0, or -1 when out of memory. */
+static uint64_t *g_heap = NULL;
+static Py_ssize_t g_hlen = 0, g_hcap = 0;
+
+static int heap_push(uint64_t x) {
+    if (g_hlen == g_hcap) {
+        Py_ssize_t nc = g_hcap ? g_hcap * 2 : 4096;
+        uint64_t *a = realloc(g_heap, sizeof(uint64_t) * (size_t)nc);
+        if (!a) return -1;
+        g_heap = a, g_hcap = nc;
+    }
+    Py_ssize_t i = g_hlen++;
+    while (i > 0) {
+        Py_ssize_t p = (i - 1) >> 1;
+        if (g_heap[p] <= x) break;
+        g_heap[i] = g_heap[p];
+        i = p;
+    }
+    g_heap[i] = x;
+    return 0;
+}
+
+/* the least key, removed (the heap is not empty) */
+static uint64_t heap_pop(void) {
+    uint64_t top = g_heap[0], last = g_heap[--g_hlen];
+    Py_ssize_t i = 0, n = g_hlen;
+    for (;;) {
+        Py_ssize_t l = 2 * i + 1;
+        if (l >= n) break;
+        Py_ssize_t r = l + 1, s = (r < n && g_heap[r] < g_heap[l]) ? r : l;
+        if (g_heap[s] >= last) break;
+        g_heap[i] = g_heap[s];
+        i = s;
+    }
+    if (n > 0) g_heap[i] = last;
+    return top;
+}
+
 #endif

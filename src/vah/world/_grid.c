@@ -73,45 +73,14 @@ static PyObject *bfs(PyObject *self, PyObject *args) {
 static uint32_t *g_mk[4] = {NULL, NULL, NULL, NULL};
 static uint32_t g_gen = 0;
 static ll g_mkn = 0;
-static uint64_t *g_heap = NULL; /* (d << 32) | cell, a binary min-heap */
-static Py_ssize_t g_hlen = 0, g_hcap = 0;
 
 #define IN(k, c) (g_mk[k][c] == g_gen)
 #define PUT(k, c) (g_mk[k][c] = g_gen)
 
-static int hpush(ll d, ll c) {
-    if (g_hlen == g_hcap) {
-        Py_ssize_t nc = g_hcap ? g_hcap * 2 : 4096;
-        uint64_t *a = realloc(g_heap, sizeof(uint64_t) * nc);
-        if (!a) return -1;
-        g_heap = a, g_hcap = nc;
-    }
-    uint64_t x = ((uint64_t)d << 32) | (uint64_t)c;
-    Py_ssize_t i = g_hlen++;
-    while (i > 0) {
-        Py_ssize_t p = (i - 1) >> 1;
-        if (g_heap[p] <= x) break;
-        g_heap[i] = g_heap[p];
-        i = p;
-    }
-    g_heap[i] = x;
-    return 0;
-}
+/* (d << 32) | cell on the shared heap (`_csr.h`): least d first, then least cell */
+static int hpush(ll d, ll c) { return heap_push(((uint64_t)d << 32) | (uint64_t)c); }
 
-static uint64_t hpop(void) {
-    uint64_t top = g_heap[0], last = g_heap[--g_hlen];
-    Py_ssize_t i = 0, n = g_hlen;
-    for (;;) {
-        Py_ssize_t l = 2 * i + 1;
-        if (l >= n) break;
-        Py_ssize_t r = l + 1, s = (r < n && g_heap[r] < g_heap[l]) ? r : l;
-        if (g_heap[s] >= last) break;
-        g_heap[i] = g_heap[s];
-        i = s;
-    }
-    if (n > 0) g_heap[i] = last;
-    return top;
-}
+static uint64_t hpop(void) { return heap_pop(); }
 
 /* the map being repaired: n int32, read and written in place */
 static int32_t *g_d = NULL;
