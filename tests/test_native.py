@@ -463,3 +463,34 @@ def test_the_compiled_move_count_is_trajectory_moves(cells):
     tr = Trajectory(0, tuple(cells) or (0,))
     c = tr.cells
     assert astar._native.count_moves(c) == sum(map(ne, c, c[1:])) == tr.moves()
+
+
+@needs_native
+@settings(max_examples=300, deadline=None)
+@given(
+    st.frozensets(st.integers(0, 80), max_size=60),
+    st.integers(0, 40),
+    st.integers(0, 70),
+    st.integers(0, 30),
+)
+def test_the_compiled_free_time_row_is_the_python_loops(reserved, t0, hi, extra):
+    """`Times.free_row` (plan_path's E rows) gives the Python loop's row: the earliest
+    unreserved time from each t0 + i, nxt0 where only reserved times follow up to the
+    window's end, INF past ``hi``. Cell 1's neighbours' times must not leak in."""
+    from vah.world.grid import INF
+
+    table = ReservationTable(3)
+    if table._nat is None:
+        pytest.skip("the compiled reservation table is not built")
+    for t in sorted(reserved):
+        table.reserve(Trajectory(t, (1,)), hold=False)
+        table.reserve(Trajectory(t + 1, (0,)), hold=False)
+    span = hi + extra
+    for nxt0 in (t0 + span if extra == 0 else INF, INF):
+        want = astar._ints(t0, t0 + hi) + [INF] * (span - hi)
+        for x in reversed(table.times_between(1, t0, t0 + hi)):
+            i = x - t0
+            want[i] = want[i + 1] if i + 1 < hi else nxt0
+        assert table.times.free_row(1, t0, hi, span, nxt0) == want
+    with pytest.raises(ValueError):
+        table.times.free_row(1, t0, span + 1, span, INF)

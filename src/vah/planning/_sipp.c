@@ -739,6 +739,49 @@ static PyObject *times_between(Times *t, PyObject *args) {
     return out;
 }
 
+/* free_row(c, t0, hi, span, nxt0): plan_path's row E[k] of cell c (list of span ints):
+   entry i < hi is the earliest time >= t0 + i at which c is not reserved, where a
+   time whose later ones up to t0 + hi are all reserved gets nxt0; entries >= hi are
+   INF. The Python loop it replaces walked a queue's hundreds of reserved times. */
+static PyObject *times_free_row(Times *t, PyObject *args) {
+    Py_ssize_t c, hi, span;
+    ll t0, nxt0;
+    if (!PyArg_ParseTuple(args, "nLnnL:free_row", &c, &t0, &hi, &span, &nxt0)) return NULL;
+    if (c < 0 || c >= t->n || hi < 0 || span < hi) {
+        PyErr_SetString(PyExc_ValueError, "free_row: cell, hi or span out of range");
+        return NULL;
+    }
+    const TCell *tc = &t->c[c];
+    Py_ssize_t a = i32_left(tc->a, tc->len, t0), b = i32_left(tc->a, tc->len, t0 + hi);
+    PyObject *out = PyList_New(span);
+    if (!out) return NULL;
+    PyObject *inf = NULL;
+    for (Py_ssize_t i = span - 1; i >= hi; i--) {
+        if (!inf && !(inf = PyLong_FromLongLong(INF_))) goto fail;
+        Py_INCREF(inf);
+        PyList_SET_ITEM(out, i, inf);
+    }
+    ll nxt = nxt0; /* the answer for the time after i */
+    Py_ssize_t k = b - 1;
+    for (Py_ssize_t i = hi - 1; i >= 0; i--) {
+        ll x = t0 + i;
+        if (k >= a && tc->a[k] == x) {
+            k--;
+        } else {
+            nxt = x;
+        }
+        PyObject *v = new_int(nxt);
+        if (!v) goto fail;
+        PyList_SET_ITEM(out, i, v);
+    }
+    Py_XDECREF(inf);
+    return out;
+fail:
+    Py_XDECREF(inf);
+    Py_DECREF(out); /* (unset items are NULL: list_dealloc skips them) */
+    return NULL;
+}
+
 static PyObject *times_richcompare(PyObject *a, PyObject *b, int op) {
     if ((op != Py_EQ && op != Py_NE) || !IS_TIMES(a) || !(IS_TIMES(b) || PyList_Check(b)))
         Py_RETURN_NOTIMPLEMENTED;
@@ -777,6 +820,8 @@ static PyMethodDef times_methods[] = {
      "bisect_right(c, t): how many of cell c's times are <= t."},
     {"between", (PyCFunction)times_between, METH_VARARGS,
      "between(c, lo, hi): cell c's times t with lo <= t < hi, ascending."},
+    {"free_row", (PyCFunction)times_free_row, METH_VARARGS,
+     "free_row(c, t0, hi, span, nxt0): plan_path's earliest-free-time row of cell c."},
     {NULL, NULL, 0, NULL},
 };
 

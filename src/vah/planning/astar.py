@@ -345,6 +345,7 @@ def plan_path(
     # for good, or t0 + span past the window): built from the cell's reserved times only
     span = max(0, t_last + 2 - t0)
     times = table.times  # cell -> its reserved times, or None
+    nat_times = table._nat is not None
     E: list[list[int]] = []
     for k in range(L - 1):
         c = wp[k]
@@ -352,15 +353,17 @@ def plan_path(
         hi = fc - t0 if fc - t0 < span else span  # times t0 + i < fc, for i < hi
         if hi < 0:
             hi = 0
+        nxt0 = t0 + span if hi == span else INF  # past the window: free (or held)
+        if nat_times:  # the same row in C (a queue's cell has hundreds of reserved times)
+            E.append(times.free_row(c, t0, hi, span, nxt0))
+            continue
         arr = _ints(t0, t0 + hi)
         if hi < span:
             arr.extend([INF] * (span - hi))
         rts = table.times_between(c, t0, t0 + hi)
-        if rts:
-            nxt0 = t0 + span if hi == span else INF  # past the window: free (or held)
-            for x in reversed(rts):
-                i = x - t0  # reserved: the next time's answer (latest first)
-                arr[i] = arr[i + 1] if i + 1 < hi else nxt0
+        for x in reversed(rts):
+            i = x - t0  # reserved: the next time's answer (latest first)
+            arr[i] = arr[i + 1] if i + 1 < hi else nxt0
         E.append(arr)
     gb = table.last_vertex[goal] + 1
     legd = [dh[k + 1][wp[k]] for k in range(L - 1)]
