@@ -221,3 +221,67 @@ def test_lazy_adapt_is_the_leg_by_leg_sum(monkeypatch, robots, seed, category):
     res = run(RunConfig(robots=robots, seed=seed, category=category, method="vah"))
     assert res.status == "ok"
     assert any(by is not None for _, by in answers)  # some robot has a detour step
+
+
+@pytest.mark.parametrize(
+    ("layout", "robots", "seed", "category", "extra"),
+    [
+        (None, 12, 3, "high", {}),
+        (None, 20, 4, "mixed", {"record_inputs": "digest"}),
+        # robots that wait on their plans (k moves on, the cell does not)
+        ("warehouse-10-20-10-2-1.map", 60, 1, "kill", {}),
+    ],
+)
+def test_the_compiled_reuse_loops_answer_as_the_python_ones(
+    monkeypatch, maps_dir, layout, robots, seed, category, extra
+):
+    """`_dump.reuse_rows` and `_dump.reuse_scans` (build_record's reuse of its entries)
+    give the Python loops' entries (the same objects), JSON pieces, robots to rebuild
+    and memo, at every call of a run; both paths are taken."""
+    nat = vah_mod._dump
+    if nat is None:
+        pytest.skip("vah.verification._dump is not built")
+    seen = {"kept": 0, "made": 0, "scans_kept": 0, "moved": 0}
+
+    def same(a: list, b: list) -> bool:
+        return len(a) == len(b) and all(x is y for x, y in zip(a, b, strict=True))
+
+    class Both:
+        def reuse_rows(self, robots, jobs, fast, upd, blocked, xt, epoch, t, digest):
+            ref = dict(fast)
+            want = vah_mod._reuse_rows(robots, jobs, ref, upd, blocked, xt, epoch, t, digest)
+            got = nat.reuse_rows(robots, jobs, fast, upd, blocked, xt, epoch, t, digest)
+            assert got[2] == want[2]
+            assert same(got[0], want[0]) and same(got[1], want[1])
+            assert fast.keys() == ref.keys()
+            assert all(same(list(fast[i]), list(ref[i])) for i in fast)
+            seen["kept"] += len(robots) - len(got[2])
+            seen["made"] += len(got[2])
+            return got
+
+        def reuse_scans(self, robots, memo):
+            got = nat.reuse_scans(robots, memo)
+            kept = [i for i, r in enumerate(robots) if i in memo and memo[i][0] == r.pos]
+            assert got[1] == [i for i in range(len(robots)) if i not in kept]
+            assert all(got[0][i] is memo[i][1] for i in kept)
+            assert all(got[0][i] is None for i in got[1])
+            seen["scans_kept"] += len(kept)
+            seen["moved"] += len(got[1])
+            return got
+
+    monkeypatch.setattr(vah_mod, "_dump", Both())
+    path = str(maps_dir / layout) if layout else None
+    cfg = RunConfig(layout=path, robots=robots, seed=seed, category=category, method="vah")
+    res = run(cfg.model_copy(update=extra))
+    assert res.status == "ok"
+    assert min(seen.values()) > 0, seen
+
+
+def test_the_python_reuse_loops_give_the_compiled_loops_trace(monkeypatch):
+    """Without the compiled module the same run gives the same calls and metrics."""
+    cfg = RunConfig(robots=20, seed=4, category="mixed", method="vah", record_inputs="digest")
+    a = run(cfg)
+    monkeypatch.setattr(vah_mod, "_dump", None)
+    b = run(cfg)
+    assert a.trace["verifier_calls"] == b.trace["verifier_calls"]
+    assert a.metrics == b.metrics

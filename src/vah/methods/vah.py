@@ -33,9 +33,11 @@ from array import array
 from collections import Counter
 from collections.abc import Sequence
 from itertools import islice
+from typing import Any
 
 import numpy as np
 
+from vah import native
 from vah.errors import VerificationError
 from vah.methods.base import IDLE, JOB, STANDOFF, TRUTH, UNRESOLVED, Fleet, wall_free_legs
 from vah.methods.registry import METHODS
@@ -59,6 +61,9 @@ from vah.verification.record import json_parts_spliced
 from vah.verification.roles import ROLE, Role
 from vah.verification.standoffs import by_column
 from vah.world import INF
+
+# build_record's reuse loops compiled (`_reuse_rows`); None: the Python loops
+_dump: Any = native.load("vah.verification._dump")
 
 MAX_RETRIES = 3
 ASIDE_TRIES = 64  # cells `VAH.rest` checks for walling nobody in, nearest first
@@ -517,6 +522,68 @@ def _same_cells(a: Trajectory, b: Trajectory) -> bool:
     return len(a.cells) == len(b.cells) and a.cells == b.cells
 
 
+def _reuse_rows(
+    robots: list,
+    jobs: tuple,
+    fast: dict[int, tuple],
+    upd: set[int],
+    blocked: dict[int, list[int]],
+    xt: frozenset[int],
+    epoch: int,
+    t: int,
+    digest: bool,
+) -> tuple[list, list, list[int]]:
+    """`build_record`'s reuse of the entries it made last (``fast``: robot -> what its
+    entry was made of outside the update, the entry and its trajectory's JSON): with the
+    same plan and X_t (or, for a plan that met none of X_t's cells, an X_t of the same
+    epoch), the same k (a robot past its plan's end stays at its last cell: most of a
+    large fleet late in a run) and the same state, the steps that made that entry and
+    JSON give them again (several calls of one step, parked robots call after call).
+    Returns each robot's entry and JSON (None where not reused; no JSON list without
+    ``digest``) and the robots whose entry must be made, in order. `_dump.reuse_rows` is
+    this loop compiled (tested against it)."""
+    n = len(robots)
+    infos: list = [None] * n
+    pieces: list = [None] * n if digest else []
+    slow: list[int] = []
+    for i, (r, j) in enumerate(zip(robots, jobs, strict=True)):
+        plan = r.plan
+        f = fast.get(i)
+        # (another X_t of the same epoch: a plan that met none of the old one's cells
+        # meets none of the new one's, K stays None)
+        # (a new plan of the same cells: a parked robot told again to rest where it is)
+        if (
+            f is not None
+            and (f[0] is plan or _same_cells(f[0], plan))
+            and (f[1] is xt or (f[13] == epoch and not f[14]))
+        ):
+            k = t - plan.t0
+            if k <= 0:
+                k = 0
+            elif k >= len(plan.cells):
+                k = len(plan.cells) - 1
+            if (
+                k == f[2]
+                and r.pos == f[3]
+                and r.role == f[4]
+                and r.delivered == f[5]
+                and r.carrying == f[6]
+                and r.standoff == f[7]
+                and r.watch == f[8]
+                and j is f[9]
+                and i not in upd
+                and blocked.get(i) == f[10]
+            ):
+                infos[i] = f[11]
+                if digest:
+                    pieces[i] = f[12]
+                if f[0] is not plan:
+                    fast[i] = (plan, *f[1:])
+                continue
+        slow.append(i)
+    return infos, pieces, slow
+
+
 def build_record(
     fleet: Fleet,
     event: str,
@@ -608,48 +675,16 @@ def build_record(
     make = RobotInfo.of
     entries = memo.setdefault("robot_entries", {})  # robot -> (plan, key, RobotInfo)
     digest = not fleet.full_inputs  # the trace keeps the SHA-256 of the record's JSON
-    tj: list[bytes] = []  # each robot's trajectory as JSON, for `dump_json_spliced`
     # robot -> what its entry was last made of outside the update, the entry and its
-    # trajectory's JSON: with the same plan and X_t (or, for a plan that met none of
-    # X_t's cells, an X_t of the same epoch), the same k (a robot past its
-    # plan's end stays at its last cell: most of a large fleet late in a run) and the same
-    # state, the steps below give that entry and JSON again (several calls of one step,
-    # parked robots call after call)
+    # trajectory's JSON (`_reuse_rows`); the others' entries are made below
     fast = memo.setdefault("robot_fast", {})
-    for i, (r, j) in enumerate(zip(fleet.robots, fleet.jobs, strict=True)):
+    reuse = _reuse_rows if _dump is None else _dump.reuse_rows
+    robots, pieces, slow = reuse(
+        fleet.robots, fleet.jobs, fast, upd, blocked, xt, epoch, t, digest
+    )  # fmt: skip
+    for i in slow:
+        r, j = fleet.robots[i], fleet.jobs[i]
         plan = r.plan
-        f = fast.get(i)
-        # (another X_t of the same epoch: a plan that met none of the old one's cells
-        # meets none of the new one's, K stays None)
-        # (a new plan of the same cells: a parked robot told again to rest where it is)
-        if (
-            f is not None
-            and (f[0] is plan or _same_cells(f[0], plan))
-            and (f[1] is xt or (f[13] == epoch and not f[14]))
-        ):
-            k = t - plan.t0
-            if k <= 0:
-                k = 0
-            elif k >= len(plan.cells):
-                k = len(plan.cells) - 1
-            if (
-                k == f[2]
-                and r.pos == f[3]
-                and r.role == f[4]
-                and r.delivered == f[5]
-                and r.carrying == f[6]
-                and r.standoff == f[7]
-                and r.watch == f[8]
-                and j is f[9]
-                and i not in upd
-                and blocked.get(i) == f[10]
-            ):
-                robots.append(f[11])
-                if digest:
-                    tj.append(f[12])
-                if f[0] is not plan:
-                    fast[i] = (plan, *f[1:])
-                continue
         tm = traj_memo.get(i)
         if tm is not None and tm[0] is not plan and _same_cells(tm[0], plan):
             tm = traj_memo[i] = (plan, *tm[1:])  # a new plan of the same cells: kept
@@ -675,7 +710,7 @@ def build_record(
             if pj is None:  # memo made by a record of a small fleet
                 pj = _plan_json(g, plan.cells)
                 tm = traj_memo[i] = (*tm[:5], pj)
-            tj.append(_json_from(g, plan.cells, pj, k))
+            pieces[i] = _json_from(g, plan.cells, pj, k)
         delivered = r.delivered
         K = None
         if tm[2] and not delivered:
@@ -725,9 +760,9 @@ def build_record(
                 }
             )
             entries[i] = (plan, key, info)
-        robots.append(info)
+        robots[i] = info
         if i not in upd:  # (then cost, sees and by are None)
-            piece = tj[-1] if digest else None
+            piece = pieces[i] if digest else None
             fast[i] = (
                 plan,
                 xt,
@@ -780,19 +815,27 @@ def build_record(
     if len(vis_memo) > 65536:
         vis_memo.clear()
     seen_sets, X = fleet.vis.seen_sets, fleet.X
-    scans = []
-    for i in range(fleet.n):
+    # robot i's ScanInfo while it stands where it was made (`_dump.reuse_scans` compiled)
+    if _dump is not None:
+        scans, moved = _dump.reuse_scans(fleet.robots, scan_memo)
+    else:
+        scans, moved = [], []
+        for i, r in enumerate(fleet.robots):
+            si = scan_memo.get(i)
+            kept = si is not None and si[0] == r.pos
+            scans.append(si[1] if kept else None)
+            if not kept:
+                moved.append(i)
+    for i in moved:
         pos = fleet.robots[i].pos
-        si = scan_memo.get(i)
-        if si is None or si[0] != pos:
-            seen = seen_memo.get(pos)
-            if seen is None:
-                seen = seen_memo[pos] = [xy(c) for c in sorted(seen_sets[pos] & X)]
-            si = scan_memo[i] = (
-                pos,
-                ScanInfo.trusted(robot=i, position=xy(pos), claimed_seen=seen),
-            )
-        scans.append(si[1])
+        seen = seen_memo.get(pos)
+        if seen is None:
+            seen = seen_memo[pos] = [xy(c) for c in sorted(seen_sets[pos] & X)]
+        si = scan_memo[i] = (
+            pos,
+            ScanInfo.trusted(robot=i, position=xy(pos), claimed_seen=seen),
+        )
+        scans[i] = si[1]
     cinfo = []
     for q in unresolved_q:
         un = frozenset(q.cells & xt)
@@ -850,7 +893,7 @@ def build_record(
         busy_standoffs=[xy(c) for c in busy],
         exclude=[xy(c) for c in exclude],
     )
-    memo["trajectory_json"] = (record, tj) if digest else None
+    memo["trajectory_json"] = (record, pieces) if digest else None
     return record
 
 

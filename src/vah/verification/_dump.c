@@ -23,6 +23,8 @@
 #include <math.h>
 #include <string.h>
 
+typedef long long ll;
+
 /* the output, written into a bytes object grown in place (no copy at the end) */
 typedef struct {
     PyObject *obj;
@@ -467,10 +469,213 @@ static PyObject *sorted_json(PyObject *self, PyObject *obj) {
     return s;
 }
 
+/* ---- reuse_rows / reuse_scans: build_record's reuse of last call's entries ---- */
+
+static PyObject *s_plan, *s_pos, *s_role, *s_delivered, *s_carrying, *s_standoff, *s_watch,
+    *s_t0, *s_cells;
+
+static int intern_names(void) {
+    if (s_plan) return 0;
+    const char *names[] = {"plan",     "pos",      "role", "delivered", "carrying",
+                           "standoff", "watch",    "t0",   "cells"};
+    PyObject **slots[] = {&s_plan,     &s_pos,      &s_role, &s_delivered, &s_carrying,
+                          &s_standoff, &s_watch,    &s_t0,   &s_cells};
+    for (int k = 0; k < 9; k++)
+        if (!(*slots[k] = PyUnicode_InternFromString(names[k]))) return -1;
+    return 0;
+}
+
+/* a.name == b: 1, 0, or -1 with the error set */
+static int attr_eq(PyObject *a, PyObject *name, PyObject *b) {
+    PyObject *v = PyObject_GetAttr(a, name);
+    if (!v) return -1;
+    int r = PyObject_RichCompareBool(v, b, Py_EQ); /* (identity first: ints, enums, sets) */
+    Py_DECREF(v);
+    return r;
+}
+
+/* vah.methods.vah._same_cells(a, b): 1, 0 or -1 */
+static int same_cells(PyObject *a, PyObject *b) {
+    PyObject *ca = PyObject_GetAttr(a, s_cells), *cb = ca ? PyObject_GetAttr(b, s_cells) : NULL;
+    int r = -1;
+    if (ca && cb) {
+        Py_ssize_t la = PyObject_Length(ca), lb = la < 0 ? -1 : PyObject_Length(cb);
+        if (la >= 0 && lb >= 0) r = la == lb ? PyObject_RichCompareBool(ca, cb, Py_EQ) : 0;
+    }
+    Py_XDECREF(ca);
+    Py_XDECREF(cb);
+    return r;
+}
+
+/* Is robot i's fast entry f (a 15-tuple) its entry again: `build_record`'s test. */
+static int entry_holds(PyObject *r, PyObject *plan, PyObject *j, PyObject *f, PyObject *key,
+                       PyObject *upd, PyObject *blocked, PyObject *xt, PyObject *epoch, ll t) {
+    PyObject *f0 = PyTuple_GET_ITEM(f, 0);
+    int ok = f0 == plan ? 1 : same_cells(f0, plan);
+    if (ok <= 0) return ok;
+    if (PyTuple_GET_ITEM(f, 1) != xt) {
+        ok = PyObject_RichCompareBool(PyTuple_GET_ITEM(f, 13), epoch, Py_EQ);
+        if (ok <= 0) return ok;
+        ok = PyObject_IsTrue(PyTuple_GET_ITEM(f, 14));
+        if (ok != 0) return ok < 0 ? -1 : 0;
+    }
+    PyObject *t0o = PyObject_GetAttr(plan, s_t0), *cells = t0o ? PyObject_GetAttr(plan, s_cells) : NULL;
+    if (!cells) {
+        Py_XDECREF(t0o);
+        return -1;
+    }
+    ll t0 = PyLong_AsLongLong(t0o);
+    Py_ssize_t nc = PyObject_Length(cells);
+    Py_DECREF(t0o);
+    Py_DECREF(cells);
+    if ((t0 == -1 && PyErr_Occurred()) || nc < 0) return -1;
+    ll k = t - t0; /* as Trajectory.suffix */
+    if (k <= 0) k = 0;
+    else if (k >= nc) k = nc - 1;
+    ll fk = PyLong_AsLongLong(PyTuple_GET_ITEM(f, 2));
+    if (fk == -1 && PyErr_Occurred()) return -1;
+    if (k != fk) return 0;
+    PyObject *names[] = {s_pos, s_role, s_delivered, s_carrying, s_standoff, s_watch};
+    for (int m = 0; m < 6; m++) {
+        ok = attr_eq(r, names[m], PyTuple_GET_ITEM(f, 3 + m));
+        if (ok <= 0) return ok;
+    }
+    if (j != PyTuple_GET_ITEM(f, 9)) return 0;
+    ok = PySet_Contains(upd, key);
+    if (ok != 0) return ok < 0 ? -1 : 0;
+    PyObject *bl = PyDict_GetItemWithError(blocked, key);
+    if (!bl) {
+        if (PyErr_Occurred()) return -1;
+        bl = Py_None;
+    }
+    return PyObject_RichCompareBool(bl, PyTuple_GET_ITEM(f, 10), Py_EQ);
+}
+
+/* reuse_rows(robots (a list), jobs (a tuple), fast, upd, blocked, xt, epoch, t, digest) -> (infos, pieces,
+   slow): `vah.methods.vah._reuse_rows` (its docstring), the loop over a large fleet that
+   most robots of most calls pass. */
+static PyObject *reuse_rows(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *robots, *jobs, *fast, *upd, *blocked, *xt, *epoch;
+    ll t;
+    int digest;
+    if (!PyArg_ParseTuple(args, "O!O!O!O!O!OOLp:reuse_rows", &PyList_Type, &robots,
+                          &PyTuple_Type, &jobs, &PyDict_Type, &fast, &PySet_Type, &upd,
+                          &PyDict_Type, &blocked, &xt, &epoch, &t, &digest) ||
+        intern_names() < 0)
+        return NULL;
+    Py_ssize_t n = PyList_GET_SIZE(robots);
+    if (PyTuple_GET_SIZE(jobs) != n) {
+        PyErr_SetString(PyExc_ValueError, "reuse_rows: robots and jobs differ in length");
+        return NULL;
+    }
+    PyObject *infos = PyList_New(n), *pieces = PyList_New(digest ? n : 0), *slow = PyList_New(0);
+    if (!infos || !pieces || !slow) goto fail;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *r = PyList_GET_ITEM(robots, i), *j = PyTuple_GET_ITEM(jobs, i);
+        PyObject *key = PyLong_FromSsize_t(i);
+        if (!key) goto fail;
+        PyObject *f = PyDict_GetItemWithError(fast, key), *plan = NULL;
+        int ok = 0;
+        if (f && PyTuple_CheckExact(f) && PyTuple_GET_SIZE(f) == 15) {
+            plan = PyObject_GetAttr(r, s_plan);
+            ok = plan ? entry_holds(r, plan, j, f, key, upd, blocked, xt, epoch, t) : -1;
+        } else if (!f && PyErr_Occurred()) {
+            ok = -1;
+        }
+        if (ok > 0) {
+            PyObject *info = PyTuple_GET_ITEM(f, 11), *piece = PyTuple_GET_ITEM(f, 12);
+            Py_INCREF(info);
+            PyList_SET_ITEM(infos, i, info);
+            if (digest) {
+                Py_INCREF(piece);
+                PyList_SET_ITEM(pieces, i, piece);
+            }
+            if (PyTuple_GET_ITEM(f, 0) != plan) { /* a new plan of the same cells */
+                PyObject *nf = PyTuple_New(15);
+                if (!nf) ok = -1;
+                for (Py_ssize_t m = 0; nf && m < 15; m++) {
+                    PyObject *x = m ? PyTuple_GET_ITEM(f, m) : plan;
+                    Py_INCREF(x);
+                    PyTuple_SET_ITEM(nf, m, x);
+                }
+                if (nf && PyDict_SetItem(fast, key, nf) < 0) ok = -1;
+                Py_XDECREF(nf);
+            }
+        } else if (ok == 0) {
+            Py_INCREF(Py_None);
+            PyList_SET_ITEM(infos, i, Py_None);
+            if (digest) {
+                Py_INCREF(Py_None);
+                PyList_SET_ITEM(pieces, i, Py_None);
+            }
+            if (PyList_Append(slow, key) < 0) ok = -1;
+        }
+        Py_XDECREF(plan);
+        Py_DECREF(key);
+        if (ok < 0) goto fail;
+    }
+    PyObject *out = PyTuple_Pack(3, infos, pieces, slow);
+    Py_DECREF(infos);
+    Py_DECREF(pieces);
+    Py_DECREF(slow);
+    return out;
+fail: /* (a list's unset items are NULL: its dealloc skips them) */
+    Py_XDECREF(infos);
+    Py_XDECREF(pieces);
+    Py_XDECREF(slow);
+    return NULL;
+}
+
+/* reuse_scans(robots, memo) -> (scans, slow): robot i's kept ScanInfo (memo[i] ==
+   (pos, info)) while it stands on pos, else None and i in slow. */
+static PyObject *reuse_scans(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *robots, *memo;
+    if (!PyArg_ParseTuple(args, "O!O!:reuse_scans", &PyList_Type, &robots, &PyDict_Type, &memo) ||
+        intern_names() < 0)
+        return NULL;
+    Py_ssize_t n = PyList_GET_SIZE(robots);
+    PyObject *scans = PyList_New(n), *slow = PyList_New(0);
+    if (!scans || !slow) goto fail;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *key = PyLong_FromSsize_t(i);
+        if (!key) goto fail;
+        PyObject *si = PyDict_GetItemWithError(memo, key);
+        int ok = 0;
+        if (si && PyTuple_CheckExact(si) && PyTuple_GET_SIZE(si) == 2) {
+            ok = attr_eq(PyList_GET_ITEM(robots, i), s_pos, PyTuple_GET_ITEM(si, 0));
+        } else if (!si && PyErr_Occurred()) {
+            ok = -1;
+        }
+        if (ok > 0) {
+            PyObject *x = PyTuple_GET_ITEM(si, 1);
+            Py_INCREF(x);
+            PyList_SET_ITEM(scans, i, x);
+        } else if (ok == 0) {
+            Py_INCREF(Py_None);
+            PyList_SET_ITEM(scans, i, Py_None);
+            if (PyList_Append(slow, key) < 0) ok = -1;
+        }
+        Py_DECREF(key);
+        if (ok < 0) goto fail;
+    }
+    PyObject *out = PyTuple_Pack(2, scans, slow);
+    Py_DECREF(scans);
+    Py_DECREF(slow);
+    return out;
+fail:
+    Py_XDECREF(scans);
+    Py_XDECREF(slow);
+    return NULL;
+}
+
 static PyMethodDef methods[] = {
     {"dumps", dumps, METH_O, "Compact JSON bytes of ints, lists, tuples, int-keyed dicts."},
     {"rows", rows, METH_VARARGS, "The JSON list of models from their field dicts."},
     {"by_column", by_column, METH_VARARGS, "standoffs.by_column's loop over 2-D buffers."},
+    {"reuse_rows", reuse_rows, METH_VARARGS, "build_record's reuse of its robots' entries."},
+    {"reuse_scans", reuse_scans, METH_VARARGS, "build_record's reuse of its scans."},
     {"sorted_json", sorted_json, METH_O, "json.dumps(obj, separators=(',', ':'), sort_keys=True)."},
     {NULL, NULL, 0, NULL},
 };
