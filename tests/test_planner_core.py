@@ -130,6 +130,58 @@ def test_the_compiled_bfs_is_the_python_bfs(case, same_walls_object):
 
 
 @pytest.mark.skipif(grid_mod._native is None, reason="vah.world._grid is not built")
+@settings(max_examples=200, deadline=None)
+@given(_grid_and_walls())
+def test_the_bfs_written_in_place_is_the_python_bfs(case):
+    """`_grid.bfs_into` (what `Grid._bfs` calls) writes the Python BFS map into an INF
+    map, and refuses a buffer that is not an int32 map of the grid's cells."""
+    g, goal, old, new = case
+    for walls in (old, new):
+        if g.blocked[goal] or goal in walls:
+            continue
+        out = array("i", [INF] * g.size)
+        assert grid_mod._native.bfs_into(g.neighbours, g.size, goal, walls, out) is None
+        assert out.tolist() == g._bfs_python(goal, walls)
+        assert g._bfs(goal, walls) == out
+    with pytest.raises(TypeError):
+        grid_mod._native.bfs_into(g.neighbours, g.size, 0, frozenset(), array("i", [INF]))
+
+
+@pytest.mark.skipif(grid_mod._native is None, reason="vah.world._grid is not built")
+@settings(max_examples=100, deadline=None)
+@given(st.integers(3, 40), st.data())
+def test_the_compiled_bfs_reads_neighbour_lists_of_any_graph(n, data):
+    """The BFS reads a row-major grid's moves as 4 bits per cell; on neighbour lists
+    that are no such grid (any undirected graph) it reads the lists: both give the
+    breadth-first distances of a plain BFS."""
+    from collections import deque
+
+    edges = data.draw(st.sets(st.tuples(st.integers(0, n - 1), st.integers(0, n - 1))))
+    nb: list[set[int]] = [set() for _ in range(n)]
+    for a, b in edges:
+        if a != b:
+            nb[a].add(b)
+            nb[b].add(a)
+    nbr = tuple(tuple(sorted(x)) for x in nb)
+    walls = frozenset(data.draw(st.sets(st.integers(0, n - 1), max_size=n // 3)))
+    goal = data.draw(st.sampled_from([c for c in range(n) if c not in walls] or [0]))
+    if goal in walls:
+        return
+    want = [INF] * n
+    want[goal] = 0
+    todo = deque([goal])
+    while todo:
+        c = todo.popleft()
+        for x in nbr[c]:
+            if want[x] == INF and x not in walls:
+                want[x] = want[c] + 1
+                todo.append(x)
+    got = array("i")
+    got.frombytes(grid_mod._native.bfs(nbr, n, goal, walls))
+    assert got.tolist() == want
+
+
+@pytest.mark.skipif(grid_mod._native is None, reason="vah.world._grid is not built")
 def test_the_compiled_bfs_on_the_movingai_maps_and_two_grids_in_turn(maps_dir):
     """Two grids asked in turn (the CSR is rebuilt for each) on the large map's walls."""
     import random

@@ -32,6 +32,7 @@ static inline ll int_of(PyObject *v) {
 
 static PyObject *g_nbr = NULL; /* the neighbours tuple the CSR below was built from */
 static ll g_n = 0;
+static uint64_t g_grid_gen = 0; /* counts the CSR's rebuilds (what is derived from it checks) */
 static int32_t *g_off = NULL, *g_adj = NULL;
 static PyObject *g_walls = NULL; /* the walls g_wall was built from */
 static uint8_t *g_wall = NULL;
@@ -79,6 +80,7 @@ static int prepare_grid(PyObject *nbr, ll n) {
     Py_XDECREF(g_nbr);
     g_nbr = nbr;
     g_n = n;
+    g_grid_gen++;
     return 0;
 }
 

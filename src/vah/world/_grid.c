@@ -4,7 +4,8 @@
  * goal in F minus walls (INF where unreached), as n int32 (the map Grid keeps as an
  * array('i'), which the compiled search reads in place). A BFS distance is unique, so
  * this is the map Grid._bfs_python and the scipy BFS give (tested). goal must be free
- * and not a wall.
+ * and not a wall. bfs_into(neighbours, n, goal, walls, out): the same map written into
+ * an int32 buffer that is INF everywhere.
  */
 #include "_csr.h"
 
@@ -16,6 +17,54 @@ static ll g_bufn = 0;
    prepare_grid / prepare_walls; its largest distance in *dmax. at_roots: no edge into a
    wall (root expanded even if a wall); else no edge out of one (a wall gets its
    distance but is never expanded, nor is a walled root). -1: out of memory. */
+static int traverse_into(int32_t *dist, int init, ll n, ll root, int at_roots, int32_t *dmax);
+
+/* The prepared grid's moves as 4 bits per cell (1: c - w, 2: c - 1, 4: c + 1, 8: c + w)
+   when every neighbour is one of those for one row width w > 1 (a row-major grid, as
+   Grid numbers its cells), built once per grid: the BFS reads a byte per cell instead
+   of its slice of the neighbour list. 0, or -1 when the grid is not such (the BFS then
+   reads the list; no error is set). A BFS distance does not depend on the order the
+   neighbours are visited in. */
+static uint8_t *g_steps = NULL;
+static int32_t g_step_w = 0;
+static uint64_t g_steps_gen = 0; /* the CSR g_steps was built for (g_grid_gen; 0: none) */
+static int g_steps_ok = 0;
+
+static int prepare_steps(void) {
+    if (g_steps_gen == g_grid_gen) return g_steps_ok ? 0 : -1;
+    g_steps_gen = g_grid_gen, g_steps_ok = 0;
+    int32_t w = 0;
+    for (ll c = 0; c < g_n; c++)
+        for (int32_t k = g_off[c]; k < g_off[c + 1]; k++) {
+            int32_t d = g_adj[k] - (int32_t)c;
+            if (d < 0) d = -d;
+            if (d > 1) {
+                if (w && d != w) return -1;
+                w = d;
+            } else if (d == 0) {
+                return -1;
+            }
+        }
+    if (w <= 1) return -1;
+    uint8_t *m = realloc(g_steps, g_n > 0 ? (size_t)g_n : 1);
+    if (!m) return -1;
+    g_steps = m;
+    for (ll c = 0; c < g_n; c++) {
+        uint8_t b = 0;
+        for (int32_t k = g_off[c]; k < g_off[c + 1]; k++) {
+            int32_t d = g_adj[k] - (int32_t)c;
+            if (d == -w) b |= 1;
+            else if (d == -1) b |= 2;
+            else if (d == 1) b |= 4;
+            else if (d == w) b |= 8;
+        }
+        /* (a list with a move twice would be read once: BFS distances are the same) */
+        m[c] = b;
+    }
+    g_step_w = w, g_steps_ok = 1;
+    return 0;
+}
+
 static int traverse(ll n, ll root, int at_roots, int32_t *dmax) {
     if (g_bufn != n) {
         int32_t *d = realloc(g_dist, sizeof(int32_t) * (n > 0 ? n : 1));
@@ -29,24 +78,63 @@ static int traverse(ll n, ll root, int at_roots, int32_t *dmax) {
         }
         g_bufn = n;
     }
-    int32_t *dist = g_dist, *q = g_queue, top = 0;
-    for (ll c = 0; c < n; c++) dist[c] = (int32_t)INF_;
+    return traverse_into(g_dist, 1, n, root, at_roots, dmax);
+}
+
+/* traverse into dist (n cells; with init 0 the caller has set every one to INF) */
+static int traverse_into(int32_t *dist, int init, ll n, ll root, int at_roots, int32_t *dmax) {
+    if (g_bufn != n) { /* the queue */
+        int32_t *q = realloc(g_queue, sizeof(int32_t) * (n > 0 ? n : 1));
+        if (!q) {
+            PyErr_NoMemory();
+            return -1;
+        }
+        g_queue = q;
+        int32_t *d = realloc(g_dist, sizeof(int32_t) * (n > 0 ? n : 1));
+        if (!d) {
+            g_bufn = 0;
+            PyErr_NoMemory();
+            return -1;
+        }
+        g_dist = d;
+        g_bufn = n;
+    }
+    int32_t *q = g_queue, top = 0;
+    if (init)
+        for (ll c = 0; c < n; c++) dist[c] = (int32_t)INF_;
     ll head = 0, tail = 0;
     dist[root] = 0;
     if (at_roots || !g_wall[root]) q[tail++] = (int32_t)root;
-    while (head < tail) {
-        int32_t c = q[head++], dn = dist[c] + 1;
-        for (int32_t k = g_off[c]; k < g_off[c + 1]; k++) {
-            int32_t x = g_adj[k];
-            if (dist[x] != (int32_t)INF_) continue;
-            if (g_wall[x]) {
-                if (!at_roots) dist[x] = top = dn; /* entered, never left */
-                continue;
-            }
-            dist[x] = top = dn;
-            q[tail++] = x;
+#define VISIT(x)                                                                   \
+    do {                                                                           \
+        int32_t x_ = (x);                                                          \
+        if (dist[x_] == (int32_t)INF_) {                                           \
+            if (g_wall[x_]) {                                                      \
+                if (!at_roots) dist[x_] = top = dn; /* entered, never left */      \
+            } else {                                                               \
+                dist[x_] = top = dn;                                               \
+                q[tail++] = x_;                                                    \
+            }                                                                      \
+        }                                                                          \
+    } while (0)
+    if (prepare_steps() == 0) { /* a row-major grid: each cell's moves as 4 bits, no list */
+        const int32_t w = g_step_w;
+        const uint8_t *m = g_steps;
+        while (head < tail) {
+            int32_t c = q[head++], dn = dist[c] + 1;
+            uint8_t b = m[c];
+            if (b & 1) VISIT(c - w);
+            if (b & 2) VISIT(c - 1);
+            if (b & 4) VISIT(c + 1);
+            if (b & 8) VISIT(c + w);
+        }
+    } else {
+        while (head < tail) {
+            int32_t c = q[head++], dn = dist[c] + 1;
+            for (int32_t k = g_off[c]; k < g_off[c + 1]; k++) VISIT(g_adj[k]);
         }
     }
+#undef VISIT
     *dmax = top;
     return 0;
 }
@@ -64,6 +152,28 @@ static PyObject *bfs(PyObject *self, PyObject *args) {
     int32_t dmax;
     if (traverse(n, goal, 1, &dmax) < 0) return NULL; /* the goal is no wall */
     return PyBytes_FromStringAndSize((const char *)g_dist, sizeof(int32_t) * n);
+}
+
+/* bfs_into(neighbours, n, goal, walls, out) -> None: bfs's map written into out, a
+   writable int32 buffer of n cells that is INF everywhere (Grid._bfs passes a copy of
+   an INF map: one pass over the cells, where bfs's bytes took three). */
+static PyObject *bfs_into(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *nbr, *walls, *out;
+    ll n, goal;
+    if (!PyArg_ParseTuple(args, "OLLOO", &nbr, &n, &goal, &walls, &out)) return NULL;
+    if (goal < 0 || goal >= n) {
+        PyErr_SetString(PyExc_ValueError, "bfs_into: goal out of range");
+        return NULL;
+    }
+    if (prepare_grid(nbr, n) < 0 || prepare_walls(walls) < 0) return NULL;
+    Py_buffer view;
+    if (map_view(out, &view, n, 1, "bfs_into: out") < 0) return NULL;
+    int32_t dmax;
+    int r = traverse_into((int32_t *)view.buf, 0, n, goal, 1, &dmax); /* the goal is no wall */
+    PyBuffer_Release(&view);
+    if (r < 0) return NULL;
+    Py_RETURN_NONE;
 }
 
 /* ---- repair: a cached map made exact for other walls (Grid._derive) ---- */
@@ -569,6 +679,7 @@ static PyObject *differ(PyObject *self, PyObject *args) {
 
 static PyMethodDef methods[] = {
     {"bfs", bfs, METH_VARARGS, "Exact BFS distances to goal in F minus walls."},
+    {"bfs_into", bfs_into, METH_VARARGS, "bfs's map written into an INF int32 buffer."},
     {"repair", repair, METH_VARARGS, "A cached map made exact for other walls, in place."},
     {"point", point, METH_VARARGS, "A shortest path's length by A* on a wall-free map."},
     {"bfs_at", bfs_at, METH_VARARGS, "BFS distances from a root, read at cols."},

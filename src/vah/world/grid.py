@@ -66,6 +66,7 @@ class Grid:
         "_canon",
         "_differ",
         "_cells",
+        "_inf",
     )
 
     def __init__(
@@ -120,6 +121,7 @@ class Grid:
         # same walls, a claim check one per robot
         self._walled: OrderedDict = OrderedDict()
         self._static: OrderedDict = OrderedDict()  # goal -> wall-free int32 map
+        self._inf: array | None = None  # a map that is INF everywhere (`_bfs` copies it)
 
     # -- addressing -----------------------------------------------------------
     @property
@@ -446,12 +448,16 @@ class Grid:
     def _bfs(self, goal: int, walls: frozenset[int]) -> array:
         """The BFS map as an int32 array: compiled, else scipy's (large grids) or
         Python's."""
-        out = array("i")
+        if self._inf is None:
+            self._inf = array("i", _INF_BYTES * self.size)
         if self.blocked[goal] or goal in walls:
-            out.frombytes(_INF_BYTES * self.size)
-        elif _native is not None:
-            out.frombytes(_native.bfs(self.neighbours, self.size, goal, walls))
-        elif self.size >= CSGRAPH_FROM:
+            return self._inf[:]
+        if _native is not None:  # written into a copy of the INF map (one pass, no bytes)
+            out = self._inf[:]
+            _native.bfs_into(self.neighbours, self.size, goal, walls, out)
+            return out
+        out = array("i")
+        if self.size >= CSGRAPH_FROM:
             out.frombytes(self._bfs_array(goal, walls).astype("int32", copy=False).tobytes())
         else:
             return array("i", self._bfs_python(goal, walls))
