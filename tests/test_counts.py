@@ -138,3 +138,22 @@ def test_differ_on_kept_cells_is_the_sets_difference(a, b, bound):
     assert ca == array("i", sorted(a)).tobytes()
     want = min(len(a ^ b), bound)
     assert _grid.differ(ca, cb, bound) == _grid.differ(a, b, bound) == want
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.one_of(
+        st.frozensets(st.integers(0, 3000), max_size=200),
+        st.frozensets(st.integers(-(2**31), 2**31 - 1), max_size=50),
+    )
+)
+def test_kept_cells_are_the_sorted_set_dense_or_sparse(cells):
+    """`_grid.cells32` sorts through a bitmap when the ids are dense enough for one, else
+    by qsort (negative or far apart ids): the same sorted int32 bytes either way."""
+    from array import array
+
+    _grid = native.load("vah.world._grid")
+    if _grid is None:
+        pytest.skip("vah.world._grid is not built")
+    assert _grid.cells32(cells) == array("i", sorted(cells)).tobytes()
+    assert _grid.cells32(set(cells)) == array("i", sorted(cells)).tobytes()

@@ -658,7 +658,6 @@ def build_record(
     priced = (
         _price_initial(so, routes, update, consequential, pricing) if event == "initial" else {}
     )
-    robots = []
     # parts that repeat from call to call, built once: records are read, never changed
     memo = fleet._record_memo
     # robot -> (plan, its cells as (x, y), the indices of its cells in X_t, the X_t and

@@ -571,6 +571,36 @@ static int cmp_i32(const void *a, const void *b) {
     return (x > y) - (x < y);
 }
 
+/* sort m int32 in place (ascending, every copy kept): through a bitmap of [0, max] when they are cell ids
+   dense enough for one (a fleet's walls: hundreds of the grid's tens of thousands of
+   cells; the bitmap's words cost less than qsort's compares), else qsort */
+static void sort_cells(int32_t *a, Py_ssize_t m) {
+    if (m < 2) return;
+    int32_t lo = a[0], hi = a[0];
+    for (Py_ssize_t k = 1; k < m; k++) {
+        if (a[k] < lo) lo = a[k];
+        if (a[k] > hi) hi = a[k];
+    }
+    size_t words = ((size_t)hi >> 6) + 1;
+    uint64_t *bits = lo >= 0 && words <= (size_t)m * 16 ? calloc(words, sizeof(uint64_t)) : NULL;
+    if (!bits) {
+        qsort(a, (size_t)m, sizeof(int32_t), cmp_i32);
+        return;
+    }
+    for (Py_ssize_t k = 0; k < m; k++) bits[a[k] >> 6] |= (uint64_t)1 << (a[k] & 63);
+    Py_ssize_t j = 0;
+    for (size_t w = 0; w < words; w++) j += __builtin_popcountll(bits[w]);
+    if (j != m) { /* (a value twice: not a set's; qsort keeps every copy) */
+        free(bits);
+        qsort(a, (size_t)m, sizeof(int32_t), cmp_i32);
+        return;
+    }
+    j = 0;
+    for (size_t w = 0; w < words; w++)
+        for (uint64_t b = bits[w]; b; b &= b - 1) a[j++] = (int32_t)((w << 6) | (size_t)__builtin_ctzll(b));
+    free(bits);
+}
+
 /* cells32(set) -> bytes: the set's ints (cell ids in int32) sorted, as int32 bytes
    (Grid._cells32: what repair and differ read instead of iterating the set) */
 static PyObject *cells32(PyObject *self, PyObject *set) {
@@ -599,7 +629,7 @@ static PyObject *cells32(PyObject *self, PyObject *set) {
         Py_DECREF(out);
         return NULL;
     }
-    qsort(a, (size_t)m, sizeof(int32_t), cmp_i32);
+    sort_cells(a, m);
     return out;
 }
 
