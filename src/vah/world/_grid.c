@@ -13,10 +13,6 @@
 
 static int32_t *g_dist = NULL, *g_queue = NULL;
 static ll g_bufn = 0;
-/* The BFS from root into g_dist (INF where unreached) over the grid prepared by
-   prepare_grid / prepare_walls; its largest distance in *dmax. at_roots: no edge into a
-   wall (root expanded even if a wall); else no edge out of one (a wall gets its
-   distance but is never expanded, nor is a walled root). -1: out of memory. */
 static int traverse_into(int32_t *dist, int init, ll n, ll root, int at_roots, int32_t *dmax);
 
 /* The prepared grid's moves as 4 bits per cell (1: c - w, 2: c - 1, 4: c + 1, 8: c + w)
@@ -65,40 +61,34 @@ static int prepare_steps(void) {
     return 0;
 }
 
-static int traverse(ll n, ll root, int at_roots, int32_t *dmax) {
-    if (g_bufn != n) {
-        int32_t *d = realloc(g_dist, sizeof(int32_t) * (n > 0 ? n : 1));
-        if (d) g_dist = d;
-        int32_t *q = realloc(g_queue, sizeof(int32_t) * (n > 0 ? n : 1));
-        if (q) g_queue = q;
-        if (!d || !q) {
-            g_bufn = 0;
-            PyErr_NoMemory();
-            return -1;
-        }
-        g_bufn = n;
+/* g_dist and g_queue for n cells: 0, or -1 (no memory) */
+static int ensure_buffers(ll n) {
+    if (g_bufn == n) return 0;
+    int32_t *d = realloc(g_dist, sizeof(int32_t) * (n > 0 ? n : 1));
+    if (d) g_dist = d;
+    int32_t *q = realloc(g_queue, sizeof(int32_t) * (n > 0 ? n : 1));
+    if (q) g_queue = q;
+    if (!d || !q) {
+        g_bufn = 0;
+        PyErr_NoMemory();
+        return -1;
     }
+    g_bufn = n;
+    return 0;
+}
+
+/* The BFS from root into g_dist (INF where unreached) over the grid prepared by
+   prepare_grid / prepare_walls; its largest distance in *dmax. at_roots: no edge into a
+   wall (root expanded even if a wall); else no edge out of one (a wall gets its
+   distance but is never expanded, nor is a walled root). -1: out of memory. */
+static int traverse(ll n, ll root, int at_roots, int32_t *dmax) {
+    if (ensure_buffers(n) < 0) return -1;
     return traverse_into(g_dist, 1, n, root, at_roots, dmax);
 }
 
 /* traverse into dist (n cells; with init 0 the caller has set every one to INF) */
 static int traverse_into(int32_t *dist, int init, ll n, ll root, int at_roots, int32_t *dmax) {
-    if (g_bufn != n) { /* the queue */
-        int32_t *q = realloc(g_queue, sizeof(int32_t) * (n > 0 ? n : 1));
-        if (!q) {
-            PyErr_NoMemory();
-            return -1;
-        }
-        g_queue = q;
-        int32_t *d = realloc(g_dist, sizeof(int32_t) * (n > 0 ? n : 1));
-        if (!d) {
-            g_bufn = 0;
-            PyErr_NoMemory();
-            return -1;
-        }
-        g_dist = d;
-        g_bufn = n;
-    }
+    if (ensure_buffers(n) < 0) return -1; /* (the queue) */
     int32_t *q = g_queue, top = 0;
     if (init)
         for (ll c = 0; c < n; c++) dist[c] = (int32_t)INF_;
