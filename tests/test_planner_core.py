@@ -112,37 +112,28 @@ def test_compiled_bfs_array_is_the_python_bfs(maps_dir, seed, nwalls):
     assert arr.tolist() == g._bfs_python(goal, walls)
 
 
+def _compiled_bfs(nbr, n: int, goal: int, walls: frozenset[int]) -> array:
+    """`_grid.bfs_into`'s map, written into an INF map as `Grid._bfs` does."""
+    out = array("i", [INF] * n)
+    assert grid_mod._native.bfs_into(nbr, n, goal, walls, out) is None
+    return out
+
+
 @pytest.mark.skipif(grid_mod._native is None, reason="vah.world._grid is not built")
 @settings(max_examples=200, deadline=None)
 @given(_grid_and_walls(), st.booleans())
 def test_the_compiled_bfs_is_the_python_bfs(case, same_walls_object):
-    """`vah.world._grid.bfs`: its int32 bytes are the Python BFS map, on any grid and
-    walls; asked again with the same or an equal walls object (its walls bitmap is kept
-    by identity) and after other walls, the answer stays right."""
+    """`vah.world._grid.bfs_into` (what `Grid._bfs` calls) writes the Python BFS map into
+    an INF map, on any grid and walls; asked again with the same or an equal walls
+    object (its walls bitmap is kept by identity) and after other walls, the answer
+    stays right. It refuses a buffer that is not an int32 map of the grid's cells."""
     g, goal, old, new = case
     for walls in (old, new, old if same_walls_object else frozenset(old)):
         if g.blocked[goal] or goal in walls:
             continue
-        raw = grid_mod._native.bfs(g.neighbours, g.size, goal, walls)
-        got = array("i")
-        got.frombytes(raw)
+        got = _compiled_bfs(g.neighbours, g.size, goal, walls)
         assert got.tolist() == g._bfs_python(goal, walls)
-
-
-@pytest.mark.skipif(grid_mod._native is None, reason="vah.world._grid is not built")
-@settings(max_examples=200, deadline=None)
-@given(_grid_and_walls())
-def test_the_bfs_written_in_place_is_the_python_bfs(case):
-    """`_grid.bfs_into` (what `Grid._bfs` calls) writes the Python BFS map into an INF
-    map, and refuses a buffer that is not an int32 map of the grid's cells."""
-    g, goal, old, new = case
-    for walls in (old, new):
-        if g.blocked[goal] or goal in walls:
-            continue
-        out = array("i", [INF] * g.size)
-        assert grid_mod._native.bfs_into(g.neighbours, g.size, goal, walls, out) is None
-        assert out.tolist() == g._bfs_python(goal, walls)
-        assert g._bfs(goal, walls) == out
+        assert g._bfs(goal, walls) == got
     with pytest.raises(TypeError):
         grid_mod._native.bfs_into(g.neighbours, g.size, 0, frozenset(), array("i", [INF]))
 
@@ -176,9 +167,7 @@ def test_the_compiled_bfs_reads_neighbour_lists_of_any_graph(n, data):
             if want[x] == INF and x not in walls:
                 want[x] = want[c] + 1
                 todo.append(x)
-    got = array("i")
-    got.frombytes(grid_mod._native.bfs(nbr, n, goal, walls))
-    assert got.tolist() == want
+    assert _compiled_bfs(nbr, n, goal, walls).tolist() == want
 
 
 @pytest.mark.skipif(grid_mod._native is None, reason="vah.world._grid is not built")
@@ -197,8 +186,7 @@ def test_the_compiled_bfs_on_the_movingai_maps_and_two_grids_in_turn(maps_dir):
         free = g.free_ids()
         walls = frozenset(rng.sample(free, 400))
         goal = rng.choice([c for c in free if c not in walls])
-        got = array("i")
-        got.frombytes(grid_mod._native.bfs(g.neighbours, g.size, goal, walls))
+        got = _compiled_bfs(g.neighbours, g.size, goal, walls)
         assert got.tolist() == g._bfs_python(goal, walls)
         assert g._bfs(goal, walls) == got  # what Grid uses
 

@@ -1,11 +1,10 @@
 /* Breadth-first distance maps of vah.world.grid.Grid, compiled (optional).
  *
- * bfs(neighbours, n, goal, walls) -> bytes: the exact BFS distance from every cell to
- * goal in F minus walls (INF where unreached), as n int32 (the map Grid keeps as an
- * array('i'), which the compiled search reads in place). A BFS distance is unique, so
- * this is the map Grid._bfs_python and the scipy BFS give (tested). goal must be free
- * and not a wall. bfs_into(neighbours, n, goal, walls, out): the same map written into
- * an int32 buffer that is INF everywhere.
+ * bfs_into(neighbours, n, goal, walls, out) -> None: the exact BFS distance from every
+ * cell to goal in F minus walls (INF where unreached), written into out, an int32 buffer
+ * of n cells that is INF everywhere (the map Grid keeps as an array('i'), which the
+ * compiled search reads in place). A BFS distance is unique, so this is the map
+ * Grid._bfs_python and the scipy BFS give (tested). goal must be free and not a wall.
  */
 #include "_csr.h"
 
@@ -129,24 +128,9 @@ static int traverse_into(int32_t *dist, int init, ll n, ll root, int at_roots, i
     return 0;
 }
 
-static PyObject *bfs(PyObject *self, PyObject *args) {
-    (void)self;
-    PyObject *nbr, *walls;
-    ll n, goal;
-    if (!PyArg_ParseTuple(args, "OLLO", &nbr, &n, &goal, &walls)) return NULL;
-    if (goal < 0 || goal >= n) {
-        PyErr_SetString(PyExc_ValueError, "bfs: goal out of range");
-        return NULL;
-    }
-    if (prepare_grid(nbr, n) < 0 || prepare_walls(walls) < 0) return NULL;
-    int32_t dmax;
-    if (traverse(n, goal, 1, &dmax) < 0) return NULL; /* the goal is no wall */
-    return PyBytes_FromStringAndSize((const char *)g_dist, sizeof(int32_t) * n);
-}
-
-/* bfs_into(neighbours, n, goal, walls, out) -> None: bfs's map written into out, a
+/* bfs_into(neighbours, n, goal, walls, out) -> None: the BFS map written into out, a
    writable int32 buffer of n cells that is INF everywhere (Grid._bfs passes a copy of
-   an INF map: one pass over the cells, where bfs's bytes took three). */
+   an INF map: one pass over the cells, where returning bytes took three). */
 static PyObject *bfs_into(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *nbr, *walls, *out;
@@ -698,8 +682,7 @@ static PyObject *differ(PyObject *self, PyObject *args) {
 }
 
 static PyMethodDef methods[] = {
-    {"bfs", bfs, METH_VARARGS, "Exact BFS distances to goal in F minus walls."},
-    {"bfs_into", bfs_into, METH_VARARGS, "bfs's map written into an INF int32 buffer."},
+    {"bfs_into", bfs_into, METH_VARARGS, "Exact BFS distances to goal in F minus walls, in place."},
     {"repair", repair, METH_VARARGS, "A cached map made exact for other walls, in place."},
     {"point", point, METH_VARARGS, "A shortest path's length by A* on a wall-free map."},
     {"bfs_at", bfs_at, METH_VARARGS, "BFS distances from a root, read at cols."},
