@@ -128,6 +128,39 @@ def test_robots_json_is_pydantics(rows):
     assert _robots_json(other, tjs) is None or not rows
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.lists(robot_rows, min_size=1, max_size=5), st.data())
+def test_robots_json_memo_gives_the_same_bytes(rows, data):
+    """Record after record through one memo (`_rows_json`): rows kept (the same
+    instance, its given JSON equal or new), changed, added or of another class give the
+    bytes a call without the memo gives; a refused row leaves the memo usable."""
+    made = [RobotInfo.trusted(**{k: r[k] for k in RobotInfo.model_fields}) for r in rows]
+    tjs = [json.dumps(r["trajectory"], separators=(",", ":")).encode() for r in rows]
+    memo: list = []
+    for _ in range(4):
+        assert _robots_json(made, tjs, memo) == _robots_json(made, tjs)
+        j = data.draw(st.integers(0, len(made) - 1))
+        what = data.draw(st.sampled_from(["new", "given", "same-bytes", "grow", "refused"]))
+        if what == "new":  # another entry for robot j
+            r = data.draw(robot_rows)
+            made[j] = RobotInfo.trusted(**{k: r[k] for k in RobotInfo.model_fields})
+            tjs[j] = json.dumps(r["trajectory"], separators=(",", ":")).encode()
+        elif what == "given":  # the same entry, another trajectory JSON
+            tjs[j] = b"[[9,9]]" if tjs[j] != b"[[9,9]]" else b"[[8,8]]"
+        elif what == "same-bytes":  # equal bytes, another object
+            tjs[j] = bytes(bytearray(tjs[j]))
+        elif what == "grow":
+            made.append(made[j])
+            tjs.append(tjs[j])
+        else:
+            bad = made[j].__dict__ | {"carrying": 1}
+            refused = [*made[:j], RobotInfo.trusted(**bad), *made[j + 1 :]]
+            assert _robots_json(refused, tjs, memo) is None
+            other = [*made[:j], StandoffInfo.model_construct(), *made[j + 1 :]]
+            assert _robots_json(other, tjs, memo) is None  # not a RobotInfo
+    assert _robots_json(made, tjs, memo) == _robots_json(made, tjs)
+
+
 @pytest.mark.parametrize(
     ("field", "value"),
     [("carrying", 1), ("K", True), ("role", "Vérify"), ("role", 'a"b'), ("id", 1.0)],

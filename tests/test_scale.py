@@ -197,7 +197,7 @@ def test_compiled_bfs_equals_the_python_loop(maps_dir, walls_every):
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 10_000), st.sampled_from([0, 3, 60, 900, 3000]))
 def test_point_distance_equals_the_bfs_map(maps_dir, compiled, seed, nwalls):
-    """`Grid.distance` (downhill walk, else A* on the wall-free map; the A* compiled,
+    """`Grid.distance` (downhill walk, else A* on the wall-free map; both compiled,
     `_grid.point`, or in Python) is the BFS map's value, INF where walls cut a from b."""
     import vah.world.grid as grid_mod
 

@@ -930,7 +930,8 @@ def _input_entry(fleet: Fleet, record: VInput) -> dict:
     if fleet.full_inputs:
         return {"input": record.model_dump(mode="json")}
     made = fleet._record_memo.get("trajectory_json")
-    parts = json_parts_spliced(record, made[1]) if made and made[0] is record else None
+    rows = fleet._record_memo.setdefault("rows_json", {})  # the rows of the last record
+    parts = json_parts_spliced(record, made[1], rows) if made and made[0] is record else None
     if parts is None:
         parts = [record.model_dump_json().encode()]
     h = hashlib.sha256()

@@ -10,9 +10,9 @@
  * which writes values with the same code (dumps, one value, is what tests compare
  * with json.dumps).
  *
- * rows(dicts, names, kinds, keys, slot, given) -> bytes or None: a list of models (V's
- * RobotInfo entries) from their field dicts, with bools and plain ASCII strings where
- * the caller's kinds say so (see the function).
+ * rows(dicts, names, kinds, keys, slot, given[, memo]) -> bytes or None: a list of models
+ * (V's RobotInfo entries) from their field dicts, with bools and plain ASCII strings where
+ * the caller's kinds say so, copying the rows a memo holds (see the function).
  *
  * by_column(robots, us, values, ok) -> dict or None: the dicts of those records'
  * stand-offs (reach, arrival, ...) from their arrays (standoffs.by_column).
@@ -144,22 +144,48 @@ static int put_str(Out *o, PyObject *v) {
     return 1;
 }
 
-/* rows(dicts, names, kinds, keys, slot, given) -> bytes or None: the JSON list of
-   models from their field dicts: for field k, keys[k] (the JSON before its value:
+/* rows(dicts, names, kinds, keys, slot, given[, memo]) -> bytes or None: the JSON list
+   of models from their field dicts: for field k, keys[k] (the JSON before its value:
    '{"id":', ',"position":', ...) and then the value of dicts[j][names[k]], written by
    kind: b'b' a bool, b's' a str or None, anything else as dumps does; the field at
    index slot (-1: none) is given[j] (bytes, its JSON made by the caller). None when
    a value is of another kind or a dict's fields are not names, in that order (pydantic
-   writes a model's fields in its dict's order). */
+   writes a model's fields in its dict's order).
+
+   model (a type, or None): dicts holds instances of exactly that class (a frozen pydantic
+   model), whose field dicts are read here; None (the result) when one is of another.
+
+   memo (a list of len(dicts), or None): memo[j] = (item, given, row JSON) of row j's
+   last writing. A row whose item is that same object (a frozen model or its dict, kept
+   alive by the memo: its content is what it was) and whose given JSON is equal is
+   copied, not written again: V's records repeat most robots' entries from call to call. */
+/* a memo's given JSON against this call's: the same object or equal bytes */
+static int same_json(PyObject *a, PyObject *b) {
+    if (a == b) return 1;
+    if (!PyBytes_CheckExact(a) || !PyBytes_CheckExact(b)) return 0;
+    Py_ssize_t n = PyBytes_GET_SIZE(a);
+    return n == PyBytes_GET_SIZE(b) && memcmp(PyBytes_AS_STRING(a), PyBytes_AS_STRING(b), (size_t)n) == 0;
+}
+
 static PyObject *rows(PyObject *self, PyObject *args) {
     (void)self;
-    PyObject *dicts, *names, *kinds, *keys, *given;
+    PyObject *dicts, *names, *kinds, *keys, *given, *memo = Py_None, *model = Py_None;
     Py_ssize_t slot;
-    if (!PyArg_ParseTuple(args, "O!O!O!O!nO!", &PyList_Type, &dicts, &PyTuple_Type, &names,
+    if (!PyArg_ParseTuple(args, "O!O!O!O!nO!|OO", &PyList_Type, &dicts, &PyTuple_Type, &names,
                           &PyBytes_Type, &kinds, &PyTuple_Type, &keys, &slot, &PyList_Type,
-                          &given))
+                          &given, &memo, &model))
         return NULL;
     Py_ssize_t nf = PyTuple_GET_SIZE(names), nr = PyList_GET_SIZE(dicts);
+    if (memo == Py_None) memo = NULL;
+    if (model == Py_None) model = NULL;
+    if (model && !PyType_Check(model)) {
+        PyErr_SetString(PyExc_TypeError, "rows: model must be a type");
+        return NULL;
+    }
+    if (memo && (!PyList_CheckExact(memo) || PyList_GET_SIZE(memo) != nr)) {
+        PyErr_SetString(PyExc_ValueError, "rows: memo must be a list of one item per row");
+        return NULL;
+    }
     if (PyTuple_GET_SIZE(keys) != nf || PyBytes_GET_SIZE(kinds) != nf ||
         (slot >= 0 && PyList_GET_SIZE(given) != nr) || slot >= nf) {
         PyErr_SetString(PyExc_ValueError, "rows: inconsistent sizes");
@@ -180,9 +206,10 @@ static PyObject *rows(PyObject *self, PyObject *args) {
     }
     int r = grow(&o, need) < 0 ? -1 : 1;
     if (r > 0 && put(&o, "[", 1) < 0) r = -1;
+    PyObject *d = NULL; /* (a new reference with model) */
     for (Py_ssize_t j = 0; j < nr && r > 0; j++) {
-        PyObject *d = PyList_GET_ITEM(dicts, j);
-        if (!PyDict_CheckExact(d)) {
+        PyObject *item = PyList_GET_ITEM(dicts, j);
+        if (model ? Py_TYPE(item) != (PyTypeObject *)model : !PyDict_CheckExact(item)) {
             r = 0;
             break;
         }
@@ -190,7 +217,28 @@ static PyObject *rows(PyObject *self, PyObject *args) {
             r = -1;
             break;
         }
-        if (PyDict_GET_SIZE(d) != nf) { /* pydantic writes the dict's fields, in its order */
+        PyObject *gj = slot >= 0 ? PyList_GET_ITEM(given, j) : Py_None;
+        if (memo) {
+            PyObject *m = PyList_GET_ITEM(memo, j);
+            if (PyTuple_CheckExact(m) && PyTuple_GET_SIZE(m) == 3 && PyTuple_GET_ITEM(m, 0) == item &&
+                same_json(PyTuple_GET_ITEM(m, 1), gj)) {
+                PyObject *b = PyTuple_GET_ITEM(m, 2);
+                if (put(&o, PyBytes_AS_STRING(b), PyBytes_GET_SIZE(b)) < 0) r = -1;
+                continue;
+            }
+        }
+        const Py_ssize_t start = o.len;
+        Py_CLEAR(d);
+        if (model) {
+            if (!(d = PyObject_GenericGetDict(item, NULL))) {
+                r = -1;
+                break;
+            }
+        } else {
+            d = Py_NewRef(item);
+        }
+        if (!PyDict_CheckExact(d) || PyDict_GET_SIZE(d) != nf) {
+            /* pydantic writes the dict's fields, in its order */
             r = 0;
             break;
         }
@@ -228,7 +276,15 @@ static PyObject *rows(PyObject *self, PyObject *args) {
             }
         }
         if (r > 0 && put(&o, "}", 1) < 0) r = -1;
+        if (r > 0 && memo) { /* (a row not written, r <= 0, leaves its memo as it was) */
+            PyObject *b = PyBytes_FromStringAndSize(o.buf + start, o.len - start);
+            PyObject *m = b ? PyTuple_Pack(3, item, gj, b) : NULL;
+            Py_XDECREF(b);
+            if (!m) r = -1;
+            else PyList_SetItem(memo, j, m); /* (steals m) */
+        }
     }
+    Py_XDECREF(d);
     if (r > 0 && put(&o, "]", 1) < 0) r = -1;
     return finish(&o, r);
 }

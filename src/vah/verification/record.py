@@ -8,7 +8,6 @@ module's prompt. It never contains the operator's message. Cells are [x, y].
 from __future__ import annotations
 
 import json
-from operator import attrgetter
 from typing import Any, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -205,9 +204,6 @@ _ROBOT_KINDS = bytes(
 _ROBOT_KEYS = _keys(_ROBOT_NAMES)
 
 
-_DICT = attrgetter("__dict__")  # a model's field dict (the encoder reads it)
-
-
 def _rows_json(
     model: type[_Frozen],
     items: list[Any],
@@ -216,16 +212,22 @@ def _rows_json(
     keys: tuple[bytes, ...],
     slot: int = -1,
     given: list[bytes] | None = None,
+    memo: list | None = None,
 ) -> bytes | None:
     """A list of ``model`` instances as pydantic writes it, from the compiled encoder
     (one call for the list; the field at ``slot`` is ``given``'s JSON); None without
     the encoder, for another model or field order (an unvalidated model's JSON follows
-    its dict: the encoder checks each), or a value it does not write as pydantic does."""
+    its dict: the encoder checks each), or a value it does not write as pydantic does.
+    ``memo``: the rows of the last call with it, copied where the instance (frozen) and
+    its given JSON are the same (a list the encoder keeps, one item per row)."""
     if _native is None or tuple(model.model_fields) != names:
         return None
-    if not set(map(type, items)) <= {model}:
-        return None
-    out: bytes | None = _native.rows(list(map(_DICT, items)), names, kinds, keys, slot, given or [])
+    if memo is not None and len(memo) != len(items):
+        memo[:] = [None] * len(items)
+    # (None when an item is not exactly a ``model``: its JSON may have other fields)
+    out: bytes | None = _native.rows(
+        list(items), names, kinds, keys, slot, given or [], memo, model
+    )
     return out
 
 
@@ -258,16 +260,18 @@ def _head_json(record: VInput) -> list[bytes] | None:
     return [b',"claim":', cj, b',"observed":', oj, b',"clusters":', qj]
 
 
-def _scans_json(scans: list[ScanInfo]) -> bytes | None:
+def _scans_json(scans: list[ScanInfo], memo: list | None = None) -> bytes | None:
     """The scans' JSON (`_rows_json`): one per robot, in every record."""
-    return _rows_json(ScanInfo, scans, _SCAN_NAMES, b"jjj", _SCAN_KEYS)
+    return _rows_json(ScanInfo, scans, _SCAN_NAMES, b"jjj", _SCAN_KEYS, memo=memo)
 
 
-def _robots_json(robots: list[RobotInfo], trajectories: list[bytes]) -> bytes | None:
+def _robots_json(
+    robots: list[RobotInfo], trajectories: list[bytes], memo: list | None = None
+) -> bytes | None:
     """The robots' JSON (`_rows_json`), each ``trajectory`` given as JSON."""
     slot = _ROBOT_NAMES.index("trajectory")
     return _rows_json(
-        RobotInfo, robots, _ROBOT_NAMES, _ROBOT_KINDS, _ROBOT_KEYS, slot, trajectories
+        RobotInfo, robots, _ROBOT_NAMES, _ROBOT_KINDS, _ROBOT_KEYS, slot, trajectories, memo
     )
 
 
@@ -277,7 +281,9 @@ def dump_json_spliced(record: VInput, trajectories: list[bytes]) -> bytes | None
     return None if parts is None else b"".join(parts)
 
 
-def json_parts_spliced(record: VInput, trajectories: list[bytes]) -> list[bytes] | None:
+def json_parts_spliced(
+    record: VInput, trajectories: list[bytes], memo: dict[str, list] | None = None
+) -> list[bytes] | None:
     """``record.model_dump_json().encode()`` in pieces (their join: the same bytes; a
     digest hashes them one by one, with no copy), from the record's JSON
     without its robots and stand-offs and theirs: a large fleet's trace keeps only the
@@ -290,14 +296,21 @@ def json_parts_spliced(record: VInput, trajectories: list[bytes]) -> list[bytes]
     ``update`` key: only cells, without keys, follow it). Otherwise pydantic writes
     the robots without their trajectories, and each robot's JSON has its one ``"K"``
     key right after ``trajectory`` (field order), which no other part of the record
-    has. None when a count disagrees (the caller then dumps the whole record)."""
+    has. None when a count disagrees (the caller then dumps the whole record).
+    ``memo``: where the robots' and scans' rows are kept from call to call (`_rows_json`;
+    a stream of records of one fleet, most of whose entries repeat)."""
     if type(record) is not VInput:  # an extended record has other fields
         return None
     if len(trajectories) != len(record.robots):
         return None
     so = _standoffs_json(record.standoffs)
-    rj = _robots_json(record.robots, trajectories)
-    sj = _scans_json(record.scans) if rj is not None else None
+    rm, sm = (
+        (None, None)
+        if memo is None
+        else (memo.setdefault("robots", []), memo.setdefault("scans", []))
+    )
+    rj = _robots_json(record.robots, trajectories, rm)
+    sj = _scans_json(record.scans, sm) if rj is not None else None
     exclude: dict[str, Any] = {"robots": True} if rj is not None else dict(_NO_TRAJECTORY)
     hj = _head_json(record) if sj is not None else None
     if sj is not None:

@@ -383,7 +383,8 @@ fail:
 /* point(neighbours, n, a, b, walls, d0) -> int: the length of a shortest path a -> b
    in F minus walls (INF if none), by A* guided by d0, the wall-free map of b (an int32
    buffer: exact without walls, hence consistent); Grid.distance's search. a and b
-   must be open. */
+   must be open. First the walk down d0 (the first open neighbour one step nearer,
+   each step): when it reaches b, d0[a] is the length and no search is needed. */
 static uint32_t *g_gs_stamp = NULL, g_gs_gen = 0;
 static int32_t *g_gs = NULL;
 static ll g_gsn = 0;
@@ -406,6 +407,26 @@ static PyObject *point(PyObject *self, PyObject *args) {
         return NULL;
     }
     const int32_t *d0 = (const int32_t *)view.buf;
+    if (d0[a] < (int32_t)INF_) {
+        ll c = a;
+        for (ll steps = 0; c != b && steps < n; steps++) {
+            const int32_t dc = d0[c] - 1;
+            ll next = -1;
+            for (int32_t e = g_off[c]; e < g_off[c + 1]; e++) {
+                const int32_t x = g_adj[e];
+                if (d0[x] == dc && !g_wall[x]) {
+                    next = x;
+                    break;
+                }
+            }
+            if (next < 0) break;
+            c = next;
+        }
+        if (c == b) {
+            PyBuffer_Release(&view);
+            return PyLong_FromLongLong(d0[a]);
+        }
+    }
     if (g_gsn != n) {
         free(g_gs_stamp), free(g_gs);
         g_gs_stamp = calloc(n > 0 ? n : 1, sizeof(uint32_t));

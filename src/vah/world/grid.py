@@ -290,6 +290,8 @@ class Grid:
         if a in walls or b in walls:
             return INF
         nb = self.neighbours
+        if _native is not None:  # the walk and the search in C (a length: any tie order gives it)
+            return _native.point(nb, self.size, a, b, walls, d0)
         c = a
         while c != b:  # downhill on the wall-free map: exact if it never meets a wall
             dc = d0[c] - 1
@@ -301,8 +303,6 @@ class Grid:
                 break
         if c == b:
             return d0[a]
-        if _native is not None:  # the same search in C (a length: any tie order gives it)
-            return _native.point(nb, self.size, a, b, walls, d0)
         gs = {a: 0}
         q = [(d0[a], 0, a)]
         while q:
