@@ -408,7 +408,8 @@ def test_standoff_visibility_memo_is_per_grid_and_claim():
 def test_standoff_rows_read_like_the_dicts_they_replace():
     """`standoffs` keeps d_i(u) as rows of the distance matrix (`_Row`): each reads as
     the dict {u: d for feasible u} in stand-off order -- items, keys, lookups, ``in``,
-    ``len``, ``get``, equality -- and an absent robot or stand-off is absent."""
+    ``len``, ``get``, equality -- and an absent robot or stand-off is absent; a robot
+    that reaches none reads as the empty dict."""
     import numpy as np
 
     from vah.verification.standoffs import _Rows
@@ -418,7 +419,9 @@ def test_standoff_rows_read_like_the_dicts_they_replace():
     robots, us = [7, 3, 9], [40, 12, 33, 5]
     mat = rng.integers(0, 9, size=(3, 4))
     mat[rng.random((3, 4)) < 0.4] = INF
-    rows = _Rows(robots, us, mat.tolist())
+    mat[1] = INF
+    rows = _Rows(robots, us, mat)
+    assert rows[3] == {} and not rows[3] and rows[7] and rows[9]
     for k, i in enumerate(robots):
         want = {u: int(d) for u, d in zip(us, mat[k], strict=True) if d < INF}
         got = rows[i]

@@ -346,6 +346,8 @@ def on_path_standoffs(fleet: Fleet, i: int, candidates, lazy: bool = False) -> d
     an earlier cell of gamma_i (with rho >= 1 always: the cell before it is adjacent),
     as long as u is reached before any real obstacle it knows of."""
     out: dict[int, int] = {}
+    if not candidates:  # (most robots of a close record: parked, no stand-off to reach)
+        return out
     xt = fleet.Xt
     real = fleet.known_real
     seen = fleet.vis.seen_sets
@@ -649,11 +651,11 @@ def build_record(
     )
     consequential = frozenset().union(*(q.cells & xt for q in unresolved_q if q.impact == 1))
     onp: dict[int, dict[int, int]] = {}
-    for i in update:
-        feas = so.feasible(i)
-        onp[i] = (
-            on_path_standoffs(fleet, i, feas, lazy_on_path) if on_path and event != "E1" else {}
-        )
+    if on_path and event != "E1":
+        for i in update:
+            onp[i] = on_path_standoffs(fleet, i, so.feasible(i), lazy_on_path)
+    else:
+        onp = {i: {} for i in update}
     # E1 answers Adapt; close and retry go by reach: only the initial call prices
     priced = (
         _price_initial(so, routes, update, consequential, pricing) if event == "initial" else {}

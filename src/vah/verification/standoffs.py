@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from itertools import compress
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -56,18 +57,31 @@ class _Row(Mapping[int, int]):
         return [(u, d) for u, d in zip(self._us, self._row, strict=True) if d < INF]
 
 
+_NONE: Mapping[int, int] = MappingProxyType({})  # a robot that reaches no stand-off
+
+
 class _Rows(Mapping[int, Mapping[int, int]]):
-    """robot -> its `_Row` (``Standoffs.dist`` as `standoffs` builds it)."""
+    """robot -> its `_Row` (``Standoffs.dist`` as `standoffs` builds it), each row read
+    out of the matrix when first asked; an empty mapping for a robot that reaches no
+    stand-off (most of a close event's idle robots)."""
 
-    __slots__ = ("_col", "_of", "_rows", "_us")
+    __slots__ = ("_col", "_mat", "_of", "_reach", "_rows", "_us")
 
-    def __init__(self, robots: list[int], us: list[int], rows: list[list[int]]) -> None:
+    def __init__(self, robots: list[int], us: list[int], mat: Any) -> None:
         self._of = {i: k for k, i in enumerate(robots)}
-        self._us, self._rows = us, rows
+        self._us, self._mat = us, mat
+        self._reach = (mat < INF).any(axis=1).tolist() if len(us) else [False] * len(robots)
+        self._rows: dict[int, list[int]] = {}
         self._col = {u: j for j, u in enumerate(us)}
 
     def __getitem__(self, i: int) -> Mapping[int, int]:
-        return _Row(self._us, self._col, self._rows[self._of[i]])
+        k = self._of[i]
+        if not self._reach[k]:
+            return _NONE
+        row = self._rows.get(k)
+        if row is None:
+            row = self._rows[k] = self._mat[k].tolist()
+        return _Row(self._us, self._col, row)
 
     def __iter__(self) -> Iterator[int]:
         return iter(self._of)
@@ -175,7 +189,7 @@ def standoffs(
     else:
         mat = grid.distance_rows(us, ps, walls_all, walls_at="cols").T
     columns = (tuple(robots), us, mat.T)
-    return Standoffs(visible, _Rows(robots, us, mat.tolist()), columns)
+    return Standoffs(visible, _Rows(robots, us, mat), columns)
 
 
 _VISIBLE: list[tuple[Grid, Visibility, tuple, dict[int, frozenset[int]]]] = []
