@@ -3,6 +3,7 @@ incremental reservations, the BFS kernel."""
 
 from __future__ import annotations
 
+import collections
 import importlib
 import sys
 
@@ -767,3 +768,114 @@ def test_skip_replan_leaves_what_a_failed_replan_of_every_mover_leaves():
     assert [r.plan for r in f.robots] == [r.plan for r in g.robots]
     assert f.step.changed == g.step.changed == {2}
     assert f.rng.integers(1 << 30) == g.rng.integers(1 << 30)
+
+
+@pytest.mark.parametrize(
+    "layout,robots,seed,category",
+    [(None, 12, 2, "mixed"), ("warehouse-10-20-10-2-1.map", 60, 1, "mixed")],
+)
+def test_local_replans_screen_in_c_is_the_python_loop(
+    maps_dir, monkeypatch, layout, robots, seed, category
+):
+    """`_dump.screen` (`VAH._concerned`'s loop over the movers, compiled) leaves the
+    same movers to replan as the Python loop, at every scan of a local-replans run; the
+    run meets every code (targets changed or the plan meets a seen cell; the trusted
+    plan does; the route bound is below the moves left)."""
+    import vah.methods.vah as vah_mod
+    from vah.runner import RunConfig, run
+
+    nat = vah_mod._dump
+    if nat is None:
+        pytest.skip("vah.verification._dump is not built")
+    codes: collections.Counter = collections.Counter()
+
+    class Spy:
+        def __getattr__(self, name):
+            return getattr(nat, name)
+
+        def screen(self, *args):
+            got = nat.screen(*args)
+            codes.update(got[0])
+            return got
+
+    orig = vah_mod.VAH._concerned
+
+    def both(self, fleet, movers, seen):
+        monkeypatch.setattr(vah_mod, "_dump", None)
+        want = orig(self, fleet, movers, seen)
+        monkeypatch.setattr(vah_mod, "_dump", Spy())
+        got = orig(self, fleet, movers, seen)
+        assert got == want
+        return got
+
+    monkeypatch.setattr(vah_mod.VAH, "_concerned", both)
+    monkeypatch.setattr(vah_mod, "_dump", Spy())
+    path = str(maps_dir / layout) if layout else None
+    cfg = RunConfig(
+        layout=path, robots=robots, seed=seed, category=category, method="vah", replans="local"
+    )
+    assert run(cfg).status == "ok"
+    assert codes[1] and (codes[2] or codes[3]) and codes[4] and codes[0], codes
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.data())
+def test_screen_codes_are_the_python_tests(data):
+    """`_dump.screen` against the Python it stands in for, on random robots: the code
+    says whether targets changed, the plan from t (its cells from t - t0, the last one
+    after) passes a seen cell, the trusted plan does, and whether `_via_bound` is below
+    the moves left (``plan.suffix(t).moves()``)."""
+    from array import array
+    from types import SimpleNamespace
+
+    import vah.methods.vah as vah_mod
+
+    nat = vah_mod._dump
+    if nat is None:
+        pytest.skip("vah.verification._dump is not built")
+    n = 12
+    cell = st.integers(0, n - 1)
+    dist = st.one_of(st.integers(0, 4), st.just(INF))
+    maps = [
+        array("i", data.draw(st.lists(dist, min_size=n, max_size=n)))
+        for _ in range(data.draw(st.integers(0, 3)))
+    ]
+    t = data.draw(st.integers(0, 8))
+    seen = frozenset(data.draw(st.sets(cell, max_size=3)))
+    plan = st.builds(
+        Trajectory, st.integers(0, 8), st.lists(cell, min_size=1, max_size=8).map(tuple)
+    )
+    robots = []
+    for _ in range(data.draw(st.integers(1, 6))):
+        targets = tuple(data.draw(st.lists(cell, max_size=3)))
+        same = data.draw(st.booleans())
+        robots.append(
+            SimpleNamespace(
+                pos=data.draw(cell), targets=targets, plan=data.draw(plan),
+                planned_for=targets if same else (*targets, 0),
+            )
+        )  # fmt: skip
+    trusted = data.draw(st.none() | st.lists(plan, min_size=len(robots), max_size=len(robots)))
+    movers = data.draw(st.lists(st.integers(0, len(robots) - 1), max_size=8))
+    static = {
+        b: array("i", data.draw(st.lists(st.integers(0, 4), min_size=n, max_size=n)))
+        for r in robots
+        for b in r.targets
+    }
+
+    class G:
+        def static_map(self, b):
+            return static[b]
+
+    codes, moves = nat.screen(robots, movers, t, seen, trusted, maps, static, n)
+    for k, i in enumerate(movers):
+        r = robots[i]
+        passes = not seen.isdisjoint(r.plan.suffix(t).cells)
+        if r.planned_for != r.targets or passes:
+            assert codes[k] == 1
+            continue
+        lazy = trusted is not None and not seen.isdisjoint(trusted[i].suffix(t).cells)
+        left = r.plan.suffix(t).moves()
+        below = bool(maps) and vah_mod._via_bound(G(), r.pos, r.targets, maps) < left
+        assert moves[k] == left
+        assert codes[k] == (2 + below if lazy else 4 if below else 0)

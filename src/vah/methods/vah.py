@@ -1163,13 +1163,28 @@ class VAH:
         g, t = fleet.grid, fleet.t
         walls = fleet.unresolved() | fleet.known_real  # every mover's walls (UNRESOLVED)
         maps: list[Sequence[int]] = [g.distances(c, walls) for c in sorted(seen) if c not in walls]
+        real = bool(maps)
         if not maps:
             maps = [[INF] * g.size]  # no route passes a seen cell
         before = walls | seen
         out = set()
         check = []
+        if _dump is not None:  # the same screening in C, one pass over the movers
+            rs = fleet.robots
+            static = {b: g.static_map(b) for i in movers for b in rs[i].targets}
+            codes, mv = _dump.screen(
+                rs, movers, t, seen, fleet.trusted or None, maps if real else [], static, g.size
+            )
+            for i, code, moves in zip(movers, codes, mv, strict=True):
+                if code == 1 or (code in (2, 3) and fleet._reference(i, rs[i].plan.suffix(t))[1]):
+                    out.add(i)
+                elif code >= 3:
+                    check.append((i, (rs[i].pos, *rs[i].targets), moves))
+            movers_py: list[int] = []
+        else:
+            movers_py = movers
         sets = self._cell_sets
-        for i in movers:
+        for i in movers_py:
             r = fleet.robots[i]
             if r.planned_for != r.targets:
                 out.add(i)

@@ -16,6 +16,9 @@
  *
  * by_column(robots, us, values, ok) -> dict or None: the dicts of those records'
  * stand-offs (reach, arrival, ...) from their arrays (standoffs.by_column).
+ *
+ * reuse_rows, reuse_scans, screen: loops of vah.methods.vah over the fleet's robots
+ * (build_record's reuse of its entries, VAH._concerned's screening of the movers).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -726,6 +729,218 @@ fail:
     return NULL;
 }
 
+/* ---- screen: VAH._concerned's loop over the movers ---- */
+
+static PyObject *s_planned_for, *s_targets;
+
+/* an int32 map of n cells: its data, or NULL with a TypeError (view released by caller) */
+static const int32_t *map_of(PyObject *m, Py_buffer *view, Py_ssize_t n) {
+    if (PyObject_GetBuffer(m, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) return NULL;
+    if (view->itemsize != 4 || view->len != 4 * n ||
+        (view->format && strcmp(view->format, "i") != 0 && strcmp(view->format, "l") != 0)) {
+        PyBuffer_Release(view);
+        view->obj = NULL;
+        PyErr_SetString(PyExc_TypeError, "screen: maps must be int32 arrays of n cells");
+        return NULL;
+    }
+    return (const int32_t *)view->buf;
+}
+
+/* does plan's suffix from t (its cells from t - t0, its last one after) pass a seen cell?
+   1, 0 or -1 with the error set */
+static int meets(PyObject *plan, ll t, const ll *seen, Py_ssize_t ns) {
+    PyObject *t0o = PyObject_GetAttr(plan, s_t0), *cells = t0o ? PyObject_GetAttr(plan, s_cells) : NULL;
+    int r = -1;
+    if (cells && PyTuple_CheckExact(cells)) {
+        ll t0 = PyLong_AsLongLong(t0o), len = PyTuple_GET_SIZE(cells);
+        if (!(t0 == -1 && PyErr_Occurred())) {
+            ll k = t - t0;
+            if (k < 0) k = 0;
+            if (k > len - 1) k = len - 1;
+            r = 0;
+            for (ll j = k < 0 ? 0 : k; j < len && !r; j++) {
+                ll c = PyLong_AsLongLong(PyTuple_GET_ITEM(cells, j));
+                for (Py_ssize_t q = 0; q < ns; q++)
+                    if (seen[q] == c) r = 1;
+            }
+            if (PyErr_Occurred()) r = -1;
+        }
+    } else if (cells) {
+        PyErr_SetString(PyExc_TypeError, "screen: a plan's cells must be a tuple");
+    }
+    Py_XDECREF(t0o);
+    Py_XDECREF(cells);
+    return r;
+}
+
+/* screen(robots, movers, t, seen, trusted, maps, static, n) -> (codes, moves): VAH._concerned's
+   screening of each mover i, in order (its docstring): codes[k] (bytes) is 1 when the
+   mover's targets changed or its plan from t passes a cell of seen; else 2 (3) when
+   trusted (a list, or None) is given and trusted[i] from t passes one (Python asks
+   _reference), with the route bound below not below (below) the moves left; else 4 when
+   that bound is below them, 0 otherwise. moves[k]: plan.suffix(t).moves() (0 where code
+   is 1). The bound: `_via_bound` (the wall-free legs from static, a dict cell -> map
+   holding every target of the movers; maps: the seen cells' maps, none: no bound). */
+static PyObject *screen(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *robots, *movers, *seen, *trusted, *maps, *stat;
+    ll t;
+    Py_ssize_t n;
+    if (!PyArg_ParseTuple(args, "O!O!LOOO!O!n:screen", &PyList_Type, &robots, &PyList_Type, &movers,
+                          &t, &seen, &trusted, &PyList_Type, &maps, &PyDict_Type, &stat, &n))
+        return NULL;
+    if (intern_names() < 0) return NULL;
+    if (!s_planned_for && (!(s_planned_for = PyUnicode_InternFromString("planned_for")) ||
+                           !(s_targets = PyUnicode_InternFromString("targets"))))
+        return NULL;
+    if (trusted == Py_None) trusted = NULL;
+    if (trusted && !PyList_Check(trusted)) {
+        PyErr_SetString(PyExc_TypeError, "screen: trusted must be a list or None");
+        return NULL;
+    }
+    PyObject *sf = PySequence_Fast(seen, "screen: seen must be iterable");
+    if (!sf) return NULL;
+    const Py_ssize_t ns = PySequence_Fast_GET_SIZE(sf), nm = PyList_GET_SIZE(maps),
+                     nmov = PyList_GET_SIZE(movers);
+    ll *sv = PyMem_Malloc(sizeof(ll) * (size_t)(ns ? ns : 1));
+    Py_buffer *views = PyMem_Calloc((size_t)(nm ? nm : 1), sizeof(Py_buffer));
+    const int32_t **mp = PyMem_Calloc((size_t)(nm ? nm : 1), sizeof(int32_t *));
+    PyObject *codes = PyBytes_FromStringAndSize(NULL, nmov), *moves = PyList_New(nmov);
+    int ok = sv && views && mp && codes && moves;
+    if (!sv || !views || !mp) PyErr_NoMemory();
+    for (Py_ssize_t q = 0; ok && q < ns; q++) {
+        sv[q] = PyLong_AsLongLong(PySequence_Fast_GET_ITEM(sf, q));
+        if (sv[q] == -1 && PyErr_Occurred()) ok = 0;
+    }
+    Py_ssize_t got = 0;
+    for (; ok && got < nm; got++)
+        if (!(mp[got] = map_of(PyList_GET_ITEM(maps, got), &views[got], n))) ok = 0;
+    char *cd = ok ? PyBytes_AS_STRING(codes) : NULL;
+    for (Py_ssize_t k = 0; ok && k < nmov; k++) {
+        PyObject *io = PyList_GET_ITEM(movers, k);
+        Py_ssize_t i = PyLong_AsSsize_t(io);
+        if (i < 0 || i >= PyList_GET_SIZE(robots)) {
+            if (!PyErr_Occurred()) PyErr_SetString(PyExc_IndexError, "screen: robot out of range");
+            ok = 0;
+            break;
+        }
+        PyObject *r = PyList_GET_ITEM(robots, i);
+        PyObject *pf = PyObject_GetAttr(r, s_planned_for), *tg = pf ? PyObject_GetAttr(r, s_targets) : NULL;
+        PyObject *plan = tg ? PyObject_GetAttr(r, s_plan) : NULL, *pos = plan ? PyObject_GetAttr(r, s_pos) : NULL;
+        ll mv = 0;
+        int code = -1;
+        if (pos) {
+            int ne = PyObject_RichCompareBool(pf, tg, Py_NE);
+            if (ne > 0) code = 1;
+            else if (ne == 0) {
+                int m = meets(plan, t, sv, ns);
+                if (m > 0) code = 1;
+                else if (m == 0) {
+                    code = 0;
+                    if (trusted) {
+                        if (i >= PyList_GET_SIZE(trusted)) {
+                            PyErr_SetString(PyExc_IndexError, "screen: no trusted plan");
+                            code = -1;
+                        } else {
+                            int mt = meets(PyList_GET_ITEM(trusted, i), t, sv, ns);
+                            code = mt < 0 ? -1 : mt ? 2 : 0;
+                        }
+                    }
+                }
+            }
+        }
+        if (code == 0 || code == 2) { /* the moves left and the bound of a route via a seen cell */
+            PyObject *cells = PyObject_GetAttr(plan, s_cells), *t0o = cells ? PyObject_GetAttr(plan, s_t0) : NULL;
+            if (t0o && PyTuple_CheckExact(cells) && PyTuple_CheckExact(tg)) {
+                ll len = PyTuple_GET_SIZE(cells), kk = t - PyLong_AsLongLong(t0o);
+                if (kk < 0) kk = 0;
+                ll prev = kk < len ? PyLong_AsLongLong(PyTuple_GET_ITEM(cells, kk)) : 0;
+                for (ll j = kk + 1; j < len; j++) {
+                    ll c = PyLong_AsLongLong(PyTuple_GET_ITEM(cells, j));
+                    mv += c != prev;
+                    prev = c;
+                }
+                const Py_ssize_t L = PyTuple_GET_SIZE(tg);
+                ll lg[16], st[16], total = 0, best = (ll)1 << 30;
+                int fine = L < 16 && !PyErr_Occurred();
+                if (fine) lg[0] = PyLong_AsLongLong(pos);
+                for (Py_ssize_t q = 0; fine && q < L; q++) {
+                    PyObject *b = PyTuple_GET_ITEM(tg, q);
+                    lg[q + 1] = PyLong_AsLongLong(b);
+                    PyObject *sm = PyDict_GetItemWithError(stat, b);
+                    Py_buffer v;
+                    const int32_t *d = sm ? map_of(sm, &v, n) : NULL;
+                    if (!d) {
+                        if (!PyErr_Occurred()) PyErr_SetString(PyExc_KeyError, "screen: a target's static map");
+                        fine = 0;
+                        break;
+                    }
+                    if (lg[q] < 0 || lg[q] >= n) {
+                        PyBuffer_Release(&v);
+                        PyErr_SetString(PyExc_IndexError, "screen: cell out of range");
+                        fine = 0;
+                        break;
+                    }
+                    st[q] = d[lg[q]];
+                    total += st[q];
+                    PyBuffer_Release(&v);
+                }
+                for (Py_ssize_t q = 0; fine && q <= L; q++)
+                    if (lg[q] < 0 || lg[q] >= n) {
+                        PyErr_SetString(PyExc_IndexError, "screen: cell out of range");
+                        fine = 0;
+                    }
+                for (Py_ssize_t a = 0; fine && a < nm; a++)
+                    for (Py_ssize_t q = 0; q < L; q++) {
+                        ll via = total - st[q] + mp[a][lg[q]] + mp[a][lg[q + 1]];
+                        if (via < best) best = via;
+                    }
+                if (!fine || PyErr_Occurred()) {
+                    if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "screen: too many targets");
+                    code = -1;
+                } else if (best < mv) {
+                    code = code == 2 ? 3 : 4;
+                }
+            } else {
+                if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "screen: cells and targets must be tuples");
+                code = -1;
+            }
+            Py_XDECREF(cells);
+            Py_XDECREF(t0o);
+        }
+        Py_XDECREF(pf);
+        Py_XDECREF(tg);
+        Py_XDECREF(plan);
+        Py_XDECREF(pos);
+        if (code < 0) {
+            ok = 0;
+            break;
+        }
+        cd[k] = (char)code;
+        PyObject *mo = PyLong_FromLongLong(mv);
+        if (!mo) {
+            ok = 0;
+            break;
+        }
+        PyList_SET_ITEM(moves, k, mo);
+    }
+    for (Py_ssize_t a = 0; a < got; a++)
+        if (mp[a]) PyBuffer_Release(&views[a]);
+    PyMem_Free(sv);
+    PyMem_Free(views);
+    PyMem_Free(mp);
+    Py_DECREF(sf);
+    if (!ok) {
+        Py_XDECREF(codes);
+        Py_XDECREF(moves);
+        return NULL;
+    }
+    PyObject *out = PyTuple_Pack(2, codes, moves);
+    Py_DECREF(codes);
+    Py_DECREF(moves);
+    return out;
+}
+
 static PyMethodDef methods[] = {
     {"dumps", dumps, METH_O, "Compact JSON bytes of ints, lists, tuples, int-keyed dicts."},
     {"rows", rows, METH_VARARGS, "The JSON list of models from their field dicts."},
@@ -733,6 +948,7 @@ static PyMethodDef methods[] = {
     {"reuse_rows", reuse_rows, METH_VARARGS, "build_record's reuse of its robots' entries."},
     {"reuse_scans", reuse_scans, METH_VARARGS, "build_record's reuse of its scans."},
     {"sorted_json", sorted_json, METH_O, "json.dumps(obj, separators=(',', ':'), sort_keys=True)."},
+    {"screen", screen, METH_VARARGS, "VAH._concerned's screening of the movers."},
     {NULL, NULL, 0, NULL},
 };
 
