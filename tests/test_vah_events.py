@@ -438,9 +438,13 @@ def test_a_robot_with_no_job_left_rests_off_the_stations_jobs_still_need(maps_di
 def test_moves_left_is_the_suffix_moves_in_a_run(monkeypatch):
     """`Fleet.moves_left` (running move counts, one per plan) answers what
     ``plan.suffix(t).moves()`` does, at every call of a local-replans run (where
-    `VAH._concerned` asks it of every mover at each scan)."""
+    `VAH._concerned`'s Python loop asks it of every mover at each scan; the compiled
+    one, `_dump.screen`, counts them itself and is tested in test_scale.py)."""
+    import vah.methods.vah as vah_mod
     from vah.methods.base import Fleet
     from vah.runner import run
+
+    monkeypatch.setattr(vah_mod, "_dump", None)
 
     asked = []
     real = Fleet.moves_left
