@@ -680,14 +680,18 @@ class Fleet:
             self._src = [None] * self.n
         tb.set_floor(self.t)
         src = self._src
-        for j in range(self.n):
-            s = self._reserved_src(j)
+        ghost = self.ghost  # (only a ghost's source is other than its plan)
+        changed = [
+            (j, s)
+            for j, r, old in zip(range(self.n), self.robots, src, strict=True)
+            if (s := self._reserved_src(j) if j in ghost else r.plan) is not old
+        ]
+        for j, s in changed:  # in robot order, as one pass would
             old = src[j]
-            if s is not old:
-                if old is not None:
-                    tb.release(old)
-                tb.reserve(s)
-                src[j] = s
+            if old is not None:
+                tb.release(old)
+            tb.reserve(s)
+            src[j] = s
         return tb
 
     def _one_at_a_time(self, robots: list[int], must: set[int]) -> None:

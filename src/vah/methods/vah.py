@@ -1352,9 +1352,9 @@ class VAH:
         if not fleet.Xt:
             return []
         xt = fleet.unresolved()
-        jobs = fleet.active()
+        jobs = fleet.job_table()  # J_t: every active robot, with its job's waypoints
         pk = fleet.parked_cells()
-        blocked = fleet.unreachable(((i, fleet.job_waypoints(i)) for i in jobs), xt, pk)
+        blocked = fleet.unreachable(jobs.items(), xt, pk)
         if jobs and not blocked:
             return []
         idle = [i for i, r in enumerate(fleet.robots) if r.purpose == IDLE and i not in self.active]
