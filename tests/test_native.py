@@ -454,6 +454,30 @@ def test_the_recorders_columns_are_the_python_ones(monkeypatch):
     assert steps[1]["unresolved"] and not steps[0]["unresolved"]
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.tuples(st.integers(0, 9), st.lists(st.integers(0, 5), min_size=1, max_size=7))),
+    st.integers(0, 20),
+    st.data(),
+)
+def test_the_recorders_plans_are_the_python_ones(plans, t, data):
+    """`_step.plans`: each listed robot's plan from t (the whole plan before t0, the
+    last cell after its end) as (x, y) lists, keyed by str(i), in the order asked."""
+    from types import SimpleNamespace
+
+    import vah.sim.record as record
+
+    if record._native is None:
+        pytest.skip("vah.sim._step is not built")
+    robots = [SimpleNamespace(plan=Trajectory(t0, tuple(c))) for t0, c in plans]
+    ids = data.draw(st.lists(st.integers(0, len(robots) - 1), unique=True)) if robots else []
+    xy = [[c % 3, c // 3] for c in range(6)]
+    got = record._native.plans(robots, ids, t, xy)
+    want = {str(i): [xy[c] for c in robots[i].plan.suffix(t).cells] for i in ids}
+    assert got == want and list(got) == list(want)
+    assert all(a is b for i in ids for a, b in zip(got[str(i)], want[str(i)], strict=True))
+
+
 @needs_native
 @settings(max_examples=300, deadline=None)
 @given(st.lists(st.sampled_from([0, 1, 7, 300, 300, 2**70, 2**70 + 1]), max_size=30))

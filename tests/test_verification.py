@@ -427,7 +427,11 @@ def test_standoff_rows_read_like_the_dicts_they_replace():
         got = rows[i]
         assert list(got.items()) == list(want.items())
         assert list(got) == list(want) and len(got) == len(want) and got == want
+        assert bool(got) == bool(want)
         for u in [*us, 99]:
             assert (u in got) == (u in want)
             assert got.get(u) == want.get(u)
     assert rows.get(4, {}) == {} and list(rows) == robots
+    from vah.verification.standoffs import _Row
+
+    assert not _Row(us, {u: j for j, u in enumerate(us)}, [INF] * 4) and not _Row([], {}, [])

@@ -11,6 +11,8 @@
  * Cells are ints in [0, n).
  *
  * columns(robots, xy): the recorder's per-robot lists of a step (see the function).
+ *
+ * plans(robots, ids, t, xy): the recorder's plans of a step (see the function).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -247,10 +249,69 @@ fail:
     return NULL;
 }
 
+/* plans(robots, ids, t, xy) -> dict: {str(i): [xy[c] for c in robots[i].plan.suffix(t).cells]}
+   for i in ids, in that order (the recorder's plans of a step): the suffix holds the
+   whole plan before its t0 and its last cell after its end (`Trajectory.suffix`). */
+static PyObject *plans(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *robots, *ids, *xy;
+    long long t;
+    if (!PyArg_ParseTuple(args, "O!O!LO!", &PyList_Type, &robots, &PyList_Type, &ids, &t,
+                          &PyList_Type, &xy))
+        return NULL;
+    PyObject *out = PyDict_New();
+    if (!out) return NULL;
+    const Py_ssize_t nxy = PyList_GET_SIZE(xy);
+    for (Py_ssize_t q = 0; q < PyList_GET_SIZE(ids); q++) {
+        Py_ssize_t i = PyLong_AsSsize_t(PyList_GET_ITEM(ids, q));
+        if (i < 0 || i >= PyList_GET_SIZE(robots)) {
+            if (!PyErr_Occurred()) PyErr_SetString(PyExc_IndexError, "plans: robot out of range");
+            goto fail;
+        }
+        PyObject *plan = PyObject_GetAttr(PyList_GET_ITEM(robots, i), s_plan);
+        PyObject *t0o = plan ? PyObject_GetAttr(plan, s_t0) : NULL;
+        PyObject *cells = t0o ? PyObject_GetAttr(plan, s_cells) : NULL;
+        Py_XDECREF(plan);
+        long long t0 = t0o ? PyLong_AsLongLong(t0o) : -1;
+        Py_XDECREF(t0o);
+        if (!cells || (t0 == -1 && PyErr_Occurred()) || !PyTuple_CheckExact(cells) ||
+            PyTuple_GET_SIZE(cells) == 0) {
+            if (cells && !PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "plans: cells must be a non-empty tuple");
+            Py_XDECREF(cells);
+            goto fail;
+        }
+        const Py_ssize_t len = PyTuple_GET_SIZE(cells);
+        long long k = t - t0;
+        if (k < 0) k = 0;
+        if (k > len - 1) k = len - 1;
+        PyObject *row = PyList_New(len - (Py_ssize_t)k);
+        for (Py_ssize_t j = (Py_ssize_t)k; row && j < len; j++) {
+            Py_ssize_t c = PyLong_AsSsize_t(PyTuple_GET_ITEM(cells, j));
+            if (c < 0 || c >= nxy) {
+                if (!PyErr_Occurred()) PyErr_SetString(PyExc_IndexError, "plans: a cell out of range");
+                Py_CLEAR(row);
+                break;
+            }
+            PyList_SET_ITEM(row, j - (Py_ssize_t)k, Py_NewRef(PyList_GET_ITEM(xy, c)));
+        }
+        Py_DECREF(cells);
+        PyObject *key = row ? PyUnicode_FromFormat("%zd", i) : NULL;
+        int bad = !key || PyDict_SetItem(out, key, row) < 0;
+        Py_XDECREF(key);
+        Py_XDECREF(row);
+        if (bad) goto fail;
+    }
+    return out;
+fail:
+    Py_DECREF(out);
+    return NULL;
+}
+
 static PyMethodDef methods[] = {
     {"plan_moves", plan_moves, METH_VARARGS, "Each robot's cell, its plan's next cell, the odd moves."},
     {"settle", settle, METH_VARARGS, "The guard's conflict loop (waits in place)."},
     {"columns", columns, METH_VARARGS, "The recorder's per-robot lists."},
+    {"plans", plans, METH_VARARGS, "The recorder's plans of a step, as (x, y) lists."},
     {NULL, NULL, 0, NULL},
 };
 

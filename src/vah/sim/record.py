@@ -48,7 +48,9 @@ class Recorder:
         }
         if self.plans:
             robots = range(fleet.n) if all_plans else sorted(fleet.step.changed)
-            if robots:
+            if robots and _native is not None:  # the same lists from C
+                step["plans"] = _native.plans(rs, list(robots), fleet.t, xy)
+            elif robots:
                 step["plans"] = {
                     str(i): [xy[c] for c in rs[i].plan.suffix(fleet.t).cells] for i in robots
                 }

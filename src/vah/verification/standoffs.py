@@ -53,6 +53,9 @@ class _Row(Mapping[int, int]):
     def __len__(self) -> int:
         return sum(1 for d in self._row if d < INF)
 
+    def __bool__(self) -> bool:  # (a scan of the row in C, not a count in Python)
+        return bool(self._row) and min(self._row) < INF
+
     def items(self):  # one pass, not a lookup per key
         return [(u, d) for u, d in zip(self._us, self._row, strict=True) if d < INF]
 
