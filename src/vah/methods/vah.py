@@ -1169,8 +1169,9 @@ class VAH:
         before = walls | seen
         out = set()
         check = []
-        if _dump is not None:  # the same screening in C, one pass over the movers
-            rs = fleet.robots
+        rs = fleet.robots
+        # the same screening in C, one pass over the movers (which takes up to 15 targets)
+        if _dump is not None and all(len(rs[i].targets) < 16 for i in movers):
             static = {b: g.static_map(b) for i in movers for b in rs[i].targets}
             codes, mv = _dump.screen(
                 rs, movers, t, seen, fleet.trusted or None, maps if real else [], static, g.size
