@@ -867,6 +867,10 @@ static PyObject *screen(PyObject *self, PyObject *args) {
                 for (Py_ssize_t q = 0; fine && q < L; q++) {
                     PyObject *b = PyTuple_GET_ITEM(tg, q);
                     lg[q + 1] = PyLong_AsLongLong(b);
+                    if (lg[q + 1] == -1 && PyErr_Occurred()) {
+                        fine = 0;
+                        break;
+                    }
                     PyObject *sm = PyDict_GetItemWithError(stat, b);
                     Py_buffer v;
                     const int32_t *d = sm ? map_of(sm, &v, n) : NULL;
@@ -885,11 +889,10 @@ static PyObject *screen(PyObject *self, PyObject *args) {
                     total += st[q];
                     PyBuffer_Release(&v);
                 }
-                for (Py_ssize_t q = 0; fine && q <= L; q++)
-                    if (lg[q] < 0 || lg[q] >= n) {
-                        PyErr_SetString(PyExc_IndexError, "screen: cell out of range");
-                        fine = 0;
-                    }
+                if (fine && (lg[L] < 0 || lg[L] >= n)) { /* (the others checked above) */
+                    PyErr_SetString(PyExc_IndexError, "screen: cell out of range");
+                    fine = 0;
+                }
                 for (Py_ssize_t a = 0; fine && a < nm; a++)
                     for (Py_ssize_t q = 0; q < L; q++) {
                         ll via = total - st[q] + mp[a][lg[q]] + mp[a][lg[q + 1]];
