@@ -770,6 +770,31 @@ def test_skip_replan_leaves_what_a_failed_replan_of_every_mover_leaves():
     assert f.rng.integers(1 << 30) == g.rng.integers(1 << 30)
 
 
+def test_resting_a_waiting_robot_keeps_its_trajectory_object():
+    """`Fleet.set_target` to rest a robot already waiting on its cell keeps the
+    trajectory object (the table and the records' memos see no change; the trace still
+    records the wait); one with moves left, or ending elsewhere, gets a new wait."""
+    from vah.methods.base import IDLE, WAIT
+    from vah.runner.run import rng_for
+    from vah.runner.scenario import get_layout, get_scenario, new_fleet
+
+    sc = get_scenario(get_layout(None, 6), 6)
+    f = new_fleet(sc, 5, rng_for(0, 3))
+    r0, r1, r2 = f.robots[:3]
+    r0.plan = old = Trajectory(2, (r0.pos,) * 2)  # waited on its cell since t = 3
+    nb = min(f.grid.neighbours[r1.pos])
+    r1.plan = Trajectory(f.t, (r1.pos, nb, r1.pos))  # back on its cell, moves left
+    r2.plan = Trajectory(1, (r2.pos, r2.pos + 1))  # ended on another cell
+    f.step.changed = set()
+    for i, purpose in ((0, IDLE), (1, WAIT), (2, IDLE)):
+        f.set_target(i, purpose)
+    assert r0.plan is old
+    assert r1.plan == Trajectory.wait(f.t, r1.pos)
+    assert r2.plan == Trajectory.wait(f.t, r2.pos)
+    assert all(r.planned_for == () and r.targets == () for r in (r0, r1, r2))
+    assert f.step.changed == {0, 1, 2}
+
+
 @pytest.mark.parametrize(
     "layout,robots,seed,category",
     [(None, 12, 2, "mixed"), ("warehouse-10-20-10-2-1.map", 60, 1, "mixed")],

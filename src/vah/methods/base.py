@@ -312,9 +312,13 @@ class Fleet:
                 targets = targets + job
         r.targets = targets
         if purpose in (IDLE, WAIT) or not targets:
-            r.plan = Trajectory.wait(self.t, r.pos)
+            p = r.plan
+            # a robot already waiting on its cell keeps its trajectory object (the same
+            # from t: the table and the records' memos see no change; E3 rests hundreds)
+            if p.end > self.t or p.cells[-1] != r.pos:
+                r.plan = Trajectory.wait(self.t, r.pos)
             r.planned_for = ()
-            self.step.changed.add(i)
+            self.step.changed.add(i)  # (the trace records its wait, as before)
 
     # -- planning ------------------------------------------------------------------
     def _wait(self, i: int) -> None:
