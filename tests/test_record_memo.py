@@ -10,6 +10,7 @@ import pytest
 import vah.methods.vah as vah_mod
 import vah.methods.vah_plus as plus_mod
 import vah.verification.record as record_mod
+from vah.planning.trajectory import Trajectory
 from vah.runner import RunConfig, run
 from vah.verification import standoffs
 from vah.verification.record import dump_json_spliced
@@ -43,6 +44,13 @@ def test_every_record_equals_one_built_without_the_memo(
     same_cells = []  # robots with a new plan of the cells of their plan at the record before
 
     def both(fleet, *args, **kw):
+        # a resting robot's plan remade with the same cells (`Fleet.set_target` keeps
+        # the object of a robot waiting on its cell; other writers may not): its parts
+        # are kept, and the record still equals the fresh one
+        for r in fleet.robots:
+            if r.delivered and r.plan.end <= fleet.t:
+                r.plan = Trajectory(r.plan.t0, r.plan.cells)
+                break
         same_cells.append(
             sum(
                 1
@@ -94,7 +102,7 @@ def test_every_record_equals_one_built_without_the_memo(
     assert res.status == "ok"
     assert len(checked) >= 2 and "initial" in checked
     assert sum(reused) > 0  # the reuse path is taken (and equals the fresh record above)
-    # robots given a new plan of the same cells (a rest where they wait) keep their parts
+    # robots given a new plan of the same cells keep their parts
     assert sum(same_cells) > 0 or category == "high"
     if extra.get("claims", 1) > 1:
         assert max(grew) > min(grew)  # a later claim added cells to X
