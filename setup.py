@@ -16,7 +16,7 @@ setup(
             name,
             [source],
             extra_compile_args=["-O2"],
-            depends=["src/vah/world/_csr.h"],
+            depends=["src/vah/world/_csr.h", "src/vah/planning/_traj.h"],
             optional=True,
         )
         for name, source in (

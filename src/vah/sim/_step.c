@@ -20,6 +20,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "../planning/_traj.h"
+
 static PyObject *s_pos, *s_plan, *s_t0, *s_cells;
 
 static PyObject *plan_moves(PyObject *self, PyObject *args) {
@@ -44,25 +46,11 @@ static PyObject *plan_moves(PyObject *self, PyObject *args) {
         PyList_SET_ITEM(pos, i, p);
         PyObject *plan = PyObject_GetAttr(r, s_plan);
         if (!plan) goto fail;
-        PyObject *t0o = PyObject_GetAttr(plan, s_t0);
-        PyObject *cells = PyObject_GetAttr(plan, s_cells);
+        Py_ssize_t k;
+        PyObject *cells = plan_suffix(plan, t1, s_t0, s_cells, "plan_moves", &k);
         Py_DECREF(plan);
-        if (!t0o || !cells || !PyTuple_Check(cells) || PyTuple_GET_SIZE(cells) == 0) {
-            Py_XDECREF(t0o), Py_XDECREF(cells);
-            if (!PyErr_Occurred())
-                PyErr_SetString(PyExc_TypeError,
-                                "plan_moves: a plan's cells must be a non-empty tuple");
-            goto fail;
-        }
-        long long t0 = PyLong_AsLongLong(t0o);
-        Py_DECREF(t0o);
-        if (t0 == -1 && PyErr_Occurred()) {
-            Py_DECREF(cells);
-            goto fail;
-        }
-        Py_ssize_t nc = PyTuple_GET_SIZE(cells);
-        long long k = t1 - t0;
-        PyObject *nx = PyTuple_GET_ITEM(cells, k <= 0 ? 0 : k >= nc ? nc - 1 : (Py_ssize_t)k);
+        if (!cells) goto fail;
+        PyObject *nx = PyTuple_GET_ITEM(cells, k); /* plan.at(t1) */
         Py_INCREF(nx);
         Py_DECREF(cells);
         PyList_SET_ITEM(want, i, nx);
@@ -269,30 +257,20 @@ static PyObject *plans(PyObject *self, PyObject *args) {
             goto fail;
         }
         PyObject *plan = PyObject_GetAttr(PyList_GET_ITEM(robots, i), s_plan);
-        PyObject *t0o = plan ? PyObject_GetAttr(plan, s_t0) : NULL;
-        PyObject *cells = t0o ? PyObject_GetAttr(plan, s_cells) : NULL;
+        Py_ssize_t k;
+        PyObject *cells = plan ? plan_suffix(plan, t, s_t0, s_cells, "plans", &k) : NULL;
         Py_XDECREF(plan);
-        long long t0 = t0o ? PyLong_AsLongLong(t0o) : -1;
-        Py_XDECREF(t0o);
-        if (!cells || (t0 == -1 && PyErr_Occurred()) || !PyTuple_CheckExact(cells) ||
-            PyTuple_GET_SIZE(cells) == 0) {
-            if (cells && !PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "plans: cells must be a non-empty tuple");
-            Py_XDECREF(cells);
-            goto fail;
-        }
+        if (!cells) goto fail;
         const Py_ssize_t len = PyTuple_GET_SIZE(cells);
-        long long k = t - t0;
-        if (k < 0) k = 0;
-        if (k > len - 1) k = len - 1;
-        PyObject *row = PyList_New(len - (Py_ssize_t)k);
-        for (Py_ssize_t j = (Py_ssize_t)k; row && j < len; j++) {
+        PyObject *row = PyList_New(len - k);
+        for (Py_ssize_t j = k; row && j < len; j++) {
             Py_ssize_t c = PyLong_AsSsize_t(PyTuple_GET_ITEM(cells, j));
             if (c < 0 || c >= nxy) {
                 if (!PyErr_Occurred()) PyErr_SetString(PyExc_IndexError, "plans: a cell out of range");
                 Py_CLEAR(row);
                 break;
             }
-            PyList_SET_ITEM(row, j - (Py_ssize_t)k, Py_NewRef(PyList_GET_ITEM(xy, c)));
+            PyList_SET_ITEM(row, j - k, Py_NewRef(PyList_GET_ITEM(xy, c)));
         }
         Py_DECREF(cells);
         PyObject *key = row ? PyUnicode_FromFormat("%zd", i) : NULL;

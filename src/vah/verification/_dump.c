@@ -26,6 +26,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "../planning/_traj.h"
+
 typedef long long ll;
 
 /* the output, written into a bytes object grown in place (no copy at the end) */
@@ -578,19 +580,10 @@ static int entry_holds(PyObject *r, PyObject *plan, PyObject *j, PyObject *f, Py
         ok = PyObject_IsTrue(PyTuple_GET_ITEM(f, 14));
         if (ok != 0) return ok < 0 ? -1 : 0;
     }
-    PyObject *t0o = PyObject_GetAttr(plan, s_t0), *cells = t0o ? PyObject_GetAttr(plan, s_cells) : NULL;
-    if (!cells) {
-        Py_XDECREF(t0o);
-        return -1;
-    }
-    ll t0 = PyLong_AsLongLong(t0o);
-    Py_ssize_t nc = PyObject_Length(cells);
-    Py_DECREF(t0o);
+    Py_ssize_t k;
+    PyObject *cells = plan_suffix(plan, t, s_t0, s_cells, "reuse_rows", &k);
+    if (!cells) return -1;
     Py_DECREF(cells);
-    if ((t0 == -1 && PyErr_Occurred()) || nc < 0) return -1;
-    ll k = t - t0; /* as Trajectory.suffix */
-    if (k <= 0) k = 0;
-    else if (k >= nc) k = nc - 1;
     ll fk = PyLong_AsLongLong(PyTuple_GET_ITEM(f, 2));
     if (fk == -1 && PyErr_Occurred()) return -1;
     if (k != fk) return 0;
@@ -749,27 +742,18 @@ static const int32_t *map_of(PyObject *m, Py_buffer *view, Py_ssize_t n) {
 /* does plan's suffix from t (its cells from t - t0, its last one after) pass a seen cell?
    1, 0 or -1 with the error set */
 static int meets(PyObject *plan, ll t, const ll *seen, Py_ssize_t ns) {
-    PyObject *t0o = PyObject_GetAttr(plan, s_t0), *cells = t0o ? PyObject_GetAttr(plan, s_cells) : NULL;
-    int r = -1;
-    if (cells && PyTuple_CheckExact(cells)) {
-        ll t0 = PyLong_AsLongLong(t0o), len = PyTuple_GET_SIZE(cells);
-        if (!(t0 == -1 && PyErr_Occurred())) {
-            ll k = t - t0;
-            if (k < 0) k = 0;
-            if (k > len - 1) k = len - 1;
-            r = 0;
-            for (ll j = k < 0 ? 0 : k; j < len && !r; j++) {
-                ll c = PyLong_AsLongLong(PyTuple_GET_ITEM(cells, j));
-                for (Py_ssize_t q = 0; q < ns; q++)
-                    if (seen[q] == c) r = 1;
-            }
-            if (PyErr_Occurred()) r = -1;
-        }
-    } else if (cells) {
-        PyErr_SetString(PyExc_TypeError, "screen: a plan's cells must be a tuple");
+    Py_ssize_t k;
+    PyObject *cells = plan_suffix(plan, t, s_t0, s_cells, "screen", &k);
+    if (!cells) return -1;
+    const Py_ssize_t len = PyTuple_GET_SIZE(cells);
+    int r = 0;
+    for (Py_ssize_t j = k; j < len && !r; j++) {
+        ll c = PyLong_AsLongLong(PyTuple_GET_ITEM(cells, j));
+        for (Py_ssize_t q = 0; q < ns; q++)
+            if (seen[q] == c) r = 1;
     }
-    Py_XDECREF(t0o);
-    Py_XDECREF(cells);
+    if (PyErr_Occurred()) r = -1;
+    Py_DECREF(cells);
     return r;
 }
 
@@ -850,12 +834,12 @@ static PyObject *screen(PyObject *self, PyObject *args) {
             }
         }
         if (code == 0 || code == 2) { /* the moves left and the bound of a route via a seen cell */
-            PyObject *cells = PyObject_GetAttr(plan, s_cells), *t0o = cells ? PyObject_GetAttr(plan, s_t0) : NULL;
-            if (t0o && PyTuple_CheckExact(cells) && PyTuple_CheckExact(tg)) {
-                ll len = PyTuple_GET_SIZE(cells), kk = t - PyLong_AsLongLong(t0o);
-                if (kk < 0) kk = 0;
-                ll prev = kk < len ? PyLong_AsLongLong(PyTuple_GET_ITEM(cells, kk)) : 0;
-                for (ll j = kk + 1; j < len; j++) {
+            Py_ssize_t kk;
+            PyObject *cells = plan_suffix(plan, t, s_t0, s_cells, "screen", &kk);
+            if (cells && PyTuple_CheckExact(tg)) {
+                const Py_ssize_t len = PyTuple_GET_SIZE(cells);
+                ll prev = PyLong_AsLongLong(PyTuple_GET_ITEM(cells, kk));
+                for (Py_ssize_t j = kk + 1; j < len; j++) {
                     ll c = PyLong_AsLongLong(PyTuple_GET_ITEM(cells, j));
                     mv += c != prev;
                     prev = c;
@@ -905,11 +889,10 @@ static PyObject *screen(PyObject *self, PyObject *args) {
                     code = code == 2 ? 3 : 4;
                 }
             } else {
-                if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "screen: cells and targets must be tuples");
+                if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "screen: targets must be a tuple");
                 code = -1;
             }
             Py_XDECREF(cells);
-            Py_XDECREF(t0o);
         }
         Py_XDECREF(pf);
         Py_XDECREF(tg);
