@@ -126,7 +126,7 @@ def main() -> None:
                 f"| {r['instance']} | {r['agents']} | {r['soc']} | {r['ecbs_soc']} "
                 f"| {r['soc'] / max(r['ecbs_soc'], 1):.3f} "
                 f"| {r['min_s']:.4f} / {r['median_s']:.4f} | {r['ecbs_s']} "
-                f"| {r['median_s'] / r['ecbs_s']:.2f} |"
+                f"| {r['median_s'] / r['ecbs_s']:.2g} |"
             )
         return
     med, rate, exp = bench(load_layout(), 12, a.repeat)

@@ -47,7 +47,8 @@ def child(spec: dict) -> dict:
     import vah
     from vah import api
 
-    vah.tune_gc()  # as the CLI and the sweep's workers do (about 30 % of VAH at N = 1000)
+    if spec.get("gc", "tuned") == "tuned":
+        vah.tune_gc()  # as the CLI and the sweep's workers do (README, Python API)
     from vah.planning import STATS, PlanFailure, Request, plan_fleet
     from vah.world import allocate, load_layout
 
@@ -139,6 +140,7 @@ def _typed(r: dict) -> dict:
             out[k] = float(v)
         else:
             out[k] = v
+    out.setdefault("gc", "tuned")  # (CSVs written before the column was)
     return out
 
 
@@ -297,6 +299,13 @@ def main() -> None:
         help="RunConfig.planner of every run (auto: bounded from 100 robots)",
     )
     ap.add_argument(
+        "--gc",
+        default="tuned",
+        choices=["tuned", "default"],
+        help="the child's garbage collector: vah.tune_gc() as the CLI does, or Python's "
+        "default thresholds (a library user's process that does not call it)",
+    )
+    ap.add_argument(
         "--cap", type=float, default=300.0, help="CPU seconds per run before it is stopped"
     )
     ap.add_argument("--out", default=str(HERE / "out" / "scale.csv"))
@@ -350,6 +359,7 @@ def main() -> None:
         "robots",
         "method",
         "planner",
+        "gc",
         "category",
         "seed",
         "status",
@@ -374,6 +384,7 @@ def main() -> None:
                     "category": a.category,
                     "seed": a.seed,
                     "planner": a.planner,
+                    "gc": a.gc,
                 }
                 if stop:  # a smaller fleet already hit the cap: a larger one would too
                     rows.append({**spec, "map": Path(mp).stem, "status": "skipped"})
@@ -407,7 +418,12 @@ def main() -> None:
                 if r is None:
                     cells.append("")
                 elif r["status"] == "ok":
-                    cells.append(f"{r['cpu_s']:.1f} s, {r['peak_mb']:.0f} MB")
+                    c = r["cpu_s"]  # (two digits below 1 s: 0.03 s does not print as 0.0)
+                    cells.append(
+                        f"{c:.2f} s, {r['peak_mb']:.0f} MB"
+                        if c < 1
+                        else f"{c:.1f} s, {r['peak_mb']:.0f} MB"
+                    )
                 elif "LayoutError" in (r.get("error") or "") and "at most" in r["error"]:
                     cells.append("too many robots")  # the map holds fewer (the one-line error)
                 elif "did not finish within" in (r.get("error") or ""):
