@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import re
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 from vah.cli import main
 from vah.trace import load_trace, validate_trace
@@ -42,6 +45,19 @@ def test_same_command_twice_is_byte_identical(tmp_path):
             == 0
         )
     assert a.read_bytes() == b.read_bytes()
+
+
+def test_process_entry_freezes_the_heap_before_it_exits(monkeypatch, capsys):
+    """`vah` as its own process (argv None) freezes the GC's objects, so the interpreter's
+    last collection walks none; a caller's main([...]) returns and freezes nothing."""
+    frozen: list[int] = []
+    monkeypatch.setattr(gc, "freeze", lambda: frozen.append(1))
+    assert main(["methods"]) == 0 and frozen == []
+    monkeypatch.setattr(sys, "argv", ["vah", "methods"])
+    with pytest.raises(SystemExit) as ex:
+        main()
+    assert ex.value.code == 0 and frozen == [1]
+    assert "vah" in capsys.readouterr().out
 
 
 def test_kill_under_naive_is_reported_not_crashed(capsys):

@@ -17,6 +17,7 @@ Anything else is a bug and keeps its traceback. Ctrl-C exits 130.
 from __future__ import annotations
 
 import errno
+import gc
 import os
 import sys
 
@@ -104,7 +105,11 @@ def _fail(err: BaseException, argv: list[str] | None) -> int:
 
 
 def _exit(code: int, argv: list[str] | None) -> int:
-    if argv is None:
+    if argv is None:  # the process's own command: it ends here
+        # the interpreter's last collection would walk every object still alive (0.6
+        # CPU s after a 1000-robot run); frozen, they are freed with the process as
+        # they would be anyway (vah's files are closed before this: atomic writes)
+        gc.freeze()
         sys.exit(code)
     return code
 
