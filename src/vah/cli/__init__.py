@@ -106,9 +106,10 @@ def _fail(err: BaseException, argv: list[str] | None) -> int:
 
 def _exit(code: int, argv: list[str] | None) -> int:
     if argv is None:  # the process's own command: it ends here
-        # the interpreter's last collection would walk every object still alive (0.6
-        # CPU s after a 1000-robot run); frozen, they are freed with the process as
-        # they would be anyway (vah's files are closed before this: atomic writes)
+        # the interpreter's last collection would walk every object still alive (0.23
+        # CPU s after a 1000-robot run, timed as gc.collect() after main); frozen, they
+        # are freed with the process as they would be anyway (vah's files are closed
+        # before this: atomic writes)
         gc.freeze()
         sys.exit(code)
     return code
