@@ -419,11 +419,7 @@ def main() -> None:
                     cells.append("")
                 elif r["status"] == "ok":
                     c = r["cpu_s"]  # (two digits below 1 s: 0.03 s does not print as 0.0)
-                    cells.append(
-                        f"{c:.2f} s, {r['peak_mb']:.0f} MB"
-                        if c < 1
-                        else f"{c:.1f} s, {r['peak_mb']:.0f} MB"
-                    )
+                    cells.append(f"{c:.{2 if c < 1 else 1}f} s, {r['peak_mb']:.0f} MB")
                 elif "LayoutError" in (r.get("error") or "") and "at most" in r["error"]:
                     cells.append("too many robots")  # the map holds fewer (the one-line error)
                 elif "did not finish within" in (r.get("error") or ""):
